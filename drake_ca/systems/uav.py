@@ -1,0 +1,158 @@
+"""One UAV: trajectory source -> PD controller -> rotor saturation -> QuadrotorPlant.
+
+:func:`AddUavToBuilder` adds the systems (named ``{name}_plan``, ``{name}_controller``,
+``{name}_rotor_limits``, ``{name}_plant`` and, with a SceneGraph, ``{name}_geometry``) to a
+builder and returns :class:`UavHandles`. :func:`MakeUavDiagram` wraps them in a diagram of
+their own with exported ports ``"state"`` (12), ``"reference"`` (9), ``"propeller_force"``
+(4, commanded thrusts before saturation) and, with ``plan_input``, the abstract ``"plan"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.examples import QuadrotorPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
+from pydrake.systems.primitives import Saturation
+
+from drake_ca.config import VehicleConfig
+from drake_ca.systems.controller import ControllerGains, PdController, desired_roll_pitch_yaw
+from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
+from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder, yaw_reference_for_heading
+from drake_ca.systems.trajectory import Plan, PlanTrajectorySource
+
+DEFAULT_ALTITUDE_M = 10.0
+"""Flight altitude for 2-row (x, y) plans."""
+
+
+@dataclass(frozen=True)
+class UavHandles:
+    """The systems and ports of one UAV (ports belong to the builder the UAV was added to)."""
+
+    name: str
+    plant: QuadrotorPlant
+    saturation: Saturation
+    controller: PdController
+    source: PlanTrajectorySource
+    geometry: AirframeGeometry | None
+    state_port: OutputPort
+    reference_port: OutputPort
+    propeller_force_port: OutputPort
+    plan_port: InputPort | None
+    yaw_reference_rad: float
+
+    def SetStateOnReference(self, root_context) -> np.ndarray:
+        """Put the plant exactly on the reference at the context's time, in trim; return it.
+
+        Position and velocity come from the reference; the attitude makes the thrust balance
+        gravity plus the reference acceleration, with the nose at the yaw reference; the
+        angular rates are zero.
+        """
+        source_context = self.source.GetMyContextFromRoot(root_context)
+        ref = self.source.get_output_port(0).Eval(source_context)
+        state = trim_state(ref, yaw_reference_rad=self.yaw_reference_rad,
+                           gravity_m_s2=self.plant.g())
+        self.plant.GetMyMutableContextFromRoot(root_context).SetContinuousState(state)
+        return state
+
+
+def trim_state(reference: np.ndarray, *, yaw_reference_rad: float, gravity_m_s2: float):
+    """Return the 12-state on ``reference`` (9: p, v, a) in trim with zero angular rates."""
+    state = np.zeros(STATE_SIZE)
+    state[0:3], state[6:9] = reference[0:3], reference[3:6]
+    force = reference[6:9] + np.array([0.0, 0.0, gravity_m_s2])
+    state[3:6] = desired_roll_pitch_yaw(force, yaw_reference_rad)
+    return state
+
+
+def heading_of_plan(plan: Plan) -> float:
+    """Direction of the plan's start velocity in the x-y plane (0 if it starts at rest)."""
+    v = plan.trajectory.EvalDerivative(plan.trajectory.start_time(), 1)[:, 0]
+    return math.atan2(v[1], v[0]) if math.hypot(v[0], v[1]) > 0.0 else 0.0
+
+
+def AddUavToBuilder(
+    builder: DiagramBuilder,
+    *,
+    name: str,
+    vehicle: VehicleConfig,
+    gains: ControllerGains,
+    initial_plan: Plan,
+    scene_graph=None,
+    altitude_m: float = DEFAULT_ALTITUDE_M,
+    yaw_reference_rad: float | None = None,
+    style: AirframeStyle | None = None,
+    plan_input: bool = True,
+) -> UavHandles:
+    """Add one UAV to ``builder``.
+
+    Args:
+        builder: Diagram builder.
+        name: Prefix of the system names, unique per UAV.
+        vehicle: Vehicle parameters.
+        gains: Controller gains.
+        initial_plan: Plan at the start (normally the nominal straight flight).
+        scene_graph: If given, the airframe geometry is registered and wired to it.
+        altitude_m: z of the reference for 2-row plans.
+        yaw_reference_rad: Constant plant yaw; default: nose along the initial plan's start
+            heading (``heading - 45 deg``).
+        style: Airframe sizes and colours (default :class:`AirframeStyle`).
+        plan_input: Give the trajectory source its abstract ``"plan"`` input.
+
+    Returns:
+        The handles of the added systems and ports.
+    """
+    if yaw_reference_rad is None:
+        yaw_reference_rad = yaw_reference_for_heading(heading_of_plan(initial_plan))
+    plant, saturation = AddSaturatedPlantToBuilder(builder, name=name, vehicle=vehicle)
+    source = builder.AddNamedSystem(
+        f"{name}_plan",
+        PlanTrajectorySource(initial_plan=initial_plan, altitude_m=altitude_m,
+                             plan_input=plan_input),
+    )
+    controller = builder.AddNamedSystem(
+        f"{name}_controller",
+        PdController(vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad),
+    )
+    builder.Connect(plant.get_output_port(0), controller.GetInputPort("state"))
+    builder.Connect(source.GetOutputPort("reference"), controller.GetInputPort("reference"))
+    builder.Connect(controller.GetOutputPort("propeller_force"), saturation.get_input_port(0))
+    geometry = None
+    if scene_graph is not None:
+        geometry = AirframeGeometry.AddToBuilder(
+            builder, scene_graph=scene_graph, state_port=plant.get_output_port(0), name=name,
+            vehicle=vehicle, style=style or AirframeStyle(),
+        )
+    return UavHandles(
+        name=name, plant=plant, saturation=saturation, controller=controller, source=source,
+        geometry=geometry, state_port=plant.get_output_port(0),
+        reference_port=source.GetOutputPort("reference"),
+        propeller_force_port=controller.GetOutputPort("propeller_force"),
+        plan_port=source.GetInputPort("plan") if plan_input else None,
+        yaw_reference_rad=float(yaw_reference_rad),
+    )
+
+
+def MakeUavDiagram(*, name: str = "uav", **kwargs) -> tuple[Diagram, UavHandles]:
+    """Build a diagram of one UAV with exported ports (see the module docstring).
+
+    Args:
+        name: Prefix of the system names and the diagram's name.
+        **kwargs: Keyword arguments of :func:`AddUavToBuilder` except ``builder``, ``name``
+            and ``scene_graph``.
+
+    Returns:
+        ``(diagram, handles)``; the handles' ports are those inside the diagram.
+    """
+    builder = DiagramBuilder()
+    handles = AddUavToBuilder(builder, name=name, **kwargs)
+    builder.ExportOutput(handles.state_port, "state")
+    builder.ExportOutput(handles.reference_port, "reference")
+    builder.ExportOutput(handles.propeller_force_port, "propeller_force")
+    if handles.plan_port is not None:
+        builder.ExportInput(handles.plan_port, "plan")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram, handles
