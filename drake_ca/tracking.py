@@ -6,8 +6,8 @@ Drake's default integrator (error-controlled RK3) at the given accuracy.
 
 Measurement: a Simulator *monitor* (one Python call after every integrator step, no logger,
 no extra events) reads the plant state, the reference and the commanded rotor thrusts and
-keeps running maxima. The integrator's step is capped at ``max_step_s`` (10 ms by default),
-so the error is sampled at least at 100 Hz and more often whenever the dynamics force smaller
+keeps running maxima. The integrator's step is capped at ``max_step_s`` (20 ms by default),
+so the error is sampled at least at 50 Hz and more often whenever the dynamics force smaller
 steps (during maneuvers). The monitor also stops the run early when it diverges: a non-finite
 state, an error above ``divergence_bound_m``, or a tilt beyond 90 deg. Simulator exceptions
 (e.g. a ValueError from the controller on a NaN state, or an integrator failure) are caught
@@ -40,7 +40,7 @@ UNFLYABLE_THRESHOLD_M = 0.355
 """Tracking error above which a maneuver is unflyable: half the diameter (DESIGN.md)."""
 DEFAULT_SETTLE_S = 1.0
 """Default simulation time past the trajectory's end."""
-DEFAULT_MAX_STEP_S = 0.01
+DEFAULT_MAX_STEP_S = 0.02
 """Default cap on the integrator step (sets the slowest sampling of the error)."""
 DEFAULT_DIVERGENCE_BOUND_M = 50.0
 """Tracking error treated as divergence (the run stops there)."""

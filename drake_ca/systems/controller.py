@@ -84,6 +84,7 @@ class ControlLawConstants:
     min_force_z_n: float
     max_force_n: float
     tan_max_tilt: float
+    max_rotor_n: float
     inverse_mixer: np.ndarray
 
     @classmethod
@@ -110,6 +111,7 @@ class ControlLawConstants:
             min_force_z_n=gains.min_collective_fraction * total_n,
             max_force_n=gains.max_collective_fraction * total_n,
             tan_max_tilt=math.tan(math.radians(gains.max_tilt_deg)),
+            max_rotor_n=vehicle.max_rotor_thrust_n,
             inverse_mixer=np.linalg.inv(mixer),
         )
 
@@ -189,7 +191,25 @@ def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConsta
     z_b = body_z_axis(rpy)
     thrust = force[0] * z_b[0] + force[1] * z_b[1] + force[2] * z_b[2]
     thrust = min(max(thrust, 0.0), c.max_force_n)
-    return c.inverse_mixer @ np.array([thrust, moment[0], moment[1], moment[2]])
+    return mix(thrust, moment, c)
+
+
+def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
+    """Rotor thrusts for a collective thrust and body moment, moments scaled to fit the limits.
+
+    The collective share ``T / 4`` is kept and the moment share is scaled by the largest
+    factor in [0, 1] that keeps every rotor in ``[0, u_max]``, so the rotor Saturation does
+    not distort the moment's direction (attitude authority degrades gracefully).
+    """
+    base = np.full(4, 0.25 * thrust_n)
+    delta = c.inverse_mixer[:, 1:] @ np.asarray(moment_n_m)
+    scale = 1.0
+    for b, d in zip(base, delta, strict=True):
+        if b + scale * d > c.max_rotor_n:
+            scale = (c.max_rotor_n - b) / d
+        elif b + scale * d < 0.0:
+            scale = -b / d
+    return base + max(scale, 0.0) * delta
 
 
 class PdController(LeafSystem):
