@@ -68,7 +68,7 @@ class AgentConfig:
     """A weight mutation is a Gaussian nudge with this probability, else a fresh uniform draw."""
     weight_nudge_std: float = 0.1
     """Standard deviation of the nudge (weights are clipped to [-1, 1])."""
-    max_hidden_nodes: int = 30
+    max_hidden_nodes: int = 20
     """No node is added to a genome that has this many hidden nodes."""
     crossover_probability: float = 0.85
     crossover_retries: int = 3

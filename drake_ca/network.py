@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import csr_matrix
 from scipy.special import expit
 
 from drake_ca.config import EncounterConfig
@@ -283,10 +284,11 @@ def _as_genome(g) -> Genome:
 class NetworkBatch:
     """``P`` genomes evaluated together: a :class:`drake_ca.policy.BatchPolicy`.
 
-    Each genome is laid out on padded slots: 5 source slots (inputs, bias), then one block
-    per hidden depth level (as wide as the widest level in the batch), then 3 outputs. A
-    level is evaluated for all networks and all ``K`` inputs with one batched matrix
-    product, so the cost is a handful of numpy calls per depth level.
+    The nodes of all networks are stacked on one axis, ordered by (longest-path) depth:
+    every input and bias, then every depth-1 hidden node, every depth-2 hidden node, ...,
+    then every output. The edges entering one depth level (over all networks) form one
+    sparse matrix, so a level costs one sparse-times-dense product over all ``K`` inputs
+    (work proportional to its edges) plus the activations of its nodes; nothing is padded.
 
     Args:
         genomes: Genomes (or their JSON dicts); validated.
@@ -298,42 +300,46 @@ class NetworkBatch:
             raise ValueError("NetworkBatch needs at least one genome")
         for g in genomes:
             validate_genome(g)
-        self.n_policies = len(genomes)
+        self.n_policies = P = len(genomes)
+        n_src = N_INPUTS + 1
         depths = [node_depths(g) for g in genomes]
-        n_levels = max(
-            max((d for n, d in dep.items() if n not in OUTPUT_IDS), default=0) for dep in depths
+        hidden = sorted(
+            (dep[n.id], p, n.id, ACTIVATIONS.index(n.activation))
+            for p, (g, dep) in enumerate(zip(genomes, depths, strict=True))
+            for n in g.nodes
+            if n.type == "hidden"
         )
-        width = [0] * (n_levels + 1)
-        for dep in depths:
-            counts = np.bincount(
-                [d for n, d in dep.items() if n >= FIRST_HIDDEN_ID], minlength=n_levels + 1
-            )
-            width = [max(a, int(b)) for a, b in zip(width, counts, strict=True)]
-        starts = [N_INPUTS + 1]
-        for lev in range(1, n_levels + 1):
-            starts.append(starts[-1] + width[lev])
-        # starts[l-1] .. starts[l] are the slots of level l; outputs follow the last level
-        self._levels = [(starts[lev - 1], starts[lev]) for lev in range(1, n_levels + 1)]
-        self._out_start = starts[-1]
-        n_slots = self._out_start + N_OUTPUTS
-        P = self.n_policies
-        self._w = np.zeros((P, n_slots, n_slots))
-        codes = np.zeros((P, n_slots), dtype=int)
-        for p, (g, dep) in enumerate(zip(genomes, depths, strict=True)):
-            slot = {i: i for i in (*INPUT_IDS, BIAS_ID)}
-            slot |= {o: self._out_start + k for k, o in enumerate(OUTPUT_IDS)}
-            used = [0] * (n_levels + 1)
-            for n in g.nodes:
-                if n.type == "hidden":
-                    lev = dep[n.id]
-                    slot[n.id] = starts[lev - 1] + used[lev]
-                    used[lev] += 1
-                    codes[p, slot[n.id]] = ACTIVATIONS.index(n.activation)
+        index = {(p, i): p * n_src + i for p in range(P) for i in (*INPUT_IDS, BIAS_ID)}
+        for k, (_, p, node, _) in enumerate(hidden):
+            index[(p, node)] = P * n_src + k
+        out0 = P * n_src + len(hidden)
+        for p in range(P):
+            for k, o in enumerate(OUTPUT_IDS):
+                index[(p, o)] = out0 + p * N_OUTPUTS + k
+        self._n_rows = out0 + P * N_OUTPUTS
+        level = np.array([h[0] for h in hidden], dtype=int)
+        code = np.array([h[3] for h in hidden], dtype=int)
+        bounds = [
+            P * n_src + int(np.searchsorted(level, d)) for d in range(1, level.max(initial=0) + 2)
+        ]
+        self._levels = list(zip(bounds[:-1], bounds[1:], strict=True))
+        tgt, src, w = [], [], []
+        for p, g in enumerate(genomes):
             for e in g.edges:
                 if e.enabled:
-                    self._w[p, slot[e.source], slot[e.target]] = e.weight
-        self._slope = [_SLOPE[codes[:, a:b]][:, None, :] for a, b in self._levels]
-        self._clip = [(codes[:, a:b] == 1)[:, None, :] for a, b in self._levels]
+                    tgt.append(index[(p, e.target)])
+                    src.append(index[(p, e.source)])
+                    w.append(e.weight)
+        tgt, src, w = np.array(tgt, dtype=int), np.array(src, dtype=int), np.array(w, dtype=float)
+        self._mats = []
+        for a, b in [*self._levels, (out0, self._n_rows)]:
+            sel = (tgt >= a) & (tgt < b)
+            self._mats.append(
+                csr_matrix((w[sel], (tgt[sel] - a, src[sel])), shape=(b - a, self._n_rows))
+            )
+        base = P * n_src
+        self._slope = [_SLOPE[code[a - base : b - base]][:, None] for a, b in self._levels]
+        self._clip = [(code[a - base : b - base] == 1)[:, None] for a, b in self._levels]
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """Map inputs ``(P, K, 4)`` (or ``(K, 4)``, shared by all networks) to ``(P, K, 3)``."""
@@ -345,13 +351,17 @@ class NetworkBatch:
                 f"inputs have shape {x.shape}; ({self.n_policies}, K, {N_INPUTS}) is required"
             )
         P, K, _ = x.shape
-        v = np.empty((P, K, self._out_start))
-        v[:, :, :N_INPUTS] = x
-        v[:, :, N_INPUTS] = 1.0
-        for (a, b), slope, clip in zip(self._levels, self._slope, self._clip, strict=True):
-            pre = np.matmul(v[:, :, :a], self._w[:, :a, a:b])
-            v[:, :, a:b] = np.where(clip, np.clip(pre + 0.5, 0.0, 1.0), expit(slope * pre))
-        raw = np.matmul(v, self._w[:, : self._out_start, self._out_start :])
+        n_src = N_INPUTS + 1
+        v = np.empty((self._n_rows, K))
+        src = v[: P * n_src].reshape(P, n_src, K)
+        src[:, :N_INPUTS, :] = x.transpose(0, 2, 1)
+        src[:, N_INPUTS, :] = 1.0
+        for (a, b), mat, slope, clip in zip(
+            self._levels, self._mats, self._slope, self._clip, strict=False
+        ):
+            pre = mat @ v
+            v[a:b] = np.where(clip, np.clip(pre + 0.5, 0.0, 1.0), expit(slope * pre))
+        raw = (self._mats[-1] @ v).reshape(P, N_OUTPUTS, K).transpose(0, 2, 1)
         return _LO + _SPAN * np.clip(0.5 * (raw + 1.0), 0.0, 1.0)
 
 
