@@ -10,13 +10,14 @@ Law, for the plant state ``x = [p, rpy, p_dot, rpy_dot]`` and reference ``[p_r, 
 2. Clamp ``f``: vertical part in ``[min_collective, max_collective] x 4 u_max``; horizontal part
    limited to the tilt ``max_tilt_deg`` and to ``|f| <= max_collective x 4 u_max`` (altitude
    keeps priority over lateral acceleration; some thrust is left for the moments).
-3. Desired attitude: body z along ``f``, nose heading from the constant ``yaw_ref``; converted
-   to Drake's roll-pitch-yaw. Collective thrust ``T = f . z_body`` (current body z axis).
-4. Attitude PD on the Euler angles, ``rpy_ddot = K_p e - K_d rpy_dot``, turned into body
+3. Desired attitude: roll and pitch that put body z along ``f`` at the *current* yaw (so a
+   yaw error never misdirects the thrust), and the constant ``yaw_ref`` for yaw. Collective thrust ``T = f . z_body`` (current body z axis).
+4. Attitude PD on the Euler angles, ``rpy_ddot = K_p e - K_d rpy_dot``, written as
+   ``K_d (clip(K_p / K_d e, +-max_rate) - rpy_dot)`` (the same law below the rate limit), turned into body
    moments exactly: ``w = E(rpy) rpy_dot``, ``w_dot = E rpy_ddot + E_dot rpy_dot``,
    ``M = I w_dot + w x I w`` (the inverse of QuadrotorPlant's rotational dynamics).
 5. Mixer: solve ``T = sum u``, ``Mx = L (u1 - u3)``, ``My = L (u2 - u0)``,
-   ``Mz = kM (u0 - u1 + u2 - u3)`` for the 4 rotor thrusts (the plant's Saturation clips them).
+   ``Mz = kM (u0 - u1 + u2 - u3)`` for the 4 rotor thrusts, moments first (:func:`mix`).
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ class ControllerGains:
     """Yaw error to yaw acceleration (wn = 10 rad/s)."""
     yaw_kd_1_s: float = 20.0
     """Yaw rate damping (critically damped)."""
+    max_attitude_rate_rad_s: float = 10.0
+    """Largest commanded Euler-angle rate (limits overshoot when the rotors saturate)."""
     max_tilt_deg: float = 75.0
     """Largest commanded tilt of the thrust vector from vertical."""
     max_collective_fraction: float = 0.9
@@ -62,6 +65,8 @@ class ControllerGains:
         for name in ("position_kp_1_s2", "position_kd_1_s", "attitude_kp_1_s2",
                      "attitude_kd_1_s", "yaw_kp_1_s2", "yaw_kd_1_s"):
             check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
+        check_range("max_attitude_rate_rad_s", self.max_attitude_rate_rad_s, 0.0, math.inf,
+                    low_open=True)
         check_range("max_tilt_deg", self.max_tilt_deg, 0.0, 89.0, low_open=True)
         check_range("max_collective_fraction", self.max_collective_fraction, 0.0, 1.0,
                     low_open=True)
@@ -85,6 +90,7 @@ class ControlLawConstants:
     max_force_n: float
     tan_max_tilt: float
     max_rotor_n: float
+    max_rate: float
     inverse_mixer: np.ndarray
 
     @classmethod
@@ -112,6 +118,7 @@ class ControlLawConstants:
             max_force_n=gains.max_collective_fraction * total_n,
             tan_max_tilt=math.tan(math.radians(gains.max_tilt_deg)),
             max_rotor_n=vehicle.max_rotor_thrust_n,
+            max_rate=gains.max_attitude_rate_rad_s,
             inverse_mixer=np.linalg.inv(mixer),
         )
 
@@ -131,15 +138,16 @@ def _cross(a, b) -> tuple[float, float, float]:
 
 
 def desired_roll_pitch_yaw(force_n, yaw_rad: float) -> np.ndarray:
-    """Roll-pitch-yaw (Drake's R = Rz Ry Rx) whose body z is along ``force_n``, nose by yaw."""
-    norm = math.sqrt(force_n[0] ** 2 + force_n[1] ** 2 + force_n[2] ** 2)
-    z_b = (force_n[0] / norm, force_n[1] / norm, force_n[2] / norm)
-    y_b = _cross(z_b, (math.cos(yaw_rad), math.sin(yaw_rad), 0.0))
-    norm = math.sqrt(y_b[0] ** 2 + y_b[1] ** 2 + y_b[2] ** 2)
-    y_b = (y_b[0] / norm, y_b[1] / norm, y_b[2] / norm)
-    x_b = _cross(y_b, z_b)
-    return np.array([math.atan2(y_b[2], z_b[2]), math.asin(max(-1.0, min(1.0, -x_b[2]))),
-                     math.atan2(x_b[1], x_b[0])])
+    """Roll-pitch-yaw (Drake's R = Rz Ry Rx) with Euler yaw ``yaw_rad`` and body z along force.
+
+    With ``f' = Rz(-yaw) f / |f|`` and ``Ry(pitch) Rx(roll) e_z = [sp cr, -sr, cp cr]``:
+    ``roll = atan2(-f'_y, hypot(f'_x, f'_z))`` and ``pitch = atan2(f'_x, f'_z)``.
+    """
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    fx = cy * force_n[0] + sy * force_n[1]
+    fy = -sy * force_n[0] + cy * force_n[1]
+    fz = force_n[2]
+    return np.array([math.atan2(-fy, math.hypot(fx, fz)), math.atan2(fx, fz), yaw_rad])
 
 
 def body_z_axis(rpy) -> tuple[float, float, float]:
@@ -184,9 +192,12 @@ def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConsta
     a_cmd[2] += c.gravity_m_s2
     force = clamp_force(c.mass_kg * a_cmd, c)
     rpy = state[3:6]
-    error = desired_roll_pitch_yaw(force, c.yaw_reference_rad) - rpy
+    rpy_des = desired_roll_pitch_yaw(force, rpy[2])
+    rpy_des[2] = c.yaw_reference_rad
+    error = rpy_des - rpy
     error = (error + math.pi) % (2.0 * math.pi) - math.pi
-    rpy_ddot = c.kp_attitude * error - c.kd_attitude * state[9:12]
+    rate_des = np.clip(c.kp_attitude / c.kd_attitude * error, -c.max_rate, c.max_rate)
+    rpy_ddot = c.kd_attitude * (rate_des - state[9:12])
     moment = euler_rate_to_body_moment(rpy, state[9:12], rpy_ddot, c.inertia_kg_m2)
     z_b = body_z_axis(rpy)
     thrust = force[0] * z_b[0] + force[1] * z_b[1] + force[2] * z_b[2]
@@ -195,21 +206,28 @@ def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConsta
 
 
 def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
-    """Rotor thrusts for a collective thrust and body moment, moments scaled to fit the limits.
+    """Rotor thrusts for a collective thrust and body moment, kept in ``[0, u_max]``.
 
-    The collective share ``T / 4`` is kept and the moment share is scaled by the largest
-    factor in [0, 1] that keeps every rotor in ``[0, u_max]``, so the rotor Saturation does
-    not distort the moment's direction (attitude authority degrades gracefully).
+    Priorities: roll/pitch moment, then collective, then yaw moment. The roll/pitch rotor
+    differences are scaled down only if they alone span more than ``u_max``; the collective is
+    shifted as little as needed to fit them ("air mode"); the yaw differences (which need
+    large thrust differences since kM is small) get whatever room is left. The rotor
+    Saturation then never distorts the roll/pitch moment.
     """
-    base = np.full(4, 0.25 * thrust_n)
-    delta = c.inverse_mixer[:, 1:] @ np.asarray(moment_n_m)
+    rp = c.inverse_mixer[:, 1:3] @ np.asarray(moment_n_m[0:2])
+    yaw = c.inverse_mixer[:, 3] * moment_n_m[2]
+    span = float(rp.max() - rp.min())
+    if span > c.max_rotor_n:
+        rp *= c.max_rotor_n / span
+    base = min(max(0.25 * thrust_n, -float(rp.min())), c.max_rotor_n - float(rp.max()))
+    u = base + rp
     scale = 1.0
-    for b, d in zip(base, delta, strict=True):
-        if b + scale * d > c.max_rotor_n:
-            scale = (c.max_rotor_n - b) / d
-        elif b + scale * d < 0.0:
-            scale = -b / d
-    return base + max(scale, 0.0) * delta
+    for ui, yi in zip(u, yaw, strict=True):
+        if ui + scale * yi > c.max_rotor_n:
+            scale = (c.max_rotor_n - ui) / yi
+        elif ui + scale * yi < 0.0:
+            scale = -ui / yi
+    return u + max(scale, 0.0) * yaw
 
 
 class PdController(LeafSystem):
