@@ -16,7 +16,9 @@ and reported as divergence.
 Saturation figures (both reported): ``peak_rotor_fraction`` is the largest commanded rotor
 thrust (before the Saturation) over ``u_max``; above 1 means a rotor was asked for more than
 it has. ``saturated_time_fraction`` is the fraction of simulated time during which any
-commanded rotor thrust was outside ``[0, u_max]`` (sample-and-hold between steps).
+commanded rotor thrust was at (within 1e-6 u_max of) or beyond 0 or ``u_max``
+(sample-and-hold between steps). The controller's mixer keeps commands inside the limits,
+so the peak fraction is at most 1 and "saturated" means a rotor pinned at a limit.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ DEFAULT_SETTLE_S = 1.0
 """Default simulation time past the trajectory's end."""
 DEFAULT_MAX_STEP_S = 0.02
 """Default cap on the integrator step (sets the slowest sampling of the error)."""
+_AT_LIMIT_FRACTION = 1e-6
+"""A rotor command within this fraction of u_max of 0 or u_max counts as at its limit."""
 DEFAULT_DIVERGENCE_BOUND_M = 50.0
 """Tracking error treated as divergence (the run stops there)."""
 
@@ -110,6 +114,7 @@ class _TrackingMonitor:
 
     def __init__(self, handles: UavHandles, u_max_n: float, bound_m: float) -> None:
         self._h, self._u_max, self._bound = handles, u_max_n, bound_m
+        self._lo, self._hi = _AT_LIMIT_FRACTION * u_max_n, (1.0 - _AT_LIMIT_FRACTION) * u_max_n
         self.max_error = self.max_horizontal = self.peak = self.max_tilt = 0.0
         self.saturated_time = 0.0
         self.samples = 0
@@ -126,7 +131,7 @@ class _TrackingMonitor:
         if self._t_prev is not None and self._saturated_prev:
             self.saturated_time += t - self._t_prev
         self._t_prev = t
-        self._saturated_prev = bool(np.any(u > self._u_max) or np.any(u < 0.0))
+        self._saturated_prev = bool(np.any(u >= self._hi) or np.any(u <= self._lo))
         self.samples += 1
         err = x[0:3] - ref[0:3]
         e3, eh = math.sqrt(err @ err), math.hypot(err[0], err[1])
