@@ -23,7 +23,7 @@ Law, for the plant state ``x = [p, rpy, p_dot, rpy_dot]`` and reference ``[p_r, 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
@@ -92,6 +92,29 @@ class ControlLawConstants:
     max_rotor_n: float
     max_rate: float
     inverse_mixer: np.ndarray
+    kp_attitude_t: tuple = field(init=False, repr=False)
+    kd_attitude_t: tuple = field(init=False, repr=False)
+    attitude_ratio_t: tuple = field(init=False, repr=False)
+    inertia_is_diagonal: bool = field(init=False, repr=False)
+    inertia_diagonal_t: tuple = field(init=False, repr=False)
+    inertia_rows_t: tuple = field(init=False, repr=False)
+    mixer_rp_t: tuple = field(init=False, repr=False)
+    mixer_yaw_t: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Python-float copies for the hot path (control_law_floats).
+        kp, kd = np.asarray(self.kp_attitude, float), np.asarray(self.kd_attitude, float)
+        inertia = np.asarray(self.inertia_kg_m2, dtype=float)
+        inv = np.asarray(self.inverse_mixer, dtype=float)
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        put("kp_attitude_t", tuple(kp.tolist()))
+        put("kd_attitude_t", tuple(kd.tolist()))
+        put("attitude_ratio_t", tuple((kp / kd).tolist()))
+        put("inertia_is_diagonal", bool(np.all(inertia == np.diag(np.diag(inertia)))))
+        put("inertia_diagonal_t", tuple(np.diag(inertia).tolist()))
+        put("inertia_rows_t", tuple(tuple(row) for row in inertia.tolist()))
+        put("mixer_rp_t", tuple(tuple(row) for row in inv[:, 1:3].tolist()))
+        put("mixer_yaw_t", tuple(inv[:, 3].tolist()))
 
     @classmethod
     def create(
@@ -179,30 +202,113 @@ def euler_rate_to_body_moment(rpy, rpy_dot, rpy_ddot, inertia: np.ndarray) -> np
 def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConstants) -> np.ndarray:
     """Rotor thrusts [N] (4) for a plant state (12) and a reference [p, v, a] (9).
 
+    The arithmetic runs on Python floats (:func:`control_law_floats`); numpy calls on
+    3-vectors cost about 1 us each and dominated the simulation time.
+
     Raises:
         ValueError: ``state`` or ``reference`` has a non-finite element.
     """
-    if not (np.isfinite(state).all() and np.isfinite(reference).all()):
-        raise ValueError(
-            f"controller input is not finite: state={np.asarray(state)!r}, "
-            f"reference={np.asarray(reference)!r}; finite values are required"
-        )
-    a_cmd = (reference[6:9] + c.kp_position * (reference[0:3] - state[0:3])
-             + c.kd_position * (reference[3:6] - state[6:9]))
-    a_cmd[2] += c.gravity_m_s2
-    force = clamp_force(c.mass_kg * a_cmd, c)
-    rpy = state[3:6]
-    rpy_des = desired_roll_pitch_yaw(force, rpy[2])
-    rpy_des[2] = c.yaw_reference_rad
-    error = rpy_des - rpy
-    error = (error + math.pi) % (2.0 * math.pi) - math.pi
-    rate_des = np.clip(c.kp_attitude / c.kd_attitude * error, -c.max_rate, c.max_rate)
-    rpy_ddot = c.kd_attitude * (rate_des - state[9:12])
-    moment = euler_rate_to_body_moment(rpy, state[9:12], rpy_ddot, c.inertia_kg_m2)
-    z_b = body_z_axis(rpy)
-    thrust = force[0] * z_b[0] + force[1] * z_b[1] + force[2] * z_b[2]
+    s = np.asarray(state, dtype=float).tolist()
+    r = np.asarray(reference, dtype=float).tolist()
+    return np.array(control_law_floats(s, r, c))
+
+
+def _raise_not_finite(state, reference) -> None:
+    raise ValueError(
+        f"controller input is not finite: state={np.asarray(state)!r}, "
+        f"reference={np.asarray(reference)!r}; finite values are required"
+    )
+
+
+def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
+    """:func:`pd_control_law` on lists of floats (12 and 9); returns 4 floats.
+
+    Same operations in the same order as the numpy formulation (steps 1-5 of the module
+    docstring), so the result is the same to the last bit for a diagonal inertia.
+    """
+    if not math.isfinite(math.fsum(s) + math.fsum(r)):
+        if not (all(map(math.isfinite, s)) and all(map(math.isfinite, r))):
+            _raise_not_finite(s, r)
+    kp, kd, m = c.kp_position, c.kd_position, c.mass_kg
+    # 1. commanded acceleration and desired force
+    fx = m * ((r[6] + kp * (r[0] - s[0])) + kd * (r[3] - s[6]))
+    fy = m * ((r[7] + kp * (r[1] - s[1])) + kd * (r[4] - s[7]))
+    fz = m * (((r[8] + kp * (r[2] - s[2])) + kd * (r[5] - s[8])) + c.gravity_m_s2)
+    # 2. clamp (vertical first, then horizontal by tilt and total thrust)
+    fz = min(max(fz, c.min_force_z_n), c.max_force_n)
+    fh = math.hypot(fx, fy)
+    fh_max = min(fz * c.tan_max_tilt, math.sqrt(max(c.max_force_n**2 - fz**2, 0.0)))
+    if fh > fh_max:
+        scale = fh_max / fh
+        fx, fy = fx * scale, fy * scale
+    # 3. desired attitude at the current yaw
+    roll, pitch, yaw = s[3], s[4], s[5]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    bx = cy * fx + sy * fy
+    by = -sy * fx + cy * fy
+    des = (math.atan2(-by, math.hypot(bx, fz)), math.atan2(bx, fz), c.yaw_reference_rad)
+    # 4. rate-limited attitude PD, exact conversion to body moments
+    two_pi, pi = 2.0 * math.pi, math.pi
+    kda, ratio, rmax = c.kd_attitude_t, c.attitude_ratio_t, c.max_rate
+    rates = (s[9], s[10], s[11])
+    rpy = (roll, pitch, yaw)
+    ddot = []
+    for i in range(3):
+        e = ((des[i] - rpy[i]) + pi) % two_pi - pi
+        rate = min(max(ratio[i] * e, -rmax), rmax)
+        ddot.append(kda[i] * (rate - rates[i]))
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    rd, pd, yd = rates
+    rdd, pdd, ydd = ddot
+    w0, w1, w2 = rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd
+    d0 = rdd - sp * ydd - cp * pd * yd
+    d1 = cr * pdd + sr * cp * ydd - sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd
+    d2 = -sr * pdd + cr * cp * ydd - cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd
+    ia, ib, ic = c.inertia_diagonal_t
+    if c.inertia_is_diagonal:
+        iw0, iw1, iw2 = ia * w0, ib * w1, ic * w2
+        mx0, mx1, mx2 = ia * d0, ib * d1, ic * d2
+    else:
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = c.inertia_rows_t
+        iw0, iw1, iw2 = (i00 * w0 + i01 * w1 + i02 * w2, i10 * w0 + i11 * w1 + i12 * w2,
+                         i20 * w0 + i21 * w1 + i22 * w2)
+        mx0, mx1, mx2 = (i00 * d0 + i01 * d1 + i02 * d2, i10 * d0 + i11 * d1 + i12 * d2,
+                         i20 * d0 + i21 * d1 + i22 * d2)
+    mx0 += w1 * iw2 - w2 * iw1
+    mx1 += w2 * iw0 - w0 * iw2
+    mx2 += w0 * iw1 - w1 * iw0
+    # collective thrust along the current body z axis
+    sy_, cy_ = sy, cy
+    zx = cy_ * sp * cr + sy_ * sr
+    zy = sy_ * sp * cr - cy_ * sr
+    zz = cp * cr
+    thrust = fx * zx + fy * zy + fz * zz
     thrust = min(max(thrust, 0.0), c.max_force_n)
-    return mix(thrust, moment, c)
+    return _mix_floats(thrust, mx0, mx1, mx2, c)
+
+
+def _mix_floats(thrust_n: float, mx: float, my: float, mz: float, c) -> tuple:
+    umax = c.max_rotor_n
+    rp = [a * mx + b * my for a, b in c.mixer_rp_t]
+    lo, hi = min(rp), max(rp)
+    span = hi - lo
+    if span > umax:
+        k = umax / span
+        rp = [x * k for x in rp]
+        lo, hi = min(rp), max(rp)
+    base = min(max(0.25 * thrust_n, -lo), umax - hi)
+    u = [base + x for x in rp]
+    yaw = [y * mz for y in c.mixer_yaw_t]
+    scale = 1.0
+    for ui, yi in zip(u, yaw, strict=True):
+        if ui + scale * yi > umax:
+            scale = (umax - ui) / yi
+        elif ui + scale * yi < 0.0:
+            scale = -ui / yi
+    scale = max(scale, 0.0)
+    return (u[0] + scale * yaw[0], u[1] + scale * yaw[1], u[2] + scale * yaw[2],
+            u[3] + scale * yaw[3])
 
 
 def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
@@ -214,20 +320,8 @@ def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
     large thrust differences since kM is small) get whatever room is left. The rotor
     Saturation then never distorts the roll/pitch moment.
     """
-    rp = c.inverse_mixer[:, 1:3] @ np.asarray(moment_n_m[0:2])
-    yaw = c.inverse_mixer[:, 3] * moment_n_m[2]
-    span = float(rp.max() - rp.min())
-    if span > c.max_rotor_n:
-        rp *= c.max_rotor_n / span
-    base = min(max(0.25 * thrust_n, -float(rp.min())), c.max_rotor_n - float(rp.max()))
-    u = base + rp
-    scale = 1.0
-    for ui, yi in zip(u, yaw, strict=True):
-        if ui + scale * yi > c.max_rotor_n:
-            scale = (c.max_rotor_n - ui) / yi
-        elif ui + scale * yi < 0.0:
-            scale = -ui / yi
-    return u + max(scale, 0.0) * yaw
+    m = [float(x) for x in moment_n_m]
+    return np.array(_mix_floats(float(thrust_n), m[0], m[1], m[2], c))
 
 
 class PdController(LeafSystem):
@@ -249,6 +343,8 @@ class PdController(LeafSystem):
         self._output_port = self.DeclareVectorOutputPort(
             "propeller_force", NUM_ROTORS, self._calc_propeller_force
         )
+        self._last_key = None
+        self._last_u = None
 
     @property
     def constants(self) -> ControlLawConstants:
@@ -256,6 +352,12 @@ class PdController(LeafSystem):
         return self._constants
 
     def _calc_propeller_force(self, context, output) -> None:
-        state = self._state_port.Eval(context)
-        reference = self._reference_port.Eval(context)
-        output.SetFromVector(pd_control_law(state, reference, self._constants))
+        # Memo of the last call: a Simulator monitor evaluating this port after a step asks
+        # for exactly the inputs of the next step's first stage (same output, computed once).
+        state = self._state_port.Eval(context).tolist()
+        reference = self._reference_port.Eval(context).tolist()
+        key = (state, reference)
+        if key != self._last_key:
+            self._last_u = np.array(control_law_floats(state, reference, self._constants))
+            self._last_key = key
+        output.SetFromVector(self._last_u)

@@ -3,8 +3,8 @@
 The plan lives in the source's *abstract state* as a :class:`Plan` ``(version, trajectory)``.
 It starts as the ``initial_plan`` (normally the nominal straight flight). With
 ``plan_input=True`` the source has an abstract input port ``"plan"`` carrying a
-:class:`Plan`; a per-step unrestricted update copies it into the state whenever its
-``version`` differs from the stored one. A decision system (written elsewhere) declares an
+:class:`Plan`; whenever its ``version`` differs from the stored one it is the current plan
+(evaluated in the output's Calc: no per-step event, see the class). A decision system declares an
 abstract output port whose model value is ``AbstractValue.Make(Plan(...))`` and the UAV diagram
 connects it to the exported ``plan`` port. An unconnected ``plan`` port keeps the stored plan.
 Tests (or scripts) can swap the plan directly with :meth:`PlanTrajectorySource.SetPlan`.
@@ -17,6 +17,7 @@ zero acceleration: after t5 the UAV flies its original line.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,31 +53,79 @@ def validate_trajectory(trajectory: PiecewisePolynomial) -> None:
                          trajectory.EvalDerivative(t, order))
 
 
+class TrajectoryEvaluator:
+    """Cheap evaluation of a ``PiecewisePolynomial``'s p, v, a (Python floats, no Drake calls).
+
+    The coefficients are read once. Each value is summed exactly as Drake's
+    ``Polynomial::EvaluateUnivariate`` does (ascending powers, ``c_i i (i - 1) x**(i - 2)``
+    for the second derivative), so the results equal ``value`` / ``EvalDerivative`` to the
+    last bit (tested) at a fraction of the cost.
+    """
+
+    def __init__(self, trajectory: PiecewisePolynomial) -> None:
+        self.rows = trajectory.rows()
+        self.breaks = list(trajectory.get_segment_times())
+        self.t0, self.t1 = trajectory.start_time(), trajectory.end_time()
+        self.segments = []
+        for seg in range(trajectory.get_number_of_segments()):
+            matrix = trajectory.getPolynomialMatrix(seg)
+            axes = []
+            for ax in range(self.rows):
+                c = matrix[ax, 0].GetCoefficients().tolist()
+                d1 = [(i, ci * i) for i, ci in enumerate(c) if i >= 1]
+                d2 = [(i, ci * i * (i - 1)) for i, ci in enumerate(c) if i >= 2]
+                axes.append((list(enumerate(c)), d1, d2))
+            self.segments.append(axes)
+        self.n_powers = max(len(c0) for axes in self.segments for c0, _, _ in axes)
+
+    def _segment(self, t: float) -> int:
+        return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
+
+    def reference(self, time_s: float, altitude_m: float) -> list:
+        """The 9 floats [p, v, a] at ``time_s`` (see :func:`reference_from_trajectory`)."""
+        t = min(max(time_s, self.t0), self.t1)
+        seg = self._segment(t)
+        x = t - self.breaks[seg]
+        out = [0.0] * REFERENCE_SIZE
+        inside = t == time_s
+        pw = [x**i for i in range(self.n_powers)]
+        for ax, (c0, c1, c2) in enumerate(self.segments[seg]):
+            p = 0.0
+            for i, ci in c0:
+                p += ci * pw[i]
+            v = 0.0
+            for i, ci in c1:
+                v += ci * pw[i - 1]
+            a = 0.0
+            if inside:
+                for i, ci in c2:
+                    a += ci * pw[i - 2]
+            out[ax], out[3 + ax], out[6 + ax] = p + v * (time_s - t), v, a
+        if self.rows == 2:
+            out[2] = altitude_m
+        return out
+
+
 def reference_from_trajectory(
     trajectory: PiecewisePolynomial, time_s: float, altitude_m: float
 ) -> np.ndarray:
     """Return the 9-vector [p, v, a] of ``trajectory`` at ``time_s``, extrapolated straight."""
-    t0, t1 = trajectory.start_time(), trajectory.end_time()
-    t = min(max(time_s, t0), t1)
-    p = trajectory.value(t)[:, 0]
-    v = trajectory.EvalDerivative(t, 1)[:, 0]
-    a = trajectory.EvalDerivative(t, 2)[:, 0] if t == time_s else np.zeros_like(p)
-    p = p + v * (time_s - t)
-    out = np.zeros(REFERENCE_SIZE)
-    n = p.shape[0]
-    out[0:n], out[3:3 + n], out[6:6 + n] = p, v, a
-    if n == 2:
-        out[2] = altitude_m
-    return out
+    return np.array(TrajectoryEvaluator(trajectory).reference(time_s, altitude_m))
 
 
 class PlanTrajectorySource(LeafSystem):
-    """Outputs ``"reference"`` (9: p, v, a) of the plan in its abstract state.
+    """Outputs ``"reference"`` (9: p, v, a) of the current plan.
+
+    The current plan is the ``"plan"`` input when it is connected and its version differs
+    from the stored plan's, else the plan in the abstract state. This is exactly what a
+    per-step update copying a new version into the state would give (the two agree from the
+    step after the swap on, and this version swaps at the very instant the input changes),
+    without a Python callback per step. :meth:`get_plan` returns the current plan.
 
     Args:
         initial_plan: The plan at the start (normally the nominal straight flight).
         altitude_m: z of the reference when the trajectory has 2 rows.
-        plan_input: Declare the abstract ``"plan"`` input port and its per-step update.
+        plan_input: Declare the abstract ``"plan"`` input port.
     """
 
     def __init__(
@@ -88,35 +137,51 @@ class PlanTrajectorySource(LeafSystem):
         self._altitude_m = float(altitude_m)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial_plan))
         self._plan_port = None
+        prerequisites = {self.time_ticket(), self.all_state_ticket()}
         if plan_input:
             self._plan_port = self.DeclareAbstractInputPort(
                 "plan", AbstractValue.Make(initial_plan)
             )
-            self.DeclarePerStepUnrestrictedUpdateEvent(self._update_plan)
+            prerequisites.add(self.input_port_ticket(self._plan_port.get_index()))
         self._reference_port = self.DeclareVectorOutputPort(
             "reference", REFERENCE_SIZE, self._calc_reference,
-            prerequisites_of_calc={self.time_ticket(), self.all_state_ticket()},
+            prerequisites_of_calc=prerequisites,
         )
+        self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
+        self._memo = (None, None, None)
+
+    def _stored_plan(self, context) -> Plan:
+        return context.get_abstract_state(self._plan_index).get_value()
 
     def get_plan(self, context) -> Plan:
-        """The plan stored in ``context``."""
-        return context.get_abstract_state(self._plan_index).get_value()
+        """The current plan in ``context`` (the input's when it carries a new version)."""
+        stored = self._stored_plan(context)
+        if self._plan_port is not None and self._plan_port.HasValue(context):
+            new = self._plan_port.Eval(context)
+            if new.version != stored.version:
+                return new
+        return stored
 
     def SetPlan(self, context, plan: Plan) -> None:
         """Store ``plan`` in ``context`` (for tests and scripts)."""
         validate_trajectory(plan.trajectory)
         context.get_mutable_abstract_state(self._plan_index).set_value(plan)
 
-    def _update_plan(self, context, state) -> None:
-        if not self._plan_port.HasValue(context):
-            return
-        new = self._plan_port.Eval(context)
-        if new.version != self.get_plan(context).version:
-            validate_trajectory(new.trajectory)
-            state.get_mutable_abstract_state(self._plan_index).set_value(new)
+    def _evaluator(self, plan: Plan) -> TrajectoryEvaluator:
+        hit = self._evaluators.get(id(plan))
+        if hit is None or hit[0] is not plan:
+            validate_trajectory(plan.trajectory)
+            if len(self._evaluators) > 16:
+                self._evaluators.clear()
+            hit = (plan, TrajectoryEvaluator(plan.trajectory))
+            self._evaluators[id(plan)] = hit
+        return hit[1]
 
     def _calc_reference(self, context, output) -> None:
-        trajectory = self.get_plan(context).trajectory
-        output.SetFromVector(
-            reference_from_trajectory(trajectory, context.get_time(), self._altitude_m)
-        )
+        plan = self.get_plan(context)
+        t = context.get_time()
+        last_plan, last_t, last_out = self._memo
+        if plan is not last_plan or t != last_t:
+            last_out = np.array(self._evaluator(plan).reference(t, self._altitude_m))
+            self._memo = (plan, t, last_out)
+        output.SetFromVector(last_out)
