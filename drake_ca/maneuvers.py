@@ -125,6 +125,22 @@ class EncounterPlan:
     offset_a: np.ndarray
     offset_b: np.ndarray
     bump: np.ndarray
+    bump_sq: np.ndarray | None = None  # (..., 4, 15): the bump squared, per segment
+
+
+def bump_tables(rho: np.ndarray):
+    """Bump and bump-squared coefficients for ratios ``rho``, computed once per distinct value.
+
+    During a detection-range scan every policy shares the same ranges, so most rows repeat.
+    """
+    flat = np.ravel(rho)
+    uniq, inverse = np.unique(flat, return_inverse=True)
+    bump = bump_from_ratio(uniq)
+    sq = np.zeros(uniq.shape + (4, 15))
+    for i in range(8):
+        sq[..., i : i + 8] += bump[..., i : i + 1] * bump
+    shape = np.shape(rho)
+    return bump[inverse].reshape(shape + (4, 8)), sq[inverse].reshape(shape + (4, 15))
 
 
 def plan_encounter(ctx: DecisionContext, strategy, magnitude) -> EncounterPlan:
@@ -142,8 +158,11 @@ def plan_encounter(ctx: DecisionContext, strategy, magnitude) -> EncounterPlan:
     off_a = maneuver_offset(enc.v_a, strategy, magnitude, tau, role_a)
     off_b = maneuver_offset(enc.v_b, strategy, magnitude, tau, role_b)
     rho = np.where(ctx.active, ctx.breaks_s[..., 1] - ctx.breaks_s[..., 0], 1.0) / np.where(ctx.active, tau, 1.0)
-    bump = np.where(ctx.active[..., None, None], bump_from_ratio(rho), 0.0)
-    return EncounterPlan(ctx, strategy, magnitude, role_a, role_b, off_a, off_b, bump)
+    bump, bump_sq = bump_tables(rho)
+    inactive = ~ctx.active[..., None, None]
+    bump[np.broadcast_to(inactive, bump.shape)] = 0.0
+    bump_sq[np.broadcast_to(inactive, bump_sq.shape)] = 0.0
+    return EncounterPlan(ctx, strategy, magnitude, role_a, role_b, off_a, off_b, bump, bump_sq)
 
 
 def waypoints(plan: EncounterPlan, uav: str) -> np.ndarray:

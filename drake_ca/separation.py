@@ -17,7 +17,8 @@ from math import comb
 
 import numpy as np
 
-from drake_ca.maneuvers import EncounterPlan
+from drake_ca.encounter import Encounter
+from drake_ca.maneuvers import DecisionContext, EncounterPlan
 
 _DEG = 14
 _NSUB = 4
@@ -66,6 +67,19 @@ def _polyval(coefs: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
+def _subset(plan: EncounterPlan, idx: np.ndarray) -> EncounterPlan:
+    """The flat rows ``idx`` of a plan (only the fields the separation needs)."""
+    enc = plan.context.encounter
+    flat = lambda x, k=0: x.reshape((-1,) + x.shape[x.ndim - k :] if k else (-1,))[idx]  # noqa: E731
+    ctx = plan.context
+    sub_enc = Encounter(*(flat(x, 1) for x in (enc.p_a, enc.v_a, enc.p_b, enc.v_b)))
+    sub_ctx = DecisionContext(sub_enc, flat(ctx.breaks_s, 1), flat(ctx.tau_s), flat(ctx.active), None, None)
+    sq = None if plan.bump_sq is None else flat(plan.bump_sq, 2)
+    return EncounterPlan(
+        sub_ctx, None, None, None, None, flat(plan.offset_a, 1), flat(plan.offset_b, 1), flat(plan.bump, 2), sq
+    )
+
+
 def separation_polynomials(plan: EncounterPlan) -> np.ndarray:
     """``|r|^2`` per segment: ``(..., 4, 15)`` ascending powers of normalised time."""
     enc = plan.context.encounter
@@ -83,8 +97,11 @@ def separation_polynomials(plan: EncounterPlan) -> np.ndarray:
     poly[..., 2] += _dot(e, e)
     poly[..., 0:8] += 2.0 * _dot(a, d)[..., None] * b
     poly[..., 1:9] += 2.0 * _dot(e, d)[..., None] * b
-    outer = (b[..., :, None] * b[..., None, :]).reshape(b.shape[:-1] + (64,))
-    poly += _dot(delta, delta)[..., None, None] * (outer @ _CONV)
+    if plan.bump_sq is None:
+        sq = (b[..., :, None] * b[..., None, :]).reshape(b.shape[:-1] + (64,)) @ _CONV
+    else:
+        sq = plan.bump_sq
+    poly += _dot(delta, delta)[..., None, None] * sq
     return poly
 
 
@@ -109,15 +126,22 @@ def _newton_min(fcoef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
 def _segment_min_by_eigen(fcoef: np.ndarray, pcoef: np.ndarray) -> np.ndarray:
     """Min of p over [0, 1] from all real roots of f = p' (companion eigenvalues), batched."""
     n = fcoef.shape[-1] - 1
-    out = np.minimum(_polyval(pcoef, np.zeros(len(pcoef))), _polyval(pcoef, np.ones(len(pcoef))))
-    for i in range(len(fcoef)):
-        roots = np.roots(np.trim_zeros(fcoef[i][::-1], "f")) if np.any(fcoef[i][1:] != 0) else []
-        real = np.real(roots[np.abs(np.imag(roots)) <= 1e-9 * (1 + np.abs(roots))]) if len(roots) else []
-        real = [r for r in real if 0.0 <= r <= 1.0]
-        if real:
-            out[i] = min(out[i], _polyval(pcoef[i][None, :], np.array(real)).min())
-    del n
-    return out
+    rows = len(fcoef)
+    out = np.minimum(pcoef[:, 0], pcoef.sum(axis=-1))
+    lead = fcoef[:, -1]
+    scale = np.max(np.abs(fcoef), axis=-1)
+    # A vanishing leading coefficient sends roots to infinity (outside [0, 1]); keep it finite.
+    tiny = np.abs(lead) <= 1e-14 * np.maximum(scale, 1e-300)
+    lead = np.where(tiny, 1e-14 * np.maximum(scale, 1e-300), lead)
+    comp = np.zeros((rows, n, n))
+    comp[:, 0, :] = -fcoef[:, -2::-1] / lead[:, None]
+    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    roots = np.linalg.eigvals(comp)
+    real = np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(roots))
+    s = np.clip(roots.real, 0.0, 1.0)
+    vals = _polyval(pcoef[:, None, :], s)
+    vals = np.where(real & (roots.real >= 0.0) & (roots.real <= 1.0), vals, np.inf)
+    return np.minimum(out, vals.min(axis=-1))
 
 
 def minimum_separation(plan: EncounterPlan) -> np.ndarray:
@@ -136,30 +160,46 @@ def minimum_separation(plan: EncounterPlan) -> np.ndarray:
     act = np.flatnonzero(np.ravel(ctx.active))
     d2 = d2.ravel().copy()
     if act.size:
-        poly = separation_polynomials(plan).reshape(-1, 4, _DEG + 1)[act]  # (M, 4, 15)
+        poly = separation_polynomials(_subset(plan, act))  # (M, 4, 15)
         d2[act] = np.minimum(d2[act], _active_min(poly))
     return np.sqrt(np.maximum(d2, 0.0)).reshape(np.shape(ctx.active))
 
 
+def _bernstein_full() -> np.ndarray:
+    """(15, 15): monomial -> Bernstein coefficients of a degree-14 polynomial on [0, 1]."""
+    n = _DEG
+    m = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        for j in range(i + 1):
+            m[j, i] = comb(i, j) / comb(n, j)
+    return m
+
+
+_BERN_FULL = _bernstein_full()
+
+
 def _active_min(poly: np.ndarray) -> np.ndarray:
     """Exact min over the 4 segments of each row's ``(4, 15)`` polynomials."""
-    m = poly.shape[0]
     grid = np.linspace(0.0, 1.0, _NSUB + 1)
     vander = grid[None, :] ** np.arange(_DEG + 1)[:, None]  # (15, NSUB+1)
-    best = (poly @ vander).min(axis=(-1, -2))  # values at subinterval ends
-    fcoef = poly[..., 1:] * _DERIV  # (M, 4, 14)
-    bern = (fcoef @ _BERN).reshape(m, 4, _NSUB, _DEG)
-    signs = np.sign(bern)
-    changes = np.sum(signs[..., 1:] * signs[..., :-1] < 0, axis=-1)  # (M, 4, NSUB)
-    unique_min = (changes == 1) & (bern[..., 0] < 0.0)
-    idx = np.nonzero(unique_min)
-    if idx[0].size:
-        lo = grid[idx[2]]
-        s = _newton_min(fcoef[idx[0], idx[1]], lo, lo + 1.0 / _NSUB)
-        vals = _polyval(poly[idx[0], idx[1]], s)
-        np.minimum.at(best, idx[0], vals)
-    hard = np.nonzero(np.any(changes >= 2, axis=-1))
-    if hard[0].size:
-        vals = _segment_min_by_eigen(fcoef[hard], poly[hard])
-        np.minimum.at(best, hard[0], vals)
+    ends = poly @ vander  # (M, 4, NSUB+1): values at subinterval ends
+    best = ends.min(axis=(-1, -2))
+    # A segment whose Bernstein lower bound is above a known value cannot hold the minimum.
+    lower = (poly @ _BERN_FULL).min(axis=-1)
+    rows, segs = np.nonzero(lower < best[:, None])
+    if rows.size == 0:
+        return best
+    sub_poly = poly[rows, segs]  # (Q, 15)
+    fcoef = sub_poly[:, 1:] * _DERIV  # (Q, 14)
+    bern = (fcoef @ _BERN).reshape(-1, _NSUB, _DEG)
+    neg = bern < 0.0
+    changes = np.sum(neg[..., 1:] != neg[..., :-1], axis=-1)  # (Q, NSUB)
+    q, sub = np.nonzero((changes == 1) & neg[..., 0])
+    if q.size:
+        lo = grid[sub]
+        s = _newton_min(fcoef[q], lo, lo + 1.0 / _NSUB)
+        np.minimum.at(best, rows[q], _polyval(sub_poly[q], s))
+    hard = np.nonzero(np.any(changes >= 2, axis=-1))[0]
+    if hard.size:
+        np.minimum.at(best, rows[hard], _segment_min_by_eigen(fcoef[hard], sub_poly[hard]))
     return best
