@@ -72,49 +72,40 @@ STRATEGY_CODES = {"sc": 0, "dc": 1}
 
 ALLOWED_TYPES = (
     "builtins.dict",
-    "builtins.float",
-    "builtins.int",
     "builtins.list",
     "builtins.str",
     "builtins.tuple",
-    "numpy.dtype",
     "numpy.float64",
     "numpy.int64",
     "numpy.ndarray",
-    "numpy.random.mtrand.RandomState",
+    "numpy.random._generator.Generator",
+    "numpy.uint64",
+    "sklearn._loss._loss.CyHalfBinomialLoss",
     "sklearn._loss.link.Interval",
     "sklearn._loss.link.LogitLink",
     "sklearn._loss.loss.HalfBinomialLoss",
     "sklearn.ensemble._bagging.BaggingClassifier",
-    "sklearn.ensemble._gb.GradientBoostingClassifier",
     "sklearn.ensemble._hist_gradient_boosting.binning._BinMapper",
     "sklearn.ensemble._hist_gradient_boosting.gradient_boosting.HistGradientBoostingClassifier",
     "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
     "sklearn.linear_model._logistic.LogisticRegression",
+    "sklearn.metrics._dist_metrics.EuclideanDistance64",
     "sklearn.neighbors._classification.KNeighborsClassifier",
     "sklearn.neighbors._kd_tree.KDTree",
     "sklearn.pipeline.Pipeline",
     "sklearn.preprocessing._data.StandardScaler",
+    "sklearn.preprocessing._label.LabelEncoder",
     "sklearn.svm._classes.SVC",
     "sklearn.tree._classes.DecisionTreeClassifier",
     "sklearn.tree._tree.Tree",
-    "sklearn.dummy.DummyClassifier",
-    "sklearn.ensemble._gb.BinomialDeviance",
 )
-"""Every type a model file may mention (checked against the file's schema before loading)."""
+"""Every type a model file may mention (checked against the file's schema before loading).
+
+The union over all candidate model families of :func:`_candidates` with scikit-learn 1.9 /
+skops 0.16 (pinned; ``tests/test_classifier.py`` checks the committed files against it)."""
 TRUSTED_TYPES = (
-    "builtins.float",
-    "builtins.int",
-    "numpy.dtype",
-    "numpy.float64",
-    "numpy.int64",
-    "numpy.ndarray",
-    "numpy.random.mtrand.RandomState",
-    "sklearn._loss.link.Interval",
-    "sklearn._loss.link.LogitLink",
-    "sklearn._loss.loss.HalfBinomialLoss",
-    "sklearn.ensemble._hist_gradient_boosting.binning._BinMapper",
     "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+    "sklearn.metrics._dist_metrics.EuclideanDistance64",
     "sklearn.neighbors._kd_tree.KDTree",
     "sklearn.tree._tree.Tree",
 )
@@ -576,8 +567,9 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
                   *, speed_m_s: float = 16.67, band_m_s: float = 2.0, seed: int = 0) -> Path:
     """Decision boundary over (magnitude, tau) at ``speed_m_s``: DC, SC role +1, SC role -1.
 
-    Background: the committed model's prediction; dashed line: the paper-feature model's
-    boundary (refitted here); dots: samples with |V1 - speed| <= band (others faint).
+    Background: the committed model's prediction (black line: its boundary); strip below
+    each panel: the paper-feature model's prediction (refitted here, it ignores tau); dots:
+    samples with |V1 - speed| <= band (others faint).
     """
     import matplotlib
 
@@ -586,8 +578,9 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
 
     fm = FlyabilityModel.load(models_dir)
     panels = [("dc", 0), ("sc", 1), ("sc", -1)]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
-    for ax, (strategy, role) in zip(axes, panels, strict=True):
+    fig, grid = plt.subplots(2, 3, figsize=(15, 5.6), constrained_layout=True,
+                             gridspec_kw={"height_ratios": [12, 1]})
+    for ax, strip, (strategy, role) in zip(grid[0], grid[1], panels, strict=True):
         data = read_csv(default_csv_path(strategy, data_dir))
         lo, hi = magnitude_range(strategy)
         mg, lt = np.meshgrid(np.linspace(lo, hi, 241), np.linspace(np.log10(0.05), np.log10(9.9), 241))
@@ -598,15 +591,20 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
                     colors=["#cfe8cf", "#f3c9c9"])
         ax.contour(mg, tau, fm.score(code, speed_m_s, mg, tau, role), levels=[0.0], colors="k",
                    linewidths=1.2)
-        # paper-feature model (no tau): a boundary in magnitude only
+        # paper-feature model (no tau): its prediction depends on the magnitude only
         paper = next(c for c in _candidates(strategy, seed) if c[1] == "paper")[2]
         xp = features("paper", strategy, data["v1_m_s"], data["magnitude"], data["tau_s"], data["role"])
         paper.fit(xp, data["label"])
-        mags = np.linspace(lo, hi, 241)
+        mags = np.linspace(lo, hi, 481)
         pz = paper.predict(np.stack([np.full_like(mags, speed_m_s), mags], axis=-1))
-        changes = mags[1:][np.diff(pz) != 0]
-        for i, m in enumerate(changes):
-            ax.axvline(m, color="b", ls="--", lw=1.2, label="paper-feature model" if i == 0 else None)
+        strip.pcolormesh(np.linspace(lo, hi, 482), [0, 1], pz[None, :].astype(float),
+                         cmap=matplotlib.colors.ListedColormap(["#7fc97f", "#e06666"]),
+                         vmin=0, vmax=1, shading="flat")
+        strip.set_yticks([])
+        strip.set_xlim(lo, hi)
+        strip.set_ylabel("paper\nfeatures", rotation=0, ha="right", va="center", fontsize=8)
+        strip.set_xlabel("phi [deg]" if strategy == "dc" else "dV [m/s]")
+        ax.set_xticklabels([])
         sel = (data["role"] == role) if strategy == "sc" else np.ones(data["role"].size, bool)
         near = sel & (np.abs(data["v1_m_s"] - speed_m_s) <= band_m_s)
         far = sel & ~near
@@ -620,13 +618,12 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
         ax.set_yscale("log")
         ax.set_xlim(lo, hi)
         ax.set_ylim(0.05, 9.9)
-        ax.set_xlabel("phi [deg]" if strategy == "dc" else "dV [m/s]")
         ax.set_ylabel("tau [s]")
         meta = fm.models[strategy].meta
         title = "DC" if strategy == "dc" else f"SC role {role:+d}"
         ax.set_title(f"{title} at V1 = {speed_m_s:g} m/s: {meta['model']} ({meta['features']})\n"
                      f"green = flyable, red = unflyable (prediction); black = boundary", fontsize=9)
-    axes[0].legend(loc="upper right", fontsize=7)
+    grid[0][0].legend(loc="upper right", fontsize=7)
     out = Path(out)
     fig.savefig(out, dpi=110)
     plt.close(fig)
