@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_ca.config import EncounterConfig
-from drake_ca.encounter import check_angle, standard_encounter
+from drake_ca.encounter import Encounter, check_angle, standard_encounter
 from drake_ca.errors import check_range
 from drake_ca.maneuvers import decision_context, plan_encounter
 from drake_ca.policy import DC, SC, BatchPolicy, as_batch_policy, decode_decision
-from drake_ca.separation import minimum_separation
+from drake_ca.separation import minimum_separation, peak_bump_acceleration
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,33 +56,62 @@ class Evaluation:
     plan: object
 
 
-def evaluate_at_range(policy: BatchPolicy, angles_deg, ranges_m, *, config: EncounterConfig, flyability=None) -> Evaluation:
-    """Plan, separation and flyability for P policies at ranges ``(P, A)`` and angles ``(A,)``."""
-    enc = standard_encounter(np.broadcast_to(angles_deg, np.shape(ranges_m)), ranges_m, speed_m_s=config.speed_m_s)
+def standard_builder(angles_deg, ranges_m, *, config: EncounterConfig) -> Encounter:
+    """DESIGN.md's encounter at the given angles and ranges (the default builder)."""
+    return standard_encounter(angles_deg, ranges_m, speed_m_s=config.speed_m_s)
+
+
+def evaluate_at_range(
+    policy: BatchPolicy,
+    angles_deg,
+    ranges_m,
+    *,
+    config: EncounterConfig,
+    flyability=None,
+    mask=None,
+    builder=standard_builder,
+) -> Evaluation:
+    """Plan, separation and flyability for P policies at ranges ``(P, A)`` and angles ``(A,)``.
+
+    The policy sees every pair (its batch is rectangular); planning, separation and
+    flyability are computed only where ``mask`` is True (elsewhere ``g`` is NaN and
+    ``feasible`` False).
+    """
+    shape = np.shape(ranges_m)
+    enc = builder(np.broadcast_to(angles_deg, shape), ranges_m, config=config)
     ctx = decision_context(enc, detection_range_m=ranges_m, config=config)
-    outputs = policy(ctx.inputs)
-    strategy, magnitude = decode_decision(outputs, config)
-    plan = plan_encounter(ctx, strategy, magnitude)
-    d_min = minimum_separation(plan)
+    strategy, magnitude = decode_decision(policy(ctx.inputs), config)
+    idx = np.flatnonzero(np.ones(shape, dtype=bool) if mask is None else mask)
+    sub = ctx.take(idx)
+    plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])
+    d_sub = minimum_separation(plan)
     d_col = config.collision_distance_m
-    feasible = ctx.active & (d_min >= d_col)
-    if flyability is not None and np.any(feasible):
-        idx = np.nonzero(feasible)
-        speed = np.full(idx[0].shape, config.speed_m_s)
-        ok = np.ones(idx[0].shape, dtype=bool)
+    geometric_ok = sub.active & (d_sub >= d_col)
+    ok = geometric_ok.copy()
+    if flyability is not None and np.any(ok):
+        j = np.flatnonzero(ok)
+        speed = np.full(j.shape, config.speed_m_s)
+        fly = np.ones(j.shape, dtype=bool)
         for role in (plan.role_a, plan.role_b):
-            ok &= np.asarray(flyability(strategy[idx], speed, magnitude[idx], ctx.tau_s[idx], role[idx]), dtype=bool)
-        feasible = feasible.copy()
-        feasible[idx] = ok
-    geometric_ok = ctx.active & (d_min >= d_col)
+            fly &= np.asarray(flyability(plan.strategy[j], speed, plan.magnitude[j], sub.tau_s[j], role[j]), dtype=bool)
+        ok[j] = fly
     # Vetoed or no maneuver: as if d_min were 0. Geometrically infeasible: d_min - d_col < 0.
-    g = np.where(feasible, d_min - d_col, np.where(geometric_ok | ~ctx.active, -d_col, d_min - d_col))
-    return Evaluation(g, d_min, feasible, strategy, magnitude, ctx.tau_s, plan)
+    g_sub = np.where(ok, d_sub - d_col, np.where(geometric_ok | ~sub.active, -d_col, d_sub - d_col))
+    full = lambda v, fill: _scatter(shape, idx, v, fill)  # noqa: E731
+    return Evaluation(
+        full(g_sub, np.nan), full(d_sub, np.nan), full(ok, False), strategy, magnitude, ctx.tau_s, plan
+    )
 
 
-def relevant_range_cap(angles_deg, *, config: EncounterConfig) -> np.ndarray:
+def _scatter(shape, idx, values, fill):
+    out = np.full(int(np.prod(shape)), fill, dtype=np.asarray(values).dtype)
+    out[idx] = values
+    return out.reshape(shape)
+
+
+def relevant_range_cap(angles_deg, *, config: EncounterConfig, builder=standard_builder) -> np.ndarray:
     """Largest range that matters: w t_H (the decision waits for the horizon), at most r_max."""
-    enc = standard_encounter(angles_deg, config.r_max_m, speed_m_s=config.speed_m_s)
+    enc = builder(angles_deg, np.full(np.shape(angles_deg), config.r_max_m), config=config)
     closing = np.linalg.norm(enc.v_b - enc.v_a, axis=-1)
     return np.clip(closing * config.horizon_s, config.r_min_m, config.r_max_m)
 
@@ -99,6 +128,7 @@ class DetectionResult:
     strategy: np.ndarray
     magnitude: np.ndarray
     tau_s: np.ndarray
+    peak_accel_m_s2: np.ndarray
 
     def r_min(self) -> np.ndarray:
         """R_min per policy: the worst r* over the angles (paper eq. 4)."""
@@ -109,29 +139,42 @@ def detection_ranges(
     policy,
     angles_deg,
     *,
-    config: EncounterConfig = EncounterConfig(),
-    search: SearchConfig = SearchConfig(),
+    config: EncounterConfig | None = None,
+    search: SearchConfig | None = None,
     flyability=None,
+    builder=standard_builder,
 ) -> DetectionResult:
-    """r*_theta for every policy of a batch at every angle (see the module docstring)."""
+    """r*_theta for every policy of a batch at every angle (see the module docstring).
+
+    Args:
+        policy: a batch policy ``(P, K, 4) -> (P, K, 3)`` or a single-policy callable.
+        angles_deg: approach angles in (0, 180].
+        config: encounter configuration (default ``EncounterConfig()``).
+        search: search settings (default ``SearchConfig()``).
+        flyability: optional predicate (see ``drake_ca.policy``) that vetoes maneuvers.
+        builder: ``(angles, ranges, config=) -> Encounter`` placing the UAVs; the default is
+            DESIGN.md's standard encounter (tests pass swapped or mirrored ones).
+    """
+    config = EncounterConfig() if config is None else config
+    search = SearchConfig() if search is None else search
     policy = as_batch_policy(policy)
     angles = np.atleast_1d(check_angle(angles_deg))
     n_pol, n_ang = policy.n_policies, angles.size
     shape = (n_pol, n_ang)
     lo_r = np.full(shape, config.r_min_m)
-    cap = np.broadcast_to(relevant_range_cap(angles, config=config), shape)
+    cap = np.broadcast_to(relevant_range_cap(angles, config=config, builder=builder), shape)
     frac = np.linspace(0.0, 1.0, search.scan_points)
     grid = lo_r[..., None] * (cap / lo_r)[..., None] ** frac  # (P, A, K)
     found = np.zeros(shape, dtype=bool)
     k_star = np.zeros(shape, dtype=int)
     g_grid = np.empty(shape + (search.scan_points,))
     for k in range(search.scan_points):
-        ev = evaluate_at_range(policy, angles, grid[..., k], config=config, flyability=flyability)
+        ev = evaluate_at_range(policy, angles, grid[..., k], config=config, flyability=flyability, mask=~found, builder=builder)
         g_grid[..., k] = ev.g
         first = ev.feasible & ~found
         k_star = np.where(first, k, k_star)
         found |= ev.feasible
-    iterations = np.full(shape, search.scan_points)
+    iterations = np.where(found, k_star + 1, search.scan_points)
     take = lambda k: np.take_along_axis(grid, k[..., None], -1)[..., 0]  # noqa: E731
     take_g = lambda k: np.take_along_axis(g_grid, k[..., None], -1)[..., 0]  # noqa: E731
     hi, g_hi = take(k_star), take_g(k_star)
@@ -148,7 +191,7 @@ def detection_ranges(
         bad = ~np.isfinite(x) | (x <= lo) | (x >= hi) | stalled
         x = np.where(bad, 0.5 * (lo + hi), x)
         x = np.where(active, x, hi)
-        ev = evaluate_at_range(policy, angles, x, config=config, flyability=flyability)
+        ev = evaluate_at_range(policy, angles, x, config=config, flyability=flyability, mask=active, builder=builder)
         iterations += active
         ok = ev.feasible & active
         fail = ~ev.feasible & active
@@ -161,9 +204,14 @@ def detection_ranges(
         width0 = np.where((it % 4 == 3) & active, hi - lo, width0)
         active &= hi - lo > search.tol_m
     r_star = np.where(found, hi, config.penalty_range_m)
-    final = evaluate_at_range(policy, angles, np.where(found, hi, cap), config=config, flyability=flyability)
+    final = evaluate_at_range(
+        policy, angles, np.where(found, hi, cap), config=config, flyability=flyability, builder=builder
+    )
+    plan = final.plan
+    offset = np.maximum(np.linalg.norm(plan.offset_a, axis=-1), np.linalg.norm(plan.offset_b, axis=-1))
+    peak = (offset * peak_bump_acceleration(plan.bump, plan.context.breaks_s)).reshape(shape)
     return DetectionResult(
-        angles, r_star, iterations, final.d_min_m, found, final.strategy, final.magnitude, final.tau_s
+        angles, r_star, iterations, final.d_min_m, found, final.strategy, final.magnitude, final.tau_s, peak
     )
 
 

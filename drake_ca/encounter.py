@@ -36,6 +36,10 @@ class Encounter:
         """The same encounter with the UAV labels exchanged."""
         return Encounter(self.p_b, self.v_b, self.p_a, self.v_a)
 
+    def take(self, idx: np.ndarray) -> Encounter:
+        """The flat rows ``idx`` of a batch, as a 1-D batch."""
+        return Encounter(*(x.reshape(-1, 2)[idx] for x in (self.p_a, self.v_a, self.p_b, self.v_b)))
+
     def at(self, t) -> Encounter:
         """Straight-flight states at time ``t`` (broadcast over the batch)."""
         t = np.asarray(t, dtype=float)[..., None]

@@ -79,6 +79,18 @@ class DecisionContext:
     inputs: np.ndarray  # (..., 4)
     a_is_reference: np.ndarray
 
+    def take(self, idx: np.ndarray) -> DecisionContext:
+        """The flat rows ``idx`` of a batch, as a 1-D batch."""
+        flat = lambda x, k: x.reshape((-1,) + x.shape[x.ndim - k :])[idx]  # noqa: E731
+        return DecisionContext(
+            self.encounter.take(idx),
+            flat(self.breaks_s, 1),
+            flat(self.tau_s, 0),
+            flat(self.active, 0),
+            flat(self.inputs, 1),
+            flat(self.a_is_reference, 0),
+        )
+
 
 def decision_context(enc: Encounter, *, detection_range_m, config: EncounterConfig) -> DecisionContext:
     """Decision time, DESIGN.md timing t1..t5, and the canonical inputs at t1."""

@@ -127,13 +127,18 @@ def min_snap_coefficients(breaks, waypoints, start_velocity, end_velocity) -> np
         ``(..., 4, 8, d)`` coefficients in normalised time per segment.
     """
     h = _segment_durations(breaks)
-    wp = np.asarray(waypoints, dtype=float)
+    t = np.asarray(breaks, dtype=float)
+    v0 = np.asarray(start_velocity, dtype=float)
+    # Solve for the residual from the straight line through the start state: the line has no
+    # snap, so it is part of the optimum exactly, and the residual is far smaller than the
+    # absolute positions (hundreds of metres), which keeps 1e-9 m accuracy.
+    line = np.asarray(waypoints, dtype=float)[..., :1, :] + v0[..., None, :] * (t - t[..., :1])[..., :, None]
+    wp = np.asarray(waypoints, dtype=float) - line
     batch = h.shape[:-1]
     dim = wp.shape[-1]
     data = np.zeros(batch + (N_SEG + 1, 4, dim))
     data[..., :, 0, :] = wp
-    data[..., 0, 1, :] = np.asarray(start_velocity, dtype=float)
-    data[..., -1, 1, :] = np.asarray(end_velocity, dtype=float)
+    data[..., -1, 1, :] = np.asarray(end_velocity, dtype=float) - v0
     data = data.reshape(batch + ((N_SEG + 1) * 4, dim))
     hess = _snap_hessian(h)
     diag = np.diagonal(hess, axis1=-2, axis2=-1)
@@ -143,7 +148,10 @@ def min_snap_coefficients(breaks, waypoints, start_velocity, end_velocity) -> np
     rhs = -hess_y[..., _FREE[:, None], _KNOWN[None, :]] @ y_known
     y_free = np.linalg.solve(hess_y[..., _FREE[:, None], _FREE[None, :]], rhs)
     data[..., _FREE, :] = y_free / scale[..., _FREE, None]
-    return _coefficients_from_knots(h, data.reshape(batch + (N_SEG + 1, 4, dim)))
+    coeffs = _coefficients_from_knots(h, data.reshape(batch + (N_SEG + 1, 4, dim)))
+    coeffs[..., 0, :] += line[..., :-1, :]
+    coeffs[..., 1, :] += v0[..., None, :] * h[..., :, None]
+    return coeffs
 
 
 def _coefficients_from_knots(h: np.ndarray, data: np.ndarray) -> np.ndarray:

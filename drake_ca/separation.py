@@ -17,8 +17,7 @@ from math import comb
 
 import numpy as np
 
-from drake_ca.encounter import Encounter
-from drake_ca.maneuvers import DecisionContext, EncounterPlan
+from drake_ca.maneuvers import EncounterPlan
 
 _DEG = 14
 _NSUB = 4
@@ -69,14 +68,11 @@ def _polyval(coefs: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def _subset(plan: EncounterPlan, idx: np.ndarray) -> EncounterPlan:
     """The flat rows ``idx`` of a plan (only the fields the separation needs)."""
-    enc = plan.context.encounter
-    flat = lambda x, k=0: x.reshape((-1,) + x.shape[x.ndim - k :] if k else (-1,))[idx]  # noqa: E731
-    ctx = plan.context
-    sub_enc = Encounter(*(flat(x, 1) for x in (enc.p_a, enc.v_a, enc.p_b, enc.v_b)))
-    sub_ctx = DecisionContext(sub_enc, flat(ctx.breaks_s, 1), flat(ctx.tau_s), flat(ctx.active), None, None)
+    flat = lambda x, k: x.reshape((-1,) + x.shape[x.ndim - k :])[idx]  # noqa: E731
     sq = None if plan.bump_sq is None else flat(plan.bump_sq, 2)
     return EncounterPlan(
-        sub_ctx, None, None, None, None, flat(plan.offset_a, 1), flat(plan.offset_b, 1), flat(plan.bump, 2), sq
+        plan.context.take(idx), None, None, None, None,
+        flat(plan.offset_a, 1), flat(plan.offset_b, 1), flat(plan.bump, 2), sq,
     )
 
 
@@ -123,25 +119,50 @@ def _newton_min(fcoef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
     return x
 
 
-def _segment_min_by_eigen(fcoef: np.ndarray, pcoef: np.ndarray) -> np.ndarray:
-    """Min of p over [0, 1] from all real roots of f = p' (companion eigenvalues), batched."""
+def unit_interval_roots(fcoef: np.ndarray):
+    """Real roots in [0, 1] of polynomials ``(Q, n + 1)`` (ascending), by companion eigenvalues.
+
+    Returns:
+        ``(roots, valid)``: ``(Q, n)`` real parts clipped to [0, 1], and which of them are real
+        roots inside the interval.
+    """
     n = fcoef.shape[-1] - 1
-    rows = len(fcoef)
-    out = np.minimum(pcoef[:, 0], pcoef.sum(axis=-1))
     lead = fcoef[:, -1]
-    scale = np.max(np.abs(fcoef), axis=-1)
+    scale = np.maximum(np.max(np.abs(fcoef), axis=-1), 1e-300)
     # A vanishing leading coefficient sends roots to infinity (outside [0, 1]); keep it finite.
-    tiny = np.abs(lead) <= 1e-14 * np.maximum(scale, 1e-300)
-    lead = np.where(tiny, 1e-14 * np.maximum(scale, 1e-300), lead)
-    comp = np.zeros((rows, n, n))
+    lead = np.where(np.abs(lead) <= 1e-14 * scale, 1e-14 * scale, lead)
+    comp = np.zeros((len(fcoef), n, n))
     comp[:, 0, :] = -fcoef[:, -2::-1] / lead[:, None]
     comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
     roots = np.linalg.eigvals(comp)
     real = np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(roots))
-    s = np.clip(roots.real, 0.0, 1.0)
-    vals = _polyval(pcoef[:, None, :], s)
-    vals = np.where(real & (roots.real >= 0.0) & (roots.real <= 1.0), vals, np.inf)
-    return np.minimum(out, vals.min(axis=-1))
+    valid = real & (roots.real >= 0.0) & (roots.real <= 1.0)
+    return np.clip(roots.real, 0.0, 1.0), valid
+
+
+def _segment_min_by_eigen(fcoef: np.ndarray, pcoef: np.ndarray) -> np.ndarray:
+    """Min of p over [0, 1] from all real roots of f = p' (companion eigenvalues), batched."""
+    roots, valid = unit_interval_roots(fcoef)
+    vals = np.where(valid, _polyval(pcoef[:, None, :], roots), np.inf)
+    return np.minimum(np.minimum(pcoef[:, 0], pcoef.sum(axis=-1)), vals.min(axis=-1))
+
+
+def peak_bump_acceleration(bump: np.ndarray, breaks: np.ndarray) -> np.ndarray:
+    """Exact max over t of |b''(t)| (1/s^2) for bumps ``(N, 4, 8)`` with breaks ``(N, 5)``.
+
+    Candidates are the segment ends and the real roots of b''' (degree 4) per segment. The
+    peak planned acceleration of a UAV is the norm of its offset times this (its original
+    straight line has no acceleration).
+    """
+    h = np.diff(breaks, axis=-1)  # (N, 4)
+    k = np.arange(8)
+    acc = bump[..., 2:] * (k[2:] * (k[2:] - 1))  # (N, 4, 6): b'' in s
+    jerk = acc[..., 1:] * np.arange(1, 6)  # (N, 4, 5)
+    roots, valid = unit_interval_roots(jerk.reshape(-1, 5))
+    vals = np.abs(_polyval(acc.reshape(-1, 1, 6), roots))
+    vals = np.where(valid, vals, 0.0).max(axis=-1).reshape(h.shape)
+    ends = np.maximum(np.abs(acc[..., 0]), np.abs(acc.sum(axis=-1)))
+    return (np.maximum(vals, ends) / h**2).max(axis=-1)
 
 
 def minimum_separation(plan: EncounterPlan) -> np.ndarray:

@@ -1,0 +1,10 @@
+"""Subcommands that live beside the modules they drive, registered with ``drake-ca``.
+
+Each registrar takes argparse's subparsers object and adds its subcommands with handlers.
+"""
+
+from __future__ import annotations
+
+from drake_ca.demo import add_demo_subcommands
+
+REGISTRARS = [add_demo_subcommands]
