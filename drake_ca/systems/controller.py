@@ -100,6 +100,7 @@ class ControlLawConstants:
     inertia_rows_t: tuple = field(init=False, repr=False)
     mixer_rp_t: tuple = field(init=False, repr=False)
     mixer_yaw_t: tuple = field(init=False, repr=False)
+    fast_t: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         # Python-float copies for the hot path (control_law_floats).
@@ -115,6 +116,11 @@ class ControlLawConstants:
         put("inertia_rows_t", tuple(tuple(row) for row in inertia.tolist()))
         put("mixer_rp_t", tuple(tuple(row) for row in inv[:, 1:3].tolist()))
         put("mixer_yaw_t", tuple(inv[:, 3].tolist()))
+        put("fast_t", (
+            self.kp_position, self.kd_position, self.mass_kg, self.gravity_m_s2,
+            self.min_force_z_n, self.max_force_n, self.max_force_n**2, self.tan_max_tilt,
+            self.yaw_reference_rad, *self.attitude_ratio_t, *self.kd_attitude_t,
+            self.max_rate, self.inertia_is_diagonal, *self.inertia_diagonal_t))
 
     @classmethod
     def create(
@@ -224,49 +230,56 @@ def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
     """:func:`pd_control_law` on lists of floats (12 and 9); returns 4 floats.
 
     Same operations in the same order as the numpy formulation (steps 1-5 of the module
-    docstring), so the result is the same to the last bit for a diagonal inertia.
+    docstring), so the result is the same to the last bit for a diagonal inertia (tested
+    against it). Written out in scalars: it runs for every UAV at every integrator stage.
+    ``max(a, b)`` is spelled ``b if b > a else a`` (the same value, also for signed zeros).
     """
-    if not math.isfinite(math.fsum(s) + math.fsum(r)):
+    if not math.isfinite(sum(s) + sum(r)):
         if not (all(map(math.isfinite, s)) and all(map(math.isfinite, r))):
             _raise_not_finite(s, r)
-    kp, kd, m = c.kp_position, c.kd_position, c.mass_kg
+    (kp, kd, m, g, fz_lo, f_hi, f_hi2, tan_tilt, yaw_ref, q0, q1, q2, kd0, kd1, kd2, rmax,
+     diagonal, ia, ib, ic) = c.fast_t
+    s0, s1, s2, roll, pitch, yaw, s6, s7, s8, rd, pd, yd = s
     # 1. commanded acceleration and desired force
-    fx = m * ((r[6] + kp * (r[0] - s[0])) + kd * (r[3] - s[6]))
-    fy = m * ((r[7] + kp * (r[1] - s[1])) + kd * (r[4] - s[7]))
-    fz = m * (((r[8] + kp * (r[2] - s[2])) + kd * (r[5] - s[8])) + c.gravity_m_s2)
+    fx = m * ((r[6] + kp * (r[0] - s0)) + kd * (r[3] - s6))
+    fy = m * ((r[7] + kp * (r[1] - s1)) + kd * (r[4] - s7))
+    fz = m * (((r[8] + kp * (r[2] - s2)) + kd * (r[5] - s8)) + g)
     # 2. clamp (vertical first, then horizontal by tilt and total thrust)
-    fz = min(max(fz, c.min_force_z_n), c.max_force_n)
+    fz = fz_lo if fz_lo > fz else fz
+    fz = f_hi if f_hi < fz else fz
     fh = math.hypot(fx, fy)
-    fh_max = min(fz * c.tan_max_tilt, math.sqrt(max(c.max_force_n**2 - fz**2, 0.0)))
+    rest = f_hi2 - fz**2
+    rest = math.sqrt(0.0 if 0.0 > rest else rest)
+    fh_max = fz * tan_tilt
+    fh_max = rest if rest < fh_max else fh_max
     if fh > fh_max:
-        scale = fh_max / fh
-        fx, fy = fx * scale, fy * scale
+        k = fh_max / fh
+        fx, fy = fx * k, fy * k
     # 3. desired attitude at the current yaw
-    roll, pitch, yaw = s[3], s[4], s[5]
     cy, sy = math.cos(yaw), math.sin(yaw)
     bx = cy * fx + sy * fy
     by = -sy * fx + cy * fy
-    des = (math.atan2(-by, math.hypot(bx, fz)), math.atan2(bx, fz), c.yaw_reference_rad)
+    pi, two_pi = math.pi, 2.0 * math.pi
     # 4. rate-limited attitude PD, exact conversion to body moments
-    two_pi, pi = 2.0 * math.pi, math.pi
-    kda, ratio, rmax = c.kd_attitude_t, c.attitude_ratio_t, c.max_rate
-    rates = (s[9], s[10], s[11])
-    rpy = (roll, pitch, yaw)
-    ddot = []
-    for i in range(3):
-        e = ((des[i] - rpy[i]) + pi) % two_pi - pi
-        rate = min(max(ratio[i] * e, -rmax), rmax)
-        ddot.append(kda[i] * (rate - rates[i]))
+    e = ((math.atan2(-by, math.hypot(bx, fz)) - roll) + pi) % two_pi - pi
+    e = q0 * e
+    e = -rmax if -rmax > e else e
+    rdd = kd0 * ((rmax if rmax < e else e) - rd)
+    e = ((math.atan2(bx, fz) - pitch) + pi) % two_pi - pi
+    e = q1 * e
+    e = -rmax if -rmax > e else e
+    pdd = kd1 * ((rmax if rmax < e else e) - pd)
+    e = ((yaw_ref - yaw) + pi) % two_pi - pi
+    e = q2 * e
+    e = -rmax if -rmax > e else e
+    ydd = kd2 * ((rmax if rmax < e else e) - yd)
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
-    rd, pd, yd = rates
-    rdd, pdd, ydd = ddot
     w0, w1, w2 = rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd
     d0 = rdd - sp * ydd - cp * pd * yd
     d1 = cr * pdd + sr * cp * ydd - sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd
     d2 = -sr * pdd + cr * cp * ydd - cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd
-    ia, ib, ic = c.inertia_diagonal_t
-    if c.inertia_is_diagonal:
+    if diagonal:
         iw0, iw1, iw2 = ia * w0, ib * w1, ic * w2
         mx0, mx1, mx2 = ia * d0, ib * d1, ic * d2
     else:
@@ -279,34 +292,35 @@ def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
     mx1 += w2 * iw0 - w0 * iw2
     mx2 += w0 * iw1 - w1 * iw0
     # collective thrust along the current body z axis
-    sy_, cy_ = sy, cy
-    zx = cy_ * sp * cr + sy_ * sr
-    zy = sy_ * sp * cr - cy_ * sr
-    zz = cp * cr
-    thrust = fx * zx + fy * zy + fz * zz
-    thrust = min(max(thrust, 0.0), c.max_force_n)
+    thrust = fx * (cy * sp * cr + sy * sr) + fy * (sy * sp * cr - cy * sr) + fz * (cp * cr)
+    thrust = 0.0 if 0.0 > thrust else thrust
+    thrust = f_hi if f_hi < thrust else thrust
     return _mix_floats(thrust, mx0, mx1, mx2, c)
 
 
 def _mix_floats(thrust_n: float, mx: float, my: float, mz: float, c) -> tuple:
+    """:func:`mix` on floats (same operations and order)."""
     umax = c.max_rotor_n
-    rp = [a * mx + b * my for a, b in c.mixer_rp_t]
-    lo, hi = min(rp), max(rp)
-    span = hi - lo
-    if span > umax:
-        k = umax / span
-        rp = [x * k for x in rp]
-        lo, hi = min(rp), max(rp)
-    base = min(max(0.25 * thrust_n, -lo), umax - hi)
-    u = [base + x for x in rp]
-    yaw = [y * mz for y in c.mixer_yaw_t]
+    (a0, b0), (a1, b1), (a2, b2), (a3, b3) = c.mixer_rp_t
+    r0, r1, r2, r3 = a0 * mx + b0 * my, a1 * mx + b1 * my, a2 * mx + b2 * my, a3 * mx + b3 * my
+    lo, hi = min(r0, r1, r2, r3), max(r0, r1, r2, r3)
+    if hi - lo > umax:
+        k = umax / (hi - lo)
+        r0, r1, r2, r3 = r0 * k, r1 * k, r2 * k, r3 * k
+        lo, hi = min(r0, r1, r2, r3), max(r0, r1, r2, r3)
+    base = 0.25 * thrust_n
+    base = -lo if -lo > base else base
+    base = umax - hi if umax - hi < base else base
+    u = (base + r0, base + r1, base + r2, base + r3)
+    y0, y1, y2, y3 = c.mixer_yaw_t
+    yaw = (y0 * mz, y1 * mz, y2 * mz, y3 * mz)
     scale = 1.0
     for ui, yi in zip(u, yaw, strict=True):
         if ui + scale * yi > umax:
             scale = (umax - ui) / yi
         elif ui + scale * yi < 0.0:
             scale = -ui / yi
-    scale = max(scale, 0.0)
+    scale = 0.0 if 0.0 > scale else scale
     return (u[0] + scale * yaw[0], u[1] + scale * yaw[1], u[2] + scale * yaw[2],
             u[3] + scale * yaw[3])
 

@@ -36,6 +36,14 @@ class Plan:
     version: int
     trajectory: PiecewisePolynomial
 
+    def __copy__(self) -> Plan:
+        return self
+
+    def __deepcopy__(self, memo) -> Plan:
+        # Plans are immutable by convention: Drake clones abstract state values with
+        # deepcopy at every state copy, and sharing keeps the evaluator cache valid.
+        return self
+
 
 def validate_trajectory(trajectory: PiecewisePolynomial) -> None:
     """Raise ValueError unless the trajectory has 2 or 3 rows, 1 column, finite values."""
