@@ -1,0 +1,81 @@
+"""Self-contained meshcat replays of an encounter (one HTML file that opens offline).
+
+Flow (DRAKE-NOTES): a headless ``Meshcat()`` and a ``MeshcatVisualizer`` record the run
+(``StartRecording(set_transforms_while_recording=False)``); afterwards :func:`finish_replay`
+draws the planned trajectories (thin lines), the flown trails (thick lines, key-framed so they
+appear as the replay passes), and the d_col circle around UAV A at the closest approach (red
+when they collided, green otherwise), publishes the recording and writes
+``meshcat.StaticHtml()`` to a temporary file that is then renamed into place. The page inlines
+the viewer and embeds the data as ``data:`` URLs: no external script or stylesheet.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Rgba
+
+COLORS = {"a": Rgba(0.1, 0.3, 0.9, 1.0), "b": Rgba(0.9, 0.15, 0.1, 1.0)}
+EXTERNAL_URL = re.compile(r"<(?:script|link)[^>]+(?:src|href)\s*=\s*[\"']?(?:https?:)?//", re.I)
+
+
+def _plan_points(trajectory, altitude_m: float, t0: float, t1: float) -> np.ndarray:
+    times = np.linspace(t0, t1, 400)
+    pts = np.array([trajectory.value(min(max(t, trajectory.start_time()), trajectory.end_time()))
+                    [:, 0] for t in times]).T
+    if pts.shape[0] == 2:
+        pts = np.vstack([pts, np.full(pts.shape[1], altitude_m)])
+    return pts
+
+
+def draw_overlays(meshcat, handles, result) -> None:
+    """Planned paths, flown trails and the d_col circle (see the module docstring)."""
+    recording = handles.visualizer.get_mutable_recording()
+    t = result.times_s
+    for key in ("a", "b"):
+        plan = result.plans[key]
+        meshcat.SetLine(f"/plans/{key}", _plan_points(plan, handles.altitude_m,
+                                                     plan.start_time(), plan.end_time()),
+                        2.0, COLORS[key])
+        pos = result.states[key][:, 0:3].T
+        n_keys = min(len(t), 60)
+        for j, i in enumerate(np.linspace(1, len(t) - 1, n_keys).astype(int)):
+            path = f"/trails/{key}/{j:03d}"
+            meshcat.SetLine(path, pos[:, max(0, i - len(t) // n_keys - 1):i + 1], 6.0, COLORS[key])
+            for frame, visible in ((0, False), (int(t[i] * 30), True)):
+                recording.SetProperty(frame, path, "visible", visible)
+    i = int(np.argmin(np.abs(t - result.t_closest_s)))
+    centre = result.states["a"][i, 0:3]
+    ang = np.linspace(0.0, 2.0 * math.pi, 73)
+    circle = centre[:, None] + result.collision_distance_m * np.vstack(
+        [np.cos(ang), np.sin(ang), np.zeros_like(ang)])
+    color = Rgba(0.9, 0.0, 0.0, 1.0) if result.collided else Rgba(0.0, 0.7, 0.2, 1.0)
+    meshcat.SetLine("/closest_approach/d_col", circle, 4.0, color)
+
+
+def write_static_html(meshcat, path) -> Path:
+    """Write ``meshcat.StaticHtml()`` to ``path`` atomically; refuse external URLs."""
+    html = meshcat.StaticHtml()
+    if EXTERNAL_URL.search(html):
+        raise ValueError("the meshcat page references an external script or stylesheet")
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
+                               prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(html)
+    os.replace(tmp, path)
+    return path
+
+
+def finish_replay(meshcat, handles, result, path) -> Path:
+    """Draw the overlays, publish the recording and write the HTML file."""
+    draw_overlays(meshcat, handles, result)
+    handles.visualizer.PublishRecording()
+    x = result.states["a"][0, 0:3]
+    meshcat.SetCameraPose([x[0] - 20.0, x[1] - 60.0, 60.0], [0.0, 0.0, handles.altitude_m])
+    return write_static_html(meshcat, path)
