@@ -6,5 +6,6 @@ Each registrar takes argparse's subparsers object and adds its subcommands with 
 from __future__ import annotations
 
 from drake_ca.demo import add_demo_subcommands
+from drake_ca.training import add_train_subcommands
 
-REGISTRARS = [add_demo_subcommands]
+REGISTRARS = [add_demo_subcommands, add_train_subcommands]
