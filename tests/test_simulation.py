@@ -1,0 +1,150 @@
+"""Encounter runner: collisions, tracking, agreement with the geometric model, replay, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from drake_ca.config import EncounterConfig
+from drake_ca.diagrams import main as cli_main
+from drake_ca.diagrams import write_diagrams
+from drake_ca.network import random_initial_genome, save_network
+from drake_ca.policy import DC, SC, FixedManeuver
+from drake_ca.simulation import _hermite_min_separation, simulate
+
+CONFIG = EncounterConfig()
+
+
+def _geo(angle, r, strategy, magnitude):
+    from drake_ca.encounter import standard_encounter
+    from drake_ca.maneuvers import decision_context, plan_encounter
+    from drake_ca.separation import minimum_separation
+
+    enc = standard_encounter(angle, r, speed_m_s=CONFIG.speed_m_s)
+    ctx = decision_context(enc, detection_range_m=r, config=CONFIG)
+    return float(minimum_separation(plan_encounter(ctx, strategy, magnitude)))
+
+
+def test_far_too_small_detection_range_collides():
+    r = simulate(angle_deg=90.0, range_m=2.0, policy=FixedManeuver(DC, 30.0))
+    assert r.collided and r.min_separation_m < 0.1
+    assert r.t_closest_s == pytest.approx(1.0 + 2.0 / (2 * math.sin(math.pi / 4)) / 16.67,
+                                          abs=1e-3)
+
+
+def test_dc_30_flyable_maneuver_tracked_within_10_cm():
+    # 90 deg, r = 60 m: t3 = 42.4 m / V = 2.55 s, tau = 2.45 s.
+    r = simulate(angle_deg=90.0, range_m=60.0, policy=FixedManeuver(DC, 30.0))
+    tau = r.decisions["a"]["breaks_s"][2] - r.decisions["a"]["breaks_s"][1]
+    assert tau >= 2.0
+    assert max(r.max_tracking_error_m.values()) < 0.1
+    assert not r.collided
+
+
+@pytest.mark.parametrize("angle,strategy,magnitude", [
+    (90.0, DC, 30.0), (45.0, SC, 5.0), (180.0, DC, 20.0)])
+def test_agrees_with_geometric_model(angle, strategy, magnitude):
+    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude))
+    assert max(r.max_tracking_error_m.values()) < 0.355  # flyable
+    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=0.2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 135.0, 180.0])
+@pytest.mark.parametrize("strategy,magnitude", [(DC, 30.0), (SC, 5.0)])
+def test_agrees_with_geometric_model_table(angle, strategy, magnitude):
+    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude))
+    assert max(r.max_tracking_error_m.values()) < 0.355
+    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=0.2)
+
+
+def test_hermite_minimum_is_exact_for_straight_lines():
+    t = np.linspace(0.0, 2.0, 5)  # samples 0.5 s apart, true minimum at t = 1.23 s
+    pa = np.stack([10.0 * (t - 1.23), np.zeros_like(t), np.zeros_like(t)], axis=1)
+    pb = np.stack([np.zeros_like(t), 10.0 * (t - 1.23), np.full_like(t, 0.3)], axis=1)
+    va = np.tile([10.0, 0.0, 0.0], (5, 1))
+    vb = np.tile([0.0, 10.0, 0.0], (5, 1))
+    d, tc = _hermite_min_separation(t, pa, va, pb, vb)
+    assert d == pytest.approx(0.3, abs=1e-9) and tc == pytest.approx(1.23, abs=1e-9)
+
+
+def test_replay_html_is_self_contained(tmp_path):
+    path = tmp_path / "replay.html"
+    simulate(angle_deg=90.0, range_m=30.0, policy=FixedManeuver(DC, 20.0), html=path)
+    html = path.read_text(encoding="utf-8")
+    assert len(html) > 1_000_000
+    assert "data:" in html or "base64" in html
+    assert not re.search(r"<script[^>]+src\s*=\s*[\"']?(https?:)?//", html, re.I)
+    assert not re.search(r"<link[^>]+href\s*=\s*[\"']?(https?:)?//", html, re.I)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_log_csv_columns(tmp_path):
+    path = tmp_path / "log.csv"
+    r = simulate(angle_deg=60.0, range_m=30.0, policy=FixedManeuver(SC, 2.0), t_end_s=2.0,
+                 log_csv=path)
+    rows = list(csv.reader(path.open()))
+    assert rows[0] == ["t"] + [f"{k}_{q}" for k in "ab" for q in ("x", "y", "z", "vx", "vy", "vz")]
+    assert len(rows) - 1 == len(r.times_s)
+    assert float(rows[-1][0]) == pytest.approx(2.0)
+
+
+def test_cli_json_prints_one_object(capsys, tmp_path):
+    net = tmp_path / "net.json"
+    save_network(net, random_initial_genome(1))
+    for args in (["--strategy", "dc", "--magnitude", "15"], ["--policy", str(net)]):
+        assert cli_main(["simulate", "--angle", "90", "--range", "40", "--t-end", "3",
+                         "--json", *args]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert {"min_separation_m", "collided", "t_closest_s", "max_tracking_error_m",
+                "decisions", "sim_time_s", "wall_time_s"} <= set(doc)
+        assert set(doc["max_tracking_error_m"]) == {"a", "b"}
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(angle_deg=float("nan")), "angle_deg"),
+    (dict(angle_deg=0.0), "angle_deg"),
+    (dict(angle_deg=190.0), "angle_deg"),
+    (dict(range_m=0.0), "range_m"),
+    (dict(range_m=-3.0), "range_m"),
+    (dict(range_m=float("nan")), "range_m"),
+    (dict(policy="/nonexistent/net.json"), "does not exist"),
+    (dict(policy=42), "policy"),
+    (dict(t_end_s=-1.0), "t_end_s"),
+])
+def test_bad_inputs_raise_value_error(kwargs, match):
+    args = dict(angle_deg=90.0, range_m=30.0, policy=FixedManeuver(DC, 10.0))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        simulate(**args)
+
+
+def test_malformed_policy_file(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ValueError, match="bad.json"):
+        simulate(angle_deg=90.0, range_m=30.0, policy=bad)
+    bad.write_text(json.dumps({"schema": "something else"}))
+    with pytest.raises(ValueError, match="schema"):
+        simulate(angle_deg=90.0, range_m=30.0, policy=str(bad))
+
+
+def test_cli_rejects_bad_policy_arguments():
+    with pytest.raises(ValueError, match="policy is required"):
+        cli_main(["simulate", "--angle", "90", "--range", "30"])
+    with pytest.raises(ValueError, match="magnitude"):
+        cli_main(["simulate", "--angle", "90", "--range", "30", "--strategy", "dc",
+                  "--magnitude", "45"])
+
+
+def test_write_diagrams(tmp_path):
+    paths = write_diagrams(tmp_path)
+    names = {p.name for p in paths}
+    assert {"uav.dot", "encounter.dot"} <= names
+    text = (tmp_path / "encounter.dot").read_text()
+    assert "uav_a_decision" in text and "uav_b_decision" in text
