@@ -85,7 +85,7 @@ class DecisionSystem(LeafSystem):
 
     def __init__(self, *, nominal_plan: Plan, detection_range_m: float, policy,
                  config: EncounterConfig, observation: ObservationModel | None = None,
-                 period_s: float = 0.01) -> None:
+                 period_s: float = 0.01, trigger: str = "auto") -> None:
         super().__init__()
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
         check_range("period_s", period_s, 0.0, 0.01)
@@ -106,7 +106,9 @@ class DecisionSystem(LeafSystem):
             prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
         self._witness = None
-        if self._obs.perfect:
+        if trigger not in ("auto", "witness", "periodic"):
+            raise ValueError(f"trigger={trigger!r}; use 'auto', 'witness' or 'periodic'")
+        if trigger == "witness" or (trigger == "auto" and self._obs.perfect):
             self._witness = self.MakeWitnessFunction(
                 "detection", WitnessFunctionDirection.kPositiveThenNonPositive, self._margin,
                 UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))

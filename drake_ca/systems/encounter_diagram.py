@@ -75,7 +75,7 @@ def MakeEncounterDiagram(
     meshcat=None, log_period_s: float = DEFAULT_LOG_PERIOD_S,
     detection_range_m: float | None = None, observation: ObservationModel | None = None,
     lead_time_s: float = DEFAULT_LEAD_TIME_S, altitude_m: float = DEFAULT_ALTITUDE_M,
-    decision_period_s: float = 0.01, swap: bool = False,
+    decision_period_s: float = 0.01, decision_trigger: str = "auto", swap: bool = False,
 ) -> tuple[Diagram, EncounterHandles]:
     """Build the two-UAV encounter (see the module docstring).
 
@@ -111,7 +111,7 @@ def MakeEncounterDiagram(
         uav[key] = handles
         decision[key] = builder.AddNamedSystem(f"uav_{key}_decision", DecisionSystem(
             nominal_plan=plans[key], detection_range_m=r_det, policy=policy, config=config,
-            observation=observation, period_s=decision_period_s))
+            observation=observation, period_s=decision_period_s, trigger=decision_trigger))
         if scene_graph is not None:
             AirframeGeometry.AddToBuilder(
                 builder, scene_graph=scene_graph,
