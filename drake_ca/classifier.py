@@ -502,13 +502,16 @@ class FlyabilityModel:
         codes = np.asarray(codes)
         bad = ~np.isin(codes, (0, 1))
         if np.any(bad):
-            raise ValueError(f"strategy={np.asarray(strategy)[bad].ravel()[0]!r} is not allowed; "
+            first = np.broadcast_to(np.asarray(strategy), bad.shape)[bad].ravel()[0].item()
+            raise ValueError(f"strategy={first!r} is not allowed; "
                              "use 0 / 'sc' or 1 / 'dc'")
         v1, mag, tau, rl = (np.asarray(a, dtype=float) for a in (v1_m_s, magnitude, tau_s, role))
+        for name, arr in (("v1_m_s (speed)", v1), ("magnitude", mag), ("tau_s", tau), ("role", rl)):
+            if not np.all(np.isfinite(arr)):
+                check_finite(name, float(arr[~np.isfinite(arr)].ravel()[0]))
         codes, v1, mag, tau, rl = np.broadcast_arrays(codes, v1, mag, tau, rl)
         check_range("v1_m_s (speed)", v1, 0.0, math.inf, low_open=True)
         check_range("tau_s", tau, 0.0, math.inf, low_open=True)
-        check_finite("role", rl)
         dc = codes == 1
         lo, hi = magnitude_range("dc", self.config)
         if np.any(dc):
