@@ -99,7 +99,7 @@ class AgentConfig:
     mutation_gain: float = 1.0
     mutation_step_cap: float = 0.5
     """|log change| of every mutation rate per generation is at most gain x cap."""
-    eval_chunk_size: int = 10
+    eval_chunk_size: int = 50
     """Genomes per evaluation task (fixed, so results do not depend on the worker count)."""
     eval_retries: int = 2
     """Resubmissions of a failed evaluation chunk before the run fails."""

@@ -5,7 +5,9 @@ Each registrar takes argparse's subparsers object and adds its subcommands with 
 
 from __future__ import annotations
 
+from drake_ca.classifier import add_classifier_subcommands
 from drake_ca.demo import add_demo_subcommands
+from drake_ca.diagrams import add_simulate_subcommands
 from drake_ca.training import add_train_subcommands
 
-REGISTRARS = [add_demo_subcommands, add_train_subcommands]
+REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands]

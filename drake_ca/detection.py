@@ -90,11 +90,12 @@ def evaluate_at_range(
     ok = geometric_ok.copy()
     if flyability is not None and np.any(ok):
         j = np.flatnonzero(ok)
-        speed = np.full(j.shape, config.speed_m_s)
-        fly = np.ones(j.shape, dtype=bool)
-        for role in (plan.role_a, plan.role_b):
-            fly &= np.asarray(flyability(plan.strategy[j], speed, plan.magnitude[j], sub.tau_s[j], role[j]), dtype=bool)
-        ok[j] = fly
+        # One call for both UAVs (the predictor's per-call overhead is what costs).
+        both = np.concatenate([j, j])
+        role = np.concatenate([plan.role_a[j], plan.role_b[j]])
+        speed = np.full(both.shape, config.speed_m_s)
+        fly = np.asarray(flyability(plan.strategy[both], speed, plan.magnitude[both], sub.tau_s[both], role), dtype=bool)
+        ok[j] = fly[: j.size] & fly[j.size :]
     # Vetoed or no maneuver: as if d_min were 0. Geometrically infeasible: d_min - d_col < 0.
     g_sub = np.where(ok, d_sub - d_col, np.where(geometric_ok | ~sub.active, -d_col, d_sub - d_col))
     full = lambda v, fill: _scatter(shape, idx, v, fill)  # noqa: E731
