@@ -181,6 +181,28 @@ def features(kind: str, strategy: str, v1_m_s, magnitude, tau_s, role) -> np.nda
 
 
 # ----------------------------------------------------------------------------------------
+# Threads
+
+
+@functools.lru_cache(maxsize=1)
+def _threadpool_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def single_thread():
+    """Context limiting OpenMP (HistGradientBoosting) to one thread.
+
+    On the 2-core machine, with other processes (simulation workers, training) busy, OpenMP's
+    2 threads oversubscribe the cores and a predict or fit can slow down by orders of
+    magnitude; one thread is about half the best-case speed and never degrades. Results do
+    not depend on the thread count.
+    """
+    return _threadpool_controller().limit(limits=1, user_api="openmp")
+
+
+# ----------------------------------------------------------------------------------------
 # Candidate models
 
 
@@ -283,7 +305,8 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
         for name, kind, model in _candidates(strategy, seed):
             x = features(kind, strategy, data["v1_m_s"], data["magnitude"], data["tau_s"], data["role"])
             t0 = time.perf_counter()
-            res = _cross_validate(model, x, y, seed)
+            with single_thread():
+                res = _cross_validate(model, x, y, seed)
             if progress:
                 print(f"{strategy} {kind:8s} {name:24s} {res['misclassification']:.4f} "
                       f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
@@ -293,7 +316,8 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
         full = [r for r in rows if r["features"] != "paper"]
         best = min(full, key=lambda r: r["misclassification"])  # first minimum wins
         model, x = fitted[(best["model"], best["features"])]
-        model.fit(x, y)
+        with single_thread():
+            model.fit(x, y)
         model_path = out_dir / f"flyability_{strategy}.skops"
         out_dir.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=model_path.name + ".", suffix=".tmp", dir=out_dir)
@@ -450,14 +474,16 @@ class _StrategyModel:
         """Decision score; > 0 predicts unflyable (probability - 0.5 for probabilistic models)."""
         if self.fast is not None:
             return self.fast(x)
-        if hasattr(self.model, "decision_function"):
-            return np.asarray(self.model.decision_function(x), dtype=float)
-        return self.model.predict_proba(x)[:, 1] - 0.5
+        with single_thread():
+            if hasattr(self.model, "decision_function"):
+                return np.asarray(self.model.decision_function(x), dtype=float)
+            return self.model.predict_proba(x)[:, 1] - 0.5
 
     def unflyable(self, x: np.ndarray) -> np.ndarray:
         if self.fast is not None:
             return self.fast(x) > 0.0
-        return np.asarray(self.model.predict(x)) == 1
+        with single_thread():
+            return np.asarray(self.model.predict(x)) == 1
 
 
 _BATCH = 65536
