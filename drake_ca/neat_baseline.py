@@ -387,6 +387,7 @@ def train_neat(
     chunk_size: int = 50,
     figures: bool = True,
     log_stream=None,
+    fitness=None,
 ) -> dict:
     """Evolve the avoidance network with neat-python on the R_min fitness.
 
@@ -401,6 +402,9 @@ def train_neat(
         chunk_size: Genomes per fitness call (one chunk per worker with the default 50).
         figures: Write convergence.png.
         log_stream: Where one line per generation goes (None: stderr; False: nowhere).
+        fitness: Picklable callable, list of :func:`compile_genome` networks -> R_min (m);
+            default ``NeatRminFitness(RminFitness(flyability))`` (benchmarks pass a timed
+            equivalent; it must have a ``base`` RminFitness for the penalty value).
 
     Returns:
         The summary also written to ``run.json``: r_min_m, generations, population, seed,
@@ -418,7 +422,8 @@ def train_neat(
         raise ValueError(f"seed={seed!r} is not an integer")
     neat = _require_neat()
     config, cfg_text = load_neat_config(config_path, population=int(population))
-    fitness = NeatRminFitness(RminFitness(flyability=flyability))
+    if fitness is None:
+        fitness = NeatRminFitness(RminFitness(flyability=flyability))
     penalty = fitness.base.encounter.penalty_range_m
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
