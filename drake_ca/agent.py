@@ -105,10 +105,17 @@ class AgentConfig:
     """Resubmissions of a failed evaluation chunk before the run fails."""
     nonfinite_fitness: float = 1.0e6
     """Fitness given to a genome whose fitness came back NaN or infinite."""
+    mean_range_weight: float = 0.0
+    """Objective = R_min + this x mean r* over the training angles (0: the paper's R_min).
+
+    A small weight keeps R_min first and breaks its ties by how good the maneuver is at the
+    other angles, which R_min alone does not see (docs/training.md).
+    """
 
     def __post_init__(self) -> None:
         check_range("population", self.population, 2, math.inf)
         check_range("generations", self.generations, 1, math.inf)
+        check_range("mean_range_weight", self.mean_range_weight, 0.0, 1.0)
         for name in RATE_NAMES:
             lo, hi = getattr(self, f"{name}_rate_bounds")
             check_range(f"{name}_rate_bounds", [lo, hi], 0.0, 1.0)

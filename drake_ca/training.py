@@ -53,6 +53,7 @@ class RminFitness:
     angles_deg: tuple = tuple(TRAINING_ANGLES_DEG.tolist())
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
+    mean_range_weight: float = 0.0
 
     def __call__(self, genomes) -> np.ndarray:
         from drake_ca.network import NetworkBatch
@@ -66,7 +67,20 @@ class RminFitness:
             search=self.search,
             flyability=load_flyability(self.flyability),
         )
-        return res.r_min()
+        return res.r_min() + self.mean_range_weight * res.r_star_m.mean(axis=-1)
+
+    def ranges(self, genome):
+        """(R_min, per-angle r*) of one genome, for reports."""
+        from drake_ca.network import NetworkBatch
+
+        res = detection_ranges(
+            NetworkBatch([genome]),
+            np.asarray(self.angles_deg),
+            config=self.encounter,
+            search=self.search,
+            flyability=load_flyability(self.flyability),
+        )
+        return float(res.r_min()[0]), res.r_star_m[0]
 
 
 @contextlib.contextmanager
@@ -152,7 +166,7 @@ def train(
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fitness = RminFitness(flyability=flyability)
+    fitness = RminFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
     stream = sys.stderr if log_stream is None else log_stream
 
     def on_generation(row):
@@ -165,8 +179,12 @@ def train(
         )
     wall = time.perf_counter() - t0
     penalty = fitness.encounter.penalty_range_m
+    r_min, r_star = fitness.ranges(result.best_genome)
     summary = {
-        "r_min_m": result.best_fitness,
+        "fitness": result.best_fitness,
+        "r_min_m": r_min,
+        "mean_r_star_m": float(np.mean(r_star)),
+        "mean_range_weight": config.mean_range_weight,
         "generations": len(result.history),
         "population": config.population,
         "seed": config.seed,
