@@ -11,6 +11,8 @@ import contextlib
 import json
 import sys
 import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,6 +85,32 @@ class RminFitness:
         return float(res.r_min()[0]), res.r_star_m[0]
 
 
+class RespawningProcessPool(Executor):
+    """A local process pool that replaces itself when a worker process dies.
+
+    A dead worker breaks a ``ProcessPoolExecutor`` for good: every pending future fails with
+    ``BrokenProcessPool``. The run loop resubmits failed chunks; this pool then starts a
+    fresh set of processes, so the work is retried and nothing is lost.
+    """
+
+    def __init__(self, max_workers: int):
+        self._max_workers = int(max_workers)
+        self._pool = ProcessPoolExecutor(max_workers=self._max_workers)
+        self.respawns = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        try:
+            return self._pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = ProcessPoolExecutor(max_workers=self._max_workers)
+            self.respawns += 1
+            return self._pool.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
 @contextlib.contextmanager
 def make_executor(*, workers: int = 1, dask_local: int | None = None, dask_scheduler: str | None = None):
     """A ``concurrent.futures`` executor: None (in process), local processes, or Dask."""
@@ -107,9 +135,7 @@ def make_executor(*, workers: int = 1, dask_local: int | None = None, dask_sched
     if workers == 1:
         yield None
         return
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+    with RespawningProcessPool(int(workers)) as pool:
         yield pool
 
 

@@ -1,0 +1,101 @@
+"""Training pipeline: fitness, dead workers, SIGKILL + resume through the CLI."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_ca.agent import AgentConfig
+from drake_ca.detection import detection_ranges
+from drake_ca.evolution import run_agent
+from drake_ca.network import NetworkBatch, random_initial_genome
+from drake_ca.training import RespawningProcessPool, RminFitness, make_executor
+
+
+def test_fitness_is_r_min_of_the_batched_search():
+    genomes = [random_initial_genome(s) for s in range(4)]
+    fit = RminFitness(flyability="none", angles_deg=(10.0, 90.0, 180.0))
+    direct = detection_ranges(NetworkBatch(genomes), [10.0, 90.0, 180.0]).r_star_m.max(axis=1)
+    np.testing.assert_array_equal(fit(genomes), direct)
+    assert fit([]).shape == (0,)
+
+
+def test_mean_weight_adds_mean_r_star():
+    genomes = [random_initial_genome(s) for s in range(3)]
+    plain = RminFitness(flyability="none", angles_deg=(30.0, 120.0))
+    weighted = RminFitness(flyability="none", angles_deg=(30.0, 120.0), mean_range_weight=0.5)
+    r = detection_ranges(NetworkBatch(genomes), [30.0, 120.0]).r_star_m
+    np.testing.assert_allclose(weighted(genomes), plain(genomes) + 0.5 * r.mean(axis=1))
+
+
+class DiesOnce:
+    """Fitness whose first call in a worker process kills that process (os._exit)."""
+
+    def __init__(self, marker: Path):
+        self.marker = str(marker)
+        self.inner = RminFitness(flyability="none", angles_deg=(45.0, 180.0))
+
+    def __call__(self, genomes):
+        if not os.path.exists(self.marker):
+            Path(self.marker).write_text("died")
+            os._exit(1)
+        return self.inner(genomes)
+
+
+def test_dead_worker_work_is_retried(tmp_path):
+    cfg = AgentConfig(population=8, generations=2, eval_chunk_size=4)
+    reference = run_agent(cfg, RminFitness(flyability="none", angles_deg=(45.0, 180.0)), seed=3, progress=False)
+    with RespawningProcessPool(2) as pool:
+        res = run_agent(cfg, DiesOnce(tmp_path / "marker"), seed=3, executor=pool, progress=False)
+        assert pool.respawns >= 1
+    assert (tmp_path / "marker").exists()
+    np.testing.assert_array_equal(res.fitness, reference.fitness)
+    assert res.best_genome == reference.best_genome
+
+
+def test_make_executor_rejects_bad_worker_count():
+    with pytest.raises(ValueError, match="workers=0"):
+        with make_executor(workers=0):
+            pass
+
+
+def _train(out, *extra):
+    args = [sys.executable, "-m", "drake_ca.cli", "train", "--population", "10", "--generations", "6"]
+    args += ["--seed", "4", "--flyability", "none", "--no-progress", "--out", str(out), *extra]
+    return args
+
+
+def _history(out):
+    rows = (Path(out) / "history.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    keep = [i for i, h in enumerate(header) if h != "wall_time_s"]
+    return [[r.split(",")[i] for i in keep] for r in rows]
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
+    full = tmp_path / "full"
+    done = subprocess.run(_train(full, "--json"), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["generations"] == 6 and summary["r_min_m"] < 400.0
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_train(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (killed / "checkpoints" / "gen_0002.json").exists():
+        assert proc.poll() is None and time.time() < deadline, "run ended before it could be killed"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    resumed = subprocess.run(_train(killed, "--resume", "--json"), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert json.loads(resumed.stdout)["r_min_m"] == summary["r_min_m"]
+    assert _history(killed) == _history(full)
+    assert (killed / "best.json").read_text() == (full / "best.json").read_text()
