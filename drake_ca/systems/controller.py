@@ -354,10 +354,13 @@ class PdController(LeafSystem):
         )
         self._state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._reference_port = self.DeclareVectorInputPort("reference", REFERENCE_SIZE)
+        # Exact prerequisites: the output depends on the two inputs only (not on time).
         self._output_port = self.DeclareVectorOutputPort(
-            "propeller_force", NUM_ROTORS, self._calc_propeller_force
+            "propeller_force", NUM_ROTORS, self._calc_propeller_force,
+            prerequisites_of_calc={self.input_port_ticket(self._state_port.get_index()),
+                                   self.input_port_ticket(self._reference_port.get_index())},
         )
-        self._last_key = None
+        self._last_state = self._last_reference = None
         self._last_u = None
 
     @property
@@ -370,8 +373,7 @@ class PdController(LeafSystem):
         # for exactly the inputs of the next step's first stage (same output, computed once).
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist()
-        key = (state, reference)
-        if key != self._last_key:
+        if state != self._last_state or reference != self._last_reference:
             self._last_u = np.array(control_law_floats(state, reference, self._constants))
-            self._last_key = key
+            self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)

@@ -103,7 +103,7 @@ class DecisionSystem(LeafSystem):
         self._history_index = self.DeclareAbstractState(AbstractValue.Make(()))
         self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(nominal_plan), self._calc_plan,
-            prerequisites_of_calc={self.all_state_ticket()})
+            prerequisites_of_calc={self.abstract_state_ticket(self._plan_index)})
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
         self._witness = None
         if trigger not in ("auto", "witness", "periodic"):
@@ -116,7 +116,12 @@ class DecisionSystem(LeafSystem):
             self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
 
     def DoGetWitnessFunctions(self, context):
-        return [self._witness] if self._witness is not None else []
+        # Once decided the witness is retired: the Simulator re-asks for the active witnesses
+        # after every unrestricted update (the decision is one), so no Python witness call is
+        # made for the rest of the run.
+        if self._witness is None or self.get_record(context) is not None:
+            return []
+        return [self._witness]
 
     def _margin(self, context) -> float:
         """Witness: > 0 until the trigger holds (1 once decided)."""

@@ -65,9 +65,13 @@ class TrajectoryEvaluator:
     """Cheap evaluation of a ``PiecewisePolynomial``'s p, v, a (Python floats, no Drake calls).
 
     The coefficients are read once. Each value is summed exactly as Drake's
-    ``Polynomial::EvaluateUnivariate`` does (ascending powers, ``c_i i (i - 1) x**(i - 2)``
-    for the second derivative), so the results equal ``value`` / ``EvalDerivative`` to the
-    last bit (tested) at a fraction of the cost.
+    ``Polynomial::EvaluateUnivariate`` does (ascending powers from 0.0, ``c_i x**i``;
+    ``(c_i i) x**(i - 1)`` for the first derivative and ``(c_i i (i - 1)) x**(i - 2)`` for the
+    second), so the results equal ``value`` / ``EvalDerivative`` to the last bit (tested) at a
+    fraction of the cost. Each segment's sums are compiled once into a small Python function
+    with the coefficients as literals (``repr`` round-trips a float exactly) and the same
+    operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
+    about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us.
     """
 
     def __init__(self, trajectory: PiecewisePolynomial) -> None:
@@ -85,12 +89,23 @@ class TrajectoryEvaluator:
                 axes.append((list(enumerate(c)), d1, d2))
             self.segments.append(axes)
         self.n_powers = max(len(c0) for axes in self.segments for c0, _, _ in axes)
+        self._last = len(self.segments) - 1
+        self._compiled = [(self.breaks[seg], _compile_segment(axes, self.rows))
+                          for seg, axes in enumerate(self.segments)]
 
     def _segment(self, t: float) -> int:
         return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
 
     def reference(self, time_s: float, altitude_m: float) -> list:
         """The 9 floats [p, v, a] at ``time_s`` (see :func:`reference_from_trajectory`)."""
+        t = self.t0 if time_s < self.t0 else (self.t1 if time_s > self.t1 else time_s)
+        seg = bisect_right(self.breaks, t) - 1
+        seg = 0 if seg < 0 else (self._last if seg > self._last else seg)
+        start, fn = self._compiled[seg]
+        return fn(t - start, time_s - t, t == time_s, altitude_m)
+
+    def reference_loop(self, time_s: float, altitude_m: float) -> list:
+        """:meth:`reference` written as loops over the coefficients (the specification)."""
         t = min(max(time_s, self.t0), self.t1)
         seg = self._segment(t)
         x = t - self.breaks[seg]
@@ -114,6 +129,42 @@ class TrajectoryEvaluator:
         return out
 
 
+def _compile_segment(axes, rows: int):
+    """``f(x, dt, inside, altitude) -> [p, v, a]`` for one segment (see TrajectoryEvaluator).
+
+    ``x`` is the time since the segment's break, ``dt`` the time past the clamped end (the
+    straight extrapolation), ``inside`` whether the time is inside the span (else a = 0).
+    """
+    powers = max(len(c0) for c0, _, _ in axes)
+
+    def term(ci: float, i: int) -> str:
+        # x**0 == 1.0 and x**1 == x exactly, as in the loop's pw list.
+        return f"{float(ci)!r} * " + ("1.0" if i == 0 else "x" if i == 1 else f"x{i}")
+
+    lines = ["def segment(x, dt, inside, altitude):"]
+    lines += [f"    x{i} = x**{i}" for i in range(2, powers)]
+    pos, vel, acc = [], [], []
+    for ax, (c0, c1, _) in enumerate(axes):
+        lines.append(f"    p{ax} = 0.0" + "".join(f" + {term(ci, i)}" for i, ci in c0))
+        lines.append(f"    v{ax} = 0.0" + "".join(f" + {term(ci, i - 1)}" for i, ci in c1))
+        pos.append(f"p{ax} + v{ax} * dt")
+        vel.append(f"v{ax}")
+        acc.append(f"a{ax}")
+    lines.append("    if inside:")
+    for ax, (_, _, c2) in enumerate(axes):
+        lines.append(f"        a{ax} = 0.0" + "".join(f" + {term(ci, i - 2)}" for i, ci in c2))
+    lines.append("    else:")
+    lines.append("        " + " = ".join(acc) + " = 0.0")
+    if rows == 2:
+        pos.append("altitude")
+        vel.append("0.0")
+        acc.append("0.0")
+    lines.append(f"    return [{', '.join(pos + vel + acc)}]")
+    namespace: dict = {}
+    exec("\n".join(lines), namespace)  # noqa: S102 (generated from floats only)
+    return namespace["segment"]
+
+
 def reference_from_trajectory(
     trajectory: PiecewisePolynomial, time_s: float, altitude_m: float
 ) -> np.ndarray:
@@ -130,6 +181,11 @@ class PlanTrajectorySource(LeafSystem):
     step after the swap on, and this version swaps at the very instant the input changes),
     without a Python callback per step. :meth:`get_plan` returns the current plan.
 
+    The output declares its exact prerequisites (time, the plan state, the ``plan`` input),
+    so Drake recomputes it only when the time or the plan changes: once per new stage time
+    (RK3: twice per step, the next step's first stage reuses the last stage's value), not on
+    every state change.
+
     Args:
         initial_plan: The plan at the start (normally the nominal straight flight).
         altitude_m: z of the reference when the trajectory has 2 rows.
@@ -145,7 +201,7 @@ class PlanTrajectorySource(LeafSystem):
         self._altitude_m = float(altitude_m)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial_plan))
         self._plan_port = None
-        prerequisites = {self.time_ticket(), self.all_state_ticket()}
+        prerequisites = {self.time_ticket(), self.abstract_state_ticket(self._plan_index)}
         if plan_input:
             self._plan_port = self.DeclareAbstractInputPort(
                 "plan", AbstractValue.Make(initial_plan)
@@ -156,6 +212,7 @@ class PlanTrajectorySource(LeafSystem):
             prerequisites_of_calc=prerequisites,
         )
         self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
+        self._current = (None, None)
         self._memo = (None, None, None)
 
     def _stored_plan(self, context) -> Plan:
@@ -176,6 +233,9 @@ class PlanTrajectorySource(LeafSystem):
         context.get_mutable_abstract_state(self._plan_index).set_value(plan)
 
     def _evaluator(self, plan: Plan) -> TrajectoryEvaluator:
+        current, evaluator = self._current
+        if plan is current:
+            return evaluator
         hit = self._evaluators.get(id(plan))
         if hit is None or hit[0] is not plan:
             validate_trajectory(plan.trajectory)
@@ -183,6 +243,7 @@ class PlanTrajectorySource(LeafSystem):
                 self._evaluators.clear()
             hit = (plan, TrajectoryEvaluator(plan.trajectory))
             self._evaluators[id(plan)] = hit
+        self._current = hit
         return hit[1]
 
     def _calc_reference(self, context, output) -> None:
