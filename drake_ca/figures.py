@@ -129,7 +129,6 @@ def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None):
         ax.plot(*np.asarray(tr["a"])[i], "k.", ms=6)
         ax.plot(*np.asarray(tr["b"])[i], "k.", ms=6)
         ax.set_title(f"{angle:g} deg: closest logged approach {d[i]:.2f} m")
-        ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.grid(alpha=0.3)

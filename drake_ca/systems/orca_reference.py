@@ -1,0 +1,149 @@
+"""ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.orca`).
+
+:class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in,
+abstract ``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz``
+seconds (a periodic unrestricted update) it reads both states, computes the ORCA velocity
+when the peer is within the neighbour distance (else the preferred velocity), and stores a new
+:class:`Plan`: from the current reference (p, v, a), one period of constant jerk from a critically
+damped second-order filter of the new velocity (natural frequency ``filter_omega_rad_s``,
+acceleration clipped to ``accel_limit_m_s2``), so that p, v and a are continuous across replans.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_ca.config import EncounterConfig
+from drake_ca.encounter import standard_encounter
+from drake_ca.systems.controller import ControllerGains
+from drake_ca.systems.encounter_diagram import nominal_plan
+from drake_ca.systems.plant import STATE_SIZE
+from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
+from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram
+
+
+class OrcaReference(LeafSystem):
+    """See the module docstring. ``orca``: :class:`drake_ca.orca.OrcaConfig`."""
+
+    def __init__(self, *, nominal: Plan, neighbor_distance_m: float, orca, radius_m: float) -> None:
+        super().__init__()
+        self._nominal = TrajectoryEvaluator(nominal.trajectory)
+        self._range, self._orca, self._radius = float(neighbor_distance_m), orca, float(radius_m)
+        self._period = 1.0 / orca.rate_hz
+        self.DeclareVectorInputPort("own_state", STATE_SIZE)
+        self.DeclareVectorInputPort("peer_state", STATE_SIZE)
+        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(nominal))
+        self._active_index = self.DeclareAbstractState(AbstractValue.Make(0))
+        v_start = nominal.trajectory.EvalDerivative(nominal.trajectory.start_time(), 1)[:, 0]
+        self._command_index = self.DeclareAbstractState(AbstractValue.Make(tuple(v_start[:2].tolist())))
+        self.DeclareAbstractOutputPort(
+            "plan", lambda: AbstractValue.Make(nominal), self._calc_plan,
+            prerequisites_of_calc={self.all_state_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+
+    def _calc_plan(self, context, output) -> None:
+        output.set_value(context.get_abstract_state(self._plan_index).get_value())
+
+    def active_updates(self, context) -> int:
+        """How many updates used ORCA (the peer within the neighbour distance)."""
+        return int(context.get_abstract_state(self._active_index).get_value())
+
+    def _update(self, context, state):
+        from drake_ca.orca import orca_velocity
+
+        t = context.get_time()
+        own = self.get_input_port(0).Eval(context)
+        peer = self.get_input_port(1).Eval(context)
+        p = own[0:2]
+        cfg = self._orca
+        nom = self._nominal.reference(t, 0.0)
+        v_pref = np.array(nom[3:5]) + cfg.return_gain_1_s * (np.array(nom[0:2]) - p)
+        s = math.hypot(*v_pref)
+        if s > cfg.max_speed_m_s:
+            v_pref *= cfg.max_speed_m_s / s
+        plan = context.get_abstract_state(self._plan_index).get_value()
+        ref = TrajectoryEvaluator(plan.trajectory).reference(t, 0.0)
+        p0, v0 = np.array(ref[0:2]), np.array(ref[3:5])
+        if math.hypot(*(peer[0:2] - p)) <= self._range:
+            # own velocity: the last ORCA command, as RVO2's agent velocity (the reference lags
+            # it through the filter); the peer's is observed (its plant state)
+            v_cmd = np.array(context.get_abstract_state(self._command_index).get_value())
+            if cfg.own_velocity == "measured":
+                v_cmd = np.array(own[6:8])
+            v_new = orca_velocity(p, v_cmd, peer[0:2], peer[6:8], v_pref, radius_m=self._radius,
+                                  time_horizon_s=cfg.time_horizon_s, max_speed_m_s=cfg.max_speed_m_s,
+                                  time_step_s=self._period)
+            count = context.get_abstract_state(self._active_index).get_value()
+            state.get_mutable_abstract_state(self._active_index).set_value(count + 1)
+        else:
+            v_new = v_pref
+        state.get_mutable_abstract_state(self._command_index).set_value(tuple(np.asarray(v_new, float).tolist()))
+        # critically damped 2nd-order velocity filter (natural frequency omega), one explicit
+        # step per period: constant jerk, so p, v and a stay continuous across replans
+        a0 = np.array(ref[6:8])
+        w, dt = cfg.filter_omega_rad_s, self._period
+        jerk = w * w * (v_new - v0) - 2.0 * w * a0
+        a_end = a0 + jerk * dt
+        norm = float(np.linalg.norm(a_end))
+        if norm > cfg.accel_limit_m_s2:
+            jerk = (a_end * (cfg.accel_limit_m_s2 / norm) - a0) / dt
+        p1 = p0 + v0 * dt + 0.5 * a0 * dt**2 + jerk * dt**3 / 6.0
+        v1 = v0 + a0 * dt + 0.5 * jerk * dt**2
+        # the same cubic over two periods, so the next replan (at t + dt up to rounding) is
+        # always inside the span (a reference past its end has zero acceleration)
+        p2 = p0 + 2 * v0 * dt + 2 * a0 * dt**2 + 8 * jerk * dt**3 / 6.0
+        v2 = v0 + 2 * a0 * dt + 2 * jerk * dt**2
+        traj = PiecewisePolynomial.CubicHermite([t, t + 2 * dt], np.stack([p0, p2], axis=1),
+                                                np.stack([v0, v2], axis=1))
+        del p1, v1
+        state.get_mutable_abstract_state(self._plan_index).set_value(Plan(plan.version + 1, traj))
+        return EventStatus.Succeeded()
+
+
+@dataclass(frozen=True)
+class OrcaEncounterHandles:
+    uav: dict
+    orca: dict
+    logger: dict
+
+    def SetInitialState(self, root_context) -> None:
+        for key in ("a", "b"):
+            self.uav[key].SetStateOnReference(root_context)
+
+
+def MakeOrcaEncounterDiagram(*, angle_deg: float, range_m: float, neighbor_distance_m: float, orca,
+                             config: EncounterConfig | None = None, lead_time_s: float = 1.0,
+                             log_period_s: float = 0.05, altitude_m: float = DEFAULT_ALTITUDE_M):
+    """Two UAVs on the standard encounter (separation ``range_m`` at ``lead_time_s``), each
+    driven by its own :class:`OrcaReference`."""
+    config = config or EncounterConfig()
+    vehicle = config.vehicle
+    enc = standard_encounter(angle_deg, range_m, speed_m_s=vehicle.cruise_speed_m_s).at(-lead_time_s)
+    builder = DiagramBuilder()
+    uav_d, uav, systems, logger = {}, {}, {}, {}
+    radius = orca.radius_scale * config.collision_distance_m
+    for key, (p0, v0) in {"a": (enc.p_a, enc.v_a), "b": (enc.p_b, enc.v_b)}.items():
+        plan = nominal_plan(np.asarray(p0, float), np.asarray(v0, float))
+        diagram, handles = MakeUavDiagram(name=f"uav_{key}", vehicle=vehicle, gains=ControllerGains(),
+                                          initial_plan=plan, altitude_m=altitude_m)
+        uav_d[key], uav[key] = builder.AddSystem(diagram), handles
+        systems[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
+            nominal=plan, neighbor_distance_m=neighbor_distance_m, orca=orca, radius_m=radius))
+    for key, peer in (("a", "b"), ("b", "a")):
+        builder.Connect(uav_d[key].GetOutputPort("state"), systems[key].GetInputPort("own_state"))
+        builder.Connect(uav_d[peer].GetOutputPort("state"), systems[key].GetInputPort("peer_state"))
+        builder.Connect(systems[key].GetOutputPort("plan"), uav_d[key].GetInputPort("plan"))
+        logger[key] = LogVectorOutput(uav_d[key].GetOutputPort("state"), builder, log_period_s)
+    diagram = builder.Build()
+    diagram.set_name("orca_encounter")
+    return diagram, OrcaEncounterHandles(uav=uav, orca=systems, logger=logger)
+
+
+__all__ = ["MakeOrcaEncounterDiagram", "OrcaEncounterHandles", "OrcaReference"]
