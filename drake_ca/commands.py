@@ -8,6 +8,10 @@ from __future__ import annotations
 from drake_ca.classifier import add_classifier_subcommands
 from drake_ca.demo import add_demo_subcommands
 from drake_ca.diagrams import add_simulate_subcommands
+from drake_ca.evaluation import add_evaluate_subcommands
+from drake_ca.offline import add_offline_subcommands
+from drake_ca.orca import add_orca_subcommands
 from drake_ca.training import add_train_subcommands
 
-REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands]
+REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands,
+              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands]
