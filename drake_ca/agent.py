@@ -105,8 +105,9 @@ class AgentConfig:
     """Resubmissions of a failed evaluation chunk before the run fails."""
     nonfinite_fitness: float = 1.0e6
     """Fitness given to a genome whose fitness came back NaN or infinite."""
-    mean_range_weight: float = 0.0
-    """Objective = R_min + this x mean r* over the training angles (0: the paper's R_min).
+    mean_range_weight: float = 0.01
+    """Objective = R_min + this x mean r* over the training angles (0: the paper's R_min;
+    training/agent_paper.toml).
 
     A small weight keeps R_min first and breaks its ties by how good the maneuver is at the
     other angles, which R_min alone does not see (docs/training.md).
