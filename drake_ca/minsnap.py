@@ -29,6 +29,22 @@ N_COEF = 8
 _SNAP = 4
 
 
+def _fraction_solve(a, b):
+    """Exact Gauss-Jordan solve of a (n, n) system with (n, m) right-hand side (Fractions)."""
+    n = len(a)
+    aug = [list(a[r]) + list(b[r]) for r in range(n)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if aug[r][col] != 0)
+        aug[col], aug[piv] = aug[piv], aug[col]
+        pv = aug[col][col]
+        aug[col] = [x / pv for x in aug[col]]
+        for r in range(n):
+            if r != col and aug[r][col] != 0:
+                f = aug[r][col]
+                aug[r] = [x - f * y for x, y in zip(aug[r], aug[col], strict=True)]
+    return [row[n:] for row in aug]
+
+
 def _hermite_matrix() -> np.ndarray:
     """M with c = M @ [p(0), p'(0), p''(0), p'''(0), p(1), p'(1), p''(1), p'''(1)] (in s).
 
@@ -46,18 +62,8 @@ def _hermite_matrix() -> np.ndarray:
                     for j in range(N_COEF)
                 ]
             )
-    n = N_COEF
-    aug = [row + [Fraction(int(i == r)) for i in range(n)] for r, row in enumerate(rows)]
-    for col in range(n):
-        piv = next(r for r in range(col, n) if aug[r][col] != 0)
-        aug[col], aug[piv] = aug[piv], aug[col]
-        pv = aug[col][col]
-        aug[col] = [x / pv for x in aug[col]]
-        for r in range(n):
-            if r != col and aug[r][col] != 0:
-                f = aug[r][col]
-                aug[r] = [x - f * y for x, y in zip(aug[r], aug[col])]
-    return np.array([[float(x) for x in row[n:]] for row in aug])
+    identity = [[Fraction(int(i == r)) for i in range(N_COEF)] for r in range(N_COEF)]
+    return np.array([[float(x) for x in row] for row in _fraction_solve(rows, identity)])
 
 
 HERMITE = _hermite_matrix()
@@ -165,22 +171,6 @@ def _coefficients_from_knots(h: np.ndarray, data: np.ndarray) -> np.ndarray:
     return coeffs
 
 
-def _fraction_solve(a, b):
-    """Exact Gauss-Jordan solve of a (n, n) system with (n, m) right-hand side (Fractions)."""
-    n = len(a)
-    aug = [list(a[r]) + list(b[r]) for r in range(n)]
-    for col in range(n):
-        piv = next(r for r in range(col, n) if aug[r][col] != 0)
-        aug[col], aug[piv] = aug[piv], aug[col]
-        pv = aug[col][col]
-        aug[col] = [x / pv for x in aug[col]]
-        for r in range(n):
-            if r != col and aug[r][col] != 0:
-                f = aug[r][col]
-                aug[r] = [x - f * y for x, y in zip(aug[r], aug[col])]
-    return [row[n:] for row in aug]
-
-
 def _bump_constants():
     """Exact constants of the bump in tau units (segments rho, 1, 1, 1).
 
@@ -211,7 +201,7 @@ def _bump_constants():
     # Reduce onto knot 1 (first 3 unknowns): x2 = A22^-1 (b2 - A21 x1).
     a22 = [row[3:] for row in a_ff[3:]]
     a21 = [row[:3] for row in a_ff[3:]]
-    sol = _fraction_solve(a22, [r + list(c) for r, c in zip(rhs[3:], a21)])
+    sol = _fraction_solve(a22, [r + list(c) for r, c in zip(rhs[3:], a21, strict=True)])
     p = [row[0] for row in sol]  # A22^-1 b2
     m = [row[1:] for row in sol]  # A22^-1 A21
     c = [[a_ff[i][j] - sum(a_ff[i][3 + q] * m[q][j] for q in range(6)) for j in range(3)] for i in range(3)]
