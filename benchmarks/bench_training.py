@@ -4,6 +4,8 @@ Run: ``python benchmarks/bench_training.py`` (AGENT, population 100, 30 generati
 one process). Quick check: ``--population 20 --generations 3``. Compare processes with
 ``--workers 1`` / ``--workers 2``. ``--baseline neat-python`` also runs the NEAT baseline
 (same seed, budget, fitness) and prints both R_min values and wall times side by side.
+``--config`` picks the AGENT TOML (default ``training/agent.toml``); its ``mean_range_weight``
+sets the objective of both methods (``training/agent_paper.toml``: the paper's R_min).
 
 The split is measured from the outside, without touching the training modules:
 
@@ -33,7 +35,12 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.detection import detection_ranges
-from drake_ca.training import RminFitness, first_feasible_generation, load_flyability
+from drake_ca.training import (
+    DEFAULT_AGENT_TOML,
+    RminFitness,
+    first_feasible_generation,
+    load_flyability,
+)
 
 TARGET_S = 120.0
 COMPONENTS = (
@@ -76,7 +83,8 @@ class _TimedFlyability:
 @dataclass(frozen=True)
 class TimedFitness:
     """``RminFitness`` (AGENT genomes) or ``NeatRminFitness`` (compiled NEAT networks) with
-    its components timed; every call appends one JSON line to ``log_dir/<pid>.jsonl``."""
+    its components timed; every call appends one JSON line to ``log_dir/<pid>.jsonl``.
+    Returns the same objective: R_min + ``base.mean_range_weight`` x mean r*."""
 
     log_dir: str
     kind: str = "agent"
@@ -108,7 +116,7 @@ class TimedFitness:
         acc["genomes"] = len(genomes)
         with open(Path(self.log_dir) / f"{os.getpid()}.jsonl", "a", encoding="utf-8") as fh:
             fh.write(json.dumps(acc) + "\n")
-        return res.r_min()
+        return res.r_min() + self.base.mean_range_weight * res.r_star_m.mean(axis=-1)
 
 
 def _collect(log_dir: Path) -> dict:
@@ -185,14 +193,15 @@ def _fitness_split(tot: dict) -> dict:
 def bench_agent(args, out: Path) -> dict:
     import drake_ca.evolution as evo
     from drake_ca.agent import load_agent_config
-    from drake_ca.training import DEFAULT_AGENT_TOML, make_executor
+    from drake_ca.training import make_executor
 
     config = load_agent_config(
-        DEFAULT_AGENT_TOML, population=args.population, generations=args.generations, seed=args.seed
+        args.config, population=args.population, generations=args.generations, seed=args.seed
     )
     log_dir = out / "timing_agent"
     log_dir.mkdir(parents=True, exist_ok=True)
-    fitness = TimedFitness(str(log_dir), "agent", RminFitness(flyability=args.flyability))
+    base = RminFitness(flyability=args.flyability, mean_range_weight=config.mean_range_weight)
+    fitness = TimedFitness(str(log_dir), "agent", base)
     with _Timers(evo, ("evaluate", "breed", "_record", "_save")) as timers:
         t0 = time.perf_counter()
         with make_executor(workers=args.workers) as executor:
@@ -202,9 +211,12 @@ def bench_agent(args, out: Path) -> dict:
         total = time.perf_counter() - t0
     penalty = fitness.base.encounter.penalty_range_m
     t = timers.times
+    r_min, r_star = base.ranges(result.best_genome)
     return {
         "method": "AGENT",
-        "r_min_m": result.best_fitness,
+        "fitness": result.best_fitness,
+        "r_min_m": r_min,
+        "mean_r_star_m": float(np.mean(r_star)),
         "first_feasible_generation": first_feasible_generation(result.history, penalty_m=penalty),
         "hidden_nodes": result.best_genome.n_hidden,
         "wall_time_s": total,
@@ -223,7 +235,8 @@ def bench_neat(args, out: Path) -> dict:
 
     log_dir = out / "timing_neat"
     log_dir.mkdir(parents=True, exist_ok=True)
-    fitness = TimedFitness(str(log_dir), "neat", RminFitness(flyability=args.flyability))
+    base = RminFitness(flyability=args.flyability, mean_range_weight=args.mean_range_weight)
+    fitness = TimedFitness(str(log_dir), "neat", base)
     s = train_neat(
         out_dir=out / "neat",
         seed=args.seed,
@@ -237,7 +250,9 @@ def bench_neat(args, out: Path) -> dict:
     )
     return {
         "method": "NEAT (neat-python)",
+        "fitness": s["fitness"],
         "r_min_m": s["r_min_m"],
+        "mean_r_star_m": s["mean_r_star_m"],
         "first_feasible_generation": s["first_feasible_generation"],
         "hidden_nodes": s["hidden_nodes"],
         "hidden_nodes_used": s["hidden_nodes_used"],
@@ -276,6 +291,11 @@ def _print_split(r: dict, workers: int) -> None:
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--config",
+        default=str(DEFAULT_AGENT_TOML),
+        help="AGENT TOML; its mean_range_weight is the objective of both methods",
+    )
     p.add_argument("--population", type=int, default=100)
     p.add_argument("--generations", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
@@ -287,6 +307,9 @@ def main(argv=None) -> dict:
     p.add_argument("--out", help="folder for the runs' files (default: a temporary folder)")
     p.add_argument("--json", help="also write the results to this JSON file")
     args = p.parse_args(argv)
+    from drake_ca.agent import load_agent_config
+
+    args.mean_range_weight = load_agent_config(args.config).mean_range_weight
     tmp = None
     if args.out is None:
         tmp = tempfile.TemporaryDirectory(prefix="bench_training-")
@@ -298,7 +321,7 @@ def main(argv=None) -> dict:
         overhead = _classifier_overhead_ms(args.flyability)
         print(
             f"budget: population {args.population}, {args.generations} generations, seed {args.seed}, "
-            f"workers {args.workers}, flyability {args.flyability!r}"
+            f"workers {args.workers}, flyability {args.flyability!r}, config {args.config}"
         )
         if overhead is not None:
             print(f"classifier per-call overhead (10-row call): {overhead:.2f} ms")
@@ -307,6 +330,7 @@ def main(argv=None) -> dict:
             "classifier_call_ms": overhead,
             "runs": [bench_agent(args, out)],
         }
+        print(f"objective: R_min + {args.mean_range_weight:g} x mean r*")
         _print_split(results["runs"][0], args.workers)
         if args.baseline == "neat-python":
             results["runs"].append(bench_neat(args, out))
@@ -315,7 +339,9 @@ def main(argv=None) -> dict:
             print()
             print(f"{'':28s}{'AGENT':>12s}{'NEAT':>12s}")
             rows = [
-                ("R_min (m)", "r_min_m", "{:.3f}"),
+                ("objective (m)", "fitness", "{:.4f}"),
+                ("R_min (m)", "r_min_m", "{:.4f}"),
+                ("mean r* (m)", "mean_r_star_m", "{:.3f}"),
                 ("first feasible generation", "first_feasible_generation", "{}"),
                 ("hidden nodes", "hidden_nodes", "{}"),
                 ("genomes evaluated", "genomes_evaluated", "{}"),

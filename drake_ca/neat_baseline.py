@@ -11,7 +11,8 @@ Setup (see ``docs/baseline.md``):
   mutation) and their raw values go through :func:`drake_ca.network.scale_outputs`, the
   output scaling of AGENT's networks;
 * fitness = -R_min (neat maximises), R_min from :class:`drake_ca.training.RminFitness`'s
-  settings: the 36 training angles, the same encounter, search and flyability veto;
+  settings: the 36 training angles, the same encounter, search and flyability veto
+  (``mean_range_weight`` > 0 adds AGENT's optional mean-r* tie-break to R_min);
 * one :func:`drake_ca.detection.detection_ranges` call scores a whole generation (or one
   chunk per worker) through :class:`NeatBatch`, a vectorised batch policy;
 * genomes kept unchanged from the previous generation (neat's elites) keep their fitness
@@ -24,7 +25,7 @@ innovation counters in it), and the fitness is deterministic and independent of 
 so a given seed, population, generations and config give the same run in any process and
 with any number of workers (timing columns aside).
 
-Files in ``out_dir``: ``history.csv`` (generation, best, mean R_min, species, ...),
+Files in ``out_dir``: ``history.csv`` (generation, best and mean objective, species, ...),
 ``best.json`` (best genome as data: nodes, connections, weights), ``neat.cfg`` (the
 configuration used), ``convergence.png`` and ``run.json`` (the summary returned).
 """
@@ -207,28 +208,38 @@ def reference_outputs(genome, config, inputs) -> np.ndarray:
 
 @dataclass(frozen=True)
 class NeatRminFitness:
-    """Picklable fitness: list of compiled networks -> R_min per network (m), deterministic.
+    """Picklable fitness: list of compiled networks -> objective per network (m), deterministic.
 
-    The angles, encounter, search settings and flyability veto are those of ``base`` (an
-    :class:`drake_ca.training.RminFitness`), so NEAT and AGENT are scored identically.
+    The angles, encounter, search settings, flyability veto and objective (R_min +
+    ``mean_range_weight`` x mean r*; the paper's R_min when the weight is 0) are those of
+    ``base`` (an :class:`drake_ca.training.RminFitness`), so NEAT and AGENT are scored
+    identically.
     """
 
     base: RminFitness = field(default_factory=RminFitness)
 
     def __call__(self, networks) -> np.ndarray:
-        from drake_ca.detection import detection_ranges
-
         if len(networks) == 0:
             return np.zeros(0)
+        res = self._ranges(networks)
+        return res.r_min() + self.base.mean_range_weight * res.r_star_m.mean(axis=-1)
+
+    def ranges(self, network) -> tuple[float, np.ndarray]:
+        """(R_min, per-angle r*) of one compiled network, for reports."""
+        res = self._ranges([network])
+        return float(res.r_min()[0]), res.r_star_m[0]
+
+    def _ranges(self, networks):
+        from drake_ca.detection import detection_ranges
+
         b = self.base
-        res = detection_ranges(
+        return detection_ranges(
             NeatBatch(networks),
             np.asarray(b.angles_deg),
             config=b.encounter,
             search=b.search,
             flyability=load_flyability(b.flyability),
         )
-        return res.r_min()
 
 
 # ----------------------------------------------------------------------------- config
@@ -387,6 +398,7 @@ def train_neat(
     chunk_size: int = 50,
     figures: bool = True,
     log_stream=None,
+    mean_range_weight: float = 0.0,
     fitness=None,
 ) -> dict:
     """Evolve the avoidance network with neat-python on the R_min fitness.
@@ -402,12 +414,16 @@ def train_neat(
         chunk_size: Genomes per fitness call (one chunk per worker with the default 50).
         figures: Write convergence.png.
         log_stream: Where one line per generation goes (None: stderr; False: nowhere).
-        fitness: Picklable callable, list of :func:`compile_genome` networks -> R_min (m);
-            default ``NeatRminFitness(RminFitness(flyability))`` (benchmarks pass a timed
-            equivalent; it must have a ``base`` RminFitness for the penalty value).
+        mean_range_weight: Objective = R_min + this x mean r* (0: the paper's R_min;
+            ``training/agent.toml`` uses 0.01 as a tie-break, see docs/training.md).
+        fitness: Picklable callable, list of :func:`compile_genome` networks -> objective
+            (m); default ``NeatRminFitness(RminFitness(flyability, mean_range_weight))``
+            (benchmarks pass a timed equivalent). It must have a ``base`` RminFitness
+            (penalty and report settings are taken from it).
 
     Returns:
-        The summary also written to ``run.json``: r_min_m, generations, population, seed,
+        The summary also written to ``run.json``: fitness (best objective), r_min_m,
+        mean_r_star_m, mean_range_weight, generations, population, seed,
         first_feasible_generation, hidden_nodes, hidden_nodes_used, evaluations,
         wall_time_s, eval_time_s, flyability, out_dir, best, history, config, figures.
     """
@@ -422,8 +438,11 @@ def train_neat(
         raise ValueError(f"seed={seed!r} is not an integer")
     neat = _require_neat()
     config, cfg_text = load_neat_config(config_path, population=int(population))
+    check_range("mean_range_weight", mean_range_weight, 0.0, 1.0)
     if fitness is None:
-        fitness = NeatRminFitness(RminFitness(flyability=flyability))
+        fitness = NeatRminFitness(
+            RminFitness(flyability=flyability, mean_range_weight=float(mean_range_weight))
+        )
     penalty = fitness.base.encounter.penalty_range_m
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -484,16 +503,22 @@ def train_neat(
     finally:
         random.setstate(saved_random)
     wall = time.perf_counter() - t0
-    r_min = -float(best.fitness)
-    best_generation = next(i for i, row in enumerate(history) if row["best"] <= r_min)
+    objective = -float(best.fitness)
+    best_generation = next(i for i, row in enumerate(history) if row["best"] <= objective)
+    report = NeatRminFitness(fitness.base)
+    r_min, r_star = report.ranges(compile_genome(best, config))
+    weight = float(fitness.base.mean_range_weight)
     doc = genome_document(
         best,
         config,
         {
+            "fitness": objective,
             "r_min_m": r_min,
+            "mean_r_star_m": float(np.mean(r_star)),
+            "mean_range_weight": weight,
             "generation": best_generation,
             "seed": int(seed),
-            "objective": "R_min (m), minimised; neat fitness = -R_min",
+            "objective": "R_min + mean_range_weight x mean r* (m), minimised; neat fitness = -objective",
             "flyability": flyability,
         },
     )
@@ -501,7 +526,10 @@ def train_neat(
     summary = {
         "method": "neat-python",
         "neat_version": getattr(neat, "__version__", None),
+        "fitness": objective,
         "r_min_m": r_min,
+        "mean_r_star_m": float(np.mean(r_star)),
+        "mean_range_weight": weight,
         "generations": len(history),
         "population": int(population),
         "seed": int(seed),
