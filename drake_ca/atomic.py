@@ -12,12 +12,13 @@ from pathlib import Path
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
-    The temporary name keeps the real suffix (``x.tmp1234.png``) so that writers that pick a
-    format from the extension (matplotlib, skops) still work.
+    The temporary name is hidden and keeps the real suffix (``.x.png.tmp1234.png``): writers
+    that pick a format from the extension (matplotlib, skops) still work, and no glob for the
+    real files (``gen_*.json``) can pick up a stray temporary file.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}{path.suffix}")
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
     try:
         yield tmp
         os.replace(tmp, path)

@@ -39,7 +39,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 import warnings
 import zipfile
@@ -48,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_ca.atomic import atomic_path, write_text_atomic
 from drake_ca.config import EncounterConfig
 from drake_ca.errors import check_finite, check_range
 from drake_ca.flyability_data import (
@@ -270,12 +270,6 @@ def sha256_file(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def _versions() -> dict:
@@ -320,10 +314,8 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             model.fit(x, y)
         model_path = out_dir / f"flyability_{strategy}.skops"
         out_dir.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=model_path.name + ".", suffix=".tmp", dir=out_dir)
-        os.close(fd)
-        sio.dump(model, tmp)
-        os.replace(tmp, model_path)
+        with atomic_path(model_path) as tmp:
+            sio.dump(model, tmp)
         meta = {
             "strategy": strategy,
             "model": best["model"],
@@ -343,7 +335,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "versions": _versions(),
             "trusted_types": sorted(sio.get_untrusted_types(file=model_path)),
         }
-        _write_text_atomic(out_dir / f"flyability_{strategy}.json", json.dumps(meta, indent=2) + "\n")
+        write_text_atomic(out_dir / f"flyability_{strategy}.json", json.dumps(meta, indent=2) + "\n")
         paper_row = next(r for r in rows if r["features"] == "paper")
         metrics["strategies"][strategy] = {
             "training_csv": csv_path.name,
@@ -357,7 +349,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "candidates": rows,
         }
     metrics["versions"] = _versions()
-    _write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     return metrics
 
 

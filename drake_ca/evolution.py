@@ -47,13 +47,13 @@ from drake_ca.agent import (
     update_mutation_rates,
     update_tournament_ratio,
 )
+from drake_ca.atomic import write_json_atomic, write_text_atomic
 from drake_ca.network import (
     Genome,
     genome_from_dict,
     genome_to_dict,
     initial_genome,
     save_network,
-    write_json_atomic,
 )
 
 log = logging.getLogger(__name__)
@@ -260,9 +260,7 @@ def write_history_csv(path: str | os.PathLike, history: list[dict]) -> None:
     writer = csv.DictWriter(buf, fieldnames=HISTORY_COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(history)
-    tmp = Path(str(path) + f".tmp{os.getpid()}")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, path)
+    write_text_atomic(path, buf.getvalue())
 
 
 def _save(state: EvolutionState, config: AgentConfig, seed: int, out: Path) -> None:

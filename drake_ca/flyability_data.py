@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import io
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from drake_ca.atomic import write_text_atomic
 from drake_ca.config import EncounterConfig
 from drake_ca.errors import check_range
 
@@ -154,21 +155,12 @@ def _run_all(param_sets: list[dict], seed: int, executor: cf.Executor, progress:
 
 def write_csv(rows: list[dict], path: str | os.PathLike) -> Path:
     """Write rows atomically (temp file in the same directory, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=COLUMNS, lineterminator="\n")
-            writer.writeheader()
-            for row in rows:
-                writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return write_text_atomic(path, buf.getvalue())
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:

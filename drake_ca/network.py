@@ -36,6 +36,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.special import expit
 
+from drake_ca.atomic import write_json_atomic
 from drake_ca.config import EncounterConfig
 
 SCHEMA = "drake-ca/network"
@@ -471,19 +472,6 @@ def network_document(
         **genome_to_dict(genome),
         "metadata": dict(metadata or {}),
     }
-
-
-def write_json_atomic(path: str | os.PathLike, document) -> Path:
-    """Write JSON to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(document, fh, indent=1, allow_nan=False)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
 
 
 def save_network(
