@@ -38,6 +38,7 @@ def test_per_angle_magnitudes():
     assert diag[1] == detection_ranges(FixedManeuver(DC, 6.0), [120.0], flyability=fly).r_star_m[0, 0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("angle", [10.0, 90.0, 170.0])
 def test_pso_and_nlopt_agree_with_grid(grid, angle):
     g = grid[angle]
