@@ -33,9 +33,12 @@ FIGURE_NAMES = {
 
 
 def _plt():
-    import matplotlib
+    import sys
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules:  # headless unless a session chose a backend
+        import matplotlib
+
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
