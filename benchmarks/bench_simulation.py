@@ -1,86 +1,100 @@
-"""Benchmark: realtime factor of a 20 s two-UAV encounter (decision systems + 20 Hz loggers).
+"""Benchmark: realtime factor of a 20 s two-UAV encounter run by ``simulate()``.
 
-Run: ``python benchmarks/bench_simulation.py``. Runs, interleaved in one process, the
-"before" configuration (the controller, trajectory source and decision check as first
-written, loaded from git commit ``605367c``/numpy law, Drake ``value``/``EvalDerivative``,
-per-step plan update, 100 Hz decision check) and the current one, on the same encounter
-(90 deg, r = 150 m, DC 30 deg: maneuver t1 = 1 s to t5 = 16.9 s), and prints the best of
-``REPEATS`` realtime factors of each (the machine is shared; best-of is the least noisy).
+Run: ``python benchmarks/bench_simulation.py [--before COMMIT] [--repeats N]``.
+
+The encounter is 90 deg, r = 150 m, DC 30 deg (maneuver t1 = 1 s to t5 = 16.9 s), both
+decision systems, logging and the tracking-error measurement exactly as ``simulate()`` does
+them (``wall_time_s`` times ``AdvanceTo`` only). Each configuration runs in a fresh
+subprocess, the "before" one on the package as it was at ``--before`` (default ``1ffb156``,
+extracted with ``git archive``), the others on the working tree; the runs are interleaved
+(before, after, before, after, ...) and the best of ``--repeats`` is printed (the machine is
+shared; best-of is the least noisy). Each line also gives the integrator steps and
+derivative evaluations and the results (d_min, max tracking error), so a speed-up that
+changes the answer is visible.
 """
 
 from __future__ import annotations
 
-import importlib.util
+import argparse
+import json
+import os
 import subprocess
 import sys
+import tarfile
 import tempfile
-import time
+from io import BytesIO
 from pathlib import Path
 
-from pydrake.systems.analysis import Simulator
-
-import drake_ca.systems.uav as uav_module
-from drake_ca.policy import DC, FixedManeuver
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
-
-BEFORE_COMMIT = "605367c"
-T_END_S = 20.0
-REPEATS = 3
 ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_BEFORE = "1ffb156"
+T_END_S = 20.0
+
+WORKER = r"""
+import json, sys
+from pydrake.systems.analysis import Simulator
+import drake_ca.simulation as sim_module
+from drake_ca.policy import DC, FixedManeuver
+
+stats = {}
+class CountingSimulator(Simulator):
+    def AdvanceTo(self, t):
+        out = super().AdvanceTo(t)
+        it = self.get_integrator()
+        stats.update(steps=it.get_num_steps_taken(), derivs=it.get_num_derivative_evaluations())
+        return out
+
+sim_module.Simulator = CountingSimulator
+kwargs = json.loads(sys.argv[1])
+r = sim_module.simulate(angle_deg=90.0, range_m=150.0, policy=FixedManeuver(DC, 30.0),
+                        t_end_s=float(sys.argv[2]), **kwargs)
+print(json.dumps(dict(rt=r.realtime_factor, d_min=r.min_separation_m,
+                      err=max(r.max_tracking_error_m.values()), **stats)))
+"""
 
 
-def _legacy_module(name: str):
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{BEFORE_COMMIT}:drake_ca/systems/{name}.py"],
-                         check=True, capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / f"legacy_{name}.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location(f"legacy_{name}", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def snapshot(commit: str) -> Path:
+    """The package at ``commit`` in a temporary directory (``git archive``)."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "drake_ca"],
+                          check=True, capture_output=True).stdout
+    out = Path(tempfile.mkdtemp(prefix=f"drake_ca_{commit}_"))
+    with tarfile.open(fileobj=BytesIO(data)) as tar:
+        tar.extractall(out, filter="data")
+    return out
 
 
-def run(*, legacy: bool, accuracy: float = 1e-3) -> tuple[float, int]:
-    """Realtime factor and step count of one 20 s encounter."""
-    saved = uav_module.PdController, uav_module.PlanTrajectorySource
-    if legacy:
-        uav_module.PdController = LEGACY["controller"].PdController
-        uav_module.PlanTrajectorySource = LEGACY["trajectory"].PlanTrajectorySource
-    try:
-        diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=150.0,
-                                          policy=FixedManeuver(DC, 30.0),
-                                          decision_trigger="periodic" if legacy else "auto")
-    finally:
-        uav_module.PdController, uav_module.PlanTrajectorySource = saved
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    h.SetInitialState(context)
-    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
-    context.SetAccuracy(accuracy)
-    steps = [0]
-    simulator.set_monitor(lambda c: steps.__setitem__(0, steps[0] + 1))
-    start = time.perf_counter()
-    simulator.AdvanceTo(T_END_S)
-    return T_END_S / (time.perf_counter() - start), steps[0]
+def run_once(package_root: Path, kwargs: dict) -> dict:
+    """One encounter in a fresh interpreter importing ``drake_ca`` from ``package_root``."""
+    env = dict(os.environ, PYTHONPATH=str(package_root))
+    proc = subprocess.run([sys.executable, "-c", WORKER, json.dumps(kwargs), repr(T_END_S)], cwd=package_root,
+                          env=env, check=True, capture_output=True, text=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def main() -> None:
+def main(argv=None) -> None:
     """Print the before/after realtime factors."""
-    results = {"before": [], "after": [], "after, accuracy 1e-2": []}
-    for _ in range(REPEATS):
-        results["before"].append(run(legacy=True))
-        results["after"].append(run(legacy=False))
-        results["after, accuracy 1e-2"].append(run(legacy=False, accuracy=1e-2))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", default=DEFAULT_BEFORE, help="git commit of the baseline")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    before = snapshot(args.before)
+    configs = {
+        f"before ({args.before}), accuracy 1e-3": (before, {"accuracy": 1e-3}),
+        "after, default accuracy": (ROOT, {}),
+        "after, accuracy 1e-3": (ROOT, {"accuracy": 1e-3}),
+        "after, accuracy 1e-2": (ROOT, {"accuracy": 1e-2}),
+    }
+    results = {name: [] for name in configs}
+    for _ in range(args.repeats):
+        for name, (root, kwargs) in configs.items():
+            results[name].append(run_once(root, kwargs))
     for name, runs in results.items():
-        best = max(runs)
-        print(f"{name:22s}: {best[0]:6.0f}x realtime ({best[1]} steps for {T_END_S:g} s; "
-              f"runs {', '.join(f'{r[0]:.0f}x' for r in runs)})")
+        best = max(runs, key=lambda r: r["rt"])
+        factors = ", ".join(f"{r['rt']:.0f}x" for r in runs)
+        print(f"{name:34s}: {best['rt']:6.0f}x realtime ({best['steps']} steps, "
+              f"{best['derivs']} derivative evaluations for {T_END_S:g} s; "
+              f"d_min {best['d_min']:.5f} m, max tracking error {best['err']:.5f} m; "
+              f"runs {factors})")
 
 
-LEGACY = {}
 if __name__ == "__main__":
-    LEGACY["controller"] = _legacy_module("controller")
-    sys.modules["drake_ca.systems.controller_legacy"] = LEGACY["controller"]
-    LEGACY["trajectory"] = _legacy_module("trajectory")
     main()

@@ -2,15 +2,26 @@
 
 Measurements (docs/simulation.md):
 
-* ``min_separation_m`` / ``t_closest_s``: the state loggers sample both UAVs every
-  ``log_period_s``; between two samples the relative position is the cubic Hermite
+* ``min_separation_m`` / ``t_closest_s``: the state loggers sample both UAVs (see
+  "Sampling"); between two samples the relative position is the cubic Hermite
   interpolant of the logged relative positions and velocities, and its minimum distance is
   found exactly (real roots of the derivative of the squared distance, a quintic) on every
   interval whose sampled distance is near the smallest. The Hermite error is
-  O(jerk h^3), ~1e-4 m at 20 Hz during maneuvers.
-* ``max_tracking_error_m``: a Simulator monitor reads |p - p_ref| (3-D) for both UAVs after
-  every integrator step (as :mod:`drake_ca.tracking` does).
+  O(jerk h^3): ~1e-4 m at 20 Hz during maneuvers, far less at the step-end samples.
+* ``max_tracking_error_m``: max of |p - p_ref| (3-D) per UAV over the samples, i.e. after
+  every integrator step (as :mod:`drake_ca.tracking` samples it).
 * ``collided``: ``min_separation_m < d_col``.
+
+Sampling: per-step loggers (:func:`MakeEncounterDiagram` with ``log_trigger="per_step"``)
+record each UAV's state and reference after every integrator step, and the step is capped at
+``log_period_s``, so samples are at most ``log_period_s`` apart (~5-15 ms apart during
+maneuvers). This costs no Python call per step (the former monitor did, and 20 Hz periodic
+loggers forced a step boundary at every sample); the error values are exactly what a
+monitor reading the reference port after each step computes (tested).
+
+Accuracy: ``accuracy`` is the integrator's (error-controlled RK3) target accuracy; the
+witness isolation of the decision uses the context accuracy ``min(accuracy,
+WITNESS_ACCURACY)``, so the decision instant does not depend on the integrator setting.
 """
 
 from __future__ import annotations
@@ -25,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from drake_ca.config import EncounterConfig, VehicleConfig
 from drake_ca.encounter import check_angle, predict_collision, standard_encounter
@@ -42,6 +52,10 @@ from drake_ca.systems.encounter_diagram import (
 
 SETTLE_S = 3.0
 """Default simulated time past t5 (or past the crossing when nobody maneuvers)."""
+DEFAULT_ACCURACY = 1e-3
+"""Default integrator target accuracy (see docs/simulation.md, "Speed")."""
+WITNESS_ACCURACY = 1e-3
+"""Loosest context accuracy used for the witness isolation (t1 to ~1e-5 s)."""
 
 
 @dataclass(frozen=True)
@@ -149,23 +163,19 @@ def _hermite_min_separation(t: np.ndarray, pa, va, pb, vb) -> tuple[float, float
     return best
 
 
-class _ErrorMonitor:
-    """Max |p - p_ref| per UAV after every integrator step."""
+def max_tracking_errors(handles, context) -> dict:
+    """Max |p - p_ref| (3-D) per UAV over the per-step state and reference logs.
 
-    def __init__(self, handles) -> None:
-        self._h = handles
-        self.max_error = {"a": 0.0, "b": 0.0}
-
-    def __call__(self, root_context) -> EventStatus:
-        for key, uav in self._h.uav.items():
-            x = uav.plant.GetMyContextFromRoot(root_context).get_continuous_state_vector()
-            ref = uav.reference_port.Eval(uav.source.GetMyContextFromRoot(root_context))
-            e = math.sqrt((x[0] - ref[0]) ** 2 + (x[1] - ref[1]) ** 2 + (x[2] - ref[2]) ** 2)
-            if not math.isfinite(e):
-                return EventStatus.ReachedTermination(uav.plant, f"uav_{key}: non-finite state")
-            if e > self.max_error[key]:
-                self.max_error[key] = e
-        return EventStatus.Succeeded()
+    Same arithmetic as a monitor's ``sqrt(dx**2 + dy**2 + dz**2)`` on the same samples.
+    """
+    out = {}
+    for key in ("a", "b"):
+        _, x = logged_states(handles.logger[key], context)
+        _, ref = logged_states(handles.reference_logger[key], context)
+        d = x[:, 0:3] - ref[:, 0:3]
+        e = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+        out[key] = float(np.max(e)) if len(e) else 0.0
+    return out
 
 
 def _record_dict(record) -> dict | None:
@@ -204,7 +214,7 @@ def simulate(
     t_end_s: float | None = None,
     lead_time_s: float = DEFAULT_LEAD_TIME_S,
     log_period_s: float = DEFAULT_LOG_PERIOD_S,
-    accuracy: float = 1e-3,
+    accuracy: float = DEFAULT_ACCURACY,
     swap: bool = False,
     html: str | os.PathLike | None = None,
     log_csv: str | os.PathLike | None = None,
@@ -239,14 +249,15 @@ def simulate(
     diagram, h = MakeEncounterDiagram(
         angle_deg=angle_deg, range_m=range_m, policy=policy, vehicle=vehicle,
         encounter_config=config, gains=gains, meshcat=meshcat, log_period_s=log_period_s,
-        detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap)
+        detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap,
+        log_trigger="per_step")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     h.SetInitialState(context)
-    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
-    context.SetAccuracy(accuracy)  # witness isolation needs it
-    monitor = _ErrorMonitor(h)
-    simulator.set_monitor(monitor)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_target_accuracy(accuracy)
+    integrator.set_maximum_step_size(min(integrator.get_maximum_step_size(), log_period_s))
+    context.SetAccuracy(min(accuracy, WITNESS_ACCURACY))  # witness isolation needs it
     if h.visualizer is not None:
         h.visualizer.StartRecording(set_transforms_while_recording=False)
     start = time.perf_counter()
@@ -271,7 +282,7 @@ def simulate(
     result = EncounterResult(
         min_separation_m=d_min, t_closest_s=t_closest,
         collided=bool(d_min < config.collision_distance_m),
-        max_tracking_error_m=dict(monitor.max_error), decisions=decisions,
+        max_tracking_error_m=max_tracking_errors(h, context), decisions=decisions,
         sim_time_s=context.get_time(), wall_time_s=wall, angle_deg=angle_deg,
         detection_range_m=r_det, collision_distance_m=config.collision_distance_m,
         times_s=times, states=states, plans=plans)

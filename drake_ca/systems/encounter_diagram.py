@@ -5,17 +5,23 @@
 (:func:`drake_ca.encounter.standard_encounter` at the detection range, moved back along their
 lines by ``lead_time_s``, so both first fly their nominal lines), at the same altitude, with the
 nose along the heading. ``{name}_decision`` sees its own state and only the peer's ``state``
-output and drives its own ``plan`` input. Each state is logged at ``1 / log_period_s``.
+output and drives its own ``plan`` input.
+
+Logging (``log_trigger``): ``"periodic"`` logs each UAV's state at ``1 / log_period_s``;
+a periodic publish forces an integrator step boundary at every sample (about a quarter of the
+steps of a 20 s encounter at 20 Hz). ``"per_step"`` logs the state *and* the reference after
+every integrator step instead (C++ loggers, no Python call, no forced step);
+:func:`drake_ca.simulation.simulate` uses it with the step capped at ``log_period_s``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -30,6 +36,8 @@ from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram, UavHandles
 
 DEFAULT_LOG_PERIOD_S = 0.05
 """State logging period (20 Hz): loggers force integrator steps, so log sparsely."""
+LOG_TRIGGERS = ("periodic", "per_step")
+"""Values of ``log_trigger`` (see the module docstring)."""
 DEFAULT_LEAD_TIME_S = 1.0
 """Nominal flight before the UAVs reach the detection-range placement."""
 STYLES = {
@@ -54,6 +62,8 @@ class EncounterHandles:
     config: EncounterConfig
     scene_graph: SceneGraph | None
     visualizer: MeshcatVisualizer | None
+    reference_logger: dict = field(default_factory=dict)
+    """Per-step reference (9) loggers keyed "a", "b" (``log_trigger="per_step"`` only)."""
 
     def SetInitialState(self, root_context) -> None:
         """Put both plants on their nominal reference, in trim, at the context's time."""
@@ -76,6 +86,7 @@ def MakeEncounterDiagram(
     detection_range_m: float | None = None, observation: ObservationModel | None = None,
     lead_time_s: float = DEFAULT_LEAD_TIME_S, altitude_m: float = DEFAULT_ALTITUDE_M,
     decision_period_s: float = 0.01, decision_trigger: str = "auto", swap: bool = False,
+    log_trigger: str = "periodic",
 ) -> tuple[Diagram, EncounterHandles]:
     """Build the two-UAV encounter (see the module docstring).
 
@@ -86,11 +97,15 @@ def MakeEncounterDiagram(
         policy: Batch policy or single-policy callable, used by both decision systems.
         swap: Put ``uav_a`` in the standard encounter's B slot and ``uav_b`` in A's (order test).
         observation: Noise and latency of each UAV's view of its peer (default perfect).
+        log_trigger: ``"periodic"`` (state at ``1 / log_period_s``) or ``"per_step"`` (state
+            and reference after every integrator step), see the module docstring.
     """
     check_angle(angle_deg)
     check_range("range_m", range_m, 0.0, math.inf, low_open=True)
     check_range("lead_time_s", lead_time_s, 0.0, math.inf)
     check_range("log_period_s", log_period_s, 0.0, math.inf, low_open=True)
+    if log_trigger not in LOG_TRIGGERS:
+        raise ValueError(f"log_trigger={log_trigger!r}; use one of {LOG_TRIGGERS}")
     config = encounter_config or EncounterConfig(vehicle=vehicle)
     r_det = float(range_m if detection_range_m is None else detection_range_m)
     check_range("detection_range_m", r_det, 0.0, math.inf, low_open=True)
@@ -101,7 +116,7 @@ def MakeEncounterDiagram(
     starts = {"a": (enc.p_a, enc.v_a), "b": (enc.p_b, enc.v_b)}
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph()) if meshcat is not None else None
-    uav, uav_diagram, decision, logger = {}, {}, {}, {}
+    uav, uav_diagram, decision, logger, reference_logger = {}, {}, {}, {}, {}
     plans = {k: nominal_plan(np.asarray(p, float), np.asarray(v, float))
              for k, (p, v) in starts.items()}
     for key in ("a", "b"):
@@ -122,7 +137,15 @@ def MakeEncounterDiagram(
         builder.Connect(uav_diagram[key].GetOutputPort("state"), d.GetInputPort("own_state"))
         builder.Connect(uav_diagram[peer].GetOutputPort("state"), d.GetInputPort("peer_state"))
         builder.Connect(d.GetOutputPort("plan"), uav_diagram[key].GetInputPort("plan"))
-        log = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, log_period_s)
+        if log_trigger == "periodic":
+            log = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, log_period_s)
+        else:
+            per_step = {TriggerType.kForced, TriggerType.kPerStep}
+            log = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, per_step)
+            ref_log = LogVectorOutput(uav_diagram[key].GetOutputPort("reference"), builder,
+                                      per_step)
+            ref_log.set_name(f"uav_{key}_reference_log")
+            reference_logger[key] = ref_log
         log.set_name(f"uav_{key}_log")
         logger[key] = log
     visualizer = None
@@ -134,7 +157,8 @@ def MakeEncounterDiagram(
     handles = EncounterHandles(
         uav=uav, uav_diagram=uav_diagram, decision=decision, logger=logger, encounter=enc,
         lead_time_s=float(lead_time_s), detection_range_m=r_det, altitude_m=float(altitude_m),
-        config=config, scene_graph=scene_graph, visualizer=visualizer)
+        config=config, scene_graph=scene_graph, visualizer=visualizer,
+        reference_logger=reference_logger)
     return diagram, handles
 
 

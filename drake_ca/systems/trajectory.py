@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.errors import check_finite
@@ -184,7 +184,10 @@ class PlanTrajectorySource(LeafSystem):
     The output declares its exact prerequisites (time, the plan state, the ``plan`` input),
     so Drake recomputes it only when the time or the plan changes: once per new stage time
     (RK3: twice per step, the next step's first stage reuses the last stage's value), not on
-    every state change.
+    every state change. The current plan and its :class:`TrajectoryEvaluator` are a cache
+    entry of their own (prerequisites: the plan state and input), so the per-stage Calc reads
+    one cached value instead of the abstract state and the input port (~0.7 us instead of
+    ~2.7 us in pydrake).
 
     Args:
         initial_plan: The plan at the start (normally the nominal straight flight).
@@ -201,18 +204,22 @@ class PlanTrajectorySource(LeafSystem):
         self._altitude_m = float(altitude_m)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial_plan))
         self._plan_port = None
-        prerequisites = {self.time_ticket(), self.abstract_state_ticket(self._plan_index)}
+        plan_tickets = {self.abstract_state_ticket(self._plan_index)}
         if plan_input:
             self._plan_port = self.DeclareAbstractInputPort(
                 "plan", AbstractValue.Make(initial_plan)
             )
-            prerequisites.add(self.input_port_ticket(self._plan_port.get_index()))
+            plan_tickets.add(self.input_port_ticket(self._plan_port.get_index()))
+        self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
+        initial = _CurrentPlan(initial_plan, self._evaluator(initial_plan))
+        self._current_entry = self.DeclareCacheEntry(
+            "current_plan", ValueProducer(allocate=lambda: AbstractValue.Make(initial),
+                                          calc=self._calc_current),
+            prerequisites_of_calc=plan_tickets)
         self._reference_port = self.DeclareVectorOutputPort(
             "reference", REFERENCE_SIZE, self._calc_reference,
-            prerequisites_of_calc=prerequisites,
+            prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
         )
-        self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
-        self._current = (None, None)
         self._memo = (None, None, None)
 
     def _stored_plan(self, context) -> Plan:
@@ -233,9 +240,6 @@ class PlanTrajectorySource(LeafSystem):
         context.get_mutable_abstract_state(self._plan_index).set_value(plan)
 
     def _evaluator(self, plan: Plan) -> TrajectoryEvaluator:
-        current, evaluator = self._current
-        if plan is current:
-            return evaluator
         hit = self._evaluators.get(id(plan))
         if hit is None or hit[0] is not plan:
             validate_trajectory(plan.trajectory)
@@ -243,14 +247,32 @@ class PlanTrajectorySource(LeafSystem):
                 self._evaluators.clear()
             hit = (plan, TrajectoryEvaluator(plan.trajectory))
             self._evaluators[id(plan)] = hit
-        self._current = hit
         return hit[1]
 
-    def _calc_reference(self, context, output) -> None:
+    def _calc_current(self, context, value) -> None:
         plan = self.get_plan(context)
+        value.set_value(_CurrentPlan(plan, self._evaluator(plan)))
+
+    def _calc_reference(self, context, output) -> None:
+        current = self._current_entry.EvalAbstract(context).get_value()
         t = context.get_time()
-        last_plan, last_t, last_out = self._memo
-        if plan is not last_plan or t != last_t:
-            last_out = np.array(self._evaluator(plan).reference(t, self._altitude_m))
-            self._memo = (plan, t, last_out)
+        last, last_t, last_out = self._memo
+        if current is not last or t != last_t:
+            last_out = np.array(current.evaluator.reference(t, self._altitude_m))
+            self._memo = (current, t, last_out)
         output.SetFromVector(last_out)
+
+
+class _CurrentPlan:
+    """Cache value: the current plan and its evaluator (immutable, shared on copies)."""
+
+    __slots__ = ("plan", "evaluator")
+
+    def __init__(self, plan: Plan, evaluator: TrajectoryEvaluator) -> None:
+        self.plan, self.evaluator = plan, evaluator
+
+    def __copy__(self) -> _CurrentPlan:
+        return self
+
+    def __deepcopy__(self, memo) -> _CurrentPlan:
+        return self
