@@ -130,3 +130,20 @@ def test_bad_population_names_value(tmp_path, population):
 def test_bad_generations_names_value(tmp_path):
     with pytest.raises(ValueError, match=r"generations=0"):
         train_neat(out_dir=tmp_path, population=10, generations=0, flyability="none")
+
+
+def test_mean_range_weight_objective(tmp_path):
+    s = train_neat(
+        out_dir=tmp_path,
+        seed=2,
+        population=6,
+        generations=1,
+        flyability="none",
+        mean_range_weight=0.01,
+        figures=False,
+        log_stream=False,
+    )
+    assert s["mean_range_weight"] == 0.01
+    assert s["fitness"] == pytest.approx(s["r_min_m"] + 0.01 * s["mean_r_star_m"])
+    with pytest.raises(ValueError, match=r"mean_range_weight=2"):
+        train_neat(out_dir=tmp_path, population=6, generations=1, mean_range_weight=2.0)
