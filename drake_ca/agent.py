@@ -3,19 +3,33 @@
 Fitness is MINIMISED (it is R_min in metres). Everything here is a pure function of its
 arguments and an explicit ``np.random.Generator``; the run loop is in
 :mod:`drake_ca.evolution`. The choices DESIGN.md leaves open are listed in docs/agent.md.
+
+The hyperparameters and mutation rates are in :mod:`drake_ca.agent_config`, the niches,
+selection and controllers in :mod:`drake_ca.agent_select`; this module holds the
+innovation tracker and the mutation and crossover operators, and re-exports every public
+name of both.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
-
 import numpy as np
-from scipy.sparse.csgraph import minimum_spanning_tree
-from scipy.spatial.distance import cdist
 
-from drake_ca.errors import check_range
+from drake_ca.agent_config import RATE_NAMES, AgentConfig, MutationRates, load_agent_config
+from drake_ca.agent_select import (
+    NODE_CLASSES,
+    distance_matrix,
+    goodness,
+    improvement,
+    k_medoids,
+    mating_pool,
+    mst_diversity,
+    niche_offspring,
+    target_diversity,
+    topology_features,
+    tournament_sizes,
+    update_mutation_rates,
+    update_tournament_ratio,
+)
 from drake_ca.network import (
     ACTIVATIONS,
     BIAS_ID,
@@ -32,160 +46,29 @@ from drake_ca.network import (
     validate_genome,
 )
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+__all__ = [
+    "NODE_CLASSES",
+    "RATE_NAMES",
+    "AgentConfig",
+    "InnovationTracker",
+    "MutationRates",
+    "crossover",
+    "distance_matrix",
+    "goodness",
+    "improvement",
+    "k_medoids",
+    "load_agent_config",
+    "mating_pool",
+    "mst_diversity",
+    "mutate",
+    "niche_offspring",
+    "target_diversity",
+    "topology_features",
+    "tournament_sizes",
+    "update_mutation_rates",
+    "update_tournament_ratio",
+]
 
-RATE_NAMES = ("weight", "add_node", "add_edge", "activation")
-
-
-@dataclass(frozen=True, kw_only=True)
-class AgentConfig:
-    """AGENT hyperparameters (training/agent.toml). Rates are per gene and per generation."""
-
-    population: int = 100
-    """Genomes per generation."""
-    generations: int = 30
-    """Generations evaluated, the initial one included."""
-    seed: int = 0
-    """Seed of the run's ``np.random.default_rng``."""
-    weight_rate: float = 0.10
-    """Initial probability that an edge's weight mutates."""
-    weight_rate_bounds: tuple[float, float] = (0.01, 0.2)
-    add_node_rate: float = 0.003
-    """Initial probability that an enabled edge is split by a new hidden node."""
-    add_node_rate_bounds: tuple[float, float] = (0.002, 0.05)
-    add_edge_rate: float = 0.007
-    """Initial probability that an absent (from, to) pair gets an edge (if acyclic)."""
-    add_edge_rate_bounds: tuple[float, float] = (0.005, 0.1)
-    activation_rate: float = 0.01
-    """Initial probability that a hidden node switches to another activation."""
-    activation_rate_bounds: tuple[float, float] = (0.01, 0.15)
-    removal_factor: float = 0.8
-    """Edge / node removal rates are this times the add-edge / add-node rates."""
-    weight_nudge_probability: float = 0.9
-    """A weight mutation is a Gaussian nudge with this probability, else a fresh uniform draw."""
-    weight_nudge_std: float = 0.1
-    """Standard deviation of the nudge (weights are clipped to [-1, 1])."""
-    max_hidden_nodes: int = 20
-    """No node is added to a genome that has this many hidden nodes."""
-    crossover_probability: float = 0.85
-    crossover_retries: int = 3
-    """Crossovers tried before a child falls back to a copy of the fitter parent."""
-    genomes_per_niche: int = 10
-    """Niches = min(ceil(population / genomes_per_niche), max_niches)."""
-    max_niches: int = 8
-    node_distance_weight: float = 1.0
-    """Weight of node-count differences (by node type) in the topology distance."""
-    edge_distance_weight: float = 1.0
-    """Weight of edge-count differences (by type pair) in the topology distance."""
-    elite_fraction: float = 0.05
-    """Fraction of the population (at least one) copied unchanged, best first."""
-    goodness_floor: float = 0.01
-    """Goodness of the worst genome in fitness sharing (the best has 1 + floor)."""
-    tournament_entrants: int = 5
-    tournament_winners: int = 2
-    """Initial winners-to-entrants ratio = tournament_winners / tournament_entrants."""
-    tournament_ratio_bounds: tuple[float, float] = (0.1, 0.6)
-    max_tournament_entrants: int = 10
-    diversity_target_per_genome: float = 1.0
-    """Initial diversity target divided by (population - 1): the mean MST edge length."""
-    diversity_gain: float = 1.0
-    diversity_step_cap: float = 0.5
-    """|log change| of the tournament ratio per generation is at most gain x cap."""
-    improvement_window: int = 5
-    """Generations over which the best's and the mean's improvements are compared."""
-    mutation_gain: float = 1.0
-    mutation_step_cap: float = 0.5
-    """|log change| of every mutation rate per generation is at most gain x cap."""
-    eval_chunk_size: int = 50
-    """Genomes per evaluation task (fixed, so results do not depend on the worker count)."""
-    eval_retries: int = 2
-    """Resubmissions of a failed evaluation chunk before the run fails."""
-    nonfinite_fitness: float = 1.0e6
-    """Fitness given to a genome whose fitness came back NaN or infinite."""
-    mean_range_weight: float = 0.01
-    """Objective = R_min + this x mean r* over the training angles (0: the paper's R_min;
-    training/agent_paper.toml).
-
-    A small weight keeps R_min first and breaks its ties by how good the maneuver is at the
-    other angles, which R_min alone does not see (docs/training.md).
-    """
-
-    def __post_init__(self) -> None:
-        check_range("population", self.population, 2, math.inf)
-        check_range("generations", self.generations, 1, math.inf)
-        check_range("mean_range_weight", self.mean_range_weight, 0.0, 1.0)
-        for name in RATE_NAMES:
-            lo, hi = getattr(self, f"{name}_rate_bounds")
-            check_range(f"{name}_rate_bounds", [lo, hi], 0.0, 1.0)
-            check_range(f"{name}_rate", getattr(self, f"{name}_rate"), lo, hi)
-        for name in ("removal_factor", "weight_nudge_probability", "crossover_probability"):
-            check_range(name, getattr(self, name), 0.0, 1.0)
-        check_range("elite_fraction", self.elite_fraction, 0.0, 1.0, high_open=True)
-        lo, hi = self.tournament_ratio_bounds
-        check_range("tournament_ratio_bounds", [lo, hi], 0.0, 1.0, low_open=True)
-        check_range("tournament_winners", self.tournament_winners, 1, self.tournament_entrants - 1)
-        check_range("eval_chunk_size", self.eval_chunk_size, 1, math.inf)
-        check_range("max_tournament_entrants", self.max_tournament_entrants, 2, math.inf)
-
-    @property
-    def n_niches(self) -> int:
-        """min(ceil(N / genomes_per_niche), max_niches)."""
-        return min(math.ceil(self.population / self.genomes_per_niche), self.max_niches)
-
-    @property
-    def n_elites(self) -> int:
-        """Genomes copied unchanged into the next generation."""
-        return max(1, round(self.elite_fraction * self.population))
-
-    def to_dict(self) -> dict:
-        """JSON-ready field values."""
-        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
-
-    @classmethod
-    def from_dict(cls, data: dict) -> AgentConfig:
-        """Build from flat field values (tuples may be lists); unknown keys are an error."""
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown AGENT settings {unknown}; allowed: {sorted(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-
-
-def _plain(v):
-    return list(v) if isinstance(v, tuple) else v
-
-
-def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
-    """Read a TOML file (its tables are only grouping and are flattened) plus overrides."""
-    with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
-    flat: dict = {}
-    for key, value in raw.items():
-        items = value.items() if isinstance(value, dict) else [(key, value)]
-        for k, v in items:
-            if k in flat:
-                raise ValueError(f"{path}: setting {k!r} appears twice")
-            flat[k] = v
-    flat.update({k: v for k, v in overrides.items() if v is not None})
-    return AgentConfig.from_dict(flat)
-
-
-@dataclass(frozen=True, kw_only=True)
-class MutationRates:
-    """Current per-gene mutation rates (removal rates follow the add rates)."""
-
-    weight: float
-    add_node: float
-    add_edge: float
-    activation: float
-
-    @classmethod
-    def initial(cls, config: AgentConfig) -> MutationRates:
-        """The rates the configuration starts with."""
-        return cls(**{n: getattr(config, f"{n}_rate") for n in RATE_NAMES})
 
 
 class InnovationTracker:
@@ -358,179 +241,3 @@ def crossover(
             continue
     return fitter
 
-
-# ------------------------------------------------------------------ niches and sharing
-
-NODE_CLASSES = ("input", "bias", "output", *(f"hidden:{a}" for a in ACTIVATIONS))
-
-
-def _node_class(n: NodeGene) -> int:
-    return NODE_CLASSES.index(f"hidden:{n.activation}" if n.type == "hidden" else n.type)
-
-
-def topology_features(genome: Genome, config: AgentConfig) -> np.ndarray:
-    """Weighted node counts by class and enabled-edge counts by class pair (42 numbers).
-
-    Node classes are input, bias, output and hidden by activation (AGENT's node "types").
-    """
-    c = len(NODE_CLASSES)
-    cls = {n.id: _node_class(n) for n in genome.nodes}
-    nodes = np.bincount(list(cls.values()), minlength=c).astype(float)
-    pairs = [cls[e.source] * c + cls[e.target] for e in genome.edges if e.enabled]
-    edges = np.bincount(pairs, minlength=c * c).astype(float)
-    return np.concatenate(
-        [config.node_distance_weight * nodes, config.edge_distance_weight * edges]
-    )
-
-
-def distance_matrix(features: np.ndarray) -> np.ndarray:
-    """Topology distance (L1 between weighted count vectors) for all pairs."""
-    return cdist(features, features, "cityblock")
-
-
-def mst_diversity(features: np.ndarray) -> float:
-    """Weight of the minimum spanning tree of the population under the topology distance.
-
-    Identical topologies are merged first (they add nothing, and scipy reads a zero
-    distance as a missing edge).
-    """
-    uniq = np.unique(features, axis=0)
-    if len(uniq) < 2:
-        return 0.0
-    return float(minimum_spanning_tree(distance_matrix(uniq)).sum())
-
-
-def k_medoids(dist: np.ndarray, features: np.ndarray, k: int, order: np.ndarray) -> np.ndarray:
-    """Deterministic k-medoids niche labels (0 .. k_eff-1), k_eff = min(k, distinct topologies).
-
-    Medoids start farthest-first from ``order[0]`` (the best genome), then alternate between
-    assignment (nearest medoid, ties to the lower niche) and medoid update (the member with
-    the least summed distance to its niche).
-    """
-    _, first = np.unique(features, axis=0, return_index=True)
-    k = min(k, len(first))
-    medoids = [int(order[0])]
-    while len(medoids) < k:
-        d = dist[:, medoids].min(axis=1)
-        medoids.append(int(np.argmax(d)))
-    for _ in range(30):
-        labels = np.argmin(dist[:, medoids], axis=1)
-        new = []
-        for j in range(k):
-            members = np.flatnonzero(labels == j)
-            new.append(int(members[np.argmin(dist[np.ix_(members, members)].sum(axis=1))]))
-        if new == medoids:
-            break
-        medoids = new
-    return np.argmin(dist[:, medoids], axis=1)
-
-
-def goodness(fitness: np.ndarray, floor: float) -> np.ndarray:
-    """Positive, larger-is-better transform of a minimised fitness: floor + (worst - f) / span."""
-    f = np.asarray(fitness, dtype=float)
-    span = f.max() - f.min()
-    if span <= 0:
-        return np.ones_like(f)
-    return floor + (f.max() - f) / span
-
-
-def niche_offspring(labels: np.ndarray, good: np.ndarray, n_children: int) -> np.ndarray:
-    """Children per niche, proportional to its summed shared goodness (= mean goodness).
-
-    Shared goodness is goodness / niche size; counts by largest remainder (ties to the
-    lower niche).
-    """
-    k = int(labels.max()) + 1
-    size = np.bincount(labels, minlength=k)
-    share = np.bincount(labels, weights=good / size[labels], minlength=k)
-    quota = n_children * share / share.sum()
-    counts = np.floor(quota).astype(int)
-    rest = n_children - counts.sum()
-    order = np.lexsort((np.arange(k), -(quota - counts)))
-    counts[order[:rest]] += 1
-    return counts
-
-
-def tournament_sizes(ratio: float, max_entrants: int) -> tuple[int, int]:
-    """(winners, entrants) with 1 <= winners < entrants <= max_entrants closest to ratio."""
-    best = None
-    for enter in range(2, max_entrants + 1):
-        for win in range(1, enter):
-            err = abs(win / enter - ratio)
-            if best is None or err < best[0] - 1e-12:
-                best = (err, win, enter)
-    return best[1], best[2]
-
-
-def mating_pool(
-    members: np.ndarray,
-    fitness: np.ndarray,
-    n: int,
-    winners: int,
-    entrants: int,
-    rng: np.random.Generator,
-) -> list[int]:
-    """``n`` parents of one niche from repeated tournaments (lowest fitness wins)."""
-    pool: list[int] = []
-    enter = min(entrants, len(members))
-    win = min(winners, enter)
-    while len(pool) < n:
-        drawn = rng.choice(members, size=enter, replace=False)
-        ranked = drawn[np.lexsort((drawn, fitness[drawn]))]
-        pool.extend(int(i) for i in ranked[:win])
-    return pool[:n]
-
-
-# ------------------------------------------------------------------ controllers
-
-
-def target_diversity(config: AgentConfig, generation: int) -> float:
-    """Falls linearly from target_per_genome x (N - 1) at generation 0 to 0 at the last."""
-    start = config.diversity_target_per_genome * (config.population - 1)
-    frac = generation / max(config.generations - 1, 1)
-    return start * max(0.0, 1.0 - frac)
-
-
-def update_tournament_ratio(
-    ratio: float, diversity: float, target: float, config: AgentConfig
-) -> float:
-    """Diversity below target raises the winners-to-entrants ratio (less selection
-    pressure), above target lowers it; log-step gain x clip((target - D) / (N - 1), +-cap),
-    result clipped to tournament_ratio_bounds."""
-    change = np.clip(
-        (target - diversity) / (config.population - 1),
-        -config.diversity_step_cap,
-        config.diversity_step_cap,
-    )
-    return float(
-        np.clip(ratio * math.exp(config.diversity_gain * change), *config.tournament_ratio_bounds)
-    )
-
-
-def improvement(series, window: int) -> float:
-    """Decrease of a minimised series over the last ``window`` generations (>= 0)."""
-    s = np.asarray(series, dtype=float)
-    ref = s[max(0, len(s) - 1 - window)]
-    return max(0.0, float(ref - s[-1]))
-
-
-def update_mutation_rates(
-    rates: MutationRates, best_history, mean_history, config: AgentConfig
-) -> MutationRates:
-    """Scale every rate by exp(gain x c), within its bounds, where
-    c = clip((I_mean - I_best) / max(I_mean, I_best), +-cap): the best stagnating relative
-    to the mean (or both stagnating, c = +cap) raises the rates; the best improving faster
-    than the mean lowers them. Unchanged before two generations exist."""
-    if len(best_history) < 2:
-        return rates
-    ib = improvement(best_history, config.improvement_window)
-    im = improvement(mean_history, config.improvement_window)
-    scale = max(ib, im)
-    cap = config.mutation_step_cap
-    c = cap if scale <= 0 else float(np.clip((im - ib) / scale, -cap, cap))
-    factor = math.exp(config.mutation_gain * c)
-    new = {
-        n: float(np.clip(getattr(rates, n) * factor, *getattr(config, f"{n}_rate_bounds")))
-        for n in RATE_NAMES
-    }
-    return replace(rates, **new)
