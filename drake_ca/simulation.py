@@ -52,7 +52,7 @@ from drake_ca.systems.encounter_diagram import (
 
 SETTLE_S = 3.0
 """Default simulated time past t5 (or past the crossing when nobody maneuvers)."""
-DEFAULT_ACCURACY = 1e-3
+DEFAULT_ACCURACY = 1e-2
 """Default integrator target accuracy (see docs/simulation.md, "Speed")."""
 WITNESS_ACCURACY = 1e-3
 """Loosest context accuracy used for the witness isolation (t1 to ~1e-5 s)."""

@@ -111,3 +111,19 @@ def test_bad_arguments():
                        config=EncounterConfig())
     with pytest.raises(ValueError, match="latency_s"):
         ObservationModel(latency_s=-1.0)
+
+
+def test_witness_is_retired_after_the_decision(monkeypatch):
+    # The witness costs a Python call per step and system until the decision, none after.
+    events = []
+    margin, update = DecisionSystem._margin, DecisionSystem._update
+    monkeypatch.setattr(DecisionSystem, "_margin",
+                        lambda self, context: events.append("margin") or margin(self, context))
+    monkeypatch.setattr(DecisionSystem, "_update", lambda self, context, state: (
+        events.append("update") or update(self, context, state)))
+    r = simulate(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(SC, 3.0), t_end_s=SHORT)
+    _coherent(r.decisions)
+    # initialization updates (t = 0), witness calls, the two decision updates, then nothing
+    last_update = len(events) - 1 - events[::-1].index("update")
+    assert "margin" in events[:last_update]
+    assert events[last_update - 1:] == ["update", "update"]

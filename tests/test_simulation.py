@@ -148,3 +148,67 @@ def test_write_diagrams(tmp_path):
     assert {"uav.dot", "encounter.dot"} <= names
     text = (tmp_path / "encounter.dot").read_text()
     assert "uav_a_decision" in text and "uav_b_decision" in text
+
+
+def test_logged_tracking_error_equals_a_per_step_monitor():
+    # The per-step loggers sample exactly where a monitor would, with the same arithmetic.
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
+
+    from drake_ca.simulation import max_tracking_errors
+    from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+
+    diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=40.0,
+                                      policy=FixedManeuver(DC, 30.0), log_trigger="per_step")
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    h.SetInitialState(context)
+    simulator.get_mutable_integrator().set_target_accuracy(1e-2)
+    context.SetAccuracy(1e-3)
+    seen = {"a": 0.0, "b": 0.0}
+    samples = [0]
+
+    def monitor(root):
+        samples[0] += 1
+        for key, uav in h.uav.items():
+            x = uav.plant.GetMyContextFromRoot(root).get_continuous_state_vector()
+            ref = uav.reference_port.Eval(uav.source.GetMyContextFromRoot(root))
+            e = math.sqrt((x[0] - ref[0]) ** 2 + (x[1] - ref[1]) ** 2 + (x[2] - ref[2]) ** 2)
+            seen[key] = max(seen[key], e)
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    simulator.AdvanceTo(6.0)
+    assert max_tracking_errors(h, context) == seen
+    assert seen["a"] > 0.05  # the maneuver is under way
+    times = h.logger["a"].FindLog(context).sample_times()
+    assert len(times) == samples[0]
+    assert np.all(np.diff(times) > 0.0)
+
+
+def test_samples_are_at_most_the_log_period_apart():
+    r = simulate(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(DC, 30.0), t_end_s=4.0)
+    gaps = np.diff(r.times_s)
+    assert r.times_s[0] == 0.0 and r.times_s[-1] == pytest.approx(4.0)
+    assert gaps.max() <= 0.05 + 1e-12
+    assert np.median(gaps) < 0.02  # the maneuver is sampled at every (short) step
+
+
+def test_default_accuracy_agrees_with_1e_3():
+    # Integrator accuracy 1e-2 (default) vs 1e-3: same decision instant (witness isolation at
+    # 1e-3 either way), d_min and tracking error to well under a millimetre.
+    kw = dict(angle_deg=135.0, range_m=60.0, policy=FixedManeuver(DC, 30.0))
+    fast, tight = simulate(**kw), simulate(**kw, accuracy=1e-3)
+    assert fast.decisions["a"]["time_s"] == pytest.approx(tight.decisions["a"]["time_s"], abs=1e-5)
+    assert fast.min_separation_m == pytest.approx(tight.min_separation_m, abs=1e-3)
+    for key in ("a", "b"):
+        assert fast.max_tracking_error_m[key] == pytest.approx(tight.max_tracking_error_m[key],
+                                                               abs=1e-3)
+
+
+def test_bad_log_trigger():
+    from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+
+    with pytest.raises(ValueError, match="log_trigger"):
+        MakeEncounterDiagram(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(DC, 30.0),
+                             log_trigger="sometimes")

@@ -260,3 +260,83 @@ def test_geometry_registers_with_scene_graph():
     assert inspector.num_geometries() == 2 * 8
     poses = red.geometry.get_output_port(0).Eval(red.geometry.GetMyContextFromRoot(context))
     assert len(poses.ids()) == 1
+
+
+def _min_snap() -> PiecewisePolynomial:
+    from drake_ca.tracking import dc_test_maneuver
+
+    return dc_test_maneuver(phi_deg=30.0, tau_s=1.6, speed_m_s=SPEED)
+
+
+@pytest.mark.parametrize("make", [_min_snap, lambda: straight(2.0), lambda: (
+    PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [0.0, 1.0, 2.0], np.array([[0.0, 1.0, 4.0], [0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]),
+        np.zeros(3), np.zeros(3)))])
+def test_compiled_evaluator_is_bitwise_the_loop_and_drake(make):
+    from drake_ca.systems.trajectory import TrajectoryEvaluator
+
+    traj = make()
+    ev = TrajectoryEvaluator(traj)
+    rng = np.random.default_rng(3)
+    times = np.r_[rng.uniform(traj.start_time() - 1.0, traj.end_time() + 2.0, 2000),
+                  traj.get_segment_times()]
+    n = traj.rows()
+    for t in times.tolist():
+        ref = ev.reference(t, 10.0)
+        assert ref == ev.reference_loop(t, 10.0)  # same floats, bit for bit
+        if traj.start_time() <= t <= traj.end_time():
+            drake = np.r_[traj.value(t)[:, 0], traj.EvalDerivative(t, 1)[:, 0],
+                          traj.EvalDerivative(t, 2)[:, 0]]
+            assert np.array_equal(np.r_[ref[0:n], ref[3:3 + n], ref[6:6 + n]], drake)
+
+
+class _Counting:
+    """Counts the Python Calc calls of one system method (patched on the instance's class)."""
+
+    def __init__(self, monkeypatch, cls, name):
+        self.n = 0
+        original = getattr(cls, name)
+
+        def counted(system, *args):
+            self.n += 1
+            return original(system, *args)
+
+        monkeypatch.setattr(cls, name, counted)
+
+
+def test_reference_is_recomputed_only_for_a_new_time_or_plan(monkeypatch):
+    calls = _Counting(monkeypatch, PlanTrajectorySource, "_calc_reference")
+    diagram, uav = MakeUavDiagram(name="solo", vehicle=VEHICLE, gains=GAINS,
+                                  initial_plan=Plan(0, straight(2.0)))
+    context = diagram.CreateDefaultContext()
+    source_context = uav.source.GetMyContextFromRoot(context)
+    plant_context = uav.plant.GetMyMutableContextFromRoot(context)
+    port = uav.reference_port
+    port.Eval(source_context)
+    assert calls.n == 1
+    plant_context.SetContinuousState(np.ones(12))  # a state change does not touch it
+    port.Eval(source_context)
+    uav.propeller_force_port.Eval(uav.controller.GetMyContextFromRoot(context))
+    assert calls.n == 1
+    context.SetTime(0.5)
+    np.testing.assert_allclose(port.Eval(source_context)[0], 0.5 * SPEED)
+    assert calls.n == 2
+    sideways = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.0, 0.0], [0.0, 5.0]]))
+    uav.source.SetPlan(source_context, Plan(1, sideways))
+    np.testing.assert_allclose(port.Eval(source_context)[1], 2.5)
+    assert calls.n == 3
+
+
+def test_controller_output_depends_on_its_inputs_only(monkeypatch):
+    calls = _Counting(monkeypatch, PdController, "_calc_propeller_force")
+    controller = PdController(vehicle=VEHICLE, gains=GAINS, yaw_reference_rad=YAW)
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("state").FixValue(context, hover_state())
+    controller.GetInputPort("reference").FixValue(context, np.r_[0.0, 0.0, 10.0, np.zeros(6)])
+    u = controller.get_output_port(0).Eval(context).copy()
+    context.SetTime(3.0)
+    np.testing.assert_array_equal(controller.get_output_port(0).Eval(context), u)
+    assert calls.n == 1
+    controller.GetInputPort("state").FixValue(context, hover_state() + 0.01)
+    controller.get_output_port(0).Eval(context)
+    assert calls.n == 2

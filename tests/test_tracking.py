@@ -91,3 +91,24 @@ def test_bad_arguments_raise_value_error():
         simulate_tracking(traj, t_end_s=-1.0)
     with pytest.raises(ValueError, match="accuracy"):
         simulate_tracking(traj, accuracy=0.0)
+
+
+@pytest.mark.parametrize("strategy,index", [("dc", 171), ("dc", 210), ("dc", 749),
+                                            ("sc", 186), ("sc", 387), ("sc", 700)])
+def test_committed_flyability_rows_are_reproduced(strategy, index):
+    # Rows within ~15 % of the 0.355 m threshold: the simulation speed-ups must not move the
+    # ground truth of the committed classifier data (same label and error to 1e-9 m).
+    from pathlib import Path
+
+    from drake_ca.flyability_data import read_csv, simulate_sample
+
+    path = Path(__file__).resolve().parents[1] / "training" / "data" / f"flyability_{strategy}.csv"
+    data = read_csv(path)
+    i = int(np.flatnonzero(np.asarray(data["index"]) == index)[0])
+    params = {"strategy": strategy, "v1_m_s": float(data["v1_m_s"][i]),
+              "magnitude": float(data["magnitude"][i]), "tau_s": float(data["tau_s"][i]),
+              "role": int(data["role"][i])}
+    row = simulate_sample(params)
+    assert row["label"] == int(data["label"][i])
+    assert row["max_tracking_error_m"] == pytest.approx(float(data["max_tracking_error_m"][i]),
+                                                        abs=1e-9)
