@@ -112,6 +112,9 @@ class EncounterConfig:
     """Network input scaling: relative position components are divided by this."""
     velocity_bound_m_s: float = 40.0
     """Network input scaling: relative velocity components are divided by this."""
+    separation_margin_m: float = 0.1
+    """Planning margin: r* needs a planned d_min >= d_col + this. Drake's flown separation
+    fell up to 0.046 m short of the planned one at r* with no margin (docs/model.md)."""
 
     def __post_init__(self) -> None:
         check_range("reaction_time_s", self.reaction_time_s, 0.0, math.inf, low_open=True)
@@ -122,6 +125,7 @@ class EncounterConfig:
         check_range("max_heading_change_deg", self.max_heading_change_deg, 0.0, 89.0, low_open=True)
         check_range("position_bound_m", self.position_bound_m, 0.0, math.inf, low_open=True)
         check_range("velocity_bound_m_s", self.velocity_bound_m_s, 0.0, math.inf, low_open=True)
+        check_range("separation_margin_m", self.separation_margin_m, 0.0, self.r_max_m)
         if self.timing not in ("default", "paper"):
             raise ValueError(f"timing={self.timing!r} is not allowed; use 'default' or 'paper'")
 
@@ -129,6 +133,11 @@ class EncounterConfig:
     def collision_distance_m(self) -> float:
         """d_col of the vehicle."""
         return self.vehicle.collision_distance_m
+
+    @property
+    def required_separation_m(self) -> float:
+        """Planned d_min that r* requires: d_col + separation_margin_m."""
+        return self.collision_distance_m + self.separation_margin_m
 
     @property
     def speed_m_s(self) -> float:

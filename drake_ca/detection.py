@@ -1,9 +1,10 @@
 """Detection range r*_theta of a policy: scan, then Illinois Regula Falsi, batched.
 
-For every (policy, angle) pair, ``g(r) = d_min(r) - d_col`` for the maneuver that the policy
-picks when the UAVs decide at range r, with ``g = -d_col`` (as if d_min were 0) when the
-maneuver is vetoed by the flyability predicate or none happens. r* is the smallest r in
-[d_col, r_max] with ``g(r) >= 0``. With a veto, g need not change sign once, so the search
+For every (policy, angle) pair, ``g(r) = d_min(r) - d_req`` for the maneuver that the policy
+picks when the UAVs decide at range r, with ``g = -d_req`` (as if d_min were 0) when the
+maneuver is vetoed by the flyability predicate or none happens; ``d_req = d_col +
+separation_margin_m`` (0.1 m by default, for tracking error; 0 gives DESIGN.md's d_col).
+r* is the smallest r in [d_col, r_max] with ``g(r) >= 0``. With a veto, g need not change sign once, so the search
 does not assume monotonicity: it scans a geometric grid from d_col up to the largest range
 that matters, takes the first feasible grid point, and refines the bracket below it with the
 Illinois variant of Regula Falsi (bisection when a step stalls) until it is narrower than
@@ -85,8 +86,8 @@ def evaluate_at_range(
     sub = ctx.take(idx)
     plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])
     d_sub = minimum_separation(plan)
-    d_col = config.collision_distance_m
-    geometric_ok = sub.active & (d_sub >= d_col)
+    d_req = config.required_separation_m
+    geometric_ok = sub.active & (d_sub >= d_req)
     ok = geometric_ok.copy()
     if flyability is not None and np.any(ok):
         j = np.flatnonzero(ok)
@@ -96,8 +97,8 @@ def evaluate_at_range(
         speed = np.full(both.shape, config.speed_m_s)
         fly = np.asarray(flyability(plan.strategy[both], speed, plan.magnitude[both], sub.tau_s[both], role), dtype=bool)
         ok[j] = fly[: j.size] & fly[j.size :]
-    # Vetoed or no maneuver: as if d_min were 0. Geometrically infeasible: d_min - d_col < 0.
-    g_sub = np.where(ok, d_sub - d_col, np.where(geometric_ok | ~sub.active, -d_col, d_sub - d_col))
+    # Vetoed or no maneuver: as if d_min were 0. Geometrically infeasible: d_min - d_req < 0.
+    g_sub = np.where(ok, d_sub - d_req, np.where(geometric_ok | ~sub.active, -d_req, d_sub - d_req))
     full = lambda v, fill: _scatter(shape, idx, v, fill)  # noqa: E731
     return Evaluation(
         full(g_sub, np.nan), full(d_sub, np.nan), full(ok, False), strategy, magnitude, ctx.tau_s, plan

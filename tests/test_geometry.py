@@ -176,9 +176,16 @@ def test_r_star_invariant_to_labels_mirror_and_rotation(policy):
 def test_r_star_is_feasible_and_tight():
     res = detection_ranges(FixedManeuver(DC, 30.0), TRAINING_ANGLES_DEG, search=SearchConfig(tol_m=1e-4))
     assert np.all(res.feasible)
-    assert np.all(res.d_min_m >= CFG.collision_distance_m)
+    assert np.all(res.d_min_m >= CFG.required_separation_m)
     below = plan_for(TRAINING_ANGLES_DEG, res.r_star_m[0] - 2e-4, DC, 30.0)
-    assert np.all(minimum_separation(below) < CFG.collision_distance_m)
+    assert np.all(minimum_separation(below) < CFG.required_separation_m)
+
+
+def test_margin_zero_is_designs_d_col():
+    plain = EncounterConfig(separation_margin_m=0.0)
+    res = detection_ranges(FixedManeuver(DC, 30.0), [20.0, 180.0], config=plain, search=SearchConfig(tol_m=1e-5))
+    np.testing.assert_allclose(res.d_min_m, plain.collision_distance_m, atol=1e-4)
+    assert np.all(res.r_star_m < detection_ranges(FixedManeuver(DC, 30.0), [20.0, 180.0]).r_star_m)
 
 
 def test_penalty_when_nothing_works():
