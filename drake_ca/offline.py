@@ -340,7 +340,11 @@ def format_offline(res: OfflineResult) -> str:
 
 
 def _cmd_offline(args) -> None:
-    angle = float(check_angle(args.angle))
+    try:
+        angle = float(args.angle)
+    except ValueError:
+        raise ValueError(f"angle={args.angle!r} is not a number; give an angle in (0, 180] deg") from None
+    angle = float(check_angle(angle))
     if args.method not in METHODS:
         raise ValueError(f"method={args.method!r} is not allowed; use one of {', '.join(METHODS)}")
     kwargs: dict = {"flyability": args.flyability, "search": SearchConfig(tol_m=args.tol)}
@@ -356,7 +360,7 @@ def _cmd_offline(args) -> None:
 
 def add_offline_subcommands(sub) -> None:
     p = sub.add_parser("offline", help="offline optimum fixed maneuver for one approach angle")
-    p.add_argument("--angle", type=float, required=True, help="approach angle in (0, 180] deg")
+    p.add_argument("--angle", required=True, help="approach angle in (0, 180] deg")
     p.add_argument("--method", default="grid", help="grid (default), pso or nlopt")
     p.add_argument("--points", type=int, default=501, help="grid: magnitudes per strategy")
     p.add_argument("--max-evals", type=int, default=120, help="nlopt: evaluations per strategy")

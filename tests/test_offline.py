@@ -8,7 +8,13 @@ import pytest
 from drake_ca.cli import main
 from drake_ca.config import EncounterConfig
 from drake_ca.detection import detection_ranges
-from drake_ca.offline import ManeuverBatch, grid_optimum, nlopt_optimum, offline_optimum, pso_optimum
+from drake_ca.offline import (
+    ManeuverBatch,
+    grid_optimum,
+    nlopt_optimum,
+    offline_optimum,
+    pso_optimum,
+)
 from drake_ca.policy import DC, SC, FixedManeuver
 from drake_ca.training import load_flyability
 

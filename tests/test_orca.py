@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.orca import OrcaConfig, closest_permitted, orca_half_plane, orca_velocity, simulate_orca
+from drake_ca.orca import (
+    OrcaConfig,
+    closest_permitted,
+    orca_half_plane,
+    orca_velocity,
+    simulate_orca,
+)
 
 R, TAU, VMAX = 1.562, 10.0, 21.67
 
