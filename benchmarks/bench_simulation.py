@@ -8,7 +8,8 @@ them (``wall_time_s`` times ``AdvanceTo`` only). Each configuration runs in a fr
 subprocess, the "before" one on the package as it was at ``--before`` (default ``1ffb156``,
 extracted with ``git archive``), the others on the working tree; the runs are interleaved
 (before, after, before, after, ...) and the best of ``--repeats`` is printed (the machine is
-shared; best-of is the least noisy). Each line also gives the integrator steps and
+shared; best-of is the least noisy; the CPU-time factor, simulated time over the process's
+CPU time, is less sensitive to other jobs). Each line also gives the integrator steps and
 derivative evaluations and the results (d_min, max tracking error), so a speed-up that
 changes the answer is visible.
 """
@@ -30,7 +31,7 @@ DEFAULT_BEFORE = "1ffb156"
 T_END_S = 20.0
 
 WORKER = r"""
-import json, sys
+import json, sys, time
 from pydrake.systems.analysis import Simulator
 import drake_ca.simulation as sim_module
 from drake_ca.policy import DC, FixedManeuver
@@ -38,9 +39,12 @@ from drake_ca.policy import DC, FixedManeuver
 stats = {}
 class CountingSimulator(Simulator):
     def AdvanceTo(self, t):
+        t0, cpu = self.get_context().get_time(), time.process_time()
         out = super().AdvanceTo(t)
+        cpu = time.process_time() - cpu
         it = self.get_integrator()
-        stats.update(steps=it.get_num_steps_taken(), derivs=it.get_num_derivative_evaluations())
+        stats.update(steps=it.get_num_steps_taken(), derivs=it.get_num_derivative_evaluations(),
+                     cpu_rt=(t - t0) / cpu if cpu > 0 else 0.0)
         return out
 
 sim_module.Simulator = CountingSimulator
@@ -90,7 +94,8 @@ def main(argv=None) -> None:
     for name, runs in results.items():
         best = max(runs, key=lambda r: r["rt"])
         factors = ", ".join(f"{r['rt']:.0f}x" for r in runs)
-        print(f"{name:34s}: {best['rt']:6.0f}x realtime ({best['steps']} steps, "
+        cpu = max(r["cpu_rt"] for r in runs)
+        print(f"{name:34s}: {best['rt']:6.0f}x realtime (CPU time: {cpu:.0f}x; {best['steps']} steps, "
               f"{best['derivs']} derivative evaluations for {T_END_S:g} s; "
               f"d_min {best['d_min']:.5f} m, max tracking error {best['err']:.5f} m; "
               f"runs {factors})")
