@@ -11,7 +11,8 @@ When is it checked (docs/simulation.md): with perfect observation, by a *witness
 ``g = max(sep - r, t_min - t_H, d_min - d_col, -t_min)`` (positive until the trigger holds;
 Drake isolates its zero crossing), plus an initialization check at t = 0. Both UAVs compute
 ``g`` with the same formula from swapped states, which gives bitwise equal values, so both
-trigger in the same step at the same instant and take the same decision. With noise or
+trigger in the same step at the same instant and take the same decision. Once decided the
+witness is retired (no Python witness call for the rest of the run). With noise or
 latency, by a periodic check at ``period_s`` (100 Hz: a sampled sensor). 100 Hz events force
 an integrator step every 10 ms, which costs 5-8x in speed, hence the witness by default.
 """

@@ -8,7 +8,7 @@ nose along the heading. ``{name}_decision`` sees its own state and only the peer
 output and drives its own ``plan`` input.
 
 Logging (``log_trigger``): ``"periodic"`` logs each UAV's state at ``1 / log_period_s``;
-a periodic publish forces an integrator step boundary at every sample (about a quarter of the
+a periodic publish forces an integrator step boundary at every sample (about a fifth of the
 steps of a 20 s encounter at 20 Hz). ``"per_step"`` logs the state *and* the reference after
 every integrator step instead (C++ loggers, no Python call, no forced step);
 :func:`drake_ca.simulation.simulate` uses it with the step capped at ``log_period_s``.
@@ -35,7 +35,7 @@ from drake_ca.systems.trajectory import Plan
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram, UavHandles
 
 DEFAULT_LOG_PERIOD_S = 0.05
-"""State logging period (20 Hz): loggers force integrator steps, so log sparsely."""
+"""Periodic logging period (20 Hz); ``simulate`` logs per step and caps the step at it."""
 LOG_TRIGGERS = ("periodic", "per_step")
 """Values of ``log_trigger`` (see the module docstring)."""
 DEFAULT_LEAD_TIME_S = 1.0
