@@ -287,6 +287,7 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     }
     payload = {"summary": summary, "targets": targets, "rows": [{k: _clean(r[k]) for k in ROW_KEYS} for r in rows],
                "orca": orca_rows, "config": {"collision_distance_m": d_col, "grid_points": grid_points,
+                                             "separation_margin_m": getattr(config, "separation_margin_m", 0.0),
                                              "tightness_factor": TIGHTNESS_FACTOR, "workers": workers}}
     files += [str(out / "evaluation.csv"), str(out / "evaluation.json")]
     payload["files"] = files
