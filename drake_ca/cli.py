@@ -84,8 +84,15 @@ def _registrars():
     return [_add_range, *commands.REGISTRARS]
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="drake-ca", description=__doc__.splitlines()[0])
+    parser = OneLineErrorParser(prog="drake-ca", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for register in _registrars():
         register(sub)

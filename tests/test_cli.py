@@ -40,6 +40,9 @@ def test_range_json_table(capsys):
         (["range", "--angle", "90", "--strategy", "xx", "--magnitude", "1"], "strategy"),
         (["range", "--angles", "0:200", "--strategy", "dc", "--magnitude", "1"], "angle_deg"),
         (["range", "--angles", "a:b", "--strategy", "dc", "--magnitude", "1"], "a:b"),
+        (["range", "--angle", "abc", "--strategy", "dc", "--magnitude", "1"], "abc"),
+        (["simulate", "--angle", "ninety", "--range", "10"], "ninety"),
+        (["nosuchcommand"], "nosuchcommand"),
     ],
 )
 def test_bad_input_one_line_status_2(args, needle):
