@@ -88,7 +88,7 @@ class AgentConfig:
     """Resubmissions of a failed evaluation chunk before the run fails."""
     nonfinite_fitness: float = 1.0e6
     """Fitness given to a genome whose fitness came back NaN or infinite."""
-    mean_range_weight: float = 0.01
+    mean_range_weight: float = 0.03
     """Objective = R_min + this x mean r* over the training angles (0: the paper's R_min;
     training/agent_paper.toml).
 
