@@ -143,7 +143,7 @@ def format_demo(payload: dict) -> str:
     lines = [f"Model {payload['policy']} in Drake at its detection range r* (d_col = 1.42 m)"]
     lines += format_encounters(payload["encounters"])
     lines.append("")
-    lines.append("Detection range r* (m) of fixed maneuvers (geometric model; 400 = penalty)")
+    lines.append("Detection range r* (m) of fixed maneuvers (geometric model, no flyability veto; 400 = penalty)")
     lines.append(f"{'angle':>6} " + " ".join(f"{n:>9}" for n in names))
     for i, a in enumerate(payload["angles_deg"]):
         lines.append(f"{a:6.0f} " + " ".join(f"{payload['r_star_m'][n][i]:9.3f}" for n in names))
