@@ -1,6 +1,7 @@
 """Geometric model timings: d_min, one r* search, one policy x 36 angles, one generation.
 
-Run: ``python benchmarks/bench_geometry.py [--repeats N]``. Prints seconds (wall and CPU of
+Run: ``python benchmarks/bench_geometry.py [--repeats N] [--threads K]`` (BLAS threads, 1 by
+default). Prints seconds (wall and CPU of
 this process) and the extrapolated 30 generations. Target: one generation of 100 policies x
 36 angles in <= 1.5 s on one core. Compare figures from one run only (noisy machines).
 """
@@ -35,8 +36,16 @@ def timed(fn, repeats):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=1, help="BLAS threads (the target is per core)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=args.threads):
+        run(args)
+
+
+def run(args) -> None:
     cfg = EncounterConfig()
     rng = np.random.default_rng(0)
     n = 3600

@@ -60,15 +60,20 @@ class RminFitness:
     def __call__(self, genomes) -> np.ndarray:
         from drake_ca.network import NetworkBatch
 
+        from threadpoolctl import threadpool_limits
+
         if len(genomes) == 0:
             return np.zeros(0)
-        res = detection_ranges(
-            NetworkBatch(list(genomes)),
-            np.asarray(self.angles_deg),
-            config=self.encounter,
-            search=self.search,
-            flyability=load_flyability(self.flyability),
-        )
+        # One BLAS thread: the batched matrices are small (threads only add overhead), and the
+        # result then cannot depend on the machine's core count.
+        with threadpool_limits(limits=1):
+            res = detection_ranges(
+                NetworkBatch(list(genomes)),
+                np.asarray(self.angles_deg),
+                config=self.encounter,
+                search=self.search,
+                flyability=load_flyability(self.flyability),
+            )
         return res.r_min() + self.mean_range_weight * res.r_star_m.mean(axis=-1)
 
     def ranges(self, genome):
