@@ -58,9 +58,9 @@ class RminFitness:
     mean_range_weight: float = 0.0
 
     def __call__(self, genomes) -> np.ndarray:
-        from drake_ca.network import NetworkBatch
-
         from threadpoolctl import threadpool_limits
+
+        from drake_ca.network import NetworkBatch
 
         if len(genomes) == 0:
             return np.zeros(0)
