@@ -185,14 +185,16 @@ def _cmd_generate(args) -> int:
     try:
         t0 = time.perf_counter()
         results = generate(args.strategy, args.samples, seed=args.seed, workers=args.workers,
-                           executor=executor, out=args.out, progress=not args.no_progress)
+                           executor=executor, out=args.out, progress=not args.no_progress,
+                           sampling=args.sampling)
         wall = time.perf_counter() - t0
     finally:
         if client is not None:
             client.close()
     for name, rows in results.items():
         n_bad = sum(r["label"] for r in rows)
-        print(f"{name}: {len(rows)} samples, {n_bad} unflyable -> {default_csv_path(name, args.out)}")
+        print(f"{name}: {len(rows)} samples, {n_bad} unflyable -> "
+              f"{default_csv_path(name, args.out, args.sampling)}")
     print(f"wall time {wall:.1f} s")
     return 0
 
@@ -255,6 +257,8 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", default=None, help="CSV file (one strategy) or directory (default training/data)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--sampling", default="uniform", choices=["uniform", "boundary"],
+                   help="uniform (the paper's) or boundary refinement (writes *_boundary.csv)")
     g.set_defaults(func=_cmd_generate)
 
     f = sub.add_parser("fit", help="cross-validate the candidates and save the best models")

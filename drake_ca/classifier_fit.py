@@ -95,6 +95,13 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
     for strategy in strategies:
         csv_path = default_csv_path(strategy, data_dir)
         data = read_csv(csv_path)
+        # Boundary-refinement samples (flyability_<s>_boundary.csv), when present, are fitted
+        # and cross-validated together with the paper's uniform ones.
+        boundary_path = default_csv_path(strategy, data_dir, "boundary")
+        n_uniform = len(data["label"])
+        if boundary_path.exists():
+            extra = read_csv(boundary_path)
+            data = {k: np.concatenate([np.asarray(data[k]), np.asarray(extra[k])]) for k in data}
         y = data["label"].astype(int)
         rows = []
         fitted = {}
@@ -128,6 +135,9 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "model_sha256": sha256_file(model_path),
             "training_csv": csv_path.name,
             "training_csv_sha256": sha256_file(csv_path),
+            "boundary_csv": boundary_path.name if boundary_path.exists() else None,
+            "boundary_csv_sha256": sha256_file(boundary_path) if boundary_path.exists() else None,
+            "n_uniform_samples": n_uniform,
             "n_samples": int(y.size),
             "n_unflyable": int(y.sum()),
             "seed": seed,
@@ -142,6 +152,9 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
         metrics["strategies"][strategy] = {
             "training_csv": csv_path.name,
             "training_csv_sha256": meta["training_csv_sha256"],
+            "boundary_csv": meta["boundary_csv"],
+            "boundary_csv_sha256": meta["boundary_csv_sha256"],
+            "n_uniform_samples": n_uniform,
             "n_samples": int(y.size),
             "n_unflyable": int(y.sum()),
             "paper_reported_misclassification": PAPER_MISCLASSIFICATION[strategy],

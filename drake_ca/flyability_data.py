@@ -92,6 +92,31 @@ def draw_parameters(strategy: str, samples: int, rng: np.random.Generator,
     ]
 
 
+BOUNDARY_ACCEL_BAND_M_S2 = (8.0, 45.0)
+"""Peak planned accelerations where the uniform samples' labels are mixed (from the 2nd
+percentile of unflyable to beyond the 98th of flyable ones): boundary sampling draws here."""
+
+
+def draw_boundary_parameters(strategy: str, samples: int, rng: np.random.Generator,
+                             config: EncounterConfig | None = None,
+                             band: tuple[float, float] = BOUNDARY_ACCEL_BAND_M_S2) -> list[dict]:
+    """Like :func:`draw_parameters`, kept only where the peak planned acceleration is in ``band``.
+
+    Training pushes every maneuver onto the classifier's boundary, so that is where its
+    errors count: these samples resolve it (rejection sampling from the uniform draw).
+    """
+    from drake_ca.classifier_features import peak_planned_derivatives
+
+    kept: list[dict] = []
+    while len(kept) < samples:
+        cand = draw_parameters(strategy, 4 * samples, rng, config)
+        acc, _ = peak_planned_derivatives(
+            strategy, *(np.array([c[k] for c in cand]) for k in ("v1_m_s", "magnitude", "tau_s"))
+        )
+        kept += [c for c, a in zip(cand, acc, strict=True) if band[0] <= a <= band[1]]
+    return [{**c, "index": i} for i, c in enumerate(kept[:samples])]
+
+
 def peak_planned_acceleration(breaks: np.ndarray, coeffs: np.ndarray, points: int = 2001) -> float:
     """Largest |second derivative| of the planned trajectory on a fine grid per segment."""
     breaks = np.asarray(breaks, dtype=float)
@@ -179,11 +204,16 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
-def default_csv_path(strategy: str, out: str | os.PathLike | None = None) -> Path:
-    """``out`` if it names a .csv file, else ``<out or training/data>/flyability_<s>.csv``."""
+SAMPLINGS = ("uniform", "boundary")
+"""Sampling designs: the paper's uniform one, and boundary refinement (``_boundary`` CSVs)."""
+
+
+def default_csv_path(strategy: str, out: str | os.PathLike | None = None, sampling: str = "uniform") -> Path:
+    """``out`` if it names a .csv file, else ``<out or training/data>/flyability_<s>[_boundary].csv``."""
     if out is not None and str(out).endswith(".csv"):
         return Path(out)
-    return Path(out or DEFAULT_DATA_DIR) / f"flyability_{strategy}.csv"
+    suffix = "" if sampling == "uniform" else f"_{sampling}"
+    return Path(out or DEFAULT_DATA_DIR) / f"flyability_{strategy}{suffix}.csv"
 
 
 def generate(
@@ -195,6 +225,7 @@ def generate(
     executor: cf.Executor | None = None,
     out: str | os.PathLike | None = None,
     progress: bool = True,
+    sampling: str = "uniform",
 ) -> dict[str, list[dict]]:
     """Simulate ``samples`` maneuvers per strategy and (optionally) write the CSVs.
 
@@ -209,6 +240,8 @@ def generate(
             ``training/data``); ``None`` writes to the default directory. Pass ``False``
             to write nothing.
         progress: Show a tqdm progress bar.
+        sampling: ``"uniform"`` (the paper's design) or ``"boundary"`` (only maneuvers whose
+            peak planned acceleration is in ``BOUNDARY_ACCEL_BAND_M_S2``).
 
     Returns:
         ``{strategy: rows}`` with rows in sample-index order.
@@ -223,8 +256,11 @@ def generate(
     names = list(_STRATEGY_NAMES) if strategy == "both" else [strategy]
     if out is not None and out is not False and str(out).endswith(".csv") and len(names) > 1:
         raise ValueError(f"out={str(out)!r} names one CSV file; use a directory for strategy 'both'")
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling={sampling!r} is not allowed; use one of {', '.join(SAMPLINGS)}")
+    draw = draw_parameters if sampling == "uniform" else draw_boundary_parameters
     rng = np.random.default_rng(seed)
-    params = {name: draw_parameters(name, samples, rng) for name in names}
+    params = {name: draw(name, samples, rng) for name in names}
     own = executor is None
     if own:
         executor = cf.ProcessPoolExecutor(max_workers=int(workers or DEFAULT_WORKERS))
@@ -233,7 +269,7 @@ def generate(
         for name in names:  # each CSV is written as soon as its strategy is done
             results[name] = _run_all(params[name], seed, executor, progress, f"flyability {name}")
             if out is not False:
-                write_csv(results[name], default_csv_path(name, out))
+                write_csv(results[name], default_csv_path(name, out, sampling))
     finally:
         if own:
             executor.shutdown()
