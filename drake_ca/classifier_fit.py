@@ -21,6 +21,7 @@ from drake_ca.atomic import atomic_path, write_text_atomic
 from drake_ca.classifier_features import FEATURE_NAMES, features, single_thread
 from drake_ca.classifier_store import DEFAULT_MODELS_DIR, _versions, sha256_file
 from drake_ca.flyability_data import DEFAULT_DATA_DIR, default_csv_path, read_csv
+from drake_ca.tracking import UNFLYABLE_THRESHOLD_M
 
 PAPER_MISCLASSIFICATION = {"dc": 0.132, "sc": 0.139}
 """The paper's 10-fold misclassification rates (classifier table)."""
@@ -83,15 +84,33 @@ def _cross_validate(model, x, y, seed: int) -> dict:
     }
 
 
+VETO_MARGIN_M = 0.1
+"""The veto's label: tracking error above 0.355 m - this (or diverged). Training puts every
+maneuver on the classifier's boundary, where its errors are all on the optimistic side; with
+no margin the network's maneuvers flew at 0.36-0.41 m in Drake (docs/classifier.md)."""
+
+
+def veto_labels(data, margin_m: float = VETO_MARGIN_M) -> np.ndarray:
+    """1 where the sample is unflyable (DESIGN.md) or within ``margin_m`` of it."""
+    err = np.asarray(data["max_tracking_error_m"], dtype=float)
+    near = ~(err <= UNFLYABLE_THRESHOLD_M - margin_m)  # NaN (diverged) counts as unflyable
+    return (np.asarray(data["label"]).astype(int) == 1) | near
+
+
 def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLike = DEFAULT_MODELS_DIR,
-        *, seed: int = 0, strategies=("dc", "sc"), progress: bool = False) -> dict:
+        *, seed: int = 0, strategies=("dc", "sc"), progress: bool = False,
+        veto_margin_m: float = VETO_MARGIN_M) -> dict:
     """Cross-validate every candidate, refit the best full-feature model per strategy on all
-    data and save it (skops + JSON sidecar); write ``metrics.json``. Returns the metrics."""
+    data and save it (skops + JSON sidecar); write ``metrics.json``. Returns the metrics.
+
+    The label is ``veto_labels(data, veto_margin_m)``: 0 keeps the DESIGN.md label.
+    """
     import skops.io as sio
 
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     metrics: dict = {"seed": seed, "cv": f"StratifiedKFold(n_splits={CV_FOLDS}, shuffle=True, "
-                     "random_state=seed)", "label": "1 = unflyable", "strategies": {}}
+                     "random_state=seed)", "label": "1 = unflyable",
+                     "label_threshold_m": UNFLYABLE_THRESHOLD_M - veto_margin_m, "strategies": {}}
     for strategy in strategies:
         csv_path = default_csv_path(strategy, data_dir)
         data = read_csv(csv_path)
@@ -102,7 +121,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
         if boundary_path.exists():
             extra = read_csv(boundary_path)
             data = {k: np.concatenate([np.asarray(data[k]), np.asarray(extra[k])]) for k in data}
-        y = data["label"].astype(int)
+        y = veto_labels(data, veto_margin_m).astype(int)
         rows = []
         fitted = {}
         for name, kind, model in _candidates(strategy, seed):
