@@ -28,3 +28,14 @@ def test_boundary_csv_name_and_bad_sampling(tmp_path):
     assert default_csv_path("sc", tmp_path).name == "flyability_sc.csv"
     with pytest.raises(ValueError, match="sampling='edge'"):
         generate("dc", 1, out=False, sampling="edge", progress=False)
+
+
+def test_veto_labels_add_the_margin():
+    from drake_ca.classifier_fit import veto_labels
+
+    data = {
+        "label": np.array([0, 0, 0, 1, 1]),
+        "max_tracking_error_m": np.array([0.1, 0.26, 0.354, 0.36, np.nan]),
+    }
+    np.testing.assert_array_equal(veto_labels(data, 0.1), [False, True, True, True, True])
+    np.testing.assert_array_equal(veto_labels(data, 0.0), [False, False, False, True, True])
