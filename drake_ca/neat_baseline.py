@@ -53,6 +53,7 @@ from drake_ca.network import (
     OUTPUT_NAMES,
     OUTPUT_RANGES,
     OUTPUT_SCALING,
+    batch_inputs,
     scale_outputs,
 )
 from drake_ca.training import RminFitness, first_feasible_generation, load_flyability, make_executor
@@ -166,13 +167,7 @@ class NeatBatch:
 
     def raw(self, inputs: np.ndarray) -> np.ndarray:
         """Unscaled output values ``(P, K, 3)``."""
-        x = np.asarray(inputs, dtype=float)
-        if x.ndim == 2:
-            x = np.broadcast_to(x, (self.n_policies, *x.shape))
-        if x.ndim != 3 or x.shape[0] != self.n_policies or x.shape[2] != N_INPUTS:
-            raise ValueError(
-                f"inputs have shape {x.shape}; ({self.n_policies}, K, {N_INPUTS}) is required"
-            )
+        x = batch_inputs(inputs, self.n_policies)
         P, K, _ = x.shape
         out = np.zeros((P, K, N_OUTPUTS))
         zero = np.zeros(K)

@@ -69,6 +69,7 @@ from drake_ca.network_io import (
 )
 
 __all__ = [
+    "batch_inputs",
     "ACTIVATIONS",
     "ACTIVATION_FORMULAS",
     "BIAS_ID",
@@ -117,6 +118,16 @@ _SLOPE = np.array([4.9, 1.0, 1.0])
 
 def _as_genome(g) -> Genome:
     return g if isinstance(g, Genome) else genome_from_dict(g)
+
+
+def batch_inputs(inputs, n_policies: int) -> np.ndarray:
+    """Inputs as ``(P, K, 4)``: a shared ``(K, 4)`` is broadcast; other shapes are an error."""
+    x = np.asarray(inputs, dtype=float)
+    if x.ndim == 2:
+        x = np.broadcast_to(x, (n_policies, *x.shape))
+    if x.ndim != 3 or x.shape[0] != n_policies or x.shape[2] != N_INPUTS:
+        raise ValueError(f"inputs have shape {x.shape}; ({n_policies}, K, {N_INPUTS}) is required")
+    return x
 
 
 class NetworkBatch:
@@ -181,13 +192,7 @@ class NetworkBatch:
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """Map inputs ``(P, K, 4)`` (or ``(K, 4)``, shared by all networks) to ``(P, K, 3)``."""
-        x = np.asarray(inputs, dtype=float)
-        if x.ndim == 2:
-            x = np.broadcast_to(x, (self.n_policies, *x.shape))
-        if x.ndim != 3 or x.shape[0] != self.n_policies or x.shape[2] != N_INPUTS:
-            raise ValueError(
-                f"inputs have shape {x.shape}; ({self.n_policies}, K, {N_INPUTS}) is required"
-            )
+        x = batch_inputs(inputs, self.n_policies)
         P, K, _ = x.shape
         n_src = N_INPUTS + 1
         v = np.empty((self._n_rows, K))
