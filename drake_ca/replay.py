@@ -12,13 +12,13 @@ the viewer and embeds the data as ``data:`` URLs: no external script or styleshe
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Rgba
+
+from drake_ca.atomic import write_text_atomic
 
 COLORS = {"a": Rgba(0.1, 0.3, 0.9, 1.0), "b": Rgba(0.9, 0.15, 0.1, 1.0)}
 EXTERNAL_URL = re.compile(r"<(?:script|link)[^>]+(?:src|href)\s*=\s*[\"']?(?:https?:)?//", re.I)
@@ -63,19 +63,25 @@ def write_static_html(meshcat, path) -> Path:
     html = meshcat.StaticHtml()
     if EXTERNAL_URL.search(html):
         raise ValueError("the meshcat page references an external script or stylesheet")
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".",
-                               prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(html)
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, html)
+
+
+def camera_pose(result, altitude_m: float):
+    """Camera looking at the closest approach, far enough back to frame both maneuvers."""
+    i = int(np.argmin(np.abs(result.times_s - result.t_closest_s)))
+    target = 0.5 * (result.states["a"][i, 0:3] + result.states["b"][i, 0:3])
+    extent = 10.0
+    for key in ("a", "b"):
+        plan = result.plans[key]
+        pts = _plan_points(plan, altitude_m, plan.start_time(), plan.end_time())
+        extent = max(extent, float(np.max(np.linalg.norm(pts - target[:, None], axis=0))))
+    return target + np.array([0.0, -0.8, 0.9]) * extent, target
 
 
 def finish_replay(meshcat, handles, result, path) -> Path:
     """Draw the overlays, publish the recording and write the HTML file."""
     draw_overlays(meshcat, handles, result)
     handles.visualizer.PublishRecording()
-    x = result.states["a"][0, 0:3]
-    meshcat.SetCameraPose([x[0] - 20.0, x[1] - 60.0, 60.0], [0.0, 0.0, handles.altitude_m])
+    camera, target = camera_pose(result, handles.altitude_m)
+    meshcat.SetCameraPose(camera, target)
     return write_static_html(meshcat, path)
