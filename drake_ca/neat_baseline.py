@@ -28,357 +28,45 @@ with any number of workers (timing columns aside).
 Files in ``out_dir``: ``history.csv`` (generation, best and mean objective, species, ...),
 ``best.json`` (best genome as data: nodes, connections, weights), ``neat.cfg`` (the
 configuration used), ``convergence.png`` and ``run.json`` (the summary returned).
+
+Layout: this module holds the run (:func:`train_neat`) and re-exports the public names of
+:mod:`drake_ca.neat_policy` (genome compilation, :class:`NeatBatch`,
+:class:`NeatRminFitness`) and :mod:`drake_ca.neat_io` (neat config, genome documents,
+history and figure files), so ``from drake_ca.neat_baseline import ...`` keeps working.
 """
 
 from __future__ import annotations
 
-import configparser
-import csv
-import io
-import os
 import random
 import sys
-import tempfile
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from drake_ca.atomic import write_json_atomic, write_text_atomic
 from drake_ca.errors import check_range
-from drake_ca.network import (
-    N_INPUTS,
-    N_OUTPUTS,
-    OUTPUT_NAMES,
-    OUTPUT_RANGES,
-    OUTPUT_SCALING,
-    batch_inputs,
-    scale_outputs,
+from drake_ca.neat_io import (
+    DEFAULT_NEAT_CFG,
+    HISTORY_COLUMNS,
+    NEAT_SCHEMA,
+    genome_document,
+    hidden_nodes,
+    load_neat_config,
+    write_convergence,
+    write_history,
 )
-from drake_ca.training import RminFitness, first_feasible_generation, load_flyability, make_executor
+from drake_ca.neat_policy import (
+    NeatBatch,
+    NeatRminFitness,
+    compile_genome,
+    reference_outputs,
+    require_neat,
+)
+from drake_ca.training import RminFitness, first_feasible_generation, make_executor
 
-DEFAULT_NEAT_CFG = Path(__file__).resolve().parent.parent / "training" / "neat.cfg"
-NEAT_SCHEMA = "drake-ca/neat-genome"
-HISTORY_COLUMNS = (
-    "generation",
-    "best",
-    "mean",
-    "n_species",
-    "population",
-    "n_evaluated",
-    "best_hidden",
-    "wall_time_s",
-)
 NONFINITE_R_MIN = 1.0e6
 """R_min (m) given to a genome whose evaluation returns a non-finite value (as AGENT)."""
-
-
-def _require_neat():
-    try:
-        import neat
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "the NEAT baseline needs neat-python 2.0; install it with "
-            "`pip install 'drake-ca[baseline]'` (or `pip install neat-python`)"
-        ) from exc
-    return neat
-
-
-# ----------------------------------------------------------------------------- networks
-
-_NP_ACTIVATIONS = {
-    "sigmoid": lambda z: 1.0 / (1.0 + np.exp(-np.clip(5.0 * z, -60.0, 60.0))),
-    "tanh": lambda z: np.tanh(np.clip(2.5 * z, -60.0, 60.0)),
-    "clamped": lambda z: np.clip(z, -1.0, 1.0),
-    "identity": lambda z: z,
-    "relu": lambda z: np.maximum(z, 0.0),
-}
-"""numpy versions of neat-python's activation functions (same clamps as neat.activations)."""
-
-
-def compile_genome(genome, config) -> dict:
-    """A neat genome's feed-forward phenotype as plain data (picklable, JSON-ready).
-
-    Uses ``neat.nn.FeedForwardNetwork.create`` for the evaluation order and the links that
-    matter, so the result computes exactly what ``FeedForwardNetwork.activate`` does
-    (outputs with the identity activation).
-
-    Returns:
-        ``{"inputs": [...], "outputs": [...], "nodes": [[node, activation, bias, response,
-        [sources], [weights]], ...]}`` in evaluation order.
-    """
-    neat = _require_neat()
-    net = neat.nn.FeedForwardNetwork.create(genome, config)
-    nodes = []
-    for node, _act, _agg, bias, response, links in net.node_evals:
-        gene = genome.nodes[node]
-        if gene.aggregation != "sum":
-            raise ValueError(
-                f"aggregation={gene.aggregation!r} of node {node} is not supported; use 'sum'"
-            )
-        if gene.activation not in _NP_ACTIVATIONS:
-            raise ValueError(
-                f"activation={gene.activation!r} of node {node} is not supported; "
-                f"allowed: {sorted(_NP_ACTIVATIONS)}"
-            )
-        nodes.append(
-            [
-                int(node),
-                gene.activation,
-                float(bias),
-                float(response),
-                [int(i) for i, _ in links],
-                [float(w) for _, w in links],
-            ]
-        )
-    return {"inputs": list(net.input_nodes), "outputs": list(net.output_nodes), "nodes": nodes}
-
-
-class NeatBatch:
-    """``P`` compiled NEAT networks as one :class:`drake_ca.policy.BatchPolicy`.
-
-    ``(P, K, 4)`` inputs give ``(P, K, 3)`` outputs in the output ranges; each network is
-    evaluated on all its ``K`` rows at once with numpy (a Python loop over genomes and
-    nodes, not over rows). An output node that nothing feeds stays at 0 (as in neat).
-
-    Args:
-        networks: :func:`compile_genome` results.
-    """
-
-    def __init__(self, networks):
-        self.networks = list(networks)
-        if not self.networks:
-            raise ValueError("NeatBatch needs at least one network")
-        for net in self.networks:
-            if len(net["inputs"]) != N_INPUTS or len(net["outputs"]) != N_OUTPUTS:
-                raise ValueError(
-                    f"a network has {len(net['inputs'])} inputs and {len(net['outputs'])} outputs; "
-                    f"{N_INPUTS} and {N_OUTPUTS} are required"
-                )
-        self.n_policies = len(self.networks)
-        self._plans = [
-            [
-                (node, _NP_ACTIVATIONS[act], bias, response, list(src), np.asarray(w, dtype=float))
-                for node, act, bias, response, src, w in net["nodes"]
-            ]
-            for net in self.networks
-        ]
-
-    def raw(self, inputs: np.ndarray) -> np.ndarray:
-        """Unscaled output values ``(P, K, 3)``."""
-        x = batch_inputs(inputs, self.n_policies)
-        P, K, _ = x.shape
-        out = np.zeros((P, K, N_OUTPUTS))
-        zero = np.zeros(K)
-        for p, (net, plan) in enumerate(zip(self.networks, self._plans, strict=True)):
-            values = {k: x[p, :, i] for i, k in enumerate(net["inputs"])}
-            for node, act, bias, response, src, w in plan:
-                s = zero
-                for j, i in enumerate(src):
-                    s = s + w[j] * values[i]
-                values[node] = act(bias + response * s)
-            for k, o in enumerate(net["outputs"]):
-                if o in values:
-                    out[p, :, k] = values[o]
-        return out
-
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        return scale_outputs(self.raw(inputs))
-
-
-def reference_outputs(genome, config, inputs) -> np.ndarray:
-    """Scalar reference: ``FeedForwardNetwork.create(genome, config).activate(row)`` per row,
-    scaled like :class:`NeatBatch` (for tests; ``inputs`` is ``(K, 4)``)."""
-    neat = _require_neat()
-    net = neat.nn.FeedForwardNetwork.create(genome, config)
-    raw = np.array(
-        [net.activate([float(v) for v in row]) for row in np.asarray(inputs, dtype=float)]
-    )
-    return scale_outputs(raw.reshape(-1, N_OUTPUTS))
-
-
-# ----------------------------------------------------------------------------- fitness
-
-
-@dataclass(frozen=True)
-class NeatRminFitness:
-    """Picklable fitness: list of compiled networks -> objective per network (m), deterministic.
-
-    The angles, encounter, search settings, flyability veto and objective (R_min +
-    ``mean_range_weight`` x mean r*; the paper's R_min when the weight is 0) are those of
-    ``base`` (an :class:`drake_ca.training.RminFitness`), so NEAT and AGENT are scored
-    identically.
-    """
-
-    base: RminFitness = field(default_factory=RminFitness)
-
-    def __call__(self, networks) -> np.ndarray:
-        if len(networks) == 0:
-            return np.zeros(0)
-        res = self._ranges(networks)
-        return res.r_min() + self.base.mean_range_weight * res.r_star_m.mean(axis=-1)
-
-    def ranges(self, network) -> tuple[float, np.ndarray]:
-        """(R_min, per-angle r*) of one compiled network, for reports."""
-        res = self._ranges([network])
-        return float(res.r_min()[0]), res.r_star_m[0]
-
-    def _ranges(self, networks):
-        from drake_ca.detection import detection_ranges
-
-        b = self.base
-        return detection_ranges(
-            NeatBatch(networks),
-            np.asarray(b.angles_deg),
-            config=b.encounter,
-            search=b.search,
-            flyability=load_flyability(b.flyability),
-        )
-
-
-# ----------------------------------------------------------------------------- config
-
-
-def _genome_class():
-    """``neat.DefaultGenome`` whose output nodes always use the identity activation."""
-    neat = _require_neat()
-
-    class ScaledOutputGenome(neat.DefaultGenome):
-        def configure_new(self, config):
-            super().configure_new(config)
-            self._identity_outputs(config)
-
-        def configure_crossover(self, genome1, genome2, config):
-            super().configure_crossover(genome1, genome2, config)
-            self._identity_outputs(config)
-
-        def mutate(self, config):
-            super().mutate(config)
-            self._identity_outputs(config)
-
-        def _identity_outputs(self, config):
-            for k in config.output_keys:
-                self.nodes[k].activation = "identity"
-
-    # neat reads the genome's settings from the section named after the class.
-    ScaledOutputGenome.__name__ = "DefaultGenome"
-    return ScaledOutputGenome
-
-
-def load_neat_config(config_path=DEFAULT_NEAT_CFG, *, population: int | None = None):
-    """A fresh ``neat.Config`` from ``config_path`` with ``pop_size`` overridden.
-
-    Returns:
-        ``(config, text)``: the config and the exact file text it was read from.
-    """
-    neat = _require_neat()
-    parser = configparser.ConfigParser()
-    with open(config_path, encoding="utf-8") as fh:
-        parser.read_file(fh)
-    if population is not None:
-        parser["NEAT"]["pop_size"] = str(int(population))
-    ins, outs = (
-        parser["DefaultGenome"].getint("num_inputs"),
-        parser["DefaultGenome"].getint("num_outputs"),
-    )
-    if (ins, outs) != (N_INPUTS, N_OUTPUTS):
-        raise ValueError(
-            f"{config_path}: num_inputs={ins}, num_outputs={outs}; {N_INPUTS} and {N_OUTPUTS} are required"
-        )
-    if not parser["DefaultGenome"].getboolean("feed_forward"):
-        raise ValueError(f"{config_path}: feed_forward must be True")
-    buf = io.StringIO()
-    parser.write(buf)
-    text = buf.getvalue()
-    fd, tmp = tempfile.mkstemp(suffix=".cfg", prefix="neat-")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        config = neat.Config(
-            _genome_class(),
-            neat.DefaultReproduction,
-            neat.DefaultSpeciesSet,
-            neat.DefaultStagnation,
-            tmp,
-        )
-    finally:
-        os.unlink(tmp)
-    return config, text
-
-
-# ----------------------------------------------------------------------------- outputs
-
-
-def hidden_nodes(genome, config, *, used_only: bool = False) -> int:
-    """Hidden node genes of a neat genome (``used_only``: those the outputs depend on)."""
-    outputs = set(config.genome_config.output_keys)
-    if not used_only:
-        return sum(1 for k in genome.nodes if k not in outputs)
-    net = compile_genome(genome, config)
-    return sum(1 for n in net["nodes"] if n[0] not in outputs)
-
-
-def genome_document(genome, config, metadata: dict | None = None) -> dict:
-    """JSON-ready description of a neat genome (data, not pickle)."""
-    gc = config.genome_config
-    return {
-        "schema": NEAT_SCHEMA,
-        "schema_version": 1,
-        "input_keys": list(gc.input_keys),
-        "output_keys": list(gc.output_keys),
-        "outputs": [
-            {"key": k, "name": name, "range": list(rng)}
-            for k, name, rng in zip(gc.output_keys, OUTPUT_NAMES, OUTPUT_RANGES, strict=True)
-        ],
-        "output_scaling": OUTPUT_SCALING,
-        "nodes": [
-            {
-                "key": int(k),
-                "type": "output" if k in gc.output_keys else "hidden",
-                "activation": n.activation,
-                "aggregation": n.aggregation,
-                "bias": float(n.bias),
-                "response": float(n.response),
-            }
-            for k, n in sorted(genome.nodes.items())
-        ],
-        "connections": [
-            {"in": int(a), "out": int(b), "weight": float(c.weight), "enabled": bool(c.enabled)}
-            for (a, b), c in sorted(genome.connections.items())
-        ],
-        "network": compile_genome(genome, config),
-        "metadata": dict(metadata or {}),
-    }
-
-
-def _write_history(path: Path, history: list[dict]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=HISTORY_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(history)
-    write_text_atomic(path, buf.getvalue())
-
-
-def _write_convergence(out: Path, history, penalty_m: float) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from drake_ca.atomic import savefig_atomic
-    from drake_ca.plots_agent import plot_convergence
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    plot_convergence(history, ax=ax, penalty_m=penalty_m)
-    ax.set_title("NEAT (neat-python)")
-    fig.tight_layout()
-    path = savefig_atomic(fig, out / "convergence.png", dpi=120)
-    plt.close(fig)
-    return [str(path)]
-
-
-# ----------------------------------------------------------------------------- training
 
 
 def train_neat(
@@ -431,7 +119,7 @@ def train_neat(
     check_range("chunk_size", chunk_size, 1, 100_000)
     if int(seed) != seed:
         raise ValueError(f"seed={seed!r} is not an integer")
-    neat = _require_neat()
+    neat = require_neat()
     config, cfg_text = load_neat_config(config_path, population=int(population))
     check_range("mean_range_weight", mean_range_weight, 0.0, 1.0)
     if fitness is None:
@@ -485,7 +173,7 @@ def train_neat(
                 }
                 t_gen[0] = now
                 history.append(row)
-                _write_history(out / "history.csv", history)
+                write_history(out / "history.csv", history)
                 if stream is not False:
                     print(
                         f"neat gen {row['generation']}: best={row['best']:.4g} mean={row['mean']:.4g} "
@@ -541,13 +229,16 @@ def train_neat(
         "history": str(out / "history.csv"),
         "config": str(out / "neat.cfg"),
     }
-    summary["figures"] = _write_convergence(out, history, penalty) if figures else []
+    summary["figures"] = write_convergence(out, history, penalty) if figures else []
     write_json_atomic(out / "run.json", summary)
     return summary
 
 
 __all__ = [
     "DEFAULT_NEAT_CFG",
+    "HISTORY_COLUMNS",
+    "NEAT_SCHEMA",
+    "NONFINITE_R_MIN",
     "NeatBatch",
     "NeatRminFitness",
     "compile_genome",
