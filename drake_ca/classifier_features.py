@@ -61,7 +61,11 @@ def _bump_peak_tables(reaction_time_s: float):
 
 def peak_planned_derivatives(strategy: str, v1_m_s, magnitude, tau_s,
                              reaction_time_s: float | None = None):
-    """Exact peak planned acceleration and jerk (interpolated bump table), vectorised."""
+    """Peak planned acceleration and jerk, vectorised.
+
+    The bump's peak second and third derivatives (801 samples per segment) are tabulated
+    over log rho and interpolated; ``separation.peak_bump_acceleration`` is the exact one.
+    """
     t_r = EncounterConfig().reaction_time_s if reaction_time_s is None else reaction_time_s
     v1, mag, tau = (np.asarray(x, dtype=float) for x in (v1_m_s, magnitude, tau_s))
     m = v1 * np.tan(np.radians(mag)) if strategy == "dc" else mag

@@ -137,7 +137,7 @@ class EncounterPlan:
     offset_a: np.ndarray
     offset_b: np.ndarray
     bump: np.ndarray
-    bump_sq: np.ndarray | None = None  # (..., 4, 15): the bump squared, per segment
+    bump_sq: np.ndarray  # (..., 4, 15): the bump squared, per segment (from bump_tables)
 
 
 def bump_tables(rho: np.ndarray):
@@ -177,10 +177,15 @@ def plan_encounter(ctx: DecisionContext, strategy, magnitude) -> EncounterPlan:
     return EncounterPlan(ctx, strategy, magnitude, role_a, role_b, off_a, off_b, bump, bump_sq)
 
 
+def _line_and_offset(plan: EncounterPlan, uav: str):
+    """(position at t = 0, velocity, offset at t3) of UAV ``"a"`` or ``"b"``."""
+    enc = plan.context.encounter
+    return (enc.p_a, enc.v_a, plan.offset_a) if uav == "a" else (enc.p_b, enc.v_b, plan.offset_b)
+
+
 def waypoints(plan: EncounterPlan, uav: str) -> np.ndarray:
     """DESIGN.md's 5 waypoints of one UAV (``"a"`` or ``"b"``), ``(..., 5, 2)``."""
-    enc = plan.context.encounter
-    p0, v, off = (enc.p_a, enc.v_a, plan.offset_a) if uav == "a" else (enc.p_b, enc.v_b, plan.offset_b)
+    p0, v, off = _line_and_offset(plan, uav)
     t = plan.context.breaks_s
     wp = p0[..., None, :] + v[..., None, :] * t[..., :, None]
     wp[..., 2, :] += off
@@ -189,8 +194,7 @@ def waypoints(plan: EncounterPlan, uav: str) -> np.ndarray:
 
 def trajectory_coefficients(plan: EncounterPlan, uav: str) -> np.ndarray:
     """Normalised coefficients ``(..., 4, 8, 2)`` of one UAV's plan (line + offset x bump)."""
-    enc = plan.context.encounter
-    p0, v, off = (enc.p_a, enc.v_a, plan.offset_a) if uav == "a" else (enc.p_b, enc.v_b, plan.offset_b)
+    p0, v, off = _line_and_offset(plan, uav)
     t = plan.context.breaks_s
     h = np.diff(t, axis=-1)
     coeffs = plan.bump[..., None] * off[..., None, None, :]

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_ca.network import N_INPUTS, N_OUTPUTS, batch_inputs, scale_outputs
-from drake_ca.training import RminFitness, load_flyability
+from drake_ca.training import RminFitness
 
 
 def require_neat():
@@ -167,25 +167,12 @@ class NeatRminFitness:
     def __call__(self, networks) -> np.ndarray:
         if len(networks) == 0:
             return np.zeros(0)
-        res = self._ranges(networks)
-        return res.r_min() + self.base.mean_range_weight * res.r_star_m.mean(axis=-1)
+        return self.base.objective(self.base.search_ranges(NeatBatch(networks)))
 
     def ranges(self, network) -> tuple[float, np.ndarray]:
         """(R_min, per-angle r*) of one compiled network, for reports."""
-        res = self._ranges([network])
+        res = self.base.search_ranges(NeatBatch([network]))
         return float(res.r_min()[0]), res.r_star_m[0]
-
-    def _ranges(self, networks):
-        from drake_ca.detection import detection_ranges
-
-        b = self.base
-        return detection_ranges(
-            NeatBatch(networks),
-            np.asarray(b.angles_deg),
-            config=b.encounter,
-            search=b.search,
-            flyability=load_flyability(b.flyability),
-        )
 
 
 __all__ = [

@@ -39,40 +39,11 @@ from drake_ca.config import EncounterConfig
 from drake_ca.detection import SearchConfig, detection_ranges
 from drake_ca.encounter import check_angle
 from drake_ca.errors import check_range
-from drake_ca.policy import DC, SC
+from drake_ca.policy import DC, SC, ManeuverBatch
 
 METHODS = ("grid", "pso", "nlopt")
 MAX_PAIRS_PER_CALL = 12_000
 """Largest (maneuver x angle) batch of one detection_ranges call (memory)."""
-
-
-class ManeuverBatch:
-    """A batch of ``P`` fixed maneuvers (a :class:`drake_ca.policy.BatchPolicy`).
-
-    Args:
-        strategy: codes, 0 SC or 1 DC, ``(P,)`` or ``(P, A)``.
-        magnitude: dV (m/s) for SC, phi (deg) for DC, ``(P,)`` or ``(P, A)``. With ``(P, A)``
-            policy ``p`` flies ``magnitude[p, k]`` at the ``k``-th angle of the search (the
-            batch is then only valid for searches over exactly ``A`` angles).
-    """
-
-    def __init__(self, strategy, magnitude) -> None:
-        strategy, magnitude = np.broadcast_arrays(np.asarray(strategy, dtype=int),
-                                                  np.asarray(magnitude, dtype=float))
-        if strategy.ndim == 0 or strategy.ndim > 2 or strategy.size == 0:
-            raise ValueError("strategy and magnitude must be (P,) or (P, A) arrays, P > 0")
-        self.strategy = strategy if strategy.ndim == 2 else strategy[:, None]
-        self.magnitude = magnitude if magnitude.ndim == 2 else magnitude[:, None]
-        self.n_policies = self.strategy.shape[0]
-
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        inputs = np.asarray(inputs, dtype=float)
-        out = np.zeros(inputs.shape[:-1] + (3,))
-        sc, mag = self.strategy == SC, self.magnitude
-        out[..., 0] = np.where(sc, mag, 0.0)
-        out[..., 1] = np.where(sc, 0.0, mag)
-        out[..., 2] = np.where(sc, 0.0, 1.0)
-        return out
 
 
 def magnitude_limit(strategy: int, config: EncounterConfig) -> float:

@@ -59,6 +59,41 @@ def check_magnitude(strategy: int, magnitude: float, config: EncounterConfig) ->
         check_range("magnitude (phi, deg)", magnitude, 0.0, config.max_heading_change_deg)
 
 
+def maneuver_outputs(strategy, magnitude, batch_shape) -> np.ndarray:
+    """Raw policy outputs ``batch_shape + (3,)`` that pick ``strategy`` with ``magnitude``."""
+    out = np.zeros(tuple(batch_shape) + (3,))
+    sc = np.asarray(strategy) == SC
+    mag = np.asarray(magnitude, dtype=float)
+    out[..., 0] = np.where(sc, mag, 0.0)
+    out[..., 1] = np.where(sc, 0.0, mag)
+    out[..., 2] = np.where(sc, 0.0, 1.0)
+    return out
+
+
+class ManeuverBatch:
+    """A batch of ``P`` fixed maneuvers (a :class:`BatchPolicy`).
+
+    Args:
+        strategy: codes, 0 SC or 1 DC, ``(P,)`` or ``(P, A)``.
+        magnitude: dV (m/s) for SC, phi (deg) for DC, ``(P,)`` or ``(P, A)``. With ``(P, A)``
+            policy ``p`` flies ``magnitude[p, k]`` at the ``k``-th angle of the search (the
+            batch is then only valid for searches over exactly ``A`` angles).
+    """
+
+    def __init__(self, strategy, magnitude) -> None:
+        strategy, magnitude = np.broadcast_arrays(np.asarray(strategy, dtype=int),
+                                                  np.asarray(magnitude, dtype=float))
+        if strategy.ndim == 0 or strategy.ndim > 2 or strategy.size == 0:
+            raise ValueError("strategy and magnitude must be (P,) or (P, A) arrays, P > 0")
+        self.strategy = strategy if strategy.ndim == 2 else strategy[:, None]
+        self.magnitude = magnitude if magnitude.ndim == 2 else magnitude[:, None]
+        self.n_policies = self.strategy.shape[0]
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        inputs = np.asarray(inputs, dtype=float)
+        return maneuver_outputs(self.strategy, self.magnitude, inputs.shape[:-1])
+
+
 @dataclass(frozen=True)
 class FixedManeuver:
     """A policy that always picks the same strategy and magnitude."""
@@ -69,14 +104,7 @@ class FixedManeuver:
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         inputs = np.asarray(inputs, dtype=float)
-        out = np.zeros(inputs.shape[:-1] + (3,))
-        if self.strategy == SC:
-            out[..., 0] = self.magnitude
-            out[..., 2] = 0.0
-        else:
-            out[..., 1] = self.magnitude
-            out[..., 2] = 1.0
-        return out
+        return maneuver_outputs(self.strategy, self.magnitude, inputs.shape[:-1])
 
 
 @dataclass(frozen=True)

@@ -24,14 +24,6 @@ _NSUB = 4
 _NEWTON_ITERS = 14
 
 
-def _conv_matrix() -> np.ndarray:
-    m = np.zeros((64, 15))
-    for i in range(8):
-        for j in range(8):
-            m[8 * i + j, i + j] = 1.0
-    return m
-
-
 def _bernstein_matrices() -> np.ndarray:
     """(14, NSUB * 14): monomial coefs of a degree-13 polynomial -> Bernstein coefs per subinterval."""
     n = _DEG - 1
@@ -50,7 +42,6 @@ def _bernstein_matrices() -> np.ndarray:
     return np.concatenate(blocks, axis=1)
 
 
-_CONV = _conv_matrix()
 _BERN = _bernstein_matrices()
 _DERIV = np.arange(1, _DEG + 1, dtype=float)
 
@@ -69,10 +60,9 @@ def _polyval(coefs: np.ndarray, s: np.ndarray) -> np.ndarray:
 def _subset(plan: EncounterPlan, idx: np.ndarray) -> EncounterPlan:
     """The flat rows ``idx`` of a plan (only the fields the separation needs)."""
     flat = lambda x, k: x.reshape((-1,) + x.shape[x.ndim - k :])[idx]  # noqa: E731
-    sq = None if plan.bump_sq is None else flat(plan.bump_sq, 2)
     return EncounterPlan(
         plan.context.take(idx), None, None, None, None,
-        flat(plan.offset_a, 1), flat(plan.offset_b, 1), flat(plan.bump, 2), sq,
+        flat(plan.offset_a, 1), flat(plan.offset_b, 1), flat(plan.bump, 2), flat(plan.bump_sq, 2),
     )
 
 
@@ -93,11 +83,7 @@ def separation_polynomials(plan: EncounterPlan) -> np.ndarray:
     poly[..., 2] += _dot(e, e)
     poly[..., 0:8] += 2.0 * _dot(a, d)[..., None] * b
     poly[..., 1:9] += 2.0 * _dot(e, d)[..., None] * b
-    if plan.bump_sq is None:
-        sq = (b[..., :, None] * b[..., None, :]).reshape(b.shape[:-1] + (64,)) @ _CONV
-    else:
-        sq = plan.bump_sq
-    poly += _dot(delta, delta)[..., None, None] * sq
+    poly += _dot(delta, delta)[..., None, None] * plan.bump_sq
     return poly
 
 

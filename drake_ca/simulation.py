@@ -27,9 +27,9 @@ WITNESS_ACCURACY)``, so the decision instant does not depend on the integrator s
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from drake_ca.atomic import write_text_atomic
 from drake_ca.config import EncounterConfig, VehicleConfig
 from drake_ca.encounter import check_angle, predict_collision, standard_encounter
 from drake_ca.errors import check_range
@@ -190,18 +191,16 @@ def write_log_csv(path, times: np.ndarray, states: dict) -> Path:
     """Write ``t, x y z vx vy vz`` of A then B per logged sample (temp file, then rename)."""
     path = Path(path)
     cols = ["t"] + [f"{k}_{q}" for k in ("a", "b") for q in ("x", "y", "z", "vx", "vy", "vz")]
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(cols)
-        for i, t in enumerate(times):
-            row = [repr(float(t))]
-            for k in ("a", "b"):
-                x = states[k][i]
-                row += [repr(float(v)) for v in (*x[0:3], *x[6:9])]
-            writer.writerow(row)
-    os.replace(tmp, path)
-    return path
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(cols)
+    for i, t in enumerate(times):
+        row = [repr(float(t))]
+        for k in ("a", "b"):
+            x = states[k][i]
+            row += [repr(float(v)) for v in (*x[0:3], *x[6:9])]
+        writer.writerow(row)
+    return write_text_atomic(path, buf.getvalue())
 
 
 def simulate(

@@ -57,36 +57,39 @@ class RminFitness:
     search: SearchConfig = field(default_factory=SearchConfig)
     mean_range_weight: float = 0.0
 
-    def __call__(self, genomes) -> np.ndarray:
+    def search_ranges(self, policy):
+        """The batched r* search of a batch policy at the training angles (a DetectionResult).
+
+        One BLAS thread: the batched matrices are small (threads only add overhead), and the
+        result then cannot depend on the machine's core count.
+        """
         from threadpoolctl import threadpool_limits
 
-        from drake_ca.network import NetworkBatch
-
-        if len(genomes) == 0:
-            return np.zeros(0)
-        # One BLAS thread: the batched matrices are small (threads only add overhead), and the
-        # result then cannot depend on the machine's core count.
         with threadpool_limits(limits=1):
-            res = detection_ranges(
-                NetworkBatch(list(genomes)),
+            return detection_ranges(
+                policy,
                 np.asarray(self.angles_deg),
                 config=self.encounter,
                 search=self.search,
                 flyability=load_flyability(self.flyability),
             )
-        return res.r_min() + self.mean_range_weight * res.r_star_m.mean(axis=-1)
+
+    def objective(self, result) -> np.ndarray:
+        """R_min + mean_range_weight x mean r*, per policy of a search result."""
+        return result.r_min() + self.mean_range_weight * result.r_star_m.mean(axis=-1)
+
+    def __call__(self, genomes) -> np.ndarray:
+        from drake_ca.network import NetworkBatch
+
+        if len(genomes) == 0:
+            return np.zeros(0)
+        return self.objective(self.search_ranges(NetworkBatch(list(genomes))))
 
     def ranges(self, genome):
         """(R_min, per-angle r*) of one genome, for reports."""
         from drake_ca.network import NetworkBatch
 
-        res = detection_ranges(
-            NetworkBatch([genome]),
-            np.asarray(self.angles_deg),
-            config=self.encounter,
-            search=self.search,
-            flyability=load_flyability(self.flyability),
-        )
+        res = self.search_ranges(NetworkBatch([genome]))
         return float(res.r_min()[0]), res.r_star_m[0]
 
 
