@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from drake_ca.classifier import default_flyability, features
+from drake_ca.flyability.classifier import default_flyability, features
 
 BATCHES = (100, 1_000, 10_000, 100_000, 1_000_000)
 CASES = (("dc", 1, 30.0, 0.0), ("sc", 0, 5.0, 1.0))

@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
-from drake_ca.config import TEST_ANGLES_DEG
-from drake_ca.detection import detection_ranges
-from drake_ca.evaluation import DEFAULT_POLICY, load_policy, run_jobs
-from drake_ca.offline import grid_optimum, nlopt_optimum, pso_optimum
-from drake_ca.training import load_flyability
+from drake_ca.core.config import TEST_ANGLES_DEG
+from drake_ca.core.detection import detection_ranges
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY, load_policy, run_jobs
+from drake_ca.evaluation.offline import grid_optimum, nlopt_optimum, pso_optimum
+from drake_ca.learning.training import load_flyability
 
 
 def wall(fn):

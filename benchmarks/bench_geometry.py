@@ -14,13 +14,13 @@ import time
 
 import numpy as np
 
-from drake_ca.config import TRAINING_ANGLES_DEG, EncounterConfig
-from drake_ca.detection import detection_ranges
-from drake_ca.encounter import standard_encounter
-from drake_ca.maneuvers import decision_context, plan_encounter
-from drake_ca.network import NetworkBatch, random_initial_genome
-from drake_ca.policy import DC, FixedManeuver
-from drake_ca.separation import minimum_separation
+from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.detection import detection_ranges
+from drake_ca.core.encounter import standard_encounter
+from drake_ca.core.maneuvers import decision_context, plan_encounter
+from drake_ca.core.network import NetworkBatch, random_initial_genome
+from drake_ca.core.policy import DC, FixedManeuver
+from drake_ca.core.separation import minimum_separation
 
 
 def timed(fn, repeats):

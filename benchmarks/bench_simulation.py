@@ -33,8 +33,8 @@ T_END_S = 20.0
 WORKER = r"""
 import json, sys, time
 from pydrake.systems.analysis import Simulator
-import drake_ca.simulation as sim_module
-from drake_ca.policy import DC, FixedManeuver
+import drake_ca.sim.simulation as sim_module
+from drake_ca.core.policy import DC, FixedManeuver
 
 stats = {}
 class CountingSimulator(Simulator):

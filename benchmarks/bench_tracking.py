@@ -5,8 +5,8 @@ Run: ``python benchmarks/bench_tracking.py`` (prints one line per case).
 
 from __future__ import annotations
 
-from drake_ca.config import VehicleConfig
-from drake_ca.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
+from drake_ca.core.config import VehicleConfig
+from drake_ca.sim.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
 
 TAUS_S = (3.0, 2.0, 1.75, 1.6, 1.5, 1.0, 0.5, 0.1)
 PHI_DEG = 30.0

@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.detection import detection_ranges
-from drake_ca.training import (
+from drake_ca.core.detection import detection_ranges
+from drake_ca.learning.training import (
     DEFAULT_AGENT_TOML,
     RminFitness,
     first_feasible_generation,
@@ -96,11 +96,11 @@ class TimedFitness:
         acc = dict.fromkeys(COMPONENTS, 0.0)
         t0 = time.perf_counter()
         if self.kind == "agent":
-            from drake_ca.network import NetworkBatch
+            from drake_ca.core.network import NetworkBatch
 
             policy = NetworkBatch(list(genomes))
         else:
-            from drake_ca.neat_baseline import NeatBatch
+            from drake_ca.learning.neat_baseline import NeatBatch
 
             policy = NeatBatch(list(genomes))
         acc["build_s"] = time.perf_counter() - t0
@@ -191,9 +191,9 @@ def _fitness_split(tot: dict) -> dict:
 
 
 def bench_agent(args, out: Path) -> dict:
-    import drake_ca.evolution as evo
-    from drake_ca.agent import load_agent_config
-    from drake_ca.training import make_executor
+    import drake_ca.learning.evolution as evo
+    from drake_ca.learning.agent import load_agent_config
+    from drake_ca.learning.training import make_executor
 
     config = load_agent_config(
         args.config, population=args.population, generations=args.generations, seed=args.seed
@@ -231,7 +231,7 @@ def bench_agent(args, out: Path) -> dict:
 
 
 def bench_neat(args, out: Path) -> dict:
-    from drake_ca.neat_baseline import train_neat
+    from drake_ca.learning.neat_baseline import train_neat
 
     log_dir = out / "timing_neat"
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -307,7 +307,7 @@ def main(argv=None) -> dict:
     p.add_argument("--out", help="folder for the runs' files (default: a temporary folder)")
     p.add_argument("--json", help="also write the results to this JSON file")
     args = p.parse_args(argv)
-    from drake_ca.agent import load_agent_config
+    from drake_ca.learning.agent import load_agent_config
 
     args.mean_range_weight = load_agent_config(args.config).mean_range_weight
     tmp = None

@@ -5,12 +5,12 @@ Run: ``python benchmarks/compare_geometric.py`` (prints a Markdown table).
 
 from __future__ import annotations
 
-from drake_ca.config import EncounterConfig
-from drake_ca.encounter import standard_encounter
-from drake_ca.maneuvers import decision_context, plan_encounter
-from drake_ca.policy import DC, SC, FixedManeuver
-from drake_ca.separation import minimum_separation
-from drake_ca.simulation import simulate
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.encounter import standard_encounter
+from drake_ca.core.maneuvers import decision_context, plan_encounter
+from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.core.separation import minimum_separation
+from drake_ca.sim.simulation import simulate
 
 CASES = [(angle, s, m, r) for angle in (10.0, 45.0, 90.0, 135.0, 180.0)
          for s, m, r in ((DC, 30.0, 60.0), (SC, 5.0, 60.0))]

@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drake_ca.agent import (
+from drake_ca.core.network import has_path, initial_genome, validate_genome
+from drake_ca.learning.agent import (
     AgentConfig,
     InnovationTracker,
     MutationRates,
@@ -23,7 +24,6 @@ from drake_ca.agent import (
     update_mutation_rates,
     update_tournament_ratio,
 )
-from drake_ca.network import has_path, initial_genome, validate_genome
 
 CFG = AgentConfig(max_hidden_nodes=15)
 STRONG = MutationRates(weight=0.2, add_node=0.05, add_edge=0.1, activation=0.15)

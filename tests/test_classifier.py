@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import skops.io as sio
 
-from drake_ca import classifier as clf
-from drake_ca.flyability_data import (
+from drake_ca.flyability import classifier as clf
+from drake_ca.flyability.samples import (
     COLUMNS,
     DEFAULT_DATA_DIR,
     draw_parameters,
@@ -33,7 +33,7 @@ def _short_params(strategy, n, seed):
 
 def test_generation_is_deterministic_and_independent_of_workers(tmp_path, monkeypatch):
     # Use short maneuvers only: patch the tau range of the sampler.
-    import drake_ca.flyability_data as fd
+    import drake_ca.flyability.samples as fd
 
     monkeypatch.setattr(fd, "TAU_RANGE_S", (0.05, 0.4))
     a = generate("both", 2, seed=11, workers=2, out=tmp_path / "a", progress=False)
@@ -55,7 +55,7 @@ def test_generation_is_deterministic_and_independent_of_workers(tmp_path, monkey
 
 def test_cli_generate_through_dask_scheduler_matches_local(tmp_path, monkeypatch, capsys):
     distributed = pytest.importorskip("distributed")
-    import drake_ca.flyability_data as fd
+    import drake_ca.flyability.samples as fd
 
     monkeypatch.setattr(fd, "TAU_RANGE_S", (0.05, 0.4))
     local = generate("sc", 3, seed=4, workers=1, out=tmp_path / "local.csv", progress=False)

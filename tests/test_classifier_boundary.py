@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drake_ca.classifier_features import peak_planned_derivatives
-from drake_ca.flyability_data import (
+from drake_ca.flyability.features import peak_planned_derivatives
+from drake_ca.flyability.samples import (
     BOUNDARY_ACCEL_BAND_M_S2,
     default_csv_path,
     draw_boundary_parameters,
@@ -31,7 +31,7 @@ def test_boundary_csv_name_and_bad_sampling(tmp_path):
 
 
 def test_veto_labels_add_the_margin():
-    from drake_ca.classifier_fit import veto_labels
+    from drake_ca.flyability.fit import veto_labels
 
     data = {
         "label": np.array([0, 0, 0, 1, 1]),

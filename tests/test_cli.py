@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from drake_ca.cli import main
-from drake_ca.cli_util import parse_angles
+from drake_ca.cli.main import main
+from drake_ca.cli.util import parse_angles
 
 
 def run_cli(*args):

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.config import EncounterConfig
-from drake_ca.network import NetworkBatch, random_initial_genome
-from drake_ca.policy import DC, SC, FixedManeuver
-from drake_ca.simulation import simulate
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.network import NetworkBatch, random_initial_genome
+from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.sim.simulation import simulate
 from drake_ca.systems.decision import DecisionSystem, ObservationModel
 from drake_ca.systems.encounter_diagram import nominal_plan
 

@@ -4,15 +4,15 @@ import json
 
 import pytest
 
-from drake_ca.cli import main
-from drake_ca.evaluation import DEFAULT_POLICY
+from drake_ca.cli.main import main
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
     if DEFAULT_POLICY.is_file():
         return None  # the committed one
-    from drake_ca.training import train
+    from drake_ca.learning.training import train
 
     out = tmp_path_factory.mktemp("net")
     train(out_dir=out, population=8, generations=1, progress=False)

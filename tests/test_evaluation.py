@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from drake_ca.cli import main
-from drake_ca.evaluation import DEFAULT_POLICY, ROW_KEYS, SUMMARY_KEYS, evaluate
+from drake_ca.cli.main import main
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY, ROW_KEYS, SUMMARY_KEYS, evaluate
 
 POLICY = DEFAULT_POLICY if DEFAULT_POLICY.is_file() else None
 

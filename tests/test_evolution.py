@@ -10,9 +10,9 @@ import matplotlib
 import numpy as np
 import pytest
 
-from drake_ca.agent import AgentConfig
-from drake_ca.evolution import evaluate, run_agent
-from drake_ca.network import NetworkBatch, load_network
+from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.learning.agent import AgentConfig
+from drake_ca.learning.evolution import evaluate, run_agent
 
 matplotlib.use("Agg")
 
@@ -161,7 +161,7 @@ def test_nonfinite_fitness_replaced(reference):
 
 
 def test_plots(reference):
-    from drake_ca.plots_agent import plot_convergence, plot_network
+    from drake_ca.learning.plots import plot_convergence, plot_network
 
     assert plot_convergence(reference.history).get_ylabel() == "R_min (m)"
     doc = json.loads((reference.out_dir / "best.json").read_text())

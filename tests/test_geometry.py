@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drake_ca import minsnap as ms
-from drake_ca.config import TRAINING_ANGLES_DEG, EncounterConfig
-from drake_ca.detection import SearchConfig, detection_ranges, standard_builder
-from drake_ca.encounter import Encounter, decision_time, predict_collision, standard_encounter
-from drake_ca.maneuvers import (
+from drake_ca.core import minsnap as ms
+from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.detection import SearchConfig, detection_ranges, standard_builder
+from drake_ca.core.encounter import Encounter, decision_time, predict_collision, standard_encounter
+from drake_ca.core.maneuvers import (
     canonical_inputs,
     decision_context,
     plan_encounter,
@@ -17,9 +17,9 @@ from drake_ca.maneuvers import (
     trajectory_coefficients,
     waypoints,
 )
-from drake_ca.network import NetworkBatch, random_initial_genome
-from drake_ca.policy import DC, SC, FixedManeuver
-from drake_ca.separation import minimum_separation
+from drake_ca.core.network import NetworkBatch, random_initial_genome
+from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.core.separation import minimum_separation
 
 CFG = EncounterConfig()
 V = CFG.speed_m_s

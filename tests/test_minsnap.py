@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drake_ca import minsnap as ms
-from drake_ca.maneuvers import single_uav_maneuver
+from drake_ca.core import minsnap as ms
+from drake_ca.core.maneuvers import single_uav_maneuver
 from tests.exact_spline import exact_min_snap
 
 TAUS = [0.05, 0.3, 1.0, 3.0, 9.9]

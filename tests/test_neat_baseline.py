@@ -12,7 +12,8 @@ import pytest
 
 neat = pytest.importorskip("neat")
 
-from drake_ca.neat_baseline import (  # noqa: E402
+from drake_ca.core.network import OUTPUT_RANGES  # noqa: E402
+from drake_ca.learning.neat_baseline import (  # noqa: E402
     NeatBatch,
     NeatRminFitness,
     compile_genome,
@@ -20,8 +21,7 @@ from drake_ca.neat_baseline import (  # noqa: E402
     reference_outputs,
     train_neat,
 )
-from drake_ca.network import OUTPUT_RANGES  # noqa: E402
-from drake_ca.training import RminFitness  # noqa: E402
+from drake_ca.learning.training import RminFitness  # noqa: E402
 
 
 def _population(n=8, seed=3, mutations=4):

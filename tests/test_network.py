@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drake_ca.agent import AgentConfig, InnovationTracker, MutationRates, mutate
-from drake_ca.network import (
+from drake_ca.core.network import (
     OUTPUT_IDS,
     EdgeGene,
     NetworkBatch,
@@ -22,6 +21,7 @@ from drake_ca.network import (
     scale_outputs,
     topological_order,
 )
+from drake_ca.learning.agent import AgentConfig, InnovationTracker, MutationRates, mutate
 
 
 def naive_forward(genome, x):

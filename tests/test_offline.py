@@ -5,18 +5,18 @@ import json
 import numpy as np
 import pytest
 
-from drake_ca.cli import main
-from drake_ca.config import EncounterConfig
-from drake_ca.detection import detection_ranges
-from drake_ca.offline import (
+from drake_ca.cli.main import main
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.detection import detection_ranges
+from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.evaluation.offline import (
     ManeuverBatch,
     grid_optimum,
     nlopt_optimum,
     offline_optimum,
     pso_optimum,
 )
-from drake_ca.policy import DC, SC, FixedManeuver
-from drake_ca.training import load_flyability
+from drake_ca.learning.training import load_flyability
 
 AGREE_M = 0.02
 """The three methods' optima agree to 2 cm (measured: < 2 mm at 10, 90, 170 deg)."""

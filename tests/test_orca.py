@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.orca import (
+from drake_ca.evaluation.orca import (
     OrcaConfig,
     closest_permitted,
     orca_half_plane,

@@ -10,20 +10,20 @@ import re
 import numpy as np
 import pytest
 
-from drake_ca.config import EncounterConfig
-from drake_ca.diagrams import main as cli_main
-from drake_ca.diagrams import write_diagrams
-from drake_ca.network import random_initial_genome, save_network
-from drake_ca.policy import DC, SC, FixedManeuver
-from drake_ca.simulation import _hermite_min_separation, simulate
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.network import random_initial_genome, save_network
+from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.sim.diagrams import main as cli_main
+from drake_ca.sim.diagrams import write_diagrams
+from drake_ca.sim.simulation import _hermite_min_separation, simulate
 
 CONFIG = EncounterConfig()
 
 
 def _geo(angle, r, strategy, magnitude):
-    from drake_ca.encounter import standard_encounter
-    from drake_ca.maneuvers import decision_context, plan_encounter
-    from drake_ca.separation import minimum_separation
+    from drake_ca.core.encounter import standard_encounter
+    from drake_ca.core.maneuvers import decision_context, plan_encounter
+    from drake_ca.core.separation import minimum_separation
 
     enc = standard_encounter(angle, r, speed_m_s=CONFIG.speed_m_s)
     ctx = decision_context(enc, detection_range_m=r, config=CONFIG)
@@ -155,7 +155,7 @@ def test_logged_tracking_error_equals_a_per_step_monitor():
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import EventStatus
 
-    from drake_ca.simulation import max_tracking_errors
+    from drake_ca.sim.simulation import max_tracking_errors
     from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
     diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=40.0,

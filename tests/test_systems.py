@@ -12,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.config import VehicleConfig
+from drake_ca.core.config import VehicleConfig
 from drake_ca.systems import (
     AddUavToBuilder,
     ControlLawConstants,
@@ -263,7 +263,7 @@ def test_geometry_registers_with_scene_graph():
 
 
 def _min_snap() -> PiecewisePolynomial:
-    from drake_ca.tracking import dc_test_maneuver
+    from drake_ca.sim.tracking import dc_test_maneuver
 
     return dc_test_maneuver(phi_deg=30.0, tau_s=1.6, speed_m_s=SPEED)
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.config import VehicleConfig
-from drake_ca.tracking import (
+from drake_ca.core.config import VehicleConfig
+from drake_ca.sim.tracking import (
     TrackingResult,
     dc_test_maneuver,
     simulate_tracking,
@@ -100,7 +100,7 @@ def test_committed_flyability_rows_are_reproduced(strategy, index):
     # ground truth of the committed classifier data (same label and error to 1e-9 m).
     from pathlib import Path
 
-    from drake_ca.flyability_data import read_csv, simulate_sample
+    from drake_ca.flyability.samples import read_csv, simulate_sample
 
     path = Path(__file__).resolve().parents[1] / "training" / "data" / f"flyability_{strategy}.csv"
     data = read_csv(path)

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_ca.agent import AgentConfig
-from drake_ca.detection import detection_ranges
-from drake_ca.evolution import run_agent
-from drake_ca.network import NetworkBatch, random_initial_genome
-from drake_ca.training import RespawningProcessPool, RminFitness, make_executor
+from drake_ca.core.detection import detection_ranges
+from drake_ca.core.network import NetworkBatch, random_initial_genome
+from drake_ca.learning.agent import AgentConfig
+from drake_ca.learning.evolution import run_agent
+from drake_ca.learning.training import RespawningProcessPool, RminFitness, make_executor
 
 
 def test_fitness_is_r_min_of_the_batched_search():

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_ca.config import VehicleConfig
-from drake_ca.errors import check_range
+from drake_ca.core.config import VehicleConfig
+from drake_ca.core.errors import check_range
 from drake_ca.systems.plant import NUM_ROTORS, STATE_SIZE
 
 REFERENCE_SIZE = 9

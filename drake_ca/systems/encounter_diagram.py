@@ -25,9 +25,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.config import EncounterConfig, VehicleConfig
-from drake_ca.encounter import Encounter, check_angle, standard_encounter
-from drake_ca.errors import check_range
+from drake_ca.core.config import EncounterConfig, VehicleConfig
+from drake_ca.core.encounter import Encounter, check_angle, standard_encounter
+from drake_ca.core.errors import check_range
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.decision import DecisionSystem, ObservationModel
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle

@@ -25,7 +25,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
-from drake_ca.config import VehicleConfig
+from drake_ca.core.config import VehicleConfig
 from drake_ca.systems.plant import NOSE_YAW_OFFSET_RAD, STATE_SIZE
 
 

@@ -1,4 +1,4 @@
-"""ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.orca`).
+"""ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.evaluation.orca`).
 
 :class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in,
 abstract ``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz``
@@ -20,8 +20,8 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.config import EncounterConfig
-from drake_ca.encounter import standard_encounter
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.encounter import standard_encounter
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.encounter_diagram import nominal_plan
 from drake_ca.systems.plant import STATE_SIZE
@@ -56,7 +56,7 @@ class OrcaReference(LeafSystem):
         return int(context.get_abstract_state(self._active_index).get_value())
 
     def _update(self, context, state):
-        from drake_ca.orca import orca_velocity
+        from drake_ca.evaluation.orca import orca_velocity
 
         t = context.get_time()
         own = self.get_input_port(0).Eval(context)

@@ -4,7 +4,7 @@ The plant is ``pydrake.examples.QuadrotorPlant(m, L, I, kF, kM)`` with
 
 * ``m = vehicle.mass_kg`` (1 kg), ``L = vehicle.arm_length_m`` (0.355 m),
 * ``I = vehicle.inertia_kg_m2`` (derived from a stated hub + motors mass split, see
-  :mod:`drake_ca.config`),
+  :mod:`drake_ca.core.config`),
 * ``kF = 1``, so each input is the rotor thrust in newtons,
 * ``kM = vehicle.yaw_moment_coefficient_m`` (Drake's default 0.0245 m, stated in the config).
 
@@ -16,7 +16,7 @@ X airframe convention: Drake's plant has its rotors in a "+" on the body axes (r
 body diagonal between rotor 0 and rotor 1, i.e. at +45 deg about body z. Seen from the nose
 the rotors form an X. Each UAV holds its yaw so that its nose points along its original flight
 direction: ``yaw_ref = heading - 45 deg`` (:func:`yaw_reference_for_heading`). The inertia is
-the same for both readings (see :mod:`drake_ca.config`). The plant's gravity is fixed at
+the same for both readings (see :mod:`drake_ca.core.config`). The plant's gravity is fixed at
 9.81 m/s^2 by Drake; ``vehicle.gravity_m_s2`` must match it (checked).
 """
 
@@ -29,7 +29,7 @@ from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation
 
-from drake_ca.config import VehicleConfig
+from drake_ca.core.config import VehicleConfig
 
 THRUST_COEFFICIENT = 1.0
 """Drake's kF: 1 makes the plant inputs rotor thrusts in newtons."""

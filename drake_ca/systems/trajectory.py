@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.errors import check_finite
+from drake_ca.core.errors import check_finite
 from drake_ca.systems.controller import REFERENCE_SIZE
 
 

@@ -17,7 +17,7 @@ from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Saturation
 
-from drake_ca.config import VehicleConfig
+from drake_ca.core.config import VehicleConfig
 from drake_ca.systems.controller import ControllerGains, PdController, desired_roll_pitch_yaw
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder, yaw_reference_for_heading

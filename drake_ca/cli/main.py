@@ -1,0 +1,118 @@
+"""The ``drake-ca`` command-line tool.
+
+Every subcommand that computes something takes ``--json`` and then prints exactly one JSON
+object on stdout. Bad input prints one line to stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from drake_ca.cli.util import emit, parse_angles
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
+
+
+def range_rows(angles, strategy: int, magnitude: float, *, config: EncounterConfig, search: SearchConfig, flyability=None):
+    """Rows of the ``range`` table for one fixed maneuver."""
+    res = detection_ranges(FixedManeuver(strategy, magnitude), angles, config=config, search=search, flyability=flyability)
+    name = "dc" if strategy == 1 else "sc"
+    return [
+        {
+            "angle_deg": float(res.angles_deg[i]),
+            "strategy": name,
+            "magnitude": float(magnitude),
+            "r_star_m": float(res.r_star_m[0, i]),
+            "iterations": int(res.iterations[0, i]),
+            "d_min_m": float(res.d_min_m[0, i]),
+            "peak_accel_m_s2": float(res.peak_accel_m_s2[0, i]),
+            "feasible": bool(res.feasible[0, i]),
+        }
+        for i in range(res.angles_deg.size)
+    ]
+
+
+def format_range_table(rows) -> str:
+    lines = [f"{'angle':>7} {'strategy':>8} {'mag':>6} {'r*_m':>9} {'iters':>5} {'d_min_m':>8} {'peak_acc':>9}"]
+    for r in rows:
+        lines.append(
+            f"{r['angle_deg']:7.1f} {r['strategy']:>8} {r['magnitude']:6.2f} {r['r_star_m']:9.3f} "
+            f"{r['iterations']:5d} {r['d_min_m']:8.4f} {r['peak_accel_m_s2']:9.3f}"
+        )
+    return "\n".join(lines)
+
+
+def _cmd_range(args) -> None:
+    config = EncounterConfig(timing=args.timing)
+    strategy = strategy_code(args.strategy)
+    check_magnitude(strategy, args.magnitude, config)
+    search = SearchConfig(tol_m=args.tol)
+    if (args.angle is None) == (args.angles is None):
+        raise ValueError("give exactly one of --angle DEG or --angles SPEC")
+    angles = parse_angles(args.angles) if args.angles is not None else parse_angles(str(args.angle))
+    flyability = None
+    if args.flyability == "model":
+        from drake_ca.flyability.classifier import default_flyability
+
+        flyability = default_flyability()
+    rows = range_rows(angles, strategy, args.magnitude, config=config, search=search, flyability=flyability)
+    payload = rows[0] if args.angle is not None else {"rows": rows}
+    emit(args, payload, format_range_table(rows))
+
+
+def _add_range(sub) -> None:
+    p = sub.add_parser("range", help="detection range r* of a fixed maneuver (geometric model)")
+    p.add_argument("--angle", type=float, help="approach angle in (0, 180] deg")
+    p.add_argument("--angles", help="angle spec START:STOP[:STEP] or a comma list")
+    p.add_argument("--strategy", required=True, help="sc or dc")
+    p.add_argument("--magnitude", type=float, required=True, help="dV in m/s (sc) or phi in deg (dc)")
+    p.add_argument("--tol", type=float, default=SearchConfig().tol_m, help="bracket tolerance (m)")
+    p.add_argument("--timing", default="default", choices=["default", "paper"], help="t3 rule")
+    p.add_argument(
+        "--flyability", default="none", choices=["none", "model"], help="veto unflyable maneuvers with the classifier"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_range)
+
+
+def _registrars():
+    """Subcommand registrars: ours first, then each module's ``add_*_subcommands``."""
+    from drake_ca.cli import commands
+
+    return [_add_range, *commands.REGISTRARS]
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(prog="drake-ca", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for register in _registrars():
+        register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"drake-ca {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("drake-ca: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""Typed configuration: the paper's UAV table and DESIGN.md's encounter quantities.
+
+Every field carries its unit in its name. All dataclasses are frozen and keyword-only so a
+configuration can be hashed, compared and passed between processes safely.
+
+Inertia derivation (DESIGN.md leaves it open): the 1 kg vehicle is split into a hub of
+``hub_mass_kg`` (a solid sphere of radius ``hub_radius_m``) and four point-mass motors of
+``(mass_kg - hub_mass_kg) / 4`` each at the rotor centres, a distance ``arm_length_m`` from
+the centre. With the rotors on the body axes (Drake's "+" plant) two motors lie on each
+horizontal axis, so::
+
+    Ixx = Iyy = 2/5 m_hub r_hub^2 + 2 m_motor L^2
+    Izz       = 2/5 m_hub r_hub^2 + 4 m_motor L^2
+
+For the defaults (0.6 kg hub of radius 0.1 m, 0.1 kg motors, L = 0.355 m) that gives
+Ixx = Iyy = 0.027605 kg m^2 and Izz = 0.052810 kg m^2. The X airframe has the same point
+masses rotated by 45 degrees about z, which leaves these moments unchanged (two motors at
++-L/sqrt(2) on each axis contribute 4 m_motor L^2 / 2), so the "+" plant with its nose on a
+body diagonal *is* the X airframe (see ``drake_ca.systems``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_ca.core.errors import check_finite, check_range
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleConfig:
+    """The quadcopter (paper, UAV specifications table)."""
+
+    mass_kg: float = 1.0
+    """Total mass."""
+    diameter_m: float = 0.71
+    """Rotor centre to rotor centre, across the airframe."""
+    cruise_speed_m_s: float = 16.67
+    """Initial (cruise) speed of both UAVs."""
+    thrust_to_weight: float = 8.0
+    """Total thrust limit as a multiple of weight (per rotor 0 ... 2 m g)."""
+    gravity_m_s2: float = 9.81
+    """Gravity, as in Drake's QuadrotorPlant."""
+    hub_mass_kg: float = 0.6
+    """Mass of the central hub in the inertia derivation (the rest is 4 motors)."""
+    hub_radius_m: float = 0.1
+    """Radius of the hub, modelled as a solid sphere, in the inertia derivation."""
+    yaw_moment_coefficient_m: float = 0.0245
+    """Drake's kM (rotor drag torque per newton of thrust): Drake's default, stated."""
+
+    def __post_init__(self) -> None:
+        for name in ("mass_kg", "diameter_m", "cruise_speed_m_s", "gravity_m_s2", "hub_radius_m"):
+            check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
+        check_range("thrust_to_weight", self.thrust_to_weight, 1.0, math.inf, low_open=True)
+        check_range("hub_mass_kg", self.hub_mass_kg, 0.0, self.mass_kg, high_open=True)
+        check_finite("yaw_moment_coefficient_m", self.yaw_moment_coefficient_m)
+
+    @property
+    def arm_length_m(self) -> float:
+        """Centre to rotor centre (half the diameter): Drake's L."""
+        return 0.5 * self.diameter_m
+
+    @property
+    def motor_mass_kg(self) -> float:
+        """Mass of one motor (point mass at a rotor centre)."""
+        return (self.mass_kg - self.hub_mass_kg) / 4.0
+
+    @property
+    def max_rotor_thrust_n(self) -> float:
+        """Per-rotor thrust limit: thrust_to_weight * m g / 4 (2 m g for the paper)."""
+        return self.thrust_to_weight * self.mass_kg * self.gravity_m_s2 / 4.0
+
+    @property
+    def inertia_kg_m2(self) -> np.ndarray:
+        """Diagonal inertia matrix from the mass split documented in the module docstring."""
+        hub = 0.4 * self.hub_mass_kg * self.hub_radius_m**2
+        arm = self.motor_mass_kg * self.arm_length_m**2
+        return np.diag([hub + 2.0 * arm, hub + 2.0 * arm, hub + 4.0 * arm])
+
+    @property
+    def collision_distance_m(self) -> float:
+        """d_col = 2 x diameter (1.42 m for the paper)."""
+        return 2.0 * self.diameter_m
+
+
+STRATEGIES = ("sc", "dc")
+"""Strategy names; index 0 is speed change, index 1 direction change."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncounterConfig:
+    """Encounter, detection and maneuver timing quantities (DESIGN.md)."""
+
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    reaction_time_s: float = 0.1
+    """t2 - t1: straight flight between decision and maneuver start."""
+    horizon_s: float = 10.0
+    """t_H: collision prediction looks this far ahead."""
+    r_max_m: float = 200.0
+    """Largest detection range searched."""
+    penalty_range_m: float = 400.0
+    """r* reported when no range up to r_max works (2 r_max)."""
+    max_speed_change_m_s: float = 5.0
+    """Upper limit of the SC magnitude dV."""
+    max_heading_change_deg: float = 30.0
+    """Upper limit of the DC magnitude phi."""
+    timing: str = "default"
+    """"default": t3 = closest approach of the original paths; "paper": t3 = t_col."""
+    position_bound_m: float = 200.0
+    """Network input scaling: relative position components are divided by this."""
+    velocity_bound_m_s: float = 40.0
+    """Network input scaling: relative velocity components are divided by this."""
+    separation_margin_m: float = 0.1
+    """Planning margin: r* needs a planned d_min >= d_col + this. Drake's flown separation
+    fell up to 0.046 m short of the planned one at r* with no margin (docs/model.md)."""
+
+    def __post_init__(self) -> None:
+        check_range("reaction_time_s", self.reaction_time_s, 0.0, math.inf, low_open=True)
+        check_range("horizon_s", self.horizon_s, 0.0, math.inf, low_open=True)
+        check_range("r_max_m", self.r_max_m, self.collision_distance_m, math.inf, low_open=True)
+        check_range("penalty_range_m", self.penalty_range_m, self.r_max_m, math.inf)
+        check_range("max_speed_change_m_s", self.max_speed_change_m_s, 0.0, math.inf, low_open=True)
+        check_range("max_heading_change_deg", self.max_heading_change_deg, 0.0, 89.0, low_open=True)
+        check_range("position_bound_m", self.position_bound_m, 0.0, math.inf, low_open=True)
+        check_range("velocity_bound_m_s", self.velocity_bound_m_s, 0.0, math.inf, low_open=True)
+        check_range("separation_margin_m", self.separation_margin_m, 0.0, self.r_max_m)
+        if self.timing not in ("default", "paper"):
+            raise ValueError(f"timing={self.timing!r} is not allowed; use 'default' or 'paper'")
+
+    @property
+    def collision_distance_m(self) -> float:
+        """d_col of the vehicle."""
+        return self.vehicle.collision_distance_m
+
+    @property
+    def required_separation_m(self) -> float:
+        """Planned d_min that r* requires: d_col + separation_margin_m."""
+        return self.collision_distance_m + self.separation_margin_m
+
+    @property
+    def speed_m_s(self) -> float:
+        """Cruise speed of the vehicle."""
+        return self.vehicle.cruise_speed_m_s
+
+    @property
+    def r_min_m(self) -> float:
+        """Smallest detection range searched: d_col."""
+        return self.collision_distance_m
+
+
+TRAINING_ANGLES_DEG = np.arange(5.0, 180.0 + 1e-9, 5.0)
+"""The 36 training approach angles (5, 10, ..., 180 deg)."""
+TEST_ANGLES_DEG = np.arange(1.0, 180.0 + 1e-9, 1.0)
+"""The 180 test approach angles (1, 2, ..., 180 deg)."""

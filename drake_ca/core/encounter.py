@@ -1,0 +1,118 @@
+"""Encounter geometry and collision prediction (paper eqs. 1-2), vectorised, pure numpy.
+
+States are horizontal: positions and velocities are arrays ``(..., 2)`` in a world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_finite, check_range
+
+
+def check_angle(angle_deg) -> np.ndarray:
+    """Validate approach angles: finite and in (0, 180] degrees."""
+    check_range("angle_deg", angle_deg, 0.0, 180.0, low_open=True)
+    return np.asarray(angle_deg, dtype=float)
+
+
+@dataclass(frozen=True)
+class Encounter:
+    """Two UAVs in straight flight: ``p`` (m) and ``v`` (m/s), each ``(..., 2)``, at t = 0."""
+
+    p_a: np.ndarray
+    v_a: np.ndarray
+    p_b: np.ndarray
+    v_b: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("p_a", "v_a", "p_b", "v_b"):
+            check_finite(name, getattr(self, name))
+
+    def swapped(self) -> Encounter:
+        """The same encounter with the UAV labels exchanged."""
+        return Encounter(self.p_b, self.v_b, self.p_a, self.v_a)
+
+    def take(self, idx: np.ndarray) -> Encounter:
+        """The flat rows ``idx`` of a batch, as a 1-D batch."""
+        return Encounter(*(x.reshape(-1, 2)[idx] for x in (self.p_a, self.v_a, self.p_b, self.v_b)))
+
+    def at(self, t) -> Encounter:
+        """Straight-flight states at time ``t`` (broadcast over the batch)."""
+        t = np.asarray(t, dtype=float)[..., None]
+        return Encounter(self.p_a + self.v_a * t, self.v_a, self.p_b + self.v_b * t, self.v_b)
+
+
+def standard_encounter(angle_deg, range_m, *, speed_m_s: float) -> Encounter:
+    """DESIGN.md's scenario: both UAVs at speed V reach the origin at the same instant.
+
+    UAV A flies along +x; B's velocity is A's turned counter-clockwise by the approach angle
+    (180 deg is head-on). At t = 0 their separation is ``range_m``, so each is
+    ``L = r / (2 sin(theta / 2))`` from the crossing point.
+    """
+    theta = np.radians(check_angle(angle_deg))
+    check_range("range_m", range_m, 0.0, np.inf, low_open=True)
+    check_range("speed_m_s", speed_m_s, 0.0, np.inf, low_open=True)
+    theta, r = np.broadcast_arrays(theta, np.asarray(range_m, dtype=float))
+    dist = r / (2.0 * np.sin(theta / 2.0))
+    u_a = np.stack([np.ones_like(theta), np.zeros_like(theta)], axis=-1)
+    u_b = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    return Encounter(-dist[..., None] * u_a, speed_m_s * u_a, -dist[..., None] * u_b, speed_m_s * u_b)
+
+
+@dataclass(frozen=True)
+class CollisionPrediction:
+    """Closest approach of straight flight from t = 0 (arrays over the batch).
+
+    Attributes:
+        t_min_s: time of closest approach, clamped to >= 0.
+        d_min_m: separation at ``t_min_s``.
+        t_col_s: first time the separation is <= d_col (NaN when never).
+        predicted: ``0 < t_min <= horizon`` and ``d_min < d_col``.
+    """
+
+    t_min_s: np.ndarray
+    d_min_m: np.ndarray
+    t_col_s: np.ndarray
+    predicted: np.ndarray
+
+
+def _first_time_within(p: np.ndarray, w: np.ndarray, radius) -> np.ndarray:
+    """First t >= 0 with |p + w t| <= radius for straight relative motion (NaN if never)."""
+    a = np.einsum("...i,...i->...", w, w)
+    b = np.einsum("...i,...i->...", p, w)
+    c = np.einsum("...i,...i->...", p, p) - np.asarray(radius, dtype=float) ** 2
+    disc = b * b - a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = (-b - np.sqrt(np.maximum(disc, 0.0))) / a
+    t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (a > 0.0) & (root >= 0.0), root, np.nan))
+    return t
+
+
+def predict_collision(enc: Encounter, *, horizon_s: float, collision_distance_m: float) -> CollisionPrediction:
+    """Closed-form collision prediction for straight flight (paper eqs. 1-2)."""
+    p = enc.p_b - enc.p_a
+    w = enc.v_b - enc.v_a
+    ww = np.einsum("...i,...i->...", w, w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_min = np.where(ww > 0.0, -np.einsum("...i,...i->...", p, w) / ww, 0.0)
+    t_min = np.maximum(t_min, 0.0)
+    d_min = np.linalg.norm(p + w * t_min[..., None], axis=-1)
+    predicted = (t_min > 0.0) & (t_min <= horizon_s) & (d_min < collision_distance_m)
+    return CollisionPrediction(t_min, d_min, _first_time_within(p, w, collision_distance_m), predicted)
+
+
+def decision_time(enc: Encounter, *, detection_range_m, config: EncounterConfig) -> np.ndarray:
+    """First instant with the other UAV within range AND a collision predicted (NaN: never).
+
+    For straight flight: ``t1 = max(0, t_in_range, t_min - t_H)``, valid while ``t1 < t_min``
+    and the closest approach is below d_col.
+    """
+    pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
+    t_range = _first_time_within(enc.p_b - enc.p_a, enc.v_b - enc.v_a, detection_range_m)
+    t1 = np.maximum(np.maximum(t_range, pred.t_min_s - config.horizon_s), 0.0)
+    ok = (pred.d_min_m < config.collision_distance_m) & (t1 < pred.t_min_s)
+    return np.where(ok, t1, np.nan)

@@ -1,0 +1,129 @@
+"""Versioned JSON network documents: build, validate, save and load them.
+
+A network file is one JSON object: the schema name and version, the input count, ids and
+scaling, the outputs with their ranges and scaling, the activation formulas, the genome's
+nodes and edges (:func:`drake_ca.network_genome.genome_to_dict`) and free metadata (see
+docs/agent.md). Loading checks every field and the genome, and raises ValueError naming
+what is wrong. :mod:`drake_ca.core.network` re-exports everything defined here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+from drake_ca.core.atomic import write_json_atomic
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.network_genome import (
+    ACTIVATION_FORMULAS,
+    ACTIVATIONS,
+    BIAS_ID,
+    INPUT_IDS,
+    N_INPUTS,
+    OUTPUT_IDS,
+    OUTPUT_NAMES,
+    OUTPUT_RANGES,
+    OUTPUT_SCALING,
+    Genome,
+    genome_from_dict,
+    genome_to_dict,
+    validate_genome,
+)
+
+SCHEMA = "drake-ca/network"
+SCHEMA_VERSION = 1
+
+
+def network_document(
+    genome: Genome, metadata: Mapping | None = None, encounter: EncounterConfig | None = None
+) -> dict:
+    """The versioned JSON document of a network (see docs/agent.md)."""
+    enc = encounter or EncounterConfig()
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "n_inputs": N_INPUTS,
+        "input_ids": list(INPUT_IDS),
+        "bias_id": BIAS_ID,
+        "input_scaling": {
+            "position_bound_m": enc.position_bound_m,
+            "velocity_bound_m_s": enc.velocity_bound_m_s,
+        },
+        "outputs": [
+            {"id": i, "name": name, "range": list(rng)}
+            for i, name, rng in zip(OUTPUT_IDS, OUTPUT_NAMES, OUTPUT_RANGES, strict=True)
+        ],
+        "output_scaling": OUTPUT_SCALING,
+        "activations": dict(ACTIVATION_FORMULAS),
+        **genome_to_dict(genome),
+        "metadata": dict(metadata or {}),
+    }
+
+
+def save_network(
+    path: str | os.PathLike,
+    genome: Genome,
+    metadata: Mapping | None = None,
+    *,
+    encounter: EncounterConfig | None = None,
+) -> Path:
+    """Validate and save a network as versioned JSON (temporary file, then rename)."""
+    validate_genome(genome)
+    return write_json_atomic(path, network_document(genome, metadata, encounter))
+
+
+def network_from_document(doc) -> tuple[Genome, dict]:
+    """Validate a network document; return ``(genome, document)``."""
+    if not isinstance(doc, dict):
+        raise ValueError("a network file must hold a JSON object")
+    if doc.get("schema") != SCHEMA:
+        raise ValueError(f"schema={doc.get('schema')!r}; a {SCHEMA!r} document is required")
+    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise ValueError(
+            f"schema_version={doc.get('schema_version')!r} is not supported; version {SCHEMA_VERSION} is required"
+        )
+    if doc.get("n_inputs") != N_INPUTS:
+        raise ValueError(
+            f"n_inputs={doc.get('n_inputs')!r}; the network must have {N_INPUTS} inputs"
+        )
+    outs = doc.get("outputs")
+    if not isinstance(outs, list) or [
+        o.get("range") if isinstance(o, dict) else None for o in outs
+    ] != [list(r) for r in OUTPUT_RANGES]:
+        raise ValueError(f"outputs={outs!r} do not match the output ranges {OUTPUT_RANGES}")
+    if doc.get("output_scaling") != OUTPUT_SCALING:
+        raise ValueError(
+            f"output_scaling={doc.get('output_scaling')!r}; {OUTPUT_SCALING!r} is required"
+        )
+    scaling = doc.get("input_scaling")
+    if not isinstance(scaling, dict) or not all(
+        isinstance(scaling.get(k), (int, float)) and scaling[k] > 0
+        for k in ("position_bound_m", "velocity_bound_m_s")
+    ):
+        raise ValueError(
+            f"input_scaling={scaling!r} needs positive position_bound_m and velocity_bound_m_s"
+        )
+    acts = doc.get("activations")
+    if not isinstance(acts, dict) or set(acts) != set(ACTIVATIONS):
+        raise ValueError(f"activations={acts!r}; exactly {ACTIVATIONS} are required")
+    return genome_from_dict(doc), doc
+
+
+def load_network(path: str | os.PathLike) -> tuple[Genome, dict]:
+    """Load and validate a network file; return ``(genome, document)``.
+
+    Raises:
+        ValueError: bad JSON, wrong schema or version, wrong input count, unknown activation,
+            dangling edge, cycle, or any other inconsistency (the message says which).
+    """
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+    try:
+        return network_from_document(doc)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc

@@ -1,0 +1,1 @@
+"""Evaluation: the offline optimum, ORCA, the generalisation test, figures and the demo."""

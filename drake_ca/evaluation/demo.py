@@ -1,0 +1,169 @@
+"""``drake-ca demo``: the README's main job on the committed defaults.
+
+Loads the committed network (``training/models/agent_best.json``, or ``--policy``) and the
+committed flyability classifier, finds the model's r* at 10 and 180 deg (geometric search with
+the classifier, as in training), flies both encounters in Drake at that range, prints a short
+table (angle, decision, r*, geometric d_min, Drake minimum separation, collided) and writes
+the meshcat replays (``replay_10deg.html``, ``replay_180deg.html``), the flown paths
+(``trajectory_*.csv``), a top-view figure (``trajectories.png``) and ``demo.json`` to the output
+folder. The fixed-maneuver r* table (geometric, no classifier) follows as a second section.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from drake_ca.cli.util import emit
+from drake_ca.core.atomic import savefig_atomic, write_json_atomic
+from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.policy import DC, SC, FixedManeuver
+
+FIXED_MANEUVERS = ((DC, 30.0), (DC, 15.0), (SC, 5.0), (SC, 2.5))
+"""The fixed maneuvers whose detection ranges the demo tabulates."""
+
+
+def fixed_maneuver_table(angles, *, config: EncounterConfig, search: SearchConfig) -> dict:
+    """r* (m) of each fixed maneuver at each angle, from the geometric model."""
+    table = {}
+    for strategy, magnitude in FIXED_MANEUVERS:
+        res = detection_ranges(FixedManeuver(strategy, magnitude), angles, config=config, search=search)
+        table[f"{'dc' if strategy == DC else 'sc'} {magnitude:g}"] = res.r_star_m[0]
+    return table
+
+
+def plot_fixed_table(angles, table: dict, path: Path, *, config: EncounterConfig) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, r in table.items():
+        shown = np.where(r <= config.r_max_m, r, np.nan)
+        ax.plot(angles, shown, marker="o", ms=3, label=name)
+    ax.set_xlabel("approach angle (deg)")
+    ax.set_ylabel("detection range r* (m)")
+    ax.set_yscale("log")
+    ax.set_title("Fixed maneuvers, geometric model (missing: no r <= r_max works)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    savefig_atomic(fig, path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+DEMO_ANGLES_DEG = (10.0, 180.0)
+
+
+def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[list[dict], list[str]]:
+    """The model's r* and decision at ``angles`` and the Drake encounters flown there."""
+    from drake_ca.evaluation.figures import read_trajectory
+    from drake_ca.evaluation.generalisation import load_policy
+    from drake_ca.learning.training import load_flyability
+    from drake_ca.sim.simulation import simulate
+
+    batch, _genome, _doc, config, path = load_policy(policy_path)
+    angles = np.asarray(angles, dtype=float)
+    res = detection_ranges(batch, angles, config=config, flyability=load_flyability("default"))
+    rows, files, trajectories = [], [], {}
+    for i, a in enumerate(angles):
+        r_star = float(res.r_star_m[0, i])
+        row = {"angle_deg": float(a), "strategy": "dc" if int(res.strategy[0, i]) == DC else "sc",
+               "magnitude": float(res.magnitude[0, i]), "r_star_m": r_star,
+               "feasible": bool(res.feasible[0, i]), "geometric_d_min_m": float(res.d_min_m[0, i]),
+               "drake_min_sep_m": None, "collided": None}
+        if row["feasible"]:
+            tag = f"{a:g}deg"
+            html, log = out / f"replay_{tag}.html", out / f"trajectory_{tag}.csv"
+            sim = simulate(angle_deg=float(a), range_m=r_star, policy=str(path), encounter_config=config,
+                           html=html, log_csv=log)
+            row.update(drake_min_sep_m=float(sim.min_separation_m), collided=bool(sim.collided),
+                       drake_wall_time_s=float(sim.wall_time_s))
+            files += [str(html), str(log)]
+            trajectories[float(a)] = read_trajectory(log)
+        rows.append(row)
+    if trajectories:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from drake_ca.evaluation.figures import plot_trajectories
+
+        fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
+        plot_trajectories(trajectories, axes=axes[0])
+        fig.tight_layout()
+        files.append(str(savefig_atomic(fig, out / "trajectories.png", dpi=120)))
+        plt.close(fig)
+    return rows, files, str(path)
+
+
+def run_demo(out_dir, *, seed: int = 0, policy=None) -> dict:
+    """Compute the demo's results and write its files under ``out_dir``."""
+    import time
+
+    del seed  # everything here is deterministic
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    encounters, files, policy_path = model_encounters(policy, out)
+    config = EncounterConfig()
+    angles = TRAINING_ANGLES_DEG
+    table = fixed_maneuver_table(angles, config=config, search=SearchConfig())
+    figure = plot_fixed_table(angles, table, out / "fixed_maneuvers.png", config=config)
+    payload = {
+        "policy": policy_path,
+        "encounters": encounters,
+        "angles_deg": angles.tolist(),
+        "r_star_m": {k: v.tolist() for k, v in table.items()},
+        "files": [*files, str(figure), str(out / "demo.json")],
+    }
+    payload["wall_time_s"] = time.perf_counter() - t0
+    write_json_atomic(out / "demo.json", payload)
+    return payload
+
+
+def format_encounters(rows) -> list[str]:
+    lines = [f"{'angle':>6} {'decision':>14} {'r*_m':>8} {'geo_dmin':>9} {'drake_sep':>9} {'collided':>8}"]
+    for r in rows:
+        unit = "m/s" if r["strategy"] == "sc" else "deg"
+        sep = "-" if r["drake_min_sep_m"] is None else f"{r['drake_min_sep_m']:.3f}"
+        col = "-" if r["collided"] is None else ("YES" if r["collided"] else "no")
+        lines.append(f"{r['angle_deg']:6.0f} {r['strategy'] + ' ' + format(r['magnitude'], '.2f') + ' ' + unit:>14} "
+                     f"{r['r_star_m']:8.3f} {r['geometric_d_min_m']:9.3f} {sep:>9} {col:>8}")
+    return lines
+
+
+def format_demo(payload: dict) -> str:
+    names = list(payload["r_star_m"])
+    lines = [f"Model {payload['policy']} in Drake at its detection range r* (d_col = 1.42 m)"]
+    lines += format_encounters(payload["encounters"])
+    lines.append("")
+    lines.append("Detection range r* (m) of fixed maneuvers (geometric model, no flyability veto; 400 = penalty)")
+    lines.append(f"{'angle':>6} " + " ".join(f"{n:>9}" for n in names))
+    for i, a in enumerate(payload["angles_deg"]):
+        lines.append(f"{a:6.0f} " + " ".join(f"{payload['r_star_m'][n][i]:9.3f}" for n in names))
+    lines.append(f"wrote {len(payload['files'])} files to {Path(payload['files'][-1]).parent} "
+                 f"in {payload['wall_time_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def _cmd_demo(args) -> None:
+    payload = run_demo(args.out, seed=args.seed, policy=args.policy)
+    emit(args, payload, format_demo(payload))
+
+
+def add_demo_subcommands(sub) -> None:
+    p = sub.add_parser("demo", help="the main job on the committed defaults")
+    p.add_argument("--out", default="drake-ca-demo", help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--policy", default=None, help="network JSON (default training/models/agent_best.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_demo)
+
+
+__all__ = ["add_demo_subcommands", "run_demo"]

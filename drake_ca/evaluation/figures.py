@@ -1,0 +1,181 @@
+"""The paper's result figures, drawn from the evaluation report's files (no simulation).
+
+Every function takes plain data (the rows of ``evaluation.csv`` / ``evaluation.json``, a
+trajectory CSV written by :func:`drake_ca.simulation.write_log_csv`, a history CSV, a network
+file), so the notebook and ``drake-ca evaluate`` draw the same pictures from the same files.
+
+* :func:`plot_min_separation`: minimum separation over the test angles (paper figure 8):
+  geometric d_min at r*, Drake's at r* and at 0.95 r*, and d_col.
+* :func:`plot_r_star`: r* of the model vs the offline optimum over angle (paper figure 10),
+  with ORCA's required detection range when given.
+* :func:`plot_trajectories`: Drake flown paths, top view, beside the original straight lines
+  (paper figure 9), one panel per angle.
+* :func:`write_report_figures`: all of them (plus convergence and topology) into a folder.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drake_ca.core.atomic import savefig_atomic
+
+FIGURE_NAMES = {
+    "min_separation": "min_separation.png",
+    "r_star": "r_star_vs_offline.png",
+    "trajectories": "trajectories_10_180.png",
+    "convergence": "convergence.png",
+    "network": "network.png",
+}
+
+
+def _plt():
+    import sys
+
+    if "matplotlib.pyplot" not in sys.modules:  # headless unless a session chose a backend
+        import matplotlib
+
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _col(rows: Sequence[Mapping], key: str) -> np.ndarray:
+    out = []
+    for r in rows:
+        v = r.get(key)
+        out.append(np.nan if v in (None, "") else float(v))
+    return np.array(out, dtype=float)
+
+
+def read_rows(path) -> list[dict]:
+    """Rows of a CSV file as dicts of strings."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def read_trajectory(path) -> dict:
+    """A trajectory CSV (``t, a_x .. b_vz``) as ``{"t": (N,), "a": (N, 2), "b": (N, 2)}``."""
+    rows = read_rows(path)
+    t = _col(rows, "t")
+    return {"t": t, **{k: np.stack([_col(rows, f"{k}_x"), _col(rows, f"{k}_y")], axis=1) for k in ("a", "b")},
+            **{f"v{k}": np.stack([_col(rows, f"{k}_vx"), _col(rows, f"{k}_vy")], axis=1) for k in ("a", "b")}}
+
+
+def plot_min_separation(rows: Sequence[Mapping], *, collision_distance_m: float = 1.42, ax=None):
+    """Minimum separation at the model's r* over the angles (see the module docstring)."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4))
+    a = _col(rows, "angle_deg")
+    ax.plot(a, _col(rows, "geometric_d_min_m"), "-", color="grey", lw=1, label="geometric d_min at r*")
+    drake = _col(rows, "drake_min_sep_m")
+    if np.any(np.isfinite(drake)):
+        ax.plot(a, drake, "o", ms=2.5, color="tab:blue", label="Drake, at r*")
+        ax.plot(a, _col(rows, "drake_min_sep_095_m"), "x", ms=2.5, color="tab:orange",
+                label="Drake, at 0.95 r*")
+    ax.axhline(collision_distance_m, color="tab:red", ls="--", lw=1, label="d_col")
+    ax.set_xlabel("approach angle (deg)")
+    ax.set_ylabel("minimum separation (m)")
+    ax.set_title("Minimum separation under the model's maneuver, test angles")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_r_star(rows: Sequence[Mapping], *, orca: Sequence[Mapping] | None = None,
+                training_angles=None, ax=None, r_max_m: float = 200.0):
+    """r* of the model vs the offline optimum (and ORCA) over angle."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4))
+    a = _col(rows, "angle_deg")
+    model = _col(rows, "model_r_star_m")
+    ax.plot(a, np.where(model <= r_max_m, model, np.nan), "-", color="tab:blue", lw=1.2, label="model (network)")
+    ax.plot(a, _col(rows, "offline_r_star_m"), "--", color="k", lw=1, label="offline optimum (grid)")
+    if training_angles is not None:
+        sel = np.isin(a, np.asarray(training_angles, dtype=float))
+        ax.plot(a[sel], model[sel], "o", ms=3, color="tab:blue", label="training angles")
+    if orca:
+        oa = np.array([float(o["angle_deg"]) for o in orca])
+        orr = np.array([np.nan if o.get("required_range_m") is None else float(o["required_range_m"]) for o in orca])
+        ax.plot(oa, orr, "s", ms=5, color="tab:green", label="ORCA (Drake, bisection)")
+    ax.set_xlabel("approach angle (deg)")
+    ax.set_ylabel("detection range r* (m)")
+    ax.set_title("Required detection range: model vs offline optimum")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None):
+    """Top views of the Drake flown paths with the original straight lines."""
+    plt = _plt()
+    items = sorted(trajectories.items())
+    if axes is None:
+        _, axes = plt.subplots(1, len(items), figsize=(6 * len(items), 5), squeeze=False)
+        axes = axes[0]
+    colours = {"a": "tab:blue", "b": "tab:red"}
+    for ax, (angle, tr) in zip(axes, items, strict=False):
+        t = np.asarray(tr["t"])
+        for k in ("a", "b"):
+            p, v = np.asarray(tr[k]), np.asarray(tr[f"v{k}"])
+            nominal = p[0] + np.outer(t - t[0], v[0])
+            ax.plot(nominal[:, 0], nominal[:, 1], ":", color=colours[k], lw=1, label=f"UAV {k.upper()} original")
+            ax.plot(p[:, 0], p[:, 1], "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} flown (Drake)")
+        d = np.linalg.norm(np.asarray(tr["a"]) - np.asarray(tr["b"]), axis=1)
+        i = int(np.argmin(d))
+        ax.plot(*np.asarray(tr["a"])[i], "k.", ms=6)
+        ax.plot(*np.asarray(tr["b"])[i], "k.", ms=6)
+        ax.set_title(f"{angle:g} deg: closest logged approach {d[i]:.2f} m")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return axes
+
+
+def _save(fig, path: Path) -> str:
+    fig.tight_layout()
+    savefig_atomic(fig, path, dpi=120)
+    _plt().close(fig)
+    return str(path)
+
+
+def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance_m: float = 1.42,
+                         orca: Sequence[Mapping] | None = None, trajectories: Mapping | None = None,
+                         history: Sequence[Mapping] | None = None, genome=None,
+                         training_angles=None) -> list[str]:
+    """Write the figures of :data:`FIGURE_NAMES` that the given data allow; return the paths."""
+    from drake_ca.learning.plots import plot_convergence, plot_network
+
+    plt = _plt()
+    out = Path(out_dir)
+    files = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    plot_min_separation(rows, collision_distance_m=collision_distance_m, ax=ax)
+    files.append(_save(fig, out / FIGURE_NAMES["min_separation"]))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    plot_r_star(rows, orca=orca, training_angles=training_angles, ax=ax)
+    files.append(_save(fig, out / FIGURE_NAMES["r_star"]))
+    if trajectories:
+        fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
+        plot_trajectories(trajectories, axes=axes[0])
+        files.append(_save(fig, out / FIGURE_NAMES["trajectories"]))
+    if history:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        plot_convergence(history, ax=ax)
+        files.append(_save(fig, out / FIGURE_NAMES["convergence"]))
+    if genome is not None:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        plot_network(genome, ax=ax)
+        files.append(_save(fig, out / FIGURE_NAMES["network"]))
+    return files
+
+
+__all__ = ["FIGURE_NAMES", "plot_min_separation", "plot_r_star", "plot_trajectories", "read_rows",
+           "read_trajectory", "write_report_figures"]

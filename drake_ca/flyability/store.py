@@ -1,0 +1,142 @@
+"""Safe persistence of the flyability models: skops files, pinned types, metadata checks.
+
+Persistence is skops (``skops.io``), never pickle. Before loading, every type named in the
+file's schema must be in :data:`ALLOWED_TYPES` (a pinned, explicit list), and
+``skops.io.get_untrusted_types`` must return only names in :data:`TRUSTED_TYPES`, which is
+then passed to ``skops.io.load(trusted=...)``. The JSON sidecar records the SHA-256 of the
+model file (checked: a tampered file is refused), of the training CSV, and the scikit-learn
+and skops versions (a scikit-learn version different from the running one is an error,
+or only a warning with ``allow_version_mismatch=True``). :mod:`drake_ca.flyability.classifier`
+re-exports the public names.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_MODELS_DIR = Path(__file__).resolve().parents[2] / "training" / "models"
+"""Where the committed models, their metadata and metrics.json live."""
+
+ALLOWED_TYPES = (
+    "builtins.dict",
+    "builtins.list",
+    "builtins.str",
+    "builtins.tuple",
+    "numpy.float64",
+    "numpy.int64",
+    "numpy.ndarray",
+    "numpy.random._generator.Generator",
+    "numpy.uint64",
+    "sklearn._loss._loss.CyHalfBinomialLoss",
+    "sklearn._loss.link.Interval",
+    "sklearn._loss.link.LogitLink",
+    "sklearn._loss.loss.HalfBinomialLoss",
+    "sklearn.ensemble._bagging.BaggingClassifier",
+    "sklearn.ensemble._hist_gradient_boosting.binning._BinMapper",
+    "sklearn.ensemble._hist_gradient_boosting.gradient_boosting.HistGradientBoostingClassifier",
+    "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+    "sklearn.linear_model._logistic.LogisticRegression",
+    "sklearn.metrics._dist_metrics.EuclideanDistance64",
+    "sklearn.neighbors._classification.KNeighborsClassifier",
+    "sklearn.neighbors._kd_tree.KDTree",
+    "sklearn.pipeline.Pipeline",
+    "sklearn.preprocessing._data.StandardScaler",
+    "sklearn.preprocessing._label.LabelEncoder",
+    "sklearn.svm._classes.SVC",
+    "sklearn.tree._classes.DecisionTreeClassifier",
+    "sklearn.tree._tree.Tree",
+)
+"""Every type a model file may mention (checked against the file's schema before loading).
+
+The union over all candidate model families of :func:`drake_ca.classifier_fit._candidates`
+with scikit-learn 1.9 / skops 0.16 (pinned; ``tests/test_classifier.py`` checks the
+committed files against it)."""
+TRUSTED_TYPES = (
+    "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+    "sklearn.metrics._dist_metrics.EuclideanDistance64",
+    "sklearn.neighbors._kd_tree.KDTree",
+    "sklearn.tree._tree.Tree",
+)
+"""Types skops does not trust by default that we pass to ``skops.io.load(trusted=...)``."""
+
+
+class ModelFileError(ValueError):
+    """A model file or its metadata failed a safety or consistency check."""
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+
+
+def _versions() -> dict:
+    import scipy
+    import sklearn
+    import skops
+
+    return {"scikit-learn": sklearn.__version__, "skops": skops.__version__,
+            "numpy": np.__version__, "scipy": scipy.__version__}
+
+
+def _schema_types(path: Path) -> set[str]:
+    """All ``module.Class`` names mentioned in a skops file's schema."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            schema = json.loads(zf.read("schema.json"))
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as exc:
+        raise ModelFileError(f"{path}: not a readable skops file ({exc})") from exc
+    found: set[str] = set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            if "__module__" in node and "__class__" in node:
+                found.add(f"{node['__module__']}.{node['__class__']}")
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+
+    walk(schema)
+    return found
+
+
+def load_model_file(model_path: str | os.PathLike, meta: dict | None = None, *,
+                    allow_version_mismatch: bool = False):
+    """Load one skops model after the hash, type and version checks (ModelFileError)."""
+    import sklearn
+    import skops.io as sio
+
+    model_path = Path(model_path)
+    if meta is not None:
+        digest = sha256_file(model_path)
+        if digest != meta.get("model_sha256"):
+            raise ModelFileError(
+                f"{model_path}: SHA-256 {digest} does not match the metadata's "
+                f"{meta.get('model_sha256')}; the file was modified or replaced (refit it)")
+        trained = meta.get("versions", {}).get("scikit-learn")
+        if trained != sklearn.__version__:
+            msg = (f"{model_path}: trained with scikit-learn {trained}, running "
+                   f"{sklearn.__version__}; refit with `drake-ca classifier fit`")
+            if not allow_version_mismatch:
+                raise ModelFileError(msg)
+            warnings.warn(msg, stacklevel=2)
+    unknown = sorted(_schema_types(model_path) - set(ALLOWED_TYPES))
+    if unknown:
+        raise ModelFileError(f"{model_path}: contains types outside the allowed list: {unknown}")
+    untrusted = sorted(set(sio.get_untrusted_types(file=model_path)) - set(TRUSTED_TYPES))
+    if untrusted:
+        raise ModelFileError(f"{model_path}: contains untrusted types: {untrusted}")
+    return sio.load(model_path, trusted=list(TRUSTED_TYPES))

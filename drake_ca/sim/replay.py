@@ -1,0 +1,87 @@
+"""Self-contained meshcat replays of an encounter (one HTML file that opens offline).
+
+Flow (DRAKE-NOTES): a headless ``Meshcat()`` and a ``MeshcatVisualizer`` record the run
+(``StartRecording(set_transforms_while_recording=False)``); afterwards :func:`finish_replay`
+draws the planned trajectories (thin lines), the flown trails (thick lines, key-framed so they
+appear as the replay passes), and the d_col circle around UAV A at the closest approach (red
+when they collided, green otherwise), publishes the recording and writes
+``meshcat.StaticHtml()`` to a temporary file that is then renamed into place. The page inlines
+the viewer and embeds the data as ``data:`` URLs: no external script or stylesheet.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Rgba
+
+from drake_ca.core.atomic import write_text_atomic
+
+COLORS = {"a": Rgba(0.1, 0.3, 0.9, 1.0), "b": Rgba(0.9, 0.15, 0.1, 1.0)}
+EXTERNAL_URL = re.compile(r"<(?:script|link)[^>]+(?:src|href)\s*=\s*[\"']?(?:https?:)?//", re.I)
+
+
+def _plan_points(trajectory, altitude_m: float, t0: float, t1: float) -> np.ndarray:
+    times = np.linspace(t0, t1, 400)
+    pts = np.array([trajectory.value(min(max(t, trajectory.start_time()), trajectory.end_time()))
+                    [:, 0] for t in times]).T
+    if pts.shape[0] == 2:
+        pts = np.vstack([pts, np.full(pts.shape[1], altitude_m)])
+    return pts
+
+
+def draw_overlays(meshcat, handles, result) -> None:
+    """Planned paths, flown trails and the d_col circle (see the module docstring)."""
+    recording = handles.visualizer.get_mutable_recording()
+    t = result.times_s
+    for key in ("a", "b"):
+        plan = result.plans[key]
+        meshcat.SetLine(f"/plans/{key}", _plan_points(plan, handles.altitude_m,
+                                                     plan.start_time(), plan.end_time()),
+                        2.0, COLORS[key])
+        pos = result.states[key][:, 0:3].T
+        n_keys = min(len(t), 60)
+        for j, i in enumerate(np.linspace(1, len(t) - 1, n_keys).astype(int)):
+            path = f"/trails/{key}/{j:03d}"
+            meshcat.SetLine(path, pos[:, max(0, i - len(t) // n_keys - 1):i + 1], 6.0, COLORS[key])
+            for frame, visible in ((0, False), (int(t[i] * 30), True)):
+                recording.SetProperty(frame, path, "visible", visible)
+    i = int(np.argmin(np.abs(t - result.t_closest_s)))
+    centre = result.states["a"][i, 0:3]
+    ang = np.linspace(0.0, 2.0 * math.pi, 73)
+    circle = centre[:, None] + result.collision_distance_m * np.vstack(
+        [np.cos(ang), np.sin(ang), np.zeros_like(ang)])
+    color = Rgba(0.9, 0.0, 0.0, 1.0) if result.collided else Rgba(0.0, 0.7, 0.2, 1.0)
+    meshcat.SetLine("/closest_approach/d_col", circle, 4.0, color)
+
+
+def write_static_html(meshcat, path) -> Path:
+    """Write ``meshcat.StaticHtml()`` to ``path`` atomically; refuse external URLs."""
+    html = meshcat.StaticHtml()
+    if EXTERNAL_URL.search(html):
+        raise ValueError("the meshcat page references an external script or stylesheet")
+    return write_text_atomic(path, html)
+
+
+def camera_pose(result, altitude_m: float):
+    """Camera looking at the closest approach, far enough back to frame both maneuvers."""
+    i = int(np.argmin(np.abs(result.times_s - result.t_closest_s)))
+    target = 0.5 * (result.states["a"][i, 0:3] + result.states["b"][i, 0:3])
+    extent = 10.0
+    for key in ("a", "b"):
+        plan = result.plans[key]
+        pts = _plan_points(plan, altitude_m, plan.start_time(), plan.end_time())
+        extent = max(extent, float(np.max(np.linalg.norm(pts - target[:, None], axis=0))))
+    return target + np.array([0.0, -0.8, 0.9]) * extent, target
+
+
+def finish_replay(meshcat, handles, result, path) -> Path:
+    """Draw the overlays, publish the recording and write the HTML file."""
+    draw_overlays(meshcat, handles, result)
+    handles.visualizer.PublishRecording()
+    camera, target = camera_pose(result, handles.altitude_m)
+    meshcat.SetCameraPose(camera, target)
+    return write_static_html(meshcat, path)
