@@ -193,7 +193,7 @@ def _fitness_split(tot: dict) -> dict:
 def bench_agent(args, out: Path) -> dict:
     import drake_ca.learning.evolution as evo
     from drake_ca.learning.agent import load_agent_config
-    from drake_ca.learning.training import make_executor
+    from drake_ca.sim.executors import make_executor
 
     config = load_agent_config(
         args.config, population=args.population, generations=args.generations, seed=args.seed

@@ -1,3 +1,83 @@
-"""drake-ca: cooperative reciprocal collision avoidance for quadcopters in Drake."""
+"""drake-ca: cooperative reciprocal collision avoidance for quadcopters in Drake.
+
+The public Python API is the handful of names below; everything else lives in the layered
+subpackages (``core`` < ``systems`` < ``sim`` < ``flyability`` < ``learning`` <
+``evaluation`` < ``cli``). The names are loaded on first use, so ``import drake_ca.core``
+stays free of Drake.
+
+Example:
+    >>> import drake_ca as dc
+    >>> policy, config = dc.load_policy()           # the committed network
+    >>> flyable = dc.load_flyability()              # the committed classifier
+    >>> res = dc.detection_ranges(policy, [90.0, 180.0], config=config, flyability=flyable)
+    >>> bool((res.r_star_m < config.r_max_m).all())  # r* (m), one per policy and angle
+    True
+    >>> sc5 = dc.FixedManeuver(dc.SC, 5.0)            # or a fixed maneuver: speed change 5 m/s
+    >>> float(dc.detection_ranges(sc5, [180.0]).r_star_m[0, 0]) > 0
+    True
+    >>> enc = dc.simulate(angle_deg=180.0, range_m=float(res.r_star_m[0, 1]), policy=policy,
+    ...                   encounter_config=config)   # fly it in Drake
+    >>> enc.collided, enc.min_separation_m > enc.collision_distance_m
+    (False, True)
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "EncounterConfig": "drake_ca.core.config",
+    "VehicleConfig": "drake_ca.core.config",
+    "Encounter": "drake_ca.core.encounter",
+    "standard_encounter": "drake_ca.core.encounter",
+    "SearchConfig": "drake_ca.core.detection",
+    "DetectionResult": "drake_ca.core.detection",
+    "detection_ranges": "drake_ca.core.detection",
+    "FixedManeuver": "drake_ca.core.policy",
+    "SC": "drake_ca.core.policy",
+    "DC": "drake_ca.core.policy",
+    "simulate": "drake_ca.sim.simulation",
+    "EncounterResult": "drake_ca.sim.simulation",
+}
+
+__all__ = sorted([*_EXPORTS, "load_flyability", "load_policy"])
+
+
+def load_policy(path=None):
+    """The committed network, or the network file at ``path``, ready to fly.
+
+    Returns:
+        ``(policy, config)``: a batch policy for :func:`detection_ranges` and
+        :func:`simulate`, and the :class:`EncounterConfig` with the network's input scaling.
+
+    Raises:
+        ValueError: the file is missing or malformed.
+    """
+    from drake_ca.evaluation.generalisation import load_policy as _load
+
+    batch, _genome, _doc, config, _path = _load(path)
+    return batch, config
+
+
+def load_flyability(spec: str = "default"):
+    """The committed flyability classifier (``"default"``), a models folder, or ``"none"``.
+
+    The result is the predicate :func:`detection_ranges` takes as ``flyability=``.
+    """
+    from drake_ca.flyability.predict import load_flyability as _load
+
+    return _load(spec)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'drake_ca' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_EXPORTS])

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 import skops.io as sio
 
+from drake_ca.cli import classifier as clf_cli
+from drake_ca.cli.main import main as cli_main
 from drake_ca.flyability import classifier as clf
 from drake_ca.flyability.samples import (
     COLUMNS,
@@ -61,7 +63,7 @@ def test_cli_generate_through_dask_scheduler_matches_local(tmp_path, monkeypatch
     local = generate("sc", 3, seed=4, workers=1, out=tmp_path / "local.csv", progress=False)
     with distributed.LocalCluster(processes=False, n_workers=2, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
-        rc = clf.main(["classifier", "generate", "--strategy", "sc", "--samples", "3", "--seed", "4",
+        rc = cli_main(["classifier", "generate", "--strategy", "sc", "--samples", "3", "--seed", "4",
                        "--dask-scheduler", cluster.scheduler_address, "--out",
                        str(tmp_path / "dask.csv"), "--no-progress"])
     assert rc == 0
@@ -231,11 +233,11 @@ def test_bad_generation_input():
 
 
 def test_cli_predict_and_errors(capsys):
-    assert clf.main(["classifier", "predict", "--strategy", "dc", "--speed", "16.67",
+    assert cli_main(["classifier", "predict", "--strategy", "dc", "--speed", "16.67",
                      "--magnitude", "30", "--tau", "0.2", "--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
     assert rec["label"] == 1 and rec["prediction"] == "unflyable" and rec["score"] > 0
-    assert clf.main(["predict", "--strategy", "sc", "--speed", "16.67", "--magnitude", "1",
+    assert cli_main(["classifier", "predict", "--strategy", "sc", "--speed", "16.67", "--magnitude", "1",
                      "--tau", "3", "--role", "-1"]) == 0
     assert capsys.readouterr().out.startswith("flyable (label 0)")
     for argv, match in (
@@ -245,7 +247,7 @@ def test_cli_predict_and_errors(capsys):
         (["predict", "--strategy", "zz", "--speed", "16", "--magnitude", "5", "--tau", "1"], "strategy"),
         (["generate", "--strategy", "dc", "--samples", "0", "--no-progress"], "samples"),
     ):
-        assert clf.main(argv) == 2
+        assert cli_main(["classifier", *argv]) == 2
         err = capsys.readouterr().err
         assert match in err and err.count("\n") == 1
 
@@ -254,9 +256,9 @@ def test_add_classifier_subcommands_registers_handlers():
     import argparse
 
     parser = argparse.ArgumentParser()
-    clf.add_classifier_subcommands(parser.add_subparsers(dest="command"))
+    clf_cli.add_classifier_subcommands(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["classifier", "fit", "--seed", "3", "--json"])
-    assert args.func is clf._cmd_fit and args.seed == 3 and args.json
+    assert args.func is clf_cli._cmd_fit and args.seed == 3 and args.json
     args = parser.parse_args(["classifier", "generate", "--strategy", "sc", "--samples", "5",
                               "--dask-scheduler", "tcp://127.0.0.1:8786"])
     assert args.dask_scheduler == "tcp://127.0.0.1:8786" and args.samples == 5

@@ -5,6 +5,7 @@ import pytest
 
 from drake_ca.core import minsnap as ms
 from drake_ca.core.maneuvers import single_uav_maneuver
+from drake_ca.systems import min_snap as dms
 from tests.exact_spline import exact_min_snap
 
 TAUS = [0.05, 0.3, 1.0, 3.0, 9.9]
@@ -22,7 +23,7 @@ def dc_waypoints(tau, phi_deg=30.0):
 def test_fast_path_and_program_agree_to_1e9(tau):
     breaks, wp, v = dc_waypoints(tau)
     fast = ms.min_snap_coefficients(breaks, wp, v, v)
-    qp = ms.solve_min_snap_program(breaks, wp, v, v)
+    qp = dms.solve_min_snap_program(breaks, wp, v, v)
     t = np.linspace(breaks[0], breaks[-1], 4001)
     np.testing.assert_allclose(ms.evaluate(breaks, fast, t), ms.evaluate(breaks, qp, t), rtol=0, atol=1e-9)
 
@@ -31,7 +32,7 @@ def test_fast_path_and_program_agree_to_1e9(tau):
 def test_bump_path_agrees_with_program_and_exact(tau):
     breaks, coeffs = single_uav_maneuver(speed_m_s=V, strategy=1, magnitude=30.0, tau_s=tau, role=0, reaction_time_s=0.1)
     wp = ms.evaluate(breaks, coeffs, breaks)
-    qp = ms.solve_min_snap_program(breaks, wp, [V, 0.0], [V, 0.0])
+    qp = dms.solve_min_snap_program(breaks, wp, [V, 0.0], [V, 0.0])
     exact = exact_min_snap(breaks, wp, [V, 0.0], [V, 0.0])
     t = np.linspace(breaks[0], breaks[-1], 4001)
     ref = ms.evaluate(breaks, exact, t)
@@ -42,7 +43,7 @@ def test_bump_path_agrees_with_program_and_exact(tau):
 @pytest.mark.parametrize("tau", TAUS)
 def test_waypoints_and_end_conditions_met(tau):
     breaks, wp, v = dc_waypoints(tau)
-    for coeffs in (ms.min_snap_coefficients(breaks, wp, v, v), ms.solve_min_snap_program(breaks, wp, v, v)):
+    for coeffs in (ms.min_snap_coefficients(breaks, wp, v, v), dms.solve_min_snap_program(breaks, wp, v, v)):
         np.testing.assert_allclose(ms.evaluate(breaks, coeffs, breaks), wp, rtol=0, atol=1e-9)
         for t in (breaks[0], breaks[-1]):
             np.testing.assert_allclose(ms.evaluate(breaks, coeffs, [t], 1)[0], v, atol=1e-9)
@@ -75,11 +76,11 @@ def test_straight_flight_reproduced_exactly():
 def test_piecewise_polynomial_matches_coefficients():
     breaks, wp, v = dc_waypoints(2.0)
     coeffs = ms.min_snap_coefficients(breaks, wp, v, v)
-    traj = ms.to_piecewise_polynomial(breaks, coeffs)
+    traj = dms.to_piecewise_polynomial(breaks, coeffs)
     for t in np.linspace(0, breaks[-1], 37):
         np.testing.assert_allclose(traj.value(t).ravel(), ms.evaluate(breaks, coeffs, [t])[0], atol=1e-9)
         np.testing.assert_allclose(traj.EvalDerivative(t, 2).ravel(), ms.evaluate(breaks, coeffs, [t], 2)[0], atol=1e-6)
-    traj2 = ms.min_snap_trajectory(breaks, wp, v, v)
+    traj2 = dms.min_snap_trajectory(breaks, wp, v, v)
     np.testing.assert_allclose(traj2.value(1.3), traj.value(1.3), atol=1e-9)
 
 

@@ -5,13 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.evaluation.orca import (
-    OrcaConfig,
-    closest_permitted,
-    orca_half_plane,
-    orca_velocity,
-    simulate_orca,
-)
+from drake_ca.core.orca_rule import OrcaConfig, closest_permitted, orca_half_plane, orca_velocity
+from drake_ca.evaluation.orca import simulate_orca
 
 R, TAU, VMAX = 1.562, 10.0, 21.67
 

@@ -10,10 +10,10 @@ import re
 import numpy as np
 import pytest
 
+from drake_ca.cli.main import main as cli_main
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.network import random_initial_genome, save_network
 from drake_ca.core.policy import DC, SC, FixedManeuver
-from drake_ca.sim.diagrams import main as cli_main
 from drake_ca.sim.diagrams import write_diagrams
 from drake_ca.sim.simulation import _hermite_min_separation, simulate
 
@@ -134,12 +134,12 @@ def test_malformed_policy_file(tmp_path):
         simulate(angle_deg=90.0, range_m=30.0, policy=str(bad))
 
 
-def test_cli_rejects_bad_policy_arguments():
-    with pytest.raises(ValueError, match="policy is required"):
-        cli_main(["simulate", "--angle", "90", "--range", "30"])
-    with pytest.raises(ValueError, match="magnitude"):
-        cli_main(["simulate", "--angle", "90", "--range", "30", "--strategy", "dc",
-                  "--magnitude", "45"])
+def test_cli_rejects_bad_policy_arguments(capsys):
+    assert cli_main(["simulate", "--angle", "90", "--range", "30"]) == 2
+    assert "policy is required" in capsys.readouterr().err
+    assert cli_main(["simulate", "--angle", "90", "--range", "30", "--strategy", "dc",
+                     "--magnitude", "45"]) == 2
+    assert "magnitude" in capsys.readouterr().err
 
 
 def test_write_diagrams(tmp_path):

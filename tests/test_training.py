@@ -15,7 +15,8 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.network import NetworkBatch, random_initial_genome
 from drake_ca.learning.agent import AgentConfig
 from drake_ca.learning.evolution import run_agent
-from drake_ca.learning.training import RespawningProcessPool, RminFitness, make_executor
+from drake_ca.learning.training import RminFitness
+from drake_ca.sim.executors import RespawningProcessPool, make_executor
 
 
 def test_fitness_is_r_min_of_the_batched_search():

@@ -1,5 +1,5 @@
-"""The drake-ca command line."""
+"""The ``drake-ca`` command line: argument parsing and subcommands only.
 
-from drake_ca.cli.main import main
-
-__all__ = ["main"]
+Each subcommand module parses its arguments and calls one function of a lower layer; the
+entry point is :func:`drake_ca.cli.main.main`.
+"""

@@ -9,10 +9,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from drake_ca.cli import commands
 from drake_ca.cli.util import emit, parse_angles
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
+from drake_ca.flyability.classifier import default_flyability
 
 
 def range_rows(angles, strategy: int, magnitude: float, *, config: EncounterConfig, search: SearchConfig, flyability=None):
@@ -54,7 +56,6 @@ def _cmd_range(args) -> None:
     angles = parse_angles(args.angles) if args.angles is not None else parse_angles(str(args.angle))
     flyability = None
     if args.flyability == "model":
-        from drake_ca.flyability.classifier import default_flyability
 
         flyability = default_flyability()
     rows = range_rows(angles, strategy, args.magnitude, config=config, search=search, flyability=flyability)
@@ -79,7 +80,6 @@ def _add_range(sub) -> None:
 
 def _registrars():
     """Subcommand registrars: ours first, then each module's ``add_*_subcommands``."""
-    from drake_ca.cli import commands
 
     return [_add_range, *commands.REGISTRARS]
 

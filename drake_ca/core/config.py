@@ -1,9 +1,9 @@
-"""Typed configuration: the paper's UAV table and DESIGN.md's encounter quantities.
+"""Typed configuration: the paper's UAV table and docs/model.md's encounter quantities.
 
 Every field carries its unit in its name. All dataclasses are frozen and keyword-only so a
 configuration can be hashed, compared and passed between processes safely.
 
-Inertia derivation (DESIGN.md leaves it open): the 1 kg vehicle is split into a hub of
+Inertia derivation (a project choice, docs/model.md): the 1 kg vehicle is split into a hub of
 ``hub_mass_kg`` (a solid sphere of radius ``hub_radius_m``) and four point-mass motors of
 ``(mass_kg - hub_mass_kg) / 4`` each at the rotor centres, a distance ``arm_length_m`` from
 the centre. With the rotors on the body axes (Drake's "+" plant) two motors lie on each
@@ -91,7 +91,7 @@ STRATEGIES = ("sc", "dc")
 
 @dataclass(frozen=True, kw_only=True)
 class EncounterConfig:
-    """Encounter, detection and maneuver timing quantities (DESIGN.md)."""
+    """Encounter, detection and maneuver timing quantities (docs/model.md)."""
 
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     reaction_time_s: float = 0.1

@@ -3,7 +3,7 @@
 For every (policy, angle) pair, ``g(r) = d_min(r) - d_req`` for the maneuver that the policy
 picks when the UAVs decide at range r, with ``g = -d_req`` (as if d_min were 0) when the
 maneuver is vetoed by the flyability predicate or none happens; ``d_req = d_col +
-separation_margin_m`` (0.1 m by default, for tracking error; 0 gives DESIGN.md's d_col).
+separation_margin_m`` (0.1 m by default, for tracking error; 0 gives docs/model.md's d_col).
 r* is the smallest r in [d_col, r_max] with ``g(r) >= 0``. With a veto, g need not change sign once, so the search
 does not assume monotonicity: it scans a geometric grid from d_col up to the largest range
 that matters, takes the first feasible grid point, and refines the bracket below it with the
@@ -58,7 +58,7 @@ class Evaluation:
 
 
 def standard_builder(angles_deg, ranges_m, *, config: EncounterConfig) -> Encounter:
-    """DESIGN.md's encounter at the given angles and ranges (the default builder)."""
+    """docs/model.md's encounter at the given angles and ranges (the default builder)."""
     return standard_encounter(angles_deg, ranges_m, speed_m_s=config.speed_m_s)
 
 
@@ -155,7 +155,7 @@ def detection_ranges(
         search: search settings (default ``SearchConfig()``).
         flyability: optional predicate (see ``drake_ca.core.policy``) that vetoes maneuvers.
         builder: ``(angles, ranges, config=) -> Encounter`` placing the UAVs; the default is
-            DESIGN.md's standard encounter (tests pass swapped or mirrored ones).
+            docs/model.md's standard encounter (tests pass swapped or mirrored ones).
     """
     config = EncounterConfig() if config is None else config
     search = SearchConfig() if search is None else search

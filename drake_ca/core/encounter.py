@@ -47,7 +47,7 @@ class Encounter:
 
 
 def standard_encounter(angle_deg, range_m, *, speed_m_s: float) -> Encounter:
-    """DESIGN.md's scenario: both UAVs at speed V reach the origin at the same instant.
+    """docs/model.md's scenario: both UAVs at speed V reach the origin at the same instant.
 
     UAV A flies along +x; B's velocity is A's turned counter-clockwise by the approach angle
     (180 deg is head-on). At t = 0 their separation is ``range_m``, so each is

@@ -1,7 +1,7 @@
 """Reciprocal maneuvers: the reference-UAV rule, canonical inputs, timing and SC/DC plans.
 
 Both UAVs run the same code on their own observations and reach the same decision without
-messages. Tie-break (DESIGN.md leaves it open; documented in docs/model.md): a UAV "sees the
+messages. Tie-break (a project choice, docs/model.md): a UAV "sees the
 other on its left" when ``(v_own + v_other) x (p_other - p_own) > 0``. The quantity is the
 sum of both UAVs' bearing cross products, so it is exactly antisymmetric under exchanging
 the UAVs, in floating point too, and exactly one UAV is the reference. When it is exactly
@@ -18,7 +18,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, decision_time, predict_collision
 from drake_ca.core.minsnap import bump_from_ratio
-from drake_ca.core.policy import DC, SC
+from drake_ca.core.policy import DC, SC, decode_decision
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -93,7 +93,7 @@ class DecisionContext:
 
 
 def decision_context(enc: Encounter, *, detection_range_m, config: EncounterConfig) -> DecisionContext:
-    """Decision time, DESIGN.md timing t1..t5, and the canonical inputs at t1."""
+    """Decision time, docs/model.md timing t1..t5, and the canonical inputs at t1."""
     t1 = decision_time(enc, detection_range_m=detection_range_m, config=config)
     pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
     t3 = pred.t_min_s if config.timing == "default" else pred.t_col_s
@@ -184,7 +184,7 @@ def _line_and_offset(plan: EncounterPlan, uav: str):
 
 
 def waypoints(plan: EncounterPlan, uav: str) -> np.ndarray:
-    """DESIGN.md's 5 waypoints of one UAV (``"a"`` or ``"b"``), ``(..., 5, 2)``."""
+    """docs/model.md's 5 waypoints of one UAV (``"a"`` or ``"b"``), ``(..., 5, 2)``."""
     p0, v, off = _line_and_offset(plan, uav)
     t = plan.context.breaks_s
     wp = p0[..., None, :] + v[..., None, :] * t[..., :, None]
@@ -240,7 +240,6 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
         times, (5,)) and ``coefficients`` ((4, 8, 2), normalised) of the own plan, or the
         inactive record when tau <= 0.
     """
-    from drake_ca.core.policy import decode_decision
 
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
     sep = float(np.linalg.norm(enc.p_b - enc.p_a))

@@ -15,11 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.cli.util import emit
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.evaluation.figures import plot_trajectories, read_trajectory
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.flyability.predict import load_flyability
+from drake_ca.sim.simulation import simulate
 
 FIXED_MANEUVERS = ((DC, 30.0), (DC, 15.0), (SC, 5.0), (SC, 2.5))
 """The fixed maneuvers whose detection ranges the demo tabulates."""
@@ -61,10 +64,6 @@ DEMO_ANGLES_DEG = (10.0, 180.0)
 
 def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[list[dict], list[str]]:
     """The model's r* and decision at ``angles`` and the Drake encounters flown there."""
-    from drake_ca.evaluation.figures import read_trajectory
-    from drake_ca.evaluation.generalisation import load_policy
-    from drake_ca.learning.training import load_flyability
-    from drake_ca.sim.simulation import simulate
 
     batch, _genome, _doc, config, path = load_policy(policy_path)
     angles = np.asarray(angles, dtype=float)
@@ -92,7 +91,6 @@ def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[li
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from drake_ca.evaluation.figures import plot_trajectories
 
         fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
         plot_trajectories(trajectories, axes=axes[0])
@@ -152,18 +150,4 @@ def format_demo(payload: dict) -> str:
     return "\n".join(lines)
 
 
-def _cmd_demo(args) -> None:
-    payload = run_demo(args.out, seed=args.seed, policy=args.policy)
-    emit(args, payload, format_demo(payload))
-
-
-def add_demo_subcommands(sub) -> None:
-    p = sub.add_parser("demo", help="the main job on the committed defaults")
-    p.add_argument("--out", default="drake-ca-demo", help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
-    p.add_argument("--policy", default=None, help="network JSON (default training/models/agent_best.json)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_demo)
-
-
-__all__ = ["add_demo_subcommands", "run_demo"]
+__all__ = ["run_demo"]

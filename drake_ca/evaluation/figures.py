@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.core.atomic import savefig_atomic
+from drake_ca.learning.plots import plot_convergence, plot_network
 
 FIGURE_NAMES = {
     "min_separation": "min_separation.png",
@@ -151,7 +152,6 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
                          history: Sequence[Mapping] | None = None, genome=None,
                          training_angles=None) -> list[str]:
     """Write the figures of :data:`FIGURE_NAMES` that the given data allow; return the paths."""
-    from drake_ca.learning.plots import plot_convergence, plot_network
 
     plt = _plt()
     out = Path(out_dir)

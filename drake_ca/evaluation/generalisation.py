@@ -28,13 +28,20 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.cli.util import emit, parse_angles
 from drake_ca.core.atomic import write_json_atomic, write_text_atomic
 from drake_ca.core.config import TEST_ANGLES_DEG, TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
+from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
+from drake_ca.evaluation.offline import grid_optimum
+from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
+from drake_ca.flyability.predict import load_flyability
+from drake_ca.learning.training import first_feasible_generation
+from drake_ca.sim.simulation import simulate
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_POLICY = REPO_ROOT / "training" / "models" / "agent_best.json"
 DEFAULT_REPORT = REPO_ROOT / "training" / "report"
 FIDELITIES = ("geometric", "drake", "both")
@@ -63,7 +70,6 @@ def load_policy(path=None):
     Raises:
         ValueError: the file is missing (the message says how to make one) or malformed.
     """
-    from drake_ca.core.network import NetworkBatch, load_network
 
     path = Path(DEFAULT_POLICY if path is None else path)
     if not path.is_file():
@@ -92,7 +98,6 @@ def find_history(policy_path: Path) -> Path | None:
 
 def _drake_job(job: dict) -> dict:
     """One Drake encounter (worker process): the summary numbers only."""
-    from drake_ca.sim.simulation import simulate
 
     res = simulate(angle_deg=job["angle_deg"], range_m=job["range_m"], policy=job["policy"],
                    encounter_config=job["config"], html=job.get("html"), log_csv=job.get("log_csv"))
@@ -175,13 +180,10 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     t_start = time.perf_counter()
     batch, genome, doc, config, policy_path = load_policy(policy)
     angles = TEST_ANGLES_DEG.copy() if angles is None else np.atleast_1d(np.asarray(angles, dtype=float))
-    from drake_ca.core.encounter import check_angle
 
     check_angle(angles)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    from drake_ca.evaluation.offline import grid_optimum
-    from drake_ca.learning.training import load_flyability
 
     fly = load_flyability("default")
     walls = {}
@@ -243,7 +245,6 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
                                      "config": config, "html": str(out / f"replay_{tag}.html"),
                                      "log_csv": str(out / f"trajectory_{tag}.csv")})
             run_jobs(rep_jobs, workers=min(workers, len(rep_jobs) or 1), progress=False)
-            from drake_ca.evaluation.figures import read_trajectory
 
             for job in rep_jobs:
                 files += [job["html"], job["log_csv"]]
@@ -251,7 +252,6 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
             walls["replays_s"] = time.perf_counter() - t0
     orca_rows = None
     if orca:
-        from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
 
         t0 = time.perf_counter()
         orca_rows = required_ranges(DEFAULT_ORCA_ANGLES if orca_angles is None else orca_angles,
@@ -266,10 +266,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     hist_path = Path(history) if history is not None else find_history(policy_path)
     history_rows = None
     if hist_path is not None and hist_path.is_file():
-        from drake_ca.evaluation.figures import read_rows
 
         history_rows = read_rows(hist_path)
-    from drake_ca.evaluation.figures import write_report_figures
 
     files += write_report_figures(out, rows, collision_distance_m=d_col, orca=orca_rows,
                                   trajectories=trajectories, history=history_rows, genome=genome,
@@ -307,7 +305,6 @@ def summarise(rows, *, config: EncounterConfig, fidelity: str, policy_path, geno
     k = int(np.argmax(gap))
     first = None
     if history_rows:
-        from drake_ca.learning.training import first_feasible_generation
 
         first = first_feasible_generation([{"generation": int(h["generation"]), "best": float(h["best"])}
                                            for h in history_rows], penalty_m=config.penalty_range_m)
@@ -350,33 +347,4 @@ def format_evaluation(payload: dict) -> str:
     return "\n".join(lines)
 
 
-def _cmd_evaluate(args) -> None:
-    angles = parse_angles(args.angles)
-    drake_angles = parse_angles(args.drake_angles) if args.drake_angles else None
-    orca_angles = parse_angles(args.orca_angles) if args.orca_angles else None
-    payload = evaluate(policy=args.policy, angles=angles, fidelity=args.fidelity, out_dir=args.out,
-                       workers=args.workers, grid_points=args.grid_points, drake_angles=drake_angles,
-                       orca=args.orca, orca_angles=orca_angles, history=args.history,
-                       progress=not args.no_progress and not args.json)
-    emit(args, payload, format_evaluation(payload))
-
-
-def add_evaluate_subcommands(sub) -> None:
-    p = sub.add_parser("evaluate", help="evaluate a network: r*, offline gap, Drake separation, figures")
-    p.add_argument("--policy", default=str(DEFAULT_POLICY), help="network JSON file")
-    p.add_argument("--angles", default="1:180", help="test angles START:STOP[:STEP] or a comma list")
-    p.add_argument("--fidelity", default="both", choices=FIDELITIES, help="geometric, drake or both")
-    p.add_argument("--out", default=str(DEFAULT_REPORT), help="report folder")
-    p.add_argument("--workers", type=int, default=2, help="Drake worker processes")
-    p.add_argument("--grid-points", type=int, default=501, help="offline grid magnitudes per strategy")
-    p.add_argument("--drake-angles", default=None, help="simulate only these angles in Drake")
-    p.add_argument("--orca", action="store_true", help="also find ORCA's required detection range")
-    p.add_argument("--orca-angles", default=None, help="ORCA angles (default 10,30,60,90,120,150,180)")
-    p.add_argument("--history", default=None, help="training history CSV (default: beside the policy)")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_evaluate)
-
-
-__all__ = ["DEFAULT_POLICY", "ROW_KEYS", "SUMMARY_KEYS", "add_evaluate_subcommands", "evaluate",
-           "find_history", "load_policy", "run_jobs"]
+__all__ = ["DEFAULT_POLICY", "ROW_KEYS", "SUMMARY_KEYS", "evaluate", "find_history", "load_policy", "run_jobs"]

@@ -1,6 +1,6 @@
 """ORCA baseline (Van den Berg et al. 2011) flying the same Drake UAVs (docs/evaluation.md).
 
-The two-agent ORCA rule (:func:`orca_velocity`), written out from RVO2's
+The two-agent ORCA rule (:func:`drake_ca.core.orca_rule.orca_velocity`), written out from RVO2's
 ``Agent::computeNewVelocity`` for one neighbour and no obstacles:
 
 1. The velocity obstacle of B for A, truncated by the time horizon ``tau``: relative
@@ -39,103 +39,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drake_ca.cli.util import emit, parse_angles
 from drake_ca.core.config import EncounterConfig
+from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
+from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.sim.simulation import _hermite_min_separation
+from drake_ca.systems.encounter_diagram import logged_states
+from drake_ca.systems.orca_reference import MakeOrcaEncounterDiagram
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
-
-
-@dataclass(frozen=True, kw_only=True)
-class OrcaConfig:
-    """ORCA and reference-generation parameters (see the module docstring)."""
-
-    time_horizon_s: float = 10.0
-    radius_scale: float = 1.1
-    """Combined radius = radius_scale x d_col."""
-    max_speed_m_s: float = 16.67 + 5.0
-    accel_limit_m_s2: float = 15.0
-    rate_hz: float = 20.0
-    filter_omega_rad_s: float = 8.0
-    own_velocity: str = "measured"
-    """ORCA's own velocity: "measured" (plant state, like the peer's) or "command" (the last
-    ORCA velocity, as in RVO2's kinematic agents)."""
-    """Natural frequency of the reference's velocity filter."""
-    return_gain_1_s: float = 0.5
-
-    def __post_init__(self) -> None:
-        check_range("time_horizon_s", self.time_horizon_s, 0.0, math.inf, low_open=True)
-        check_range("radius_scale", self.radius_scale, 0.0, math.inf, low_open=True)
-        check_range("max_speed_m_s", self.max_speed_m_s, 0.0, math.inf, low_open=True)
-        check_range("accel_limit_m_s2", self.accel_limit_m_s2, 0.0, math.inf, low_open=True)
-        check_range("rate_hz", self.rate_hz, 0.1, 1000.0)
-        check_range("filter_omega_rad_s", self.filter_omega_rad_s, 0.0, math.inf, low_open=True)
-        check_range("return_gain_1_s", self.return_gain_1_s, 0.0, math.inf)
-
-
-def _det(a, b) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
-
-
-def orca_half_plane(p_a, v_a, p_b, v_b, *, radius_m: float, time_horizon_s: float, time_step_s: float):
-    """ORCA line ``(point, direction)`` for A induced by B; permitted side: left of direction."""
-    rel_pos = np.asarray(p_b, float) - np.asarray(p_a, float)
-    rel_vel = np.asarray(v_a, float) - np.asarray(v_b, float)
-    dist_sq = float(rel_pos @ rel_pos)
-    r, r_sq = radius_m, radius_m * radius_m
-    inv_tau = 1.0 / time_horizon_s
-    if dist_sq > r_sq:
-        w = rel_vel - inv_tau * rel_pos
-        w_len_sq = float(w @ w)
-        dot1 = float(w @ rel_pos)
-        if dot1 < 0.0 and dot1 * dot1 > r_sq * w_len_sq:  # cut-off circle
-            w_len = math.sqrt(w_len_sq)
-            unit_w = w / w_len
-            direction = np.array([unit_w[1], -unit_w[0]])
-            u = (r * inv_tau - w_len) * unit_w
-        else:  # legs
-            leg = math.sqrt(dist_sq - r_sq)
-            if _det(rel_pos, w) > 0.0:
-                direction = np.array([rel_pos[0] * leg - rel_pos[1] * r, rel_pos[0] * r + rel_pos[1] * leg]) / dist_sq
-            else:
-                direction = -np.array([rel_pos[0] * leg + rel_pos[1] * r, -rel_pos[0] * r + rel_pos[1] * leg]) / dist_sq
-            u = float(rel_vel @ direction) * direction - rel_vel
-    else:  # overlapping: resolve within one time step
-        inv_dt = 1.0 / time_step_s
-        w = rel_vel - inv_dt * rel_pos
-        w_len = math.sqrt(float(w @ w))
-        unit_w = w / w_len if w_len > 0 else np.array([1.0, 0.0])
-        direction = np.array([unit_w[1], -unit_w[0]])
-        u = (r * inv_dt - w_len) * unit_w
-    point = np.asarray(v_a, float) + 0.5 * u
-    return point, direction
-
-
-def closest_permitted(point, direction, v_pref, max_speed: float) -> np.ndarray:
-    """Velocity closest to ``v_pref`` left of the line and within ``max_speed`` (RVO2's LP)."""
-    v_pref = np.asarray(v_pref, float)
-    speed = math.hypot(*v_pref)
-    cand = v_pref if speed <= max_speed else v_pref * (max_speed / speed)
-    if _det(direction, point - cand) <= 0.0:  # already permitted
-        return cand
-    # on the line, closest to v_pref, clipped to the disc
-    dot = float(point @ direction)
-    disc = dot * dot + max_speed * max_speed - float(point @ point)
-    if disc < 0.0:  # the disc misses the half-plane: go deepest into it
-        normal = np.array([-direction[1], direction[0]])
-        return max_speed * normal
-    sq = math.sqrt(disc)
-    t_left, t_right = -dot - sq, -dot + sq
-    t = float(direction @ (v_pref - point))
-    return point + min(max(t, t_left), t_right) * direction
-
-
-def orca_velocity(p_a, v_a, p_b, v_b, v_pref, *, radius_m: float, time_horizon_s: float,
-                  max_speed_m_s: float, time_step_s: float = 0.05) -> np.ndarray:
-    """A's new velocity under the two-agent ORCA rule (module docstring)."""
-    point, direction = orca_half_plane(p_a, v_a, p_b, v_b, radius_m=radius_m,
-                                       time_horizon_s=time_horizon_s, time_step_s=time_step_s)
-    return closest_permitted(point, direction, v_pref, max_speed_m_s)
 
 
 @dataclass(frozen=True)
@@ -160,10 +72,6 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_ca.core.encounter import check_angle, standard_encounter
-    from drake_ca.sim.simulation import _hermite_min_separation
-    from drake_ca.systems.encounter_diagram import logged_states
-    from drake_ca.systems.orca_reference import MakeOrcaEncounterDiagram
 
     angle = float(check_angle(angle_deg))
     check_range("neighbor_distance_m", neighbor_distance_m, 0.0, math.inf, low_open=True)
@@ -292,41 +200,4 @@ def required_ranges(angles_deg=DEFAULT_ORCA_ANGLES, *, orca: OrcaConfig | None =
     return rows
 
 
-def _cmd_orca(args) -> None:
-    from drake_ca.core.atomic import write_json_atomic
-
-    angles = parse_angles(args.angles)
-    orca = OrcaConfig(time_horizon_s=args.time_horizon, radius_scale=args.radius_scale)
-    t0 = time.perf_counter()
-    if args.range is not None:
-        res = [asdict(simulate_orca(angle_deg=a, neighbor_distance_m=args.range, orca=orca)) for a in angles]
-        payload = {"encounters": res, "orca": asdict(orca), "wall_time_s": time.perf_counter() - t0}
-        text = "\n".join(f"{r['angle_deg']:6.1f} deg, neighbour distance {r['neighbor_distance_m']:.2f} m: "
-                         f"min separation {r['min_separation_m']:.3f} m{' COLLIDED' if r['collided'] else ''}"
-                         for r in res)
-    else:
-        rows = required_ranges(angles, orca=orca, tol_m=args.tol, workers=args.workers,
-                               progress=not args.json)
-        payload = {"rows": rows, "orca": asdict(orca), "wall_time_s": time.perf_counter() - t0}
-        text = "\n".join(f"{r['angle_deg']:6.1f} deg: ORCA needs {r['required_range_m']} m "
-                         f"({r['runs']} Drake runs)" for r in rows)
-    if args.out:
-        write_json_atomic(args.out, payload)
-    emit(args, payload, text)
-
-
-def add_orca_subcommands(sub) -> None:
-    p = sub.add_parser("orca", help="ORCA baseline in Drake: required detection range (bisection)")
-    p.add_argument("--angles", default=",".join(f"{a:g}" for a in DEFAULT_ORCA_ANGLES), help="angles spec")
-    p.add_argument("--range", type=float, default=None, help="simulate at this neighbour distance only")
-    p.add_argument("--tol", type=float, default=0.05, help="bisection tolerance (m)")
-    p.add_argument("--time-horizon", type=float, default=OrcaConfig().time_horizon_s, help="ORCA tau (s)")
-    p.add_argument("--radius-scale", type=float, default=OrcaConfig().radius_scale, help="combined radius / d_col")
-    p.add_argument("--workers", type=int, default=2, help="worker processes")
-    p.add_argument("--out", default=None, help="write the JSON here too")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_orca)
-
-
-__all__ = ["DEFAULT_ORCA_ANGLES", "OrcaConfig", "add_orca_subcommands", "closest_permitted",
-           "orca_half_plane", "orca_velocity", "required_ranges", "simulate_orca"]
+__all__ = ["DEFAULT_ORCA_ANGLES", "OrcaConfig", "required_ranges", "simulate_orca"]

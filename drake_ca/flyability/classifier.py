@@ -22,14 +22,11 @@ This module holds :func:`plot_boundary` and the ``classifier`` subcommands
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.features import (
     FEATURE_NAMES,
     features,
@@ -51,9 +48,6 @@ from drake_ca.flyability.predict import (
 from drake_ca.flyability.predict import _fast_decision as _fast_decision
 from drake_ca.flyability.samples import (
     DEFAULT_DATA_DIR,
-    DEFAULT_SAMPLES,
-    DEFAULT_WORKERS,
-    check_strategy,
     default_csv_path,
     magnitude_range,
     read_csv,
@@ -82,12 +76,10 @@ __all__ = [
     "TRUSTED_TYPES",
     "FlyabilityModel",
     "ModelFileError",
-    "add_classifier_subcommands",
     "default_flyability",
     "features",
     "fit",
     "load_model_file",
-    "main",
     "metrics_table",
     "peak_planned_derivatives",
     "plot_boundary",
@@ -95,7 +87,7 @@ __all__ = [
     "single_thread",
 ]
 
-DEFAULT_FIGURE = Path(__file__).resolve().parents[2] / "training" / "flyability_boundary.png"
+DEFAULT_FIGURE = TRAINING_DIR / "flyability_boundary.png"
 
 
 # ----------------------------------------------------------------------------------------
@@ -171,135 +163,3 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
 
 # ----------------------------------------------------------------------------------------
 # CLI
-
-
-def _cmd_generate(args) -> int:
-    from drake_ca.flyability.samples import generate
-
-    executor, client = None, None
-    if args.dask_scheduler:
-        from distributed import Client
-
-        client = Client(args.dask_scheduler)
-        executor = client.get_executor()
-    try:
-        t0 = time.perf_counter()
-        results = generate(args.strategy, args.samples, seed=args.seed, workers=args.workers,
-                           executor=executor, out=args.out, progress=not args.no_progress,
-                           sampling=args.sampling)
-        wall = time.perf_counter() - t0
-    finally:
-        if client is not None:
-            client.close()
-    for name, rows in results.items():
-        n_bad = sum(r["label"] for r in rows)
-        print(f"{name}: {len(rows)} samples, {n_bad} unflyable -> "
-              f"{default_csv_path(name, args.out, args.sampling)}")
-    print(f"wall time {wall:.1f} s")
-    return 0
-
-
-def _cmd_fit(args) -> int:
-    metrics = fit(args.data, args.out, seed=args.seed, progress=not args.json)
-    if args.json:
-        print(json.dumps(metrics, indent=2))
-        return 0
-    print(metrics_table(metrics))
-    return 0
-
-
-
-
-def _cmd_predict(args) -> int:
-    strategy = check_strategy(args.strategy)
-    role = args.role if args.role is not None else (1 if strategy == "sc" else 0)
-    if strategy == "dc":
-        role = 0
-    fm = FlyabilityModel.load(args.models) if args.models else default_flyability()
-    code = STRATEGY_CODES[strategy]
-    flyable = bool(fm(code, args.speed, args.magnitude, args.tau, role))
-    score = float(fm.score(code, args.speed, args.magnitude, args.tau, role))
-    meta = fm.models[strategy].meta
-    record = {"strategy": strategy, "v1_m_s": args.speed, "magnitude": args.magnitude,
-              "tau_s": args.tau, "role": role, "label": int(not flyable),
-              "prediction": "flyable" if flyable else "unflyable", "score": score,
-              "score_meaning": "> 0 predicts unflyable", "model": meta["model"],
-              "features": meta["features"]}
-    if args.json:
-        print(json.dumps(record))
-    else:
-        print(f"{record['prediction']} (label {record['label']}), score {score:+.4g} "
-              f"(> 0 = unflyable; {meta['model']} on {meta['features']} features)")
-    return 0
-
-
-def _cmd_plot(args) -> int:
-    print(plot_boundary(args.data, args.models, args.out, speed_m_s=args.speed))
-    return 0
-
-
-def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
-    """Register ``classifier {generate,fit,predict,plot}``; each sets ``func(args) -> int``.
-
-    Handlers raise ValueError (value and allowed range named) on bad input; the caller
-    prints it and exits 2.
-    """
-    p = subparsers.add_parser("classifier", help="flyability samples, classifiers and predictions")
-    sub = p.add_subparsers(dest="classifier_command", required=True)
-
-    g = sub.add_parser("generate", help="simulate flyability samples (Drake, one UAV each)")
-    g.add_argument("--strategy", default="both", help="dc, sc or both (default both)")
-    g.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
-                   help=f"samples per strategy (default {DEFAULT_SAMPLES})")
-    g.add_argument("--workers", type=int, default=None,
-                   help=f"local worker processes (default {DEFAULT_WORKERS})")
-    g.add_argument("--dask-scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--out", default=None, help="CSV file (one strategy) or directory (default training/data)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    g.add_argument("--sampling", default="uniform", choices=["uniform", "boundary"],
-                   help="uniform (the paper's) or boundary refinement (writes *_boundary.csv)")
-    g.set_defaults(func=_cmd_generate)
-
-    f = sub.add_parser("fit", help="cross-validate the candidates and save the best models")
-    f.add_argument("--data", default=str(DEFAULT_DATA_DIR))
-    f.add_argument("--out", default=str(DEFAULT_MODELS_DIR))
-    f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--json", action="store_true", help="print metrics.json")
-    f.set_defaults(func=_cmd_fit)
-
-    q = sub.add_parser("predict", help="predict the flyability of one maneuver")
-    q.add_argument("--strategy", required=True, help="dc or sc")
-    q.add_argument("--speed", type=float, required=True, help="V1 [m/s]")
-    q.add_argument("--magnitude", type=float, required=True, help="phi [deg] (DC) or dV [m/s] (SC)")
-    q.add_argument("--tau", type=float, required=True, help="tau = t3 - t2 [s]")
-    q.add_argument("--role", type=int, default=None, help="SC: +1 speeds up first (default), -1 slows first")
-    q.add_argument("--models", default=None, help="models directory (default: committed models)")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=_cmd_predict)
-
-    pl = sub.add_parser("plot", help="draw training/flyability_boundary.png")
-    pl.add_argument("--data", default=str(DEFAULT_DATA_DIR))
-    pl.add_argument("--models", default=str(DEFAULT_MODELS_DIR))
-    pl.add_argument("--out", default=str(DEFAULT_FIGURE))
-    pl.add_argument("--speed", type=float, default=16.67)
-    pl.set_defaults(func=_cmd_plot)
-    return p
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m drake_ca.flyability.classifier")
-    add_classifier_subcommands(parser.add_subparsers(dest="command", required=True))
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] != ["classifier"]:
-        argv = ["classifier"] + argv
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig
+from drake_ca.core.minsnap import bump_from_ratio
 
 _EPS_ACCEL = 1e-3
 """Floor (m/s^2, m/s^3) added before the logarithms of a_peak and j_peak (magnitude 0)."""
@@ -40,7 +41,6 @@ _EPS_ACCEL = 1e-3
 @functools.lru_cache(maxsize=4)
 def _bump_peak_tables(reaction_time_s: float):
     """log rho grid and log G2, log G3 (peak |bump''|, |bump'''| in tau units)."""
-    from drake_ca.core.minsnap import bump_from_ratio
 
     log_rho = np.linspace(math.log(1e-4), math.log(1e2), 1201)
     rho = np.exp(log_rho)

@@ -91,7 +91,7 @@ no margin the network's maneuvers flew at 0.36-0.41 m in Drake (docs/classifier.
 
 
 def veto_labels(data, margin_m: float = VETO_MARGIN_M) -> np.ndarray:
-    """1 where the sample is unflyable (DESIGN.md) or within ``margin_m`` of it."""
+    """1 where the sample is unflyable (docs/model.md) or within ``margin_m`` of it."""
     err = np.asarray(data["max_tracking_error_m"], dtype=float)
     near = ~(err <= UNFLYABLE_THRESHOLD_M - margin_m)  # NaN (diverged) counts as unflyable
     return (np.asarray(data["label"]).astype(int) == 1) | near
@@ -103,7 +103,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
     """Cross-validate every candidate, refit the best full-feature model per strategy on all
     data and save it (skops + JSON sidecar); write ``metrics.json``. Returns the metrics.
 
-    The label is ``veto_labels(data, veto_margin_m)``: 0 keeps the DESIGN.md label.
+    The label is ``veto_labels(data, veto_margin_m)``: 0 keeps the docs/model.md label.
     """
     import skops.io as sio
 

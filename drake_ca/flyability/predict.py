@@ -197,3 +197,15 @@ class FlyabilityModel:
 def default_flyability() -> FlyabilityModel:
     """The committed models (loaded once, cached)."""
     return FlyabilityModel.load(DEFAULT_MODELS_DIR)
+
+
+_FLYABILITY_CACHE: dict = {}
+
+
+def load_flyability(spec: str):
+    """``"none"`` (no veto), ``"default"`` (the committed classifier) or a models folder."""
+    if spec == "none":
+        return None
+    if spec not in _FLYABILITY_CACHE:
+        _FLYABILITY_CACHE[spec] = default_flyability() if spec == "default" else FlyabilityModel.load(spec)
+    return _FLYABILITY_CACHE[spec]

@@ -34,6 +34,12 @@ import numpy as np
 from drake_ca.core.atomic import write_text_atomic
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
+from drake_ca.core.maneuvers import single_uav_maneuver
+from drake_ca.core.paths import TRAINING_DIR
+from drake_ca.core.policy import DC, SC
+from drake_ca.flyability.features import peak_planned_derivatives
+from drake_ca.sim.tracking import simulate_tracking, unflyable
+from drake_ca.systems.min_snap import to_piecewise_polynomial
 
 SPEED_RANGE_M_S = (5.0, 25.0)
 """Range of the sampled initial speed V1."""
@@ -43,7 +49,7 @@ DEFAULT_SAMPLES = 1000
 """Samples per strategy (paper)."""
 DEFAULT_WORKERS = 2
 """Local worker processes by default (the project machine has 2 cores)."""
-DEFAULT_DATA_DIR = Path(__file__).resolve().parents[2] / "training" / "data"
+DEFAULT_DATA_DIR = TRAINING_DIR / "data"
 """Where the committed CSVs live."""
 COLUMNS = (
     "index", "strategy", "v1_m_s", "magnitude", "tau_s", "role", "label",
@@ -105,7 +111,6 @@ def draw_boundary_parameters(strategy: str, samples: int, rng: np.random.Generat
     Training pushes every maneuver onto the classifier's boundary, so that is where its
     errors count: these samples resolve it (rejection sampling from the uniform draw).
     """
-    from drake_ca.flyability.features import peak_planned_derivatives
 
     kept: list[dict] = []
     while len(kept) < samples:
@@ -134,10 +139,6 @@ def peak_planned_acceleration(breaks: np.ndarray, coeffs: np.ndarray, points: in
 
 def simulate_sample(params: dict, *, seed: int | None = None) -> dict:
     """Simulate one sample; returns the CSV row (a dict keyed by :data:`COLUMNS`)."""
-    from drake_ca.core.maneuvers import single_uav_maneuver
-    from drake_ca.core.minsnap import to_piecewise_polynomial
-    from drake_ca.core.policy import DC, SC
-    from drake_ca.sim.tracking import simulate_tracking, unflyable
 
     config = EncounterConfig()
     code = DC if params["strategy"] == "dc" else SC

@@ -21,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_MODELS_DIR = Path(__file__).resolve().parents[2] / "training" / "models"
+from drake_ca.core.paths import TRAINING_DIR
+
+DEFAULT_MODELS_DIR = TRAINING_DIR / "models"
 """Where the committed models, their metadata and metrics.json live."""
 
 ALLOWED_TYPES = (

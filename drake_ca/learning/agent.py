@@ -2,7 +2,7 @@
 
 Fitness is MINIMISED (it is R_min in metres). Everything here is a pure function of its
 arguments and an explicit ``np.random.Generator``; the run loop is in
-:mod:`drake_ca.learning.evolution`. The choices DESIGN.md leaves open are listed in docs/agent.md.
+:mod:`drake_ca.learning.evolution`. The project's own AGENT choices are listed in docs/agent.md.
 
 The hyperparameters and mutation rates are in :mod:`drake_ca.learning.agent_config`, the niches,
 selection and controllers in :mod:`drake_ca.learning.agent_select`; this module holds the

@@ -63,7 +63,8 @@ from drake_ca.learning.neat_policy import (
     reference_outputs,
     require_neat,
 )
-from drake_ca.learning.training import RminFitness, first_feasible_generation, make_executor
+from drake_ca.learning.training import RminFitness, first_feasible_generation
+from drake_ca.sim.executors import make_executor
 
 NONFINITE_R_MIN = 1.0e6
 """R_min (m) given to a genome whose evaluation returns a non-finite value (as AGENT)."""

@@ -21,11 +21,13 @@ import os
 import tempfile
 from pathlib import Path
 
-from drake_ca.core.atomic import write_text_atomic
+from drake_ca.core.atomic import savefig_atomic, write_text_atomic
 from drake_ca.core.network import N_INPUTS, N_OUTPUTS, OUTPUT_NAMES, OUTPUT_RANGES, OUTPUT_SCALING
+from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.learning.neat_policy import compile_genome, require_neat
+from drake_ca.learning.plots import plot_convergence
 
-DEFAULT_NEAT_CFG = Path(__file__).resolve().parents[2] / "training" / "neat.cfg"
+DEFAULT_NEAT_CFG = TRAINING_DIR / "neat.cfg"
 NEAT_SCHEMA = "drake-ca/neat-genome"
 HISTORY_COLUMNS = (
     "generation",
@@ -164,8 +166,6 @@ def write_convergence(out: Path, history, penalty_m: float) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_ca.core.atomic import savefig_atomic
-    from drake_ca.learning.plots import plot_convergence
 
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_convergence(history, ax=ax, penalty_m=penalty_m)

@@ -1,44 +1,31 @@
-"""Training: R_min fitness, executors (local processes or Dask), ``drake-ca train``.
+"""Training: the R_min fitness and the AGENT run that writes a run folder.
 
 The fitness of a genome is R_min = max over the 36 training angles of r*_theta, from the
 batched geometric search with the flyability classifier vetoing maneuvers the controller
-cannot fly (DESIGN.md, Training objective). Lower is better; 400 m is the penalty.
+cannot fly (docs/model.md, Training objective). Lower is better; 400 m is the penalty.
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
 import sys
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from drake_ca.cli.util import emit
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
-from drake_ca.core.errors import check_range
+from drake_ca.core.network import NetworkBatch
+from drake_ca.core.paths import TRAINING_DIR
+from drake_ca.flyability.predict import load_flyability
+from drake_ca.learning.agent import load_agent_config
+from drake_ca.learning.evolution import format_row, run_agent
+from drake_ca.learning.plots import plot_convergence, plot_network
+from drake_ca.sim.executors import make_executor
 
-DEFAULT_AGENT_TOML = Path(__file__).resolve().parents[2] / "training" / "agent.toml"
-
-_FLYABILITY_CACHE: dict = {}
-
-
-def load_flyability(spec: str):
-    """``"none"`` (no veto), ``"default"`` (the committed classifier) or a models folder."""
-    if spec == "none":
-        return None
-    if spec not in _FLYABILITY_CACHE:
-        from drake_ca.flyability.classifier import FlyabilityModel, default_flyability
-
-        _FLYABILITY_CACHE[spec] = default_flyability() if spec == "default" else FlyabilityModel.load(spec)
-    return _FLYABILITY_CACHE[spec]
-
+DEFAULT_AGENT_TOML = TRAINING_DIR / "agent.toml"
 
 @dataclass(frozen=True)
 class RminFitness:
@@ -79,7 +66,6 @@ class RminFitness:
         return result.r_min() + self.mean_range_weight * result.r_star_m.mean(axis=-1)
 
     def __call__(self, genomes) -> np.ndarray:
-        from drake_ca.core.network import NetworkBatch
 
         if len(genomes) == 0:
             return np.zeros(0)
@@ -87,64 +73,9 @@ class RminFitness:
 
     def ranges(self, genome):
         """(R_min, per-angle r*) of one genome, for reports."""
-        from drake_ca.core.network import NetworkBatch
 
         res = self.search_ranges(NetworkBatch([genome]))
         return float(res.r_min()[0]), res.r_star_m[0]
-
-
-class RespawningProcessPool(Executor):
-    """A local process pool that replaces itself when a worker process dies.
-
-    A dead worker breaks a ``ProcessPoolExecutor`` for good: every pending future fails with
-    ``BrokenProcessPool``. The run loop resubmits failed chunks; this pool then starts a
-    fresh set of processes, so the work is retried and nothing is lost.
-    """
-
-    def __init__(self, max_workers: int):
-        self._max_workers = int(max_workers)
-        self._pool = ProcessPoolExecutor(max_workers=self._max_workers)
-        self.respawns = 0
-
-    def submit(self, fn, /, *args, **kwargs):
-        try:
-            return self._pool.submit(fn, *args, **kwargs)
-        except BrokenProcessPool:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = ProcessPoolExecutor(max_workers=self._max_workers)
-            self.respawns += 1
-            return self._pool.submit(fn, *args, **kwargs)
-
-    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
-
-
-@contextlib.contextmanager
-def make_executor(*, workers: int = 1, dask_local: int | None = None, dask_scheduler: str | None = None):
-    """A ``concurrent.futures`` executor: None (in process), local processes, or Dask."""
-    if dask_local is not None or dask_scheduler is not None:
-        from distributed import Client, LocalCluster
-
-        if dask_scheduler is not None:
-            client = Client(dask_scheduler)
-            cluster = None
-        else:
-            check_range("dask_local", dask_local, 1, 1024)
-            cluster = LocalCluster(n_workers=int(dask_local), threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
-        try:
-            yield client.get_executor()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        return
-    check_range("workers", workers, 1, 1024)
-    if workers == 1:
-        yield None
-        return
-    with RespawningProcessPool(int(workers)) as pool:
-        yield pool
 
 
 def first_feasible_generation(history, *, penalty_m: float) -> int | None:
@@ -162,7 +93,6 @@ def write_run_figures(out: Path, history, best_genome) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_ca.learning.plots import plot_convergence, plot_network
 
     files = []
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -194,8 +124,6 @@ def train(
     log_stream=None,
 ) -> dict:
     """Run AGENT on the R_min fitness and write the run's files into ``out_dir``."""
-    from drake_ca.learning.agent import load_agent_config
-    from drake_ca.learning.evolution import format_row, run_agent
 
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
     out = Path(out_dir)
@@ -232,47 +160,3 @@ def train(
     summary["figures"] = write_run_figures(out, result.history, result.best_genome)
     write_json_atomic(out / "run.json", summary)
     return summary
-
-
-def _cmd_train(args) -> None:
-    if args.baseline == "neat-python":
-        from drake_ca.learning.neat_baseline import train_neat
-
-        summary = train_neat(
-            out_dir=args.out, seed=args.seed, population=args.population, generations=args.generations, flyability=args.flyability
-        )
-    else:
-        summary = train(
-            config_path=args.config,
-            out_dir=args.out,
-            seed=args.seed,
-            population=args.population,
-            generations=args.generations,
-            workers=args.workers,
-            dask_local=args.dask_local,
-            dask_scheduler=args.dask_scheduler,
-            resume=args.resume,
-            flyability=args.flyability,
-            progress=not args.no_progress,
-        )
-    text = json.dumps(summary, indent=1)
-    emit(args, summary, text)
-
-
-def add_train_subcommands(sub) -> None:
-    p = sub.add_parser("train", help="evolve the avoidance network with AGENT")
-    p.add_argument("--config", default=str(DEFAULT_AGENT_TOML), help="AGENT TOML config")
-    p.add_argument("--population", type=int, help="override the config's population")
-    p.add_argument("--generations", type=int, help="override the config's generations")
-    p.add_argument("--seed", type=int, help="override the config's seed")
-    group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=int, default=1, help="local worker processes")
-    group.add_argument("--dask-local", type=int, help="start a local Dask cluster of K workers")
-    group.add_argument("--dask-scheduler", help="address of a running Dask scheduler")
-    p.add_argument("--out", default="training/runs/latest", help="output folder")
-    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
-    p.add_argument("--flyability", default="default", help="'default' classifier, 'none', or a models folder")
-    p.add_argument("--baseline", choices=["agent", "neat-python"], default="agent", help="learning method")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_train)

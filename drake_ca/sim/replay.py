@@ -1,6 +1,6 @@
 """Self-contained meshcat replays of an encounter (one HTML file that opens offline).
 
-Flow (DRAKE-NOTES): a headless ``Meshcat()`` and a ``MeshcatVisualizer`` record the run
+Flow (docs/systems.md): a headless ``Meshcat()`` and a ``MeshcatVisualizer`` record the run
 (``StartRecording(set_transforms_while_recording=False)``); afterwards :func:`finish_replay`
 draws the planned trajectories (thin lines), the flown trails (thick lines, key-framed so they
 appear as the replay passes), and the d_col circle around UAV A at the closest approach (red
@@ -11,14 +11,39 @@ the viewer and embeds the data as ``data:`` URLs: no external script or styleshe
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import re
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Rgba
+from pydrake.geometry import Meshcat, MeshcatParams, Rgba
 
 from drake_ca.core.atomic import write_text_atomic
+
+
+@contextlib.contextmanager
+def replay_meshcat():
+    """A Meshcat that serves on the loopback address only, quietly, closed on exit.
+
+    Replays are static HTML, so nobody needs to connect: the server listens on
+    ``localhost`` (never every interface), its "listening" INFO line is not printed, and the
+    last reference is dropped on exit, which stops the server thread.
+    """
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(max(level, logging.WARNING))
+    try:
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+    finally:
+        drake_log.setLevel(level)
+    try:
+        yield meshcat
+    finally:
+        meshcat.Delete()
+        del meshcat
+
 
 COLORS = {"a": Rgba(0.1, 0.3, 0.9, 1.0), "b": Rgba(0.9, 0.15, 0.1, 1.0)}
 EXTERNAL_URL = re.compile(r"<(?:script|link)[^>]+(?:src|href)\s*=\s*[\"']?(?:https?:)?//", re.I)

@@ -42,6 +42,8 @@ from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.encounter import check_angle, predict_collision, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.decision import ObservationModel
 from drake_ca.systems.encounter_diagram import (
@@ -108,7 +110,6 @@ def resolve_policy(policy, config: EncounterConfig):
         ValueError: missing or malformed file, or a non-callable policy.
     """
     if isinstance(policy, (str, os.PathLike)):
-        from drake_ca.core.network import NetworkBatch, load_network
 
         path = Path(policy)
         if not path.is_file():
@@ -240,28 +241,40 @@ def simulate(
     if t_end_s is None:
         t_end_s = default_end_time(angle_deg, range_m, config, lead_time_s)
     check_range("t_end_s", t_end_s, 0.0, math.inf, low_open=True)
-    meshcat = None
+    kwargs = dict(angle_deg=angle_deg, range_m=range_m, policy=policy, vehicle=vehicle,
+                  encounter_config=config, gains=gains, log_period_s=log_period_s,
+                  detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap)
+    result, _ = _run_encounter(kwargs, t_end_s=t_end_s, accuracy=accuracy, meshcat=None)
+    if log_csv is not None:
+        write_log_csv(log_csv, result.times_s, result.states)
     if html is not None:
-        from pydrake.geometry import Meshcat
+        # The replay is recorded in a second run: a visualizer's publish events change the
+        # integrator's steps, and the reported numbers must not depend on recording.
+        with replay_meshcat() as meshcat:
+            _, h = _run_encounter(kwargs, t_end_s=t_end_s, accuracy=accuracy, meshcat=meshcat)
+            finish_replay(meshcat, h, result, html)
+            del h
+    return result
 
-        meshcat = Meshcat()
-    diagram, h = MakeEncounterDiagram(
-        angle_deg=angle_deg, range_m=range_m, policy=policy, vehicle=vehicle,
-        encounter_config=config, gains=gains, meshcat=meshcat, log_period_s=log_period_s,
-        detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap,
-        log_trigger="per_step")
+
+def _run_encounter(kwargs: dict, *, t_end_s: float, accuracy: float, meshcat):
+    """Build, run and measure one encounter; returns ``(EncounterResult, handles)``."""
+    config = kwargs["encounter_config"]
+    diagram, h = MakeEncounterDiagram(**kwargs, meshcat=meshcat, log_trigger="per_step")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     h.SetInitialState(context)
     integrator = simulator.get_mutable_integrator()
     integrator.set_target_accuracy(accuracy)
-    integrator.set_maximum_step_size(min(integrator.get_maximum_step_size(), log_period_s))
+    integrator.set_maximum_step_size(min(integrator.get_maximum_step_size(), kwargs["log_period_s"]))
     context.SetAccuracy(min(accuracy, WITNESS_ACCURACY))  # witness isolation needs it
     if h.visualizer is not None:
         h.visualizer.StartRecording(set_transforms_while_recording=False)
     start = time.perf_counter()
     simulator.AdvanceTo(t_end_s)
     wall = time.perf_counter() - start
+    if h.visualizer is not None:
+        h.visualizer.StopRecording()
     times, states = None, {}
     for key in ("a", "b"):
         t, x = logged_states(h.logger[key], context)
@@ -282,14 +295,7 @@ def simulate(
         min_separation_m=d_min, t_closest_s=t_closest,
         collided=bool(d_min < config.collision_distance_m),
         max_tracking_error_m=max_tracking_errors(h, context), decisions=decisions,
-        sim_time_s=context.get_time(), wall_time_s=wall, angle_deg=angle_deg,
-        detection_range_m=r_det, collision_distance_m=config.collision_distance_m,
+        sim_time_s=context.get_time(), wall_time_s=wall, angle_deg=kwargs["angle_deg"],
+        detection_range_m=kwargs["detection_range_m"], collision_distance_m=config.collision_distance_m,
         times_s=times, states=states, plans=plans)
-    if log_csv is not None:
-        write_log_csv(log_csv, times, states)
-    if h.visualizer is not None:
-        from drake_ca.sim.replay import finish_replay
-
-        h.visualizer.StopRecording()
-        finish_replay(meshcat, h, result, html)
-    return result
+    return result, h

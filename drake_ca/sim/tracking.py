@@ -35,11 +35,12 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.errors import check_range
 from drake_ca.systems.controller import ControllerGains
+from drake_ca.systems.min_snap import min_snap_trajectory
 from drake_ca.systems.trajectory import Plan, validate_trajectory
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, AddUavToBuilder, UavHandles
 
 UNFLYABLE_THRESHOLD_M = 0.355
-"""Tracking error above which a maneuver is unflyable: half the diameter (DESIGN.md)."""
+"""Tracking error above which a maneuver is unflyable: half the diameter (docs/model.md)."""
 DEFAULT_SETTLE_S = 1.0
 """Default simulation time past the trajectory's end."""
 DEFAULT_MAX_STEP_S = 0.02
@@ -91,9 +92,8 @@ def dc_test_maneuver(
 
     Waypoints at t1 = 0, t2 = reaction time, t3 = t2 + tau (lateral offset
     tau V tan(phi) to the left, x = V t3), t4 = t3 + tau and t5 = t4 + tau (back on the line on
-    schedule), start and end velocity (V, 0). Uses :func:`drake_ca.minsnap.min_snap_trajectory`.
+    schedule), start and end velocity (V, 0). Uses :func:`drake_ca.systems.min_snap.min_snap_trajectory`.
     """
-    from drake_ca.core.minsnap import min_snap_trajectory
 
     check_range("tau_s", tau_s, 0.0, math.inf, low_open=True)
     t2 = reaction_time_s

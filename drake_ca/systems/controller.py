@@ -190,7 +190,7 @@ def body_z_axis(rpy) -> tuple[float, float, float]:
 def euler_rate_to_body_moment(rpy, rpy_dot, rpy_ddot, inertia: np.ndarray) -> np.ndarray:
     """Body moment that produces ``rpy_ddot`` in QuadrotorPlant's rotational dynamics.
 
-    With ``w = E(rpy) rpy_dot`` (DRAKE-NOTES), ``M = I (E rpy_ddot + E_dot rpy_dot) + w x I w``.
+    With ``w = E(rpy) rpy_dot`` (docs/systems.md), ``M = I (E rpy_ddot + E_dot rpy_dot) + w x I w``.
     """
     sr, cr = math.sin(rpy[0]), math.cos(rpy[0])
     sp, cp = math.sin(rpy[1]), math.cos(rpy[1])

@@ -35,8 +35,8 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import canonical_inputs, plan_own_maneuver
-from drake_ca.core.minsnap import to_piecewise_polynomial
 from drake_ca.core.policy import as_batch_policy
+from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
 

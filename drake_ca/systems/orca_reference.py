@@ -22,6 +22,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import standard_encounter
+from drake_ca.core.orca_rule import orca_velocity
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.encounter_diagram import nominal_plan
 from drake_ca.systems.plant import STATE_SIZE
@@ -30,7 +31,7 @@ from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram
 
 
 class OrcaReference(LeafSystem):
-    """See the module docstring. ``orca``: :class:`drake_ca.orca.OrcaConfig`."""
+    """See the module docstring. ``orca``: :class:`drake_ca.core.orca_rule.OrcaConfig`."""
 
     def __init__(self, *, nominal: Plan, neighbor_distance_m: float, orca, radius_m: float) -> None:
         super().__init__()
@@ -56,8 +57,6 @@ class OrcaReference(LeafSystem):
         return int(context.get_abstract_state(self._active_index).get_value())
 
     def _update(self, context, state):
-        from drake_ca.evaluation.orca import orca_velocity
-
         t = context.get_time()
         own = self.get_input_port(0).Eval(context)
         peer = self.get_input_port(1).Eval(context)

@@ -1,0 +1,144 @@
+"""The ``classifier`` subcommands: generate samples, fit, predict, plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from drake_ca.flyability.classifier import DEFAULT_FIGURE, plot_boundary
+from drake_ca.flyability.fit import (
+    fit,
+    metrics_table,
+)
+from drake_ca.flyability.predict import (
+    STRATEGY_CODES,
+    FlyabilityModel,
+    default_flyability,
+)
+from drake_ca.flyability.samples import (
+    DEFAULT_DATA_DIR,
+    DEFAULT_SAMPLES,
+    DEFAULT_WORKERS,
+    check_strategy,
+    default_csv_path,
+    generate,
+)
+from drake_ca.flyability.store import (
+    DEFAULT_MODELS_DIR,
+)
+
+
+def _cmd_generate(args) -> int:
+
+    executor, client = None, None
+    if args.dask_scheduler:
+        from distributed import Client
+
+        client = Client(args.dask_scheduler)
+        executor = client.get_executor()
+    try:
+        t0 = time.perf_counter()
+        results = generate(args.strategy, args.samples, seed=args.seed, workers=args.workers,
+                           executor=executor, out=args.out, progress=not args.no_progress,
+                           sampling=args.sampling)
+        wall = time.perf_counter() - t0
+    finally:
+        if client is not None:
+            client.close()
+    for name, rows in results.items():
+        n_bad = sum(r["label"] for r in rows)
+        print(f"{name}: {len(rows)} samples, {n_bad} unflyable -> "
+              f"{default_csv_path(name, args.out, args.sampling)}")
+    print(f"wall time {wall:.1f} s")
+    return 0
+
+
+def _cmd_fit(args) -> int:
+    metrics = fit(args.data, args.out, seed=args.seed, progress=not args.json)
+    if args.json:
+        print(json.dumps(metrics, indent=2))
+        return 0
+    print(metrics_table(metrics))
+    return 0
+
+
+
+
+def _cmd_predict(args) -> int:
+    strategy = check_strategy(args.strategy)
+    role = args.role if args.role is not None else (1 if strategy == "sc" else 0)
+    if strategy == "dc":
+        role = 0
+    fm = FlyabilityModel.load(args.models) if args.models else default_flyability()
+    code = STRATEGY_CODES[strategy]
+    flyable = bool(fm(code, args.speed, args.magnitude, args.tau, role))
+    score = float(fm.score(code, args.speed, args.magnitude, args.tau, role))
+    meta = fm.models[strategy].meta
+    record = {"strategy": strategy, "v1_m_s": args.speed, "magnitude": args.magnitude,
+              "tau_s": args.tau, "role": role, "label": int(not flyable),
+              "prediction": "flyable" if flyable else "unflyable", "score": score,
+              "score_meaning": "> 0 predicts unflyable", "model": meta["model"],
+              "features": meta["features"]}
+    if args.json:
+        print(json.dumps(record))
+    else:
+        print(f"{record['prediction']} (label {record['label']}), score {score:+.4g} "
+              f"(> 0 = unflyable; {meta['model']} on {meta['features']} features)")
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    print(plot_boundary(args.data, args.models, args.out, speed_m_s=args.speed))
+    return 0
+
+
+def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
+    """Register ``classifier {generate,fit,predict,plot}``; each sets ``func(args) -> int``.
+
+    Handlers raise ValueError (value and allowed range named) on bad input; the caller
+    prints it and exits 2.
+    """
+    p = subparsers.add_parser("classifier", help="flyability samples, classifiers and predictions")
+    sub = p.add_subparsers(dest="classifier_command", required=True)
+
+    g = sub.add_parser("generate", help="simulate flyability samples (Drake, one UAV each)")
+    g.add_argument("--strategy", default="both", help="dc, sc or both (default both)")
+    g.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
+                   help=f"samples per strategy (default {DEFAULT_SAMPLES})")
+    g.add_argument("--workers", type=int, default=None,
+                   help=f"local worker processes (default {DEFAULT_WORKERS})")
+    g.add_argument("--dask-scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--out", default=None, help="CSV file (one strategy) or directory (default training/data)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--sampling", default="uniform", choices=["uniform", "boundary"],
+                   help="uniform (the paper's) or boundary refinement (writes *_boundary.csv)")
+    g.set_defaults(func=_cmd_generate)
+
+    f = sub.add_parser("fit", help="cross-validate the candidates and save the best models")
+    f.add_argument("--data", default=str(DEFAULT_DATA_DIR))
+    f.add_argument("--out", default=str(DEFAULT_MODELS_DIR))
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--json", action="store_true", help="print metrics.json")
+    f.set_defaults(func=_cmd_fit)
+
+    q = sub.add_parser("predict", help="predict the flyability of one maneuver")
+    q.add_argument("--strategy", required=True, help="dc or sc")
+    q.add_argument("--speed", type=float, required=True, help="V1 [m/s]")
+    q.add_argument("--magnitude", type=float, required=True, help="phi [deg] (DC) or dV [m/s] (SC)")
+    q.add_argument("--tau", type=float, required=True, help="tau = t3 - t2 [s]")
+    q.add_argument("--role", type=int, default=None, help="SC: +1 speeds up first (default), -1 slows first")
+    q.add_argument("--models", default=None, help="models directory (default: committed models)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_predict)
+
+    pl = sub.add_parser("plot", help="draw training/flyability_boundary.png")
+    pl.add_argument("--data", default=str(DEFAULT_DATA_DIR))
+    pl.add_argument("--models", default=str(DEFAULT_MODELS_DIR))
+    pl.add_argument("--out", default=str(DEFAULT_FIGURE))
+    pl.add_argument("--speed", type=float, default=16.67)
+    pl.set_defaults(func=_cmd_plot)
+    return p
+
+

@@ -1,0 +1,22 @@
+"""The ``demo`` subcommand: the main job on the committed defaults."""
+
+from __future__ import annotations
+
+from drake_ca.cli.util import emit
+from drake_ca.evaluation.demo import format_demo, run_demo
+
+
+def _cmd_demo(args) -> None:
+    payload = run_demo(args.out, seed=args.seed, policy=args.policy)
+    emit(args, payload, format_demo(payload))
+
+
+def add_demo_subcommands(sub) -> None:
+    p = sub.add_parser("demo", help="the main job on the committed defaults")
+    p.add_argument("--out", default="drake-ca-demo", help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--policy", default=None, help="network JSON (default training/models/agent_best.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_demo)
+
+

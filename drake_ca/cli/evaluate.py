@@ -1,0 +1,42 @@
+"""The ``evaluate`` subcommand: the generalisation test."""
+
+from __future__ import annotations
+
+from drake_ca.cli.util import emit, parse_angles
+from drake_ca.evaluation.generalisation import (
+    DEFAULT_POLICY,
+    DEFAULT_REPORT,
+    FIDELITIES,
+    evaluate,
+    format_evaluation,
+)
+
+
+def _cmd_evaluate(args) -> None:
+    angles = parse_angles(args.angles)
+    drake_angles = parse_angles(args.drake_angles) if args.drake_angles else None
+    orca_angles = parse_angles(args.orca_angles) if args.orca_angles else None
+    payload = evaluate(policy=args.policy, angles=angles, fidelity=args.fidelity, out_dir=args.out,
+                       workers=args.workers, grid_points=args.grid_points, drake_angles=drake_angles,
+                       orca=args.orca, orca_angles=orca_angles, history=args.history,
+                       progress=not args.no_progress and not args.json)
+    emit(args, payload, format_evaluation(payload))
+
+
+def add_evaluate_subcommands(sub) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a network: r*, offline gap, Drake separation, figures")
+    p.add_argument("--policy", default=str(DEFAULT_POLICY), help="network JSON file")
+    p.add_argument("--angles", default="1:180", help="test angles START:STOP[:STEP] or a comma list")
+    p.add_argument("--fidelity", default="both", choices=FIDELITIES, help="geometric, drake or both")
+    p.add_argument("--out", default=str(DEFAULT_REPORT), help="report folder")
+    p.add_argument("--workers", type=int, default=2, help="Drake worker processes")
+    p.add_argument("--grid-points", type=int, default=501, help="offline grid magnitudes per strategy")
+    p.add_argument("--drake-angles", default=None, help="simulate only these angles in Drake")
+    p.add_argument("--orca", action="store_true", help="also find ORCA's required detection range")
+    p.add_argument("--orca-angles", default=None, help="ORCA angles (default 10,30,60,90,120,150,180)")
+    p.add_argument("--history", default=None, help="training history CSV (default: beside the policy)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_evaluate)
+
+

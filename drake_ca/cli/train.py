@@ -1,0 +1,52 @@
+"""The ``train`` subcommand: AGENT (or the NEAT baseline) on the R_min fitness."""
+
+from __future__ import annotations
+
+import json
+
+from drake_ca.cli.util import emit
+from drake_ca.learning.neat_baseline import train_neat
+from drake_ca.learning.training import DEFAULT_AGENT_TOML, train
+
+
+def _cmd_train(args) -> None:
+    if args.baseline == "neat-python":
+
+        summary = train_neat(
+            out_dir=args.out, seed=args.seed, population=args.population, generations=args.generations, flyability=args.flyability
+        )
+    else:
+        summary = train(
+            config_path=args.config,
+            out_dir=args.out,
+            seed=args.seed,
+            population=args.population,
+            generations=args.generations,
+            workers=args.workers,
+            dask_local=args.dask_local,
+            dask_scheduler=args.dask_scheduler,
+            resume=args.resume,
+            flyability=args.flyability,
+            progress=not args.no_progress,
+        )
+    text = json.dumps(summary, indent=1)
+    emit(args, summary, text)
+
+
+def add_train_subcommands(sub) -> None:
+    p = sub.add_parser("train", help="evolve the avoidance network with AGENT")
+    p.add_argument("--config", default=str(DEFAULT_AGENT_TOML), help="AGENT TOML config")
+    p.add_argument("--population", type=int, help="override the config's population")
+    p.add_argument("--generations", type=int, help="override the config's generations")
+    p.add_argument("--seed", type=int, help="override the config's seed")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=int, default=1, help="local worker processes")
+    group.add_argument("--dask-local", type=int, help="start a local Dask cluster of K workers")
+    group.add_argument("--dask-scheduler", help="address of a running Dask scheduler")
+    p.add_argument("--out", default="training/runs/latest", help="output folder")
+    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
+    p.add_argument("--flyability", default="default", help="'default' classifier, 'none', or a models folder")
+    p.add_argument("--baseline", choices=["agent", "neat-python"], default="agent", help="learning method")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_train)
