@@ -37,7 +37,13 @@ from drake_ca.core.errors import check_range
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.min_snap import min_snap_trajectory
 from drake_ca.systems.trajectory import Plan, validate_trajectory
-from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, AddUavToBuilder, UavHandles
+from drake_ca.systems.uav import (
+    DEFAULT_ALTITUDE_M,
+    DEFAULT_CONTROLLER,
+    AddUavToBuilder,
+    UavHandles,
+    check_controller,
+)
 
 UNFLYABLE_THRESHOLD_M = 0.355
 """Tracking error above which a maneuver is unflyable: half the diameter (docs/model.md)."""
@@ -161,6 +167,7 @@ def simulate_tracking(
     accuracy: float = 1e-3,
     max_step_s: float = DEFAULT_MAX_STEP_S,
     divergence_bound_m: float = DEFAULT_DIVERGENCE_BOUND_M,
+    controller: str = DEFAULT_CONTROLLER,
 ) -> TrackingResult:
     """Simulate one UAV tracking ``trajectory`` from exactly on it, in trim, at its start.
 
@@ -168,12 +175,13 @@ def simulate_tracking(
         trajectory: Reference, 2 rows (x, y at ``altitude_m``) or 3 rows; extrapolated as
             straight flight past its end.
         vehicle: Vehicle parameters.
-        gains: Controller gains.
+        gains: Gains of the ``pd`` controller.
         t_end_s: End of the simulation; default the trajectory's end + 1 s.
         altitude_m: z of a 2-row reference.
         accuracy: Integrator accuracy (default RK3, error controlled).
         max_step_s: Cap on the integrator step (the error is sampled after every step).
         divergence_bound_m: Tracking error treated as divergence (stops the run).
+        controller: ``"pd"`` or ``"flatness"`` (:func:`drake_ca.systems.uav.AddUavToBuilder`).
 
     Returns:
         The :class:`TrackingResult`; a diverging run is reported, never raised.
@@ -181,6 +189,7 @@ def simulate_tracking(
     Raises:
         ValueError: A non-finite or badly shaped trajectory, or an argument out of range.
     """
+    check_controller(controller)
     validate_trajectory(trajectory)
     t0 = trajectory.start_time()
     if t_end_s is None:
@@ -193,6 +202,7 @@ def simulate_tracking(
     handles = AddUavToBuilder(
         builder, name="uav", vehicle=vehicle, gains=gains,
         initial_plan=Plan(0, trajectory), altitude_m=altitude_m, plan_input=False,
+        controller=controller,
     )
     diagram = builder.Build()
     simulator = Simulator(diagram)

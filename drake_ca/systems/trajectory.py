@@ -1,4 +1,4 @@
-"""Reference source: the current plan (a PiecewisePolynomial) as [p, v, a], swappable online.
+"""Reference source: the current plan (a PiecewisePolynomial) as [p, v, a] (or [p, v, a, j, s]).
 
 The plan lives in the source's *abstract state* as a :class:`Plan` ``(version, trajectory)``.
 It starts as the ``initial_plan`` (normally the nominal straight flight). With
@@ -13,6 +13,10 @@ Evaluation (:func:`reference_from_trajectory`): a trajectory with 2 rows is (x, 
 held at ``altitude_m`` with zero velocity and acceleration; 3 rows are (x, y, z). Outside the
 trajectory's time span the reference is straight flight with the end (or start) velocity and
 zero acceleration: after t5 the UAV flies its original line.
+
+``derivative_order=4`` (the flatness controller's reference) appends the jerk and snap, taken
+exactly from the polynomial coefficients (zero outside the span, like the acceleration); the
+first 9 entries are the same, bit for bit, as with the default ``derivative_order=2``.
 """
 
 from __future__ import annotations
@@ -26,7 +30,6 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.errors import check_finite
-from drake_ca.systems.controller import REFERENCE_SIZE
 
 
 @dataclass(frozen=True)
@@ -61,8 +64,20 @@ def validate_trajectory(trajectory: PiecewisePolynomial) -> None:
                          trajectory.EvalDerivative(t, order))
 
 
+DERIVATIVE_ORDERS = (2, 4)
+"""Allowed highest derivative of a reference: 2 (p, v, a: pd) or 4 (+ j, s: flatness)."""
+
+
+def reference_size(derivative_order: int) -> int:
+    """Length of a reference vector with derivatives 0 ... ``derivative_order`` (3 each)."""
+    if derivative_order not in DERIVATIVE_ORDERS:
+        raise ValueError(f"derivative_order={derivative_order!r} is not allowed; allowed values "
+                         f"are {', '.join(map(str, DERIVATIVE_ORDERS))}")
+    return 3 * (derivative_order + 1)
+
+
 class TrajectoryEvaluator:
-    """Cheap evaluation of a ``PiecewisePolynomial``'s p, v, a (Python floats, no Drake calls).
+    """Cheap evaluation of a ``PiecewisePolynomial``'s p, v, a[, j, s] (Python floats, no Drake).
 
     The coefficients are read once. Each value is summed exactly as Drake's
     ``Polynomial::EvaluateUnivariate`` does (ascending powers from 0.0, ``c_i x**i``;
@@ -71,10 +86,13 @@ class TrajectoryEvaluator:
     fraction of the cost. Each segment's sums are compiled once into a small Python function
     with the coefficients as literals (``repr`` round-trips a float exactly) and the same
     operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
-    about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us.
+    about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us. With
+    ``derivative_order=4`` the jerk ``(c_i i (i-1) (i-2)) x**(i-3)`` and snap are appended.
     """
 
-    def __init__(self, trajectory: PiecewisePolynomial) -> None:
+    def __init__(self, trajectory: PiecewisePolynomial, derivative_order: int = 2) -> None:
+        self.size = reference_size(derivative_order)
+        self.derivative_order = derivative_order
         self.rows = trajectory.rows()
         self.breaks = list(trajectory.get_segment_times())
         self.t0, self.t1 = trajectory.start_time(), trajectory.end_time()
@@ -86,18 +104,21 @@ class TrajectoryEvaluator:
                 c = matrix[ax, 0].GetCoefficients().tolist()
                 d1 = [(i, ci * i) for i, ci in enumerate(c) if i >= 1]
                 d2 = [(i, ci * i * (i - 1)) for i, ci in enumerate(c) if i >= 2]
-                axes.append((list(enumerate(c)), d1, d2))
+                d3 = [(i, ci * i * (i - 1) * (i - 2)) for i, ci in enumerate(c) if i >= 3]
+                d4 = [(i, ci * i * (i - 1) * (i - 2) * (i - 3)) for i, ci in enumerate(c)
+                      if i >= 4]
+                axes.append((list(enumerate(c)), d1, d2, d3, d4))
             self.segments.append(axes)
-        self.n_powers = max(len(c0) for axes in self.segments for c0, _, _ in axes)
+        self.n_powers = max(len(axis[0]) for axes in self.segments for axis in axes)
         self._last = len(self.segments) - 1
-        self._compiled = [(self.breaks[seg], _compile_segment(axes, self.rows))
+        self._compiled = [(self.breaks[seg], _compile_segment(axes, self.rows, derivative_order))
                           for seg, axes in enumerate(self.segments)]
 
     def _segment(self, t: float) -> int:
         return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
 
     def reference(self, time_s: float, altitude_m: float) -> list:
-        """The 9 floats [p, v, a] at ``time_s`` (see :func:`reference_from_trajectory`)."""
+        """The floats [p, v, a(, j, s)] at ``time_s`` (see :func:`reference_from_trajectory`)."""
         t = self.t0 if time_s < self.t0 else (self.t1 if time_s > self.t1 else time_s)
         seg = bisect_right(self.breaks, t) - 1
         seg = 0 if seg < 0 else (self._last if seg > self._last else seg)
@@ -109,10 +130,10 @@ class TrajectoryEvaluator:
         t = min(max(time_s, self.t0), self.t1)
         seg = self._segment(t)
         x = t - self.breaks[seg]
-        out = [0.0] * REFERENCE_SIZE
+        out = [0.0] * self.size
         inside = t == time_s
         pw = [x**i for i in range(self.n_powers)]
-        for ax, (c0, c1, c2) in enumerate(self.segments[seg]):
+        for ax, (c0, c1, c2, c3, c4) in enumerate(self.segments[seg]):
             p = 0.0
             for i, ci in c0:
                 p += ci * pw[i]
@@ -124,18 +145,26 @@ class TrajectoryEvaluator:
                 for i, ci in c2:
                     a += ci * pw[i - 2]
             out[ax], out[3 + ax], out[6 + ax] = p + v * (time_s - t), v, a
+            if self.derivative_order == 4 and inside:
+                j = 0.0
+                for i, ci in c3:
+                    j += ci * pw[i - 3]
+                s = 0.0
+                for i, ci in c4:
+                    s += ci * pw[i - 4]
+                out[9 + ax], out[12 + ax] = j, s
         if self.rows == 2:
             out[2] = altitude_m
         return out
 
 
-def _compile_segment(axes, rows: int):
-    """``f(x, dt, inside, altitude) -> [p, v, a]`` for one segment (see TrajectoryEvaluator).
+def _compile_segment(axes, rows: int, derivative_order: int = 2):
+    """``f(x, dt, inside, altitude) -> [p, v, a(, j, s)]`` for one segment (TrajectoryEvaluator).
 
     ``x`` is the time since the segment's break, ``dt`` the time past the clamped end (the
     straight extrapolation), ``inside`` whether the time is inside the span (else a = 0).
     """
-    powers = max(len(c0) for c0, _, _ in axes)
+    powers = max(len(axis[0]) for axis in axes)
 
     def term(ci: float, i: int) -> str:
         # x**0 == 1.0 and x**1 == x exactly, as in the loop's pw list.
@@ -143,23 +172,32 @@ def _compile_segment(axes, rows: int):
 
     lines = ["def segment(x, dt, inside, altitude):"]
     lines += [f"    x{i} = x**{i}" for i in range(2, powers)]
-    pos, vel, acc = [], [], []
-    for ax, (c0, c1, _) in enumerate(axes):
+    pos, vel, acc, jerk, snap = [], [], [], [], []
+    for ax, (c0, c1, *_) in enumerate(axes):
         lines.append(f"    p{ax} = 0.0" + "".join(f" + {term(ci, i)}" for i, ci in c0))
         lines.append(f"    v{ax} = 0.0" + "".join(f" + {term(ci, i - 1)}" for i, ci in c1))
         pos.append(f"p{ax} + v{ax} * dt")
         vel.append(f"v{ax}")
         acc.append(f"a{ax}")
+        jerk.append(f"j{ax}")
+        snap.append(f"s{ax}")
+    high = derivative_order == 4
     lines.append("    if inside:")
-    for ax, (_, _, c2) in enumerate(axes):
+    for ax, (_, _, c2, c3, c4) in enumerate(axes):
         lines.append(f"        a{ax} = 0.0" + "".join(f" + {term(ci, i - 2)}" for i, ci in c2))
+        if high:
+            lines.append(f"        j{ax} = 0.0" + "".join(f" + {term(ci, i - 3)}" for i, ci in c3))
+            lines.append(f"        s{ax} = 0.0" + "".join(f" + {term(ci, i - 4)}" for i, ci in c4))
     lines.append("    else:")
-    lines.append("        " + " = ".join(acc) + " = 0.0")
+    lines.append("        " + " = ".join(acc + (jerk + snap if high else [])) + " = 0.0")
     if rows == 2:
         pos.append("altitude")
         vel.append("0.0")
         acc.append("0.0")
-    lines.append(f"    return [{', '.join(pos + vel + acc)}]")
+        jerk.append("0.0")
+        snap.append("0.0")
+    out = pos + vel + acc + (jerk + snap if high else [])
+    lines.append(f"    return [{', '.join(out)}]")
     namespace: dict = {}
     exec("\n".join(lines), namespace)  # noqa: S102 (generated from floats only)
     return namespace["segment"]
@@ -173,7 +211,7 @@ def reference_from_trajectory(
 
 
 class PlanTrajectorySource(LeafSystem):
-    """Outputs ``"reference"`` (9: p, v, a) of the current plan.
+    """Outputs ``"reference"`` (9: p, v, a; 15 with ``derivative_order=4``: + j, s) of the plan.
 
     The current plan is the ``"plan"`` input when it is connected and its version differs
     from the stored plan's, else the plan in the abstract state. This is exactly what a
@@ -193,12 +231,16 @@ class PlanTrajectorySource(LeafSystem):
         initial_plan: The plan at the start (normally the nominal straight flight).
         altitude_m: z of the reference when the trajectory has 2 rows.
         plan_input: Declare the abstract ``"plan"`` input port.
+        derivative_order: 2 (p, v, a) or 4 (p, v, a, jerk, snap).
     """
 
     def __init__(
-        self, *, initial_plan: Plan, altitude_m: float, plan_input: bool = True
+        self, *, initial_plan: Plan, altitude_m: float, plan_input: bool = True,
+        derivative_order: int = 2,
     ) -> None:
         super().__init__()
+        self._derivative_order = derivative_order
+        size = reference_size(derivative_order)
         validate_trajectory(initial_plan.trajectory)
         check_finite("altitude_m", altitude_m)
         self._altitude_m = float(altitude_m)
@@ -217,7 +259,7 @@ class PlanTrajectorySource(LeafSystem):
                                           calc=self._calc_current),
             prerequisites_of_calc=plan_tickets)
         self._reference_port = self.DeclareVectorOutputPort(
-            "reference", REFERENCE_SIZE, self._calc_reference,
+            "reference", size, self._calc_reference,
             prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
         )
         self._memo = (None, None, None)
@@ -245,7 +287,7 @@ class PlanTrajectorySource(LeafSystem):
             validate_trajectory(plan.trajectory)
             if len(self._evaluators) > 16:
                 self._evaluators.clear()
-            hit = (plan, TrajectoryEvaluator(plan.trajectory))
+            hit = (plan, TrajectoryEvaluator(plan.trajectory, self._derivative_order))
             self._evaluators[id(plan)] = hit
         return hit[1]
 

@@ -1,9 +1,10 @@
-"""One UAV: trajectory source -> PD controller -> rotor saturation -> QuadrotorPlant.
+"""One UAV: trajectory source -> controller (pd or flatness) -> rotor saturation -> plant.
 
 :func:`AddUavToBuilder` adds the systems (named ``{name}_plan``, ``{name}_controller``,
 ``{name}_rotor_limits``, ``{name}_plant`` and, with a SceneGraph, ``{name}_geometry``) to a
 builder and returns :class:`UavHandles`. :func:`MakeUavDiagram` wraps them in a diagram of
-their own with exported ports ``"state"`` (12), ``"reference"`` (9), ``"propeller_force"``
+their own with exported ports ``"state"`` (12), ``"reference"`` (9 for ``pd``, 15 for
+``flatness``: + jerk, snap), ``"propeller_force"``
 (4, commanded thrusts before saturation) and, with ``plan_input``, the abstract ``"plan"``.
 """
 
@@ -18,13 +19,26 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, Output
 from pydrake.systems.primitives import Saturation
 
 from drake_ca.core.config import VehicleConfig
+from drake_ca.core.flatness import FlatnessGains
 from drake_ca.systems.controller import ControllerGains, PdController, desired_roll_pitch_yaw
+from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder, yaw_reference_for_heading
 from drake_ca.systems.trajectory import Plan, PlanTrajectorySource
 
 DEFAULT_ALTITUDE_M = 10.0
 """Flight altitude for 2-row (x, y) plans."""
+CONTROLLERS = ("pd", "flatness")
+"""Controller names: the paper's cascaded PD and the differential-flatness tracking law."""
+DEFAULT_CONTROLLER = "pd"
+
+
+def check_controller(controller: str) -> str:
+    """Return ``controller`` if it is a known name, else raise a one-line ValueError."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller={controller!r} is not allowed; allowed values are "
+                         f"{', '.join(repr(c) for c in CONTROLLERS)}")
+    return controller
 
 
 @dataclass(frozen=True)
@@ -34,7 +48,7 @@ class UavHandles:
     name: str
     plant: QuadrotorPlant
     saturation: Saturation
-    controller: PdController
+    controller: PdController | FlatnessController
     source: PlanTrajectorySource
     geometry: AirframeGeometry | None
     state_port: OutputPort
@@ -46,13 +60,16 @@ class UavHandles:
     def SetStateOnReference(self, root_context) -> np.ndarray:
         """Put the plant exactly on the reference at the context's time, in trim; return it.
 
+        (The same start for both controllers; zero rates are exact for the flatness
+        controller too whenever the reference's jerk is zero, as at a min-snap plan's start.)
+
         Position and velocity come from the reference; the attitude makes the thrust balance
         gravity plus the reference acceleration, with the nose at the yaw reference; the
         angular rates are zero.
         """
         source_context = self.source.GetMyContextFromRoot(root_context)
         ref = self.source.get_output_port(0).Eval(source_context)
-        state = trim_state(ref, yaw_reference_rad=self.yaw_reference_rad,
+        state = trim_state(ref[0:9], yaw_reference_rad=self.yaw_reference_rad,
                            gravity_m_s2=self.plant.g())
         self.plant.GetMyMutableContextFromRoot(root_context).SetContinuousState(state)
         return state
@@ -85,6 +102,8 @@ def AddUavToBuilder(
     yaw_reference_rad: float | None = None,
     style: AirframeStyle | None = None,
     plan_input: bool = True,
+    controller: str = DEFAULT_CONTROLLER,
+    flatness_gains: FlatnessGains | None = None,
 ) -> UavHandles:
     """Add one UAV to ``builder``.
 
@@ -92,7 +111,7 @@ def AddUavToBuilder(
         builder: Diagram builder.
         name: Prefix of the system names, unique per UAV.
         vehicle: Vehicle parameters.
-        gains: Controller gains.
+        gains: Gains of the ``pd`` controller.
         initial_plan: Plan at the start (normally the nominal straight flight).
         scene_graph: If given, the airframe geometry is registered and wired to it.
         altitude_m: z of the reference for 2-row plans.
@@ -100,22 +119,29 @@ def AddUavToBuilder(
             heading (``heading - 45 deg``).
         style: Airframe sizes and colours (default :class:`AirframeStyle`).
         plan_input: Give the trajectory source its abstract ``"plan"`` input.
+        controller: ``"pd"`` (cascaded PD, the paper's) or ``"flatness"``
+            (:class:`FlatnessController`; the source then also outputs jerk and snap).
+        flatness_gains: Gains of the ``flatness`` controller (default :class:`FlatnessGains`).
 
     Returns:
         The handles of the added systems and ports.
     """
+    check_controller(controller)
     if yaw_reference_rad is None:
         yaw_reference_rad = yaw_reference_for_heading(heading_of_plan(initial_plan))
     plant, saturation = AddSaturatedPlantToBuilder(builder, name=name, vehicle=vehicle)
     source = builder.AddNamedSystem(
         f"{name}_plan",
         PlanTrajectorySource(initial_plan=initial_plan, altitude_m=altitude_m,
-                             plan_input=plan_input),
+                             plan_input=plan_input,
+                             derivative_order=4 if controller == "flatness" else 2),
     )
-    controller = builder.AddNamedSystem(
-        f"{name}_controller",
-        PdController(vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad),
-    )
+    if controller == "flatness":
+        law = FlatnessController(vehicle=vehicle, gains=flatness_gains,
+                                 yaw_reference_rad=yaw_reference_rad)
+    else:
+        law = PdController(vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad)
+    controller = builder.AddNamedSystem(f"{name}_controller", law)
     builder.Connect(plant.get_output_port(0), controller.GetInputPort("state"))
     builder.Connect(source.GetOutputPort("reference"), controller.GetInputPort("reference"))
     builder.Connect(controller.GetOutputPort("propeller_force"), saturation.get_input_port(0))
