@@ -27,6 +27,7 @@ from drake_ca.flyability.samples import (
 from drake_ca.flyability.store import (
     DEFAULT_MODELS_DIR,
 )
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
 def _cmd_generate(args) -> int:
@@ -41,7 +42,7 @@ def _cmd_generate(args) -> int:
         t0 = time.perf_counter()
         results = generate(args.strategy, args.samples, seed=args.seed, workers=args.workers,
                            executor=executor, out=args.out, progress=not args.no_progress,
-                           sampling=args.sampling)
+                           sampling=args.sampling, controller=args.controller)
         wall = time.perf_counter() - t0
     finally:
         if client is not None:
@@ -111,6 +112,7 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--dask-scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", default=None, help="CSV file (one strategy) or directory (default training/data)")
+    g.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="controller that flies the samples")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--sampling", default="uniform", choices=["uniform", "boundary"],
                    help="uniform (the paper's) or boundary refinement (writes *_boundary.csv)")

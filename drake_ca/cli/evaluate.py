@@ -10,6 +10,7 @@ from drake_ca.evaluation.generalisation import (
     evaluate,
     format_evaluation,
 )
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
 def _cmd_evaluate(args) -> None:
@@ -19,7 +20,8 @@ def _cmd_evaluate(args) -> None:
     payload = evaluate(policy=args.policy, angles=angles, fidelity=args.fidelity, out_dir=args.out,
                        workers=args.workers, grid_points=args.grid_points, drake_angles=drake_angles,
                        orca=args.orca, orca_angles=orca_angles, history=args.history,
-                       progress=not args.no_progress and not args.json)
+                       progress=not args.no_progress and not args.json, controller=args.controller,
+                       flyability=args.flyability)
     emit(args, payload, format_evaluation(payload))
 
 
@@ -35,6 +37,8 @@ def add_evaluate_subcommands(sub) -> None:
     p.add_argument("--orca", action="store_true", help="also find ORCA's required detection range")
     p.add_argument("--orca-angles", default=None, help="ORCA angles (default 10,30,60,90,120,150,180)")
     p.add_argument("--history", default=None, help="training history CSV (default: beside the policy)")
+    p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller flown in Drake")
+    p.add_argument("--flyability", default="default", help="flyability models for that controller: 'default', 'none' or a folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_evaluate)

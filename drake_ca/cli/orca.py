@@ -9,6 +9,7 @@ from drake_ca.cli.util import emit, parse_angles
 from drake_ca.core.atomic import write_json_atomic
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges, simulate_orca
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
 def _cmd_orca(args) -> None:
@@ -17,15 +18,17 @@ def _cmd_orca(args) -> None:
     orca = OrcaConfig(time_horizon_s=args.time_horizon, radius_scale=args.radius_scale)
     t0 = time.perf_counter()
     if args.range is not None:
-        res = [asdict(simulate_orca(angle_deg=a, neighbor_distance_m=args.range, orca=orca)) for a in angles]
+        res = [asdict(simulate_orca(angle_deg=a, neighbor_distance_m=args.range, orca=orca,
+                                    controller=args.controller)) for a in angles]
         payload = {"encounters": res, "orca": asdict(orca), "wall_time_s": time.perf_counter() - t0}
         text = "\n".join(f"{r['angle_deg']:6.1f} deg, neighbour distance {r['neighbor_distance_m']:.2f} m: "
                          f"min separation {r['min_separation_m']:.3f} m{' COLLIDED' if r['collided'] else ''}"
                          for r in res)
     else:
-        rows = required_ranges(angles, orca=orca, tol_m=args.tol, workers=args.workers,
+        rows = required_ranges(angles, orca=orca, tol_m=args.tol, workers=args.workers, controller=args.controller,
                                progress=not args.json)
-        payload = {"rows": rows, "orca": asdict(orca), "wall_time_s": time.perf_counter() - t0}
+        payload = {"rows": rows, "orca": asdict(orca), "controller": args.controller,
+                   "wall_time_s": time.perf_counter() - t0}
         text = "\n".join(f"{r['angle_deg']:6.1f} deg: ORCA needs {r['required_range_m']} m "
                          f"({r['runs']} Drake runs)" for r in rows)
     if args.out:
@@ -41,6 +44,7 @@ def add_orca_subcommands(sub) -> None:
     p.add_argument("--time-horizon", type=float, default=OrcaConfig().time_horizon_s, help="ORCA tau (s)")
     p.add_argument("--radius-scale", type=float, default=OrcaConfig().radius_scale, help="combined radius / d_col")
     p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller")
     p.add_argument("--out", default=None, help="write the JSON here too")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_orca)

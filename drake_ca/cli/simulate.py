@@ -10,6 +10,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
 from drake_ca.sim.diagrams import write_diagrams
 from drake_ca.sim.simulation import simulate
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
 def _cmd_diagram(args) -> int:
@@ -36,7 +37,7 @@ def _policy_from_args(args):
 def _cmd_simulate(args) -> int:
 
     result = simulate(angle_deg=args.angle, range_m=args.range, policy=_policy_from_args(args),
-                      t_end_s=args.t_end, html=args.html, log_csv=args.log)
+                      t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller)
     if args.json:
         print(json.dumps(result.summary()))
     else:
@@ -63,6 +64,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--t-end", type=float, default=None, help="end time, s (default t5 + 3 s)")
     sim.add_argument("--html", type=Path, default=None, help="write a meshcat replay here")
     sim.add_argument("--log", type=Path, default=None, help="write logged states (CSV) here")
+    sim.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller")
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_cmd_simulate, handler=_cmd_simulate)
     dia = subparsers.add_parser("diagram", help="write Graphviz pictures of the diagrams")

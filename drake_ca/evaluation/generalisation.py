@@ -34,15 +34,16 @@ from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.network import NetworkBatch, load_network
-from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
 from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
 from drake_ca.evaluation.offline import grid_optimum
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
 from drake_ca.flyability.predict import load_flyability
 from drake_ca.learning.training import first_feasible_generation
 from drake_ca.sim.simulation import simulate
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
-DEFAULT_POLICY = REPO_ROOT / "training" / "models" / "agent_best.json"
+DEFAULT_POLICY = MODELS_DIR / "agent_best.json"
 DEFAULT_REPORT = REPO_ROOT / "training" / "report"
 FIDELITIES = ("geometric", "drake", "both")
 REPLAY_ANGLES_DEG = (10.0, 180.0)
@@ -100,7 +101,8 @@ def _drake_job(job: dict) -> dict:
     """One Drake encounter (worker process): the summary numbers only."""
 
     res = simulate(angle_deg=job["angle_deg"], range_m=job["range_m"], policy=job["policy"],
-                   encounter_config=job["config"], html=job.get("html"), log_csv=job.get("log_csv"))
+                   encounter_config=job["config"], html=job.get("html"), log_csv=job.get("log_csv"),
+                   controller=job.get("controller", DEFAULT_CONTROLLER))
     return {"angle_deg": job["angle_deg"], "range_m": job["range_m"],
             "min_separation_m": float(res.min_separation_m), "collided": bool(res.collided),
             "max_tracking_error_m": float(max(res.max_tracking_error_m.values())),
@@ -161,7 +163,7 @@ def _clean(v):
 def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAULT_REPORT,
              workers: int = 2, grid_points: int = 501, drake_angles=None, orca: bool = False,
              orca_angles=None, history=None, progress: bool = True, replays: bool = True,
-             log=None) -> dict:
+             log=None, controller: str = DEFAULT_CONTROLLER, flyability: str = "default") -> dict:
     """Evaluate a network (see the module docstring); return the ``evaluation.json`` document.
 
     Args:
@@ -170,6 +172,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
         fidelity: ``geometric``, ``drake`` or ``both`` (Drake adds the simulated columns; the
             geometric columns are always computed since Drake runs at the geometric r*).
         drake_angles: subset of ``angles`` simulated in Drake (default: all).
+        controller: the tracking controller flown in Drake (``pd`` or ``flatness``); the
+            flyability models ``flyability`` must be the ones fitted for it.
         orca: also find ORCA's required detection range (:mod:`drake_ca.evaluation.orca`) on ``orca_angles``.
     """
     if fidelity not in FIDELITIES:
@@ -185,7 +189,7 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 
-    fly = load_flyability("default")
+    fly = load_flyability(flyability)
     walls = {}
     t0 = time.perf_counter()
     model = detection_ranges(batch, angles, config=config, search=SearchConfig(), flyability=fly)
@@ -223,7 +227,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
         for i in idx:
             for factor in (1.0, TIGHTNESS_FACTOR):
                 jobs.append({"angle_deg": rows[i]["angle_deg"], "range_m": factor * rows[i]["model_r_star_m"],
-                             "policy": str(policy_path), "config": config})
+                             "policy": str(policy_path), "config": config,
+                             "controller": controller})
         t0 = time.perf_counter()
         results = run_jobs(jobs, workers=workers, progress=progress)
         walls["drake_sweep_s"] = time.perf_counter() - t0
@@ -242,7 +247,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
                 if hit:
                     tag = f"{a:g}deg"
                     rep_jobs.append({"angle_deg": a, "range_m": hit[0]["model_r_star_m"], "policy": str(policy_path),
-                                     "config": config, "html": str(out / f"replay_{tag}.html"),
+                                     "config": config, "controller": controller,
+                                     "html": str(out / f"replay_{tag}.html"),
                                      "log_csv": str(out / f"trajectory_{tag}.csv")})
             run_jobs(rep_jobs, workers=min(workers, len(rep_jobs) or 1), progress=False)
 
@@ -255,7 +261,7 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
 
         t0 = time.perf_counter()
         orca_rows = required_ranges(DEFAULT_ORCA_ANGLES if orca_angles is None else orca_angles,
-                                    workers=workers, progress=progress)
+                                    workers=workers, progress=progress, controller=controller)
         walls["orca_s"] = time.perf_counter() - t0
         log(f"orca: {len(orca_rows)} angles in {walls['orca_s']:.1f} s")
         model_at = {r["angle_deg"]: r for r in rows}
@@ -286,7 +292,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     payload = {"summary": summary, "targets": targets, "rows": [{k: _clean(r[k]) for k in ROW_KEYS} for r in rows],
                "orca": orca_rows, "config": {"collision_distance_m": d_col, "grid_points": grid_points,
                                              "separation_margin_m": getattr(config, "separation_margin_m", 0.0),
-                                             "tightness_factor": TIGHTNESS_FACTOR, "workers": workers}}
+                                             "tightness_factor": TIGHTNESS_FACTOR, "workers": workers,
+                                             "controller": controller, "flyability": str(flyability)}}
     files += [str(out / "evaluation.csv"), str(out / "evaluation.json")]
     payload["files"] = files
     write_text_atomic(out / "evaluation.csv", rows_csv(rows))

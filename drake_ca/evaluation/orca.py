@@ -46,6 +46,7 @@ from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.sim.simulation import _hermite_min_separation
 from drake_ca.systems.encounter_diagram import logged_states
 from drake_ca.systems.orca_reference import MakeOrcaEncounterDiagram
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 
@@ -63,7 +64,8 @@ class OrcaEncounterResult:
 
 def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaConfig | None = None,
                   config: EncounterConfig | None = None, lead_time_s: float = 1.0,
-                  settle_s: float = 4.0, with_states: bool = False):
+                  settle_s: float = 4.0, with_states: bool = False,
+                  controller: str = DEFAULT_CONTROLLER):
     """Fly the standard encounter in Drake with both UAVs under ORCA.
 
     The UAVs start ``lead_time_s`` before their separation equals ``max(neighbor distance,
@@ -82,7 +84,7 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     start_range = max(float(neighbor_distance_m), 2.0 * closing, 3.0 * config.collision_distance_m)
     diagram, h = MakeOrcaEncounterDiagram(angle_deg=angle, range_m=start_range,
                                           neighbor_distance_m=float(neighbor_distance_m), orca=orca,
-                                          config=config, lead_time_s=lead_time_s)
+                                          config=config, lead_time_s=lead_time_s, controller=controller)
     enc = standard_encounter(angle, start_range, speed_m_s=config.speed_m_s)
     t_cross = lead_time_s + float(np.linalg.norm(enc.p_a[..., :]) / config.speed_m_s)
     simulator = Simulator(diagram)
@@ -121,7 +123,7 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
 
 def _orca_job(job: dict) -> dict:
     return asdict(simulate_orca(angle_deg=job["angle_deg"], neighbor_distance_m=job["range_m"],
-                                orca=job.get("orca")))
+                                orca=job.get("orca"), controller=job.get("controller", DEFAULT_CONTROLLER)))
 
 
 def _run(jobs, executor):
@@ -132,7 +134,7 @@ def _run(jobs, executor):
 
 def required_ranges(angles_deg=DEFAULT_ORCA_ANGLES, *, orca: OrcaConfig | None = None, tol_m: float = 0.05,
                     high_m: float = 40.0, max_high_m: float = 200.0, workers: int = 2,
-                    progress: bool = True) -> list[dict]:
+                    progress: bool = True, controller: str = DEFAULT_CONTROLLER) -> list[dict]:
     """Smallest collision-free neighbour distance per angle, by bisection in Drake.
 
     All angles advance together (one batch of Drake runs per bisection step, spread over
@@ -161,7 +163,7 @@ def required_ranges(angles_deg=DEFAULT_ORCA_ANGLES, *, orca: OrcaConfig | None =
         # make sure the upper end is collision-free (double it up to max_high_m)
         pending = list(angles)
         while pending:
-            out = _run([{"angle_deg": a, "range_m": hi[a], "orca": orca} for a in pending], executor)
+            out = _run([{"angle_deg": a, "range_m": hi[a], "orca": orca, "controller": controller} for a in pending], executor)
             nxt = []
             for a, r in zip(pending, out, strict=True):
                 runs[a] += 1
@@ -181,7 +183,7 @@ def required_ranges(angles_deg=DEFAULT_ORCA_ANGLES, *, orca: OrcaConfig | None =
             if not active:
                 break
             mids = {a: 0.5 * (lo[a] + hi[a]) for a in active}
-            out = _run([{"angle_deg": a, "range_m": mids[a], "orca": orca} for a in active], executor)
+            out = _run([{"angle_deg": a, "range_m": mids[a], "orca": orca, "controller": controller} for a in active], executor)
             for a, r in zip(active, out, strict=True):
                 runs[a] += 1
                 if r["collided"]:
@@ -196,7 +198,8 @@ def required_ranges(angles_deg=DEFAULT_ORCA_ANGLES, *, orca: OrcaConfig | None =
         rows.append({"angle_deg": a, "required_range_m": hi[a] if ok else None,
                      "min_separation_m": at_hi[a]["min_separation_m"] if ok else None,
                      "max_tracking_error_m": at_hi[a]["max_tracking_error_m"] if ok else None,
-                     "bracket_m": [lo[a], hi[a] if ok else None], "runs": runs[a]})
+                     "bracket_m": [lo[a], hi[a] if ok else None], "runs": runs[a],
+                     "controller": controller})
     return rows
 
 

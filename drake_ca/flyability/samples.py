@@ -40,6 +40,7 @@ from drake_ca.core.policy import DC, SC
 from drake_ca.flyability.features import peak_planned_derivatives
 from drake_ca.sim.tracking import simulate_tracking, unflyable
 from drake_ca.systems.min_snap import to_piecewise_polynomial
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 SPEED_RANGE_M_S = (5.0, 25.0)
 """Range of the sampled initial speed V1."""
@@ -54,7 +55,7 @@ DEFAULT_DATA_DIR = TRAINING_DIR / "data"
 COLUMNS = (
     "index", "strategy", "v1_m_s", "magnitude", "tau_s", "role", "label",
     "max_tracking_error_m", "peak_planned_accel_m_s2", "peak_rotor_fraction",
-    "saturated_time_fraction", "seed",
+    "saturated_time_fraction", "seed", "controller",
 )
 """CSV columns, in order."""
 _STRATEGY_NAMES = ("dc", "sc")
@@ -103,6 +104,11 @@ BOUNDARY_ACCEL_BAND_M_S2 = (8.0, 45.0)
 percentile of unflyable to beyond the 98th of flyable ones): boundary sampling draws here."""
 
 
+FLATNESS_BOUNDARY_BAND_M_S2 = (20.0, 80.0)
+"""The same band for the flatness controller, whose flyable region reaches about twice the
+planned acceleration of ``pd``'s (docs/classifier.md)."""
+
+
 def draw_boundary_parameters(strategy: str, samples: int, rng: np.random.Generator,
                              config: EncounterConfig | None = None,
                              band: tuple[float, float] = BOUNDARY_ACCEL_BAND_M_S2) -> list[dict]:
@@ -146,8 +152,11 @@ def simulate_sample(params: dict, *, seed: int | None = None) -> dict:
         speed_m_s=params["v1_m_s"], strategy=code, magnitude=params["magnitude"],
         tau_s=params["tau_s"], role=params["role"], reaction_time_s=config.reaction_time_s,
     )
-    result = simulate_tracking(to_piecewise_polynomial(breaks, coeffs), vehicle=config.vehicle)
+    controller = params.get("controller", DEFAULT_CONTROLLER)
+    result = simulate_tracking(to_piecewise_polynomial(breaks, coeffs), vehicle=config.vehicle,
+                               controller=controller)
     row = dict(params)
+    row["controller"] = controller
     row.update(
         label=int(unflyable(result)),
         max_tracking_error_m=float(result.max_error_m),
@@ -195,8 +204,12 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
         rows = list(csv.DictReader(fh))
     out: dict[str, np.ndarray] = {}
     for col in COLUMNS:
+        if col == "controller" and rows and col not in rows[0]:
+            # Files from before the controller column were all flown by the pd controller.
+            out[col] = np.array(["pd"] * len(rows), dtype=str)
+            continue
         vals = [r[col] for r in rows]
-        if col == "strategy":
+        if col in ("strategy", "controller"):
             out[col] = np.array(vals, dtype=str)
         elif col in ("index", "role", "label", "seed"):
             out[col] = np.array([int(v) for v in vals], dtype=int)
@@ -227,6 +240,8 @@ def generate(
     out: str | os.PathLike | None = None,
     progress: bool = True,
     sampling: str = "uniform",
+    controller: str = DEFAULT_CONTROLLER,
+    band: tuple[float, float] | None = None,
 ) -> dict[str, list[dict]]:
     """Simulate ``samples`` maneuvers per strategy and (optionally) write the CSVs.
 
@@ -242,7 +257,11 @@ def generate(
             to write nothing.
         progress: Show a tqdm progress bar.
         sampling: ``"uniform"`` (the paper's design) or ``"boundary"`` (only maneuvers whose
-            peak planned acceleration is in ``BOUNDARY_ACCEL_BAND_M_S2``).
+            peak planned acceleration is in ``band``).
+        controller: Which tracking controller flies the samples (``"pd"`` or ``"flatness"``).
+        band: Boundary sampling's planned-acceleration band (m/s^2); default
+            :data:`BOUNDARY_ACCEL_BAND_M_S2` for ``pd``, :data:`FLATNESS_BOUNDARY_BAND_M_S2`
+            for ``flatness``.
 
     Returns:
         ``{strategy: rows}`` with rows in sample-index order.
@@ -259,9 +278,16 @@ def generate(
         raise ValueError(f"out={str(out)!r} names one CSV file; use a directory for strategy 'both'")
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling={sampling!r} is not allowed; use one of {', '.join(SAMPLINGS)}")
-    draw = draw_parameters if sampling == "uniform" else draw_boundary_parameters
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller={controller!r} is not allowed; use one of {', '.join(CONTROLLERS)}")
+    if band is None:
+        band = FLATNESS_BOUNDARY_BAND_M_S2 if controller == "flatness" else BOUNDARY_ACCEL_BAND_M_S2
     rng = np.random.default_rng(seed)
-    params = {name: draw(name, samples, rng) for name in names}
+    if sampling == "uniform":
+        params = {name: draw_parameters(name, samples, rng) for name in names}
+    else:
+        params = {name: draw_boundary_parameters(name, samples, rng, band=band) for name in names}
+    params = {name: [{**p, "controller": controller} for p in ps] for name, ps in params.items()}
     own = executor is None
     if own:
         executor = cf.ProcessPoolExecutor(max_workers=int(workers or DEFAULT_WORKERS))

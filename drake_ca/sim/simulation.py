@@ -52,6 +52,7 @@ from drake_ca.systems.encounter_diagram import (
     MakeEncounterDiagram,
     logged_states,
 )
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
 SETTLE_S = 3.0
 """Default simulated time past t5 (or past the crossing when nobody maneuvers)."""
@@ -75,6 +76,7 @@ class EncounterResult:
     angle_deg: float
     detection_range_m: float
     collision_distance_m: float
+    controller: str
     times_s: np.ndarray = field(repr=False)
     states: dict = field(repr=False)
     """Logged plant states per UAV, ``(N, 12)`` at ``times_s``."""
@@ -98,6 +100,7 @@ class EncounterResult:
             "decisions": self.decisions,
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
+            "controller": self.controller,
         }
 
 
@@ -218,6 +221,7 @@ def simulate(
     swap: bool = False,
     html: str | os.PathLike | None = None,
     log_csv: str | os.PathLike | None = None,
+    controller: str = DEFAULT_CONTROLLER,
 ) -> EncounterResult:
     """Simulate one encounter (:func:`MakeEncounterDiagram`) and measure it.
 
@@ -228,6 +232,7 @@ def simulate(
         t_end_s: End time; default geometric t5 + 3 s (:func:`default_end_time`).
         html: Write a self-contained meshcat replay here (:mod:`drake_ca.sim.replay`).
         log_csv: Write the logged states here (:func:`write_log_csv`).
+        controller: ``"pd"`` or ``"flatness"``: the tracking controller of both UAVs.
 
     Raises:
         ValueError: Non-finite or out-of-range angle or range, bad policy or policy file.
@@ -243,7 +248,8 @@ def simulate(
     check_range("t_end_s", t_end_s, 0.0, math.inf, low_open=True)
     kwargs = dict(angle_deg=angle_deg, range_m=range_m, policy=policy, vehicle=vehicle,
                   encounter_config=config, gains=gains, log_period_s=log_period_s,
-                  detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap)
+                  detection_range_m=r_det, observation=observation, lead_time_s=lead_time_s, swap=swap,
+                  controller=controller)
     result, _ = _run_encounter(kwargs, t_end_s=t_end_s, accuracy=accuracy, meshcat=None)
     if log_csv is not None:
         write_log_csv(log_csv, result.times_s, result.states)
@@ -297,5 +303,6 @@ def _run_encounter(kwargs: dict, *, t_end_s: float, accuracy: float, meshcat):
         max_tracking_error_m=max_tracking_errors(h, context), decisions=decisions,
         sim_time_s=context.get_time(), wall_time_s=wall, angle_deg=kwargs["angle_deg"],
         detection_range_m=kwargs["detection_range_m"], collision_distance_m=config.collision_distance_m,
+        controller=kwargs["controller"],
         times_s=times, states=states, plans=plans)
     return result, h

@@ -32,7 +32,7 @@ from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.decision import DecisionSystem, ObservationModel
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.trajectory import Plan
-from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram, UavHandles
+from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram, UavHandles
 
 DEFAULT_LOG_PERIOD_S = 0.05
 """Periodic logging period (20 Hz); ``simulate`` logs per step and caps the step at it."""
@@ -86,7 +86,7 @@ def MakeEncounterDiagram(
     detection_range_m: float | None = None, observation: ObservationModel | None = None,
     lead_time_s: float = DEFAULT_LEAD_TIME_S, altitude_m: float = DEFAULT_ALTITUDE_M,
     decision_period_s: float = 0.01, decision_trigger: str = "auto", swap: bool = False,
-    log_trigger: str = "periodic",
+    log_trigger: str = "periodic", controller: str = DEFAULT_CONTROLLER,
 ) -> tuple[Diagram, EncounterHandles]:
     """Build the two-UAV encounter (see the module docstring).
 
@@ -99,6 +99,7 @@ def MakeEncounterDiagram(
         observation: Noise and latency of each UAV's view of its peer (default perfect).
         log_trigger: ``"periodic"`` (state at ``1 / log_period_s``) or ``"per_step"`` (state
             and reference after every integrator step), see the module docstring.
+        controller: ``"pd"`` (the paper's cascaded PD) or ``"flatness"`` (docs/systems.md).
     """
     check_angle(angle_deg)
     check_range("range_m", range_m, 0.0, math.inf, low_open=True)
@@ -121,7 +122,8 @@ def MakeEncounterDiagram(
              for k, (p, v) in starts.items()}
     for key in ("a", "b"):
         diagram, handles = MakeUavDiagram(name=f"uav_{key}", vehicle=vehicle, gains=gains,
-                                          initial_plan=plans[key], altitude_m=altitude_m)
+                                          initial_plan=plans[key], altitude_m=altitude_m,
+                                          controller=controller)
         uav_diagram[key] = builder.AddSystem(diagram)
         uav[key] = handles
         decision[key] = builder.AddNamedSystem(f"uav_{key}_decision", DecisionSystem(

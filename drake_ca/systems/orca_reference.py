@@ -27,7 +27,7 @@ from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.encounter_diagram import nominal_plan
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
-from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, MakeUavDiagram
+from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram
 
 
 class OrcaReference(LeafSystem):
@@ -119,7 +119,8 @@ class OrcaEncounterHandles:
 
 def MakeOrcaEncounterDiagram(*, angle_deg: float, range_m: float, neighbor_distance_m: float, orca,
                              config: EncounterConfig | None = None, lead_time_s: float = 1.0,
-                             log_period_s: float = 0.05, altitude_m: float = DEFAULT_ALTITUDE_M):
+                             log_period_s: float = 0.05, altitude_m: float = DEFAULT_ALTITUDE_M,
+                             controller: str = DEFAULT_CONTROLLER):
     """Two UAVs on the standard encounter (separation ``range_m`` at ``lead_time_s``), each
     driven by its own :class:`OrcaReference`."""
     config = config or EncounterConfig()
@@ -131,7 +132,8 @@ def MakeOrcaEncounterDiagram(*, angle_deg: float, range_m: float, neighbor_dista
     for key, (p0, v0) in {"a": (enc.p_a, enc.v_a), "b": (enc.p_b, enc.v_b)}.items():
         plan = nominal_plan(np.asarray(p0, float), np.asarray(v0, float))
         diagram, handles = MakeUavDiagram(name=f"uav_{key}", vehicle=vehicle, gains=ControllerGains(),
-                                          initial_plan=plan, altitude_m=altitude_m)
+                                          initial_plan=plan, altitude_m=altitude_m,
+                                          controller=controller)
         uav_d[key], uav[key] = builder.AddSystem(diagram), handles
         systems[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
             nominal=plan, neighbor_distance_m=neighbor_distance_m, orca=orca, radius_m=radius))
