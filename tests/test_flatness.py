@@ -259,3 +259,16 @@ def test_bad_controller_name_is_a_one_line_value_error():
     assert "\n" not in str(info.value)
     with pytest.raises(ValueError, match="controller="):
         simulate_tracking(plan.trajectory, controller="PD")
+
+
+def test_mixer_survives_saturated_roll_pitch_without_yaw():
+    """Roll/pitch moments beyond the rotors are scaled to span exactly u_max; rounding can then
+    leave one rotor at -1e-16 with no yaw moment. The mixer must hand the Saturation a finite
+    command, not divide by the zero yaw share (found by a flatness flyability sample)."""
+    from drake_ca.core.config import VehicleConfig
+    from drake_ca.systems.controller import ControlLawConstants, ControllerGains, _mix_floats
+
+    c = ControlLawConstants.create(vehicle=VehicleConfig(), gains=ControllerGains(), yaw_reference_rad=0.0)
+    u = _mix_floats(16.179780624713008, 8.405293456391218, 27.420272609349862, 0.0, c)
+    assert all(math.isfinite(x) for x in u)
+    assert min(u) > -1e-12 and max(u) < c.max_rotor_n + 1e-12

@@ -316,6 +316,8 @@ def _mix_floats(thrust_n: float, mx: float, my: float, mz: float, c) -> tuple:
     yaw = (y0 * mz, y1 * mz, y2 * mz, y3 * mz)
     scale = 1.0
     for ui, yi in zip(u, yaw, strict=True):
+        if yi == 0.0:
+            continue  # no yaw share on this rotor (a rounding-level u < 0 is the Saturation's)
         if ui + scale * yi > umax:
             scale = (umax - ui) / yi
         elif ui + scale * yi < 0.0:
