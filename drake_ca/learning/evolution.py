@@ -7,14 +7,27 @@ exactly the result of an uninterrupted run (the fitness must be deterministic).
 Files in ``out_dir``:
 
 * ``checkpoints/gen_NNNN.json``: full state after generation NNNN was evaluated and the
-  controllers updated (written to a temporary name, then renamed);
+  controllers updated, with the run's provenance (below);
 * ``history.csv``: one row per generation (wall time is the only non-deterministic column);
 * ``best.json``: the best network so far (network JSON, see :mod:`drake_ca.core.network`).
+
+``history.csv`` and ``best.json`` are a pure function of the newest checkpoint
+(:func:`write_run_files`): they are rewritten after every checkpoint and again when the run
+ends, also when ``resume`` finds nothing left to run, so a kill at any write leaves a folder
+that ``resume`` completes to exactly the files of an uninterrupted run. Every file goes
+through :mod:`drake_ca.core.atomic`; stale temporary files are removed on start.
+
+Provenance: a checkpoint records a hash of the config, the config itself, and the caller's
+``provenance`` (for training: the flyability model's hash, the angles, the objective and the
+fitness code version; see :func:`drake_ca.learning.training.fitness_provenance`). ``resume``
+refuses a checkpoint whose provenance differs, and refuses a folder whose checkpoints are
+all unreadable (it never silently starts afresh over a run's files).
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import logging
@@ -28,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from drake_ca.core.atomic import write_json_atomic, write_text_atomic
+from drake_ca.core.atomic import remove_stale_temps, write_json_atomic, write_text_atomic
 from drake_ca.core.network import (
     Genome,
     genome_from_dict,
@@ -59,7 +72,10 @@ from drake_ca.learning.agent import (
 log = logging.getLogger(__name__)
 
 CHECKPOINT_SCHEMA = "drake-ca/agent-checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
+"""2: adds ``provenance`` (version-1 checkpoints are refused)."""
+_clock = time.perf_counter
+"""The wall-time clock of the history (tests replace it to make wall times reproducible)."""
 HISTORY_COLUMNS = (
     "generation",
     "best",
@@ -200,14 +216,29 @@ def _record(state: EvolutionState, config: AgentConfig, wall: float) -> dict:
     return row
 
 
-def checkpoint_document(state: EvolutionState, config: AgentConfig, seed: int) -> dict:
-    """JSON-ready full state (RNG included)."""
+def config_sha256(config: AgentConfig) -> str:
+    """SHA-256 of the config's canonical JSON."""
+    text = json.dumps(config.to_dict(), sort_keys=True, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def run_provenance(config: AgentConfig, provenance: dict | None = None) -> dict:
+    """What a checkpoint's fitness values mean: config hash and the caller's provenance."""
+    doc = {"config_sha256": config_sha256(config), **(provenance or {})}
+    return json.loads(json.dumps(doc, sort_keys=True, allow_nan=False))
+
+
+def checkpoint_document(
+    state: EvolutionState, config: AgentConfig, seed: int, provenance: dict | None = None
+) -> dict:
+    """JSON-ready full state (RNG included) and provenance."""
     return {
         "schema": CHECKPOINT_SCHEMA,
         "schema_version": CHECKPOINT_VERSION,
         "generation": state.generation,
         "seed": seed,
         "config": config.to_dict(),
+        "provenance": run_provenance(config, provenance),
         "rng_state": state.rng.bit_generator.state,
         "innovation": state.tracker.state(),
         "rates": {n: getattr(state.rates, n) for n in RATE_NAMES},
@@ -218,39 +249,111 @@ def checkpoint_document(state: EvolutionState, config: AgentConfig, seed: int) -
     }
 
 
-def state_from_checkpoint(doc: dict, config: AgentConfig, seed: int) -> EvolutionState:
-    """Rebuild the state; raise ValueError when the checkpoint belongs to another run."""
+CHECKPOINT_FIELDS = {
+    "generation": int,
+    "seed": int,
+    "config": dict,
+    "provenance": dict,
+    "rng_state": dict,
+    "innovation": dict,
+    "rates": dict,
+    "tournament_ratio": (int, float),
+    "population": list,
+    "fitness": list,
+    "history": list,
+}
+"""Required fields of a checkpoint and their JSON types."""
+
+
+def _short(value) -> str:
+    text = json.dumps(value, sort_keys=True) if not isinstance(value, str) else repr(value)
+    return text if len(text) <= 72 else text[:69] + "..."
+
+
+def check_provenance(doc: dict, config: AgentConfig, provenance: dict | None = None) -> None:
+    """ValueError (one line, naming the field) unless the checkpoint's provenance is ours."""
+    ours = run_provenance(config, provenance)
+    theirs = doc.get("provenance")
+    if not isinstance(theirs, dict):
+        raise ValueError("checkpoint field 'provenance' is missing or not an object")
+    for key in sorted(set(ours) | set(theirs)):
+        if ours.get(key) != theirs.get(key):
+            raise ValueError(
+                f"resume refused: the checkpoint's {key} is {_short(theirs.get(key))}, this "
+                f"run's is {_short(ours.get(key))}; resume with the same settings or use a new --out"
+            )
+
+
+def state_from_checkpoint(
+    doc: dict, config: AgentConfig, seed: int, provenance: dict | None = None
+) -> EvolutionState:
+    """Rebuild the state; raise ValueError (one line) when the checkpoint belongs to another
+    run, was written for another fitness, or is malformed."""
+    if not isinstance(doc, dict):
+        raise ValueError("a checkpoint must hold a JSON object")
     if doc.get("schema") != CHECKPOINT_SCHEMA or doc.get("schema_version") != CHECKPOINT_VERSION:
-        raise ValueError(f"not a version-{CHECKPOINT_VERSION} {CHECKPOINT_SCHEMA} document")
+        raise ValueError(
+            f"schema={doc.get('schema')!r} schema_version={doc.get('schema_version')!r}: not a "
+            f"version-{CHECKPOINT_VERSION} {CHECKPOINT_SCHEMA} document"
+        )
+    for key, kind in CHECKPOINT_FIELDS.items():
+        if key not in doc:
+            raise ValueError(f"checkpoint field {key!r} is missing")
+        if not isinstance(doc[key], kind) or isinstance(doc[key], bool):
+            raise ValueError(f"checkpoint field {key!r} has the wrong type ({type(doc[key]).__name__})")
     if doc["seed"] != seed:
         raise ValueError(f"checkpoint seed={doc['seed']} differs from seed={seed}")
     theirs = doc["config"]
     diff = sorted(k for k, v in config.to_dict().items() if theirs.get(k) != v)
     if diff:
         raise ValueError(f"checkpoint was written with different settings: {diff}")
-    rng = np.random.default_rng()
-    rng.bit_generator.state = doc["rng_state"]
-    inn = doc["innovation"]
-    return EvolutionState(
-        generation=int(doc["generation"]),
-        population=[genome_from_dict(g) for g in doc["population"]],
-        fitness=np.asarray(doc["fitness"], dtype=float),
-        rates=MutationRates(**doc["rates"]),
-        tournament_ratio=float(doc["tournament_ratio"]),
-        tracker=InnovationTracker(inn["next_innovation"], inn["next_node_id"]),
-        rng=rng,
-        history=list(doc["history"]),
-    )
+    check_provenance(doc, config, provenance)
+    try:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = doc["rng_state"]
+        inn = doc["innovation"]
+        state = EvolutionState(
+            generation=int(doc["generation"]),
+            population=[genome_from_dict(g) for g in doc["population"]],
+            fitness=np.asarray(doc["fitness"], dtype=float),
+            rates=MutationRates(**doc["rates"]),
+            tournament_ratio=float(doc["tournament_ratio"]),
+            tracker=InnovationTracker(inn["next_innovation"], inn["next_node_id"]),
+            rng=rng,
+            history=list(doc["history"]),
+        )
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        raise ValueError(f"checkpoint is malformed: {type(exc).__name__}: {exc}") from None
+    if len(state.population) != config.population or state.fitness.shape != (config.population,):
+        raise ValueError(
+            f"checkpoint holds {len(state.population)} genomes and {state.fitness.size} fitness "
+            f"values; population={config.population} is required"
+        )
+    if len(state.history) != state.generation + 1:
+        raise ValueError(
+            f"checkpoint history has {len(state.history)} rows for generation {state.generation}"
+        )
+    return state
 
 
 def last_checkpoint(out_dir: str | os.PathLike) -> dict | None:
-    """The newest readable ``checkpoints/gen_*.json`` (temporary files are ignored)."""
-    for path in sorted((Path(out_dir) / "checkpoints").glob("gen_*.json"), reverse=True):
+    """The newest readable ``checkpoints/gen_*.json`` (temporary files are ignored).
+
+    None when the folder has no checkpoint at all; ValueError when it has some but none can
+    be read (resume must not start afresh over that run's files).
+    """
+    paths = sorted((Path(out_dir) / "checkpoints").glob("gen_*.json"), reverse=True)
+    for path in paths:
         try:
             with open(path, encoding="utf-8") as fh:
                 return json.load(fh)
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, RecursionError, ValueError) as exc:
             log.warning("skipping unreadable checkpoint %s (%s)", path, exc)
+    if paths:
+        raise ValueError(
+            f"resume refused: none of the {len(paths)} checkpoints in "
+            f"{Path(out_dir) / 'checkpoints'} is readable; remove them or use a new --out"
+        )
     return None
 
 
@@ -263,11 +366,18 @@ def write_history_csv(path: str | os.PathLike, history: list[dict]) -> None:
     write_text_atomic(path, buf.getvalue())
 
 
-def _save(state: EvolutionState, config: AgentConfig, seed: int, out: Path) -> None:
+def _save(
+    state: EvolutionState, config: AgentConfig, seed: int, out: Path, provenance: dict | None
+) -> None:
     write_json_atomic(
         out / "checkpoints" / f"gen_{state.generation:04d}.json",
-        checkpoint_document(state, config, seed),
+        checkpoint_document(state, config, seed, provenance),
     )
+    write_run_files(state, seed, out)
+
+
+def write_run_files(state: EvolutionState, seed: int, out: Path) -> None:
+    """``history.csv`` and ``best.json`` from a state (a pure function of its checkpoint)."""
     write_history_csv(out / "history.csv", state.history)
     i = int(np.lexsort((np.arange(len(state.fitness)), state.fitness))[0])
     save_network(
@@ -303,6 +413,7 @@ def run_agent(
     resume: bool = False,
     progress: bool = True,
     on_generation: Callable[[dict], None] | None = None,
+    provenance: dict | None = None,
 ) -> RunResult:
     """Run AGENT and return the best network (lowest fitness).
 
@@ -314,18 +425,23 @@ def run_agent(
         executor: Optional ``concurrent.futures.Executor`` for the fitness chunks.
         out_dir: Folder for checkpoints, history.csv and best.json (none written if None).
         resume: Continue from the last complete checkpoint in ``out_dir`` (a fresh run if
-            there is none).
+            there is none; ValueError if there are checkpoints but none is readable, or if
+            the checkpoint's seed, config or provenance differ).
         progress: Show a tqdm bar.
         on_generation: Called with each history row after its checkpoint is written.
+        provenance: JSON-ready description of what the fitness means (recorded in each
+            checkpoint and compared on resume).
     """
     seed = config.seed if seed is None else seed
     out = Path(out_dir) if out_dir is not None else None
     doc = last_checkpoint(out) if (resume and out is not None) else None
     if doc is not None:
-        state = state_from_checkpoint(doc, config, seed)
+        state = state_from_checkpoint(doc, config, seed, provenance)
         log.info("resuming after generation %d", state.generation)
-    else:
-        t0 = time.perf_counter()
+    if out is not None:
+        remove_stale_temps(out)
+    if doc is None:
+        t0 = _clock()
         rng = np.random.default_rng(seed)
         pop = [initial_genome(rng) for _ in range(config.population)]
         state = EvolutionState(
@@ -338,7 +454,7 @@ def run_agent(
             rng=rng,
             history=[],
         )
-        _finish_generation(state, config, seed, out, time.perf_counter() - t0, on_generation)
+        _finish_generation(state, config, seed, out, _clock() - t0, on_generation, provenance)
     bar = tqdm(
         total=config.generations,
         initial=state.generation + 1,
@@ -348,7 +464,7 @@ def run_agent(
     )
     try:
         while state.generation < config.generations - 1:
-            t0 = time.perf_counter()
+            t0 = _clock()
             elites, children = breed(state, config)
             child_fit = evaluate(children, fitness, config, executor)
             state.population = elites + children
@@ -361,11 +477,15 @@ def run_agent(
                 ]
             )
             state.generation += 1
-            _finish_generation(state, config, seed, out, time.perf_counter() - t0, on_generation)
+            _finish_generation(
+                state, config, seed, out, _clock() - t0, on_generation, provenance
+            )
             bar.update(1)
             bar.set_postfix(best=f"{state.history[-1]['best']:.4g}")
     finally:
         bar.close()
+    if out is not None:
+        write_run_files(state, seed, out)  # also when resume found nothing left to run
     i = int(np.lexsort((np.arange(len(state.fitness)), state.fitness))[0])
     return RunResult(
         best_genome=state.population[i],
@@ -377,10 +497,10 @@ def run_agent(
     )
 
 
-def _finish_generation(state, config, seed, out, wall, on_generation) -> None:
+def _finish_generation(state, config, seed, out, wall, on_generation, provenance) -> None:
     row = _record(state, config, wall)
     if out is not None:
-        _save(state, config, seed, out)
+        _save(state, config, seed, out, provenance)
     log.info(format_row(row))
     if on_generation is not None:
         on_generation(row)

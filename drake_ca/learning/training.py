@@ -3,29 +3,39 @@
 The fitness of a genome is R_min = max over the 36 training angles of r*_theta, from the
 batched geometric search with the flyability classifier vetoing maneuvers the controller
 cannot fly (docs/model.md, Training objective). Lower is better; 400 m is the penalty.
+
+A run folder's final files (``best.json``, ``history.csv``, ``run.json``, ``convergence.png``,
+``best_topology.png``) are a pure function of its last checkpoint and are rewritten on
+``resume`` (:mod:`drake_ca.learning.evolution`); every checkpoint carries the fitness's
+provenance (:func:`fitness_provenance`), and ``resume`` refuses a run whose fitness differs.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from drake_ca.core.atomic import savefig_atomic, write_json_atomic
+from drake_ca.core.atomic import remove_stale_temps, savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.store import DEFAULT_MODELS_DIR, models_sha256
 from drake_ca.learning.agent import load_agent_config
 from drake_ca.learning.evolution import format_row, run_agent
 from drake_ca.learning.plots import plot_convergence, plot_network
 from drake_ca.sim.executors import make_executor
 
 DEFAULT_AGENT_TOML = TRAINING_DIR / "agent.toml"
+FITNESS_VERSION = 1
+"""Version of what :class:`RminFitness` computes. Bump it whenever a change to the fitness
+code (the search, the veto, the objective) changes fitness values: checkpoints record it and
+``resume`` refuses a checkpoint of another version."""
 
 @dataclass(frozen=True)
 class RminFitness:
@@ -78,6 +88,29 @@ class RminFitness:
         return float(res.r_min()[0]), res.r_star_m[0]
 
 
+def flyability_sha256(spec: str) -> str:
+    """``"none"``, or the SHA-256 of the flyability model files ``spec`` names (ValueError if
+    they are missing)."""
+    if spec == "none":
+        return "none"
+    return models_sha256(DEFAULT_MODELS_DIR if spec == "default" else spec)
+
+
+def fitness_provenance(fitness: RminFitness) -> dict:
+    """What the fitness values of a run mean, recorded in every checkpoint."""
+    return {
+        "fitness": "RminFitness: R_min + mean_range_weight x mean r* (m), minimised",
+        "fitness_version": FITNESS_VERSION,
+        "flyability_sha256": flyability_sha256(fitness.flyability),
+        "angles_deg": [float(a) for a in fitness.angles_deg],
+        "objective": {
+            "mean_range_weight": float(fitness.mean_range_weight),
+            "encounter": dataclasses.asdict(fitness.encounter),
+            "search": dataclasses.asdict(fitness.search),
+        },
+    }
+
+
 def first_feasible_generation(history, *, penalty_m: float) -> int | None:
     """The first generation whose best R_min is below the penalty (paper: 3)."""
     for row in history:
@@ -123,23 +156,29 @@ def train(
     progress: bool = True,
     log_stream=None,
 ) -> dict:
-    """Run AGENT on the R_min fitness and write the run's files into ``out_dir``."""
+    """Run AGENT on the R_min fitness and write the run's files into ``out_dir``.
+
+    Every file is a pure function of the last checkpoint: ``run.json``'s ``wall_time_s`` is
+    the sum of the generations' recorded wall times, not this call's duration.
+    """
 
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     fitness = RminFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
+    provenance = fitness_provenance(fitness)  # validates the flyability models before any work
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out)
     stream = sys.stderr if log_stream is None else log_stream
 
     def on_generation(row):
         print(format_row(row), file=stream, flush=True)
 
-    t0 = time.perf_counter()
     with make_executor(workers=workers, dask_local=dask_local, dask_scheduler=dask_scheduler) as executor:
         result = run_agent(
-            config, fitness, executor=executor, out_dir=out, resume=resume, progress=progress, on_generation=on_generation
+            config, fitness, executor=executor, out_dir=out, resume=resume, progress=progress,
+            on_generation=on_generation, provenance=provenance,
         )
-    wall = time.perf_counter() - t0
+    wall = float(sum(row["wall_time_s"] for row in result.history))
     penalty = fitness.encounter.penalty_range_m
     r_min, r_star = fitness.ranges(result.best_genome)
     summary = {
@@ -156,6 +195,7 @@ def train(
         "flyability": flyability,
         "out_dir": str(out),
         "best": str(out / "best.json"),
+        "provenance": provenance,
     }
     summary["figures"] = write_run_figures(out, result.history, result.best_genome)
     write_json_atomic(out / "run.json", summary)
