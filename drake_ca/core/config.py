@@ -85,8 +85,11 @@ class VehicleConfig:
         return 2.0 * self.diameter_m
 
 
-STRATEGIES = ("sc", "dc")
-"""Strategy names; index 0 is speed change, index 1 direction change."""
+STRATEGIES = ("sc", "dc", "sc+dc")
+"""Strategy names; index 0 is speed change, 1 direction change, 2 both together (the
+``sc+dc`` maneuver family, docs/model.md "Combined maneuver")."""
+MANEUVER_FAMILIES = ("sc/dc", "sc+dc")
+"""``sc/dc``: the paper's choice of one strategy; ``sc+dc``: speed and heading change together."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -115,6 +118,9 @@ class EncounterConfig:
     separation_margin_m: float = 0.1
     """Planning margin: r* needs a planned d_min >= d_col + this. Drake's flown separation
     fell up to 0.046 m short of the planned one at r* with no margin (docs/model.md)."""
+    maneuver_family: str = "sc/dc"
+    """``"sc/dc"``: the network output s picks SC (s <= 0.5) or DC; ``"sc+dc"``: both
+    magnitudes act together and s picks the turn side (s > 0.5 left, else right)."""
 
     def __post_init__(self) -> None:
         check_range("reaction_time_s", self.reaction_time_s, 0.0, math.inf, low_open=True)
@@ -126,6 +132,9 @@ class EncounterConfig:
         check_range("position_bound_m", self.position_bound_m, 0.0, math.inf, low_open=True)
         check_range("velocity_bound_m_s", self.velocity_bound_m_s, 0.0, math.inf, low_open=True)
         check_range("separation_margin_m", self.separation_margin_m, 0.0, self.r_max_m)
+        if self.maneuver_family not in MANEUVER_FAMILIES:
+            raise ValueError(f"maneuver_family={self.maneuver_family!r} is not allowed; use one of "
+                             f"{', '.join(MANEUVER_FAMILIES)}")
         if self.timing not in ("default", "paper"):
             raise ValueError(f"timing={self.timing!r} is not allowed; use 'default' or 'paper'")
 
@@ -154,3 +163,46 @@ TRAINING_ANGLES_DEG = np.arange(5.0, 180.0 + 1e-9, 5.0)
 """The 36 training approach angles (5, 10, ..., 180 deg)."""
 TEST_ANGLES_DEG = np.arange(1.0, 180.0 + 1e-9, 1.0)
 """The 180 test approach angles (1, 2, ..., 180 deg)."""
+
+
+# ----------------------------------------------------------------------------------------
+# Upper bounds of user inputs (docs/cli.md, "Input bounds"). Every numeric CLI option and
+# file field is checked against one of these before any work starts, so no input can make
+# a run hang or grow memory without bound.
+
+MAX_ANGLES = 3600
+"""Most approach angles one command takes (a 0.05 deg grid over (0, 180])."""
+MAX_EXTRA_SIM_TIME_S = 60.0
+"""A simulation may run at most this long past the encounter's default end (t5 + 3 s)."""
+TOLERANCE_FRACTION_OF_DCOL = 0.1
+"""Search tolerances (r* bracket, ORCA bisection) must be below this fraction of d_col."""
+MIN_TOLERANCE_M = 1e-6
+"""Smallest search tolerance accepted (a micrometre; finer is below float resolution of r*)."""
+MAX_WORKERS = 256
+"""Most worker processes (or Dask workers) a command starts."""
+MAX_POPULATION = 10_000
+"""Largest training population."""
+MAX_GENERATIONS = 10_000
+"""Most training generations."""
+MAX_GRID_POINTS = 10_001
+"""Most offline-grid magnitudes per strategy (dV step 0.5 mm/s)."""
+MAX_OPTIMIZER_EVALS = 10_000
+"""Most NLopt evaluations per strategy."""
+MAX_SAMPLES = 1_000_000
+"""Most flyability samples per strategy."""
+MAX_SEED = 2**63 - 1
+"""Seeds are integers in [0, MAX_SEED] (numpy's default_rng takes any of them)."""
+MAX_DIAGRAM_DEPTH = 100
+"""Deepest Graphviz nesting asked of a diagram (the diagrams nest a few levels)."""
+MAX_NETWORK_HIDDEN_NODES = 1000
+"""Most hidden nodes a network file may hold (AGENT's ``max_hidden_nodes`` is capped too)."""
+MAX_NETWORK_EDGES = 100_000
+"""Most edge genes a network file may hold."""
+MAX_INPUT_FILE_BYTES = 64 * 2**20
+"""Largest JSON or TOML input file read (64 MiB)."""
+
+
+def max_tolerance_m(config: EncounterConfig | None = None) -> float:
+    """Largest search tolerance: ``TOLERANCE_FRACTION_OF_DCOL`` x d_col (0.142 m)."""
+    config = EncounterConfig() if config is None else config
+    return TOLERANCE_FRACTION_OF_DCOL * config.collision_distance_m

@@ -23,7 +23,14 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context, plan_encounter
-from drake_ca.core.policy import DC, SC, BatchPolicy, as_batch_policy, decode_decision
+from drake_ca.core.policy import (
+    DC,
+    SC,
+    BatchPolicy,
+    as_batch_policy,
+    decode_decision,
+    decode_maneuver,
+)
 from drake_ca.core.separation import minimum_separation, peak_bump_acceleration
 
 
@@ -81,10 +88,16 @@ def evaluate_at_range(
     shape = np.shape(ranges_m)
     enc = builder(np.broadcast_to(angles_deg, shape), ranges_m, config=config)
     ctx = decision_context(enc, detection_range_m=ranges_m, config=config)
-    strategy, magnitude = decode_decision(policy(ctx.inputs), config)
+    outputs = policy(ctx.inputs)
     idx = np.flatnonzero(np.ones(shape, dtype=bool) if mask is None else mask)
     sub = ctx.take(idx)
-    plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])
+    combined = config.maneuver_family == "sc+dc"
+    if combined:
+        strategy, magnitude, heading = decode_maneuver(outputs, config)
+        plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx], heading.ravel()[idx])
+    else:
+        strategy, magnitude = decode_decision(outputs, config)
+        plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])
     d_sub = minimum_separation(plan)
     d_req = config.required_separation_m
     geometric_ok = sub.active & (d_sub >= d_req)
@@ -95,7 +108,9 @@ def evaluate_at_range(
         both = np.concatenate([j, j])
         role = np.concatenate([plan.role_a[j], plan.role_b[j]])
         speed = np.full(both.shape, config.speed_m_s)
-        fly = np.asarray(flyability(plan.strategy[both], speed, plan.magnitude[both], sub.tau_s[both], role), dtype=bool)
+        extra = {"heading_change_deg": plan.heading_change_deg[both]} if combined else {}
+        fly = np.asarray(flyability(plan.strategy[both], speed, plan.magnitude[both], sub.tau_s[both], role, **extra),
+                         dtype=bool)
         ok[j] = fly[: j.size] & fly[j.size :]
     # Vetoed or no maneuver: as if d_min were 0. Geometrically infeasible: d_min - d_req < 0.
     g_sub = np.where(ok, d_sub - d_req, np.where(geometric_ok | ~sub.active, -d_req, d_sub - d_req))

@@ -18,7 +18,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, decision_time, predict_collision
 from drake_ca.core.minsnap import bump_from_ratio
-from drake_ca.core.policy import DC, SC, decode_decision
+from drake_ca.core.policy import DC, SC, SCDC, decode_maneuver
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -121,6 +121,20 @@ def maneuver_offset(v, strategy, magnitude, tau_s, role) -> np.ndarray:
     return np.where((strategy == DC)[..., None], dc, sc)
 
 
+def combined_offset(v, speed_change_m_s, heading_change_deg, tau_s, role) -> np.ndarray:
+    """Offset at t3 of the combined maneuver: ``role dV tau u + tau V tan(phi) n``.
+
+    ``heading_change_deg`` is signed (> 0 turns left). With one magnitude zero it is exactly
+    the SC or the DC offset of :func:`maneuver_offset`, to the bit.
+    """
+    speed = np.linalg.norm(v, axis=-1)
+    u = v / speed[..., None]
+    n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    along = (role * speed_change_m_s * tau_s)[..., None] * u
+    across = (tau_s * speed * np.tan(np.radians(heading_change_deg)))[..., None] * n
+    return along + across
+
+
 @dataclass(frozen=True)
 class EncounterPlan:
     """Both UAVs' plans: original line + offset x bump(t) between t1 and t5.
@@ -138,6 +152,9 @@ class EncounterPlan:
     offset_b: np.ndarray
     bump: np.ndarray
     bump_sq: np.ndarray  # (..., 4, 15): the bump squared, per segment (from bump_tables)
+    heading_change_deg: np.ndarray | None = None
+    """Signed heading change of the ``sc+dc`` family (``magnitude`` is then dV); None for
+    the paper's family, where ``magnitude`` is the chosen strategy's."""
 
 
 def bump_tables(rho: np.ndarray):
@@ -155,26 +172,34 @@ def bump_tables(rho: np.ndarray):
     return bump[inverse].reshape(shape + (4, 8)), sq[inverse].reshape(shape + (4, 15))
 
 
-def plan_encounter(ctx: DecisionContext, strategy, magnitude) -> EncounterPlan:
+def plan_encounter(ctx: DecisionContext, strategy, magnitude, heading_change_deg=None) -> EncounterPlan:
     """Turn a decision (strategy, magnitude) into both UAVs' plans (SC role rule applied).
 
-    The UAV that sees the other on its right (the non-reference one) slows down.
+    The UAV that sees the other on its right (the non-reference one) slows down. With
+    ``heading_change_deg`` (the ``sc+dc`` family), ``magnitude`` is dV and both act together
+    (:func:`combined_offset`); the role rule is the same.
     """
     strategy = np.asarray(strategy)
     magnitude = np.where(ctx.active, np.asarray(magnitude, dtype=float), 0.0)
-    is_sc = strategy == SC
+    is_sc = (strategy == SC) | (strategy == SCDC)
     role_a = np.where(is_sc, np.where(ctx.a_is_reference, 1.0, -1.0), 0.0)
     role_b = -role_a
     tau = np.where(ctx.active, ctx.tau_s, 0.0)
     enc = ctx.encounter
-    off_a = maneuver_offset(enc.v_a, strategy, magnitude, tau, role_a)
-    off_b = maneuver_offset(enc.v_b, strategy, magnitude, tau, role_b)
+    if heading_change_deg is None:
+        off_a = maneuver_offset(enc.v_a, strategy, magnitude, tau, role_a)
+        off_b = maneuver_offset(enc.v_b, strategy, magnitude, tau, role_b)
+    else:
+        heading_change_deg = np.where(ctx.active, np.asarray(heading_change_deg, dtype=float), 0.0)
+        off_a = combined_offset(enc.v_a, magnitude, heading_change_deg, tau, role_a)
+        off_b = combined_offset(enc.v_b, magnitude, heading_change_deg, tau, role_b)
     rho = np.where(ctx.active, ctx.breaks_s[..., 1] - ctx.breaks_s[..., 0], 1.0) / np.where(ctx.active, tau, 1.0)
     bump, bump_sq = bump_tables(rho)
     inactive = ~ctx.active[..., None, None]
     bump[np.broadcast_to(inactive, bump.shape)] = 0.0
     bump_sq[np.broadcast_to(inactive, bump_sq.shape)] = 0.0
-    return EncounterPlan(ctx, strategy, magnitude, role_a, role_b, off_a, off_b, bump, bump_sq)
+    return EncounterPlan(ctx, strategy, magnitude, role_a, role_b, off_a, off_b, bump, bump_sq,
+                         heading_change_deg)
 
 
 def _line_and_offset(plan: EncounterPlan, uav: str):
@@ -203,7 +228,8 @@ def trajectory_coefficients(plan: EncounterPlan, uav: str) -> np.ndarray:
     return coeffs
 
 
-def single_uav_maneuver(*, speed_m_s, strategy, magnitude, tau_s, role, reaction_time_s):
+def single_uav_maneuver(*, speed_m_s, strategy, magnitude, tau_s, role, reaction_time_s,
+                        heading_change_deg=None):
     """One UAV's planned maneuver from rest-frame origin along +x (for flyability samples).
 
     The shape of one UAV's trajectory is fixed by (V1, strategy, magnitude, tau, SC role):
@@ -217,7 +243,12 @@ def single_uav_maneuver(*, speed_m_s, strategy, magnitude, tau_s, role, reaction
     t_r = float(reaction_time_s)
     breaks = np.array([0.0, t_r, t_r + tau, t_r + 2 * tau, t_r + 3 * tau])
     v = np.array([float(speed_m_s), 0.0])
-    off = maneuver_offset(v, np.asarray(strategy), np.asarray(magnitude, dtype=float), np.asarray(tau), np.asarray(role, dtype=float))
+    if heading_change_deg is None:
+        off = maneuver_offset(v, np.asarray(strategy), np.asarray(magnitude, dtype=float), np.asarray(tau),
+                              np.asarray(role, dtype=float))
+    else:
+        off = combined_offset(v, np.asarray(magnitude, dtype=float), np.asarray(heading_change_deg, dtype=float),
+                              np.asarray(tau), np.asarray(role, dtype=float))
     bump = bump_from_ratio(t_r / tau)
     coeffs = bump[..., None] * off[None, None, :]
     h = np.diff(breaks)
@@ -244,12 +275,15 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
     sep = float(np.linalg.norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
-    strategy, magnitude = decode_decision(np.asarray(outputs, dtype=float), config)
-    plan = plan_encounter(ctx, strategy, magnitude)
+    strategy, dv, phi = decode_maneuver(np.asarray(outputs, dtype=float), config)
+    combined = config.maneuver_family == "sc+dc"
+    magnitude = dv if combined or int(strategy) == SC else phi
+    plan = plan_encounter(ctx, strategy, magnitude, heading_change_deg=phi if combined else None)
     record = {
         "active": bool(ctx.active),
-        "strategy": "dc" if int(strategy) == DC else "sc",
+        "strategy": ("sc", "dc", "sc+dc")[int(strategy)],
         "magnitude": float(magnitude),
+        "heading_change_deg": float(phi),
         "role": int(plan.role_a),
         "is_reference": bool(ctx.a_is_reference),
         "inputs": ctx.inputs.tolist(),

@@ -28,8 +28,8 @@ import numpy as np
 from drake_ca.core.config import STRATEGIES, EncounterConfig
 from drake_ca.core.errors import check_range
 
-SC, DC = 0, 1
-"""Strategy codes used in arrays."""
+SC, DC, SCDC = 0, 1, 2
+"""Strategy codes used in arrays (SCDC: speed and heading change together)."""
 
 
 class BatchPolicy(Protocol):
@@ -46,7 +46,7 @@ FlyabilityPredicate = Callable[..., np.ndarray]
 def strategy_code(name: str) -> int:
     """Return 0 for 'sc' and 1 for 'dc'; raise ValueError otherwise."""
     key = str(name).lower()
-    if key not in STRATEGIES:
+    if key not in STRATEGIES[:2]:
         raise ValueError(f"strategy={name!r} is not allowed; use 'sc' or 'dc'")
     return STRATEGIES.index(key)
 
@@ -94,6 +94,32 @@ class ManeuverBatch:
         return maneuver_outputs(self.strategy, self.magnitude, inputs.shape[:-1])
 
 
+class CombinedManeuverBatch:
+    """A batch of ``P`` fixed combined maneuvers for the ``sc+dc`` family (a :class:`BatchPolicy`).
+
+    Args:
+        speed_change_m_s: dV per policy, ``(P,)`` or ``(P, A)`` (as :class:`ManeuverBatch`).
+        heading_change_deg: signed phi per policy (> 0 turns left), same shape.
+    """
+
+    def __init__(self, speed_change_m_s, heading_change_deg) -> None:
+        dv, phi = np.broadcast_arrays(np.asarray(speed_change_m_s, dtype=float),
+                                      np.asarray(heading_change_deg, dtype=float))
+        if dv.ndim == 0 or dv.ndim > 2 or dv.size == 0:
+            raise ValueError("speed and heading changes must be (P,) or (P, A) arrays, P > 0")
+        self.speed_change = dv if dv.ndim == 2 else dv[:, None]
+        self.heading_change = phi if phi.ndim == 2 else phi[:, None]
+        self.n_policies = self.speed_change.shape[0]
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        shape = np.asarray(inputs).shape[:-1]
+        out = np.zeros(tuple(shape) + (3,))
+        out[..., 0] = self.speed_change
+        out[..., 1] = np.abs(self.heading_change)
+        out[..., 2] = np.where(self.heading_change >= 0.0, 1.0, 0.0)
+        return out
+
+
 @dataclass(frozen=True)
 class FixedManeuver:
     """A policy that always picks the same strategy and magnitude."""
@@ -135,5 +161,25 @@ def decode_decision(outputs: np.ndarray, config: EncounterConfig):
     outputs = np.asarray(outputs, dtype=float)
     dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
     phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
+    if config.maneuver_family == "sc+dc":
+        return np.full(dv.shape, SCDC), dv
     strategy = np.where(np.nan_to_num(outputs[..., 2]) > 0.5, DC, SC)
     return strategy, np.where(strategy == DC, phi, dv)
+
+
+def decode_maneuver(outputs: np.ndarray, config: EncounterConfig):
+    """Clip raw policy outputs and split them into both magnitudes of the maneuver.
+
+    Returns:
+        ``(strategy, speed_change_m_s, heading_change_deg)``. For the ``sc/dc`` family the
+        unchosen magnitude is 0 and the heading change is to the left (>= 0). For ``sc+dc``
+        both act, and the heading change is signed: to the left when s > 0.5, else right.
+    """
+    outputs = np.asarray(outputs, dtype=float)
+    dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
+    phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
+    left = np.nan_to_num(outputs[..., 2]) > 0.5
+    if config.maneuver_family == "sc+dc":
+        return np.full(dv.shape, SCDC), dv, np.where(left, phi, -phi)
+    strategy = np.where(left, DC, SC)
+    return strategy, np.where(left, 0.0, dv), np.where(left, phi, 0.0)

@@ -1,0 +1,108 @@
+"""Plan feasibility from differential flatness, batched: a flyability predicate in closed form.
+
+A planned maneuver is the original line plus ``offset x bump(t)`` (:mod:`drake_ca.core.maneuvers`),
+so its acceleration, jerk and snap are the offset times the bump's 2nd to 4th derivatives.
+From those the flat inverse (:func:`drake_ca.core.flatness.flat_rotor_thrusts`) gives the
+rotor thrusts that fly the plan exactly; the plan is *feasible* when every thrust stays in
+``[margin u_max, (1 - margin) u_max]`` at every sample time.
+
+:class:`FlatFlyability` answers the flyability interface of :mod:`drake_ca.core.policy`
+(``is_flyable(strategy, v1_m_s, magnitude, tau_s, role[, heading_change_deg]) -> bool``) for
+all three strategies, including the combined ``sc+dc`` maneuver that has no classifier. The
+thrusts do not depend on the heading (the plant is symmetric about z once the nose is set
+relative to the heading), so every plan is evaluated flying along +x.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_range
+from drake_ca.core.flatness import flat_rotor_thrusts
+from drake_ca.core.minsnap import bump_from_ratio
+from drake_ca.core.policy import DC, SCDC
+
+PLANT_YAW_ALONG_X_RAD = -math.pi / 4.0
+"""Plant yaw of the X airframe flying along +x (heading - 45 deg, :mod:`drake_ca.systems.plant`)."""
+
+
+def _segment_rows(points: int, order: int) -> np.ndarray:
+    """(points, 8): d^order/ds^order of s^i at ``points`` uniform s in [0, 1]."""
+    s = np.linspace(0.0, 1.0, points)
+    i = np.arange(8)
+    fall = np.array([math.perm(k, order) for k in i], dtype=float)
+    return fall * s[:, None] ** np.maximum(i - order, 0)
+
+
+@dataclass(frozen=True)
+class FlatFlyability:
+    """Exact rotor-thrust feasibility of planned maneuvers (see the module docstring).
+
+    Args:
+        config: Encounter configuration (vehicle, reaction time).
+        margin_fraction: Fraction of ``u_max`` kept free at both thrust limits.
+        points_per_segment: Samples per min-snap segment (4 segments per plan).
+    """
+
+    config: EncounterConfig = field(default_factory=EncounterConfig)
+    margin_fraction: float = 0.05
+    points_per_segment: int = 24
+
+    def __post_init__(self) -> None:
+        check_range("margin_fraction", self.margin_fraction, 0.0, 0.5, high_open=True)
+        check_range("points_per_segment", self.points_per_segment, 2, 1000)
+
+    def peak_thrust_fractions(self, strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg=None):
+        """``(min, max)`` over the plan of the rotor thrusts divided by ``u_max``, per plan."""
+        strategy, v1, mag, tau, role = (np.atleast_1d(np.asarray(x, dtype=float)) for x in
+                                        (strategy, v1_m_s, magnitude, tau_s, role))
+        strategy, v1, mag, tau, role = np.broadcast_arrays(strategy, v1, mag, tau, role)
+        if heading_change_deg is None:
+            dv = np.where(strategy == DC, 0.0, mag)
+            phi = np.where(strategy == DC, mag, 0.0)
+        else:
+            heading = np.broadcast_to(np.asarray(heading_change_deg, dtype=float), mag.shape)
+            dv = np.where(strategy == DC, 0.0, mag)
+            phi = np.where(strategy == SCDC, heading, np.where(strategy == DC, mag, 0.0))
+        role = np.where(strategy == DC, 0.0, role)
+        n = v1.size
+        lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
+        if n == 0:
+            return lo, hi
+        t_r = self.config.reaction_time_s
+        off = np.stack([role * dv * tau, tau * v1 * np.tan(np.radians(phi))], axis=-1)  # (n, 2)
+        bump = bump_from_ratio(t_r / tau)  # (n, 4, 8), normalised time per segment
+        h = np.stack([np.full(n, t_r), tau, tau, tau], axis=-1)  # (n, 4)
+        veh = self.config.vehicle
+        u_max = veh.max_rotor_thrust_n
+        p = self.points_per_segment
+        rows = [_segment_rows(p, k) for k in (2, 3, 4)]
+        chunk = max(1, 200_000 // (4 * p))
+        for start in range(0, n, chunk):
+            sl = slice(start, min(n, start + chunk))
+            derivs = []
+            for k, r in zip((2, 3, 4), rows, strict=True):
+                # d^k bump / dt^k at the samples: (m, 4, p), then times the offset: (m*4*p, 3)
+                b = np.einsum("pc,msc->msp", r, bump[sl]) / h[sl][:, :, None] ** k
+                d = b[..., None] * off[sl][:, None, None, :]
+                d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
+                derivs.append(d.reshape(-1, 3))
+            u = flat_rotor_thrusts(*derivs, yaw_rad=PLANT_YAW_ALONG_X_RAD, vehicle=veh,
+                                   include_yaw_moment=False).reshape(-1, 4 * p * 4) / u_max
+            lo[sl], hi[sl] = u.min(axis=1), u.max(axis=1)
+        return lo, hi
+
+    def __call__(self, strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg=None) -> np.ndarray:
+        """True where the plan's exact rotor thrusts stay inside the limits with the margin."""
+        shape = np.broadcast(np.asarray(strategy), np.asarray(v1_m_s), np.asarray(magnitude),
+                             np.asarray(tau_s), np.asarray(role)).shape
+        lo, hi = self.peak_thrust_fractions(strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg)
+        ok = (lo >= self.margin_fraction) & (hi <= 1.0 - self.margin_fraction)
+        return ok.reshape(shape)
+
+
+__all__ = ["PLANT_YAW_ALONG_X_RAD", "FlatFlyability"]
