@@ -8,6 +8,7 @@ import time
 
 from drake_ca.flyability.classifier import DEFAULT_FIGURE, plot_boundary
 from drake_ca.flyability.fit import (
+    DEFAULT_FIT_DIR,
     fit,
     metrics_table,
 )
@@ -120,7 +121,9 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
 
     f = sub.add_parser("fit", help="cross-validate the candidates and save the best models")
     f.add_argument("--data", default=str(DEFAULT_DATA_DIR))
-    f.add_argument("--out", default=str(DEFAULT_MODELS_DIR))
+    f.add_argument("--out", default=str(DEFAULT_FIT_DIR),
+                   help=f"models folder (default {DEFAULT_FIT_DIR}, a working folder; the committed "
+                        "models are only overwritten when their folder is passed here)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--json", action="store_true", help="print metrics.json")
     f.set_defaults(func=_cmd_fit)

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
-from drake_ca.cli.util import emit
+from drake_ca.cli.util import check_input_file, check_output_dir, check_seed, emit
+from drake_ca.core.network_io import load_network
 from drake_ca.evaluation.demo import format_demo, run_demo
 
 
 def _cmd_demo(args) -> None:
+    check_output_dir("--out", args.out)
+    check_seed("--seed", args.seed)
+    if args.policy is not None:
+        load_network(check_input_file("--policy", args.policy, "network JSON file"))
     payload = run_demo(args.out, seed=args.seed, policy=args.policy)
     emit(args, payload, format_demo(payload))
 

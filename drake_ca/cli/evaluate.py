@@ -30,7 +30,9 @@ def add_evaluate_subcommands(sub) -> None:
     p.add_argument("--policy", default=str(DEFAULT_POLICY), help="network JSON file")
     p.add_argument("--angles", default="1:180", help="test angles START:STOP[:STEP] or a comma list")
     p.add_argument("--fidelity", default="both", choices=FIDELITIES, help="geometric, drake or both")
-    p.add_argument("--out", default=str(DEFAULT_REPORT), help="report folder")
+    p.add_argument("--out", default=str(DEFAULT_REPORT),
+                   help=f"report folder (default {DEFAULT_REPORT}, a working folder; the committed "
+                        "report is only overwritten when its folder is passed here)")
     p.add_argument("--workers", type=int, default=2, help="Drake worker processes")
     p.add_argument("--grid-points", type=int, default=501, help="offline grid magnitudes per strategy")
     p.add_argument("--drake-angles", default=None, help="simulate only these angles in Drake")

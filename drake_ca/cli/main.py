@@ -2,15 +2,21 @@
 
 Every subcommand that computes something takes ``--json`` and then prints exactly one JSON
 object on stdout. Bad input prints one line to stderr and exits with status 2.
+
+Exit statuses (docs/cli.md): 0 success; 2 bad input -- a usage error, or an input error
+(ValueError, OSError, MemoryError, RecursionError) printed as one line that names the
+setting and its allowed range; 1 an internal error (any other exception, a bug): one line
+with the exception type, and the full traceback when ``DRAKE_CA_TRACEBACK=1``; 130 Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from drake_ca.cli import commands
-from drake_ca.cli.util import emit, parse_angles
+from drake_ca.cli.util import check_tolerance, describe_error, emit, parse_angles
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
@@ -50,10 +56,11 @@ def _cmd_range(args) -> None:
     config = EncounterConfig(timing=args.timing)
     strategy = strategy_code(args.strategy)
     check_magnitude(strategy, args.magnitude, config)
-    search = SearchConfig(tol_m=args.tol)
+    search = SearchConfig(tol_m=check_tolerance("tol", args.tol, config))
     if (args.angle is None) == (args.angles is None):
         raise ValueError("give exactly one of --angle DEG or --angles SPEC")
-    angles = parse_angles(args.angles) if args.angles is not None else parse_angles(str(args.angle))
+    angles = parse_angles(args.angles, name="--angles") if args.angles is not None else parse_angles(
+        repr(args.angle), name="--angle")
     flyability = None
     if args.flyability == "model":
 
@@ -69,7 +76,8 @@ def _add_range(sub) -> None:
     p.add_argument("--angles", help="angle spec START:STOP[:STEP] or a comma list")
     p.add_argument("--strategy", required=True, help="sc or dc")
     p.add_argument("--magnitude", type=float, required=True, help="dV in m/s (sc) or phi in deg (dc)")
-    p.add_argument("--tol", type=float, default=SearchConfig().tol_m, help="bracket tolerance (m)")
+    p.add_argument("--tol", type=float, default=SearchConfig().tol_m,
+                   help="bracket tolerance (m), in [1e-6, 0.1 d_col = 0.142]")
     p.add_argument("--timing", default="default", choices=["default", "paper"], help="t3 rule")
     p.add_argument(
         "--flyability", default="none", choices=["none", "model"], help="veto unflyable maneuvers with the classifier"
@@ -99,18 +107,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+INPUT_ERRORS = (ValueError, OSError, MemoryError, RecursionError)
+"""Exceptions that mean bad input (or an unusable file system): one line, exit status 2.
+ValueError covers InputError, JSON, TOML and Unicode decoding errors and model-file checks;
+OSError covers missing, unreadable and unwritable paths."""
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         args.func(args)
-    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"drake-ca {args.command}: error: {message}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("drake-ca: interrupted", file=sys.stderr)
         return 130
+    except INPUT_ERRORS as exc:
+        print(f"drake-ca {args.command}: error: {describe_error(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if os.environ.get("DRAKE_CA_TRACEBACK") == "1":
+            raise
+        print(f"drake-ca {args.command}: internal error ({type(exc).__name__}): {describe_error(exc)}"
+              " -- a bug; DRAKE_CA_TRACEBACK=1 shows the traceback", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -6,14 +6,20 @@ import json
 import math
 from pathlib import Path
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.cli.util import check_input_file, check_output_dir, check_output_file
+from drake_ca.core.config import MAX_DIAGRAM_DEPTH, MAX_EXTRA_SIM_TIME_S, EncounterConfig
+from drake_ca.core.encounter import check_angle
+from drake_ca.core.errors import check_int, check_range
+from drake_ca.core.network_io import load_network
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
 from drake_ca.sim.diagrams import write_diagrams
-from drake_ca.sim.simulation import simulate
+from drake_ca.sim.simulation import DEFAULT_LEAD_TIME_S, default_end_time, simulate
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
 def _cmd_diagram(args) -> int:
+    check_int("--depth", args.depth, 0, MAX_DIAGRAM_DEPTH)
+    check_output_dir("--out", args.out)
     for path in write_diagrams(args.out, max_depth=args.depth):
         print(path)
     return 0
@@ -23,6 +29,7 @@ def _policy_from_args(args):
     if args.policy is not None:
         if args.strategy is not None or args.magnitude is not None:
             raise ValueError("give either --policy FILE or --strategy/--magnitude, not both")
+        load_network(check_input_file("--policy", args.policy, "network JSON file"))  # checked before any work
         return str(args.policy)
     if args.strategy is None or args.magnitude is None:
         raise ValueError("a policy is required: --policy FILE or --strategy sc|dc --magnitude X")
@@ -34,8 +41,22 @@ def _policy_from_args(args):
     return FixedManeuver(code, float(args.magnitude))
 
 
-def _cmd_simulate(args) -> int:
+def check_simulation_inputs(args, config: EncounterConfig | None = None) -> None:
+    """Angle in (0, 180], range in (0, r_max], end time at most the encounter's default
+    end (t5 + 3 s) + MAX_EXTRA_SIM_TIME_S, and writable --html / --log paths."""
+    config = EncounterConfig() if config is None else config
+    angle = float(check_angle(args.angle))
+    check_range("--range (m)", args.range, 0.0, config.r_max_m, low_open=True)
+    if args.t_end is not None:
+        t_max = default_end_time(angle, args.range, config, DEFAULT_LEAD_TIME_S) + MAX_EXTRA_SIM_TIME_S
+        check_range("--t-end (s)", args.t_end, 0.0, round(t_max, 3), low_open=True)
+    for option, path in (("--html", args.html), ("--log", args.log)):
+        if path is not None:
+            check_output_file(option, path)
 
+
+def _cmd_simulate(args) -> int:
+    check_simulation_inputs(args)
     result = simulate(angle_deg=args.angle, range_m=args.range, policy=_policy_from_args(args),
                       t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller)
     if args.json:
@@ -57,11 +78,11 @@ def add_simulate_subcommands(subparsers) -> None:
     """Register ``simulate`` and ``diagram`` on an argparse ``subparsers`` object."""
     sim = subparsers.add_parser("simulate", help="simulate one two-UAV encounter in Drake")
     sim.add_argument("--angle", type=float, required=True, help="approach angle, deg (0, 180]")
-    sim.add_argument("--range", type=float, required=True, help="detection range, m")
+    sim.add_argument("--range", type=float, required=True, help="detection range, m, (0, r_max = 200]")
     sim.add_argument("--policy", type=Path, default=None, help="network JSON file")
     sim.add_argument("--strategy", choices=("sc", "dc"), default=None)
     sim.add_argument("--magnitude", type=float, default=None, help="dV m/s (sc) or phi deg (dc)")
-    sim.add_argument("--t-end", type=float, default=None, help="end time, s (default t5 + 3 s)")
+    sim.add_argument("--t-end", type=float, default=None, help="end time, s (default t5 + 3 s; at most t5 + 3 s + 60 s)")
     sim.add_argument("--html", type=Path, default=None, help="write a meshcat replay here")
     sim.add_argument("--log", type=Path, default=None, help="write logged states (CSV) here")
     sim.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller")
@@ -69,7 +90,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.set_defaults(func=_cmd_simulate, handler=_cmd_simulate)
     dia = subparsers.add_parser("diagram", help="write Graphviz pictures of the diagrams")
     dia.add_argument("--out", type=Path, default=Path("diagrams"))
-    dia.add_argument("--depth", type=int, default=1, help="GetGraphvizString max_depth")
+    dia.add_argument("--depth", type=int, default=1, help="GetGraphvizString max_depth, 0 ... 100")
     dia.set_defaults(func=_cmd_diagram, handler=_cmd_diagram)
 
 

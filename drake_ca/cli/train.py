@@ -4,16 +4,53 @@ from __future__ import annotations
 
 import json
 
-from drake_ca.cli.util import emit
+from drake_ca.cli.util import (
+    check_flyability_spec,
+    check_input_file,
+    check_output_dir,
+    check_scheduler_address,
+    check_seed,
+    check_workers,
+    emit,
+)
+from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
+from drake_ca.core.errors import InputError, check_int
+from drake_ca.learning.agent_config import load_agent_config
 from drake_ca.learning.neat_baseline import train_neat
 from drake_ca.learning.training import DEFAULT_AGENT_TOML, train
 
 
-def _cmd_train(args) -> None:
+def check_train_inputs(args) -> None:
+    """Every option, the TOML config, the flyability models and --out, before any work."""
+    if args.population is not None:
+        check_int("--population", args.population, 2, MAX_POPULATION)
+    if args.generations is not None:
+        check_int("--generations", args.generations, 1, MAX_GENERATIONS)
+    check_seed("--seed", args.seed)
+    check_workers("--workers", args.workers)
+    if args.dask_local is not None:
+        check_workers("--dask-local", args.dask_local)
+    check_scheduler_address("--dask-scheduler", args.dask_scheduler)
     if args.baseline == "neat-python":
+        for option, given in (("--config", args.config != str(DEFAULT_AGENT_TOML)), ("--resume", args.resume),
+                              ("--dask-local", args.dask_local is not None),
+                              ("--dask-scheduler", args.dask_scheduler is not None)):
+            if given:
+                raise InputError(f"{option} is not supported with --baseline neat-python (it reads "
+                                 "training/neat.cfg and always starts fresh); drop it or use --baseline agent")
+    else:
+        check_input_file("--config", args.config, "AGENT TOML file")
+        load_agent_config(args.config, population=args.population, generations=args.generations, seed=args.seed)
+    check_output_dir("--out", args.out)
+    check_flyability_spec("--flyability", args.flyability, load=True)
 
+
+def _cmd_train(args) -> None:
+    check_train_inputs(args)
+    if args.baseline == "neat-python":
         summary = train_neat(
-            out_dir=args.out, seed=args.seed, population=args.population, generations=args.generations, flyability=args.flyability
+            out_dir=args.out, seed=args.seed, population=args.population, generations=args.generations,
+            flyability=args.flyability, workers=args.workers,
         )
     else:
         summary = train(

@@ -14,10 +14,13 @@ The batched forward pass is in :mod:`drake_ca.core.network`, the versioned JSON 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+
+from drake_ca.core.config import MAX_NETWORK_EDGES, MAX_NETWORK_HIDDEN_NODES
 
 N_INPUTS = 4
 N_OUTPUTS = 3
@@ -130,27 +133,32 @@ def random_initial_genome(seed: int | None) -> Genome:
 
 
 def topological_order(node_ids: Iterable[int], edges: Iterable[tuple[int, int]]) -> list[int]:
-    """Kahn's order of the nodes (ties by id); raise ValueError on a cycle."""
+    """Kahn's order of the nodes; raise ValueError on a cycle.
+
+    Linear time, O(V + E) after one sort of the ids: the nodes without inputs start the
+    queue in id order, and every node joins it (first in, first out) once its last input
+    edge is removed, so the order is deterministic.
+    """
     ids = sorted(node_ids)
     succ: dict[int, list[int]] = {i: [] for i in ids}
     indeg = dict.fromkeys(ids, 0)
     for s, t in edges:
         succ[s].append(t)
         indeg[t] += 1
-    ready = [i for i in ids if indeg[i] == 0]
+    ready = deque(i for i in ids if indeg[i] == 0)
     order = []
     while ready:
-        ready.sort(reverse=True)
-        n = ready.pop()
+        n = ready.popleft()
         order.append(n)
         for t in succ[n]:
             indeg[t] -= 1
             if indeg[t] == 0:
                 ready.append(t)
     if len(order) != len(ids):
-        cyc = sorted(i for i in ids if indeg[i] > 0)
+        cyc = [i for i in ids if indeg[i] > 0]
+        shown = ", ".join(str(i) for i in cyc[:10]) + (f", ... ({len(cyc)} nodes)" if len(cyc) > 10 else "")
         raise ValueError(
-            f"the edges form a cycle through nodes {cyc}; networks must be feed-forward"
+            f"the edges form a cycle through nodes [{shown}]; networks must be feed-forward"
         )
     return order
 
@@ -176,7 +184,9 @@ def validate_genome(genome: Genome) -> None:
     """Raise ValueError unless the genome is a well-formed feed-forward network."""
     ids = [n.id for n in genome.nodes]
     if len(set(ids)) != len(ids):
-        raise ValueError(f"duplicate node ids in {sorted(ids)}")
+        seen: set[int] = set()
+        dup = next(i for i in ids if i in seen or seen.add(i))
+        raise ValueError(f"node id {dup} appears more than once; node ids must be unique")
     nodes = genome.node_map()
     expected = (
         {i: "input" for i in INPUT_IDS} | {BIAS_ID: "bias"} | {i: "output" for i in OUTPUT_IDS}
@@ -269,38 +279,84 @@ def genome_to_dict(genome: Genome) -> dict:
     }
 
 
-def genome_from_dict(data: Mapping) -> Genome:
-    """Inverse of :func:`genome_to_dict`; validates and raises ValueError when malformed."""
-    try:
-        nodes = [
-            NodeGene(id=_int(n["id"]), type=str(n["type"]), activation=str(n["activation"]))
-            for n in data["nodes"]
-        ]
-        edges = [
-            EdgeGene(
-                source=_int(e["from"]),
-                target=_int(e["to"]),
-                weight=float(e["weight"]),
-                enabled=_bool(e["enabled"]),
-                innovation=_int(e["innovation"]),
-            )
-            for e in data["edges"]
-        ]
-    except (KeyError, TypeError) as exc:
-        raise ValueError(f"malformed genome: missing or mistyped field ({exc!r})") from exc
+def genome_from_dict(data: Mapping, *, max_hidden_nodes: int = MAX_NETWORK_HIDDEN_NODES,
+                     max_edges: int = MAX_NETWORK_EDGES) -> Genome:
+    """Inverse of :func:`genome_to_dict`; validates and raises ValueError when malformed.
+
+    Every field must have its exact JSON type: ids and innovation numbers integers, weights
+    numbers (not strings, not booleans), ``enabled`` a boolean, types and activations
+    strings. At most ``max_hidden_nodes`` hidden nodes and ``max_edges`` edges are accepted
+    (checked before anything is built).
+    """
+    nodes_raw, edges_raw = data.get("nodes"), data.get("edges")
+    if not isinstance(nodes_raw, list) or not isinstance(edges_raw, list):
+        raise ValueError("malformed genome: 'nodes' and 'edges' must be JSON lists")
+    max_nodes = max_hidden_nodes + N_INPUTS + 1 + N_OUTPUTS
+    if len(nodes_raw) > max_nodes:
+        raise ValueError(f"the network has {len(nodes_raw)} nodes; at most {max_nodes} "
+                         f"({max_hidden_nodes} hidden) are allowed")
+    if len(edges_raw) > max_edges:
+        raise ValueError(f"the network has {len(edges_raw)} edges; at most {max_edges} are allowed")
+    nodes = [
+        NodeGene(id=_field(n, "id", _int, "node", i), type=_field(n, "type", _str, "node", i),
+                 activation=_field(n, "activation", _str, "node", i))
+        for i, n in enumerate(nodes_raw)
+    ]
+    edges = [
+        EdgeGene(
+            source=_field(e, "from", _int, "edge", i),
+            target=_field(e, "to", _int, "edge", i),
+            weight=_field(e, "weight", _number, "edge", i),
+            enabled=_field(e, "enabled", _bool, "edge", i),
+            innovation=_field(e, "innovation", _int, "edge", i),
+        )
+        for i, e in enumerate(edges_raw)
+    ]
     genome = make_genome(nodes, edges)
     validate_genome(genome)
     return genome
 
 
+def _field(item, key: str, kind, what: str, index: int):
+    if not isinstance(item, Mapping):
+        raise ValueError(f"malformed genome: {what} {index} is not a JSON object")
+    if key not in item:
+        raise ValueError(f"malformed genome: {what} {index} has no {key!r} field")
+    try:
+        return kind(item[key])
+    except TypeError as exc:
+        raise ValueError(f"malformed genome: {what} {index} field {key!r}: {exc}") from None
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _int(v) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError(f"{v!r} is not an integer")
+        raise TypeError(f"{_short(v)} is not an integer")
+    if abs(v) > 2**53:
+        raise TypeError(f"{v} is outside the allowed range [-2^53, 2^53]")
+    return v
+
+
+def _number(v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"{_short(v)} is not a number")
+    try:
+        return float(v)
+    except OverflowError:
+        raise TypeError("the number is too large") from None
+
+
+def _str(v) -> str:
+    if not isinstance(v, str):
+        raise TypeError(f"{_short(v)} is not a string")
     return v
 
 
 def _bool(v) -> bool:
     if not isinstance(v, bool):
-        raise TypeError(f"{v!r} is not a boolean")
+        raise TypeError(f"{_short(v)} is not a boolean")
     return v
-

@@ -15,7 +15,8 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from drake_ca.core.atomic import write_json_atomic
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig
+from drake_ca.core.errors import check_range, interval
 from drake_ca.core.network_genome import (
     ACTIVATION_FORMULAS,
     ACTIVATIONS,
@@ -34,6 +35,8 @@ from drake_ca.core.network_genome import (
 
 SCHEMA = "drake-ca/network"
 SCHEMA_VERSION = 1
+MAX_INPUT_SCALING = 1.0e6
+"""Largest input_scaling bound (m or m/s) a network file may give."""
 
 
 def network_document(
@@ -79,36 +82,42 @@ def network_from_document(doc) -> tuple[Genome, dict]:
     if not isinstance(doc, dict):
         raise ValueError("a network file must hold a JSON object")
     if doc.get("schema") != SCHEMA:
-        raise ValueError(f"schema={doc.get('schema')!r}; a {SCHEMA!r} document is required")
-    if doc.get("schema_version") != SCHEMA_VERSION:
+        raise ValueError(f"schema={_short(doc.get('schema'))}; a {SCHEMA!r} document is required")
+    if type(doc.get("schema_version")) is not int or doc["schema_version"] != SCHEMA_VERSION:
         raise ValueError(
-            f"schema_version={doc.get('schema_version')!r} is not supported; version {SCHEMA_VERSION} is required"
+            f"schema_version={_short(doc.get('schema_version'))} is not supported; version {SCHEMA_VERSION} is required"
         )
-    if doc.get("n_inputs") != N_INPUTS:
+    if type(doc.get("n_inputs")) is not int or doc["n_inputs"] != N_INPUTS:
         raise ValueError(
-            f"n_inputs={doc.get('n_inputs')!r}; the network must have {N_INPUTS} inputs"
+            f"n_inputs={_short(doc.get('n_inputs'))}; the network must have {N_INPUTS} inputs"
         )
     outs = doc.get("outputs")
     if not isinstance(outs, list) or [
         o.get("range") if isinstance(o, dict) else None for o in outs
     ] != [list(r) for r in OUTPUT_RANGES]:
-        raise ValueError(f"outputs={outs!r} do not match the output ranges {OUTPUT_RANGES}")
+        raise ValueError(f"outputs do not match the output ranges {OUTPUT_RANGES}")
     if doc.get("output_scaling") != OUTPUT_SCALING:
         raise ValueError(
             f"output_scaling={doc.get('output_scaling')!r}; {OUTPUT_SCALING!r} is required"
         )
     scaling = doc.get("input_scaling")
-    if not isinstance(scaling, dict) or not all(
-        isinstance(scaling.get(k), (int, float)) and scaling[k] > 0
-        for k in ("position_bound_m", "velocity_bound_m_s")
-    ):
-        raise ValueError(
-            f"input_scaling={scaling!r} needs positive position_bound_m and velocity_bound_m_s"
-        )
+    if not isinstance(scaling, dict):
+        raise ValueError("input_scaling must be a JSON object with position_bound_m and velocity_bound_m_s")
+    for key in ("position_bound_m", "velocity_bound_m_s"):
+        value = scaling.get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"input_scaling.{key}={value!r} is not a number; "
+                             f"a number in {interval(0.0, MAX_INPUT_SCALING, low_open=True)} is required")
+        check_range(f"input_scaling.{key}", value, 0.0, MAX_INPUT_SCALING, low_open=True)
     acts = doc.get("activations")
     if not isinstance(acts, dict) or set(acts) != set(ACTIVATIONS):
-        raise ValueError(f"activations={acts!r}; exactly {ACTIVATIONS} are required")
+        raise ValueError(f"activations must name exactly {ACTIVATIONS}")
     return genome_from_dict(doc), doc
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_network(path: str | os.PathLike) -> tuple[Genome, dict]:
@@ -118,11 +127,23 @@ def load_network(path: str | os.PathLike) -> tuple[Genome, dict]:
         ValueError: bad JSON, wrong schema or version, wrong input count, unknown activation,
             dangling edge, cycle, or any other inconsistency (the message says which).
     """
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"network file {str(p)!r} is a directory; a network JSON file is required")
+    if not p.is_file():
+        raise FileNotFoundError(f"network file {str(p)!r} does not exist")
+    size = p.stat().st_size
+    if size > MAX_INPUT_FILE_BYTES:
+        raise ValueError(f"network file {str(p)!r} has {size} bytes; at most {MAX_INPUT_FILE_BYTES} are allowed")
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(p, encoding="utf-8") as fh:
             doc = json.load(fh)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not valid JSON (not UTF-8 text)") from None
+    except RecursionError:
+        raise ValueError(f"{path}: the JSON is nested too deeply") from None
     try:
         return network_from_document(doc)
     except ValueError as exc:

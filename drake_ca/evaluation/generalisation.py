@@ -44,7 +44,9 @@ from drake_ca.sim.simulation import simulate
 from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
 DEFAULT_POLICY = MODELS_DIR / "agent_best.json"
-DEFAULT_REPORT = REPO_ROOT / "training" / "report"
+DEFAULT_REPORT = Path("drake-ca-report")
+"""Where ``evaluate`` writes by default (relative to the working folder): not the committed
+``training/report``, which is only overwritten when passed as ``out_dir``."""
 FIDELITIES = ("geometric", "drake", "both")
 REPLAY_ANGLES_DEG = (10.0, 180.0)
 TIGHTNESS_FACTOR = 0.95

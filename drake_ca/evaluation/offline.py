@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import MIN_TOLERANCE_M, EncounterConfig, max_tolerance_m
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
@@ -286,10 +286,19 @@ def nlopt_optimum(angle_deg: float, *, max_evals: int = 120, config: EncounterCo
                          best_per_strategy=per)
 
 
+def check_search(search: SearchConfig | None, config: EncounterConfig | None = None) -> None:
+    """The r* bracket tolerance must be in [MIN_TOLERANCE_M, 0.1 d_col]: a coarser bracket
+    can rank the strategies wrongly (at 90 deg a 1e9 m tolerance picked SC at 19.87 m over
+    DC at 15.10 m), so it is refused rather than answered."""
+    if search is not None:
+        check_range("tol_m (r* bracket tolerance, m)", search.tol_m, MIN_TOLERANCE_M, max_tolerance_m(config))
+
+
 def offline_optimum(angle_deg: float, *, method: str = "grid", seed: int = 0, **kwargs) -> OfflineResult:
     """Dispatch to :func:`grid_optimum`, :func:`pso_optimum` or :func:`nlopt_optimum`."""
     if method not in METHODS:
         raise ValueError(f"method={method!r} is not allowed; use one of {', '.join(METHODS)}")
+    check_search(kwargs.get("search"), kwargs.get("config"))
     if method == "grid":
         return grid_optimum([angle_deg], **kwargs)[0]
     if method == "pso":

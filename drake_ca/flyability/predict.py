@@ -11,7 +11,6 @@ decision function (:func:`_fast_decision`) replaces sklearn's, with the same res
 from __future__ import annotations
 
 import functools
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -23,7 +22,12 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_finite, check_range
 from drake_ca.flyability.features import features, single_thread
 from drake_ca.flyability.samples import check_strategy, magnitude_range
-from drake_ca.flyability.store import DEFAULT_MODELS_DIR, ModelFileError, load_model_file
+from drake_ca.flyability.store import (
+    DEFAULT_MODELS_DIR,
+    ModelFileError,
+    load_model_file,
+    read_sidecar,
+)
 
 STRATEGY_CODES = {"sc": 0, "dc": 1}
 
@@ -120,10 +124,9 @@ class FlyabilityModel:
         models_dir = Path(models_dir)
         models = {}
         for strategy in ("dc", "sc"):
-            meta_path = models_dir / f"flyability_{strategy}.json"
-            if not meta_path.exists():
-                raise ModelFileError(f"{meta_path}: metadata missing; run `drake-ca classifier fit`")
-            meta = json.loads(meta_path.read_text())
+            if not models_dir.is_dir():
+                raise ModelFileError(f"{models_dir}: no such models folder")
+            meta = read_sidecar(models_dir / f"flyability_{strategy}.json")
             model = load_model_file(models_dir / meta["model_file"], meta,
                                     allow_version_mismatch=allow_version_mismatch)
             models[strategy] = _StrategyModel(strategy, model, meta, _fast_decision(model) if fast else None)

@@ -13,7 +13,14 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from drake_ca.core.errors import check_range
+from drake_ca.core.config import (
+    MAX_GENERATIONS,
+    MAX_INPUT_FILE_BYTES,
+    MAX_NETWORK_HIDDEN_NODES,
+    MAX_POPULATION,
+    MAX_SEED,
+)
+from drake_ca.core.errors import InputError, check_int, check_number, check_range
 
 try:  # Python >= 3.11
     import tomllib
@@ -97,8 +104,22 @@ class AgentConfig:
     """
 
     def __post_init__(self) -> None:
-        check_range("population", self.population, 2, math.inf)
-        check_range("generations", self.generations, 1, math.inf)
+        _check_types(self)
+        check_range("population", self.population, 2, MAX_POPULATION)
+        check_range("generations", self.generations, 1, MAX_GENERATIONS)
+        check_range("seed", self.seed, 0, MAX_SEED)
+        check_range("max_hidden_nodes", self.max_hidden_nodes, 0, MAX_NETWORK_HIDDEN_NODES)
+        for name in ("crossover_retries", "eval_retries"):
+            check_range(name, getattr(self, name), 0, 100)
+        for name in ("genomes_per_niche", "max_niches", "improvement_window"):
+            check_range(name, getattr(self, name), 1, MAX_POPULATION)
+        for name in ("weight_nudge_std", "node_distance_weight", "edge_distance_weight",
+                     "goodness_floor", "diversity_target_per_genome", "diversity_gain",
+                     "diversity_step_cap", "mutation_gain", "mutation_step_cap"):
+            check_range(name, getattr(self, name), 0.0, 1.0e6)
+        check_range("nonfinite_fitness", self.nonfinite_fitness, 0.0, 1.0e12)
+        check_range("tournament_entrants", self.tournament_entrants, 2, self.max_tournament_entrants)
+        check_range("max_tournament_entrants", self.max_tournament_entrants, 2, MAX_POPULATION)
         check_range("mean_range_weight", self.mean_range_weight, 0.0, 1.0)
         for name in RATE_NAMES:
             lo, hi = getattr(self, f"{name}_rate_bounds")
@@ -110,8 +131,7 @@ class AgentConfig:
         lo, hi = self.tournament_ratio_bounds
         check_range("tournament_ratio_bounds", [lo, hi], 0.0, 1.0, low_open=True)
         check_range("tournament_winners", self.tournament_winners, 1, self.tournament_entrants - 1)
-        check_range("eval_chunk_size", self.eval_chunk_size, 1, math.inf)
-        check_range("max_tournament_entrants", self.max_tournament_entrants, 2, math.inf)
+        check_range("eval_chunk_size", self.eval_chunk_size, 1, MAX_POPULATION)
 
     @property
     def n_niches(self) -> int:
@@ -137,20 +157,50 @@ class AgentConfig:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
 
 
+def _check_types(config: AgentConfig) -> None:
+    """Every field has its exact type: integers, numbers (not booleans or strings), pairs."""
+    for f in fields(config):
+        value = getattr(config, f.name)
+        if f.type == "int":
+            check_int(f.name, value, -math.inf, math.inf)
+        elif f.type == "float":
+            check_number(f.name, value)
+        elif f.type.startswith("tuple"):
+            if not isinstance(value, (tuple, list)) or len(value) != 2:
+                raise InputError(f"{f.name}={value!r} is not a pair; a list of two numbers [lo, hi] is required")
+            for v in value:
+                check_number(f.name, v)
+
+
 def _plain(v):
     return list(v) if isinstance(v, tuple) else v
 
 
 def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
     """Read a TOML file (its tables are only grouping and are flattened) plus overrides."""
-    with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"config {str(p)!r} is a directory; an AGENT TOML file is required")
+    if not p.is_file():
+        raise InputError(f"config {str(p)!r} does not exist; an AGENT TOML file is required")
+    if p.stat().st_size > MAX_INPUT_FILE_BYTES:
+        raise InputError(f"config {str(p)!r} is larger than {MAX_INPUT_FILE_BYTES} bytes")
+    try:
+        with open(p, "rb") as fh:
+            raw = tomllib.load(fh)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"config {str(p)!r} is not valid TOML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise InputError(f"config {str(p)!r} is nested too deeply") from None
     flat: dict = {}
     for key, value in raw.items():
         items = value.items() if isinstance(value, dict) else [(key, value)]
         for k, v in items:
             if k in flat:
                 raise ValueError(f"{path}: setting {k!r} appears twice")
+            if isinstance(v, dict):
+                raise InputError(f"{path}: table {k!r} is nested too deeply; settings sit at the top "
+                                 "or in one level of tables")
             flat[k] = v
     flat.update({k: v for k, v in overrides.items() if v is not None})
     return AgentConfig.from_dict(flat)
