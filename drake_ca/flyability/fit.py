@@ -4,7 +4,10 @@
 with ``StratifiedKFold(10, shuffle=True, random_state=seed)``, refits the full-feature
 candidate with the lowest misclassification on all data, saves it with its JSON sidecar
 (:mod:`drake_ca.flyability.store`) and writes ``metrics.json``; :func:`metrics_table`
-renders those metrics. :mod:`drake_ca.flyability.classifier` re-exports the public names.
+renders those metrics. All files of one fit replace the old ones together
+(:func:`drake_ca.core.atomic.atomic_group`), and the default output is the working folder
+:data:`DEFAULT_FIT_DIR`, never the committed models (pass their folder explicitly to
+overwrite them). :mod:`drake_ca.flyability.classifier` re-exports the public names.
 """
 
 from __future__ import annotations
@@ -17,15 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.core.atomic import atomic_path, write_text_atomic
+from drake_ca.core.atomic import atomic_group
 from drake_ca.flyability.features import FEATURE_NAMES, features, single_thread
 from drake_ca.flyability.samples import DEFAULT_DATA_DIR, default_csv_path, read_csv
-from drake_ca.flyability.store import DEFAULT_MODELS_DIR, _versions, sha256_file
+from drake_ca.flyability.store import _versions, sha256_file
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M
 
 PAPER_MISCLASSIFICATION = {"dc": 0.132, "sc": 0.139}
 """The paper's 10-fold misclassification rates (classifier table)."""
 CV_FOLDS = 10
+DEFAULT_FIT_DIR = Path("drake-ca-models")
+"""Where ``fit`` writes by default (relative to the working folder): not the committed models."""
 
 
 def _candidates(strategy: str, seed: int) -> list[tuple[str, str, object]]:
@@ -97,7 +102,7 @@ def veto_labels(data, margin_m: float = VETO_MARGIN_M) -> np.ndarray:
     return (np.asarray(data["label"]).astype(int) == 1) | near
 
 
-def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLike = DEFAULT_MODELS_DIR,
+def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLike = DEFAULT_FIT_DIR,
         *, seed: int = 0, strategies=("dc", "sc"), progress: bool = False,
         veto_margin_m: float = VETO_MARGIN_M) -> dict:
     """Cross-validate every candidate, refit the best full-feature model per strategy on all
@@ -105,9 +110,18 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
 
     The label is ``veto_labels(data, veto_margin_m)``: 0 keeps the docs/model.md label.
     """
-    import skops.io as sio
 
     data_dir, out_dir = Path(data_dir), Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"out={str(out_dir)!r} is a file; a folder is required")
+    with atomic_group(out_dir) as stage:
+        return _fit(data_dir, out_dir, stage, seed=seed, strategies=strategies,
+                    progress=progress, veto_margin_m=veto_margin_m)
+
+
+def _fit(data_dir: Path, out_dir: Path, stage, *, seed, strategies, progress, veto_margin_m) -> dict:
+    import skops.io as sio
+
     metrics: dict = {"seed": seed, "cv": f"StratifiedKFold(n_splits={CV_FOLDS}, shuffle=True, "
                      "random_state=seed)", "label": "1 = unflyable",
                      "label_threshold_m": UNFLYABLE_THRESHOLD_M - veto_margin_m, "strategies": {}}
@@ -141,9 +155,8 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
         with single_thread():
             model.fit(x, y)
         model_path = out_dir / f"flyability_{strategy}.skops"
-        out_dir.mkdir(parents=True, exist_ok=True)
-        with atomic_path(model_path) as tmp:
-            sio.dump(model, tmp)
+        staged_model = stage(model_path.name)
+        sio.dump(model, staged_model)
         meta = {
             "strategy": strategy,
             "model": best["model"],
@@ -151,7 +164,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "feature_names": best["feature_names"],
             "label": "1 = unflyable",
             "model_file": model_path.name,
-            "model_sha256": sha256_file(model_path),
+            "model_sha256": sha256_file(staged_model),
             "training_csv": csv_path.name,
             "training_csv_sha256": sha256_file(csv_path),
             "boundary_csv": boundary_path.name if boundary_path.exists() else None,
@@ -164,9 +177,10 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "cv_confusion_matrix": best["confusion_matrix"],
             "selection": "lowest 10-fold CV misclassification among full-feature candidates",
             "versions": _versions(),
-            "trusted_types": sorted(sio.get_untrusted_types(file=model_path)),
+            "trusted_types": sorted(sio.get_untrusted_types(file=staged_model)),
         }
-        write_text_atomic(out_dir / f"flyability_{strategy}.json", json.dumps(meta, indent=2) + "\n")
+        stage(f"flyability_{strategy}.json").write_text(json.dumps(meta, indent=2) + "\n",
+                                                        encoding="utf-8")
         paper_row = next(r for r in rows if r["features"] == "paper")
         metrics["strategies"][strategy] = {
             "training_csv": csv_path.name,
@@ -183,7 +197,7 @@ def fit(data_dir: str | os.PathLike = DEFAULT_DATA_DIR, out_dir: str | os.PathLi
             "candidates": rows,
         }
     metrics["versions"] = _versions()
-    write_text_atomic(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    stage("metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     return metrics
 
 

@@ -202,6 +202,8 @@ def load_model_file(model_path: str | os.PathLike, meta: dict | None = None, *,
     import skops.io as sio
 
     model_path = Path(model_path)
+    if not model_path.is_file():
+        raise ModelFileError(f"{model_path}: model file missing; run `drake-ca classifier fit`")
     if meta is not None:
         digest = sha256_file(model_path)
         if digest != meta.get("model_sha256"):

@@ -11,6 +11,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from drake_ca.core.atomic import atomic_path, write_text_atomic
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.systems import ControllerGains, MakeUavDiagram
@@ -35,11 +36,11 @@ def write_diagrams(out_dir, *, max_depth: int = 1) -> list[Path]:
     dot = shutil.which("dot")
     written = []
     for name, diagram in _diagrams().items():
-        path = out / f"{name}.dot"
-        path.write_text(diagram.GetGraphvizString(max_depth=max_depth), encoding="utf-8")
+        path = write_text_atomic(out / f"{name}.dot", diagram.GetGraphvizString(max_depth=max_depth))
         written.append(path)
         if dot:
             svg = out / f"{name}.svg"
-            subprocess.run([dot, "-Tsvg", str(path), "-o", str(svg)], check=True)
+            with atomic_path(svg) as tmp:
+                subprocess.run([dot, "-Tsvg", str(path), "-o", str(tmp)], check=True)
             written.append(svg)
     return written
