@@ -6,6 +6,7 @@ each handler parses its arguments and calls one function of a lower layer.
 
 from __future__ import annotations
 
+from drake_ca.cli.campaign import add_campaign_subcommands
 from drake_ca.cli.classifier import add_classifier_subcommands
 from drake_ca.cli.demo import add_demo_subcommands
 from drake_ca.cli.evaluate import add_evaluate_subcommands
@@ -15,4 +16,4 @@ from drake_ca.cli.simulate import add_simulate_subcommands
 from drake_ca.cli.train import add_train_subcommands
 
 REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands,
-              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands]
+              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands, add_campaign_subcommands]

@@ -116,3 +116,40 @@ def decision_time(enc: Encounter, *, detection_range_m, config: EncounterConfig)
     t1 = np.maximum(np.maximum(t_range, pred.t_min_s - config.horizon_s), 0.0)
     ok = (pred.d_min_m < config.collision_distance_m) & (t1 < pred.t_min_s)
     return np.where(ok, t1, np.nan)
+
+
+def general_encounter(angle_deg, range_m, *, speed_a_m_s, speed_b_m_s, miss_distance_m=0.0,
+                      miss_side=1.0) -> Encounter:
+    """Two UAVs at their own speeds on lines at ``angle_deg``, missing by ``miss_distance_m``.
+
+    A flies along +x at ``speed_a_m_s``; B's velocity is (cos theta, sin theta) times
+    ``speed_b_m_s``. Unmitigated (straight) flight has its closest approach, of horizontal
+    distance ``miss_distance_m`` (>= 0), at ``t_c``; there the two UAVs are placed
+    symmetrically about the origin, B on the side ``sign(miss_side)`` of the relative velocity
+    w = v_B - v_A (rotated +90 deg). At t = 0 their separation is ``max(range_m,
+    miss_distance_m)``, so ``t_c = sqrt(R^2 - m^2) / |w|``. With equal speeds and no miss this is
+    :func:`standard_encounter` (up to rounding). Broadcasts over its arguments.
+    """
+    theta = np.radians(check_angle(angle_deg))
+    check_range("range_m", range_m, 0.0, np.inf, low_open=True)
+    check_range("speed_a_m_s", speed_a_m_s, 0.0, np.inf, low_open=True)
+    check_range("speed_b_m_s", speed_b_m_s, 0.0, np.inf, low_open=True)
+    check_range("miss_distance_m", miss_distance_m, 0.0, np.inf)
+    check_finite("miss_side", miss_side)
+    theta, r, s_a, s_b, m, side = np.broadcast_arrays(
+        theta, *(np.asarray(x, dtype=float) for x in (range_m, speed_a_m_s, speed_b_m_s,
+                                                       miss_distance_m, miss_side)))
+    v_a = np.stack([s_a, np.zeros_like(s_a)], axis=-1)
+    v_b = np.stack([s_b * np.cos(theta), s_b * np.sin(theta)], axis=-1)
+    w = v_b - v_a
+    w_len = np.linalg.norm(w, axis=-1)
+    if np.any(w_len <= 0.0):
+        raise ValueError("general_encounter: the UAVs have equal velocities (no closing speed)")
+    normal = np.stack([-w[..., 1], w[..., 0]], axis=-1) / w_len[..., None]
+    sign = np.where(side < 0.0, -1.0, 1.0)
+    d_c = (sign * m)[..., None] * normal  # B - A at the closest approach
+    sep0 = np.maximum(r, m)
+    t_c = np.sqrt(np.maximum(sep0 * sep0 - m * m, 0.0)) / w_len
+    p_a = -0.5 * d_c - v_a * t_c[..., None]
+    p_b = 0.5 * d_c - v_b * t_c[..., None]
+    return Encounter(p_a, v_a, p_b, v_b)

@@ -15,6 +15,17 @@ trigger in the same step at the same instant and take the same decision. Once de
 witness is retired (no Python witness call for the rest of the run). With noise or
 latency, by a periodic check at ``period_s`` (100 Hz: a sampled sensor). 100 Hz events force
 an integrator step every 10 ms, which costs 5-8x in speed, hence the witness by default.
+``trigger="external"`` declares neither: each sensor report is a *forced* unrestricted update,
+run by whoever advances the simulator (``diagram.ExecuteForcedEvents(context, publish=False)``
+at each tick; :mod:`drake_ca.sim.campaign` ticks only until every UAV has decided, since
+sensing stops mattering then).
+
+Reuse (docs/campaign.md): the nominal plan, the detection range, the observation model, the
+policy and the plan frame are an abstract *parameter* (:class:`DecisionSetup`), so one built
+diagram serves many encounters; :meth:`DecisionSystem.SetEncounter` writes them into a context.
+``frame_heading_rad`` != 0 says that the own UAV flies in a frame rotated by that heading (its
+yaw-aligned frame): the system still works on world-frame states, and rotates the plan it
+outputs into the UAV's frame.
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ from pydrake.systems.framework import (
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
@@ -40,27 +52,89 @@ from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
 
+TRIGGERS = ("auto", "witness", "periodic", "external")
+"""Values of ``trigger`` (module docstring)."""
+
 RANGE_TOLERANCE_M = 1e-6
 """Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
 
 
 @dataclass(frozen=True, kw_only=True)
 class ObservationModel:
-    """How a UAV observes its peer: Gaussian noise (std, seeded) and latency. Default perfect."""
+    """How a UAV observes its peer (default perfect).
+
+    Each report (one per check) is the peer's horizontal position and velocity ``latency_s``
+    old, plus a per-encounter constant bias (``position_bias_m``, ``velocity_bias_m_s``: the
+    realised 2-vectors, drawn by the caller) plus white Gaussian noise of std
+    ``position_noise_std_m`` / ``velocity_noise_std_m_s`` per axis, drawn from
+    ``default_rng([seed, tick])``; a report is lost with probability ``dropout_probability``
+    (drawn from the same generator, after the noise). The own state is measured exactly.
+    ``max_range_m``: the sensor's range; a sample taken while the true horizontal separation
+    exceeds it is no report (default unlimited, as before).
+    """
 
     position_noise_std_m: float = 0.0
     velocity_noise_std_m_s: float = 0.0
     latency_s: float = 0.0
     seed: int = 0
+    position_bias_m: tuple = (0.0, 0.0)
+    velocity_bias_m_s: tuple = (0.0, 0.0)
+    dropout_probability: float = 0.0
+    max_range_m: float = math.inf
 
     @property
     def perfect(self) -> bool:
-        """No noise and no latency."""
-        return not (self.position_noise_std_m or self.velocity_noise_std_m_s or self.latency_s)
+        """No noise, no bias, no latency and no dropout."""
+        return not (self.position_noise_std_m or self.velocity_noise_std_m_s or self.latency_s
+                    or self.dropout_probability or any(self.position_bias_m)
+                    or any(self.velocity_bias_m_s))
 
     def __post_init__(self) -> None:
         for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
             check_range(name, getattr(self, name), 0.0, math.inf)
+        check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
+        if not self.max_range_m > 0.0:
+            raise ValueError(f"max_range_m={self.max_range_m!r} must be > 0")
+        for name in ("position_bias_m", "velocity_bias_m_s"):
+            value = tuple(float(x) for x in getattr(self, name))
+            if len(value) != 2:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be a 2-vector")
+            check_range(name, value, -math.inf, math.inf)
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class DecisionSetup:
+    """The per-encounter settings of a :class:`DecisionSystem` (its abstract parameter)."""
+
+    nominal_plan: Plan
+    """World-frame nominal straight plan (the anchor of the maneuver's line part)."""
+    detection_range_m: float
+    observation: ObservationModel
+    policy: object
+    """Batch policy (:func:`drake_ca.core.policy.as_batch_policy` applied)."""
+    frame_heading_rad: float = 0.0
+    """The own UAV's frame is the world rotated by this heading; the output plan is in it."""
+
+    def __deepcopy__(self, memo) -> DecisionSetup:
+        return self  # immutable
+
+
+def rotate_plan_coefficients(coeffs: np.ndarray, heading_rad: float) -> np.ndarray:
+    """World-frame (x, y) coefficients ``(..., 2)`` expressed in a frame rotated by heading."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    out = np.empty_like(coeffs)
+    out[..., 0] = c * coeffs[..., 0] + s * coeffs[..., 1]
+    out[..., 1] = -s * coeffs[..., 0] + c * coeffs[..., 1]
+    return out
+
+
+def local_straight_plan(p0, v, heading_rad: float, version: int = 0) -> Plan:
+    """The straight plan ``p0 + v t`` (world) expressed in the frame rotated by heading."""
+    ends = np.stack([np.asarray(p0, float), np.asarray(p0, float) + np.asarray(v, float)])
+    if heading_rad:
+        ends = rotate_plan_coefficients(ends, heading_rad)
+    return Plan(version, PiecewisePolynomial.FirstOrderHold([0.0, 1.0], ends.T))
 
 
 @dataclass(frozen=True)
@@ -81,40 +155,99 @@ class DecisionRecord:
         return self  # immutable (Drake deep-copies abstract state at every state copy)
 
 
+class _Reports(tuple):
+    """The buffered sensor reports ``((time, peer state), ...)``: immutable, so the state
+    copies Drake makes at every event share it instead of deep-copying 12 floats per report."""
+
+    __slots__ = ()
+
+    def __copy__(self) -> _Reports:
+        return self
+
+    def __deepcopy__(self, memo) -> _Reports:
+        return self
+
+
 class DecisionSystem(LeafSystem):
     """See the module docstring. ``policy``: batch policy or single-policy callable."""
 
     def __init__(self, *, nominal_plan: Plan, detection_range_m: float, policy,
                  config: EncounterConfig, observation: ObservationModel | None = None,
-                 period_s: float = 0.01, trigger: str = "auto") -> None:
+                 period_s: float = 0.01, trigger: str = "auto",
+                 frame_heading_rad: float = 0.0) -> None:
         super().__init__()
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
         check_range("period_s", period_s, 0.0, 0.01)
         if not callable(policy):
             raise ValueError(f"policy={policy!r} is not callable")
-        self._range, self._config, self._period = float(detection_range_m), config, period_s
-        self._policy = as_batch_policy(policy)
-        self._obs = observation or ObservationModel()
-        self._nominal = nominal_plan
-        self._nominal_eval = TrajectoryEvaluator(nominal_plan.trajectory)
+        if trigger not in TRIGGERS:
+            raise ValueError(f"trigger={trigger!r}; use one of {TRIGGERS}")
+        self._config, self._period = config, period_s
+        observation = observation or ObservationModel()
+        setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
+                              observation=observation, policy=as_batch_policy(policy),
+                              frame_heading_rad=float(frame_heading_rad))
+        self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
+        self._evaluators: dict = {}
         self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self._peer = self.DeclareVectorInputPort("peer_state", STATE_SIZE)
-        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(nominal_plan))
+        initial = self._output_nominal(setup)
+        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._record_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
-        self._history_index = self.DeclareAbstractState(AbstractValue.Make(()))
+        self._history_index = self.DeclareAbstractState(AbstractValue.Make(_Reports()))
         self.DeclareAbstractOutputPort(
-            "plan", lambda: AbstractValue.Make(nominal_plan), self._calc_plan,
+            "plan", lambda: AbstractValue.Make(initial), self._calc_plan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan_index)})
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
         self._witness = None
-        if trigger not in ("auto", "witness", "periodic"):
-            raise ValueError(f"trigger={trigger!r}; use 'auto', 'witness' or 'periodic'")
-        if trigger == "witness" or (trigger == "auto" and self._obs.perfect):
+        self._trigger = trigger
+        if trigger == "external":
+            self.DeclareForcedUnrestrictedUpdateEvent(self._update)
+            return
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
+        if trigger == "witness" or (trigger == "auto" and observation.perfect):
             self._witness = self.MakeWitnessFunction(
                 "detection", WitnessFunctionDirection.kPositiveThenNonPositive, self._margin,
                 UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))
         else:
             self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+
+    @staticmethod
+    def _output_nominal(setup: DecisionSetup) -> Plan:
+        """The nominal plan as output (in the own UAV's frame)."""
+        if not setup.frame_heading_rad:
+            return setup.nominal_plan
+        traj = setup.nominal_plan.trajectory
+        t0 = traj.start_time()
+        p0, v = traj.value(t0)[:, 0], traj.EvalDerivative(t0, 1)[:, 0]
+        return local_straight_plan(p0 - v * t0, v, setup.frame_heading_rad,
+                                   setup.nominal_plan.version)
+
+    @property
+    def trigger(self) -> str:
+        """The trigger mode given at construction."""
+        return self._trigger
+
+    def get_setup(self, context) -> DecisionSetup:
+        """The per-encounter settings in ``context``."""
+        return context.get_abstract_parameter(self._setup_index).get_value()
+
+    def SetEncounter(self, context, *, nominal_plan: Plan, detection_range_m: float,
+                     observation: ObservationModel | None = None, policy=None,
+                     frame_heading_rad: float = 0.0) -> None:
+        """Write one encounter's settings into this system's ``context`` and reset its state
+        (no decision, no report history, the nominal plan as output). ``policy`` None keeps
+        the current one. With ``trigger="auto"`` the check mode was fixed at construction."""
+        check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        old = self.get_setup(context)
+        setup = DecisionSetup(
+            nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
+            observation=observation or ObservationModel(),
+            policy=old.policy if policy is None else as_batch_policy(policy),
+            frame_heading_rad=float(frame_heading_rad))
+        context.get_mutable_abstract_parameter(self._setup_index).set_value(setup)
+        context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
+        context.get_mutable_abstract_state(self._record_index).set_value((None,))
+        context.get_mutable_abstract_state(self._history_index).set_value(_Reports())
 
     def DoGetWitnessFunctions(self, context):
         # Once decided the witness is retired: the Simulator re-asks for the active witnesses
@@ -135,8 +268,8 @@ class DecisionSystem(LeafSystem):
         t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
         cfg = self._config
-        return max(math.hypot(px, py) - self._range, t_min - cfg.horizon_s,
-                   d_min - cfg.collision_distance_m, -t_min)
+        return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
+                   t_min - cfg.horizon_s, d_min - cfg.collision_distance_m, -t_min)
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
@@ -145,53 +278,80 @@ class DecisionSystem(LeafSystem):
     def _calc_plan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan_index).get_value())
 
-    def _observe_peer(self, context, state, t: float):
+    def _observe_peer(self, context, state, t: float, obs: ObservationModel):
         peer = self._peer.Eval(context)
-        obs = self._obs
+        in_range = True
+        if obs.max_range_m < math.inf:
+            own = self._own.Eval(context)
+            in_range = math.hypot(peer[0] - own[0], peer[1] - own[1]) <= obs.max_range_m
         if obs.latency_s > 0.0:  # samples at the check instants; use the one latency_s ago
-            hist = tuple(h for h in context.get_abstract_state(self._history_index).get_value()
-                         if h[0] >= t - obs.latency_s - 2 * self._period) + ((t, tuple(peer.tolist())),)
+            hist = _Reports(tuple(h for h in context.get_abstract_state(self._history_index).get_value()
+                                  if h[0] >= t - obs.latency_s - 2 * self._period)
+                            + ((t, tuple(peer.tolist()), in_range),))
             state.get_mutable_abstract_state(self._history_index).set_value(hist)
             old = [h for h in hist if h[0] <= t - obs.latency_s + 1e-9]
             if not old:
                 return None
-            peer = np.array(old[-1][1])
+            peer, in_range = np.array(old[-1][1]), old[-1][2]
+        if not in_range:
+            return None
         p, v = peer[0:2].copy(), peer[6:8].copy()
-        if obs.position_noise_std_m > 0.0 or obs.velocity_noise_std_m_s > 0.0:
+        if any(obs.position_bias_m) or any(obs.velocity_bias_m_s):
+            p += np.asarray(obs.position_bias_m)
+            v += np.asarray(obs.velocity_bias_m_s)
+        noisy = obs.position_noise_std_m > 0.0 or obs.velocity_noise_std_m_s > 0.0
+        if noisy or obs.dropout_probability > 0.0:
             rng = np.random.default_rng([obs.seed, round(t / self._period)])
-            p += obs.position_noise_std_m * rng.standard_normal(2)
-            v += obs.velocity_noise_std_m_s * rng.standard_normal(2)
+            if noisy:
+                p += obs.position_noise_std_m * rng.standard_normal(2)
+                v += obs.velocity_noise_std_m_s * rng.standard_normal(2)
+            if obs.dropout_probability > 0.0 and rng.random() < obs.dropout_probability:
+                return None
         return p, v
+
+    def _nominal_evaluator(self, plan: Plan) -> TrajectoryEvaluator:
+        hit = self._evaluators.get(id(plan))
+        if hit is None or hit[0] is not plan:
+            if len(self._evaluators) > 8:
+                self._evaluators.clear()
+            hit = (plan, TrajectoryEvaluator(plan.trajectory))
+            self._evaluators[id(plan)] = hit
+        return hit[1]
 
     def _update(self, context, state):
         if context.get_abstract_state(self._record_index).get_value()[0] is not None:
             return EventStatus.DidNothing()
         t = context.get_time()
-        seen = self._observe_peer(context, state, t)
+        setup = self.get_setup(context)
+        seen = self._observe_peer(context, state, t, setup.observation)
         if seen is None:
             return EventStatus.Succeeded()
         own = self._own.Eval(context)
         p_own, v_own, (p_oth, v_oth) = own[0:2], own[6:8], seen
         sep = float(math.hypot(*(p_oth - p_own)))
         cfg = self._config
+        if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
+            return EventStatus.Succeeded()
         pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
                                  collision_distance_m=cfg.collision_distance_m)
-        if sep > self._range + RANGE_TOLERANCE_M or not bool(pred.predicted):
+        if sep > setup.detection_range_m + RANGE_TOLERANCE_M or not bool(pred.predicted):
             return EventStatus.Succeeded()
         inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=cfg)
-        outputs = np.asarray(self._policy(inputs[None, None, :]), dtype=float)[0, 0]
+        outputs = np.asarray(setup.policy(inputs[None, None, :]), dtype=float)[0, 0]
         rec = plan_own_maneuver(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
         breaks = ()
         if rec["active"]:
             # Anchor the plan's line part on the nominal reference (continuity, see docs).
-            nom = self._nominal_eval.reference(t, 0.0)
+            nom = self._nominal_evaluator(setup.nominal_plan).reference(t, 0.0)
             dp = np.array(nom[0:2]) - p_own
             dv = np.array(nom[3:5]) - v_own
             b = np.asarray(rec["breaks"], dtype=float)
             coeffs = np.array(rec["coefficients"], dtype=float)
             coeffs[:, 0, :] += dp + dv * (b[:-1, None] - t)
             coeffs[:, 1, :] += dv * np.diff(b)[:, None]
-            plan = Plan(self._nominal.version + 1, to_piecewise_polynomial(b, coeffs))
+            if setup.frame_heading_rad:
+                coeffs = rotate_plan_coefficients(coeffs, setup.frame_heading_rad)
+            plan = Plan(setup.nominal_plan.version + 1, to_piecewise_polynomial(b, coeffs))
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             breaks = tuple(b.tolist())
         record = DecisionRecord(

@@ -16,12 +16,20 @@ every integrator step instead (C++ loggers, no Python call, no forced step);
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
-from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
+from pydrake.systems.framework import (
+    BasicVector,
+    Diagram,
+    DiagramBuilder,
+    LeafSystem,
+    NumericParameterIndex,
+    TriggerType,
+)
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -29,8 +37,9 @@ from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.encounter import Encounter, check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.systems.controller import ControllerGains
-from drake_ca.systems.decision import DecisionSystem, ObservationModel
+from drake_ca.systems.decision import DecisionSystem, ObservationModel, local_straight_plan
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
+from drake_ca.systems.plant import STATE_SIZE, yaw_reference_for_heading
 from drake_ca.systems.trajectory import Plan
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram, UavHandles
 
@@ -170,5 +179,188 @@ def logged_states(logger: VectorLogSink, root_context) -> tuple[np.ndarray, np.n
     return np.asarray(log.sample_times()), np.asarray(log.data()).T
 
 
-__all__ = ["EncounterHandles", "MakeEncounterDiagram", "UavHandles", "logged_states",
-           "nominal_plan"]
+class FrameToWorld(LeafSystem):
+    """A UAV's 12-state in its own frame (the world rotated by ``heading``) -> world frame.
+
+    Rotation about z by the numeric parameter ``heading`` (rad): x-y position and velocity
+    rotate, z and the roll, pitch and Euler-rate components are unchanged, and the yaw gains
+    the heading (Drake's R = Rz(yaw) Ry(pitch) Rx(roll), so Rz(h) R has yaw + h). Gravity is
+    along z, so the physics in the rotated frame is the physics in the world.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._heading_index = self.DeclareNumericParameter(BasicVector([0.0]))
+        self._in = self.DeclareVectorInputPort("local_state", STATE_SIZE)
+        self.DeclareVectorOutputPort(
+            "state", STATE_SIZE, self._calc,
+            prerequisites_of_calc={self.input_port_ticket(self._in.get_index()),
+                                   self.numeric_parameter_ticket(NumericParameterIndex(self._heading_index))})
+
+    def SetHeading(self, context, heading_rad: float) -> None:
+        """Set the frame's heading in this system's ``context``."""
+        context.get_mutable_numeric_parameter(self._heading_index).SetAtIndex(0, float(heading_rad))
+
+    def _calc(self, context, output) -> None:
+        x = self._in.Eval(context).copy()
+        h = context.get_numeric_parameter(self._heading_index).GetAtIndex(0)
+        if h:
+            c, s = math.cos(h), math.sin(h)
+            for i in (0, 6):
+                x[i], x[i + 1] = c * x[i] - s * x[i + 1], s * x[i] + c * x[i + 1]
+            x[5] += h
+        output.SetFromVector(x)
+
+
+def rotate_xy(x: np.ndarray, heading_rad: float) -> np.ndarray:
+    """Rows ``(..., 2)`` of a frame rotated by ``heading_rad``, expressed in the world."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    out = np.empty_like(np.asarray(x, dtype=float))
+    out[..., 0] = c * x[..., 0] - s * x[..., 1]
+    out[..., 1] = s * x[..., 0] + c * x[..., 1]
+    return out
+
+
+CAMPAIGN_MODES = ("decision", "orca", "straight")
+"""What drives a UAV in :func:`MakeCampaignEncounterDiagram`."""
+
+
+@dataclass(frozen=True)
+class CampaignHandles:
+    """Systems of the reusable encounter diagram (dicts keyed "a", "b")."""
+
+    modes: dict
+    uav: dict
+    uav_diagram: dict
+    frame: dict
+    driver: dict
+    """The DecisionSystem or OrcaReference of each UAV (absent for ``"straight"``)."""
+    logger: dict
+    reference_logger: dict
+    config: EncounterConfig
+    altitude_m: float
+    controller: str
+
+    def SetEncounter(self, root_context, *, encounter: Encounter, detection_range_m: float,
+                     observations: dict | None = None, policy=None) -> dict:
+        """Put one encounter into ``root_context`` (time 0, plants on their nominal lines in
+        trim, no decisions, empty logs) and return the frame heading of each UAV.
+
+        ``encounter`` is the world placement at time 0; each UAV flies in its own frame,
+        rotated by its heading, so its nose-along-heading yaw is the diagram's constant one.
+        ``detection_range_m`` is the decision systems' range and ORCA's neighbour distance.
+        """
+        root_context.SetTime(0.0)
+        headings = {}
+        observations = observations or {}
+        for key, p0, v in (("a", encounter.p_a, encounter.v_a), ("b", encounter.p_b, encounter.v_b)):
+            p0, v = np.asarray(p0, dtype=float), np.asarray(v, dtype=float)
+            h = math.atan2(v[1], v[0])
+            headings[key] = h
+            self.frame[key].SetHeading(self.frame[key].GetMyMutableContextFromRoot(root_context), h)
+            world = nominal_plan(p0, v)
+            source = self.uav[key].source
+            source.SetPlan(source.GetMyMutableContextFromRoot(root_context),
+                           local_straight_plan(p0, v, h))
+            driver = self.driver.get(key)
+            if self.modes[key] == "decision":
+                driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
+                                    nominal_plan=world, detection_range_m=detection_range_m,
+                                    observation=observations.get(key), policy=policy,
+                                    frame_heading_rad=h)
+            elif self.modes[key] == "orca":
+                driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
+                                    nominal_plan=world, neighbor_distance_m=detection_range_m,
+                                    frame_heading_rad=h)
+            self.uav[key].SetStateOnReference(root_context)
+            for log in (self.logger[key], self.reference_logger[key]):
+                log.FindMutableLog(root_context).Clear()
+        return headings
+
+
+def _accepts(function, name: str) -> bool:
+    """Whether ``function`` takes keyword ``name`` (explicitly or through ``**kwargs``)."""
+    params = inspect.signature(function).parameters
+    return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def MakeCampaignEncounterDiagram(
+    *, policy=None, modes=("decision", "decision"),
+    vehicle: VehicleConfig = VehicleConfig(),  # noqa: B008 (frozen)
+    encounter_config: EncounterConfig | None = None,
+    gains: ControllerGains = ControllerGains(),  # noqa: B008 (frozen)
+    altitude_m: float = DEFAULT_ALTITUDE_M, decision_period_s: float = 0.01,
+    orca=None, controller: str | None = None,
+) -> tuple[Diagram, CampaignHandles]:
+    """A two-UAV diagram built once and reused for many encounters (docs/campaign.md).
+
+    Every per-encounter quantity (placement, detection range, observation models, policy) is
+    set in the context by :meth:`CampaignHandles.SetEncounter`, never at construction. Each
+    UAV flies in its own frame (the world rotated by its heading, :class:`FrameToWorld`), so
+    its yaw reference, fixed when the controller is built, is the nose-along-heading yaw of
+    every encounter. Decision systems use ``trigger="external"``: their sensor reports are
+    forced events, run by :mod:`drake_ca.sim.campaign` until the decision.
+
+    Args:
+        policy: Batch policy of the decision systems (replaceable per encounter).
+        modes: ``(mode_a, mode_b)``, each in :data:`CAMPAIGN_MODES`.
+        orca: :class:`drake_ca.core.orca_rule.OrcaConfig` for ``"orca"`` UAVs.
+        controller: Tracking controller, passed to :func:`MakeUavDiagram` when it takes one.
+    """
+    from drake_ca.core.orca_rule import OrcaConfig
+    from drake_ca.systems.orca_reference import OrcaReference
+
+    modes = dict(zip(("a", "b"), modes, strict=True))
+    for key, mode in modes.items():
+        if mode not in CAMPAIGN_MODES:
+            raise ValueError(f"mode_{key}={mode!r} is not allowed; use one of {CAMPAIGN_MODES}")
+    if "decision" in modes.values() and (policy is None or not callable(policy)):
+        raise ValueError(f"policy={policy!r} is not callable")
+    config = encounter_config or EncounterConfig(vehicle=vehicle)
+    orca = orca or OrcaConfig()
+    builder = DiagramBuilder()
+    start = local_straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]), 0.0)
+    yaw = yaw_reference_for_heading(0.0)
+    uav_kwargs = dict(vehicle=vehicle, gains=gains, initial_plan=start, altitude_m=altitude_m,
+                      yaw_reference_rad=yaw)
+    if controller is not None and _accepts(MakeUavDiagram, "controller"):
+        uav_kwargs["controller"] = controller
+    uav, uav_diagram, frame, driver, logger, ref_logger = {}, {}, {}, {}, {}, {}
+    per_step = {TriggerType.kForced, TriggerType.kPerStep}
+    for key, mode in modes.items():
+        diagram, handles = MakeUavDiagram(name=f"uav_{key}", plan_input=mode != "straight",
+                                          **uav_kwargs)
+        uav_diagram[key] = builder.AddSystem(diagram)
+        uav[key] = handles
+        frame[key] = builder.AddNamedSystem(f"uav_{key}_frame", FrameToWorld())
+        builder.Connect(uav_diagram[key].GetOutputPort("state"), frame[key].get_input_port(0))
+        if mode == "decision":
+            driver[key] = builder.AddNamedSystem(f"uav_{key}_decision", DecisionSystem(
+                nominal_plan=start, detection_range_m=config.r_max_m, policy=policy,
+                config=config, period_s=decision_period_s, trigger="external"))
+        elif mode == "orca":
+            driver[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
+                nominal=start, neighbor_distance_m=config.r_max_m, orca=orca,
+                radius_m=orca.radius_scale * config.collision_distance_m))
+        logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, per_step)
+        logger[key].set_name(f"uav_{key}_log")
+        ref_logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("reference"), builder,
+                                          per_step)
+        ref_logger[key].set_name(f"uav_{key}_reference_log")
+    for key, peer in (("a", "b"), ("b", "a")):
+        if key in driver:
+            d = driver[key]
+            builder.Connect(frame[key].get_output_port(0), d.GetInputPort("own_state"))
+            builder.Connect(frame[peer].get_output_port(0), d.GetInputPort("peer_state"))
+            builder.Connect(d.GetOutputPort("plan"), uav_diagram[key].GetInputPort("plan"))
+    diagram = builder.Build()
+    diagram.set_name("campaign_encounter")
+    return diagram, CampaignHandles(
+        modes=modes, uav=uav, uav_diagram=uav_diagram, frame=frame, driver=driver, logger=logger,
+        reference_logger=ref_logger, config=config, altitude_m=float(altitude_m),
+        controller=str(uav_kwargs.get("controller", "pd")))
+
+
+__all__ = ["CAMPAIGN_MODES", "CampaignHandles", "EncounterHandles", "FrameToWorld",
+           "MakeCampaignEncounterDiagram", "MakeEncounterDiagram", "UavHandles", "logged_states",
+           "nominal_plan", "rotate_xy"]

@@ -22,6 +22,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import standard_encounter
+from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import orca_velocity
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.encounter_diagram import nominal_plan
@@ -30,47 +31,115 @@ from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram
 
 
-class OrcaReference(LeafSystem):
-    """See the module docstring. ``orca``: :class:`drake_ca.core.orca_rule.OrcaConfig`."""
+@dataclass(frozen=True)
+class OrcaSetup:
+    """Per-encounter settings of an :class:`OrcaReference` (its abstract parameter)."""
 
-    def __init__(self, *, nominal: Plan, neighbor_distance_m: float, orca, radius_m: float) -> None:
+    nominal_plan: Plan
+    """World-frame nominal straight plan (the preferred velocity returns to it)."""
+    neighbor_distance_m: float
+    frame_heading_rad: float = 0.0
+    """The own UAV flies in the world rotated by this heading; the output plan is in it."""
+
+    def __deepcopy__(self, memo) -> OrcaSetup:
+        return self
+
+
+def _rotate_xy(x: np.ndarray, heading_rad: float) -> np.ndarray:
+    """World (x, y) rows ``(2, N)`` expressed in the frame rotated by ``heading_rad``."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return np.stack([c * x[0] + s * x[1], -s * x[0] + c * x[1]])
+
+
+class OrcaReference(LeafSystem):
+    """See the module docstring. ``orca``: :class:`drake_ca.core.orca_rule.OrcaConfig`.
+
+    The nominal plan, the neighbour distance and the plan frame are an abstract parameter
+    (:class:`OrcaSetup`, :meth:`SetEncounter`), so a built diagram can fly many encounters.
+    """
+
+    def __init__(self, *, nominal: Plan, neighbor_distance_m: float, orca, radius_m: float,
+                 frame_heading_rad: float = 0.0) -> None:
         super().__init__()
-        self._nominal = TrajectoryEvaluator(nominal.trajectory)
-        self._range, self._orca, self._radius = float(neighbor_distance_m), orca, float(radius_m)
+        self._orca, self._radius = orca, float(radius_m)
         self._period = 1.0 / orca.rate_hz
+        self._evaluators: dict = {}
         self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self.DeclareVectorInputPort("peer_state", STATE_SIZE)
-        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(nominal))
+        setup = OrcaSetup(nominal, float(neighbor_distance_m), float(frame_heading_rad))
+        self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
+        initial = self._initial_plans(setup)
+        self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._active_index = self.DeclareAbstractState(AbstractValue.Make(0))
-        v_start = nominal.trajectory.EvalDerivative(nominal.trajectory.start_time(), 1)[:, 0]
-        self._command_index = self.DeclareAbstractState(AbstractValue.Make(tuple(v_start[:2].tolist())))
+        self._command_index = self.DeclareAbstractState(AbstractValue.Make(self._start_velocity(nominal)))
         self.DeclareAbstractOutputPort(
-            "plan", lambda: AbstractValue.Make(nominal), self._calc_plan,
+            "plan", lambda: AbstractValue.Make(initial[1]), self._calc_plan,
             prerequisites_of_calc={self.all_state_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
 
+    @staticmethod
+    def _start_velocity(nominal: Plan) -> tuple:
+        v = nominal.trajectory.EvalDerivative(nominal.trajectory.start_time(), 1)[:, 0]
+        return tuple(v[:2].tolist())
+
+    @staticmethod
+    def _initial_plans(setup: OrcaSetup) -> tuple:
+        """``(world plan, plan in the UAV's frame)`` at the start: the nominal."""
+        if not setup.frame_heading_rad:
+            return (setup.nominal_plan, setup.nominal_plan)
+        traj = setup.nominal_plan.trajectory
+        t0 = traj.start_time()
+        p0, v = traj.value(t0)[:, 0], traj.EvalDerivative(t0, 1)[:, 0]
+        ends = _rotate_xy(np.stack([p0 - v * t0, p0 - v * t0 + v], axis=1), setup.frame_heading_rad)
+        local = Plan(setup.nominal_plan.version, PiecewisePolynomial.FirstOrderHold([0.0, 1.0], ends))
+        return (setup.nominal_plan, local)
+
+    def get_setup(self, context) -> OrcaSetup:
+        return context.get_abstract_parameter(self._setup_index).get_value()
+
+    def SetEncounter(self, context, *, nominal_plan: Plan, neighbor_distance_m: float,
+                     frame_heading_rad: float = 0.0) -> None:
+        """Write one encounter's settings into ``context`` and reset the state."""
+        check_range("neighbor_distance_m", neighbor_distance_m, 0.0, math.inf, low_open=True)
+        setup = OrcaSetup(nominal_plan, float(neighbor_distance_m), float(frame_heading_rad))
+        context.get_mutable_abstract_parameter(self._setup_index).set_value(setup)
+        context.get_mutable_abstract_state(self._plan_index).set_value(self._initial_plans(setup))
+        context.get_mutable_abstract_state(self._active_index).set_value(0)
+        context.get_mutable_abstract_state(self._command_index).set_value(
+            self._start_velocity(nominal_plan))
+
     def _calc_plan(self, context, output) -> None:
-        output.set_value(context.get_abstract_state(self._plan_index).get_value())
+        output.set_value(context.get_abstract_state(self._plan_index).get_value()[1])
 
     def active_updates(self, context) -> int:
         """How many updates used ORCA (the peer within the neighbour distance)."""
         return int(context.get_abstract_state(self._active_index).get_value())
 
+    def _evaluator(self, plan: Plan) -> TrajectoryEvaluator:
+        hit = self._evaluators.get(id(plan))
+        if hit is None or hit[0] is not plan:
+            if len(self._evaluators) > 8:
+                self._evaluators.clear()
+            hit = (plan, TrajectoryEvaluator(plan.trajectory))
+            self._evaluators[id(plan)] = hit
+        return hit[1]
+
     def _update(self, context, state):
         t = context.get_time()
         own = self.get_input_port(0).Eval(context)
         peer = self.get_input_port(1).Eval(context)
+        setup = self.get_setup(context)
         p = own[0:2]
         cfg = self._orca
-        nom = self._nominal.reference(t, 0.0)
+        nom = self._evaluator(setup.nominal_plan).reference(t, 0.0)
         v_pref = np.array(nom[3:5]) + cfg.return_gain_1_s * (np.array(nom[0:2]) - p)
         s = math.hypot(*v_pref)
         if s > cfg.max_speed_m_s:
             v_pref *= cfg.max_speed_m_s / s
-        plan = context.get_abstract_state(self._plan_index).get_value()
+        plan = context.get_abstract_state(self._plan_index).get_value()[0]
         ref = TrajectoryEvaluator(plan.trajectory).reference(t, 0.0)
         p0, v0 = np.array(ref[0:2]), np.array(ref[3:5])
-        if math.hypot(*(peer[0:2] - p)) <= self._range:
+        if math.hypot(*(peer[0:2] - p)) <= setup.neighbor_distance_m:
             # own velocity: the last ORCA command, as RVO2's agent velocity (the reference lags
             # it through the filter); the peer's is observed (its plant state)
             v_cmd = np.array(context.get_abstract_state(self._command_index).get_value())
@@ -93,16 +162,19 @@ class OrcaReference(LeafSystem):
         norm = float(np.linalg.norm(a_end))
         if norm > cfg.accel_limit_m_s2:
             jerk = (a_end * (cfg.accel_limit_m_s2 / norm) - a0) / dt
-        p1 = p0 + v0 * dt + 0.5 * a0 * dt**2 + jerk * dt**3 / 6.0
-        v1 = v0 + a0 * dt + 0.5 * jerk * dt**2
         # the same cubic over two periods, so the next replan (at t + dt up to rounding) is
         # always inside the span (a reference past its end has zero acceleration)
         p2 = p0 + 2 * v0 * dt + 2 * a0 * dt**2 + 8 * jerk * dt**3 / 6.0
         v2 = v0 + 2 * a0 * dt + 2 * jerk * dt**2
-        traj = PiecewisePolynomial.CubicHermite([t, t + 2 * dt], np.stack([p0, p2], axis=1),
-                                                np.stack([v0, v2], axis=1))
-        del p1, v1
-        state.get_mutable_abstract_state(self._plan_index).set_value(Plan(plan.version + 1, traj))
+        knots, slopes = np.stack([p0, p2], axis=1), np.stack([v0, v2], axis=1)
+        traj = PiecewisePolynomial.CubicHermite([t, t + 2 * dt], knots, slopes)
+        world = Plan(plan.version + 1, traj)
+        local = world
+        if setup.frame_heading_rad:
+            h = setup.frame_heading_rad
+            local = Plan(plan.version + 1, PiecewisePolynomial.CubicHermite(
+                [t, t + 2 * dt], _rotate_xy(knots, h), _rotate_xy(slopes, h)))
+        state.get_mutable_abstract_state(self._plan_index).set_value((world, local))
         return EventStatus.Succeeded()
 
 

@@ -1,0 +1,324 @@
+"""The campaign file (TOML): typed, with units, validated before any work starts.
+
+Layout (docs/campaign.md; every key is listed in the dataclasses below)::
+
+    [campaign]   name, seed, controller, model, chunk_size, lead_time_s, sensor_period_s, accuracy
+    [sampler]    angle_deg, speed_m_s, near_miss_share, near_miss_max_factor, head_on_share,
+                 head_on_band_deg
+    [offline]    points, angle_step_deg
+    [nominal]    the factor values of the nominal case (:class:`Factors`)
+    [[sweep]]    name, samples, policies, set = {factor = value}, vary = {factor = [values]}
+
+A sweep is the cartesian product of its ``vary`` lists over the nominal factors with ``set``
+applied; each point is one *case*. An unknown key, a negative noise std, a speed range outside
+the vehicle's (0, cruise + max speed change], an unknown peer mode or policy raises a
+one-line ValueError naming the setting and its allowed range.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.systems.uav import CONTROLLERS
+
+PEER_MODES = ("cooperative", "straight", "orca")
+"""The peer: runs the same policy, flies straight, or runs ORCA."""
+POLICIES = ("model", "orca", "offline", "none")
+"""The committed network, ORCA on both UAVs, the per-angle offline optimum, no avoidance."""
+DETECTION_MODES = ("multiple", "fixed")
+"""Detection range: a multiple of the model's r*(theta), or a fixed range."""
+
+
+def _fail(name: str, value, allowed: str):
+    raise ValueError(f"campaign config: {name}={value!r} is not allowed; {allowed}")
+
+
+def _check_number(name: str, value, lo: float, hi: float, *, low_open=False, high_open=False,
+                  unit: str = "") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        _fail(name, value, f"it must be a finite number in {_interval(lo, hi, low_open, high_open)}{unit}")
+    ok = (value > lo if low_open else value >= lo) and (value < hi if high_open else value <= hi)
+    if not ok:
+        _fail(name, value, f"allowed range {_interval(lo, hi, low_open, high_open)}{unit}")
+    return float(value)
+
+
+def _interval(lo, hi, low_open, high_open) -> str:
+    return f"{'(' if low_open else '['}{lo:g}, {hi:g}{')' if high_open else ']'}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Factors:
+    """The sensing, vehicle and peer settings of one case (units in the names)."""
+
+    position_noise_std_m: float = 0.1
+    """White noise on the peer's reported position, per axis."""
+    velocity_noise_std_m_s: float = 0.1
+    """White noise on the peer's reported velocity, per axis."""
+    latency_s: float = 0.05
+    """Age of each report."""
+    position_bias_std_m: float = 0.0
+    """Std of the per-encounter constant position bias, per axis (drawn per UAV)."""
+    velocity_bias_std_m_s: float = 0.0
+    """Std of the per-encounter constant velocity bias, per axis (drawn per UAV)."""
+    dropout_probability: float = 0.0
+    """Probability that a report is lost."""
+    speed_mismatch: bool = False
+    """Each UAV's speed uniform over ``sampler.speed_m_s`` (else both fly the cruise speed)."""
+    peer: str = "cooperative"
+    detection: str = "multiple"
+    range_multiple: float = 1.0
+    """Detection range = this x the model's r*(theta) (``detection = "multiple"``)."""
+    range_m: float = 50.0
+    """Detection range (``detection = "fixed"``)."""
+
+    def validate(self, where: str) -> Factors:
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
+                     "velocity_bias_std_m_s"):
+            _check_number(f"{where}.{name}", getattr(self, name), 0.0, 100.0)
+        _check_number(f"{where}.latency_s", self.latency_s, 0.0, 5.0, unit=" s")
+        _check_number(f"{where}.dropout_probability", self.dropout_probability, 0.0, 1.0,
+                      high_open=True)
+        if not isinstance(self.speed_mismatch, bool):
+            _fail(f"{where}.speed_mismatch", self.speed_mismatch, "use true or false")
+        if self.peer not in PEER_MODES:
+            _fail(f"{where}.peer", self.peer, f"use one of {', '.join(PEER_MODES)}")
+        if self.detection not in DETECTION_MODES:
+            _fail(f"{where}.detection", self.detection, f"use one of {', '.join(DETECTION_MODES)}")
+        _check_number(f"{where}.range_multiple", self.range_multiple, 0.0, 100.0, low_open=True)
+        _check_number(f"{where}.range_m", self.range_m, 0.0, 10_000.0, low_open=True, unit=" m")
+        return self
+
+
+FACTOR_NAMES = tuple(f.name for f in fields(Factors))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SamplerConfig:
+    """How encounters are drawn (docs/campaign.md, "Sampler")."""
+
+    angle_deg: tuple = (0.0, 180.0)
+    """Approach angle uniform over (lo, hi] deg."""
+    speed_m_s: tuple = (10.0, 16.67)
+    """Each UAV's speed uniform over [lo, hi] m/s when the case has ``speed_mismatch``."""
+    near_miss_share: float = 0.2
+    """Share of non-conflicts: unmitigated miss distance uniform over (d_col, factor x d_col]."""
+    near_miss_max_factor: float = 3.0
+    head_on_share: float = 0.0
+    """Importance sampling: this share of angles from ``head_on_band_deg`` (weights stored)."""
+    head_on_band_deg: tuple = (150.0, 180.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OfflineConfig:
+    """The per-angle offline-optimal fixed maneuver table (``grid_optimum``)."""
+
+    points: int = 101
+    """Magnitudes per strategy of the grid."""
+    angle_step_deg: float = 1.0
+    """Table angles step, ..., 180 deg; a sample uses the nearest table angle."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sweep:
+    """A group of cases: the product of ``vary`` over the nominal with ``set`` applied."""
+
+    name: str
+    samples: int
+    policies: tuple = ("model", "none")
+    set: dict = field(default_factory=dict)
+    vary: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One point of a sweep: its name, factors, sample count and policies."""
+
+    name: str
+    sweep: str
+    factors: Factors
+    samples: int
+    policies: tuple
+    varied: dict
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampaignConfig:
+    """A whole campaign file (see the module docstring)."""
+
+    name: str = "campaign"
+    seed: int = 0
+    controller: str = "pd"
+    model: str = "training/models/agent_best.json"
+    chunk_size: int = 25
+    lead_time_s: float = 1.0
+    sensor_period_s: float = 0.01
+    accuracy: float = 0.01
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    offline: OfflineConfig = field(default_factory=OfflineConfig)
+    nominal: Factors = field(default_factory=Factors)
+    sweeps: tuple = ()
+    source: str = ""
+    """The campaign file (for the record)."""
+
+    @property
+    def model_path(self) -> Path:
+        path = Path(self.model)
+        return path if path.is_absolute() else REPO_ROOT / path
+
+    def cases(self, samples: int | None = None) -> list[Case]:
+        """Every case of every sweep (``samples`` overrides each sweep's count)."""
+        out, names = [], set()
+        for sweep in self.sweeps:
+            base = replace(self.nominal, **sweep.set)
+            keys = list(sweep.vary)
+            for values in itertools.product(*(sweep.vary[k] for k in keys)):
+                varied = dict(zip(keys, values, strict=True))
+                factors = replace(base, **varied).validate(f"sweep {sweep.name!r}")
+                name = sweep.name + "".join(f",{k}={_fmt(v)}" for k, v in varied.items())
+                if name in names:
+                    raise ValueError(f"campaign config: case {name!r} appears twice")
+                names.add(name)
+                out.append(Case(name=name, sweep=sweep.name, factors=factors,
+                                samples=int(samples if samples is not None else sweep.samples),
+                                policies=tuple(sweep.policies), varied=varied))
+        return out
+
+    def to_dict(self) -> dict:
+        doc = asdict(self)
+        doc.pop("source")
+        return doc
+
+    def digest(self) -> str:
+        """sha256 of the canonical JSON of the settings (the file's comments do not count)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, default=list)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _fmt(v) -> str:
+    return str(v).lower() if isinstance(v, bool) else f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _take(raw: dict, where: str, cls) -> dict:
+    allowed = {f.name for f in fields(cls)} - {"source", "sweeps", "sampler", "offline", "nominal"}
+    for key in raw:
+        if key not in allowed:
+            raise ValueError(f"campaign config: unknown key {where}.{key!s}; allowed keys: "
+                             f"{', '.join(sorted(allowed))}")
+    return dict(raw)
+
+
+def _pair(name: str, value) -> tuple:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        _fail(name, value, "give [low, high]")
+    lo, hi = (_check_number(name, v, -1e9, 1e9) for v in value)
+    if not lo < hi:
+        _fail(name, list(value), "low must be below high")
+    return (lo, hi)
+
+
+def validate(config: CampaignConfig) -> CampaignConfig:
+    """Check every setting (one-line ValueError naming it); returns ``config``."""
+    enc = EncounterConfig()
+    if not isinstance(config.seed, int) or isinstance(config.seed, bool) or config.seed < 0:
+        _fail("campaign.seed", config.seed, "use an integer >= 0")
+    if config.controller not in CONTROLLERS:
+        _fail("campaign.controller", config.controller, f"use one of {', '.join(CONTROLLERS)}")
+    if not config.model_path.is_file():
+        _fail("campaign.model", config.model, "the network file does not exist")
+    _check_number("campaign.chunk_size", config.chunk_size, 1, 100_000)
+    _check_number("campaign.lead_time_s", config.lead_time_s, 0.3, 10.0, unit=" s")
+    _check_number("campaign.sensor_period_s", config.sensor_period_s, 0.0, 0.01, low_open=True, unit=" s")
+    _check_number("campaign.accuracy", config.accuracy, 0.0, 0.1, low_open=True)
+    s = config.sampler
+    lo, hi = _pair("sampler.angle_deg", s.angle_deg)
+    if lo < 0.0 or hi > 180.0:
+        _fail("sampler.angle_deg", list(s.angle_deg), "the range must lie in (0, 180] deg")
+    lo, hi = _pair("sampler.speed_m_s", s.speed_m_s)
+    v_max = enc.speed_m_s + enc.max_speed_change_m_s
+    if lo <= 0.0 or hi > v_max + 1e-9:
+        _fail("sampler.speed_m_s", list(s.speed_m_s),
+              f"the vehicle's speed range is (0, {v_max:g}] m/s (cruise + max speed change)")
+    _check_number("sampler.near_miss_share", s.near_miss_share, 0.0, 1.0, high_open=True)
+    _check_number("sampler.near_miss_max_factor", s.near_miss_max_factor, 1.0, 100.0, low_open=True)
+    _check_number("sampler.head_on_share", s.head_on_share, 0.0, 1.0, high_open=True)
+    lo, hi = _pair("sampler.head_on_band_deg", s.head_on_band_deg)
+    if lo < s.angle_deg[0] or hi > s.angle_deg[1]:
+        _fail("sampler.head_on_band_deg", list(s.head_on_band_deg), "it must lie inside sampler.angle_deg")
+    _check_number("offline.points", config.offline.points, 2, 100_000)
+    _check_number("offline.angle_step_deg", config.offline.angle_step_deg, 0.1, 180.0, unit=" deg")
+    config.nominal.validate("nominal")
+    if not config.sweeps:
+        raise ValueError("campaign config: no [[sweep]] given; add at least one")
+    for sweep in config.sweeps:
+        where = f"sweep {sweep.name!r}"
+        _check_number(f"{where}.samples", sweep.samples, 1, 10_000_000)
+        if not sweep.policies:
+            _fail(f"{where}.policies", list(sweep.policies), f"use some of {', '.join(POLICIES)}")
+        for p in sweep.policies:
+            if p not in POLICIES:
+                _fail(f"{where}.policies", p, f"use some of {', '.join(POLICIES)}")
+        for part in ("set", "vary"):
+            for key, value in getattr(sweep, part).items():
+                if key not in FACTOR_NAMES:
+                    raise ValueError(f"campaign config: unknown key {where}.{part}.{key}; allowed "
+                                     f"factors: {', '.join(FACTOR_NAMES)}")
+                if part == "vary" and (not isinstance(value, list) or not value):
+                    _fail(f"{where}.vary.{key}", value, "give a non-empty list of values")
+    config.cases()  # every case's factors validated
+    return config
+
+
+def config_from_dict(raw: dict, *, source: str = "") -> CampaignConfig:
+    """Build and validate a :class:`CampaignConfig` from the parsed TOML document."""
+    top = {"campaign", "sampler", "offline", "nominal", "sweep"}
+    for key in raw:
+        if key not in top:
+            raise ValueError(f"campaign config: unknown key {key}; allowed sections: "
+                             f"{', '.join(sorted(top))}")
+    camp = _take(raw.get("campaign", {}), "campaign", CampaignConfig)
+    sampler = _take(raw.get("sampler", {}), "sampler", SamplerConfig)
+    for key in ("angle_deg", "speed_m_s", "head_on_band_deg"):
+        if key in sampler:
+            sampler[key] = _pair(f"sampler.{key}", sampler[key])
+    offline = _take(raw.get("offline", {}), "offline", OfflineConfig)
+    nominal = _take(raw.get("nominal", {}), "nominal", Factors)
+    sweeps = []
+    for i, sw in enumerate(raw.get("sweep", [])):
+        sw = _take(sw, f"sweep[{i}]", Sweep)
+        if "name" not in sw or "samples" not in sw:
+            raise ValueError(f"campaign config: sweep[{i}] needs a name and samples")
+        sw["policies"] = tuple(sw.get("policies", Sweep.__dataclass_fields__["policies"].default))
+        sweeps.append(Sweep(**sw))
+    config = CampaignConfig(**camp, sampler=SamplerConfig(**sampler), offline=OfflineConfig(**offline),
+                            nominal=Factors(**nominal), sweeps=tuple(sweeps), source=source)
+    return validate(config)
+
+
+def load_campaign_config(path) -> CampaignConfig:
+    """Read and validate a campaign TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"campaign config: file {str(path)!r} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"campaign config: {path}: {str(exc).splitlines()[0]}") from None
+    return config_from_dict(raw, source=str(path))
+
+
+__all__ = ["DETECTION_MODES", "FACTOR_NAMES", "PEER_MODES", "POLICIES", "CampaignConfig", "Case",
+           "Factors", "OfflineConfig", "SamplerConfig", "Sweep", "config_from_dict",
+           "load_campaign_config", "validate"]

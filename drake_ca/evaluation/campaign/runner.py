@@ -1,0 +1,308 @@
+"""The campaign driver: sample, hand chunks to Dask, write Parquet as results arrive, resume.
+
+Layout of the output folder::
+
+    campaign.json                    config, digest, provenance, one entry per run (wall time)
+    offline_table.json               the per-angle offline optimum (when a case uses it)
+    results/<policy>/<case>/part-<first>-<last>.parquet   one file per chunk
+
+A chunk is a run of consecutive sample indices of one (case, policy) inside one aligned block
+of ``chunk_size`` indices. Each file is written to a temporary name and renamed, so a file that
+exists is complete; ``resume`` lists the files, and schedules only the samples no file holds
+(a killed run loses at most its chunks in flight and duplicates nothing). Every result depends
+only on (campaign seed, case, sample index) and the settings, never on the worker, the order or
+the number of workers. Tasks are submitted with ``retries`` (an exception is retried on another
+attempt; a worker that dies has its tasks rescheduled by the scheduler).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_ca.core.atomic import atomic_path, write_json_atomic
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_range
+from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
+from drake_ca.evaluation.campaign.config import CampaignConfig, Case
+from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
+from drake_ca.sim.campaign import run_task
+
+TASK_RETRIES = 3
+RESULT_COLUMNS = {
+    # sampled
+    "case": "string", "sweep": "string", "policy": "string", "sample": "int64", "seed": "string",
+    "angle_deg": "float64", "weight": "float64", "conflict": "bool", "miss_distance_m": "float64",
+    "miss_side": "float64", "speed_a_m_s": "float64", "speed_b_m_s": "float64", "peer": "string",
+    "position_noise_std_m": "float64", "velocity_noise_std_m_s": "float64", "latency_s": "float64",
+    "position_bias_std_m": "float64", "velocity_bias_std_m_s": "float64",
+    "dropout_probability": "float64", "speed_mismatch": "bool", "detection": "string",
+    "range_multiple": "float64", "r_star_m": "float64", "detection_range_m": "float64",
+    "offline_angle_deg": "float64", "offline_strategy": "string", "offline_magnitude": "float64",
+    "obs_seed_a": "int64", "obs_seed_b": "int64",
+    # outcome
+    "decided_a": "bool", "time_s_a": "float64", "active_a": "bool", "strategy_a": "string",
+    "magnitude_a": "float64", "role_a": "int64", "is_reference_a": "bool", "t5_s_a": "float64",
+    "decided_b": "bool", "time_s_b": "float64", "active_b": "bool", "strategy_b": "string",
+    "magnitude_b": "float64", "role_b": "int64", "is_reference_b": "bool", "t5_s_b": "float64",
+    "coherent": "bool", "maneuvered": "bool", "min_separation_m": "float64",
+    "t_closest_s": "float64", "collided": "bool", "max_tracking_error_a_m": "float64",
+    "max_tracking_error_b_m": "float64", "sim_time_s": "float64", "controller": "string",
+    "wall_time_s": "float64", "worker_pid": "int64",
+}
+"""Columns of every result file (``wall_time_s`` and ``worker_pid`` are the only ones that
+depend on the run, not on the sample)."""
+RUN_DEPENDENT = ("wall_time_s", "worker_pid")
+
+
+def _sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def code_version() -> str:
+    """``git describe --always --dirty`` of the checkout, else the package version."""
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"],
+                             cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from importlib.metadata import version
+
+    return f"drake-ca {version('drake-ca')}"
+
+
+def provenance(config: CampaignConfig) -> dict:
+    """What produced a result: config digest, controller, model and classifier hashes, code."""
+    return {
+        "config_sha256": config.digest(), "config_file": config.source, "controller": config.controller,
+        "model": config.model, "model_sha256": _sha256(config.model_path),
+        "flyability_sha256": {s: _sha256(MODELS_DIR / f"flyability_{s}.skops") for s in ("dc", "sc")},
+        "code_version": code_version(),
+    }
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def part_dir(out: Path, policy: str, case: Case) -> Path:
+    return out / "results" / policy / f"{_slug(case.name)}-{case_key(case.name):08x}"
+
+
+PART_RE = re.compile(r"^part-(\d+)-(\d+)\.parquet$")
+
+
+def written_samples(directory: Path) -> set:
+    """Sample indices held by the complete part files of one (case, policy)."""
+    done = set()
+    if directory.is_dir():
+        for f in directory.iterdir():
+            m = PART_RE.match(f.name)
+            if m:
+                done.update(range(int(m.group(1)), int(m.group(2)) + 1))
+    return done
+
+
+def plan_chunks(config: CampaignConfig, cases: list[Case], out: Path) -> list[tuple]:
+    """``(case, policy, [indices])`` for every sample not yet written, chunked."""
+    size = int(config.chunk_size)
+    chunks = []
+    for case in cases:
+        for policy in case.policies:
+            done = written_samples(part_dir(out, policy, case))
+            todo = [i for i in range(case.samples) if i not in done]
+            run: list = []
+            for i in todo:
+                if run and (i != run[-1] + 1 or i // size != run[0] // size):
+                    chunks.append((case, policy, run))
+                    run = []
+                run.append(i)
+            if run:
+                chunks.append((case, policy, run))
+    return chunks
+
+
+def offline_table(config: CampaignConfig, out: Path) -> dict:
+    """The per-angle offline optimum (``grid_optimum``), computed once and kept in ``out``."""
+    path = out / "offline_table.json"
+    key = {"points": config.offline.points, "angle_step_deg": config.offline.angle_step_deg,
+           "model_free": True}
+    if path.is_file():
+        doc = json.loads(path.read_text())
+        if doc.get("key") == key:
+            return doc
+    from drake_ca.evaluation.offline import grid_optimum
+
+    step = config.offline.angle_step_deg
+    angles = np.arange(step, 180.0 + 1e-9, step)
+    rows = grid_optimum(angles, points=int(config.offline.points), refine_points=11)
+    doc = {"key": key, "angles_deg": [r.angle_deg for r in rows], "strategy": [r.strategy for r in rows],
+           "magnitude": [r.magnitude for r in rows], "r_star_m": [r.r_star_m for r in rows]}
+    write_json_atomic(path, doc)
+    return doc
+
+
+def _table(rows: list[dict], meta: dict):
+    import pyarrow as pa
+
+    types = {"string": pa.string(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
+    schema = pa.schema([pa.field(k, types[t]) for k, t in RESULT_COLUMNS.items()],
+                       metadata={"drake_ca": json.dumps(meta)})
+    cols = {}
+    for k in RESULT_COLUMNS:
+        vals = [r.get(k) for r in rows]
+        if RESULT_COLUMNS[k] == "float64":
+            vals = [math.nan if v is None else float(v) for v in vals]
+        cols[k] = vals
+    return pa.Table.from_pydict(cols, schema=schema)
+
+
+def write_part(directory: Path, rows: list[dict], meta: dict) -> Path:
+    """Write one chunk's rows (temporary file, then rename)."""
+    import pyarrow.parquet as pq
+
+    rows = sorted(rows, key=lambda r: r["sample"])
+    path = directory / f"part-{rows[0]['sample']:07d}-{rows[-1]['sample']:07d}.parquet"
+    directory.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        pq.write_table(_table(rows, meta), tmp)
+    return path
+
+
+def read_results(out) -> list:
+    """All result rows of a campaign folder as a pandas-free list of pyarrow tables' dicts."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(Path(out, "results").rglob("part-*.parquet"))
+    if not files:
+        return pa.table({k: [] for k in RESULT_COLUMNS})
+    return pa.concat_tables([pq.read_table(f) for f in files])
+
+
+def _executor(workers, dask_local, dask_scheduler):
+    from distributed import Client, LocalCluster
+
+    if dask_scheduler is not None:
+        return Client(dask_scheduler), None
+    n = dask_local if dask_local is not None else (workers or os.cpu_count() or 1)
+    check_range("workers", n, 1, 1024)
+    cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, workers: int | None = None,
+                 dask_local: int | None = None, dask_scheduler: str | None = None,
+                 resume: bool = False, progress: bool = True, in_process: bool = False) -> dict:
+    """Run (or resume) a campaign into ``out``; returns the run summary (docs/campaign.md).
+
+    ``in_process`` runs the tasks in this process without Dask (benchmarks, debugging).
+    """
+    out = Path(out)
+    if samples is not None:
+        check_range("samples", samples, 1, 10_000_000)
+    cases = config.cases(samples)
+    meta_path = out / "campaign.json"
+    prov = provenance(config)
+    if meta_path.is_file():
+        doc = json.loads(meta_path.read_text())
+        if not resume:
+            raise ValueError(f"out={str(out)!r} already holds a campaign; pass --resume or use a new folder")
+        if doc.get("provenance", {}).get("config_sha256") != prov["config_sha256"]:
+            raise ValueError(f"out={str(out)!r} holds a campaign of another config; use a new folder")
+    else:
+        doc = {"config": config.to_dict(), "provenance": prov, "runs": []}
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in out.rglob(".*.tmp*"):
+        stale.unlink(missing_ok=True)
+    write_json_atomic(meta_path, doc)
+    enc = EncounterConfig()
+    need_offline = any("offline" in c.policies for c in cases)
+    table = offline_table(config, out) if need_offline else None
+    chunks = plan_chunks(config, cases, out)
+    r_star = None
+    if any(c.factors.detection == "multiple" for c in cases) and chunks:
+        from drake_ca.flyability.predict import load_flyability
+        from drake_ca.sim.campaign import load_policy
+
+        batch, cfg = load_policy(str(config.model_path), enc)
+        r_star = RStar(batch, cfg, load_flyability("default"))
+    common = {"config": enc, "controller": config.controller, "model_path": str(config.model_path),
+              "orca": OrcaConfig(), "lead_time_s": config.lead_time_s,
+              "sensor_period_s": config.sensor_period_s, "accuracy": config.accuracy}
+    meta = dict(prov)
+    total = sum(len(ix) for _, _, ix in chunks)
+    t0 = time.perf_counter()
+    done = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="enc", desc=config.name, smoothing=0.05)
+
+    def task_of(case, policy, idx):
+        specs = [encounter_spec(config, case, i, enc, r_star, table) for i in idx]
+        for s in specs:
+            s["policy"] = policy
+            s["controller"] = config.controller
+        return {"common": dict(common, policy=policy), "specs": specs}
+
+    def finish(case, policy, rows):
+        nonlocal done
+        write_part(part_dir(out, policy, case), rows, dict(meta, case=case.name, policy=policy))
+        done += len(rows)
+        if bar is not None:
+            bar.update(len(rows))
+
+    try:
+        if in_process:
+            for case, policy, idx in chunks:
+                finish(case, policy, run_task(task_of(case, policy, idx)))
+        elif chunks:
+            from distributed import as_completed
+
+            client, cluster = _executor(workers, dask_local, dask_scheduler)
+            try:
+                futures = {}
+                for case, policy, idx in chunks:
+                    key = f"campaign-{prov['config_sha256'][:10]}-{policy}-{case_key(case.name):08x}-{idx[0]}-{idx[-1]}"
+                    fut = client.submit(run_task, task_of(case, policy, idx), key=key, pure=False,
+                                        retries=TASK_RETRIES)
+                    futures[fut] = (case, policy)
+                for fut in as_completed(futures):
+                    case, policy = futures[fut]
+                    finish(case, policy, fut.result())
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    run = {"encounters": done, "wall_time_s": wall, "encounters_per_s": done / wall if wall > 0 else None,
+           "workers": "in-process" if in_process else (dask_scheduler or dask_local or workers or os.cpu_count()),
+           "resume": bool(resume), "samples_override": samples, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    doc["runs"].append(run)
+    write_json_atomic(meta_path, doc)
+    return {"out": str(out), "cases": len(cases), "chunks": len(chunks), **run,
+            "provenance": prov}
+
+
+__all__ = ["RESULT_COLUMNS", "RUN_DEPENDENT", "code_version", "offline_table", "plan_chunks",
+           "provenance", "read_results", "run_campaign", "write_part", "written_samples"]

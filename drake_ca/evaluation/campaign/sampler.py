@@ -1,0 +1,139 @@
+"""Seeded encounter sampler (docs/campaign.md, "Sampler").
+
+Sample ``i`` of case ``c`` draws everything from ``numpy.random.SeedSequence(campaign seed,
+spawn_key=(crc32(case name), i))``: its first child draws the geometry and biases, the next
+two give the observation seeds of UAV A and UAV B (each UAV sees the other independently).
+The draws are made in a fixed order whatever the settings, so a factor switched on or off does
+not shift the others. All policies of a case fly the same samples (paired comparisons).
+
+* angle: uniform over (lo, hi]; with ``head_on_share`` > 0 a mixture with a uniform band, and
+  the importance weight p / q stored (1 otherwise);
+* conflict with probability 1 - ``near_miss_share``: unmitigated horizontal miss distance
+  uniform over [0, d_col); otherwise (a near-miss non-conflict) uniform over
+  (d_col, factor d_col]; the side of the miss uniform;
+* speeds: cruise for both, or each uniform over ``speed_m_s`` (``speed_mismatch``);
+* biases: per UAV, per encounter, Gaussian with the case's bias std per axis;
+* detection range: ``range_multiple`` x the model's geometric r*(theta) (the committed
+  classifier vetoing, as in training), or a fixed range.
+
+r*(theta) is computed for aligned blocks of :data:`R_STAR_BLOCK` sample indices at a time, so a
+sample's r* does not depend on how many samples are asked for (batch composition fixed).
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.detection import detection_ranges
+from drake_ca.evaluation.campaign.config import CampaignConfig, Case
+
+R_STAR_BLOCK = 256
+
+
+def case_key(name: str) -> int:
+    """Stable integer key of a case name (part of every sample's seed)."""
+    return zlib.crc32(name.encode())
+
+
+def seed_sequence(campaign_seed: int, case_name: str, index: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence(int(campaign_seed), spawn_key=(case_key(case_name), int(index)))
+
+
+def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: EncounterConfig) -> dict:
+    """The sampled quantities of one encounter (no detection range yet)."""
+    ss = seed_sequence(config.seed, case.name, index)
+    geo, obs_a, obs_b = ss.spawn(3)
+    rng = np.random.default_rng(geo)
+    u = rng.random(7)
+    bias = rng.standard_normal(8)
+    s, f = config.sampler, case.factors
+    lo, hi = s.angle_deg
+    b0, b1 = s.head_on_band_deg
+    if u[0] < s.head_on_share:
+        angle = b1 - u[1] * (b1 - b0)
+    else:
+        angle = hi - u[1] * (hi - lo)
+    weight = 1.0
+    if s.head_on_share > 0.0:
+        q = (1.0 - s.head_on_share) / (hi - lo) + (s.head_on_share / (b1 - b0) if b0 < angle <= b1 else 0.0)
+        weight = (1.0 / (hi - lo)) / q
+    d_col = enc.collision_distance_m
+    conflict = bool(u[2] >= s.near_miss_share)
+    if conflict:
+        miss = u[3] * d_col
+    else:
+        miss = d_col + (1.0 - u[3]) * (s.near_miss_max_factor - 1.0) * d_col
+    side = 1.0 if u[4] < 0.5 else -1.0
+    if f.speed_mismatch:
+        v_lo, v_hi = s.speed_m_s
+        speed_a, speed_b = v_lo + u[5] * (v_hi - v_lo), v_lo + u[6] * (v_hi - v_lo)
+    else:
+        speed_a = speed_b = enc.speed_m_s
+    obs = {}
+    for j, (key, child) in enumerate((("a", obs_a), ("b", obs_b))):
+        seed = int(child.generate_state(1, np.uint32)[0])
+        obs[key] = dict(
+            position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
+            latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
+            position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
+            velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
+    return {
+        "case": case.name, "sweep": case.sweep, "sample": int(index),
+        "seed": f"{config.seed}:{case_key(case.name)}:{index}",
+        "angle_deg": float(angle), "weight": float(weight), "conflict": conflict,
+        "miss_distance_m": float(miss), "miss_side": side, "speed_a_m_s": float(speed_a),
+        "speed_b_m_s": float(speed_b), "peer": f.peer,
+        "position_noise_std_m": f.position_noise_std_m, "velocity_noise_std_m_s": f.velocity_noise_std_m_s,
+        "latency_s": f.latency_s, "position_bias_std_m": f.position_bias_std_m,
+        "velocity_bias_std_m_s": f.velocity_bias_std_m_s, "dropout_probability": f.dropout_probability,
+        "speed_mismatch": f.speed_mismatch, "detection": f.detection,
+        "range_multiple": f.range_multiple if f.detection == "multiple" else math.nan,
+        "observation_a": obs["a"], "observation_b": obs["b"],
+    }
+
+
+class RStar:
+    """The model's geometric r*(theta) per sample, in aligned blocks (module docstring)."""
+
+    def __init__(self, policy, config: EncounterConfig, flyability) -> None:
+        self._policy, self._config, self._fly = policy, config, flyability
+        self._blocks: dict = {}
+
+    def block(self, campaign: CampaignConfig, case: Case, block: int, enc: EncounterConfig) -> np.ndarray:
+        key = (case.name, block)
+        if key not in self._blocks:
+            from threadpoolctl import threadpool_limits
+
+            idx = range(block * R_STAR_BLOCK, (block + 1) * R_STAR_BLOCK)
+            angles = np.array([draw_geometry(campaign, case, i, enc)["angle_deg"] for i in idx])
+            with threadpool_limits(1):
+                res = detection_ranges(self._policy, angles, config=self._config, flyability=self._fly)
+            self._blocks[key] = np.asarray(res.r_star_m[0], dtype=float)
+        return self._blocks[key]
+
+    def __call__(self, campaign: CampaignConfig, case: Case, index: int, enc: EncounterConfig) -> float:
+        return float(self.block(campaign, case, index // R_STAR_BLOCK, enc)[index % R_STAR_BLOCK])
+
+
+def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: EncounterConfig,
+                   r_star: RStar | None, offline: dict | None) -> dict:
+    """Everything a worker needs to fly sample ``index`` of ``case``."""
+    spec = draw_geometry(campaign, case, index, enc)
+    f = case.factors
+    rs = r_star(campaign, case, index, enc) if r_star is not None else math.nan
+    spec["r_star_m"] = rs
+    spec["detection_range_m"] = float(f.range_multiple * rs if f.detection == "multiple" else f.range_m)
+    if offline is not None:
+        angles = offline["angles_deg"]
+        j = int(np.argmin(np.abs(np.asarray(angles) - spec["angle_deg"])))
+        spec["offline_angle_deg"] = float(angles[j])
+        spec["offline_strategy"] = offline["strategy"][j]
+        spec["offline_magnitude"] = float(offline["magnitude"][j])
+    return spec
+
+
+__all__ = ["R_STAR_BLOCK", "RStar", "case_key", "draw_geometry", "encounter_spec", "seed_sequence"]
