@@ -104,11 +104,6 @@ BOUNDARY_ACCEL_BAND_M_S2 = (8.0, 45.0)
 percentile of unflyable to beyond the 98th of flyable ones): boundary sampling draws here."""
 
 
-FLATNESS_BOUNDARY_BAND_M_S2 = (20.0, 80.0)
-"""The same band for the flatness controller, whose flyable region reaches about twice the
-planned acceleration of ``pd``'s (docs/classifier.md)."""
-
-
 def draw_boundary_parameters(strategy: str, samples: int, rng: np.random.Generator,
                              config: EncounterConfig | None = None,
                              band: tuple[float, float] = BOUNDARY_ACCEL_BAND_M_S2) -> list[dict]:
@@ -260,8 +255,9 @@ def generate(
             peak planned acceleration is in ``band``).
         controller: Which tracking controller flies the samples (``"pd"`` or ``"flatness"``).
         band: Boundary sampling's planned-acceleration band (m/s^2); default
-            :data:`BOUNDARY_ACCEL_BAND_M_S2` for ``pd``, :data:`FLATNESS_BOUNDARY_BAND_M_S2`
-            for ``flatness``.
+            :data:`BOUNDARY_ACCEL_BAND_M_S2` (the same for both controllers: on the flatness
+            controller's uniform samples the band is 9.1 to 38.9 m/s^2 for DC, 8.6 to 27.2 for
+            SC, against pd's 9.1 to 33.6 and 8.5 to 25.9).
 
     Returns:
         ``{strategy: rows}`` with rows in sample-index order.
@@ -280,8 +276,7 @@ def generate(
         raise ValueError(f"sampling={sampling!r} is not allowed; use one of {', '.join(SAMPLINGS)}")
     if controller not in CONTROLLERS:
         raise ValueError(f"controller={controller!r} is not allowed; use one of {', '.join(CONTROLLERS)}")
-    if band is None:
-        band = FLATNESS_BOUNDARY_BAND_M_S2 if controller == "flatness" else BOUNDARY_ACCEL_BAND_M_S2
+    band = BOUNDARY_ACCEL_BAND_M_S2 if band is None else band
     rng = np.random.default_rng(seed)
     if sampling == "uniform":
         params = {name: draw_parameters(name, samples, rng) for name in names}
