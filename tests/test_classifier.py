@@ -152,9 +152,35 @@ def test_committed_models_only_use_pinned_types():
         assert meta["model_sha256"] == clf.sha256_file(path)
         assert meta["training_csv_sha256"] == clf.sha256_file(DEFAULT_DATA_DIR / f"flyability_{name}.csv")
         assert set(meta["trusted_types"]) <= set(clf.TRUSTED_TYPES)
-    # the pinned lists are exact: nothing in them that skops would refuse to name
+
+
+def test_pinned_type_lists_are_exactly_what_the_candidates_need(tmp_path):
+    """Derived, not restated: fit every candidate family of both strategies on a small sample,
+    save it with skops and collect the types its file names. The allowed list must be exactly
+    that union (nothing missing: a refit could not load; nothing extra: the list would admit
+    types no model needs), and the trusted list exactly the types skops does not trust."""
+    from drake_ca.flyability.features import features, single_thread
+    from drake_ca.flyability.fit import _candidates
+
+    rng = np.random.default_rng(0)
+    n = 80
+    named, untrusted = set(), set()
+    for strategy in ("dc", "sc"):
+        lo, hi = (2.0, 30.0) if strategy == "dc" else (0.5, 5.0)
+        v1, mag, tau = rng.uniform(10, 20, n), rng.uniform(lo, hi, n), rng.uniform(0.3, 3.0, n)
+        role = rng.choice([-1.0, 1.0], n) if strategy == "sc" else np.zeros(n)
+        y = (mag / tau > np.median(mag / tau)).astype(int)
+        for i, (_name, kind, model) in enumerate(_candidates(strategy, 0)):
+            with single_thread():
+                model.fit(features(kind, strategy, v1, mag, tau, role), y)
+            path = tmp_path / f"{strategy}_{i}.skops"
+            sio.dump(model, path)
+            named |= clf._schema_types(path)
+            untrusted |= set(sio.get_untrusted_types(file=path))
+    assert named == set(clf.ALLOWED_TYPES), (sorted(named - set(clf.ALLOWED_TYPES)),
+                                             sorted(set(clf.ALLOWED_TYPES) - named))
+    assert untrusted == set(clf.TRUSTED_TYPES)
     assert len(set(clf.ALLOWED_TYPES)) == len(clf.ALLOWED_TYPES)
-    assert set(clf.TRUSTED_TYPES) <= set(clf.ALLOWED_TYPES)
 
 
 def test_load_rejects_unexpected_type(tmp_path):

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from drake_ca.core import minsnap as ms
@@ -245,8 +245,7 @@ vel = st.floats(-25, 25, allow_nan=False)
 def test_random_encounters_properties(state, strategy, frac, detection):
     pa, pb = np.array(state[0:2]), np.array(state[4:6])
     va, vb = np.array(state[2:4]), np.array(state[6:8])
-    if np.linalg.norm(va) < 1.0 or np.linalg.norm(vb) < 1.0:
-        return
+    assume(np.linalg.norm(va) >= 1.0 and np.linalg.norm(vb) >= 1.0)
     enc = Encounter(pa[None], va[None], pb[None], vb[None])
     mag = frac * (CFG.max_speed_change_m_s if strategy == SC else CFG.max_heading_change_deg)
     ctx = decision_context(enc, detection_range_m=np.array([detection]), config=CFG)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from drake_ca.cli.main import main
-from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.policy import DC, SC, FixedManeuver
 from drake_ca.evaluation.offline import (
@@ -76,7 +75,6 @@ def test_bad_inputs():
         offline_optimum(200.0)
     with pytest.raises(ValueError, match="points="):
         grid_optimum([90.0], points=1)
-    assert EncounterConfig().max_heading_change_deg == 30.0
 
 
 def test_cli_json(capsys):

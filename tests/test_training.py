@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_ca.core.detection import detection_ranges
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.detection import SearchConfig, detection_ranges, evaluate_at_range
 from drake_ca.core.network import NetworkBatch, random_initial_genome
 from drake_ca.learning.agent import AgentConfig
 from drake_ca.learning.evolution import run_agent
@@ -19,12 +20,47 @@ from drake_ca.learning.training import RminFitness
 from drake_ca.sim.executors import RespawningProcessPool, make_executor
 
 
-def test_fitness_is_r_min_of_the_batched_search():
-    genomes = [random_initial_genome(s) for s in range(4)]
-    fit = RminFitness(flyability="none", angles_deg=(10.0, 90.0, 180.0))
-    direct = detection_ranges(NetworkBatch(genomes), [10.0, 90.0, 180.0]).r_star_m.max(axis=1)
-    np.testing.assert_array_equal(fit(genomes), direct)
-    assert fit([]).shape == (0,)
+def _first_safe_on_a_dense_grid(genome, angle, config, points=600):
+    """The smallest range of a fine log grid (r_min .. r_max) where the genome's decision is
+    safe, straight from the per-range evaluation (no search); inf if none is."""
+    grid = np.geomspace(config.r_min_m, config.r_max_m, points)
+    ev = evaluate_at_range(NetworkBatch([genome]), np.full(points, angle), grid[None, :], config=config)
+    safe = np.flatnonzero(ev.feasible[0])
+    return (grid[safe[0]], grid[safe[0]] / grid[safe[0] - 1] if safe[0] else 1.0) if safe.size else (np.inf, 1.0)
+
+
+def _safe_at(genome, angle, r, config) -> bool:
+    ev = evaluate_at_range(NetworkBatch([genome]), np.array([angle]), np.array([[r]]), config=config)
+    return bool(ev.feasible[0, 0])
+
+
+def test_fitness_is_r_min_by_an_independent_scan():
+    """R_min (docs/model.md): the largest over the angles of the smallest safe detection range.
+    Expected values come from a dense scan of the per-range evaluation, not from the search:
+    R_min is the penalty exactly when some angle is never safe; otherwise it lies within one
+    grid step below the largest first safe range over the angles, and the binding angle is
+    safe at R_min and not just below it."""
+    angles = (10.0, 90.0, 180.0)
+    config = EncounterConfig()
+    tol = SearchConfig().tol_m
+    genomes = [random_initial_genome(s) for s in range(6)]
+    values = RminFitness(flyability="none", angles_deg=angles)(genomes)
+    kinds = set()
+    for genome, r_min in zip(genomes, values, strict=True):
+        first = [_first_safe_on_a_dense_grid(genome, a, config) for a in angles]
+        if any(np.isinf(f) for f, _ in first):
+            assert r_min == config.penalty_range_m
+            kinds.add("penalty")
+            continue
+        kinds.add("feasible")
+        assert r_min < config.penalty_range_m
+        f, step = max(first)  # the worst angle's first safe grid range: its r* is in (f/step, f]
+        assert f / step - tol <= r_min <= f + tol
+        binding = [a for a in angles if _safe_at(genome, a, r_min, config)
+                   and (r_min - 2 * tol < config.r_min_m or not _safe_at(genome, a, r_min - 2 * tol, config))]
+        assert binding, (r_min, first)
+    assert kinds == {"penalty", "feasible"}  # both branches were exercised
+    assert RminFitness(flyability="none", angles_deg=angles)([]).shape == (0,)
 
 
 def test_mean_weight_adds_mean_r_star():
