@@ -278,15 +278,33 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
             client, cluster = _executor(workers, dask_local, dask_scheduler)
             try:
-                futures = {}
-                for case, policy, idx in chunks:
-                    key = f"campaign-{prov['config_sha256'][:10]}-{policy}-{case_key(case.name):08x}-{idx[0]}-{idx[-1]}"
+                # a bounded window of tasks in flight: the driver builds the next chunks'
+                # specs (r* blocks) while the workers fly the current ones
+                client.wait_for_workers(1)
+                slots = 2 * max(1, sum(w.get("nthreads", 1) for w in
+                                       client.scheduler_info()["workers"].values())) + 2
+                pending = iter(chunks)
+                futures: dict = {}
+                queue = as_completed()
+
+                def submit_next() -> None:
+                    item = next(pending, None)
+                    if item is None:
+                        return
+                    case, policy, idx = item
+                    key = (f"campaign-{prov['config_sha256'][:10]}-{policy}-"
+                           f"{case_key(case.name):08x}-{idx[0]}-{idx[-1]}")
                     fut = client.submit(run_task, task_of(case, policy, idx), key=key, pure=False,
                                         retries=TASK_RETRIES)
                     futures[fut] = (case, policy)
-                for fut in as_completed(futures):
-                    case, policy = futures[fut]
+                    queue.add(fut)
+
+                for _ in range(slots):
+                    submit_next()
+                for fut in queue:
+                    case, policy = futures.pop(fut)
                     finish(case, policy, fut.result())
+                    submit_next()
             finally:
                 client.close()
                 if cluster is not None:
