@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_ca.core.atomic import savefig_atomic
 from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.features import (
     FEATURE_NAMES,
@@ -83,6 +84,7 @@ __all__ = [
     "metrics_table",
     "peak_planned_derivatives",
     "plot_boundary",
+    "plot_region_shift",
     "sha256_file",
     "single_thread",
 ]
@@ -159,6 +161,44 @@ def plot_boundary(data_dir=DEFAULT_DATA_DIR, models_dir=DEFAULT_MODELS_DIR, out=
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_region_shift(models: dict, out, *, speed_m_s: float = 16.67) -> Path:
+    """How the flyable region in (magnitude, tau) moved between controllers.
+
+    Args:
+        models: ``{label: models folder}``, e.g. ``{"pd": ..., "flatness": ...}``: each
+            folder's classifiers draw their flyability boundary (score 0) at ``speed_m_s`` on
+            the DC, SC role +1 and SC role -1 panels; the region above a line is flyable.
+        out: PNG path (written atomically).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loaded = {name: FlyabilityModel.load(folder) for name, folder in models.items()}
+    panels = [("dc", 0), ("sc", 1), ("sc", -1)]
+    colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    for ax, (strategy, role) in zip(axes, panels, strict=True):
+        lo, hi = magnitude_range(strategy)
+        mg, lt = np.meshgrid(np.linspace(lo, hi, 241), np.linspace(np.log10(0.05), np.log10(9.9), 241))
+        tau = 10.0**lt
+        code = STRATEGY_CODES[strategy]
+        for color, (name, fm) in zip(colors, loaded.items(), strict=False):
+            z = fm(code, speed_m_s, mg, tau, role)
+            ax.contour(mg, tau, z.astype(float), levels=[0.5], colors=color, linewidths=1.8)
+            ax.plot([], [], color=color, lw=1.8, label=f"{name}: flyable above")
+        ax.set_yscale("log")
+        ax.set_xlabel("phi [deg]" if strategy == "dc" else "dV [m/s]")
+        ax.set_ylabel("tau [s]")
+        ax.set_title(("DC" if strategy == "dc" else f"SC role {role:+d}") + f" at V1 = {speed_m_s:g} m/s",
+                     fontsize=10)
+        ax.legend(loc="upper left", fontsize=8)
+    out = savefig_atomic(fig, out, dpi=110)
+    plt.close(fig)
+    return Path(out)
 
 
 # ----------------------------------------------------------------------------------------

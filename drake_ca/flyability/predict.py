@@ -20,6 +20,7 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_finite, check_range
+from drake_ca.core.flat_flyability import FlatFlyability
 from drake_ca.flyability.features import features, single_thread
 from drake_ca.flyability.samples import check_strategy, magnitude_range
 from drake_ca.flyability.store import (
@@ -205,10 +206,25 @@ def default_flyability() -> FlyabilityModel:
 _FLYABILITY_CACHE: dict = {}
 
 
+FLYABILITY_SPECS = ("none", "flat", "default")
+"""Named flyability vetoes; anything else is a models folder (see :func:`load_flyability`)."""
+
+
 def load_flyability(spec: str):
-    """``"none"`` (no veto), ``"default"`` (the committed classifier) or a models folder."""
+    """The flyability veto named by ``spec``.
+
+    * ``"none"``: no veto.
+    * ``"flat"``: the closed-form rotor-thrust predicate of the flatness controller
+      (:class:`drake_ca.core.flat_flyability.FlatFlyability`, no margin); it covers the
+      combined ``sc+dc`` maneuver too.
+    * ``"default"``: the committed classifiers in ``training/models``.
+    * anything else: a folder with ``flyability_{dc,sc}.skops`` and their sidecars.
+    """
     if spec == "none":
         return None
     if spec not in _FLYABILITY_CACHE:
-        _FLYABILITY_CACHE[spec] = default_flyability() if spec == "default" else FlyabilityModel.load(spec)
+        if spec == "flat":
+            _FLYABILITY_CACHE[spec] = FlatFlyability(EncounterConfig(), margin_fraction=0.0)
+        else:
+            _FLYABILITY_CACHE[spec] = default_flyability() if spec == "default" else FlyabilityModel.load(spec)
     return _FLYABILITY_CACHE[spec]
