@@ -438,8 +438,9 @@ def run_agent(
     if doc is not None:
         state = state_from_checkpoint(doc, config, seed, provenance)
         log.info("resuming after generation %d", state.generation)
-    if out is not None:
-        remove_stale_temps(out)
+    if out is not None:  # what a killed writer left (this folder and its checkpoints only)
+        remove_stale_temps(out, recursive=False)
+        remove_stale_temps(out / "checkpoints", recursive=False)
     if doc is None:
         t0 = _clock()
         rng = np.random.default_rng(seed)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.core.atomic import remove_stale_temps, savefig_atomic, write_json_atomic
+from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.network import NetworkBatch
@@ -167,7 +167,6 @@ def train(
     fitness = RminFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
     provenance = fitness_provenance(fitness)  # validates the flyability models before any work
     out.mkdir(parents=True, exist_ok=True)
-    remove_stale_temps(out)
     stream = sys.stderr if log_stream is None else log_stream
 
     def on_generation(row):
