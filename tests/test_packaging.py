@@ -26,7 +26,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 CLASSIFIER_FILES = ("flyability_dc.skops", "flyability_dc.json", "flyability_sc.skops",
                     "flyability_sc.json", "metrics.json")
-PACKAGED = ("agent_best.json", "agent_history.csv", "agent_run.json", *CLASSIFIER_FILES)
 
 
 # ---- scikit-learn: one tested compatibility rule, and the declared range agrees ---------------
@@ -96,12 +95,17 @@ def wheel(tmp_path_factory):
 
 
 def test_wheel_carries_the_committed_models(wheel):
+    from drake_ca.evaluation.generalisation import DEFAULT_POLICY
+
+    needed = [DEFAULT_POLICY, DEFAULT_POLICY.with_name("agent_history.csv"),
+              *(DEFAULT_MODELS_DIR / name for name in CLASSIFIER_FILES)]
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
-        for name in PACKAGED:
-            member = f"drake_ca/data/models/{name}"
+        for path in needed:
+            rel = path.resolve().relative_to((ROOT / "training" / "models").resolve())
+            member = f"drake_ca/data/models/{rel.as_posix()}"
             assert member in names, member
-            assert zf.read(member) == (ROOT / "training" / "models" / name).read_bytes(), name
+            assert zf.read(member) == path.read_bytes(), member
     assert not [n for n in names if atomic.TEMP_PATTERN.match(Path(n).name)]
 
 
