@@ -25,10 +25,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drake_ca.cli.main import main
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY
+from drake_ca.flyability.store import DEFAULT_MODELS_DIR
 
 EXAMPLES = int(os.environ.get("DRAKE_CA_FUZZ_EXAMPLES", "30"))
 ROOT = Path(__file__).resolve().parent.parent
-POLICY = ROOT / "training" / "models" / "agent_best.json"
+POLICY = Path(DEFAULT_POLICY)  # the committed network, wherever the package keeps it
 
 
 class Reached(BaseException):  # not an Exception: main() must not catch it
@@ -77,7 +79,7 @@ def paths(tmp_path_factory):
         "scaling_true": str(d / "scaling_true.json"), "weight_str": str(d / "weight_str.json"),
         "huge": str(d / "huge.json"), "policy": str(POLICY), "bad_toml": str(d / "bad.toml"),
         "broken_toml": str(d / "broken.toml"), "table_toml": str(d / "table.toml"),
-        "agent_toml": str(ROOT / "training" / "agent.toml"), "models": str(ROOT / "training" / "models"),
+        "agent_toml": str(ROOT / "training" / "agent.toml"), "models": str(DEFAULT_MODELS_DIR),
         "empty": "", "nul": "a\x00b", "long": "x" * 300,
     }
 

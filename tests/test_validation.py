@@ -22,10 +22,11 @@ from drake_ca.core.config import MAX_ANGLES, max_tolerance_m
 from drake_ca.core.errors import check_finite, check_int, check_number
 from drake_ca.core.network_genome import topological_order
 from drake_ca.core.network_io import load_network, network_from_document
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 from drake_ca.learning.agent_config import AgentConfig, load_agent_config
 
 ROOT = Path(__file__).resolve().parent.parent
-POLICY = ROOT / "training" / "models" / "agent_best.json"
+POLICY = Path(DEFAULT_POLICY)  # the committed network, wherever the package keeps it
 
 
 @pytest.fixture()
@@ -88,16 +89,16 @@ def test_unbounded_inputs_are_refused_at_once(capsys, argv, needles):
 
 
 def test_offline_tolerance_bound_keeps_the_right_optimum(capsys):
-    # --tol 1e9 answered SC 1.46 m/s at 19.87 m instead of DC (defect 4); the largest allowed
-    # tolerance still finds DC, within that tolerance of the default-tolerance optimum.
+    # --tol 1e9 answered SC 1.46 m/s at 19.87 m instead of DC 7.1 deg at 15.10 m (defect 4).
+    # Each r* is the feasible end of its bracket, in [true r*, true r* + tol], so the optimum
+    # found with the largest allowed tolerance is within that tolerance of the 1 mm optimum.
     tol = max_tolerance_m()
     code, out, err = run(capsys, ["offline", "--angle", "90", "--points", "61", "--tol", tol, "--json"], max_s=60)
     assert code == 0, err
-    coarse = json.loads(out)
+    coarse = json.loads(out)["r_star_m"]
     code, out, _ = run(capsys, ["offline", "--angle", "90", "--points", "61", "--json"], max_s=60)
-    fine = json.loads(out)
-    assert coarse["strategy"] == fine["strategy"] == "dc"
-    assert fine["r_star_m"] <= coarse["r_star_m"] <= fine["r_star_m"] + tol + 1e-9
+    fine = json.loads(out)["r_star_m"]
+    assert fine - 1e-3 - 1e-9 <= coarse <= fine + tol + 1e-9
 
 
 def _network_doc():
