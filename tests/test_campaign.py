@@ -178,11 +178,11 @@ def test_clopper_pearson_agrees_with_scipy():
 
 
 def test_reused_diagram_matches_simulate_and_is_built_once():
-    from drake_ca.core.paths import MODELS_DIR
+    from drake_ca.evaluation.generalisation import DEFAULT_POLICY
     from drake_ca.sim.campaign import STATS, fly_encounter
     from drake_ca.sim.simulation import simulate
 
-    model = str(MODELS_DIR / "agent_best.json")
+    model = str(DEFAULT_POLICY)
     common = dict(config=EncounterConfig(), policy="model", model_path=model, controller="pd",
                   orca=OrcaConfig())
     spec = dict(angle_deg=90.0, speed_a_m_s=16.67, speed_b_m_s=16.67, miss_distance_m=0.0,

@@ -2,7 +2,8 @@
 
 Layout (docs/campaign.md; every key is listed in the dataclasses below)::
 
-    [campaign]   name, seed, controller, model, chunk_size, lead_time_s, sensor_period_s, accuracy
+    [campaign]   name, seed, controller, model, flyability, chunk_size, lead_time_s,
+                 sensor_period_s, accuracy
     [sampler]    angle_deg, speed_m_s, near_miss_share, near_miss_max_factor, head_on_share,
                  head_on_band_deg
     [offline]    points, angle_step_deg
@@ -161,7 +162,10 @@ class CampaignConfig:
     name: str = "campaign"
     seed: int = 0
     controller: str = "pd"
-    model: str = "training/models/agent_best.json"
+    model: str = ""
+    """Network JSON; empty: the committed model (``evaluation.generalisation.DEFAULT_POLICY``)."""
+    flyability: str = "default"
+    """The veto of the r*(theta) search: ``load_flyability`` spec ("default", "flat", "none", a folder)."""
     chunk_size: int = 25
     lead_time_s: float = 1.0
     sensor_period_s: float = 0.01
@@ -175,6 +179,10 @@ class CampaignConfig:
 
     @property
     def model_path(self) -> Path:
+        if not self.model:
+            from drake_ca.evaluation.generalisation import DEFAULT_POLICY
+
+            return Path(DEFAULT_POLICY)
         path = Path(self.model)
         return path if path.is_absolute() else REPO_ROOT / path
 
@@ -237,7 +245,9 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     if config.controller not in CONTROLLERS:
         _fail("campaign.controller", config.controller, f"use one of {', '.join(CONTROLLERS)}")
     if not config.model_path.is_file():
-        _fail("campaign.model", config.model, "the network file does not exist")
+        _fail("campaign.model", config.model or str(config.model_path), "the network file does not exist")
+    if not isinstance(config.flyability, str) or not config.flyability:
+        _fail("campaign.flyability", config.flyability, 'use "default", "flat", "none" or a model folder')
     _check_number("campaign.chunk_size", config.chunk_size, 1, 100_000)
     _check_number("campaign.lead_time_s", config.lead_time_s, 0.3, 10.0, unit=" s")
     _check_number("campaign.sensor_period_s", config.sensor_period_s, 0.0, 0.01, low_open=True, unit=" s")

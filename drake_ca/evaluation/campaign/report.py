@@ -297,8 +297,9 @@ def markdown(metrics: dict, files: list[str]) -> str:
     prov = metrics["campaign"]["provenance"]
     lines = [f"# Campaign report: {metrics['campaign']['config'].get('name', '')}", "",
              f"Produced by: config sha256 `{prov['config_sha256'][:16]}`, controller `{prov['controller']}`, "
-             f"model `{prov['model']}` (sha256 `{(prov['model_sha256'] or '')[:16]}`), classifiers "
-             f"dc `{(prov['flyability_sha256']['dc'] or '')[:12]}` sc `{(prov['flyability_sha256']['sc'] or '')[:12]}`, "
+             f"model `{prov['model']}` (sha256 `{(prov['model_sha256'] or '')[:16]}`), flyability "
+             f"`{prov.get('flyability', 'default')}` (dc `{(prov['flyability_sha256']['dc'] or '')[:12]}` "
+             f"sc `{(prov['flyability_sha256']['sc'] or '')[:12]}`), "
              f"code `{prov['code_version']}` (report `{metrics['report_code_version']}`). "
              f"{metrics['encounter_rows']} encounter rows.", "",
              "| case | policy | P(collision) [95% CP] | conflicts | non-conflicts | risk ratio [bootstrap 95%] | incoherent | unnecessary maneuvers | no decision | min sep 1% (m) |",

@@ -32,7 +32,7 @@ from drake_ca.core.atomic import atomic_path, write_json_atomic
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
-from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
+from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
 from drake_ca.sim.campaign import run_task
@@ -87,10 +87,19 @@ def code_version() -> str:
 
 def provenance(config: CampaignConfig) -> dict:
     """What produced a result: config digest, controller, model and classifier hashes, code."""
+    from drake_ca.flyability.store import DEFAULT_MODELS_DIR
+
+    fly = config.flyability
+    folder = Path(DEFAULT_MODELS_DIR) if fly == "default" else None if fly in ("flat", "none") else Path(fly)
+    try:
+        model = str(config.model_path.relative_to(REPO_ROOT))
+    except ValueError:
+        model = str(config.model_path)
     return {
         "config_sha256": config.digest(), "config_file": config.source, "controller": config.controller,
-        "model": config.model, "model_sha256": _sha256(config.model_path),
-        "flyability_sha256": {s: _sha256(MODELS_DIR / f"flyability_{s}.skops") for s in ("dc", "sc")},
+        "model": model, "model_sha256": _sha256(config.model_path), "flyability": fly,
+        "flyability_sha256": {s: _sha256(folder / f"flyability_{s}.skops") if folder else None
+                              for s in ("dc", "sc")},
         "code_version": code_version(),
     }
 
@@ -241,7 +250,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
         from drake_ca.sim.campaign import load_policy
 
         batch, cfg = load_policy(str(config.model_path), enc)
-        r_star = RStar(batch, cfg, load_flyability("default"))
+        r_star = RStar(batch, cfg, load_flyability(config.flyability))
     common = {"config": enc, "controller": config.controller, "model_path": str(config.model_path),
               "orca": OrcaConfig(), "lead_time_s": config.lead_time_s,
               "sensor_period_s": config.sensor_period_s, "accuracy": config.accuracy}
