@@ -183,7 +183,7 @@ def test_reused_diagram_matches_simulate_and_is_built_once():
     from drake_ca.sim.simulation import simulate
 
     model = str(DEFAULT_POLICY)
-    common = dict(config=EncounterConfig(), policy="model", model_path=model, controller="pd",
+    common = dict(config=EncounterConfig(), policy="model", model_path=model, controller="flatness",
                   orca=OrcaConfig())
     spec = dict(angle_deg=90.0, speed_a_m_s=16.67, speed_b_m_s=16.67, miss_distance_m=0.0,
                 miss_side=1.0, detection_range_m=25.0, peer="cooperative")
@@ -195,7 +195,7 @@ def test_reused_diagram_matches_simulate_and_is_built_once():
     assert {k: v for k, v in first.items() if k != "wall_time_s"} == {
         k: v for k, v in again.items() if k != "wall_time_s"}  # no memory of the run between
     assert other["min_separation_m"] != first["min_separation_m"]
-    ref = simulate(angle_deg=90.0, range_m=25.0, policy=model)
+    ref = simulate(angle_deg=90.0, range_m=25.0, policy=model, controller="flatness")
     # perfect sensing: the 100 Hz report at the range crossing is the witness' instant
     assert first["time_s_a"] == pytest.approx(ref.decisions["a"]["time_s"], abs=1e-4)
     assert first["strategy_a"] == ref.decisions["a"]["strategy"]
@@ -214,7 +214,7 @@ def test_tiny_campaign_identical_across_worker_counts(reference, tiny_config, tm
     pids = set(read_results(out).column("worker_pid").to_pylist())
     assert len(pids) == 2
     rows = _rows(reference)
-    assert {r["controller"] for r in rows} == {"pd"}
+    assert {r["controller"] for r in rows} == {"flatness"}
     assert len({(r["case"], r["policy"], r["sample"]) for r in rows}) == len(rows)
     # a second run into the same folder refuses; --resume finds nothing to do
     assert main(["campaign", "--config", str(tiny_config), "--out", str(out)]) == 2
@@ -270,7 +270,7 @@ def test_report_files_and_provenance(reference, tmp_path):
 
     doc = json.loads(Path(summary["report"]).read_text())
     prov = doc["campaign"]["provenance"]
-    assert prov["controller"] == "pd" and len(prov["config_sha256"]) == 64 and prov["model_sha256"]
+    assert prov["controller"] == "flatness" and len(prov["config_sha256"]) == 64 and prov["model_sha256"]
     assert (tmp_path / "report.md").read_text().count("| nominal |") == 2
     nominal = {g["policy"]: g for g in doc["groups"] if g["case"] == "nominal"}
     p = nominal["model"]["p_collision"]

@@ -26,6 +26,10 @@ from drake_ca.flyability.samples import (
 )
 
 MODELS = clf.DEFAULT_MODELS_DIR
+FLATNESS_DATA = DEFAULT_DATA_DIR / "flatness"
+"""Samples flown by the flatness controller: the data of the committed (top-level) models."""
+MODEL_SETS = [(MODELS, FLATNESS_DATA), (MODELS / "pd", DEFAULT_DATA_DIR)]
+"""(models folder, the samples it was fitted on): the default controller's and pd's."""
 
 
 def _short_params(strategy, n, seed):
@@ -143,14 +147,15 @@ def test_fast_decision_matches_sklearn_predict():
         assert np.array_equal(fast(xq) > 0, model.predict(xq) == 1)
 
 
-def test_committed_models_only_use_pinned_types():
+@pytest.mark.parametrize(("models", "data"), MODEL_SETS)
+def test_committed_models_only_use_pinned_types(models, data):
     for name in ("dc", "sc"):
-        path = MODELS / f"flyability_{name}.skops"
+        path = models / f"flyability_{name}.skops"
         assert set(sio.get_untrusted_types(file=path)) <= set(clf.TRUSTED_TYPES)
         assert clf._schema_types(path) <= set(clf.ALLOWED_TYPES)
-        meta = json.loads((MODELS / f"flyability_{name}.json").read_text())
+        meta = json.loads((models / f"flyability_{name}.json").read_text())
         assert meta["model_sha256"] == clf.sha256_file(path)
-        assert meta["training_csv_sha256"] == clf.sha256_file(DEFAULT_DATA_DIR / f"flyability_{name}.csv")
+        assert meta["training_csv_sha256"] == clf.sha256_file(data / f"flyability_{name}.csv")
         assert set(meta["trusted_types"]) <= set(clf.TRUSTED_TYPES)
 
 
@@ -291,20 +296,21 @@ def test_add_classifier_subcommands_registers_handlers():
 
 
 @pytest.mark.slow
-def test_fit_reproduces_committed_metrics(tmp_path):
-    metrics = clf.fit(DEFAULT_DATA_DIR, tmp_path, seed=0)
-    committed = json.loads((MODELS / "metrics.json").read_text())
+@pytest.mark.parametrize(("models", "data"), MODEL_SETS)
+def test_fit_reproduces_committed_metrics(tmp_path, models, data):
+    metrics = clf.fit(data, tmp_path, seed=0)
+    committed = json.loads((models / "metrics.json").read_text())
     assert metrics == committed
-    assert (tmp_path / "metrics.json").read_text() == (MODELS / "metrics.json").read_text()
+    assert (tmp_path / "metrics.json").read_text() == (models / "metrics.json").read_text()
     for name in ("dc", "sc"):
         a = json.loads((tmp_path / f"flyability_{name}.json").read_text())
-        b = json.loads((MODELS / f"flyability_{name}.json").read_text())
+        b = json.loads((models / f"flyability_{name}.json").read_text())
         a.pop("model_sha256"), b.pop("model_sha256")  # zip timestamps differ
         assert a == b
         best = metrics["strategies"][name]["best_full_features"]["misclassification"]
         assert best <= 0.03
     # the refitted models predict exactly as the committed ones
-    new, old = clf.FlyabilityModel.load(tmp_path), clf.FlyabilityModel.load(MODELS)
+    new, old = clf.FlyabilityModel.load(tmp_path), clf.FlyabilityModel.load(models)
     rng = np.random.default_rng(5)
     n = 20000
     v, t = rng.uniform(5, 25, n), np.exp(rng.uniform(np.log(0.05), np.log(9.9), n))
@@ -313,9 +319,10 @@ def test_fit_reproduces_committed_metrics(tmp_path):
         assert np.array_equal(new(code, v, m, t, role), old(code, v, m, t, role))
 
 
-def test_docs_state_the_committed_metrics():
-    text = (Path(__file__).resolve().parent.parent / "docs" / "classifier.md").read_text()
-    committed = json.loads((MODELS / "metrics.json").read_text())
+@pytest.mark.parametrize(("models", "doc"), [(MODELS, "agile.md"), (MODELS / "pd", "classifier.md")])
+def test_docs_state_the_committed_metrics(models, doc):
+    text = (Path(__file__).resolve().parent.parent / "docs" / doc).read_text()
+    committed = json.loads((models / "metrics.json").read_text())
     for s in committed["strategies"].values():
         for r in s["candidates"]:
             assert f"{100 * r['misclassification']:.1f} %" in text

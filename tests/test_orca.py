@@ -55,8 +55,10 @@ def test_against_rvo2():
 
 
 def test_drake_generous_range_avoids_tiny_range_collides():
-    ok = simulate_orca(angle_deg=90.0, neighbor_distance_m=40.0)
-    bad = simulate_orca(angle_deg=90.0, neighbor_distance_m=1.5)
+    # ORCA's baseline is flown on pd: its piecewise-constant-jerk reference makes the flatness
+    # controller diverge (docs/agile.md, "Targets").
+    ok = simulate_orca(angle_deg=90.0, neighbor_distance_m=40.0, controller="pd")
+    bad = simulate_orca(angle_deg=90.0, neighbor_distance_m=1.5, controller="pd")
     assert not ok.collided and ok.min_separation_m >= 1.42
     assert bad.collided
 

@@ -177,7 +177,7 @@ def test_group_replace_is_all_or_nothing_at_every_rename(refit, tmp_path, monkey
 def test_fit_killed_before_its_commit_keeps_the_old_set(tmp_path, monkeypatch):
     old = tmp_path / "models"
     shutil.copytree(DEFAULT_MODELS_DIR, old)
-    before = {p.name: p.read_bytes() for p in old.iterdir()}
+    before = {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()}
 
     def killed(tmp, path):
         raise KeyboardInterrupt
@@ -185,7 +185,7 @@ def test_fit_killed_before_its_commit_keeps_the_old_set(tmp_path, monkeypatch):
     monkeypatch.setattr(atomic, "_commit", killed)
     with pytest.raises(KeyboardInterrupt):
         fit(small_data(tmp_path / "data"), old, seed=2, strategies=("dc",))
-    assert {p.name: p.read_bytes() for p in old.iterdir()} == before
+    assert {p.name: p.read_bytes() for p in old.iterdir() if p.is_file()} == before
 
 
 # ---- malformed sidecars: one line, exit 2 ---------------------------------------------------

@@ -168,7 +168,7 @@ def test_resume_with_other_flyability_is_refused(reference, tmp_path, capsys):
 def test_flyability_hash_is_of_the_model_files(tmp_path):
     from drake_ca.flyability.store import DEFAULT_MODELS_DIR, ModelFileError
 
-    digest = training.flyability_sha256("default")
+    digest = training.flyability_sha256("classifier")
     assert len(digest) == 64 and training.flyability_sha256(str(DEFAULT_MODELS_DIR)) == digest
     models = tmp_path / "models"
     shutil.copytree(DEFAULT_MODELS_DIR, models)

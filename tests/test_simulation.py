@@ -46,21 +46,36 @@ def test_dc_30_flyable_maneuver_tracked_within_10_cm():
     assert not r.collided
 
 
+# Drake-vs-geometry agreement (m). Measured over the cases below: flatness 1.1e-4 m, pd up to
+# 0.122 m (DC 20 deg head-on). The default controller's must be tighter than the 0.1 m planning
+# margin it justifies; pd's is not (the margin would have to grow to 0.13 m for pd, docs/agile.md).
+AGREEMENT_M = {"flatness": 1e-3, "pd": 0.13}
+
+
+def test_default_controller_agreement_is_tighter_than_the_planning_margin():
+    from drake_ca.systems.uav import DEFAULT_CONTROLLER
+
+    assert DEFAULT_CONTROLLER == "flatness"
+    assert AGREEMENT_M[DEFAULT_CONTROLLER] < EncounterConfig().separation_margin_m
+
+
+@pytest.mark.parametrize("controller", ["flatness", "pd"])
 @pytest.mark.parametrize("angle,strategy,magnitude", [
     (90.0, DC, 30.0), (45.0, SC, 5.0), (180.0, DC, 20.0)])
-def test_agrees_with_geometric_model(angle, strategy, magnitude):
-    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude))
+def test_agrees_with_geometric_model(angle, strategy, magnitude, controller):
+    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude), controller=controller)
     assert max(r.max_tracking_error_m.values()) < 0.355  # flyable
-    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=0.2)
+    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=AGREEMENT_M[controller])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 135.0, 180.0])
 @pytest.mark.parametrize("strategy,magnitude", [(DC, 30.0), (SC, 5.0)])
-def test_agrees_with_geometric_model_table(angle, strategy, magnitude):
-    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude))
+@pytest.mark.parametrize("controller", ["flatness", "pd"])
+def test_agrees_with_geometric_model_table(angle, strategy, magnitude, controller):
+    r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude), controller=controller)
     assert max(r.max_tracking_error_m.values()) < 0.355
-    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=0.2)
+    assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=AGREEMENT_M[controller])
 
 
 def test_hermite_minimum_is_exact_for_straight_lines():
@@ -158,7 +173,8 @@ def test_logged_tracking_error_equals_a_per_step_monitor():
     from drake_ca.sim.simulation import max_tracking_errors
     from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
-    diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=40.0,
+    # pd: its tracking error is large enough (> 5 cm) for the comparison to mean something.
+    diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=40.0, controller="pd",
                                       policy=FixedManeuver(DC, 30.0), log_trigger="per_step")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()

@@ -107,7 +107,8 @@ def test_committed_flyability_rows_are_reproduced(strategy, index):
     i = int(np.flatnonzero(np.asarray(data["index"]) == index)[0])
     params = {"strategy": strategy, "v1_m_s": float(data["v1_m_s"][i]),
               "magnitude": float(data["magnitude"][i]), "tau_s": float(data["tau_s"][i]),
-              "role": int(data["role"][i])}
+              "role": int(data["role"][i]), "controller": str(data["controller"][i])}
+    assert params["controller"] == "pd"  # files without the column were flown by pd
     row = simulate_sample(params)
     assert row["label"] == int(data["label"][i])
     assert row["max_tracking_error_m"] == pytest.approx(float(data["max_tracking_error_m"][i]),

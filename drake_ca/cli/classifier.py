@@ -6,6 +6,17 @@ import argparse
 import json
 import time
 
+from drake_ca.cli.util import (
+    check_flyability_spec,
+    check_input_dir,
+    check_output_dir,
+    check_output_file,
+    check_scheduler_address,
+    check_seed,
+    check_workers,
+)
+from drake_ca.core.config import MAX_SAMPLES
+from drake_ca.core.errors import InputError, check_finite, check_int, check_range
 from drake_ca.flyability.classifier import DEFAULT_FIGURE, plot_boundary
 from drake_ca.flyability.fit import (
     DEFAULT_FIT_DIR,
@@ -16,6 +27,8 @@ from drake_ca.flyability.predict import (
     STRATEGY_CODES,
     FlyabilityModel,
     default_flyability,
+    extrapolated,
+    sampled_domain,
 )
 from drake_ca.flyability.samples import (
     DEFAULT_DATA_DIR,
@@ -31,8 +44,22 @@ from drake_ca.flyability.store import (
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
-def _cmd_generate(args) -> int:
+def _check_generate(args) -> None:
+    check_strategy(args.strategy, allow_both=True)
+    check_int("--samples", args.samples, 1, MAX_SAMPLES)
+    if args.workers is not None:
+        check_workers("--workers", args.workers)
+    check_seed("--seed", args.seed)
+    check_scheduler_address("--dask-scheduler", args.dask_scheduler)
+    if args.out is not None:
+        if str(args.out).endswith(".csv"):
+            check_output_file("--out", args.out)
+        else:
+            check_output_dir("--out", args.out)
 
+
+def _cmd_generate(args) -> int:
+    _check_generate(args)
     executor, client = None, None
     if args.dask_scheduler:
         from distributed import Client
@@ -57,6 +84,9 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_fit(args) -> int:
+    check_input_dir("--data", args.data, "samples folder")
+    check_output_dir("--out", args.out)
+    check_seed("--seed", args.seed)
     metrics = fit(args.data, args.out, seed=args.seed, progress=not args.json)
     if args.json:
         print(json.dumps(metrics, indent=2))
@@ -67,11 +97,29 @@ def _cmd_fit(args) -> int:
 
 
 
+def _check_domain(args) -> bool:
+    """Refuse (V1, tau) outside the sampled domain unless --extrapolate; True if outside."""
+    dom = sampled_domain()
+    for option, name, value, key in (("--speed", "v1_m_s", args.speed, "v1_m_s"),
+                                      ("--tau", "tau_s", args.tau, "tau_s")):
+        lo, hi = dom[key]
+        check_finite(f"{name} ({option})", value)
+        if not lo <= value <= hi and not args.extrapolate:
+            raise InputError(f"{name} ({option})={value:g} is outside the sampled domain [{lo:g}, {hi:g}] "
+                             "the classifier was fitted on; pass --extrapolate to answer anyway (flagged)")
+    return bool(extrapolated(args.speed, args.tau))
+
+
 def _cmd_predict(args) -> int:
     strategy = check_strategy(args.strategy)
+    if strategy == "dc" and args.role not in (None, 0):
+        raise InputError(f"--role={args.role} is not allowed for DC (it has no role); omit it or give 0")
+    if strategy == "sc" and args.role not in (None, 1, -1):
+        raise InputError(f"--role={args.role} is not allowed for SC; use +1 (speeds up first) or -1 (slows first)")
     role = args.role if args.role is not None else (1 if strategy == "sc" else 0)
-    if strategy == "dc":
-        role = 0
+    is_extrapolated = _check_domain(args)
+    if args.models:
+        check_flyability_spec("--models", args.models)
     fm = FlyabilityModel.load(args.models) if args.models else default_flyability()
     code = STRATEGY_CODES[strategy]
     flyable = bool(fm(code, args.speed, args.magnitude, args.tau, role))
@@ -81,16 +129,22 @@ def _cmd_predict(args) -> int:
               "tau_s": args.tau, "role": role, "label": int(not flyable),
               "prediction": "flyable" if flyable else "unflyable", "score": score,
               "score_meaning": "> 0 predicts unflyable", "model": meta["model"],
-              "features": meta["features"]}
+              "features": meta["features"], "extrapolated": is_extrapolated}
     if args.json:
         print(json.dumps(record))
     else:
         print(f"{record['prediction']} (label {record['label']}), score {score:+.4g} "
-              f"(> 0 = unflyable; {meta['model']} on {meta['features']} features)")
+              f"(> 0 = unflyable; {meta['model']} on {meta['features']} features)"
+              + ("; EXTRAPOLATED outside the sampled domain" if is_extrapolated else ""))
     return 0
 
 
 def _cmd_plot(args) -> int:
+    check_input_dir("--data", args.data, "samples folder")
+    check_flyability_spec("--models", args.models)
+    check_output_file("--out", args.out)
+    lo, hi = sampled_domain()["v1_m_s"]
+    check_range("--speed (m/s, the sampled domain)", args.speed, lo, hi)
     print(plot_boundary(args.data, args.models, args.out, speed_m_s=args.speed))
     return 0
 
@@ -135,6 +189,8 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--tau", type=float, required=True, help="tau = t3 - t2 [s]")
     q.add_argument("--role", type=int, default=None, help="SC: +1 speeds up first (default), -1 slows first")
     q.add_argument("--models", default=None, help="models directory (default: committed models)")
+    q.add_argument("--extrapolate", action="store_true",
+                   help="answer outside the sampled domain (V1 5-25 m/s, tau 0.05-9.9 s); flagged in the output")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_cmd_predict)
 

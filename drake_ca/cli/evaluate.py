@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
-from drake_ca.cli.util import emit, parse_angles
+from drake_ca.cli.util import (
+    check_angles_subset,
+    check_flyability_spec,
+    check_input_file,
+    check_output_dir,
+    check_workers,
+    emit,
+    parse_angles,
+)
+from drake_ca.core.config import MAX_GRID_POINTS
+from drake_ca.core.errors import InputError, check_int
+from drake_ca.core.network_io import load_network
 from drake_ca.evaluation.generalisation import (
     DEFAULT_POLICY,
     DEFAULT_REPORT,
@@ -13,10 +24,29 @@ from drake_ca.evaluation.generalisation import (
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 
+def check_evaluate_inputs(args):
+    """Every option before any work: ``(angles, drake_angles, orca_angles)``."""
+    angles = parse_angles(args.angles, name="--angles")
+    drake_angles = parse_angles(args.drake_angles, name="--drake-angles") if args.drake_angles else None
+    orca_angles = parse_angles(args.orca_angles, name="--orca-angles") if args.orca_angles else None
+    if drake_angles is not None:
+        if args.fidelity == "geometric":
+            raise InputError("--drake-angles needs --fidelity drake or both (geometric flies nothing in Drake)")
+        check_angles_subset("--drake-angles", drake_angles, angles, "--angles")
+    if orca_angles is not None and not args.orca:
+        raise InputError("--orca-angles needs --orca")
+    load_network(check_input_file("--policy", args.policy, "network JSON file"))
+    if args.history is not None:
+        check_input_file("--history", args.history, "training history CSV")
+    check_workers("--workers", args.workers)
+    check_int("--grid-points", args.grid_points, 2, MAX_GRID_POINTS)
+    check_output_dir("--out", args.out)
+    check_flyability_spec("--flyability", args.flyability)
+    return angles, drake_angles, orca_angles
+
+
 def _cmd_evaluate(args) -> None:
-    angles = parse_angles(args.angles)
-    drake_angles = parse_angles(args.drake_angles) if args.drake_angles else None
-    orca_angles = parse_angles(args.orca_angles) if args.orca_angles else None
+    angles, drake_angles, orca_angles = check_evaluate_inputs(args)
     payload = evaluate(policy=args.policy, angles=angles, fidelity=args.fidelity, out_dir=args.out,
                        workers=args.workers, grid_points=args.grid_points, drake_angles=drake_angles,
                        orca=args.orca, orca_angles=orca_angles, history=args.history,

@@ -24,8 +24,10 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
 from drake_ca.core.flatness import flat_rotor_thrusts
 from drake_ca.core.minsnap import bump_from_ratio
-from drake_ca.core.policy import DC, SCDC
+from drake_ca.core.policy import DC, SC, SCDC
 
+FLAT_FLYABILITY_VERSION = 2
+"""Bumped whenever the predicate's answers change (recorded in training provenance)."""
 PLANT_YAW_ALONG_X_RAD = -math.pi / 4.0
 """Plant yaw of the X airframe flying along +x (heading - 45 deg, :mod:`drake_ca.systems.plant`)."""
 
@@ -96,13 +98,74 @@ class FlatFlyability:
             lo[sl], hi[sl] = u.min(axis=1), u.max(axis=1)
         return lo, hi
 
+    def excess(self, strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg=None) -> np.ndarray:
+        """Thrust excess ``max(max u / u_max - 1, -min u / u_max)`` per plan (<= 0: within limits).
+
+        For the paper's SC and DC at one speed (training and the r* search fly every plan at
+        the cruise speed) it is read from a table of exact values over (magnitude, log tau),
+        built once per process and speed (:func:`_excess_table`), and interpolated bilinearly;
+        elsewhere (other speeds, the combined maneuver, tau off the table) it is computed
+        exactly. The interpolation error is far below the measured gap between the largest
+        excess that still flew and the smallest that failed (3.2 % of u_max, docs/agile.md).
+        """
+        strategy, v1, mag, tau, role = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in
+                                                              (strategy, v1_m_s, magnitude, tau_s, role)))
+        shape = strategy.shape
+        strategy, v1, mag, tau, role = (x.ravel() for x in (strategy, v1, mag, tau, role))
+        out = np.empty(strategy.size)
+        exact = np.ones(strategy.size, dtype=bool)
+        if heading_change_deg is None and strategy.size >= TABLE_MIN_BATCH and np.all(v1 == v1[0]):
+            for code, r in ((DC, 0.0), (SC, 1.0), (SC, -1.0)):
+                sel = (strategy == code) & ((role == r) if code == SC else True)
+                sel &= (tau >= TABLE_TAU_S[0]) & (tau <= TABLE_TAU_S[1])
+                if np.any(sel):
+                    out[sel] = _interpolate(self._table(code, r, float(v1[0])), mag[sel], tau[sel])
+                    exact[sel] = False
+        if np.any(exact):
+            heading = None if heading_change_deg is None else np.broadcast_to(
+                np.asarray(heading_change_deg, dtype=float), shape).ravel()[exact]
+            lo, hi = self.peak_thrust_fractions(strategy[exact], v1[exact], mag[exact], tau[exact], role[exact],
+                                                heading)
+            out[exact] = np.maximum(hi - 1.0, -lo)
+        return out.reshape(shape)
+
+    def _table(self, code: int, role: float, v1: float):
+        key = (self, code, role, v1)
+        if key not in _TABLES:
+            limit = self.config.max_heading_change_deg if code == DC else self.config.max_speed_change_m_s
+            mags = np.linspace(0.0, limit, TABLE_MAGNITUDES)
+            log_tau = np.linspace(np.log(TABLE_TAU_S[0]), np.log(TABLE_TAU_S[1]), TABLE_TAUS)
+            mg, lt = np.meshgrid(mags, log_tau, indexing="ij")
+            lo, hi = self.peak_thrust_fractions(np.full(mg.size, code), v1, mg.ravel(), np.exp(lt.ravel()),
+                                                np.full(mg.size, role))
+            _TABLES[key] = (mags, log_tau, np.maximum(hi - 1.0, -lo).reshape(mg.shape))
+        return _TABLES[key]
+
     def __call__(self, strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg=None) -> np.ndarray:
-        """True where the plan's exact rotor thrusts stay inside the limits with the margin."""
-        shape = np.broadcast(np.asarray(strategy), np.asarray(v1_m_s), np.asarray(magnitude),
-                             np.asarray(tau_s), np.asarray(role)).shape
-        lo, hi = self.peak_thrust_fractions(strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg)
-        ok = (lo >= self.margin_fraction) & (hi <= 1.0 - self.margin_fraction)
-        return ok.reshape(shape)
+        """True where the plan's rotor thrusts stay inside the limits with the margin."""
+        return self.excess(strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg) <= -self.margin_fraction
 
 
-__all__ = ["PLANT_YAW_ALONG_X_RAD", "FlatFlyability"]
+TABLE_TAU_S = (0.02, 20.0)
+"""tau range of the excess tables (s); plans outside it are computed exactly."""
+TABLE_MAGNITUDES = 121
+"""Magnitude nodes of a table (0.25 deg for DC, 0.042 m/s for SC)."""
+TABLE_TAUS = 181
+"""log-tau nodes of a table (3.9 % apart)."""
+TABLE_MIN_BATCH = 500
+"""Smaller calls are computed exactly (a table costs about 22,000 exact plans)."""
+_TABLES: dict = {}
+
+
+def _interpolate(table, mag: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation of an excess table at (magnitude, log tau)."""
+    mags, log_tau, e = table
+    x = np.clip((mag - mags[0]) / (mags[1] - mags[0]), 0.0, mags.size - 1.000001)
+    y = np.clip((np.log(tau) - log_tau[0]) / (log_tau[1] - log_tau[0]), 0.0, log_tau.size - 1.000001)
+    i, j = x.astype(int), y.astype(int)
+    fx, fy = x - i, y - j
+    return ((1 - fx) * (1 - fy) * e[i, j] + fx * (1 - fy) * e[i + 1, j]
+            + (1 - fx) * fy * e[i, j + 1] + fx * fy * e[i + 1, j + 1])
+
+
+__all__ = ["FLAT_FLYABILITY_VERSION", "PLANT_YAW_ALONG_X_RAD", "FlatFlyability"]

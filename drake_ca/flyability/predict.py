@@ -206,7 +206,7 @@ def default_flyability() -> FlyabilityModel:
 _FLYABILITY_CACHE: dict = {}
 
 
-FLYABILITY_SPECS = ("none", "flat", "default")
+FLYABILITY_SPECS = ("none", "flat", "default", "classifier")
 """Named flyability vetoes; anything else is a models folder (see :func:`load_flyability`)."""
 
 
@@ -214,17 +214,37 @@ def load_flyability(spec: str):
     """The flyability veto named by ``spec``.
 
     * ``"none"``: no veto.
-    * ``"flat"``: the closed-form rotor-thrust predicate of the flatness controller
-      (:class:`drake_ca.core.flat_flyability.FlatFlyability`, no margin); it covers the
-      combined ``sc+dc`` maneuver too.
-    * ``"default"``: the committed classifiers in ``training/models``.
-    * anything else: a folder with ``flyability_{dc,sc}.skops`` and their sidecars.
+    * ``"default"`` or ``"flat"``: the veto of the default (flatness) controller, the
+      closed-form rotor-thrust predicate :class:`drake_ca.core.flat_flyability.FlatFlyability`
+      with no margin. On the 5000 Drake samples flown by the flatness controller it never
+      calls an unflyable maneuver flyable (the smallest thrust excess of an unflyable one is
+      3.2 % of u_max; docs/agile.md); it covers the combined ``sc+dc`` maneuver too.
+    * ``"classifier"``: the committed classifiers in ``training/models`` (fitted on the same
+      samples; on a trained model they let maneuvers through that diverge in Drake).
+    * anything else: a folder with ``flyability_{dc,sc}.skops`` and their sidecars (the pd
+      model's are in ``training/models/pd``).
     """
     if spec == "none":
         return None
     if spec not in _FLYABILITY_CACHE:
-        if spec == "flat":
+        if spec in ("flat", "default"):
             _FLYABILITY_CACHE[spec] = FlatFlyability(EncounterConfig(), margin_fraction=0.0)
         else:
-            _FLYABILITY_CACHE[spec] = default_flyability() if spec == "default" else FlyabilityModel.load(spec)
+            _FLYABILITY_CACHE[spec] = default_flyability() if spec == "classifier" else FlyabilityModel.load(spec)
     return _FLYABILITY_CACHE[spec]
+
+
+def sampled_domain() -> dict[str, tuple[float, float]]:
+    """The (V1, tau) box the flyability samples were drawn from; outside it a prediction
+    is an extrapolation (the magnitude range is the strategy's whole range)."""
+    from drake_ca.flyability.samples import SPEED_RANGE_M_S, TAU_RANGE_S
+
+    return {"v1_m_s": tuple(SPEED_RANGE_M_S), "tau_s": tuple(TAU_RANGE_S)}
+
+
+def extrapolated(v1_m_s, tau_s) -> np.ndarray:
+    """True where (V1, tau) lies outside :func:`sampled_domain` (so the model extrapolates)."""
+    dom = sampled_domain()
+    v1, tau = np.broadcast_arrays(np.asarray(v1_m_s, dtype=float), np.asarray(tau_s, dtype=float))
+    (v_lo, v_hi), (t_lo, t_hi) = dom["v1_m_s"], dom["tau_s"]
+    return ~((v1 >= v_lo) & (v1 <= v_hi) & (tau >= t_lo) & (tau <= t_hi))

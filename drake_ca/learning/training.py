@@ -13,6 +13,7 @@ provenance (:func:`fitness_provenance`), and ``resume`` refuses a run whose fitn
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ import numpy as np
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, FlatFlyability
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.predict import load_flyability
@@ -93,7 +95,11 @@ def flyability_sha256(spec: str) -> str:
     they are missing)."""
     if spec == "none":
         return "none"
-    return models_sha256(DEFAULT_MODELS_DIR if spec == "default" else spec)
+    if spec in ("flat", "default"):
+        # A closed-form predicate: its identity is its definition (parameters and version).
+        ident = f"{FlatFlyability(EncounterConfig(), margin_fraction=0.0)!r} version {FLAT_FLYABILITY_VERSION}"
+        return hashlib.sha256(ident.encode()).hexdigest()
+    return models_sha256(DEFAULT_MODELS_DIR if spec == "classifier" else spec)
 
 
 def fitness_provenance(fitness: RminFitness) -> dict:

@@ -30,7 +30,7 @@ DEFAULT_ALTITUDE_M = 10.0
 """Flight altitude for 2-row (x, y) plans."""
 CONTROLLERS = ("pd", "flatness")
 """Controller names: the paper's cascaded PD and the differential-flatness tracking law."""
-DEFAULT_CONTROLLER = "pd"
+DEFAULT_CONTROLLER = "flatness"
 
 
 def check_controller(controller: str) -> str:

@@ -32,7 +32,7 @@ except ModuleNotFoundError:  # pragma: no cover
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.systems.uav import CONTROLLERS
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
 PEER_MODES = ("cooperative", "straight", "orca")
 """The peer: runs the same policy, flies straight, or runs ORCA."""
@@ -161,7 +161,7 @@ class CampaignConfig:
 
     name: str = "campaign"
     seed: int = 0
-    controller: str = "pd"
+    controller: str = DEFAULT_CONTROLLER
     model: str = ""
     """Network JSON; empty: the committed model (``evaluation.generalisation.DEFAULT_POLICY``)."""
     flyability: str = "default"

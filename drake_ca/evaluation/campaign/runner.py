@@ -35,6 +35,7 @@ from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
+from drake_ca.learning.training import flyability_sha256
 from drake_ca.sim.campaign import run_task
 
 TASK_RETRIES = 3
@@ -90,7 +91,9 @@ def provenance(config: CampaignConfig) -> dict:
     from drake_ca.flyability.store import DEFAULT_MODELS_DIR
 
     fly = config.flyability
-    folder = Path(DEFAULT_MODELS_DIR) if fly == "default" else None if fly in ("flat", "none") else Path(fly)
+    # "default" and "flat" are the closed-form rotor predicate (no files); "classifier" the
+    # committed classifiers; anything else a models folder.
+    folder = Path(DEFAULT_MODELS_DIR) if fly == "classifier" else None if fly in ("default", "flat", "none") else Path(fly)
     try:
         model = str(config.model_path.relative_to(REPO_ROOT))
     except ValueError:
@@ -98,8 +101,8 @@ def provenance(config: CampaignConfig) -> dict:
     return {
         "config_sha256": config.digest(), "config_file": config.source, "controller": config.controller,
         "model": model, "model_sha256": _sha256(config.model_path), "flyability": fly,
-        "flyability_sha256": {s: _sha256(folder / f"flyability_{s}.skops") if folder else None
-                              for s in ("dc", "sc")},
+        "flyability_sha256": {s: _sha256(folder / f"flyability_{s}.skops") if folder else
+                              (flyability_sha256(fly) if fly != "none" else None) for s in ("dc", "sc")},
         "code_version": code_version(),
     }
 
