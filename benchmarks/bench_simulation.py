@@ -83,7 +83,8 @@ def main(argv=None) -> None:
     before = snapshot(args.before)
     configs = {
         f"before ({args.before}), accuracy 1e-3": (before, {"accuracy": 1e-3}),
-        "after, default accuracy": (ROOT, {}),
+        "after, default (flatness)": (ROOT, {}),
+        "after, pd controller": (ROOT, {"controller": "pd"}),
         "after, accuracy 1e-3": (ROOT, {"accuracy": 1e-3}),
         "after, accuracy 1e-2": (ROOT, {"accuracy": 1e-2}),
     }

@@ -190,16 +190,20 @@ def fly_encounter(spec: dict, common: dict) -> dict:
         # no report can exist before the true range crossing (the sensor's range is r)
         t_cross = max(0.0, t_cpa - t_c)
         k = max(0, math.floor(t_cross / period) - 2)
-        if k:
-            simulator.AdvanceTo(k * period)
-        while deciders:
-            if context.get_time() < k * period:
+        diverged = False
+        try:
+            if k:
                 simulator.AdvanceTo(k * period)
-            diagram.ExecuteForcedEvents(context, publish=False)
-            deciders = [d for d in deciders if d.get_record(d.GetMyContextFromRoot(context)) is None]
-            if k * period >= t_stop:
-                break
-            k += 1
+            while deciders:
+                if context.get_time() < k * period:
+                    simulator.AdvanceTo(k * period)
+                diagram.ExecuteForcedEvents(context, publish=False)
+                deciders = [d for d in deciders if d.get_record(d.GetMyContextFromRoot(context)) is None]
+                if k * period >= t_stop:
+                    break
+                k += 1
+        except RuntimeError:
+            diverged = True  # a UAV flipped into the plant's gimbal lock: the encounter is lost
         for key in ("a", "b"):
             if h.modes[key] == "decision":
                 d = h.driver[key]
@@ -208,8 +212,11 @@ def fly_encounter(spec: dict, common: dict) -> dict:
         t_end = max([t_cpa] + ends) + SETTLE_S
         if "orca" in h.modes.values():
             t_end = max(t_end, t_cpa + ORCA_SETTLE_S)
-        if context.get_time() < t_end:
-            simulator.AdvanceTo(t_end)
+        if not diverged and context.get_time() < t_end:
+            try:
+                simulator.AdvanceTo(t_end)
+            except RuntimeError:
+                diverged = True
         states, errors = {}, {}
         times = None
         for key in ("a", "b"):
@@ -223,9 +230,12 @@ def fly_encounter(spec: dict, common: dict) -> dict:
             times, states[key] = t, world
         d_min, t_closest = _hermite_min_separation(
             times, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3], states["b"][:, 6:9])
+        # A diverged run (the plant's roll-pitch-yaw state reached gimbal lock) counts as a
+        # collision, with an infinite tracking error: the schema stays the same.
         row.update(min_separation_m=float(d_min), t_closest_s=float(t_closest),
-                   collided=bool(d_min < config.collision_distance_m),
-                   max_tracking_error_a_m=errors["a"], max_tracking_error_b_m=errors["b"],
+                   collided=bool(diverged or d_min < config.collision_distance_m),
+                   max_tracking_error_a_m=math.inf if diverged else errors["a"],
+                   max_tracking_error_b_m=math.inf if diverged else errors["b"],
                    sim_time_s=float(context.get_time()))
         STATS["encounters"] += 1
     for key in ("a", "b"):
