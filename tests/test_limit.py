@@ -1,0 +1,73 @@
+"""The vehicle's physical limit (drake_ca.evaluation.limit): bounds, verification, symmetry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.evaluation.limit import kinematic_bound, physical_limit, physical_limits
+
+MODEL_R_STAR_HEAD_ON_M = 19.6
+"""The smaller of the two models' head-on r* (pd 19.6 m, flatness 22.07 m; docs/agile.md)."""
+
+
+@pytest.mark.parametrize("angle", [0.0, -5.0, 180.5, 360.0])
+def test_angle_out_of_range_names_angle_and_range(angle):
+    with pytest.raises(ValueError, match=r"angle_deg=.*\(0, 180\]"):
+        physical_limit(angle)
+    with pytest.raises(ValueError, match=r"angle_deg=.*\(0, 180\]"):
+        physical_limits([90.0, angle])
+
+
+def test_kinematic_bound_closed_form():
+    cfg = EncounterConfig()
+    # Head-on, d_col and no margin: 33.34 m/s x (0.1 s + sqrt(1.42 / (sqrt(63) g))) = 7.84 m.
+    assert kinematic_bound(180.0, separation_m=cfg.collision_distance_m) == pytest.approx(7.836, abs=1e-3)
+    a = cfg.vehicle.gravity_m_s2 * math.sqrt(63.0)
+    expected = 2 * cfg.speed_m_s * (cfg.reaction_time_s + math.sqrt(cfg.required_separation_m / a))
+    assert kinematic_bound(180.0) == pytest.approx(expected, rel=1e-12)
+    # Small angles: never below the separation kept through the reaction time.
+    w5 = 2 * cfg.speed_m_s * math.sin(math.radians(2.5))
+    assert kinematic_bound(5.0) == pytest.approx(cfg.required_separation_m + w5 * cfg.reaction_time_s)
+    bounds = kinematic_bound(np.array([5.0, 90.0, 180.0]))
+    assert np.all(np.diff(bounds) > 0.0)
+
+
+@pytest.fixture(scope="module")
+def head_on():
+    return physical_limit(180.0, strategies=("perpendicular",))
+
+
+@pytest.mark.slow
+def test_head_on_limit_between_bound_and_model(head_on):
+    assert head_on.kinematic_bound_m <= head_on.r_limit_m < MODEL_R_STAR_HEAD_ON_M
+    assert head_on.kinematic_bound_dcol_m < head_on.kinematic_bound_m
+
+
+@pytest.mark.slow
+def test_head_on_solution_verified_in_drake(head_on):
+    # The open-loop Drake flight of the optimised rotor inputs keeps the required separation,
+    # and stays on the collocation trajectory.
+    assert head_on.min_separation_verified_m >= head_on.required_separation_m
+    assert head_on.min_separation_collocation_m >= head_on.required_separation_m
+    assert head_on.simulation_deviation_m < 0.01
+    assert not head_on.pitch_bound_active
+
+
+@pytest.mark.slow
+def test_limit_never_below_kinematic_bound_nor_above_the_model_at_90():
+    res = physical_limit(90.0, strategies=("perpendicular",))
+    assert res.kinematic_bound_m <= res.r_limit_m < 16.47  # pd model's r* at 90 deg
+    assert res.min_separation_verified_m >= res.required_separation_m
+
+
+def test_cli_limit_bad_angle_is_one_line_exit_2(capsys):
+    from drake_ca.cli.main import main
+
+    assert main(["limit", "--angle", "200"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "angle_deg" in err and "(0, 180]" in err
+    assert main(["limit"]) == 2
