@@ -71,3 +71,14 @@ def test_cli_limit_bad_angle_is_one_line_exit_2(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "angle_deg" in err and "(0, 180]" in err
     assert main(["limit"]) == 2
+
+
+def test_range_comparison_figure(tmp_path):
+    from drake_ca.evaluation.figures import plot_range_comparison
+
+    rows = [{"angle_deg": a, "model_r_star_m": a / 9, "offline_r_star_m": a / 10} for a in (5.0, 90.0, 180.0)]
+    limits = [{"angle_deg": 90.0, "r_limit_m": 7.2, "kinematic_bound_m": 5.6}]
+    out = plot_range_comparison(rows, pd_rows=rows, orca=[{"angle_deg": 90.0, "required_range_m": 9.4}],
+                                orca_pd=[{"angle_deg": 5.0, "required_range_m": None}], limits=limits,
+                                out=tmp_path / "cmp.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -179,3 +179,46 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
 
 __all__ = ["FIGURE_NAMES", "plot_min_separation", "plot_r_star", "plot_trajectories", "read_rows",
            "read_trajectory", "write_report_figures"]
+
+
+def plot_range_comparison(rows, *, out, pd_rows=None, orca=None, orca_pd=None, limits=None) -> Path:
+    """r*(theta) of the model beside the offline optimum, ORCA and the physical limit.
+
+    Args:
+        rows: ``evaluation.json`` rows of the model (``angle_deg``, ``model_r_star_m``,
+            ``offline_r_star_m``).
+        pd_rows: the same rows of the ``pd`` model, drawn for comparison (optional).
+        orca, orca_pd: ORCA rows (``angle_deg``, ``required_range_m``) on each controller.
+        limits: ``drake-ca limit`` rows (``angle_deg``, ``r_limit_m``, ``kinematic_bound_m``).
+        out: PNG path (written atomically).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5.2), constrained_layout=True)
+    a = [r["angle_deg"] for r in rows]
+    ax.plot(a, [r["model_r_star_m"] for r in rows], color="C0", lw=1.6, label="r* flatness model")
+    ax.plot(a, [r["offline_r_star_m"] for r in rows], color="C0", lw=0.9, ls="--", label="offline optimum (flatness veto)")
+    if pd_rows:
+        ax.plot([r["angle_deg"] for r in pd_rows], [r["model_r_star_m"] for r in pd_rows], color="C1", lw=1.2,
+                label="r* pd model")
+    for data, color, name in ((orca, "C2", "ORCA on flatness"), (orca_pd, "C3", "ORCA on pd")):
+        if data:
+            ok = [o for o in data if o["required_range_m"] is not None]
+            ax.plot([o["angle_deg"] for o in ok], [o["required_range_m"] for o in ok], "o", color=color, label=name)
+    if limits:
+        ax.plot([r["angle_deg"] for r in limits], [r["r_limit_m"] for r in limits], "s-", color="k",
+                label="physical limit (DirectCollocation)")
+        ax.plot([r["angle_deg"] for r in limits], [r["kinematic_bound_m"] for r in limits], ":", color="k",
+                label="kinematic bound")
+    ax.set_xlabel("approach angle [deg]")
+    ax.set_ylabel("detection range [m]")
+    ax.set_xlim(0, 180)
+    ax.set_ylim(0, 45)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    path = savefig_atomic(fig, out, dpi=110)
+    plt.close(fig)
+    return Path(path)
