@@ -65,3 +65,24 @@ def test_head_on_range_between_kinematic_bound_and_readme(model):
     r_180 = float(res.r_star_m[0, -1])
     assert bound < r_180 <= README_R_STAR_180_M
     assert np.isclose(bound, 7.99, atol=0.02)  # the hand computation with the 0.1 m margin
+
+
+def test_readme_safety_numbers_are_the_committed_campaigns():
+    """The README's nominal P(collision), its interval and the risk ratio are recomputed with
+    scipy from the committed report's counts (an independent Clopper-Pearson), and must be the
+    ones the README prints."""
+    import json
+    from pathlib import Path
+
+    from scipy.stats import binomtest
+
+    root = Path(__file__).resolve().parent.parent
+    report = json.loads((root / "training" / "campaign" / "report.json").read_text())
+    readme = (root / "README.md").read_text()
+    by = {(g["case"], g["policy"]): g for g in report["groups"]}
+    model, none = by[("nominal", "model")]["p_collision"], by[("nominal", "none")]["p_collision"]
+    assert model["n"] >= 10_000
+    ci = binomtest(model["k"], model["n"]).proportion_ci(confidence_level=0.95, method="exact")
+    assert f"**{model['k'] / model['n']:.3f} [{ci.low:.3f}, {ci.high:.3f}]**" in readme
+    ratio = (model["k"] / model["n"]) / (none["k"] / none["n"])
+    assert f"**{ratio:.3f} [" in readme
