@@ -340,22 +340,19 @@ def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
     return np.array(_mix_floats(float(thrust_n), m[0], m[1], m[2], c))
 
 
-class PdController(LeafSystem):
-    """Drake wrapper of :func:`pd_control_law`.
+class MemoizedController(LeafSystem):
+    """The ports and the call memo shared by the tracking controllers.
 
-    Input ports: ``"state"`` (12, QuadrotorPlant state), ``"reference"`` (9: p, v, a).
-    Output port: ``"propeller_force"`` (4 rotor thrusts in newtons, before saturation).
+    Input ports: ``"state"`` (12, QuadrotorPlant state), ``"reference"`` (``reference_size``).
+    Output port: ``"propeller_force"`` (4 rotor thrusts in newtons, before saturation),
+    continuous with direct feedthrough; a subclass supplies the law as :meth:`_law` on lists of
+    floats.
     """
 
-    def __init__(
-        self, *, vehicle: VehicleConfig, gains: ControllerGains, yaw_reference_rad: float
-    ) -> None:
+    def __init__(self, *, reference_size: int) -> None:
         super().__init__()
-        self._constants = ControlLawConstants.create(
-            vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad
-        )
         self._state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-        self._reference_port = self.DeclareVectorInputPort("reference", REFERENCE_SIZE)
+        self._reference_port = self.DeclareVectorInputPort("reference", reference_size)
         # Exact prerequisites: the output depends on the two inputs only (not on time).
         self._output_port = self.DeclareVectorOutputPort(
             "propeller_force", NUM_ROTORS, self._calc_propeller_force,
@@ -365,10 +362,8 @@ class PdController(LeafSystem):
         self._last_state = self._last_reference = None
         self._last_u = None
 
-    @property
-    def constants(self) -> ControlLawConstants:
-        """The precomputed constants of the law."""
-        return self._constants
+    def _law(self, state: list, reference: list) -> tuple:
+        raise NotImplementedError
 
     def _calc_propeller_force(self, context, output) -> None:
         # Memo of the last call: a Simulator monitor evaluating this port after a step asks
@@ -376,6 +371,26 @@ class PdController(LeafSystem):
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist()
         if state != self._last_state or reference != self._last_reference:
-            self._last_u = np.array(control_law_floats(state, reference, self._constants))
+            self._last_u = np.array(self._law(state, reference))
             self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)
+
+
+class PdController(MemoizedController):
+    """Drake wrapper of :func:`pd_control_law` (reference: 9, p, v, a)."""
+
+    def __init__(
+        self, *, vehicle: VehicleConfig, gains: ControllerGains, yaw_reference_rad: float
+    ) -> None:
+        super().__init__(reference_size=REFERENCE_SIZE)
+        self._constants = ControlLawConstants.create(
+            vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad
+        )
+
+    @property
+    def constants(self) -> ControlLawConstants:
+        """The precomputed constants of the law."""
+        return self._constants
+
+    def _law(self, state: list, reference: list) -> tuple:
+        return control_law_floats(state, reference, self._constants)
