@@ -63,13 +63,11 @@ class FlatFlyability:
         strategy, v1, mag, tau, role = (np.atleast_1d(np.asarray(x, dtype=float)) for x in
                                         (strategy, v1_m_s, magnitude, tau_s, role))
         strategy, v1, mag, tau, role = np.broadcast_arrays(strategy, v1, mag, tau, role)
-        if heading_change_deg is None:
-            dv = np.where(strategy == DC, 0.0, mag)
-            phi = np.where(strategy == DC, mag, 0.0)
-        else:
+        dv = np.where(strategy == DC, 0.0, mag)
+        phi = np.where(strategy == DC, mag, 0.0)
+        if heading_change_deg is not None:
             heading = np.broadcast_to(np.asarray(heading_change_deg, dtype=float), mag.shape)
-            dv = np.where(strategy == DC, 0.0, mag)
-            phi = np.where(strategy == SCDC, heading, np.where(strategy == DC, mag, 0.0))
+            phi = np.where(strategy == SCDC, heading, phi)
         role = np.where(strategy == DC, 0.0, role)
         n = v1.size
         lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
@@ -146,6 +144,11 @@ class FlatFlyability:
         return self.excess(strategy, v1_m_s, magnitude, tau_s, role, heading_change_deg) <= -self.margin_fraction
 
 
+def committed_veto() -> FlatFlyability:
+    """The default controller's veto (``--flyability default``): no margin, project config."""
+    return FlatFlyability(EncounterConfig(), margin_fraction=0.0)
+
+
 TABLE_TAU_S = (0.02, 20.0)
 """tau range of the excess tables (s); plans outside it are computed exactly."""
 TABLE_MAGNITUDES = 121
@@ -168,4 +171,4 @@ def _interpolate(table, mag: np.ndarray, tau: np.ndarray) -> np.ndarray:
             + (1 - fx) * fy * e[i, j + 1] + fx * fy * e[i + 1, j + 1])
 
 
-__all__ = ["FLAT_FLYABILITY_VERSION", "PLANT_YAW_ALONG_X_RAD", "FlatFlyability"]
+__all__ = ["FLAT_FLYABILITY_VERSION", "PLANT_YAW_ALONG_X_RAD", "FlatFlyability", "committed_veto"]

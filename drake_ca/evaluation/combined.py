@@ -22,9 +22,7 @@ from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.flat_flyability import FlatFlyability
 from drake_ca.core.policy import CombinedManeuverBatch
-
-MAX_PAIRS_PER_CALL = 4000
-"""Policy-angle pairs per batched search (bounds memory)."""
+from drake_ca.evaluation.offline import MAX_PAIRS_PER_CALL
 
 
 def combined_optimum(angles_deg=TRAINING_ANGLES_DEG, *, speed_points: int = 21, heading_points: int = 41,

@@ -56,8 +56,6 @@ ALTITUDE_M = 10.0
 """Common cruise altitude of both UAVs (any value: there is no ground or drag in the plant)."""
 MAJOR_ITERATIONS = 1000
 """SNOPT major iterations per start; a start that stops there is kept when its rotor commands, flown open loop in Drake, keep the separation (head-on: 10.14 m, flown 1.5217 m >= 1.52 m)."""
-FEASIBILITY_TOL = 1e-6
-"""Constraint tolerance for accepting an iterate that hit the iteration limit."""
 STRATEGIES = ("perpendicular", "braking")
 """Initial-guess families: push apart perpendicular to the relative velocity, or along it."""
 
@@ -221,8 +219,7 @@ def _add_separation(prog, terms, d_req: float) -> None:
 
 
 def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin_m,
-                max_pitch_rad, solver_name, horizon_s, r_guess, sub_points, effort_weight=1e-6,
-                continuation=None):
+                max_pitch_rad, solver_name, horizon_s, r_guess, sub_points, effort_weight=1e-6):
     veh = config.vehicle
     h = horizon_s / (num_knots - 1)
     d_req = config.required_separation_m + knot_margin_m
@@ -235,7 +232,7 @@ def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin
         prog = dc.prog()
         dcs.append(dc)
     r = prog.NewContinuousVariables(1, "r")[0]
-    r_bounds = prog.AddBoundingBoxConstraint(config.required_separation_m, config.r_max_m, r)
+    prog.AddBoundingBoxConstraint(config.required_separation_m, config.r_max_m, r)
     prog.AddLinearCost(r)
     dc_a, dc_b = dcs
     u_max = veh.max_rotor_thrust_n
@@ -295,25 +292,8 @@ def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin
         options.SetOption(solver.solver_id(), "tol", 1e-7)
         options.SetOption(solver.solver_id(), "max_iter", 3000)
         options.SetOption(solver.solver_id(), "print_level", 0)
-    if continuation is None:
-        result = solver.Solve(prog, None, options)
-        return result, dcs, r, plants
-    # Continuation: r fixed at decreasing values, each solve warm-started from the last
-    # feasible plan. Far from the limit the feasibility problem is easy; near it the previous
-    # solution is a good start, which a cold start from a kinematic guess is not.
-    best, x_prev = None, None
-    for r_fixed in continuation:
-        r_bounds.evaluator().UpdateLowerBound([r_fixed])
-        r_bounds.evaluator().UpdateUpperBound([r_fixed])
-        guess = prog.initial_guess() if x_prev is None else x_prev
-        guess = np.array(guess, dtype=float)
-        guess[prog.FindDecisionVariableIndex(r)] = r_fixed
-        res = solver.Solve(prog, guess, options)
-        x = res.get_x_val()
-        if not (res.is_success() or prog.CheckSatisfied(prog.GetAllConstraints(), x, FEASIBILITY_TOL)):
-            break
-        best, x_prev = res, x
-    return best, dcs, r, plants
+    result = solver.Solve(prog, None, options)
+    return result, dcs, r, plants
 
 
 # --------------------------------------------------------------------------------------------
@@ -325,6 +305,14 @@ def _min_separation(pa: np.ndarray, pb: np.ndarray) -> tuple[float, int]:
     d = np.linalg.norm(pa - pb, axis=0)
     i = int(np.argmin(d))
     return float(d[i]), i
+
+
+def _fly_open_loop(result, dcs, config: EncounterConfig, horizon_s: float):
+    """The solution's rotor commands flown open loop: ``(times, states A, states B, min separation)``."""
+    x0s = [dc.GetStateSamples(result)[:, 0] for dc in dcs]
+    us = [dc.ReconstructInputTrajectory(result) for dc in dcs]
+    t_s, xa_s, xb_s = simulate_open_loop(config, us, x0s, horizon_s)
+    return t_s, xa_s, xb_s, _min_separation(xa_s[0:3], xb_s[0:3])[0]
 
 
 def simulate_open_loop(config: EncounterConfig, u_trajs, x0s, horizon_s: float, samples: int = 4000):
@@ -416,21 +404,19 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
         # test is physical: its rotor commands, flown open loop on both Drake plants, keep the
         # required separation. Every such plan is an achievable range (an upper bound on the
         # true limit), whatever the solver's status.
+        flight = None
         if not result.is_success():
-            x0s = [dc.GetStateSamples(result)[:, 0] for dc in dcs]
-            us_try = [dc.ReconstructInputTrajectory(result) for dc in dcs]
-            _t, xa_s, xb_s = simulate_open_loop(config, us_try, x0s, horizon_s)
-            if _min_separation(xa_s[0:3], xb_s[0:3])[0] < config.required_separation_m:
+            flight = _fly_open_loop(result, dcs, config, horizon_s)
+            if flight[3] < config.required_separation_m:
                 continue
         r_val = float(result.GetSolution(r))
         if best is None or r_val < best[0]:
-            best = (r_val, strategy, result, dcs, plants)
+            best = (r_val, strategy, result, dcs, flight)
     solve_time = time.perf_counter() - t0
     if best is None:
         raise ValueError(f"angle_deg={angle_deg!r}: no start gave a plan that keeps the separation when flown ({solver})")
-    r_val, strategy, result, dcs, _plants = best
+    r_val, strategy, result, dcs, flight = best
     xs = [dc.ReconstructStateTrajectory(result) for dc in dcs]
-    us = [dc.ReconstructInputTrajectory(result) for dc in dcs]
     dense_t = np.linspace(0.0, horizon_s, 200 * (num_knots - 1) + 1)
     xa_c = np.hstack([xs[0].value(t) for t in dense_t])
     xb_c = np.hstack([xs[1].value(t) for t in dense_t])
@@ -440,9 +426,7 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
     max_tilt = float(max(_tilt_deg(dc.GetStateSamples(result)).max() for dc in dcs))
     d_sim, dev = math.nan, math.nan
     if verify:
-        x0s = [dc.GetStateSamples(result)[:, 0] for dc in dcs]
-        t_s, xa_s, xb_s = simulate_open_loop(config, us, x0s, horizon_s)
-        d_sim, _ = _min_separation(xa_s[0:3], xb_s[0:3])
+        t_s, xa_s, xb_s, d_sim = flight or _fly_open_loop(result, dcs, config, horizon_s)
         ref_a = np.hstack([xs[0].value(t) for t in t_s])
         ref_b = np.hstack([xs[1].value(t) for t in t_s])
         dev = float(max(np.linalg.norm(xa_s[0:3] - ref_a[0:3], axis=0).max(),

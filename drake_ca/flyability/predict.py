@@ -20,7 +20,7 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_finite, check_range
-from drake_ca.core.flat_flyability import FlatFlyability
+from drake_ca.core.flat_flyability import committed_veto
 from drake_ca.flyability.features import features, single_thread
 from drake_ca.flyability.samples import check_strategy, magnitude_range
 from drake_ca.flyability.store import (
@@ -228,7 +228,7 @@ def load_flyability(spec: str):
         return None
     if spec not in _FLYABILITY_CACHE:
         if spec in ("flat", "default"):
-            _FLYABILITY_CACHE[spec] = FlatFlyability(EncounterConfig(), margin_fraction=0.0)
+            _FLYABILITY_CACHE[spec] = committed_veto()
         else:
             _FLYABILITY_CACHE[spec] = default_flyability() if spec == "classifier" else FlyabilityModel.load(spec)
     return _FLYABILITY_CACHE[spec]

@@ -23,7 +23,7 @@ import numpy as np
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
-from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, FlatFlyability
+from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, committed_veto
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.predict import load_flyability
@@ -97,7 +97,7 @@ def flyability_sha256(spec: str) -> str:
         return "none"
     if spec in ("flat", "default"):
         # A closed-form predicate: its identity is its definition (parameters and version).
-        ident = f"{FlatFlyability(EncounterConfig(), margin_fraction=0.0)!r} version {FLAT_FLYABILITY_VERSION}"
+        ident = f"{committed_veto()!r} version {FLAT_FLYABILITY_VERSION}"
         return hashlib.sha256(ident.encode()).hexdigest()
     return models_sha256(DEFAULT_MODELS_DIR if spec == "classifier" else spec)
 

@@ -50,7 +50,7 @@ from drake_ca.core.maneuvers import canonical_inputs, plan_own_maneuver
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
-from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
+from drake_ca.systems.trajectory import EvaluatorCache, Plan
 
 TRIGGERS = ("auto", "witness", "periodic", "external")
 """Values of ``trigger`` (module docstring)."""
@@ -188,7 +188,7 @@ class DecisionSystem(LeafSystem):
                               observation=observation, policy=as_batch_policy(policy),
                               frame_heading_rad=float(frame_heading_rad))
         self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
-        self._evaluators: dict = {}
+        self._evaluators = EvaluatorCache()
         self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self._peer = self.DeclareVectorInputPort("peer_state", STATE_SIZE)
         initial = self._output_nominal(setup)
@@ -309,15 +309,6 @@ class DecisionSystem(LeafSystem):
                 return None
         return p, v
 
-    def _nominal_evaluator(self, plan: Plan) -> TrajectoryEvaluator:
-        hit = self._evaluators.get(id(plan))
-        if hit is None or hit[0] is not plan:
-            if len(self._evaluators) > 8:
-                self._evaluators.clear()
-            hit = (plan, TrajectoryEvaluator(plan.trajectory))
-            self._evaluators[id(plan)] = hit
-        return hit[1]
-
     def _update(self, context, state):
         if context.get_abstract_state(self._record_index).get_value()[0] is not None:
             return EventStatus.DidNothing()
@@ -342,7 +333,7 @@ class DecisionSystem(LeafSystem):
         breaks = ()
         if rec["active"]:
             # Anchor the plan's line part on the nominal reference (continuity, see docs).
-            nom = self._nominal_evaluator(setup.nominal_plan).reference(t, 0.0)
+            nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
             dp = np.array(nom[0:2]) - p_own
             dv = np.array(nom[3:5]) - v_own
             b = np.asarray(rec["breaks"], dtype=float)

@@ -27,7 +27,7 @@ from drake_ca.core.orca_rule import orca_velocity
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.encounter_diagram import nominal_plan
 from drake_ca.systems.plant import STATE_SIZE
-from drake_ca.systems.trajectory import Plan, TrajectoryEvaluator
+from drake_ca.systems.trajectory import EvaluatorCache, Plan, TrajectoryEvaluator
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram
 
 
@@ -63,7 +63,7 @@ class OrcaReference(LeafSystem):
         super().__init__()
         self._orca, self._radius = orca, float(radius_m)
         self._period = 1.0 / orca.rate_hz
-        self._evaluators: dict = {}
+        self._evaluators = EvaluatorCache()
         self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self.DeclareVectorInputPort("peer_state", STATE_SIZE)
         setup = OrcaSetup(nominal, float(neighbor_distance_m), float(frame_heading_rad))
@@ -115,15 +115,6 @@ class OrcaReference(LeafSystem):
         """How many updates used ORCA (the peer within the neighbour distance)."""
         return int(context.get_abstract_state(self._active_index).get_value())
 
-    def _evaluator(self, plan: Plan) -> TrajectoryEvaluator:
-        hit = self._evaluators.get(id(plan))
-        if hit is None or hit[0] is not plan:
-            if len(self._evaluators) > 8:
-                self._evaluators.clear()
-            hit = (plan, TrajectoryEvaluator(plan.trajectory))
-            self._evaluators[id(plan)] = hit
-        return hit[1]
-
     def _update(self, context, state):
         t = context.get_time()
         own = self.get_input_port(0).Eval(context)
@@ -131,7 +122,7 @@ class OrcaReference(LeafSystem):
         setup = self.get_setup(context)
         p = own[0:2]
         cfg = self._orca
-        nom = self._evaluator(setup.nominal_plan).reference(t, 0.0)
+        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
         v_pref = np.array(nom[3:5]) + cfg.return_gain_1_s * (np.array(nom[0:2]) - p)
         s = math.hypot(*v_pref)
         if s > cfg.max_speed_m_s:

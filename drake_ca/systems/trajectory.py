@@ -210,6 +210,28 @@ def reference_from_trajectory(
     return np.array(TrajectoryEvaluator(trajectory).reference(time_s, altitude_m))
 
 
+
+class EvaluatorCache:
+    """:class:`TrajectoryEvaluator` per plan, reused while the plan object lives.
+
+    Systems whose plan is a context parameter (reset per encounter) evaluate the same few
+    nominal plans at every update; compiling the evaluator once per plan object keeps that off
+    the update path. Keyed by ``id`` and checked by identity; at most ``size`` entries.
+    """
+
+    def __init__(self, size: int = 8) -> None:
+        self._size = size
+        self._hits: dict = {}
+
+    def __call__(self, plan: Plan) -> TrajectoryEvaluator:
+        hit = self._hits.get(id(plan))
+        if hit is None or hit[0] is not plan:
+            if len(self._hits) > self._size:
+                self._hits.clear()
+            hit = (plan, TrajectoryEvaluator(plan.trajectory))
+            self._hits[id(plan)] = hit
+        return hit[1]
+
 class PlanTrajectorySource(LeafSystem):
     """Outputs ``"reference"`` (9: p, v, a; 15 with ``derivative_order=4``: + j, s) of the plan.
 
