@@ -29,7 +29,7 @@ from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 from drake_ca.flyability.store import DEFAULT_MODELS_DIR
 
 EXAMPLES = int(os.environ.get("DRAKE_CA_FUZZ_EXAMPLES", "30"))
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 POLICY = Path(DEFAULT_POLICY)  # the committed network, wherever the package keeps it
 
 

@@ -321,7 +321,7 @@ def test_fit_reproduces_committed_metrics(tmp_path, models, data):
 
 @pytest.mark.parametrize(("models", "doc"), [(MODELS, "agile.md"), (MODELS / "pd", "classifier.md")])
 def test_docs_state_the_committed_metrics(models, doc):
-    text = (Path(__file__).resolve().parent.parent / "docs" / doc).read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / doc).read_text()
     committed = json.loads((models / "metrics.json").read_text())
     for s in committed["strategies"].values():
         for r in s["candidates"]:

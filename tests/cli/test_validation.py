@@ -25,7 +25,7 @@ from drake_ca.core.network_io import load_network, network_from_document
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 from drake_ca.learning.agent_config import AgentConfig, load_agent_config
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 POLICY = Path(DEFAULT_POLICY)  # the committed network, wherever the package keeps it
 
 

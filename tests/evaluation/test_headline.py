@@ -76,7 +76,7 @@ def test_readme_safety_numbers_are_the_committed_campaigns():
 
     from scipy.stats import binomtest
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     report = json.loads((root / "training" / "campaign" / "report.json").read_text())
     readme = (root / "README.md").read_text()
     by = {(g["case"], g["policy"]): g for g in report["groups"]}

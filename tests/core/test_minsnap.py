@@ -6,7 +6,7 @@ import pytest
 from drake_ca.core import minsnap as ms
 from drake_ca.core.maneuvers import single_uav_maneuver
 from drake_ca.systems import min_snap as dms
-from tests.exact_spline import exact_min_snap
+from tests.core.exact_spline import exact_min_snap
 
 TAUS = [0.05, 0.3, 1.0, 3.0, 9.9]
 V = 16.67

@@ -102,7 +102,7 @@ def test_committed_flyability_rows_are_reproduced(strategy, index):
 
     from drake_ca.flyability.samples import read_csv, simulate_sample
 
-    path = Path(__file__).resolve().parents[1] / "training" / "data" / f"flyability_{strategy}.csv"
+    path = Path(__file__).resolve().parents[2] / "training" / "data" / f"flyability_{strategy}.csv"
     data = read_csv(path)
     i = int(np.flatnonzero(np.asarray(data["index"]) == index)[0])
     params = {"strategy": strategy, "v1_m_s": float(data["v1_m_s"][i]),
