@@ -2,7 +2,7 @@
 
 Conventions are those of Drake's ``QuadrotorPlant`` (docs/systems.md): state
 ``[p, rpy, p_dot, rpy_dot]``, ``R = Rz(yaw) Ry(pitch) Rx(roll)``, body rates
-``w = E(rpy) rpy_dot`` (:func:`body_rate_from_rpy_rate`), rotational dynamics
+``w = E(rpy) rpy_dot`` (:func:`drake_ca.core.rotations.body_rate_from_rpy_rate`), rotational dynamics
 ``J w_dot + w x J w = M``, rotors in a "+" with ``T = sum u``, ``Mx = L (u1 - u3)``,
 ``My = L (u2 - u0)``, ``Mz = kM (u0 - u1 + u2 - u3)``. The X airframe is only a yaw offset
 (``yaw = heading - 45 deg``, :mod:`drake_ca.systems.plant`): every yaw here is the *plant*
@@ -40,69 +40,11 @@ import numpy as np
 
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.errors import check_range
+from drake_ca.core.rotations import rotation_from_rpy, rpy_rate_from_body_rate
 
 FLAT_REFERENCE_SIZE = 15
 """Extended reference: position, velocity, acceleration, jerk, snap (world frame, 3 each)."""
 NUM_ROTORS = 4
-
-
-# --------------------------------------------------------------------------------------------
-# Euler-angle kinematics (exact conversions, Drake's RollPitchYaw)
-# --------------------------------------------------------------------------------------------
-
-def rotation_from_rpy(rpy) -> np.ndarray:
-    """``R = Rz(yaw) Ry(pitch) Rx(roll)`` (3x3; ``(..., 3)`` input gives ``(..., 3, 3)``)."""
-    rpy = np.asarray(rpy, dtype=float)
-    sr, cr = np.sin(rpy[..., 0]), np.cos(rpy[..., 0])
-    sp, cp = np.sin(rpy[..., 1]), np.cos(rpy[..., 1])
-    sy, cy = np.sin(rpy[..., 2]), np.cos(rpy[..., 2])
-    rows = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
-
-
-def body_rate_from_rpy_rate(rpy, rpy_dot) -> np.ndarray:
-    """Body angular velocity ``w = E(rpy) rpy_dot`` (Drake's CalcAngularVelocityInChildFromRpyDt)."""
-    rpy, rd = np.asarray(rpy, dtype=float), np.asarray(rpy_dot, dtype=float)
-    sr, cr = np.sin(rpy[..., 0]), np.cos(rpy[..., 0])
-    sp, cp = np.sin(rpy[..., 1]), np.cos(rpy[..., 1])
-    r, p, y = rd[..., 0], rd[..., 1], rd[..., 2]
-    return np.stack([r - sp * y, cr * p + sr * cp * y, -sr * p + cr * cp * y], axis=-1)
-
-
-def rpy_rate_from_body_rate(rpy, w) -> np.ndarray:
-    """Inverse of :func:`body_rate_from_rpy_rate` (singular at pitch = +-90 deg)."""
-    rpy, w = np.asarray(rpy, dtype=float), np.asarray(w, dtype=float)
-    sr, cr = np.sin(rpy[..., 0]), np.cos(rpy[..., 0])
-    sp, cp = np.sin(rpy[..., 1]), np.cos(rpy[..., 1])
-    wx, wy, wz = w[..., 0], w[..., 1], w[..., 2]
-    yd = (sr * wy + cr * wz) / cp
-    return np.stack([wx + sp * yd, cr * wy - sr * wz, yd], axis=-1)
-
-
-def body_acceleration_from_rpy_ddot(rpy, rpy_dot, rpy_ddot) -> np.ndarray:
-    """``w_dot = E rpy_ddot + E_dot rpy_dot`` (the time derivative of the body rate)."""
-    rpy = np.asarray(rpy, dtype=float)
-    rd_, dd = np.asarray(rpy_dot, dtype=float), np.asarray(rpy_ddot, dtype=float)
-    sr, cr = np.sin(rpy[..., 0]), np.cos(rpy[..., 0])
-    sp, cp = np.sin(rpy[..., 1]), np.cos(rpy[..., 1])
-    rd, pd, yd = rd_[..., 0], rd_[..., 1], rd_[..., 2]
-    rdd, pdd, ydd = dd[..., 0], dd[..., 1], dd[..., 2]
-    return np.stack([
-        rdd - sp * ydd - cp * pd * yd,
-        cr * pdd + sr * cp * ydd - sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd,
-        -sr * pdd + cr * cp * ydd - cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd,
-    ], axis=-1)
-
-
-def rpy_ddot_from_body_acceleration(rpy, rpy_dot, w_dot) -> np.ndarray:
-    """Inverse of :func:`body_acceleration_from_rpy_ddot`: the rpy_ddot the plant integrates."""
-    zero = np.zeros_like(np.asarray(rpy_dot, dtype=float))
-    bias = body_acceleration_from_rpy_ddot(rpy, rpy_dot, zero)
-    return rpy_rate_from_body_rate(rpy, np.asarray(w_dot, dtype=float) - bias)
 
 
 # --------------------------------------------------------------------------------------------

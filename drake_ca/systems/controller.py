@@ -161,50 +161,6 @@ def clamp_force(force_n: np.ndarray, c: ControlLawConstants) -> np.ndarray:
     return np.array([force_n[0] * scale, force_n[1] * scale, fz])
 
 
-def _cross(a, b) -> tuple[float, float, float]:
-    """Cross product of two 3-sequences as floats (np.cross costs ~10 us per call)."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def desired_roll_pitch_yaw(force_n, yaw_rad: float) -> np.ndarray:
-    """Roll-pitch-yaw (Drake's R = Rz Ry Rx) with Euler yaw ``yaw_rad`` and body z along force.
-
-    With ``f' = Rz(-yaw) f / |f|`` and ``Ry(pitch) Rx(roll) e_z = [sp cr, -sr, cp cr]``:
-    ``roll = atan2(-f'_y, hypot(f'_x, f'_z))`` and ``pitch = atan2(f'_x, f'_z)``.
-    """
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    fx = cy * force_n[0] + sy * force_n[1]
-    fy = -sy * force_n[0] + cy * force_n[1]
-    fz = force_n[2]
-    return np.array([math.atan2(-fy, math.hypot(fx, fz)), math.atan2(fx, fz), yaw_rad])
-
-
-def body_z_axis(rpy) -> tuple[float, float, float]:
-    """Third column of R = Rz(yaw) Ry(pitch) Rx(roll): the body z axis in the world frame."""
-    sr, cr = math.sin(rpy[0]), math.cos(rpy[0])
-    sp, cp = math.sin(rpy[1]), math.cos(rpy[1])
-    sy, cy = math.sin(rpy[2]), math.cos(rpy[2])
-    return (cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)
-
-
-def euler_rate_to_body_moment(rpy, rpy_dot, rpy_ddot, inertia: np.ndarray) -> np.ndarray:
-    """Body moment that produces ``rpy_ddot`` in QuadrotorPlant's rotational dynamics.
-
-    With ``w = E(rpy) rpy_dot`` (docs/systems.md), ``M = I (E rpy_ddot + E_dot rpy_dot) + w x I w``.
-    """
-    sr, cr = math.sin(rpy[0]), math.cos(rpy[0])
-    sp, cp = math.sin(rpy[1]), math.cos(rpy[1])
-    rd, pd, yd = rpy_dot[0], rpy_dot[1], rpy_dot[2]
-    rdd, pdd, ydd = rpy_ddot[0], rpy_ddot[1], rpy_ddot[2]
-    w = np.array([rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd])
-    w_dot = np.array([
-        rdd - sp * ydd - cp * pd * yd,
-        cr * pdd + sr * cp * ydd - sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd,
-        -sr * pdd + cr * cp * ydd - cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd,
-    ])
-    return inertia @ w_dot + np.array(_cross(w, inertia @ w))
-
-
 def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConstants) -> np.ndarray:
     """Rotor thrusts [N] (4) for a plant state (12) and a reference [p, v, a] (9).
 

@@ -20,7 +20,8 @@ from pydrake.systems.primitives import Saturation
 
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.flatness import FlatnessGains
-from drake_ca.systems.controller import ControllerGains, PdController, desired_roll_pitch_yaw
+from drake_ca.core.rotations import desired_roll_pitch_yaw
+from drake_ca.systems.controller import ControllerGains, PdController
 from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder, yaw_reference_for_heading

@@ -6,23 +6,18 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.flatness import (
     FlatnessGains,
-    body_acceleration_from_rpy_ddot,
-    body_rate_from_rpy_rate,
     flat_state,
     plan_is_feasible,
     plan_rotor_thrusts,
-    rotation_from_rpy,
-    rpy_ddot_from_body_acceleration,
-    rpy_rate_from_body_rate,
 )
 from drake_ca.core.minsnap import min_snap_coefficients
+from drake_ca.core.rotations import body_rate_from_rpy_rate, rotation_from_rpy
 from drake_ca.sim.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.flatness_controller import FlatnessController
@@ -50,28 +45,6 @@ def _dc_coefficients(phi_deg: float, tau_s: float):
     waypoints = np.stack([SPEED * breaks, [0.0, 0.0, offset, 0.0, 0.0]], axis=1)
     v = np.array([SPEED, 0.0])
     return breaks, min_snap_coefficients(breaks, waypoints, v, v)
-
-
-def test_rpy_conversions_match_drake_roll_pitch_yaw():
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        rpy = rng.uniform(-1.3, 1.3, 3)
-        rpy_dot, rpy_ddot = rng.normal(size=3) * 3, rng.normal(size=3) * 10
-        drake = RollPitchYaw(rpy)
-        np.testing.assert_allclose(rotation_from_rpy(rpy), drake.ToRotationMatrix().matrix(),
-                                   atol=1e-15)
-        w = body_rate_from_rpy_rate(rpy, rpy_dot)
-        np.testing.assert_allclose(w, drake.CalcAngularVelocityInChildFromRpyDt(rpy_dot),
-                                   atol=1e-14)
-        np.testing.assert_allclose(rpy_rate_from_body_rate(rpy, w), rpy_dot, atol=1e-12)
-        w_dot = body_acceleration_from_rpy_ddot(rpy, rpy_dot, rpy_ddot)
-        # Drake's Python binding has the parent-frame version: alpha_W = R alpha_B.
-        alpha_world = drake.ToRotationMatrix().matrix() @ w_dot
-        np.testing.assert_allclose(
-            drake.CalcRpyDDtFromRpyDtAndAngularAccelInParent(rpy_dot, alpha_world), rpy_ddot,
-            atol=1e-10)
-        np.testing.assert_allclose(rpy_ddot_from_body_acceleration(rpy, rpy_dot, w_dot),
-                                   rpy_ddot, atol=1e-10)
 
 
 def test_feedforward_terms_match_finite_differences():

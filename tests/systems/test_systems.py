@@ -29,7 +29,6 @@ from drake_ca.systems import (
     trim_state,
     yaw_reference_for_heading,
 )
-from drake_ca.systems.controller import desired_roll_pitch_yaw, euler_rate_to_body_moment
 
 VEHICLE = VehicleConfig()
 GAINS = ControllerGains()
@@ -121,30 +120,6 @@ def test_law_keeps_rotors_in_limits():
     for _ in range(200):
         u = pd_control_law(rng.normal(size=12) * 3, rng.normal(size=9) * 30, c)
         assert np.all(u >= -1e-9) and np.all(u <= VEHICLE.max_rotor_thrust_n + 1e-9)
-
-
-def test_desired_attitude_points_thrust_along_force():
-    force = np.array([3.0, -2.0, 9.0])
-    rpy = desired_roll_pitch_yaw(force, 0.4)
-    from pydrake.math import RollPitchYaw
-    rotation = RollPitchYaw(rpy).ToRotationMatrix().matrix()
-    np.testing.assert_allclose(rotation[:, 2], force / np.linalg.norm(force), atol=1e-12)
-    assert rpy[2] == pytest.approx(0.4)
-
-
-def test_moment_inverts_plant_rotational_dynamics():
-    plant = MakeQuadrotorPlant(VEHICLE)
-    context = plant.CreateDefaultContext()
-    x = np.zeros(12)
-    x[3:6], x[9:12] = [0.3, -0.2, 1.0], [0.5, -0.4, 0.7]
-    rpy_ddot = np.array([2.0, -1.0, 0.5])
-    m = euler_rate_to_body_moment(x[3:6], x[9:12], rpy_ddot, VEHICLE.inertia_kg_m2)
-    c = ControlLawConstants.create(vehicle=VEHICLE, gains=GAINS, yaw_reference_rad=0.0)
-    u = c.inverse_mixer @ np.r_[20.0, m]
-    context.SetContinuousState(x)
-    plant.get_input_port(0).FixValue(context, u)
-    np.testing.assert_allclose(plant.EvalTimeDerivatives(context).CopyToVector()[9:12],
-                               rpy_ddot, atol=1e-9)
 
 
 def test_gains_validation():
