@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from drake_ca.core.config import VehicleConfig
-from drake_ca.core.flatness import flat_rotor_thrusts, thrusts_within_limits
+from drake_ca.core.flat_inverse import flat_rotor_thrusts, thrusts_within_limits
 from drake_ca.sim.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
 from drake_ca.systems.plant import yaw_reference_for_heading
 

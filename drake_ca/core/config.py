@@ -28,6 +28,9 @@ import numpy as np
 
 from drake_ca.core.errors import check_finite, check_range
 
+NUM_ROTORS = 4
+"""Rotors of the quadcopter (inputs of Drake's QuadrotorPlant)."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class VehicleConfig:
@@ -65,12 +68,12 @@ class VehicleConfig:
     @property
     def motor_mass_kg(self) -> float:
         """Mass of one motor (point mass at a rotor centre)."""
-        return (self.mass_kg - self.hub_mass_kg) / 4.0
+        return (self.mass_kg - self.hub_mass_kg) / NUM_ROTORS
 
     @property
     def max_rotor_thrust_n(self) -> float:
         """Per-rotor thrust limit: thrust_to_weight * m g / 4 (2 m g for the paper)."""
-        return self.thrust_to_weight * self.mass_kg * self.gravity_m_s2 / 4.0
+        return self.thrust_to_weight * self.mass_kg * self.gravity_m_s2 / NUM_ROTORS
 
     @property
     def inertia_kg_m2(self) -> np.ndarray:

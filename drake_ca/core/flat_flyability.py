@@ -2,7 +2,7 @@
 
 A planned maneuver is the original line plus ``offset x bump(t)`` (:mod:`drake_ca.core.maneuvers`),
 so its acceleration, jerk and snap are the offset times the bump's 2nd to 4th derivatives.
-From those the flat inverse (:func:`drake_ca.core.flatness.flat_rotor_thrusts`) gives the
+From those the flat inverse (:func:`drake_ca.core.flat_inverse.flat_rotor_thrusts`) gives the
 rotor thrusts that fly the plan exactly; the plan is *feasible* when every thrust stays in
 ``[margin u_max, (1 - margin) u_max]`` at every sample time.
 
@@ -20,16 +20,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
-from drake_ca.core.flatness import flat_rotor_thrusts
+from drake_ca.core.flat_inverse import flat_rotor_thrusts
 from drake_ca.core.minsnap import bump_from_ratio
 from drake_ca.core.policy import DC, SC, SCDC
 
 FLAT_FLYABILITY_VERSION = 2
 """Bumped whenever the predicate's answers change (recorded in training provenance)."""
-PLANT_YAW_ALONG_X_RAD = -math.pi / 4.0
-"""Plant yaw of the X airframe flying along +x (heading - 45 deg, :mod:`drake_ca.systems.plant`)."""
+PLANT_YAW_ALONG_X_RAD = -NOSE_YAW_OFFSET_RAD
+"""Plant yaw of the X airframe flying along +x (heading - 45 deg, :mod:`drake_ca.core.airframe`)."""
 
 
 def _segment_rows(points: int, order: int) -> np.ndarray:

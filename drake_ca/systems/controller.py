@@ -1,8 +1,10 @@
 """Cascaded PD controller: position PD with feed-forward -> attitude -> attitude PD -> mixer.
 
-The control law is a plain numpy function, :func:`pd_control_law`, tested without Drake;
-:class:`PdController` is the thin Drake ``LeafSystem`` around it (continuous, direct
-feedthrough output, no state).
+The control law, :func:`control_law_floats` (on Python floats; :func:`pd_control_law` for numpy
+input), is tested without Drake; :class:`PdController` is the thin Drake ``LeafSystem`` around
+it (continuous, direct feedthrough output, no state). :class:`MemoizedController` is the base
+of both tracking controllers (this one and
+:class:`drake_ca.systems.flatness_controller.FlatnessController`).
 
 Law, for the plant state ``x = [p, rpy, p_dot, rpy_dot]`` and reference ``[p_r, v_r, a_r]``:
 
@@ -11,13 +13,15 @@ Law, for the plant state ``x = [p, rpy, p_dot, rpy_dot]`` and reference ``[p_r, 
    limited to the tilt ``max_tilt_deg`` and to ``|f| <= max_collective x 4 u_max`` (altitude
    keeps priority over lateral acceleration; some thrust is left for the moments).
 3. Desired attitude: roll and pitch that put body z along ``f`` at the *current* yaw (so a
-   yaw error never misdirects the thrust), and the constant ``yaw_ref`` for yaw. Collective thrust ``T = f . z_body`` (current body z axis).
+   yaw error never misdirects the thrust), and the constant ``yaw_ref`` for yaw. Collective
+   thrust ``T = f . z_body`` (current body z axis).
 4. Attitude PD on the Euler angles, ``rpy_ddot = K_p e - K_d rpy_dot``, written as
-   ``K_d (clip(K_p / K_d e, +-max_rate) - rpy_dot)`` (the same law below the rate limit), turned into body
-   moments exactly: ``w = E(rpy) rpy_dot``, ``w_dot = E rpy_ddot + E_dot rpy_dot``,
-   ``M = I w_dot + w x I w`` (the inverse of QuadrotorPlant's rotational dynamics).
-5. Mixer: solve ``T = sum u``, ``Mx = L (u1 - u3)``, ``My = L (u2 - u0)``,
-   ``Mz = kM (u0 - u1 + u2 - u3)`` for the 4 rotor thrusts, moments first (:func:`mix`).
+   ``K_d (clip(K_p / K_d e, +-max_rate) - rpy_dot)`` (the same law below the rate limit),
+   turned into body moments exactly: ``w = E(rpy) rpy_dot``,
+   ``w_dot = E rpy_ddot + E_dot rpy_dot``, ``M = I w_dot + w x I w`` (the inverse of
+   QuadrotorPlant's rotational dynamics; :mod:`drake_ca.core.rotations`).
+5. Mixer: the 4 rotor thrusts for ``T`` and ``M``, kept in ``[0, u_max]``, roll/pitch moment
+   first (:meth:`drake_ca.core.airframe.RotorMixer.allocate`, shared with the flatness law).
 """
 
 from __future__ import annotations
@@ -28,50 +32,36 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_ca.core.config import VehicleConfig
+from drake_ca.core.airframe import RotorMixer
+from drake_ca.core.config import NUM_ROTORS, VehicleConfig
 from drake_ca.core.errors import check_range
-from drake_ca.systems.plant import NUM_ROTORS, STATE_SIZE
+from drake_ca.core.gains import TrackingGains
+from drake_ca.systems.plant import STATE_SIZE
 
 REFERENCE_SIZE = 9
 """Reference vector: position, velocity, acceleration in the world frame (3 each)."""
 
 
 @dataclass(frozen=True, kw_only=True)
-class ControllerGains:
-    """Gains and limits of the cascaded PD controller (natural frequency^2 and 2 zeta wn)."""
+class ControllerGains(TrackingGains):
+    """Gains and limits of the cascaded PD controller: the shared ones, a rate and a tilt limit.
 
-    position_kp_1_s2: float = 25.0
-    """Position error to commanded acceleration (wn = 5 rad/s)."""
-    position_kd_1_s: float = 10.0
-    """Velocity error to commanded acceleration (critically damped)."""
-    attitude_kp_1_s2: float = 900.0
-    """Roll/pitch error to angular acceleration (wn = 30 rad/s)."""
-    attitude_kd_1_s: float = 60.0
-    """Roll/pitch rate damping (critically damped)."""
-    yaw_kp_1_s2: float = 100.0
-    """Yaw error to yaw acceleration (wn = 10 rad/s)."""
-    yaw_kd_1_s: float = 20.0
-    """Yaw rate damping (critically damped)."""
+    The attitude gains act on Euler-angle errors; by default 10 % of 4 u_max is kept for the
+    moments (``max_collective_fraction = 0.9``).
+    """
+
+    max_collective_fraction: float = 0.9
+    """Largest commanded collective thrust as a fraction of 4 u_max (rest left for moments)."""
     max_attitude_rate_rad_s: float = 10.0
     """Largest commanded Euler-angle rate (limits overshoot when the rotors saturate)."""
     max_tilt_deg: float = 75.0
     """Largest commanded tilt of the thrust vector from vertical."""
-    max_collective_fraction: float = 0.9
-    """Largest commanded collective thrust as a fraction of 4 u_max (rest left for moments)."""
-    min_collective_fraction: float = 0.02
-    """Smallest commanded vertical force as a fraction of 4 u_max (keeps the attitude defined)."""
 
     def __post_init__(self) -> None:
-        for name in ("position_kp_1_s2", "position_kd_1_s", "attitude_kp_1_s2",
-                     "attitude_kd_1_s", "yaw_kp_1_s2", "yaw_kd_1_s"):
-            check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
+        super().__post_init__()
         check_range("max_attitude_rate_rad_s", self.max_attitude_rate_rad_s, 0.0, math.inf,
                     low_open=True)
         check_range("max_tilt_deg", self.max_tilt_deg, 0.0, 89.0, low_open=True)
-        check_range("max_collective_fraction", self.max_collective_fraction, 0.0, 1.0,
-                    low_open=True)
-        check_range("min_collective_fraction", self.min_collective_fraction, 0.0,
-                    self.max_collective_fraction, high_open=True)
 
 
 @dataclass(frozen=True)
@@ -89,24 +79,20 @@ class ControlLawConstants:
     min_force_z_n: float
     max_force_n: float
     tan_max_tilt: float
-    max_rotor_n: float
     max_rate: float
-    inverse_mixer: np.ndarray
+    mixer: RotorMixer
     kp_attitude_t: tuple = field(init=False, repr=False)
     kd_attitude_t: tuple = field(init=False, repr=False)
     attitude_ratio_t: tuple = field(init=False, repr=False)
     inertia_is_diagonal: bool = field(init=False, repr=False)
     inertia_diagonal_t: tuple = field(init=False, repr=False)
     inertia_rows_t: tuple = field(init=False, repr=False)
-    mixer_rp_t: tuple = field(init=False, repr=False)
-    mixer_yaw_t: tuple = field(init=False, repr=False)
     fast_t: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         # Python-float copies for the hot path (control_law_floats).
         kp, kd = np.asarray(self.kp_attitude, float), np.asarray(self.kd_attitude, float)
         inertia = np.asarray(self.inertia_kg_m2, dtype=float)
-        inv = np.asarray(self.inverse_mixer, dtype=float)
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         put("kp_attitude_t", tuple(kp.tolist()))
         put("kd_attitude_t", tuple(kd.tolist()))
@@ -114,8 +100,6 @@ class ControlLawConstants:
         put("inertia_is_diagonal", bool(np.all(inertia == np.diag(np.diag(inertia)))))
         put("inertia_diagonal_t", tuple(np.diag(inertia).tolist()))
         put("inertia_rows_t", tuple(tuple(row) for row in inertia.tolist()))
-        put("mixer_rp_t", tuple(tuple(row) for row in inv[:, 1:3].tolist()))
-        put("mixer_yaw_t", tuple(inv[:, 3].tolist()))
         put("fast_t", (
             self.kp_position, self.kd_position, self.mass_kg, self.gravity_m_s2,
             self.min_force_z_n, self.max_force_n, self.max_force_n**2, self.tan_max_tilt,
@@ -128,11 +112,6 @@ class ControlLawConstants:
     ) -> ControlLawConstants:
         """Precompute the law's constants from the vehicle, gains and yaw reference."""
         check_range("yaw_reference_rad", yaw_reference_rad, -4.0 * math.pi, 4.0 * math.pi)
-        arm, k_m = vehicle.arm_length_m, vehicle.yaw_moment_coefficient_m
-        mixer = np.array([[1.0, 1.0, 1.0, 1.0],
-                          [0.0, arm, 0.0, -arm],
-                          [-arm, 0.0, arm, 0.0],
-                          [k_m, -k_m, k_m, -k_m]])
         total_n = NUM_ROTORS * vehicle.max_rotor_thrust_n
         return cls(
             mass_kg=vehicle.mass_kg,
@@ -146,19 +125,9 @@ class ControlLawConstants:
             min_force_z_n=gains.min_collective_fraction * total_n,
             max_force_n=gains.max_collective_fraction * total_n,
             tan_max_tilt=math.tan(math.radians(gains.max_tilt_deg)),
-            max_rotor_n=vehicle.max_rotor_thrust_n,
             max_rate=gains.max_attitude_rate_rad_s,
-            inverse_mixer=np.linalg.inv(mixer),
+            mixer=RotorMixer.from_vehicle(vehicle),
         )
-
-
-def clamp_force(force_n: np.ndarray, c: ControlLawConstants) -> np.ndarray:
-    """Clamp a desired force: vertical first, then horizontal by tilt and total thrust."""
-    fz = min(max(force_n[2], c.min_force_z_n), c.max_force_n)
-    fh = math.hypot(force_n[0], force_n[1])
-    fh_max = min(fz * c.tan_max_tilt, math.sqrt(max(c.max_force_n**2 - fz**2, 0.0)))
-    scale = fh_max / fh if fh > fh_max else 1.0
-    return np.array([force_n[0] * scale, force_n[1] * scale, fz])
 
 
 def pd_control_law(state: np.ndarray, reference: np.ndarray, c: ControlLawConstants) -> np.ndarray:
@@ -185,9 +154,8 @@ def _raise_not_finite(state, reference) -> None:
 def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
     """:func:`pd_control_law` on lists of floats (12 and 9); returns 4 floats.
 
-    Same operations in the same order as the numpy formulation (steps 1-5 of the module
-    docstring), so the result is the same to the last bit for a diagonal inertia (tested
-    against it). Written out in scalars: it runs for every UAV at every integrator stage.
+    Steps 1-5 of the module docstring, written out in scalars: it runs for every UAV at every
+    integrator stage (numpy calls on 3-vectors cost about 1 us each).
     ``max(a, b)`` is spelled ``b if b > a else a`` (the same value, also for signed zeros).
     """
     if not math.isfinite(sum(s) + sum(r)):
@@ -251,49 +219,7 @@ def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
     thrust = fx * (cy * sp * cr + sy * sr) + fy * (sy * sp * cr - cy * sr) + fz * (cp * cr)
     thrust = 0.0 if 0.0 > thrust else thrust
     thrust = f_hi if f_hi < thrust else thrust
-    return _mix_floats(thrust, mx0, mx1, mx2, c)
-
-
-def _mix_floats(thrust_n: float, mx: float, my: float, mz: float, c) -> tuple:
-    """:func:`mix` on floats (same operations and order)."""
-    umax = c.max_rotor_n
-    (a0, b0), (a1, b1), (a2, b2), (a3, b3) = c.mixer_rp_t
-    r0, r1, r2, r3 = a0 * mx + b0 * my, a1 * mx + b1 * my, a2 * mx + b2 * my, a3 * mx + b3 * my
-    lo, hi = min(r0, r1, r2, r3), max(r0, r1, r2, r3)
-    if hi - lo > umax:
-        k = umax / (hi - lo)
-        r0, r1, r2, r3 = r0 * k, r1 * k, r2 * k, r3 * k
-        lo, hi = min(r0, r1, r2, r3), max(r0, r1, r2, r3)
-    base = 0.25 * thrust_n
-    base = -lo if -lo > base else base
-    base = umax - hi if umax - hi < base else base
-    u = (base + r0, base + r1, base + r2, base + r3)
-    y0, y1, y2, y3 = c.mixer_yaw_t
-    yaw = (y0 * mz, y1 * mz, y2 * mz, y3 * mz)
-    scale = 1.0
-    for ui, yi in zip(u, yaw, strict=True):
-        if yi == 0.0:
-            continue  # no yaw share on this rotor (a rounding-level u < 0 is the Saturation's)
-        if ui + scale * yi > umax:
-            scale = (umax - ui) / yi
-        elif ui + scale * yi < 0.0:
-            scale = -ui / yi
-    scale = 0.0 if 0.0 > scale else scale
-    return (u[0] + scale * yaw[0], u[1] + scale * yaw[1], u[2] + scale * yaw[2],
-            u[3] + scale * yaw[3])
-
-
-def mix(thrust_n: float, moment_n_m, c: ControlLawConstants) -> np.ndarray:
-    """Rotor thrusts for a collective thrust and body moment, kept in ``[0, u_max]``.
-
-    Priorities: roll/pitch moment, then collective, then yaw moment. The roll/pitch rotor
-    differences are scaled down only if they alone span more than ``u_max``; the collective is
-    shifted as little as needed to fit them ("air mode"); the yaw differences (which need
-    large thrust differences since kM is small) get whatever room is left. The rotor
-    Saturation then never distorts the roll/pitch moment.
-    """
-    m = [float(x) for x in moment_n_m]
-    return np.array(_mix_floats(float(thrust_n), m[0], m[1], m[2], c))
+    return c.mixer.allocate(thrust, mx0, mx1, mx2)
 
 
 class MemoizedController(LeafSystem):

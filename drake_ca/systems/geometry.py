@@ -3,7 +3,7 @@
 Drake's ``QuadrotorGeometry`` downloads a mesh and fails offline, so the project draws its own
 airframe: a hub box, two arms along the body x and y axes (where QuadrotorPlant's rotors
 are), four rotor discs at the arm ends, and a nose marker on the body diagonal between rotor 0
-(+x) and rotor 1 (+y) (see :mod:`drake_ca.systems.plant` for the X airframe convention).
+(+x) and rotor 1 (+y) (see :mod:`drake_ca.core.airframe` for the X airframe convention).
 """
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import LeafSystem
 
+from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD
 from drake_ca.core.config import VehicleConfig
-from drake_ca.systems.plant import NOSE_YAW_OFFSET_RAD, STATE_SIZE
+from drake_ca.systems.plant import STATE_SIZE
 
 
 @dataclass(frozen=True, kw_only=True)

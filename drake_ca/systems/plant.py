@@ -11,13 +11,12 @@ The plant is ``pydrake.examples.QuadrotorPlant(m, L, I, kF, kM)`` with
 A ``Saturation`` system in front of the plant holds every rotor in
 ``[0, vehicle.max_rotor_thrust_n]`` (2 m g, so the total thrust is at most 8 x weight).
 
-X airframe convention: Drake's plant has its rotors in a "+" on the body axes (rotor 0 at +x,
-1 at +y, 2 at -x, 3 at -y). The project's X airframe *is* that plant, with its nose on the
-body diagonal between rotor 0 and rotor 1, i.e. at +45 deg about body z. Seen from the nose
-the rotors form an X. Each UAV holds its yaw so that its nose points along its original flight
-direction: ``yaw_ref = heading - 45 deg`` (:func:`yaw_reference_for_heading`). The inertia is
-the same for both readings (see :mod:`drake_ca.core.config`). The plant's gravity is fixed at
-9.81 m/s^2 by Drake; ``vehicle.gravity_m_s2`` must match it (checked).
+X airframe convention (:mod:`drake_ca.core.airframe`): Drake's plant has its rotors in a "+"
+on the body axes (rotor 0 at +x, 1 at +y, 2 at -x, 3 at -y); the project's X airframe *is*
+that plant, with its nose on the body diagonal between rotor 0 and rotor 1 (+45 deg about body
+z), and each UAV holds the yaw ``heading - 45 deg`` (:func:`yaw_reference_for_heading`, defined
+there with the nose offset and the mixer). The plant's gravity is fixed at 9.81 m/s^2 by
+Drake; ``vehicle.gravity_m_s2`` must match it (checked).
 """
 
 from __future__ import annotations
@@ -29,30 +28,15 @@ from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation
 
-from drake_ca.core.config import VehicleConfig
+from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD, yaw_reference_for_heading
+from drake_ca.core.config import NUM_ROTORS, VehicleConfig
 
 THRUST_COEFFICIENT = 1.0
 """Drake's kF: 1 makes the plant inputs rotor thrusts in newtons."""
-NOSE_YAW_OFFSET_RAD = math.pi / 4.0
-"""Angle of the nose from body +x (rotor 0) towards body +y (rotor 1)."""
-NUM_ROTORS = 4
 STATE_SIZE = 12
 """QuadrotorPlant state: xyz, roll pitch yaw, and their 6 time derivatives."""
 _DRAKE_GRAVITY_M_S2 = 9.81
 """Gravity hard-coded in Drake's QuadrotorPlant."""
-
-
-def yaw_reference_for_heading(heading_rad: float) -> float:
-    """Return the plant yaw that puts the X airframe's nose along ``heading_rad``.
-
-    Args:
-        heading_rad: Direction of flight in the world x-y plane, from +x, counter-clockwise.
-
-    Returns:
-        ``heading_rad - 45 deg``, wrapped to [-pi, pi).
-    """
-    yaw = heading_rad - NOSE_YAW_OFFSET_RAD
-    return (yaw + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def hover_thrust_n(vehicle: VehicleConfig) -> float:
@@ -104,3 +88,16 @@ def AddSaturatedPlantToBuilder(
     saturation = builder.AddNamedSystem(f"{name}_rotor_limits", MakeRotorSaturation(vehicle))
     builder.Connect(saturation.get_output_port(0), plant.get_input_port(0))
     return plant, saturation
+
+
+__all__ = [
+    "NOSE_YAW_OFFSET_RAD",  # re-exported from drake_ca.core.airframe
+    "NUM_ROTORS",  # re-exported from drake_ca.core.config
+    "STATE_SIZE",
+    "THRUST_COEFFICIENT",
+    "AddSaturatedPlantToBuilder",
+    "MakeQuadrotorPlant",
+    "MakeRotorSaturation",
+    "hover_thrust_n",
+    "yaw_reference_for_heading",  # re-exported from drake_ca.core.airframe
+]

@@ -19,7 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, Output
 from pydrake.systems.primitives import Saturation
 
 from drake_ca.core.config import VehicleConfig
-from drake_ca.core.flatness import FlatnessGains
+from drake_ca.core.flatness_law import FlatnessGains
 from drake_ca.core.rotations import desired_roll_pitch_yaw
 from drake_ca.systems.controller import ControllerGains, PdController
 from drake_ca.systems.flatness_controller import FlatnessController

@@ -6,7 +6,7 @@ import pytest
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD, FlatFlyability
-from drake_ca.core.flatness import plan_rotor_thrusts
+from drake_ca.core.flat_inverse import plan_rotor_thrusts
 from drake_ca.core.maneuvers import combined_offset, maneuver_offset, single_uav_maneuver
 from drake_ca.core.policy import DC, SC, SCDC, CombinedManeuverBatch, FixedManeuver, decode_maneuver
 

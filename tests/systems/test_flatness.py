@@ -1,4 +1,4 @@
-"""Flatness maths (drake_ca.core.flatness), the FlatnessController and its wiring."""
+"""The flat inverse (drake_ca.core.flat_inverse), the FlatnessController and its wiring."""
 
 from __future__ import annotations
 
@@ -9,17 +9,14 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from drake_ca.core.airframe import RotorMixer
 from drake_ca.core.config import VehicleConfig
-from drake_ca.core.flatness import (
-    FlatnessGains,
-    flat_state,
-    plan_is_feasible,
-    plan_rotor_thrusts,
-)
+from drake_ca.core.flat_inverse import flat_state, plan_is_feasible, plan_rotor_thrusts
+from drake_ca.core.flatness_law import FlatnessGains
 from drake_ca.core.minsnap import min_snap_coefficients
 from drake_ca.core.rotations import body_rate_from_rpy_rate, rotation_from_rpy
 from drake_ca.sim.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
-from drake_ca.systems.controller import ControllerGains
+from drake_ca.systems.controller import ControllerGains, PdController
 from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.plant import MakeQuadrotorPlant, yaw_reference_for_heading
 from drake_ca.systems.trajectory import Plan, PlanTrajectorySource
@@ -234,14 +231,8 @@ def test_bad_controller_name_is_a_one_line_value_error():
         simulate_tracking(plan.trajectory, controller="PD")
 
 
-def test_mixer_survives_saturated_roll_pitch_without_yaw():
-    """Roll/pitch moments beyond the rotors are scaled to span exactly u_max; rounding can then
-    leave one rotor at -1e-16 with no yaw moment. The mixer must hand the Saturation a finite
-    command, not divide by the zero yaw share (found by a flatness flyability sample)."""
-    from drake_ca.core.config import VehicleConfig
-    from drake_ca.systems.controller import ControlLawConstants, ControllerGains, _mix_floats
-
-    c = ControlLawConstants.create(vehicle=VehicleConfig(), gains=ControllerGains(), yaw_reference_rad=0.0)
-    u = _mix_floats(16.179780624713008, 8.405293456391218, 27.420272609349862, 0.0, c)
-    assert all(math.isfinite(x) for x in u)
-    assert min(u) > -1e-12 and max(u) < c.max_rotor_n + 1e-12
+def test_both_controllers_use_the_vehicle_mixer():
+    mixer = RotorMixer.from_vehicle(VEHICLE)
+    flat = FlatnessController(vehicle=VEHICLE, yaw_reference_rad=YAW)
+    pd = PdController(vehicle=VEHICLE, gains=ControllerGains(), yaw_reference_rad=YAW)
+    assert flat.mixer == mixer and pd.constants.mixer == mixer

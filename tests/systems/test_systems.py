@@ -127,6 +127,16 @@ def test_gains_validation():
         ControllerGains(position_kp_1_s2=-1.0)
     with pytest.raises(ValueError, match="max_tilt_deg"):
         ControllerGains(max_tilt_deg=95.0)
+    with pytest.raises(ValueError, match="min_collective_fraction"):
+        ControllerGains(min_collective_fraction=0.95)  # above the pd default max of 0.9
+
+
+def test_pd_gains_derive_from_the_shared_base():
+    from drake_ca.core.gains import TrackingGains
+
+    assert isinstance(GAINS, TrackingGains)
+    assert GAINS.max_collective_fraction == 0.9  # 10 % of 4 u_max left for the moments
+    assert TrackingGains().max_collective_fraction == 1.0
 
 
 def test_yaw_reference_puts_nose_on_heading():
