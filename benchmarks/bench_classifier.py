@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from drake_ca.flyability.classifier import default_flyability, features
+from drake_ca.flyability.classifier import committed_classifier, features
 
 BATCHES = (100, 1_000, 10_000, 100_000, 1_000_000)
 CASES = (("dc", 1, 30.0, 0.0), ("sc", 0, 5.0, 1.0))
@@ -52,7 +52,7 @@ def _bench_strategy(fm, name: str, code: int, hi: float, role: float, rng) -> No
 
 
 def main() -> None:
-    fm = default_flyability()
+    fm = committed_classifier()
     rng = np.random.default_rng(0)
     for name, code, hi, role in CASES:
         _bench_strategy(fm, name, code, hi, role, rng)

@@ -8,7 +8,7 @@ stays free of Drake.
 Example:
     >>> import drake_ca as dc
     >>> policy, config = dc.load_policy()           # the committed network
-    >>> flyable = dc.load_flyability()              # the committed classifier
+    >>> flyable = dc.load_flyability()              # the committed model's veto (rotor thrusts)
     >>> res = dc.detection_ranges(policy, [90.0, 180.0], config=config, flyability=flyable)
     >>> bool((res.r_star_m < config.r_max_m).all())  # r* (m), one per policy and angle
     True
@@ -40,6 +40,7 @@ _EXPORTS = {
     "DC": "drake_ca.core.policy",
     "simulate": "drake_ca.sim.simulation",
     "EncounterResult": "drake_ca.sim.simulation",
+    "FlyabilitySpec": "drake_ca.flyability.spec",
 }
 
 __all__ = sorted([*_EXPORTS, "load_flyability", "load_policy"])
@@ -61,12 +62,18 @@ def load_policy(path=None):
     return batch, config
 
 
-def load_flyability(spec: str = "default"):
-    """The committed flyability classifier (``"default"``), a models folder, or ``"none"``.
+def load_flyability(spec="default"):
+    """The flyability veto ``spec`` names, as :func:`detection_ranges` takes it (``flyability=``).
 
-    The result is the predicate :func:`detection_ranges` takes as ``flyability=``.
+    Args:
+        spec: a :class:`FlyabilitySpec` or its name: ``"default"`` (= ``"flat"``, the rotor-thrust
+            predicate the committed model was trained with), ``"classifier"`` (= ``"model"``,
+            the committed classifiers), ``"none"`` (returns None: no veto) or a models folder.
+
+    Raises:
+        ValueError: an unknown name, or a folder without the classifier files (one line).
     """
-    from drake_ca.flyability.predict import load_flyability as _load
+    from drake_ca.flyability.spec import load_flyability as _load
 
     return _load(spec)
 

@@ -7,8 +7,8 @@ import json
 import time
 
 from drake_ca.cli.util import (
-    check_flyability_spec,
     check_input_dir,
+    check_models_folder,
     check_output_dir,
     check_output_file,
     check_scheduler_address,
@@ -23,13 +23,7 @@ from drake_ca.flyability.fit import (
     fit,
     metrics_table,
 )
-from drake_ca.flyability.predict import (
-    STRATEGY_CODES,
-    FlyabilityModel,
-    default_flyability,
-    extrapolated,
-    sampled_domain,
-)
+from drake_ca.flyability.predict import STRATEGY_CODES, extrapolated, sampled_domain
 from drake_ca.flyability.samples import (
     DEFAULT_DATA_DIR,
     DEFAULT_SAMPLES,
@@ -37,9 +31,6 @@ from drake_ca.flyability.samples import (
     check_strategy,
     default_csv_path,
     generate,
-)
-from drake_ca.flyability.store import (
-    DEFAULT_MODELS_DIR,
 )
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
@@ -118,9 +109,7 @@ def _cmd_predict(args) -> int:
         raise InputError(f"--role={args.role} is not allowed for SC; use +1 (speeds up first) or -1 (slows first)")
     role = args.role if args.role is not None else (1 if strategy == "sc" else 0)
     is_extrapolated = _check_domain(args)
-    if args.models:
-        check_flyability_spec("--models", args.models)
-    fm = FlyabilityModel.load(args.models) if args.models else default_flyability()
+    fm = check_models_folder("--models", args.models or "classifier").load()
     code = STRATEGY_CODES[strategy]
     flyable = bool(fm(code, args.speed, args.magnitude, args.tau, role))
     score = float(fm.score(code, args.speed, args.magnitude, args.tau, role))
@@ -141,11 +130,11 @@ def _cmd_predict(args) -> int:
 
 def _cmd_plot(args) -> int:
     check_input_dir("--data", args.data, "samples folder")
-    check_flyability_spec("--models", args.models)
+    models = check_models_folder("--models", args.models)
     check_output_file("--out", args.out)
     lo, hi = sampled_domain()["v1_m_s"]
     check_range("--speed (m/s, the sampled domain)", args.speed, lo, hi)
-    print(plot_boundary(args.data, args.models, args.out, speed_m_s=args.speed))
+    print(plot_boundary(args.data, models.models_dir, args.out, speed_m_s=args.speed))
     return 0
 
 
@@ -188,7 +177,8 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--magnitude", type=float, required=True, help="phi [deg] (DC) or dV [m/s] (SC)")
     q.add_argument("--tau", type=float, required=True, help="tau = t3 - t2 [s]")
     q.add_argument("--role", type=int, default=None, help="SC: +1 speeds up first (default), -1 slows first")
-    q.add_argument("--models", default=None, help="models directory (default: committed models)")
+    q.add_argument("--models", default=None,
+                   help="models folder, or classifier (the committed models; the default)")
     q.add_argument("--extrapolate", action="store_true",
                    help="answer outside the sampled domain (V1 5-25 m/s, tau 0.05-9.9 s); flagged in the output")
     q.add_argument("--json", action="store_true")
@@ -196,7 +186,8 @@ def add_classifier_subcommands(subparsers) -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plot", help="draw training/flyability_boundary.png")
     pl.add_argument("--data", default=str(DEFAULT_DATA_DIR))
-    pl.add_argument("--models", default=str(DEFAULT_MODELS_DIR))
+    pl.add_argument("--models", default="classifier",
+                    help="models folder, or classifier (the committed models; the default)")
     pl.add_argument("--out", default=str(DEFAULT_FIGURE))
     pl.add_argument("--speed", type=float, default=16.67)
     pl.set_defaults(func=_cmd_plot)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from drake_ca.cli.util import (
+    FLYABILITY_HELP,
     check_angles_subset,
     check_flyability_spec,
     check_input_file,
@@ -70,7 +71,8 @@ def add_evaluate_subcommands(sub) -> None:
     p.add_argument("--orca-angles", default=None, help="ORCA angles (default 10,30,60,90,120,150,180)")
     p.add_argument("--history", default=None, help="training history CSV (default: beside the policy)")
     p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller flown in Drake")
-    p.add_argument("--flyability", default="default", help="flyability models for that controller: 'default', 'none' or a folder")
+    p.add_argument("--flyability", default="default",
+                   help=f"veto of the r* search, fitted for that controller: {FLYABILITY_HELP}")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_evaluate)

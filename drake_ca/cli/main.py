@@ -16,11 +16,17 @@ import os
 import sys
 
 from drake_ca.cli import commands
-from drake_ca.cli.util import check_tolerance, describe_error, emit, parse_angles
+from drake_ca.cli.util import (
+    FLYABILITY_HELP,
+    check_flyability_spec,
+    check_tolerance,
+    describe_error,
+    emit,
+    parse_angles,
+)
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
-from drake_ca.flyability.classifier import default_flyability
 
 
 def range_rows(angles, strategy: int, magnitude: float, *, config: EncounterConfig, search: SearchConfig, flyability=None):
@@ -61,10 +67,7 @@ def _cmd_range(args) -> None:
         raise ValueError("give exactly one of --angle DEG or --angles SPEC")
     angles = parse_angles(args.angles, name="--angles") if args.angles is not None else parse_angles(
         repr(args.angle), name="--angle")
-    flyability = None
-    if args.flyability == "model":
-
-        flyability = default_flyability()
+    flyability = check_flyability_spec("--flyability", args.flyability).load()
     rows = range_rows(angles, strategy, args.magnitude, config=config, search=search, flyability=flyability)
     payload = rows[0] if args.angle is not None else {"rows": rows}
     emit(args, payload, format_range_table(rows))
@@ -79,9 +82,7 @@ def _add_range(sub) -> None:
     p.add_argument("--tol", type=float, default=SearchConfig().tol_m,
                    help="bracket tolerance (m), in [1e-6, 0.1 d_col = 0.142]")
     p.add_argument("--timing", default="default", choices=["default", "paper"], help="t3 rule")
-    p.add_argument(
-        "--flyability", default="none", choices=["none", "model"], help="veto unflyable maneuvers with the classifier"
-    )
+    p.add_argument("--flyability", default="none", help=f"veto of unflyable maneuvers (default none): {FLYABILITY_HELP}")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_range)
 

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import time
 
-from drake_ca.cli.util import check_flyability_spec, check_seed, check_tolerance, emit
+from drake_ca.cli.util import (
+    FLYABILITY_HELP,
+    check_flyability_spec,
+    check_seed,
+    check_tolerance,
+    emit,
+)
 from drake_ca.core.config import MAX_GRID_POINTS, MAX_OPTIMIZER_EVALS
 from drake_ca.core.detection import SearchConfig
 from drake_ca.core.encounter import check_angle
@@ -28,7 +34,8 @@ def _cmd_offline(args) -> None:
             raise ValueError(f"{option} applies to --method {method} only, not {args.method}")
     check_seed("--seed", args.seed)
     search = SearchConfig(tol_m=check_tolerance("--tol", args.tol))
-    kwargs: dict = {"flyability": check_flyability_spec("--flyability", args.flyability), "search": search}
+    flyability = check_flyability_spec("--flyability", args.flyability).load()
+    kwargs: dict = {"flyability": flyability, "search": search}
     if args.method == "grid":
         kwargs["points"] = check_int("--points", DEFAULT_POINTS if args.points is None else args.points,
                                      2, MAX_GRID_POINTS)
@@ -52,6 +59,6 @@ def add_offline_subcommands(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="pso: random seed")
     p.add_argument("--tol", type=float, default=SearchConfig().tol_m,
                    help="r* bracket tolerance (m), in [1e-6, 0.1 d_col = 0.142]")
-    p.add_argument("--flyability", default="default", help="'default' classifier, 'none', or a models folder")
+    p.add_argument("--flyability", default="default", help=f"veto of the r* search: {FLYABILITY_HELP}")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_offline)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from drake_ca.cli.util import (
+    FLYABILITY_HELP,
     check_flyability_spec,
     check_input_file,
     check_output_dir,
@@ -82,7 +83,7 @@ def add_train_subcommands(sub) -> None:
     group.add_argument("--dask-scheduler", help="address of a running Dask scheduler")
     p.add_argument("--out", default="training/runs/latest", help="output folder")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
-    p.add_argument("--flyability", default="default", help="'default' classifier, 'none', or a models folder")
+    p.add_argument("--flyability", default="default", help=f"veto of the r* search: {FLYABILITY_HELP}")
     p.add_argument("--baseline", choices=["agent", "neat-python"], default="agent", help="learning method")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -24,6 +24,7 @@ from drake_ca.core.config import (
     max_tolerance_m,
 )
 from drake_ca.core.errors import InputError, check_int, check_range
+from drake_ca.flyability.spec import FlyabilitySpec
 
 
 def parse_angles(spec: str, *, name: str = "angles") -> np.ndarray:
@@ -134,25 +135,33 @@ def check_scheduler_address(option: str, address) -> None:
         raise InputError(f"{option}={str(address)[:60]!r} is not a scheduler address; use tcp://HOST:PORT")
 
 
-def check_flyability_spec(name: str, spec: str, *, load: bool = False) -> str:
-    """``'default'``, ``'none'`` or a models folder holding ``flyability_{dc,sc}.json``.
+FLYABILITY_HELP = ("default (= flat, the flatness controller's rotor-thrust predicate), "
+                   "classifier (= model, the committed classifiers), none, or a models folder")
+"""The ``--flyability`` values, for the options' help (docs/cli.md)."""
 
-    With ``load`` the models are loaded (and checked) now, so a bad folder fails before
-    any work starts rather than in a worker.
+
+def check_flyability_spec(name: str, spec: str, *, load: bool = False) -> FlyabilitySpec:
+    """The :class:`~drake_ca.flyability.spec.FlyabilitySpec` option ``name`` gives: a name
+    (``default`` = ``flat``, ``flat``, ``classifier`` = ``model``, ``none``) or a models folder
+    holding ``flyability_{dc,sc}.json`` (ModelFileError, one line naming the allowed values).
+
+    With ``load`` the veto is loaded (and its model files checked) now, so a bad folder fails
+    before any work starts rather than in a worker.
     """
-    spec = str(spec)
-    if spec not in ("default", "none"):
-        folder = check_input_dir(name, spec, "models folder (or 'default' or 'none')")
-        for strategy in ("dc", "sc"):
-            meta = folder / f"flyability_{strategy}.json"
-            if not meta.is_file():
-                raise InputError(f"{name}={spec!r} has no {meta.name}; give a folder written by "
-                                 "`drake-ca classifier fit`, 'default' or 'none'")
-    if load and spec != "none":
-        from drake_ca.flyability.predict import load_flyability
+    parsed = FlyabilitySpec.parse(spec, setting=name)
+    if load:
+        parsed.load()
+    return parsed
 
-        load_flyability(spec)
-    return spec
+
+def check_models_folder(name: str, path) -> FlyabilitySpec:
+    """A flyability spec that names classifiers: a models folder, or ``classifier``/``model``
+    (the committed ones); ``flat``, ``default`` and ``none`` are refused (one line)."""
+    parsed = FlyabilitySpec.parse(path, setting=name)
+    if parsed.kind != "models":
+        raise InputError(f"{name}={str(path)!r} names no classifiers; give a models folder written "
+                         "by `drake-ca classifier fit`, or classifier (the committed ones)")
+    return parsed
 
 
 def _check_creatable(name: str, p: Path) -> None:

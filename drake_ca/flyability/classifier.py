@@ -13,8 +13,9 @@ stays the one module to import from:
 * :mod:`drake_ca.flyability.fit`: the candidate models, cross-validation and :func:`fit`;
 * :mod:`drake_ca.flyability.store`: skops persistence with pinned types and metadata
   checks;
-* :mod:`drake_ca.flyability.predict`: :class:`FlyabilityModel` and
-  :func:`default_flyability`.
+* :mod:`drake_ca.flyability.predict`: :class:`FlyabilityModel`;
+* :mod:`drake_ca.flyability.spec`: :func:`committed_classifier` (the committed classifiers,
+  the ``"classifier"`` flyability spec).
 
 This module holds :func:`plot_boundary` and the ``classifier`` subcommands
 (:func:`add_classifier_subcommands`, :func:`main`).
@@ -41,11 +42,7 @@ from drake_ca.flyability.fit import (
     fit,
     metrics_table,
 )
-from drake_ca.flyability.predict import (
-    STRATEGY_CODES,
-    FlyabilityModel,
-    default_flyability,
-)
+from drake_ca.flyability.predict import STRATEGY_CODES, FlyabilityModel
 from drake_ca.flyability.predict import _fast_decision as _fast_decision
 from drake_ca.flyability.samples import (
     DEFAULT_DATA_DIR,
@@ -53,6 +50,7 @@ from drake_ca.flyability.samples import (
     magnitude_range,
     read_csv,
 )
+from drake_ca.flyability.spec import committed_classifier
 from drake_ca.flyability.store import (
     ALLOWED_TYPES,
     DEFAULT_MODELS_DIR,
@@ -77,7 +75,7 @@ __all__ = [
     "TRUSTED_TYPES",
     "FlyabilityModel",
     "ModelFileError",
-    "default_flyability",
+    "committed_classifier",
     "features",
     "fit",
     "load_model_file",

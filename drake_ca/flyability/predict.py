@@ -1,16 +1,16 @@
-"""The flyability predictor: :class:`FlyabilityModel` and the committed default.
+"""The flyability predictor: :class:`FlyabilityModel`, the classifiers of one models folder.
 
 ``FlyabilityModel.load(models_dir)`` loads both strategies' models through the checks of
-:func:`drake_ca.classifier_store.load_model_file` and answers the :mod:`drake_ca.core.policy`
+:func:`drake_ca.flyability.store.load_model_file` and answers the :mod:`drake_ca.core.policy`
 flyability interface ``is_flyable(strategy, v1_m_s, magnitude, tau_s, role) -> bool array``
 (True = flyable), vectorised and validated. For scaled SVC and logistic pipelines a numpy
 decision function (:func:`_fast_decision`) replaces sklearn's, with the same results.
-:mod:`drake_ca.flyability.classifier` re-exports the public names.
+:mod:`drake_ca.flyability.classifier` re-exports the public names. Which veto a name such as
+``"classifier"`` or ``"flat"`` means is :mod:`drake_ca.flyability.spec`.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 from dataclasses import dataclass
@@ -20,7 +20,6 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_finite, check_range
-from drake_ca.core.flat_flyability import committed_veto
 from drake_ca.flyability.features import features, single_thread
 from drake_ca.flyability.samples import check_strategy, magnitude_range
 from drake_ca.flyability.store import (
@@ -197,41 +196,14 @@ class FlyabilityModel:
         return np.asarray(sm.model.predict(sm.matrix(v1_m_s, magnitude, tau_s, role))) == 1
 
 
-@functools.lru_cache(maxsize=1)
-def default_flyability() -> FlyabilityModel:
-    """The committed models (loaded once, cached)."""
-    return FlyabilityModel.load(DEFAULT_MODELS_DIR)
+def __getattr__(name: str):
+    # ``load_flyability`` moved to :mod:`drake_ca.flyability.spec` (which imports this module);
+    # the name stays importable from here, lazily, for the callers not yet switched.
+    if name == "load_flyability":
+        from drake_ca.flyability.spec import load_flyability
 
-
-_FLYABILITY_CACHE: dict = {}
-
-
-FLYABILITY_SPECS = ("none", "flat", "default", "classifier")
-"""Named flyability vetoes; anything else is a models folder (see :func:`load_flyability`)."""
-
-
-def load_flyability(spec: str):
-    """The flyability veto named by ``spec``.
-
-    * ``"none"``: no veto.
-    * ``"default"`` or ``"flat"``: the veto of the default (flatness) controller, the
-      closed-form rotor-thrust predicate :class:`drake_ca.core.flat_flyability.FlatFlyability`
-      with no margin. On the 5000 Drake samples flown by the flatness controller it never
-      calls an unflyable maneuver flyable (the smallest thrust excess of an unflyable one is
-      3.2 % of u_max; docs/agile.md); it covers the combined ``sc+dc`` maneuver too.
-    * ``"classifier"``: the committed classifiers in ``training/models`` (fitted on the same
-      samples; on a trained model they let maneuvers through that diverge in Drake).
-    * anything else: a folder with ``flyability_{dc,sc}.skops`` and their sidecars (the pd
-      model's are in ``training/models/pd``).
-    """
-    if spec == "none":
-        return None
-    if spec not in _FLYABILITY_CACHE:
-        if spec in ("flat", "default"):
-            _FLYABILITY_CACHE[spec] = committed_veto()
-        else:
-            _FLYABILITY_CACHE[spec] = default_flyability() if spec == "classifier" else FlyabilityModel.load(spec)
-    return _FLYABILITY_CACHE[spec]
+        return load_flyability
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def sampled_domain() -> dict[str, tuple[float, float]]:

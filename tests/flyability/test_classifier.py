@@ -108,13 +108,13 @@ def test_clear_cases_agree_between_simulation_and_classifier(phi, tau, unflyable
     row = simulate_sample({"index": 0, "strategy": "dc", "v1_m_s": 16.67, "magnitude": phi,
                            "tau_s": tau, "role": 0}, seed=0)
     assert row["label"] == unflyable
-    fm = clf.default_flyability()
+    fm = clf.committed_classifier()
     assert bool(fm(1, 16.67, phi, tau, 0)) == (not unflyable)
     assert bool(fm("dc", 16.67, phi, tau, 0)) == (not unflyable)
 
 
 def test_predictor_is_vectorised_and_matches_sklearn():
-    fm = clf.default_flyability()
+    fm = clf.committed_classifier()
     rng = np.random.default_rng(3)
     n = 5000
     v, t = rng.uniform(5, 25, n), np.exp(rng.uniform(np.log(0.05), np.log(9.9), n))
@@ -253,7 +253,7 @@ def test_load_rejects_tampered_file_and_version_mismatch(tmp_path):
 )
 def test_bad_predictor_input(args, match):
     with pytest.raises(ValueError, match=match):
-        clf.default_flyability()(*args)
+        clf.committed_classifier()(*args)
 
 
 def test_bad_generation_input():
