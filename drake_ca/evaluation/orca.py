@@ -34,21 +34,23 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
-from drake_ca.sim.simulation import _hermite_min_separation
-from drake_ca.systems.encounter_diagram import logged_states
-from drake_ca.systems.orca_reference import MakeOrcaEncounterDiagram
-from drake_ca.systems.uav import DEFAULT_CONTROLLER
+from drake_ca.sim.flight import fly
+from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
+ORCA_ACCURACY = 1e-3
+"""Integrator target accuracy of the ORCA flights."""
 
 
 @dataclass(frozen=True)
@@ -69,12 +71,11 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     """Fly the standard encounter in Drake with both UAVs under ORCA.
 
     The UAVs start ``lead_time_s`` before their separation equals ``max(neighbor distance,
-    w * 2 s)`` (w = closing speed) and fly until ``settle_s`` after the nominal crossing.
-    Returns an :class:`OrcaEncounterResult` (and ``(times, states)`` with ``with_states``).
+    w * 2 s, 3 d_col)`` (w = closing speed) and fly until ``settle_s`` after the nominal
+    crossing, in the world frame with the noses along their headings; the flight is measured by
+    :func:`drake_ca.sim.flight.fly` (integrator accuracy 1e-3). Returns an
+    :class:`OrcaEncounterResult` (and ``(times, states)`` with ``with_states``).
     """
-    from pydrake.systems.analysis import Simulator
-
-
     angle = float(check_angle(angle_deg))
     check_range("neighbor_distance_m", neighbor_distance_m, 0.0, math.inf, low_open=True)
     orca = orca or OrcaConfig()
@@ -82,43 +83,26 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     theta = math.radians(angle)
     closing = 2.0 * config.speed_m_s * math.sin(theta / 2.0)
     start_range = max(float(neighbor_distance_m), 2.0 * closing, 3.0 * config.collision_distance_m)
-    diagram, h = MakeOrcaEncounterDiagram(angle_deg=angle, range_m=start_range,
-                                          neighbor_distance_m=float(neighbor_distance_m), orca=orca,
-                                          config=config, lead_time_s=lead_time_s, controller=controller)
     enc = standard_encounter(angle, start_range, speed_m_s=config.speed_m_s)
     t_cross = lead_time_s + float(np.linalg.norm(enc.p_a[..., :]) / config.speed_m_s)
+    start = enc.at(-lead_time_s)
+    headings = {key: heading_of_plan(straight_plan(p, v))
+                for key, p, v in (("a", start.p_a, start.v_a), ("b", start.p_b, start.v_b))}
+    diagram, h = MakeEncounterDiagram(drivers=("orca", "orca"), vehicle=config.vehicle,
+                                      encounter_config=config, controller=controller, orca=orca,
+                                      fixed_headings_rad=headings)
     simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    h.SetInitialState(context)
-    simulator.get_mutable_integrator().set_target_accuracy(1e-3)
-    max_err = {"v": 0.0}
-
-    def monitor(root):
-        for key in ("a", "b"):
-            uav = h.uav[key]
-            x = uav.plant.GetMyContextFromRoot(root).get_continuous_state_vector()
-            ref = uav.reference_port.Eval(uav.source.GetMyContextFromRoot(root))
-            e = math.sqrt((x[0] - ref[0]) ** 2 + (x[1] - ref[1]) ** 2 + (x[2] - ref[2]) ** 2)
-            max_err["v"] = max(max_err["v"], e) if math.isfinite(e) else math.inf
-        from pydrake.systems.framework import EventStatus
-
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(monitor)
-    start = time.perf_counter()
-    simulator.AdvanceTo(t_cross + settle_s)
-    wall = time.perf_counter() - start
-    states = {}
-    for key in ("a", "b"):
-        t, x = logged_states(h.logger[key], context)
-        states[key] = x
-    d, _ = _hermite_min_separation(t, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3],
-                                   states["b"][:, 6:9])
+    frames = h.SetEncounter(simulator.get_mutable_context(), encounter=start,
+                            detection_range_m=float(neighbor_distance_m))
+    flight = fly(simulator, h, headings_rad=frames, t_end_s=t_cross + settle_s,
+                 accuracy=ORCA_ACCURACY, max_step_s=None)
+    err = max(flight.max_tracking_error_m.values())
     res = OrcaEncounterResult(angle_deg=angle, neighbor_distance_m=float(neighbor_distance_m),
-                              min_separation_m=float(d), collided=bool(d < config.collision_distance_m),
-                              max_tracking_error_m=float(max_err["v"]), wall_time_s=wall,
-                              sim_time_s=float(context.get_time()))
-    return (res, t, states) if with_states else res
+                              min_separation_m=flight.min_separation_m,
+                              collided=flight.collided(config.collision_distance_m),
+                              max_tracking_error_m=float(err), wall_time_s=flight.wall_time_s,
+                              sim_time_s=flight.sim_time_s)
+    return (res, flight.times_s, flight.states) if with_states else res
 
 
 def _orca_job(job: dict) -> dict:

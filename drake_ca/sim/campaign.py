@@ -5,16 +5,16 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
 
 * **One diagram per process and kind.** :func:`campaign_diagram` keeps a per-process cache
   keyed by (what drives A, what drives B, policy file, controller, sensor period): the diagram
-  (:func:`drake_ca.systems.encounter_diagram.MakeCampaignEncounterDiagram`), its Simulator and
-  its context are built once. Each encounter resets the context to the default one, writes the
-  encounter's placement, range, observation models and policy into it
-  (:meth:`CampaignHandles.SetEncounter`), resets the integrator and re-initialises the
-  simulator, so a result does not depend on what the process flew before (tested bit for bit).
-* **Sensing only while it matters.** Decision systems use ``trigger="external"``: the runner
-  advances the simulator tick by tick (``sensor_period_s``, 100 Hz) and runs the sensor reports
-  as forced events only until every decision system has decided, or the nominal closest
-  approach is ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive). After
-  that one ``AdvanceTo`` flies the rest with no forced step boundary.
+  (:func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram`, each UAV in its own frame),
+  its Simulator and its context are built once. Each encounter resets the context to the
+  default one, writes the encounter's placement, range, observation models and policy into it
+  (:meth:`EncounterHandles.SetEncounter`), and :func:`drake_ca.sim.flight.fly` resets the
+  integrator and re-initialises the simulator, so a result does not depend on what the process
+  flew before (tested bit for bit).
+* **Sensing only while it matters.** Decision systems use ``trigger="external"``:
+  :func:`drake_ca.sim.flight.fly` runs the sensor reports (``sensor_period_s``, 100 Hz) as forced
+  events only until every decision system has decided, or the nominal closest approach is
+  ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive).
 * **Short horizon.** The run ends ``SETTLE_S`` after the last planned t5 (both UAVs are then
   back on their original lines, past the closest approach, so the separation only grows) or
   after the nominal closest approach when nobody maneuvers; ORCA UAVs fly ``ORCA_SETTLE_S``
@@ -24,8 +24,7 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
 * **No avoidance** is not flown: straight flight's minimum separation is the sampled miss
   distance (closed form; Drake flies straight trim exactly).
 
-Minimum separation: the per-step state logs of both UAVs, rotated back to the world frame,
-through :func:`drake_ca.sim.simulation._hermite_min_separation` (as :func:`simulate`).
+Measurements are :func:`drake_ca.sim.flight.fly`'s (as for :func:`drake_ca.sim.simulation.simulate`).
 """
 
 from __future__ import annotations
@@ -33,24 +32,18 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import replace
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import general_encounter
-from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
-from drake_ca.sim.simulation import DEFAULT_ACCURACY, _hermite_min_separation
+from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S, Sensing, fly
+from drake_ca.sim.simulation import load_policy_file
 from drake_ca.systems.decision import ObservationModel
-from drake_ca.systems.encounter_diagram import (
-    DEFAULT_LOG_PERIOD_S,
-    MakeCampaignEncounterDiagram,
-    logged_states,
-    rotate_xy,
-)
+from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
 SENSING_AFTER_CPA_S = 0.2
 """Sensor reports stop this long after the nominal closest approach."""
@@ -60,8 +53,6 @@ ORCA_SETTLE_S = 2.0
 """Simulated time after the nominal closest approach when a UAV flies ORCA."""
 DEFAULT_LEAD_S = 1.0
 """Nominal flight before the separation reaches the detection range."""
-SENSOR_PERIOD_S = 0.01
-"""Sensor report period (100 Hz)."""
 
 _DIAGRAMS: dict = {}
 _POLICIES: dict = {}
@@ -74,12 +65,7 @@ def load_policy(path: str, config: EncounterConfig):
     key = (str(path), config)
     hit = _POLICIES.get(key)
     if hit is None:
-        genome, doc = load_network(path)
-        scaling = doc["input_scaling"]
-        cfg = replace(config, position_bound_m=float(scaling["position_bound_m"]),
-                      velocity_bound_m_s=float(scaling["velocity_bound_m_s"]))
-        hit = (NetworkBatch([genome]), cfg)
-        _POLICIES[key] = hit
+        hit = _POLICIES[key] = load_policy_file(path, config)
     return hit
 
 
@@ -105,9 +91,10 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
             batch, cfg = load_policy(model_path, config)
         else:  # "offline": a fixed maneuver, replaced per encounter
             batch = FixedManeuver(0, 0.0)
-    diagram, handles = MakeCampaignEncounterDiagram(
-        policy=batch, modes=modes, vehicle=cfg.vehicle, encounter_config=cfg,
-        decision_period_s=sensor_period_s, orca=orca, controller=controller)
+    diagram, handles = MakeEncounterDiagram(
+        drivers=modes, policy=batch, vehicle=cfg.vehicle, encounter_config=cfg,
+        decision_period_s=sensor_period_s, decision_trigger="external", orca=orca,
+        controller=controller)
     simulator = Simulator(diagram)
     default = diagram.CreateDefaultContext()
     hit = (diagram, handles, simulator, default, cfg)
@@ -178,65 +165,29 @@ def fly_encounter(spec: dict, common: dict) -> dict:
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
                                   observations={k: _observation(spec, k) for k in ("a", "b")},
                                   policy=fixed)
-        integrator = simulator.get_mutable_integrator()
-        integrator.Reset()
-        integrator.set_target_accuracy(common.get("accuracy", DEFAULT_ACCURACY))
-        integrator.set_maximum_step_size(DEFAULT_LOG_PERIOD_S)
-        context.SetAccuracy(common.get("accuracy", DEFAULT_ACCURACY))
-        simulator.Initialize()
-        deciders = [h.driver[k] for k in ("a", "b") if h.modes[k] == "decision"]
+        accuracy = common.get("accuracy", DEFAULT_ACCURACY)
         period = common.get("sensor_period_s", SENSOR_PERIOD_S)
-        t_stop = t_cpa + SENSING_AFTER_CPA_S
         # no report can exist before the true range crossing (the sensor's range is r)
-        t_cross = max(0.0, t_cpa - t_c)
-        k = max(0, math.floor(t_cross / period) - 2)
-        diverged = False
-        try:
-            if k:
-                simulator.AdvanceTo(k * period)
-            while deciders:
-                if context.get_time() < k * period:
-                    simulator.AdvanceTo(k * period)
-                diagram.ExecuteForcedEvents(context, publish=False)
-                deciders = [d for d in deciders if d.get_record(d.GetMyContextFromRoot(context)) is None]
-                if k * period >= t_stop:
-                    break
-                k += 1
-        except RuntimeError:
-            diverged = True  # a UAV flipped into the plant's gimbal lock: the encounter is lost
-        for key in ("a", "b"):
-            if h.modes[key] == "decision":
-                d = h.driver[key]
-                recs[key] = _record(d.get_record(d.GetMyContextFromRoot(context)))
-        ends = [recs[k]["t5_s"] for k in ("a", "b") if recs[k]["active"]]
-        t_end = max([t_cpa] + ends) + SETTLE_S
-        if "orca" in h.modes.values():
-            t_end = max(t_end, t_cpa + ORCA_SETTLE_S)
-        if not diverged and context.get_time() < t_end:
-            try:
-                simulator.AdvanceTo(t_end)
-            except RuntimeError:
-                diverged = True
-        states, errors = {}, {}
-        times = None
-        for key in ("a", "b"):
-            t, x = logged_states(h.logger[key], context)
-            _, ref = logged_states(h.reference_logger[key], context)
-            d = x[:, 0:3] - ref[:, 0:3]
-            errors[key] = float(np.max(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)))
-            world = x.copy()
-            world[:, 0:2] = rotate_xy(x[:, 0:2], headings[key])
-            world[:, 6:8] = rotate_xy(x[:, 6:8], headings[key])
-            times, states[key] = t, world
-        d_min, t_closest = _hermite_min_separation(
-            times, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3], states["b"][:, 6:9])
+        sensing = Sensing(period_s=period, start_s=max(0.0, t_cpa - t_c),
+                          stop_s=t_cpa + SENSING_AFTER_CPA_S)
+
+        def t_end(decisions: dict) -> float:
+            ends = [float(r.breaks_s[-1]) for r in decisions.values()
+                    if r is not None and r.active and r.breaks_s]
+            end = max([t_cpa] + ends) + SETTLE_S
+            return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
+
+        flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end, accuracy=accuracy,
+                     context_accuracy=accuracy, sensing=sensing)
+        for key, record in flight.decisions.items():
+            recs[key] = _record(record)
         # A diverged run (the plant's roll-pitch-yaw state reached gimbal lock) counts as a
         # collision, with an infinite tracking error: the schema stays the same.
-        row.update(min_separation_m=float(d_min), t_closest_s=float(t_closest),
-                   collided=bool(diverged or d_min < config.collision_distance_m),
-                   max_tracking_error_a_m=math.inf if diverged else errors["a"],
-                   max_tracking_error_b_m=math.inf if diverged else errors["b"],
-                   sim_time_s=float(context.get_time()))
+        row.update(min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
+                   collided=flight.collided(config.collision_distance_m),
+                   max_tracking_error_a_m=flight.max_tracking_error_m["a"],
+                   max_tracking_error_b_m=flight.max_tracking_error_m["b"],
+                   sim_time_s=flight.sim_time_s)
         STATS["encounters"] += 1
     for key in ("a", "b"):
         for name, value in recs[key].items():

@@ -15,7 +15,8 @@ from drake_ca.core.atomic import atomic_path, write_text_atomic
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.systems import ControllerGains, MakeUavDiagram
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram, nominal_plan
+from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+from drake_ca.systems.trajectory import straight_plan
 
 
 def _diagrams():
@@ -24,8 +25,8 @@ def _diagrams():
 
     vehicle = VehicleConfig()
     uav, _ = MakeUavDiagram(name="uav", vehicle=vehicle, gains=ControllerGains(),
-                            initial_plan=nominal_plan(np.zeros(2), np.array([16.67, 0.0])))
-    enc, _ = MakeEncounterDiagram(angle_deg=90.0, range_m=50.0, policy=FixedManeuver(DC, 20.0))
+                            initial_plan=straight_plan(np.zeros(2), np.array([16.67, 0.0])))
+    enc, _ = MakeEncounterDiagram(policy=FixedManeuver(DC, 20.0))
     return {"uav": uav, "encounter": enc}
 
 

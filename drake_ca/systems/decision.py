@@ -41,16 +41,16 @@ from pydrake.systems.framework import (
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
-from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import canonical_inputs, plan_own_maneuver
 from drake_ca.core.policy import as_batch_policy
+from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
-from drake_ca.systems.trajectory import EvaluatorCache, Plan
+from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
 
 TRIGGERS = ("auto", "witness", "periodic", "external")
 """Values of ``trigger`` (module docstring)."""
@@ -118,23 +118,6 @@ class DecisionSetup:
 
     def __deepcopy__(self, memo) -> DecisionSetup:
         return self  # immutable
-
-
-def rotate_plan_coefficients(coeffs: np.ndarray, heading_rad: float) -> np.ndarray:
-    """World-frame (x, y) coefficients ``(..., 2)`` expressed in a frame rotated by heading."""
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    out = np.empty_like(coeffs)
-    out[..., 0] = c * coeffs[..., 0] + s * coeffs[..., 1]
-    out[..., 1] = -s * coeffs[..., 0] + c * coeffs[..., 1]
-    return out
-
-
-def local_straight_plan(p0, v, heading_rad: float, version: int = 0) -> Plan:
-    """The straight plan ``p0 + v t`` (world) expressed in the frame rotated by heading."""
-    ends = np.stack([np.asarray(p0, float), np.asarray(p0, float) + np.asarray(v, float)])
-    if heading_rad:
-        ends = rotate_plan_coefficients(ends, heading_rad)
-    return Plan(version, PiecewisePolynomial.FirstOrderHold([0.0, 1.0], ends.T))
 
 
 @dataclass(frozen=True)
@@ -219,8 +202,8 @@ class DecisionSystem(LeafSystem):
         traj = setup.nominal_plan.trajectory
         t0 = traj.start_time()
         p0, v = traj.value(t0)[:, 0], traj.EvalDerivative(t0, 1)[:, 0]
-        return local_straight_plan(p0 - v * t0, v, setup.frame_heading_rad,
-                                   setup.nominal_plan.version)
+        return straight_plan(p0 - v * t0, v, heading_rad=setup.frame_heading_rad,
+                             version=setup.nominal_plan.version)
 
     @property
     def trigger(self) -> str:
@@ -341,7 +324,7 @@ class DecisionSystem(LeafSystem):
             coeffs[:, 0, :] += dp + dv * (b[:-1, None] - t)
             coeffs[:, 1, :] += dv * np.diff(b)[:, None]
             if setup.frame_heading_rad:
-                coeffs = rotate_plan_coefficients(coeffs, setup.frame_heading_rad)
+                coeffs = world_to_frame_xy(coeffs, setup.frame_heading_rad)
             plan = Plan(setup.nominal_plan.version + 1, to_piecewise_polynomial(b, coeffs))
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             breaks = tuple(b.tolist())

@@ -1,5 +1,7 @@
 """ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.evaluation.orca`).
 
+It is one of the drivers of :func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram`.
+
 :class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in,
 abstract ``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz``
 seconds (a periodic unrestricted update) it reads both states, computes the ORCA velocity
@@ -16,19 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import orca_velocity
-from drake_ca.systems.controller import ControllerGains
-from drake_ca.systems.encounter_diagram import nominal_plan
+from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, TrajectoryEvaluator
-from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER, MakeUavDiagram
 
 
 @dataclass(frozen=True)
@@ -45,10 +42,9 @@ class OrcaSetup:
         return self
 
 
-def _rotate_xy(x: np.ndarray, heading_rad: float) -> np.ndarray:
-    """World (x, y) rows ``(2, N)`` expressed in the frame rotated by ``heading_rad``."""
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    return np.stack([c * x[0] + s * x[1], -s * x[0] + c * x[1]])
+def _to_frame(x: np.ndarray, heading_rad: float) -> np.ndarray:
+    """World x-y columns ``(2, N)`` expressed in the frame rotated by ``heading_rad``."""
+    return world_to_frame_xy(x.T, heading_rad).T
 
 
 class OrcaReference(LeafSystem):
@@ -90,7 +86,7 @@ class OrcaReference(LeafSystem):
         traj = setup.nominal_plan.trajectory
         t0 = traj.start_time()
         p0, v = traj.value(t0)[:, 0], traj.EvalDerivative(t0, 1)[:, 0]
-        ends = _rotate_xy(np.stack([p0 - v * t0, p0 - v * t0 + v], axis=1), setup.frame_heading_rad)
+        ends = _to_frame(np.stack([p0 - v * t0, p0 - v * t0 + v], axis=1), setup.frame_heading_rad)
         local = Plan(setup.nominal_plan.version, PiecewisePolynomial.FirstOrderHold([0.0, 1.0], ends))
         return (setup.nominal_plan, local)
 
@@ -164,50 +160,9 @@ class OrcaReference(LeafSystem):
         if setup.frame_heading_rad:
             h = setup.frame_heading_rad
             local = Plan(plan.version + 1, PiecewisePolynomial.CubicHermite(
-                [t, t + 2 * dt], _rotate_xy(knots, h), _rotate_xy(slopes, h)))
+                [t, t + 2 * dt], _to_frame(knots, h), _to_frame(slopes, h)))
         state.get_mutable_abstract_state(self._plan_index).set_value((world, local))
         return EventStatus.Succeeded()
 
 
-@dataclass(frozen=True)
-class OrcaEncounterHandles:
-    uav: dict
-    orca: dict
-    logger: dict
-
-    def SetInitialState(self, root_context) -> None:
-        for key in ("a", "b"):
-            self.uav[key].SetStateOnReference(root_context)
-
-
-def MakeOrcaEncounterDiagram(*, angle_deg: float, range_m: float, neighbor_distance_m: float, orca,
-                             config: EncounterConfig | None = None, lead_time_s: float = 1.0,
-                             log_period_s: float = 0.05, altitude_m: float = DEFAULT_ALTITUDE_M,
-                             controller: str = DEFAULT_CONTROLLER):
-    """Two UAVs on the standard encounter (separation ``range_m`` at ``lead_time_s``), each
-    driven by its own :class:`OrcaReference`."""
-    config = config or EncounterConfig()
-    vehicle = config.vehicle
-    enc = standard_encounter(angle_deg, range_m, speed_m_s=vehicle.cruise_speed_m_s).at(-lead_time_s)
-    builder = DiagramBuilder()
-    uav_d, uav, systems, logger = {}, {}, {}, {}
-    radius = orca.radius_scale * config.collision_distance_m
-    for key, (p0, v0) in {"a": (enc.p_a, enc.v_a), "b": (enc.p_b, enc.v_b)}.items():
-        plan = nominal_plan(np.asarray(p0, float), np.asarray(v0, float))
-        diagram, handles = MakeUavDiagram(name=f"uav_{key}", vehicle=vehicle, gains=ControllerGains(),
-                                          initial_plan=plan, altitude_m=altitude_m,
-                                          controller=controller)
-        uav_d[key], uav[key] = builder.AddSystem(diagram), handles
-        systems[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
-            nominal=plan, neighbor_distance_m=neighbor_distance_m, orca=orca, radius_m=radius))
-    for key, peer in (("a", "b"), ("b", "a")):
-        builder.Connect(uav_d[key].GetOutputPort("state"), systems[key].GetInputPort("own_state"))
-        builder.Connect(uav_d[peer].GetOutputPort("state"), systems[key].GetInputPort("peer_state"))
-        builder.Connect(systems[key].GetOutputPort("plan"), uav_d[key].GetInputPort("plan"))
-        logger[key] = LogVectorOutput(uav_d[key].GetOutputPort("state"), builder, log_period_s)
-    diagram = builder.Build()
-    diagram.set_name("orca_encounter")
-    return diagram, OrcaEncounterHandles(uav=uav, orca=systems, logger=logger)
-
-
-__all__ = ["MakeOrcaEncounterDiagram", "OrcaEncounterHandles", "OrcaReference"]
+__all__ = ["OrcaReference", "OrcaSetup"]

@@ -30,6 +30,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.errors import check_finite
+from drake_ca.core.rotations import world_to_frame_xy
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,20 @@ class Plan:
         # Plans are immutable by convention: Drake clones abstract state values with
         # deepcopy at every state copy, and sharing keeps the evaluator cache valid.
         return self
+
+
+def straight_plan(p0, v, *, heading_rad: float = 0.0, version: int = 0) -> Plan:
+    """Straight flight ``p0 + v t`` from t = 0 (the source extrapolates it beyond 1 s).
+
+    ``p0`` and ``v`` are world x-y; with ``heading_rad`` != 0 the plan is expressed in the frame
+    rotated by that heading (the UAV's own frame, :mod:`drake_ca.systems.encounter_diagram`).
+    This is the nominal plan of every UAV and the plan of a UAV that flies straight.
+    """
+    p0, v = np.asarray(p0, dtype=float), np.asarray(v, dtype=float)
+    ends = np.stack([p0, p0 + v])
+    if heading_rad:
+        ends = world_to_frame_xy(ends, heading_rad)
+    return Plan(version, PiecewisePolynomial.FirstOrderHold([0.0, 1.0], ends.T))
 
 
 def validate_trajectory(trajectory: PiecewisePolynomial) -> None:

@@ -15,7 +15,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.network import random_initial_genome, save_network
 from drake_ca.core.policy import DC, SC, FixedManeuver
 from drake_ca.sim.diagrams import write_diagrams
-from drake_ca.sim.simulation import _hermite_min_separation, simulate
+from drake_ca.sim.simulation import simulate
 
 CONFIG = EncounterConfig()
 
@@ -76,16 +76,6 @@ def test_agrees_with_geometric_model_table(angle, strategy, magnitude, controlle
     r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude), controller=controller)
     assert max(r.max_tracking_error_m.values()) < 0.355
     assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=AGREEMENT_M[controller])
-
-
-def test_hermite_minimum_is_exact_for_straight_lines():
-    t = np.linspace(0.0, 2.0, 5)  # samples 0.5 s apart, true minimum at t = 1.23 s
-    pa = np.stack([10.0 * (t - 1.23), np.zeros_like(t), np.zeros_like(t)], axis=1)
-    pb = np.stack([np.zeros_like(t), 10.0 * (t - 1.23), np.full_like(t, 0.3)], axis=1)
-    va = np.tile([10.0, 0.0, 0.0], (5, 1))
-    vb = np.tile([0.0, 10.0, 0.0], (5, 1))
-    d, tc = _hermite_min_separation(t, pa, va, pb, vb)
-    assert d == pytest.approx(0.3, abs=1e-9) and tc == pytest.approx(1.23, abs=1e-9)
 
 
 def test_replay_html_is_self_contained(tmp_path):
@@ -170,17 +160,17 @@ def test_logged_tracking_error_equals_a_per_step_monitor():
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import EventStatus
 
-    from drake_ca.sim.simulation import max_tracking_errors
+    from drake_ca.core.encounter import standard_encounter
+    from drake_ca.sim.flight import fly
     from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
     # pd: its tracking error is large enough (> 5 cm) for the comparison to mean something.
-    diagram, h = MakeEncounterDiagram(angle_deg=90.0, range_m=40.0, controller="pd",
-                                      policy=FixedManeuver(DC, 30.0), log_trigger="per_step")
+    diagram, h = MakeEncounterDiagram(controller="pd", policy=FixedManeuver(DC, 30.0),
+                                      decision_trigger="witness")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    h.SetInitialState(context)
-    simulator.get_mutable_integrator().set_target_accuracy(1e-2)
-    context.SetAccuracy(1e-3)
+    headings = h.SetEncounter(context, encounter=standard_encounter(90.0, 40.0, speed_m_s=16.67).at(-1.0),
+                              detection_range_m=40.0)
     seen = {"a": 0.0, "b": 0.0}
     samples = [0]
 
@@ -194,8 +184,8 @@ def test_logged_tracking_error_equals_a_per_step_monitor():
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
-    simulator.AdvanceTo(6.0)
-    assert max_tracking_errors(h, context) == seen
+    flight = fly(simulator, h, headings_rad=headings, t_end_s=6.0, context_accuracy=1e-3)
+    assert flight.max_tracking_error_m == seen
     assert seen["a"] > 0.05  # the maneuver is under way
     times = h.logger["a"].FindLog(context).sample_times()
     assert len(times) == samples[0]
@@ -222,9 +212,12 @@ def test_default_accuracy_agrees_with_1e_3():
                                                                abs=1e-3)
 
 
-def test_bad_log_trigger():
+def test_bad_driver_and_trigger():
     from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
-    with pytest.raises(ValueError, match="log_trigger"):
-        MakeEncounterDiagram(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(DC, 30.0),
-                             log_trigger="sometimes")
+    with pytest.raises(ValueError, match="driver_b='sometimes'"):
+        MakeEncounterDiagram(drivers=("decision", "sometimes"), policy=FixedManeuver(DC, 30.0))
+    with pytest.raises(ValueError, match="decision_trigger"):
+        MakeEncounterDiagram(policy=FixedManeuver(DC, 30.0), decision_trigger="sometimes")
+    with pytest.raises(ValueError, match="policy"):
+        MakeEncounterDiagram(drivers=("decision", "straight"))

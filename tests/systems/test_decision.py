@@ -12,7 +12,7 @@ from drake_ca.core.network import NetworkBatch, random_initial_genome
 from drake_ca.core.policy import DC, SC, FixedManeuver
 from drake_ca.sim.simulation import simulate
 from drake_ca.systems.decision import DecisionSystem, ObservationModel
-from drake_ca.systems.encounter_diagram import nominal_plan
+from drake_ca.systems.trajectory import straight_plan
 
 SHORT = 3.0
 
@@ -102,7 +102,7 @@ def test_tiny_tau_gives_an_inactive_decision():
 
 
 def test_bad_arguments():
-    plan = nominal_plan(np.zeros(2), np.array([16.67, 0.0]))
+    plan = straight_plan(np.zeros(2), np.array([16.67, 0.0]))
     with pytest.raises(ValueError, match="detection_range_m"):
         DecisionSystem(nominal_plan=plan, detection_range_m=0.0, policy=FixedManeuver(SC, 1.0),
                        config=EncounterConfig())

@@ -1,0 +1,193 @@
+"""Fly one encounter on a built encounter diagram and measure it (:func:`fly`).
+
+This is the one fly-and-measure function: :func:`drake_ca.sim.simulation.simulate`, the
+campaign worker (:mod:`drake_ca.sim.campaign`) and the ORCA baseline
+(:mod:`drake_ca.evaluation.orca`) all call it on a diagram from
+:func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram` whose context holds the
+encounter (:meth:`EncounterHandles.SetEncounter`).
+
+Measurements (docs/simulation.md):
+
+* ``min_separation_m`` / ``t_closest_s``: the per-step state logs of both UAVs, rotated into
+  the world, through :func:`drake_ca.core.sampled_separation.hermite_min_separation` (cubic
+  Hermite between samples, exact minimum of each interpolant). The step is capped at
+  ``max_step_s``, so samples are at most that far apart.
+* ``max_tracking_error_m``: max of |p - p_ref| (3-D) per UAV over the same samples, the
+  arithmetic of a monitor reading the reference port after every step.
+* ``diverged``: a UAV flipped into the plant's roll-pitch-yaw gimbal lock and Drake stopped
+  the run. That is an outcome, not an error: the flight is a collision with infinite tracking
+  errors, measured on what was flown until then.
+
+Sensing (``sensing``): decision systems with ``trigger="external"`` report only when the
+flight runs their forced events. :func:`fly` ticks every ``period_s`` from just before
+``start_s`` (no report can exist before the true range crossing) until every decision system
+has decided or ``stop_s`` has passed (a later decision has tau <= 0), then flies the rest in
+one ``AdvanceTo`` with no forced step boundary.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_ca.core.errors import check_range
+from drake_ca.core.rotations import frame_to_world_xy
+from drake_ca.core.sampled_separation import hermite_min_separation
+from drake_ca.systems.encounter_diagram import DEFAULT_LOG_PERIOD_S, KEYS, logged_states
+
+DEFAULT_ACCURACY = 1e-2
+"""Default integrator target accuracy (see docs/simulation.md, "Speed")."""
+WITNESS_ACCURACY = 1e-3
+"""Loosest context accuracy for the witness isolation of a decision (t1 to ~1e-5 s)."""
+SENSOR_PERIOD_S = 0.01
+"""Sensor report period of external-trigger decision systems (100 Hz)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Sensing:
+    """When external-trigger decision systems receive reports (module docstring)."""
+
+    period_s: float = SENSOR_PERIOD_S
+    start_s: float = 0.0
+    """No report before this time (the true range crossing)."""
+    stop_s: float = math.inf
+    """No report after this time, decided or not."""
+
+    def __post_init__(self) -> None:
+        check_range("period_s", self.period_s, 0.0, 0.01, low_open=True)
+        check_range("start_s", self.start_s, 0.0, math.inf)
+        if not self.stop_s >= self.start_s:
+            raise ValueError(f"stop_s={self.stop_s!r} must be >= start_s={self.start_s!r}")
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What :func:`fly` measured (module docstring for the definitions)."""
+
+    min_separation_m: float
+    t_closest_s: float
+    max_tracking_error_m: dict
+    """Per UAV ("a", "b"); infinite when the flight diverged."""
+    diverged: bool
+    decisions: dict
+    """The DecisionRecord of each decision-driven UAV (None: did not decide)."""
+    sim_time_s: float
+    wall_time_s: float
+    headings_rad: dict
+    """Each UAV's frame heading (0: it flew in the world frame)."""
+    times_s: np.ndarray = field(repr=False)
+    states: dict = field(repr=False)
+    """Logged plant states per UAV in the world frame, ``(N, 12)`` at ``times_s``."""
+    plans: dict = field(repr=False)
+    """Final plan (PiecewisePolynomial, in the UAV's own frame) per UAV."""
+
+    def collided(self, collision_distance_m: float) -> bool:
+        """Diverged, or closer than ``collision_distance_m``."""
+        return bool(self.diverged or self.min_separation_m < collision_distance_m)
+
+
+def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
+    if not heading_rad:
+        return x
+    out = x.copy()
+    out[:, 0:2] = frame_to_world_xy(x[:, 0:2], heading_rad)
+    out[:, 6:8] = frame_to_world_xy(x[:, 6:8], heading_rad)
+    return out
+
+
+def _sense(simulator, handles, sensing: Sensing) -> None:
+    """Run the reports of undecided decision systems, tick by tick (module docstring)."""
+    diagram, context = simulator.get_system(), simulator.get_mutable_context()
+    deciders = handles.decision_systems()
+    period = sensing.period_s
+    k = max(0, math.floor(sensing.start_s / period) - 2)
+    if k:
+        simulator.AdvanceTo(k * period)
+    while deciders:
+        if context.get_time() < k * period:
+            simulator.AdvanceTo(k * period)
+        diagram.ExecuteForcedEvents(context, publish=False)
+        deciders = [d for d in deciders if d.get_record(d.GetMyContextFromRoot(context)) is None]
+        if k * period >= sensing.stop_s:
+            break
+        k += 1
+
+
+def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[dict], float],
+        accuracy: float = DEFAULT_ACCURACY, context_accuracy: float | None = None,
+        max_step_s: float | None = DEFAULT_LOG_PERIOD_S, sensing: Sensing | None = None,
+        record: bool = False) -> Flight:
+    """Fly the encounter in ``simulator``'s context and measure it.
+
+    Args:
+        simulator: A Simulator of the encounter diagram whose context holds the encounter
+            (:meth:`EncounterHandles.SetEncounter`, which returned ``headings_rad``).
+        handles: The diagram's :class:`EncounterHandles`.
+        headings_rad: Each UAV's frame heading, as ``SetEncounter`` returned it.
+        t_end_s: End time, or a function of the decisions (dict of records) giving it.
+        accuracy: The integrator's target accuracy (error-controlled RK3).
+        context_accuracy: The context's accuracy (witness isolation); None leaves it.
+        max_step_s: Largest integrator step, so the largest gap between logged samples;
+            None leaves the integrator's.
+        sensing: Reports of external-trigger decision systems (None: they have none).
+        record: Record the diagram's visualizer (a replay) while flying.
+    """
+    check_range("accuracy", accuracy, 0.0, 1.0, low_open=True, high_open=True)
+    context = simulator.get_mutable_context()
+    integrator = simulator.get_mutable_integrator()
+    integrator.Reset()
+    integrator.set_target_accuracy(accuracy)
+    if max_step_s is not None:
+        integrator.set_maximum_step_size(max_step_s)
+    if context_accuracy is not None:
+        context.SetAccuracy(context_accuracy)
+    if record:
+        handles.visualizer.StartRecording(set_transforms_while_recording=False)
+    start = time.perf_counter()
+    simulator.Initialize()
+    diverged = False
+    try:
+        if sensing is not None:
+            _sense(simulator, handles, sensing)
+    except RuntimeError:
+        diverged = True
+    decisions = {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
+                 for k in KEYS if handles.drivers[k] == "decision"}
+    t_end = t_end_s(decisions) if callable(t_end_s) else float(t_end_s)
+    if not diverged and context.get_time() < t_end:
+        try:
+            simulator.AdvanceTo(t_end)
+        except RuntimeError:
+            diverged = True  # gimbal lock: the encounter is lost (module docstring)
+    wall = time.perf_counter() - start
+    if record:
+        handles.visualizer.StopRecording()
+    decisions = {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
+                 for k in decisions}
+    times, states, errors, plans = None, {}, {}, {}
+    for key in KEYS:
+        t, x = logged_states(handles.logger[key], context)
+        _, ref = logged_states(handles.reference_logger[key], context)
+        d = x[:, 0:3] - ref[:, 0:3]
+        e = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+        errors[key] = math.inf if diverged else float(np.max(e)) if len(e) else 0.0
+        if not diverged and t[-1] < context.get_time():
+            final = handles.uav[key].plant.GetMyContextFromRoot(context)
+            t = np.append(t, context.get_time())
+            x = np.vstack([x, final.get_continuous_state_vector().CopyToVector()])
+        times, states[key] = t, _world(x, headings_rad[key])
+        source = handles.uav[key].source
+        plans[key] = source.get_plan(source.GetMyContextFromRoot(context)).trajectory
+    d_min, t_closest = hermite_min_separation(
+        times, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3], states["b"][:, 6:9])
+    return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
+                  max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
+                  sim_time_s=float(context.get_time()), wall_time_s=wall,
+                  headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans)
+
+
+__all__ = ["DEFAULT_ACCURACY", "SENSOR_PERIOD_S", "WITNESS_ACCURACY", "Flight", "Sensing", "fly"]

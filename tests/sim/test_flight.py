@@ -1,0 +1,109 @@
+"""The one fly-and-measure function (sim.flight) on the one encounter diagram."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from drake_ca.core.encounter import general_encounter, standard_encounter
+from drake_ca.core.policy import DC, FixedManeuver
+from drake_ca.sim.flight import Sensing, fly
+from drake_ca.systems.controller import PdController
+from drake_ca.systems.encounter_diagram import MakeEncounterDiagram, encounter_headings
+from drake_ca.systems.flatness_controller import FlatnessController
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import heading_of_plan
+
+
+def _fly(diagram, h, enc, r, **kw):
+    simulator = Simulator(diagram)
+    headings = h.SetEncounter(simulator.get_mutable_context(), encounter=enc, detection_range_m=r)
+    return fly(simulator, h, headings_rad=headings, context_accuracy=1e-3, **kw)
+
+
+@pytest.mark.parametrize("controller,cls", [("pd", PdController), ("flatness", FlatnessController)])
+def test_the_recorded_controller_is_the_one_that_flew(controller, cls):
+    _, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 10.0), controller=controller)
+    assert h.controller == controller
+    for key in ("a", "b"):
+        assert isinstance(h.uav[key].controller, cls)
+
+
+def test_default_controller_is_recorded_as_flatness():
+    _, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 10.0))
+    assert h.controller == "flatness" and isinstance(h.uav["a"].controller, FlatnessController)
+
+
+@pytest.mark.slow
+def test_own_frame_flight_equals_world_frame_flight():
+    # The same encounter flown in each UAV's own frame (a reusable diagram) and in the world
+    # frame (noses built for its headings) is the same physics: gravity is along z.
+    enc = general_encounter(70.0, 40.0, speed_a_m_s=16.67, speed_b_m_s=13.0,
+                            miss_distance_m=0.4, miss_side=1.0).at(-1.0)
+    policy = FixedManeuver(DC, 25.0)
+    own = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness"), enc, 40.0,
+               t_end_s=6.0)
+    headings = {k: heading_of_plan(straight_plan(p, v))
+                for k, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
+    world = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness",
+                                       fixed_headings_rad=headings), enc, 40.0, t_end_s=6.0)
+    assert own.headings_rad == pytest.approx(encounter_headings(enc))
+    assert world.headings_rad == {"a": 0.0, "b": 0.0}
+    assert own.decisions["a"].time_s == pytest.approx(world.decisions["a"].time_s, abs=1e-6)
+    assert own.min_separation_m == pytest.approx(world.min_separation_m, abs=1e-6)
+    assert own.states["b"][-1, 0:3] == pytest.approx(world.states["b"][-1, 0:3], abs=1e-6)
+
+
+def test_fixed_heading_diagram_refuses_another_encounter():
+    diagram, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 10.0),
+                                      fixed_headings_rad={"a": 0.0, "b": math.pi})
+    context = diagram.CreateDefaultContext()
+    with pytest.raises(ValueError, match="heading_b=90.0 deg"):
+        h.SetEncounter(context, encounter=standard_encounter(90.0, 30.0, speed_m_s=16.67), detection_range_m=30.0)
+
+
+def test_straight_peer_flies_its_line_and_external_sensing_decides():
+    # A decision UAV against a straight peer: only A decides, B stays on its line exactly.
+    diagram, h = MakeEncounterDiagram(drivers=("decision", "straight"),
+                                      policy=FixedManeuver(DC, 20.0))
+    enc = standard_encounter(90.0, 30.0, speed_m_s=16.67).at(-1.0)
+    flight = _fly(diagram, h, enc, 30.0, t_end_s=4.0,
+                  sensing=Sensing(start_s=0.5, stop_s=3.0))
+    assert set(flight.decisions) == {"a"} and flight.decisions["a"].active
+    t = flight.times_s
+    line = enc.p_b[None, :] + t[:, None] * enc.v_b[None, :]
+    assert np.abs(flight.states["b"][:, 0:2] - line).max() < 1e-6
+
+
+def test_divergence_is_an_outcome():
+    # A run Drake stops (the plant's gimbal lock raises RuntimeError) is measured, not raised.
+    diagram, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 20.0))
+    simulator = Simulator(diagram)
+    headings = h.SetEncounter(simulator.get_mutable_context(),
+                              encounter=standard_encounter(90.0, 30.0, speed_m_s=16.67).at(-1.0),
+                              detection_range_m=30.0)
+
+    class Failing:  # the real simulator, whose AdvanceTo stops at 1.5 s as Drake does on a flip
+        def __getattr__(self, name):
+            return getattr(simulator, name)
+
+        def AdvanceTo(self, t):
+            simulator.AdvanceTo(min(t, 1.5))
+            if t > 1.5:
+                raise RuntimeError("gimbal lock")
+
+    flight = fly(Failing(), h, headings_rad=headings, t_end_s=5.0,
+                 sensing=Sensing(start_s=0.0, stop_s=3.0))
+    assert flight.diverged and flight.collided(1.42)
+    assert flight.max_tracking_error_m == {"a": math.inf, "b": math.inf}
+    assert flight.sim_time_s == pytest.approx(1.5)
+
+
+def test_bad_sensing():
+    with pytest.raises(ValueError, match="period_s"):
+        Sensing(period_s=0.5)
+    with pytest.raises(ValueError, match="stop_s"):
+        Sensing(start_s=2.0, stop_s=1.0)
