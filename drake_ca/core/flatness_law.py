@@ -81,7 +81,7 @@ class FlatnessConstants:
         if not np.all(inertia == np.diag(np.diag(inertia))):
             raise ValueError("vehicle.inertia_kg_m2 is not diagonal; the flatness law needs a "
                              "diagonal inertia")
-        total = NUM_ROTORS * vehicle.max_rotor_thrust_n
+        min_force_z_n, max_force_n = gains.force_bounds_n(vehicle)
         return cls(
             mass_kg=vehicle.mass_kg, gravity_m_s2=vehicle.gravity_m_s2,
             inertia_diagonal=tuple(np.diag(inertia).tolist()),
@@ -89,9 +89,8 @@ class FlatnessConstants:
             kp_position=gains.position_kp_1_s2, kd_position=gains.position_kd_1_s,
             kr=(gains.attitude_kp_1_s2, gains.attitude_kp_1_s2, gains.yaw_kp_1_s2),
             kw=(gains.attitude_kd_1_s, gains.attitude_kd_1_s, gains.yaw_kd_1_s),
-            min_force_z_n=gains.min_collective_fraction * total,
-            max_force_n=gains.max_collective_fraction * total,
-            max_thrust_n=total, max_rate=gains.max_rate_rad_s,
+            min_force_z_n=min_force_z_n, max_force_n=max_force_n,
+            max_thrust_n=NUM_ROTORS * vehicle.max_rotor_thrust_n, max_rate=gains.max_rate_rad_s,
             euler_yaw=gains.euler_yaw_feedforward,
         )
 

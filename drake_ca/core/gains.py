@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from drake_ca.core.config import NUM_ROTORS, VehicleConfig
 from drake_ca.core.errors import check_range
 
 _POSITIVE_GAINS = ("position_kp_1_s2", "position_kd_1_s", "attitude_kp_1_s2", "attitude_kd_1_s",
@@ -46,6 +47,11 @@ class TrackingGains:
                     low_open=True)
         check_range("min_collective_fraction", self.min_collective_fraction, 0.0,
                     self.max_collective_fraction, high_open=True)
+
+    def force_bounds_n(self, vehicle: VehicleConfig) -> tuple[float, float]:
+        """``(smallest vertical force, largest force)`` in N: the two fractions of 4 u_max."""
+        total_n = NUM_ROTORS * vehicle.max_rotor_thrust_n
+        return self.min_collective_fraction * total_n, self.max_collective_fraction * total_n
 
 
 __all__ = ["TrackingGains"]

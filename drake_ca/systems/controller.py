@@ -112,7 +112,7 @@ class ControlLawConstants:
     ) -> ControlLawConstants:
         """Precompute the law's constants from the vehicle, gains and yaw reference."""
         check_range("yaw_reference_rad", yaw_reference_rad, -4.0 * math.pi, 4.0 * math.pi)
-        total_n = NUM_ROTORS * vehicle.max_rotor_thrust_n
+        min_force_z_n, max_force_n = gains.force_bounds_n(vehicle)
         return cls(
             mass_kg=vehicle.mass_kg,
             gravity_m_s2=vehicle.gravity_m_s2,
@@ -122,8 +122,8 @@ class ControlLawConstants:
             kd_position=gains.position_kd_1_s,
             kp_attitude=np.array([gains.attitude_kp_1_s2] * 2 + [gains.yaw_kp_1_s2]),
             kd_attitude=np.array([gains.attitude_kd_1_s] * 2 + [gains.yaw_kd_1_s]),
-            min_force_z_n=gains.min_collective_fraction * total_n,
-            max_force_n=gains.max_collective_fraction * total_n,
+            min_force_z_n=min_force_z_n,
+            max_force_n=max_force_n,
             tan_max_tilt=math.tan(math.radians(gains.max_tilt_deg)),
             max_rate=gains.max_attitude_rate_rad_s,
             mixer=RotorMixer.from_vehicle(vehicle),

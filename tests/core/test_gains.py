@@ -37,3 +37,11 @@ def test_gains_are_frozen_and_keyword_only():
 def test_flatness_gains_validation_names_the_setting(kwargs, name):
     with pytest.raises(ValueError, match=name):
         FlatnessGains(**kwargs)
+
+
+def test_force_bounds_are_fractions_of_four_rotor_limits():
+    from drake_ca.core.config import VehicleConfig
+
+    total = 4 * 2.0 * 9.81  # 4 rotors of 2 m g each for the 1 kg vehicle
+    low, high = FlatnessGains(max_collective_fraction=0.5).force_bounds_n(VehicleConfig())
+    assert low == pytest.approx(0.02 * total) and high == pytest.approx(0.5 * total)
