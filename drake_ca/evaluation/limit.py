@@ -21,30 +21,35 @@ Formulation (one nonlinear program per start, SNOPT through ``MathematicalProgra
   not decreasing. From there hover thrust flies both on straight lines whose separation only
   grows, so "no collision" holds for all time, not only over the horizon.
 * Rotors ``0 <= u_i <= 2 m g``: the only actuator constraint. Pitch is kept inside
-  ``+-max_pitch_rad`` (86 deg) because the plant's roll-pitch-yaw state is singular at 90 deg; the
-  solutions report whether that bound is active.
+  ``+-max_pitch_rad`` (1.45 rad, 83 deg) because the plant's roll-pitch-yaw state is singular
+  at 90 deg; the solutions report whether that bound is active.
 
 Each solution is verified by simulating both plants in Drake open loop on the optimised rotor
 inputs (first-order hold), densely sampled; ``min_separation_verified_m`` is that flown minimum.
 
-CLI wiring (for the lead): ``drake-ca limit --angle DEG [--angles SPEC] [--json]`` should call
-``physical_limit(angle)`` (or ``physical_limits(angles)``) and print ``LimitResult.as_dict()``
-(``--json``) or a table of ``angle_deg, r_limit_m, kinematic_bound_m, solve_time_s``. An angle
-outside (0, 180] raises ``ValueError`` naming ``angle_deg`` (turn it into the usual one-line error,
-exit status 2).
+``drake-ca limit --angle DEG [--angles SPEC] [--json]`` (:mod:`drake_ca.cli.limit`) calls
+:func:`physical_limits` and prints ``LimitResult.as_dict()``. An angle outside (0, 180] raises
+``ValueError`` naming ``angle_deg`` (the CLI's one-line error, exit status 2).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from pydrake.planning import DirectCollocation
-from pydrake.solvers import IpoptSolver, QuadraticConstraint, SnoptSolver, SolverOptions
+from pydrake.solvers import (
+    IpoptSolver,
+    MathematicalProgramResult,
+    QuadraticConstraint,
+    SnoptSolver,
+    SolverOptions,
+)
+from pydrake.symbolic import Variable
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -56,8 +61,9 @@ ALTITUDE_M = 10.0
 """Common cruise altitude of both UAVs (any value: there is no ground or drag in the plant)."""
 MAJOR_ITERATIONS = 1000
 """SNOPT major iterations per start; a start that stops there is kept when its rotor commands, flown open loop in Drake, keep the separation (head-on: 10.14 m, flown 1.5217 m >= 1.52 m)."""
-STRATEGIES = ("perpendicular", "braking")
-"""Initial-guess families: push apart perpendicular to the relative velocity, or along it."""
+START_FAMILIES = ("perpendicular", "braking")
+"""Initial-guess families of the solver's starts: push apart perpendicular to the relative
+velocity, or brake along it (not the SC/DC maneuver strategies of the model)."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +89,7 @@ class LimitResult:
         horizon_s: Length of the optimised maneuver (ending in level, non-rotating flight).
         solve_time_s: Wall time of all solves for this angle.
         solver: Solver name.
-        strategy: Initial-guess family of the best solution.
+        start_family: Initial-guess family (one of :data:`START_FAMILIES`) of the best solution.
         max_tilt_deg: Largest tilt of either UAV along the solution.
         pitch_bound_active: Whether the representation bound on pitch was reached.
         num_knots: Collocation knots.
@@ -101,7 +107,7 @@ class LimitResult:
     horizon_s: float
     solve_time_s: float
     solver: str
-    strategy: str
+    start_family: str
     max_tilt_deg: float
     pitch_bound_active: bool
     num_knots: int
@@ -167,7 +173,7 @@ def _rpy_for_force(force: np.ndarray, yaw: float) -> tuple[float, float]:
     return math.atan2(-fy, math.hypot(fx, force[2])), math.atan2(fx, force[2])
 
 
-def _initial_guess(strategy, theta, headings, start, r0, config, times, side):
+def _initial_guess(family, theta, headings, start, r0, config, times, side):
     """Straight flight plus a constant push, level at the end: states (12, N) per UAV."""
     veh = config.vehicle
     g = veh.gravity_m_s2
@@ -177,7 +183,7 @@ def _initial_guess(strategy, theta, headings, start, r0, config, times, side):
     w_hat = w / np.linalg.norm(w)
     perp = side * np.array([-w_hat[1], w_hat[0], 0.0])
     a_h = 0.8 * g * math.sqrt(veh.thrust_to_weight**2 - 1.0)
-    if strategy == "perpendicular":
+    if family == "perpendicular":
         push_a = a_h * perp
     else:  # brake the relative velocity: A pushes along +w, B along -w
         push_a = a_h * w_hat
@@ -204,6 +210,38 @@ def _initial_guess(strategy, theta, headings, start, r0, config, times, side):
 # --------------------------------------------------------------------------------------------
 
 
+@dataclass(eq=False)
+class _Start:
+    """One start's program and its solution, with every object the solution still needs.
+
+    ``DirectCollocation`` keeps only a pointer to its plant (pydrake does not keep the plant
+    alive), so reading a solution back (``ReconstructStateTrajectory``) needs the very plants
+    and contexts its transcriptions were built on. They travel together here, so a solution
+    kept from an earlier start cannot outlive its plants.
+    """
+
+    family: str
+    plants: list
+    contexts: list[Context]
+    dcs: list[DirectCollocation]
+    r: Variable
+    result: MathematicalProgramResult
+    flight: tuple | None = field(default=None)
+    """``_fly_open_loop`` of the solution, once flown."""
+
+    @property
+    def r_m(self) -> float:
+        """The optimised detection range."""
+        return float(self.result.GetSolution(self.r))
+
+    def fly(self, config: EncounterConfig, horizon_s: float) -> tuple:
+        """The solution's rotor commands flown open loop (computed once, then kept)."""
+        if self.flight is None:
+            self.flight = _fly_open_loop(self.result, self.dcs, config, horizon_s)
+        return self.flight
+
+
+
 def _hermite_weights(h: float, s: float) -> tuple[float, float, float, float]:
     """Cubic Hermite weights of (p0, v0, p1, v1) for the position at fraction s of a step h."""
     return (2 * s**3 - 3 * s**2 + 1, h * (s**3 - 2 * s**2 + s), -2 * s**3 + 3 * s**2,
@@ -218,8 +256,9 @@ def _add_separation(prog, terms, d_req: float) -> None:
                                 variables, QuadraticConstraint.HessianType.kPositiveSemidefinite)
 
 
-def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin_m,
-                max_pitch_rad, solver_name, horizon_s, r_guess, sub_points, effort_weight=1e-6):
+def _solve_once(theta, config, *, family, side, mirror, num_knots, knot_margin_m,
+                max_pitch_rad, solver_name, horizon_s, r_guess, sub_points,
+                effort_weight=1e-6) -> _Start:
     veh = config.vehicle
     h = horizon_s / (num_knots - 1)
     d_req = config.required_separation_m + knot_margin_m
@@ -227,8 +266,9 @@ def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin
     dcs = []
     prog = None
     plants = [MakeQuadrotorPlant(veh) for _ in range(2)]
-    for plant in plants:
-        dc = DirectCollocation(plant, plant.CreateDefaultContext(), num_knots, h, h, prog=prog)
+    contexts = [plant.CreateDefaultContext() for plant in plants]
+    for plant, context in zip(plants, contexts, strict=True):
+        dc = DirectCollocation(plant, context, num_knots, h, h, prog=prog)
         prog = dc.prog()
         dcs.append(dc)
     r = prog.NewContinuousVariables(1, "r")[0]
@@ -274,7 +314,7 @@ def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin
                                 QuadraticConstraint.HessianType.kIndefinite)
 
     times = np.linspace(0.0, horizon_s, num_knots)
-    guesses = _initial_guess(strategy, theta, headings, start, r_guess, config, times, side)
+    guesses = _initial_guess(family, theta, headings, start, r_guess, config, times, side)
     u_guess = PiecewisePolynomial.ZeroOrderHold(
         times, np.full((4, num_knots), hover_thrust_n(veh)))
     for dc, xg in zip(dcs, guesses, strict=False):
@@ -293,7 +333,7 @@ def _solve_once(theta, config, *, strategy, side, mirror, num_knots, knot_margin
         options.SetOption(solver.solver_id(), "max_iter", 3000)
         options.SetOption(solver.solver_id(), "print_level", 0)
     result = solver.Solve(prog, None, options)
-    return result, dcs, r, plants
+    return _Start(family=family, plants=plants, contexts=contexts, dcs=dcs, r=r, result=result)
 
 
 # --------------------------------------------------------------------------------------------
@@ -354,7 +394,8 @@ def _tilt_deg(x: np.ndarray) -> np.ndarray:
 
 
 def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
-                   num_knots: int = 26, horizon_s: float = 0.5, strategies=STRATEGIES, side: float = 1.0,
+                   num_knots: int = 26, horizon_s: float = 0.5, start_families=START_FAMILIES,
+                   side: float = 1.0,
                    mirror: bool = False, knot_margin_m: float = 0.005,
                    max_pitch_rad: float = 1.45, solver: str = "snopt",
                    sub_points=(0.5,), guess_factors=(2.5,), verify: bool = True) -> LimitResult:
@@ -365,7 +406,8 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
         config: Encounter configuration (default: the project's).
         num_knots: Collocation knots per UAV (equal time steps).
         horizon_s: Maneuver length: from the maneuver start to level, non-rotating flight.
-        strategies: Initial-guess families to start from (best verified result wins).
+        start_families: Initial-guess families to start from (of :data:`START_FAMILIES`;
+            the best verified result wins).
         side: +1 or -1: the side of the perpendicular push in the initial guess.
         mirror: Solve the mirror image of the scenario (B approaching from the right).
         knot_margin_m: Extra separation demanded on the collocation trajectory so that the flown
@@ -375,27 +417,32 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
         solver: "snopt" or "ipopt".
         sub_points: Interval fractions where separation is also enforced.
         guess_factors: Initial guesses of r as multiples of the kinematic bound; one start per
-            strategy and factor (SNOPT is sensitive to the start; the best success wins).
+            family and factor (SNOPT is sensitive to the start; the best success wins).
         verify: Simulate the solution open loop in Drake (otherwise the verified fields are NaN).
 
     Raises:
-        ValueError: ``angle_deg`` outside (0, 180], or no start converged.
+        ValueError: ``angle_deg`` outside (0, 180], an unknown start family, or no start gave a
+            plan that keeps the separation when flown.
     """
     check_angle(angle_deg)
     if np.ndim(angle_deg) != 0:
         raise ValueError(f"angle_deg={angle_deg!r} must be a scalar; use physical_limits")
     if solver not in ("snopt", "ipopt"):
         raise ValueError(f"solver={solver!r} is not allowed; use 'snopt' or 'ipopt'")
+    unknown = [f for f in start_families if f not in START_FAMILIES]
+    if unknown or not start_families:
+        raise ValueError(f"start_families={tuple(start_families)!r}: use a non-empty subset of "
+                         f"{START_FAMILIES}")
     config = config or EncounterConfig()
     theta = math.radians(float(angle_deg))
     kb = kinematic_bound(angle_deg, config=config)
     kb0 = kinematic_bound(angle_deg, config=config, separation_m=config.collision_distance_m)
     t0 = time.perf_counter()
-    best = None
-    for strategy, factor in ((s, f) for s in strategies for f in guess_factors):
+    best: _Start | None = None
+    for family, factor in ((f, g) for f in start_families for g in guess_factors):
         try:
-            result, dcs, r, plants = _solve_once(
-                theta, config, strategy=strategy, side=side, mirror=mirror, num_knots=num_knots,
+            start = _solve_once(
+                theta, config, family=family, side=side, mirror=mirror, num_knots=num_knots,
                 knot_margin_m=knot_margin_m, max_pitch_rad=max_pitch_rad, solver_name=solver,
                 horizon_s=horizon_s, r_guess=factor * kb, sub_points=sub_points)
         except RuntimeError:  # an iterate's collocation midpoint reached gimbal lock
@@ -404,18 +451,15 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
         # test is physical: its rotor commands, flown open loop on both Drake plants, keep the
         # required separation. Every such plan is an achievable range (an upper bound on the
         # true limit), whatever the solver's status.
-        flight = None
-        if not result.is_success():
-            flight = _fly_open_loop(result, dcs, config, horizon_s)
-            if flight[3] < config.required_separation_m:
+        if not start.result.is_success():
+            if start.fly(config, horizon_s)[3] < config.required_separation_m:
                 continue
-        r_val = float(result.GetSolution(r))
-        if best is None or r_val < best[0]:
-            best = (r_val, strategy, result, dcs, flight)
+        if best is None or start.r_m < best.r_m:
+            best = start
     solve_time = time.perf_counter() - t0
     if best is None:
         raise ValueError(f"angle_deg={angle_deg!r}: no start gave a plan that keeps the separation when flown ({solver})")
-    r_val, strategy, result, dcs, flight = best
+    result, dcs = best.result, best.dcs
     xs = [dc.ReconstructStateTrajectory(result) for dc in dcs]
     dense_t = np.linspace(0.0, horizon_s, 200 * (num_knots - 1) + 1)
     xa_c = np.hstack([xs[0].value(t) for t in dense_t])
@@ -426,17 +470,17 @@ def physical_limit(angle_deg: float, *, config: EncounterConfig | None = None,
     max_tilt = float(max(_tilt_deg(dc.GetStateSamples(result)).max() for dc in dcs))
     d_sim, dev = math.nan, math.nan
     if verify:
-        t_s, xa_s, xb_s, d_sim = flight or _fly_open_loop(result, dcs, config, horizon_s)
+        t_s, xa_s, xb_s, d_sim = best.fly(config, horizon_s)
         ref_a = np.hstack([xs[0].value(t) for t in t_s])
         ref_b = np.hstack([xs[1].value(t) for t in t_s])
         dev = float(max(np.linalg.norm(xa_s[0:3] - ref_a[0:3], axis=0).max(),
                         np.linalg.norm(xb_s[0:3] - ref_b[0:3], axis=0).max()))
     return LimitResult(
-        angle_deg=float(angle_deg), r_limit_m=r_val, kinematic_bound_m=float(kb),
+        angle_deg=float(angle_deg), r_limit_m=best.r_m, kinematic_bound_m=float(kb),
         kinematic_bound_dcol_m=float(kb0), required_separation_m=config.required_separation_m,
         min_separation_verified_m=d_sim, min_separation_collocation_m=d_col,
         simulation_deviation_m=dev, time_to_closest_s=float(dense_t[i_min]),
-        horizon_s=horizon_s, solve_time_s=solve_time, solver=solver, strategy=strategy,
+        horizon_s=horizon_s, solve_time_s=solve_time, solver=solver, start_family=best.family,
         max_tilt_deg=max_tilt, pitch_bound_active=pitch_active, num_knots=num_knots)
 
 

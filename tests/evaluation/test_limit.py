@@ -1,14 +1,23 @@
-"""The vehicle's physical limit (drake_ca.evaluation.limit): bounds, verification, symmetry."""
+"""The physical limit (drake_ca.evaluation.limit): bounds, the README path, verification."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.evaluation.limit import kinematic_bound, physical_limit, physical_limits
+from drake_ca.evaluation.limit import (
+    START_FAMILIES,
+    kinematic_bound,
+    physical_limit,
+    physical_limits,
+)
 
 MODEL_R_STAR_HEAD_ON_M = 19.6
 """The smaller of the two models' head-on r* (pd 19.6 m, flatness 22.07 m; docs/agile.md)."""
@@ -20,6 +29,13 @@ def test_angle_out_of_range_names_angle_and_range(angle):
         physical_limit(angle)
     with pytest.raises(ValueError, match=r"angle_deg=.*\(0, 180\]"):
         physical_limits([90.0, angle])
+
+
+def test_unknown_start_family_names_the_setting():
+    with pytest.raises(ValueError, match=r"start_families=\('dc',\).*perpendicular"):
+        physical_limit(90.0, start_families=("dc",))
+    with pytest.raises(ValueError, match="start_families"):
+        physical_limit(90.0, start_families=())
 
 
 def test_kinematic_bound_closed_form():
@@ -38,13 +54,27 @@ def test_kinematic_bound_closed_form():
 
 @pytest.fixture(scope="module")
 def head_on():
-    return physical_limit(180.0, strategies=("perpendicular",))
+    """``drake-ca limit --angle 180 --json`` as the README runs it: every default start family.
+
+    Head-on the first family (perpendicular) wins, so the kept solution is not the last one
+    solved: this is the path that once lost the winning start's plants.
+    """
+    from drake_ca.cli.main import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        status = main(["limit", "--angle", "180", "--json"])
+    assert status == 0
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1
+    return SimpleNamespace(**json.loads(lines[0]))
 
 
 @pytest.mark.slow
 def test_head_on_limit_between_bound_and_model(head_on):
     assert head_on.kinematic_bound_m <= head_on.r_limit_m < MODEL_R_STAR_HEAD_ON_M
     assert head_on.kinematic_bound_dcol_m < head_on.kinematic_bound_m
+    assert head_on.start_family in START_FAMILIES
 
 
 @pytest.mark.slow
@@ -59,7 +89,7 @@ def test_head_on_solution_verified_in_drake(head_on):
 
 @pytest.mark.slow
 def test_limit_never_below_kinematic_bound_nor_above_the_model_at_90():
-    res = physical_limit(90.0, strategies=("perpendicular",))
+    res = physical_limit(90.0, start_families=("perpendicular",))
     assert res.kinematic_bound_m <= res.r_limit_m < 16.47  # pd model's r* at 90 deg
     assert res.min_separation_verified_m >= res.required_separation_m
 
@@ -73,12 +103,27 @@ def test_cli_limit_bad_angle_is_one_line_exit_2(capsys):
     assert main(["limit"]) == 2
 
 
-def test_range_comparison_figure(tmp_path):
-    from drake_ca.evaluation.figures import plot_range_comparison
+def test_range_comparison_figure_draws_the_limit_rows(tmp_path, monkeypatch):
+    """The figure shows the limit rows' r_limit_m and kinematic_bound_m at their angles."""
+    import drake_ca.evaluation.figures as figures
 
+    drawn = {}
+    real_save = figures.savefig_atomic
+
+    def capture(fig, out, **kwargs):
+        drawn.update({line.get_label(): (list(line.get_xdata()), list(line.get_ydata()))
+                      for line in fig.axes[0].get_lines()})
+        return real_save(fig, out, **kwargs)
+
+    monkeypatch.setattr(figures, "savefig_atomic", capture)
     rows = [{"angle_deg": a, "model_r_star_m": a / 9, "offline_r_star_m": a / 10} for a in (5.0, 90.0, 180.0)]
-    limits = [{"angle_deg": 90.0, "r_limit_m": 7.2, "kinematic_bound_m": 5.6}]
-    out = plot_range_comparison(rows, pd_rows=rows, orca=[{"angle_deg": 90.0, "required_range_m": 9.4}],
-                                orca_pd=[{"angle_deg": 5.0, "required_range_m": None}], limits=limits,
-                                out=tmp_path / "cmp.png")
+    limits = [{"angle_deg": 90.0, "r_limit_m": 7.2, "kinematic_bound_m": 5.6},
+              {"angle_deg": 180.0, "r_limit_m": 10.1, "kinematic_bound_m": 8.0}]
+    out = figures.plot_range_comparison(
+        rows, pd_rows=rows, orca=[{"angle_deg": 90.0, "required_range_m": 9.4}],
+        orca_pd=[{"angle_deg": 5.0, "required_range_m": None}], limits=limits, out=tmp_path / "cmp.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert drawn["physical limit (DirectCollocation)"] == ([90.0, 180.0], [7.2, 10.1])
+    assert drawn["kinematic bound"] == ([90.0, 180.0], [5.6, 8.0])
+    assert drawn["ORCA on flatness"] == ([90.0], [9.4])
+    assert drawn["ORCA on pd"] == ([], [])  # a row without a required range is not drawn
