@@ -1,0 +1,65 @@
+"""benchmarks/bench_simulation.py: the baseline runs on its snapshot alone, or is refused.
+
+Under the editable install, setuptools' finder serves any ``drake_ca`` submodule a snapshot
+lacks from the checkout; the benchmark's workers hide it and check where every module came
+from, so a baseline from before the layered package (1ffb156 has no ``drake_ca.sim``) is
+refused with exit status 2 instead of running half on the working tree.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "benchmarks" / "bench_simulation.py"
+
+
+def _bench(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+def _has_commit(commit: str) -> bool:
+    return subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{commit}^{{commit}}"],
+                          capture_output=True).returncode == 0
+
+
+def test_unknown_baseline_is_refused_in_one_line():
+    proc = _bench("--before", "0000000", "--quick")
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "--before 0000000 refused" in proc.stderr
+    assert proc.stdout == ""
+
+
+def test_baseline_before_the_layered_package_is_refused_in_one_line():
+    if not _has_commit("1ffb156"):
+        pytest.skip("1ffb156 is not in this clone (shallow)")
+    proc = _bench("--before", "1ffb156", "--quick")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1
+    assert "--before 1ffb156 refused" in proc.stderr and "drake_ca.sim" in proc.stderr
+
+
+def _default_before() -> str:
+    spec = importlib.util.spec_from_file_location("bench_simulation", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # stdlib only: nothing is run at import
+    return module.DEFAULT_BEFORE
+
+
+@pytest.mark.slow
+def test_default_baseline_runs_on_its_snapshot():
+    before = _default_before()
+    if not _has_commit(before):
+        pytest.skip(f"{before} is not in this clone (shallow)")
+    proc = _bench("--quick")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith(f"before ({before})") and lines[1].startswith("after, default")
+    assert all("x realtime" in line for line in lines)
