@@ -1,13 +1,14 @@
 """AGENT selection: topology niches, distances, diversity, tournaments and controllers.
 
-Fitness is MINIMISED (it is R_min in metres). Genomes are compared by their weighted node
-and edge counts (:func:`topology_features`, L1 distance); the population's diversity is
-the weight of its minimum spanning tree under that distance; niches are deterministic
-k-medoids clusters, and children are shared between niches by goodness, then drawn by
-tournaments. The two controllers adapt the tournament ratio (to a falling diversity
-target) and the mutation rates (to the best's improvement relative to the mean's).
-Everything is a pure function of its arguments and an explicit ``np.random.Generator``;
-:mod:`drake_ca.learning.agent` re-exports everything defined here.
+Fitness is MINIMISED (the training objective, in metres); :func:`ranking` orders it, ties
+to the lower index, and is the one ordering the run loop, its files and the tournaments use.
+Genomes are compared by their weighted node and edge counts (:func:`topology_features`, L1
+distance); the population's diversity is the weight of its minimum spanning tree under that
+distance; niches are deterministic k-medoids clusters, and children are shared between niches
+by goodness, then drawn by tournaments. The two controllers adapt the tournament ratio (to a
+falling diversity target) and the mutation rates (to the best's improvement relative to the
+mean's). Everything is a pure function of its arguments and an explicit
+``np.random.Generator``; :mod:`drake_ca.learning.agent` re-exports the operators defined here.
 """
 
 from __future__ import annotations
@@ -86,6 +87,23 @@ def k_medoids(dist: np.ndarray, features: np.ndarray, k: int, order: np.ndarray)
     return np.argmin(dist[:, medoids], axis=1)
 
 
+def ranking(fitness: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
+    """Positions of ``fitness`` from best (lowest) to worst, ties to the lower ``index``.
+
+    Args:
+        fitness: Minimised fitness values.
+        index: The genome index of each value (default ``0 .. n-1``); a mating pool passes
+            the population indices of the genomes it drew.
+    """
+    f = np.asarray(fitness)
+    return np.lexsort((np.arange(f.size) if index is None else index, f))
+
+
+def best_index(fitness: np.ndarray) -> int:
+    """Index of the best genome: the lowest fitness, the lowest index among equals."""
+    return int(ranking(fitness)[0])
+
+
 def goodness(fitness: np.ndarray, floor: float) -> np.ndarray:
     """Positive, larger-is-better transform of a minimised fitness: floor + (worst - f) / span."""
     f = np.asarray(fitness, dtype=float)
@@ -137,7 +155,7 @@ def mating_pool(
     win = min(winners, enter)
     while len(pool) < n:
         drawn = rng.choice(members, size=enter, replace=False)
-        ranked = drawn[np.lexsort((drawn, fitness[drawn]))]
+        ranked = drawn[ranking(fitness[drawn], drawn)]
         pool.extend(int(i) for i in ranked[:win])
     return pool[:n]
 

@@ -10,9 +10,10 @@ Setup (see ``docs/baseline.md``):
 * output nodes always use the identity activation (forced after creation and after every
   mutation) and their raw values go through :func:`drake_ca.network.scale_outputs`, the
   output scaling of AGENT's networks;
-* fitness = -R_min (neat maximises), R_min from :class:`drake_ca.training.RminFitness`'s
-  settings: the 36 training angles, the same encounter, search and flyability veto
-  (``mean_range_weight`` > 0 adds AGENT's optional mean-r* tie-break to R_min);
+* fitness = -objective (neat maximises), the objective of
+  :class:`drake_ca.learning.training.RminTieBreakFitness` with its settings: the 36 training
+  angles, the same encounter, search and flyability veto (``mean_range_weight`` > 0 adds
+  AGENT's mean-r* tie-break to R_min), rounded as AGENT's;
 * one :func:`drake_ca.detection.detection_ranges` call scores a whole generation (or one
   chunk per worker) through :class:`NeatBatch`, a vectorised batch policy;
 * genomes kept unchanged from the previous generation (neat's elites) keep their fitness
@@ -63,7 +64,11 @@ from drake_ca.learning.neat_policy import (
     reference_outputs,
     require_neat,
 )
-from drake_ca.learning.training import RminFitness, first_feasible_generation
+from drake_ca.learning.training import (
+    RminTieBreakFitness,
+    first_feasible_generation,
+    recorded_ranges,
+)
 from drake_ca.sim.executors import make_executor
 
 NONFINITE_R_MIN = 1.0e6
@@ -101,8 +106,8 @@ def train_neat(
         mean_range_weight: Objective = R_min + this x mean r* (0: the paper's R_min;
             ``training/agent.toml`` uses 0.01 as a tie-break, see docs/training.md).
         fitness: Picklable callable, list of :func:`compile_genome` networks -> objective
-            (m); default ``NeatRminFitness(RminFitness(flyability, mean_range_weight))``
-            (benchmarks pass a timed equivalent). It must have a ``base`` RminFitness
+            (m); default ``NeatRminFitness(RminTieBreakFitness(flyability, mean_range_weight))``
+            (benchmarks pass a timed equivalent). It must have a ``base`` RminTieBreakFitness
             (penalty and report settings are taken from it).
 
     Returns:
@@ -125,7 +130,7 @@ def train_neat(
     check_range("mean_range_weight", mean_range_weight, 0.0, 1.0)
     if fitness is None:
         fitness = NeatRminFitness(
-            RminFitness(flyability=flyability, mean_range_weight=float(mean_range_weight))
+            RminTieBreakFitness(flyability=flyability, mean_range_weight=float(mean_range_weight))
         )
     penalty = fitness.base.encounter.penalty_range_m
     out = Path(out_dir)
@@ -190,19 +195,18 @@ def train_neat(
     objective = -float(best.fitness)
     best_generation = next(i for i, row in enumerate(history) if row["best"] <= objective)
     report = NeatRminFitness(fitness.base)
-    r_min, r_star = report.ranges(compile_genome(best, config))
+    ranges = recorded_ranges(*report.ranges(compile_genome(best, config)))
     weight = float(fitness.base.mean_range_weight)
     doc = genome_document(
         best,
         config,
         {
             "fitness": objective,
-            "r_min_m": r_min,
-            "mean_r_star_m": float(np.mean(r_star)),
+            **ranges,
             "mean_range_weight": weight,
             "generation": best_generation,
             "seed": int(seed),
-            "objective": "R_min + mean_range_weight x mean r* (m), minimised; neat fitness = -objective",
+            "objective": f"{fitness.base.label}; neat fitness = -objective",
             "flyability": flyability,
         },
     )
@@ -211,8 +215,7 @@ def train_neat(
         "method": "neat-python",
         "neat_version": getattr(neat, "__version__", None),
         "fitness": objective,
-        "r_min_m": r_min,
-        "mean_r_star_m": float(np.mean(r_star)),
+        **ranges,
         "mean_range_weight": weight,
         "generations": len(history),
         "population": int(population),

@@ -9,7 +9,7 @@ imports without it, and :func:`require_neat` imports it inside the functions tha
   :class:`drake_ca.policy.BatchPolicy`, so one :func:`drake_ca.detection.detection_ranges`
   call scores a whole generation (or one chunk per worker);
 * :class:`NeatRminFitness` scores compiled networks exactly as
-  :class:`drake_ca.training.RminFitness` scores AGENT's.
+  :class:`drake_ca.learning.training.RminTieBreakFitness` scores AGENT's.
 
 The training run is :func:`drake_ca.neat_baseline.train_neat`.
 """
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_ca.core.network import N_INPUTS, N_OUTPUTS, batch_inputs, scale_outputs
-from drake_ca.learning.training import RminFitness
+from drake_ca.learning.training import RminTieBreakFitness
 
 
 def require_neat():
@@ -158,11 +158,11 @@ class NeatRminFitness:
 
     The angles, encounter, search settings, flyability veto and objective (R_min +
     ``mean_range_weight`` x mean r*; the paper's R_min when the weight is 0) are those of
-    ``base`` (an :class:`drake_ca.training.RminFitness`), so NEAT and AGENT are scored
-    identically.
+    ``base`` (an :class:`drake_ca.learning.training.RminTieBreakFitness`, which also rounds the
+    values), so NEAT and AGENT are scored identically.
     """
 
-    base: RminFitness = field(default_factory=RminFitness)
+    base: RminTieBreakFitness = field(default_factory=RminTieBreakFitness)
 
     def __call__(self, networks) -> np.ndarray:
         if len(networks) == 0:
@@ -170,7 +170,7 @@ class NeatRminFitness:
         return self.base.objective(self.base.search_ranges(NeatBatch(networks)))
 
     def ranges(self, network) -> tuple[float, np.ndarray]:
-        """(R_min, per-angle r*) of one compiled network, for reports."""
+        """(R_min, per-angle r*) of one compiled network searched alone, unrounded, for reports."""
         res = self.base.search_ranges(NeatBatch([network]))
         return float(res.r_min()[0]), res.r_star_m[0]
 

@@ -10,7 +10,8 @@ from drake_ca.core.network import OUTPUT_IDS, OUTPUT_NAMES, Genome, genome_from_
 
 
 def plot_convergence(history: Sequence[Mapping], ax=None, *, penalty_m: float | None = 400.0):
-    """Best and mean fitness (R_min, m) against generation, like the paper's figure.
+    """Best and mean objective (m) against generation, like the paper's figure (whose
+    objective is R_min; this project's adds the mean r* tie-break, docs/training.md).
 
     Args:
         history: Rows of a run's history (``RunResult.history`` or history.csv rows).
@@ -30,7 +31,7 @@ def plot_convergence(history: Sequence[Mapping], ax=None, *, penalty_m: float | 
     if penalty_m is not None:
         ax.axhline(penalty_m, color="grey", ls=":", lw=1, label="penalty")
     ax.set_xlabel("generation")
-    ax.set_ylabel("R_min (m)")
+    ax.set_ylabel("objective (m)")
     ax.legend()
     ax.grid(alpha=0.3)
     return ax

@@ -1,19 +1,24 @@
-"""Training: the R_min fitness and the AGENT run that writes a run folder.
+"""Training: the R_min tie-break objective and the AGENT run that writes a run folder.
 
-The fitness of a genome is R_min = max over the 36 training angles of r*_theta, from the
-batched geometric search with the flyability veto (a :mod:`drake_ca.flyability.spec`; by
-default the rotor-thrust predicate) vetoing maneuvers the controller cannot fly (docs/model.md,
-Training objective). Lower is better; 400 m is the penalty.
+The fitness of a genome (:class:`RminTieBreakFitness`) is R_min + ``mean_range_weight`` x
+mean r*, rounded to :data:`FITNESS_RESOLUTION_M`; R_min = max over the 36 training angles of
+r*_theta, from the
+batched geometric search with the flyability classifier vetoing maneuvers the controller
+cannot fly (docs/model.md, Training objective). Lower is better; 400 m is the penalty.
 
 A run folder's final files (``best.json``, ``history.csv``, ``run.json``, ``convergence.png``,
 ``best_topology.png``) are a pure function of its last checkpoint and are rewritten on
-``resume`` (:mod:`drake_ca.learning.evolution`); every checkpoint carries the fitness's
+``resume`` (:mod:`drake_ca.learning.checkpoint`); every checkpoint carries the fitness's
 provenance (:func:`fitness_provenance`), and ``resume`` refuses a run whose fitness differs.
+
+Reproduction across machines: the network a seed gives is reproduced exactly; a fitness,
+R_min or mean r* agrees to :data:`FITNESS_RESOLUTION_M` (docs/training.md, "Reproduction").
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,34 +28,56 @@ import numpy as np
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, committed_veto
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
-from drake_ca.flyability.spec import FlyabilitySpec, load_flyability
+from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.store import DEFAULT_MODELS_DIR, models_sha256
 from drake_ca.learning.agent import load_agent_config
+from drake_ca.learning.checkpoint import run_provenance
 from drake_ca.learning.evolution import format_row, run_agent
 from drake_ca.learning.plots import plot_convergence, plot_network
 from drake_ca.sim.executors import make_executor
 
 DEFAULT_AGENT_TOML = TRAINING_DIR / "agent.toml"
-FITNESS_VERSION = 1
-"""Version of what :class:`RminFitness` computes. Bump it whenever a change to the fitness
-code (the search, the veto, the objective) changes fitness values: checkpoints record it and
-``resume`` refuses a checkpoint of another version."""
+FITNESS_VERSION = 2
+"""Version of what :class:`RminTieBreakFitness` computes. Bump it whenever a change to the
+fitness code (the search, the veto, the objective) changes fitness values: checkpoints record
+it and ``resume`` refuses a checkpoint of another version. 2: values rounded to
+:data:`FITNESS_RESOLUTION_M`."""
+FITNESS_DECIMALS = 9
+FITNESS_RESOLUTION_M = 10.0**-FITNESS_DECIMALS
+"""Resolution of every fitness value and of the recorded R_min and mean r* (m): 1e-9 m.
+
+They are rounded to it where they enter selection and the run's files, so that they do not
+carry the last bits that differ between machines. Those differences are about 1e-13 m at
+R_min ~ 20 m (a few ulp: numpy's AVX-512, AVX2 and baseline code paths for exp, log, sin, ...
+round differently; docs/training.md), 10,000 times below the resolution; the resolution is a
+million times finer than the r* search's tolerance (1 mm) and than anything physical."""
+
+
+def quantise_m(value):
+    """``value`` (m, a number or an array) rounded to :data:`FITNESS_RESOLUTION_M`.
+
+    ``np.round`` computes ``rint(x * 1e9) / 1e9``: three IEEE operations, each correctly
+    rounded, so the result has the same bits on every machine for the same ``x``.
+    """
+    return np.round(value, FITNESS_DECIMALS)
+
 
 @dataclass(frozen=True)
-class RminFitness:
-    """Picklable fitness: list of genomes -> R_min per genome (m), deterministic.
+class RminTieBreakFitness:
+    """Picklable fitness: list of genomes -> R_min + ``mean_range_weight`` x mean r* per
+    genome (m), rounded to :data:`FITNESS_RESOLUTION_M`; deterministic.
 
     Attributes:
-        flyability: a :class:`~drake_ca.flyability.spec.FlyabilitySpec` or its name
-            (``"default"`` = ``"flat"``, ``"classifier"``, ``"none"`` or a models folder;
-            loaded once per process).
+        flyability: ``"default"``, ``"none"`` or a models folder (loaded once per process).
         angles_deg: training angles.
         encounter: encounter configuration.
         search: r* search settings.
     """
 
-    flyability: str | FlyabilitySpec = "default"
+    flyability: str = "default"
     angles_deg: tuple = tuple(TRAINING_ANGLES_DEG.tolist())
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
@@ -74,8 +101,18 @@ class RminFitness:
             )
 
     def objective(self, result) -> np.ndarray:
-        """R_min + mean_range_weight x mean r*, per policy of a search result."""
-        return result.r_min() + self.mean_range_weight * result.r_star_m.mean(axis=-1)
+        """R_min + mean_range_weight x mean r*, per policy of a search result, rounded to
+        :data:`FITNESS_RESOLUTION_M` (the value selection compares and the files record)."""
+        return quantise_m(result.r_min() + self.mean_range_weight * result.r_star_m.mean(axis=-1))
+
+    @property
+    def label(self) -> str:
+        """What the values are, as ``best.json`` records it."""
+        return f"R_min + {self.mean_range_weight:g} x mean r* (m), minimised"
+
+    def provenance(self) -> dict:
+        """What the values mean (:func:`fitness_provenance`), for the run's checkpoints."""
+        return fitness_provenance(self)
 
     def __call__(self, genomes) -> np.ndarray:
 
@@ -84,23 +121,44 @@ class RminFitness:
         return self.objective(self.search_ranges(NetworkBatch(list(genomes))))
 
     def ranges(self, genome):
-        """(R_min, per-angle r*) of one genome, for reports."""
+        """(R_min, per-angle r*) of one genome searched alone, unrounded, for reports
+        (:func:`recorded_ranges` gives the numbers a run records)."""
 
         res = self.search_ranges(NetworkBatch([genome]))
         return float(res.r_min()[0]), res.r_star_m[0]
 
 
-def flyability_sha256(spec) -> str:
-    """The ``flyability_sha256`` a checkpoint records for ``spec``:
-    :meth:`drake_ca.flyability.spec.FlyabilitySpec.sha256` (ModelFileError if its files are
-    missing)."""
-    return FlyabilitySpec.parse(spec).sha256()
+def flyability_sha256(spec: str) -> str:
+    """``"none"``, or the SHA-256 of the flyability model files ``spec`` names (ValueError if
+    they are missing)."""
+    if spec == "none":
+        return "none"
+    if spec in ("flat", "default"):
+        # A closed-form predicate: its identity is its definition (parameters and version).
+        ident = f"{committed_veto()!r} version {FLAT_FLYABILITY_VERSION}"
+        return hashlib.sha256(ident.encode()).hexdigest()
+    return models_sha256(DEFAULT_MODELS_DIR if spec == "classifier" else spec)
 
 
-def fitness_provenance(fitness: RminFitness) -> dict:
-    """What the fitness values of a run mean, recorded in every checkpoint."""
+RminFitness = RminTieBreakFitness
+"""The former name (it computes more than R_min), kept for existing callers."""
+
+
+def recorded_ranges(r_min_m: float, r_star_m) -> dict:
+    """``r_min_m`` and ``mean_r_star_m`` as a run's summary records them (rounded to
+    :data:`FITNESS_RESOLUTION_M`)."""
     return {
-        "fitness": "RminFitness: R_min + mean_range_weight x mean r* (m), minimised",
+        "r_min_m": float(quantise_m(r_min_m)),
+        "mean_r_star_m": float(quantise_m(np.mean(r_star_m))),
+    }
+
+
+def fitness_provenance(fitness: RminTieBreakFitness) -> dict:
+    """What the fitness values of a run mean, recorded in every checkpoint (through
+    :func:`drake_ca.learning.checkpoint.run_provenance`)."""
+    return {
+        "fitness": "RminTieBreakFitness: R_min + mean_range_weight x mean r* (m), "
+                   f"rounded to {FITNESS_RESOLUTION_M:g} m, minimised",
         "fitness_version": FITNESS_VERSION,
         "flyability_sha256": flyability_sha256(fitness.flyability),
         "angles_deg": [float(a) for a in fitness.angles_deg],
@@ -157,7 +215,7 @@ def train(
     progress: bool = True,
     log_stream=None,
 ) -> dict:
-    """Run AGENT on the R_min fitness and write the run's files into ``out_dir``.
+    """Run AGENT on the R_min tie-break objective and write the run's files into ``out_dir``.
 
     Every file is a pure function of the last checkpoint: ``run.json``'s ``wall_time_s`` is
     the sum of the generations' recorded wall times, not this call's duration.
@@ -165,8 +223,8 @@ def train(
 
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
     out = Path(out_dir)
-    fitness = RminFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
-    provenance = fitness_provenance(fitness)  # validates the flyability models before any work
+    fitness = RminTieBreakFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
+    provenance = run_provenance(config, fitness)  # validates the flyability models before any work
     out.mkdir(parents=True, exist_ok=True)
     stream = sys.stderr if log_stream is None else log_stream
 
@@ -176,15 +234,13 @@ def train(
     with make_executor(workers=workers, dask_local=dask_local, dask_scheduler=dask_scheduler) as executor:
         result = run_agent(
             config, fitness, executor=executor, out_dir=out, resume=resume, progress=progress,
-            on_generation=on_generation, provenance=provenance,
+            on_generation=on_generation,
         )
     wall = float(sum(row["wall_time_s"] for row in result.history))
     penalty = fitness.encounter.penalty_range_m
-    r_min, r_star = fitness.ranges(result.best_genome)
     summary = {
         "fitness": result.best_fitness,
-        "r_min_m": r_min,
-        "mean_r_star_m": float(np.mean(r_star)),
+        **recorded_ranges(*fitness.ranges(result.best_genome)),
         "mean_range_weight": config.mean_range_weight,
         "generations": len(result.history),
         "population": config.population,

@@ -24,6 +24,7 @@ from drake_ca.learning.agent import (
     update_mutation_rates,
     update_tournament_ratio,
 )
+from drake_ca.learning.agent_select import best_index, ranking
 
 CFG = AgentConfig(max_hidden_nodes=15)
 STRONG = MutationRates(weight=0.2, add_node=0.05, add_edge=0.1, activation=0.15)
@@ -155,3 +156,12 @@ def test_toml_matches_defaults_and_rejects_unknown(tmp_path):
 
 def test_has_path():
     assert has_path([(0, 1), (1, 2)], 0, 2) and not has_path([(0, 1), (1, 2)], 2, 0)
+
+
+def test_ranking_lowest_first_ties_to_the_lower_index():
+    f = np.array([3.0, 1.0, 2.0, 1.0, 3.0])
+    assert ranking(f).tolist() == [1, 3, 2, 0, 4]
+    assert best_index(f) == 1 and best_index(f[::-1]) == 1  # reversed: the 1.0 at index 1 first
+    # a mating pool's draw: positions ordered by fitness, ties by the genome index given
+    drawn = np.array([4, 0, 3, 1])
+    assert drawn[ranking(f[drawn], drawn)].tolist() == [1, 3, 0, 4]

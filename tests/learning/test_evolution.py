@@ -163,6 +163,6 @@ def test_nonfinite_fitness_replaced(reference):
 def test_plots(reference):
     from drake_ca.learning.plots import plot_convergence, plot_network
 
-    assert plot_convergence(reference.history).get_ylabel() == "R_min (m)"
+    assert plot_convergence(reference.history).get_ylabel() == "objective (m)"
     doc = json.loads((reference.out_dir / "best.json").read_text())
     assert "hidden" in plot_network(doc).get_title()

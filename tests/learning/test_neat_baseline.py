@@ -21,7 +21,7 @@ from drake_ca.learning.neat_baseline import (  # noqa: E402
     reference_outputs,
     train_neat,
 )
-from drake_ca.learning.training import RminFitness  # noqa: E402
+from drake_ca.learning.training import RminTieBreakFitness  # noqa: E402
 
 
 def _population(n=8, seed=3, mutations=4):
@@ -75,7 +75,7 @@ def test_tiny_run_returns_finite_r_min_and_writes_files(tiny_run):
 def test_best_json_reproduces_r_min(tiny_run):
     out, summary = tiny_run
     net = json.loads((out / "best.json").read_text())["network"]
-    r = NeatRminFitness(RminFitness(flyability="none"))([net])
+    r = NeatRminFitness(RminTieBreakFitness(flyability="none"))([net])
     assert r[0] == pytest.approx(summary["r_min_m"])
 
 

@@ -4,6 +4,7 @@ an uninterrupted run; checkpoints record what the fitness meant and resume refus
 import itertools
 import json
 import shutil
+from decimal import Decimal
 from pathlib import Path
 
 import matplotlib
@@ -11,10 +12,10 @@ import pytest
 
 from drake_ca.cli.main import main
 from drake_ca.core import atomic
-from drake_ca.learning import evolution, training
+from drake_ca.learning import checkpoint, evolution, training
 from drake_ca.learning.agent import AgentConfig
 from drake_ca.learning.evolution import run_agent
-from drake_ca.learning.training import RminFitness, fitness_provenance, train
+from drake_ca.learning.training import RminTieBreakFitness, train
 
 matplotlib.use("Agg")
 
@@ -149,8 +150,39 @@ def test_checkpoint_records_provenance(reference):
     assert prov["fitness_version"] == training.FITNESS_VERSION
     assert prov["angles_deg"] == [float(a) for a in training.TRAINING_ANGLES_DEG]
     assert prov["objective"]["mean_range_weight"] == doc["config"]["mean_range_weight"]
-    assert prov["config_sha256"] == evolution.config_sha256(AgentConfig.from_dict(doc["config"]))
+    assert prov["config_sha256"] == checkpoint.config_sha256(AgentConfig.from_dict(doc["config"]))
     assert doc["config"]["population"] == 6
+
+
+def on_nanometre_grid(x: float) -> bool:
+    return x == float(Decimal(repr(x)).quantize(Decimal("1e-9")))
+
+
+def test_run_files_record_the_objective_at_its_resolution(reference):
+    files, summary = reference[1], reference[3]
+    best = json.loads(files["best.json"])["metadata"]
+    assert best["objective"] == "R_min + 0.03 x mean r* (m), minimised"  # training/agent.toml: 0.03
+    assert best["fitness"] == summary["fitness"]
+    assert all(on_nanometre_grid(summary[k]) for k in ("fitness", "r_min_m", "mean_r_star_m"))
+    doc = json.loads(files["checkpoints/gen_0002.json"])
+    assert all(on_nanometre_grid(f) for f in doc["fitness"])
+    assert summary["provenance"] == doc["provenance"]  # one builder for both files
+
+
+def test_resume_of_a_checkpoint_with_the_former_objective_is_refused(reference, tmp_path, capsys):
+    """Checkpoints written before the rounding (fitness version 1, the former name) hold
+    unrounded values: resume names the difference in one line instead of mixing them."""
+    out = copy_run(reference, tmp_path)
+    path = out / "checkpoints" / "gen_0002.json"
+    doc = json.loads(path.read_text())
+    doc["provenance"].update(fitness="RminFitness: R_min + mean_range_weight x mean r* (m), minimised",
+                             fitness_version=1)
+    path.write_text(json.dumps(doc))
+    argv = ["train", "--population", "6", "--generations", "3", "--seed", "1", "--no-progress",
+            "--flyability", "none", "--out", str(out), "--resume"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "checkpoint's fitness is 'RminFitness" in err[0], err
 
 
 def test_resume_with_other_flyability_is_refused(reference, tmp_path, capsys):
@@ -188,10 +220,9 @@ def test_flyability_hash_is_of_the_model_files(tmp_path):
 def test_resume_with_other_fitness_is_refused(reference, tmp_path, change, field):
     out = copy_run(reference, tmp_path)
     cfg = training.load_agent_config(training.DEFAULT_AGENT_TOML, population=6, generations=3, seed=1)
-    fitness = RminFitness(flyability="none", mean_range_weight=cfg.mean_range_weight, **change)
+    fitness = RminTieBreakFitness(flyability="none", mean_range_weight=cfg.mean_range_weight, **change)
     with pytest.raises(ValueError, match=f"checkpoint's {field} is") as exc:
-        run_agent(cfg, fitness, out_dir=out, resume=True, progress=False,
-                  provenance=fitness_provenance(fitness))
+        run_agent(cfg, fitness, out_dir=out, resume=True, progress=False)
     assert "\n" not in str(exc.value)
 
 
@@ -206,10 +237,9 @@ def test_resume_with_other_objective_weight_is_refused(reference, tmp_path):
     out = copy_run(reference, tmp_path)
     cfg = training.load_agent_config(training.DEFAULT_AGENT_TOML, population=6, generations=3, seed=1)
     other = AgentConfig.from_dict({**cfg.to_dict(), "mean_range_weight": cfg.mean_range_weight + 0.5})
-    fitness = RminFitness(flyability="none", mean_range_weight=other.mean_range_weight)
+    fitness = RminTieBreakFitness(flyability="none", mean_range_weight=other.mean_range_weight)
     with pytest.raises(ValueError, match="mean_range_weight"):
-        run_agent(other, fitness, out_dir=out, resume=True, progress=False,
-                  provenance=fitness_provenance(fitness))
+        run_agent(other, fitness, out_dir=out, resume=True, progress=False)
 
 
 def test_all_checkpoints_unreadable_is_refused(reference, tmp_path, capsys):

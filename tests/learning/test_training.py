@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from decimal import Decimal
 from pathlib import Path
 
 import numpy as np
@@ -13,10 +14,11 @@ import pytest
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges, evaluate_at_range
-from drake_ca.core.network import NetworkBatch, random_initial_genome
+from drake_ca.core.network import NetworkBatch, load_network, random_initial_genome
+from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.learning.agent import AgentConfig
 from drake_ca.learning.evolution import run_agent
-from drake_ca.learning.training import RminFitness
+from drake_ca.learning.training import RminFitness, RminTieBreakFitness, quantise_m
 from drake_ca.sim.executors import RespawningProcessPool, make_executor
 
 
@@ -44,7 +46,7 @@ def test_fitness_is_r_min_by_an_independent_scan():
     config = EncounterConfig()
     tol = SearchConfig().tol_m
     genomes = [random_initial_genome(s) for s in range(6)]
-    values = RminFitness(flyability="none", angles_deg=angles)(genomes)
+    values = RminTieBreakFitness(flyability="none", angles_deg=angles)(genomes)
     kinds = set()
     for genome, r_min in zip(genomes, values, strict=True):
         first = [_first_safe_on_a_dense_grid(genome, a, config) for a in angles]
@@ -60,15 +62,49 @@ def test_fitness_is_r_min_by_an_independent_scan():
                    and (r_min - 2 * tol < config.r_min_m or not _safe_at(genome, a, r_min - 2 * tol, config))]
         assert binding, (r_min, first)
     assert kinds == {"penalty", "feasible"}  # both branches were exercised
-    assert RminFitness(flyability="none", angles_deg=angles)([]).shape == (0,)
+    assert RminTieBreakFitness(flyability="none", angles_deg=angles)([]).shape == (0,)
 
 
 def test_mean_weight_adds_mean_r_star():
     genomes = [random_initial_genome(s) for s in range(3)]
-    plain = RminFitness(flyability="none", angles_deg=(30.0, 120.0))
-    weighted = RminFitness(flyability="none", angles_deg=(30.0, 120.0), mean_range_weight=0.5)
+    plain = RminTieBreakFitness(flyability="none", angles_deg=(30.0, 120.0))
+    weighted = RminTieBreakFitness(flyability="none", angles_deg=(30.0, 120.0), mean_range_weight=0.5)
     r = detection_ranges(NetworkBatch(genomes), [30.0, 120.0]).r_star_m
     np.testing.assert_allclose(weighted(genomes), plain(genomes) + 0.5 * r.mean(axis=1))
+
+
+def to_nanometre(x: float) -> float:
+    """Decimal rounding to 1e-9 (half to even): an independent reference for the rounding."""
+    return float(Decimal(repr(float(x))).quantize(Decimal("1e-9")))
+
+
+def test_objective_is_rounded_to_a_nanometre():
+    genomes = [random_initial_genome(s) for s in range(4)]
+    r = detection_ranges(NetworkBatch(genomes), [30.0, 120.0]).r_star_m
+    raw = r.max(axis=1) + 0.5 * r.mean(axis=1)
+    got = RminTieBreakFitness(flyability="none", angles_deg=(30.0, 120.0), mean_range_weight=0.5)(genomes)
+    assert got.tolist() == [to_nanometre(x) for x in raw]
+    assert np.any(got != raw)  # the rounding did something
+    for x in (22.578942543948795, 22.57894254394875, 0.1234567895000001, 400.0):
+        assert quantise_m(x) == to_nanometre(x) == quantise_m(quantise_m(x))
+    # the issue's two machines: values 4.5e-14 apart record the same number
+    assert quantise_m(22.578942543948795) == quantise_m(22.57894254394875) == 22.578942544
+
+
+def test_objective_is_named_for_what_it_computes():
+    f = RminTieBreakFitness(flyability="none", mean_range_weight=0.03)
+    assert f.label == "R_min + 0.03 x mean r* (m), minimised"
+    assert RminTieBreakFitness(flyability="none").label == "R_min + 0 x mean r* (m), minimised"
+    assert f.provenance()["fitness"] == (
+        "RminTieBreakFitness: R_min + mean_range_weight x mean r* (m), rounded to 1e-09 m, minimised")
+    assert RminFitness is RminTieBreakFitness  # the former name still works
+
+
+def test_files_with_the_former_label_still_load():
+    """Run folders written before the objective was renamed keep their label and load."""
+    genome, doc = load_network(TRAINING_DIR / "runs" / "agent-paper-seed0" / "best.json")
+    assert doc["metadata"]["objective"] == "R_min (m), minimised"
+    assert genome.n_hidden >= 0 and doc["metadata"]["fitness"] > 0
 
 
 class DiesOnce:
@@ -76,7 +112,7 @@ class DiesOnce:
 
     def __init__(self, marker: Path):
         self.marker = str(marker)
-        self.inner = RminFitness(flyability="none", angles_deg=(45.0, 180.0))
+        self.inner = RminTieBreakFitness(flyability="none", angles_deg=(45.0, 180.0))
 
     def __call__(self, genomes):
         if not os.path.exists(self.marker):
@@ -87,7 +123,7 @@ class DiesOnce:
 
 def test_dead_worker_work_is_retried(tmp_path):
     cfg = AgentConfig(population=8, generations=2, eval_chunk_size=4)
-    reference = run_agent(cfg, RminFitness(flyability="none", angles_deg=(45.0, 180.0)), seed=3, progress=False)
+    reference = run_agent(cfg, RminTieBreakFitness(flyability="none", angles_deg=(45.0, 180.0)), seed=3, progress=False)
     with RespawningProcessPool(2) as pool:
         res = run_agent(cfg, DiesOnce(tmp_path / "marker"), seed=3, executor=pool, progress=False)
         assert pool.respawns >= 1
