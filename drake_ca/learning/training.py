@@ -3,8 +3,9 @@
 The fitness of a genome (:class:`RminTieBreakFitness`) is R_min + ``mean_range_weight`` x
 mean r*, rounded to :data:`FITNESS_RESOLUTION_M`; R_min = max over the 36 training angles of
 r*_theta, from the
-batched geometric search with the flyability classifier vetoing maneuvers the controller
-cannot fly (docs/model.md, Training objective). Lower is better; 400 m is the penalty.
+batched geometric search with the flyability veto (a :mod:`drake_ca.flyability.spec`; by
+default the rotor-thrust predicate) vetoing maneuvers the controller cannot fly (docs/model.md,
+Training objective). Lower is better; 400 m is the penalty.
 
 A run folder's final files (``best.json``, ``history.csv``, ``run.json``, ``convergence.png``,
 ``best_topology.png``) are a pure function of its last checkpoint and are rewritten on
@@ -18,7 +19,6 @@ R_min or mean r* agrees to :data:`FITNESS_RESOLUTION_M` (docs/training.md, "Repr
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,11 +28,9 @@ import numpy as np
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
-from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, committed_veto
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
-from drake_ca.flyability.predict import load_flyability
-from drake_ca.flyability.store import DEFAULT_MODELS_DIR, models_sha256
+from drake_ca.flyability.spec import FlyabilitySpec, load_flyability
 from drake_ca.learning.agent import load_agent_config
 from drake_ca.learning.checkpoint import run_provenance
 from drake_ca.learning.evolution import format_row, run_agent
@@ -71,13 +69,15 @@ class RminTieBreakFitness:
     genome (m), rounded to :data:`FITNESS_RESOLUTION_M`; deterministic.
 
     Attributes:
-        flyability: ``"default"``, ``"none"`` or a models folder (loaded once per process).
+        flyability: a :class:`~drake_ca.flyability.spec.FlyabilitySpec` or its name
+            (``"default"`` = ``"flat"``, ``"classifier"``, ``"none"`` or a models folder;
+            loaded once per process).
         angles_deg: training angles.
         encounter: encounter configuration.
         search: r* search settings.
     """
 
-    flyability: str = "default"
+    flyability: str | FlyabilitySpec = "default"
     angles_deg: tuple = tuple(TRAINING_ANGLES_DEG.tolist())
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
@@ -128,16 +128,11 @@ class RminTieBreakFitness:
         return float(res.r_min()[0]), res.r_star_m[0]
 
 
-def flyability_sha256(spec: str) -> str:
-    """``"none"``, or the SHA-256 of the flyability model files ``spec`` names (ValueError if
-    they are missing)."""
-    if spec == "none":
-        return "none"
-    if spec in ("flat", "default"):
-        # A closed-form predicate: its identity is its definition (parameters and version).
-        ident = f"{committed_veto()!r} version {FLAT_FLYABILITY_VERSION}"
-        return hashlib.sha256(ident.encode()).hexdigest()
-    return models_sha256(DEFAULT_MODELS_DIR if spec == "classifier" else spec)
+def flyability_sha256(spec) -> str:
+    """The ``flyability_sha256`` a checkpoint records for ``spec``:
+    :meth:`drake_ca.flyability.spec.FlyabilitySpec.sha256` (ModelFileError if its files are
+    missing)."""
+    return FlyabilitySpec.parse(spec).sha256()
 
 
 RminFitness = RminTieBreakFitness
