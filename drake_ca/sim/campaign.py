@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -40,9 +41,16 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
-from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S, Sensing, fly
+from drake_ca.sim.campaign_rows import (
+    CampaignSettings,
+    CampaignTask,
+    EncounterOutcome,
+    EncounterSpec,
+    UavDecision,
+    result_row,
+)
+from drake_ca.sim.flight import Sensing, fly
 from drake_ca.sim.simulation import load_policy_file
-from drake_ca.systems.decision import ObservationModel
 from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
 SENSING_AFTER_CPA_S = 0.2
@@ -51,8 +59,6 @@ SETTLE_S = 0.5
 """Simulated time after the last planned t5 (or after the closest approach)."""
 ORCA_SETTLE_S = 2.0
 """Simulated time after the nominal closest approach when a UAV flies ORCA."""
-DEFAULT_LEAD_S = 1.0
-"""Nominal flight before the separation reaches the detection range."""
 
 _DIAGRAMS: dict = {}
 _POLICIES: dict = {}
@@ -103,117 +109,71 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     return hit
 
 
-def _observation(spec: dict, key: str) -> ObservationModel:
-    """The UAV's sensor: the sampled model, with its range the detection range."""
-    obs = dict(spec.get(f"observation_{key}") or {})
-    obs["max_range_m"] = float(spec["detection_range_m"])
-    return ObservationModel(**obs)
-
-
-def _record(record) -> dict:
-    if record is None:
-        return {"decided": False, "time_s": math.nan, "active": False, "strategy": None,
-                "magnitude": math.nan, "role": 0, "is_reference": None, "t5_s": math.nan}
-    return {"decided": True, "time_s": float(record.time_s), "active": bool(record.active),
-            "strategy": record.strategy, "magnitude": float(record.magnitude),
-            "role": int(record.role), "is_reference": bool(record.is_reference),
-            "t5_s": float(record.breaks_s[-1]) if record.breaks_s else math.nan}
-
-
-def coherent(rec_a: dict, rec_b: dict) -> bool | None:
-    """Complementary roles and the same strategy (None unless both UAVs decide by policy)."""
-    if not (rec_a["decided"] and rec_b["decided"]):
-        return False
-    if rec_a["is_reference"] == rec_b["is_reference"] or rec_a["strategy"] != rec_b["strategy"]:
-        return False
-    if rec_a["active"] != rec_b["active"]:
-        return False
-    if rec_a["strategy"] == "sc":
-        return {rec_a["role"], rec_b["role"]} == {1, -1}
-    return rec_a["role"] == rec_b["role"] == 0
-
-
-def fly_encounter(spec: dict, common: dict) -> dict:
-    """Fly one sampled encounter (``spec``: the sampler's row) and measure it."""
-    config: EncounterConfig = common["config"]
-    policy, peer = common["policy"], spec["peer"]
+def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
+    """Fly one sampled encounter and measure it."""
+    config = settings.config
+    policy, peer = settings.policy, spec.peer
     wall0 = time.perf_counter()
-    horizon = config.horizon_s
-    r_det = float(spec["detection_range_m"])
-    miss = float(spec["miss_distance_m"])
-    enc = general_encounter(spec["angle_deg"], r_det, speed_a_m_s=spec["speed_a_m_s"],
-                            speed_b_m_s=spec["speed_b_m_s"], miss_distance_m=miss,
-                            miss_side=spec["miss_side"])
+    r_det = float(spec.detection_range_m)
+    miss = float(spec.miss_distance_m)
+    enc = general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
+                            speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss,
+                            miss_side=spec.miss_side)
     w = np.linalg.norm(enc.v_b - enc.v_a)
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
-    lead = float(common.get("lead_time_s", DEFAULT_LEAD_S))
-    t_cpa = min(t_c, horizon + 0.5) + lead  # simulation time of the nominal closest approach
+    t_cpa = min(t_c, config.horizon_s + 0.5) + settings.lead_time_s  # nominal closest approach
     start = enc.at(t_c - t_cpa)
-    row = {"min_separation_m": miss, "t_closest_s": t_cpa, "collided": miss < config.collision_distance_m,
-           "max_tracking_error_a_m": 0.0, "max_tracking_error_b_m": 0.0, "sim_time_s": 0.0}
-    recs = {"a": _record(None), "b": _record(None)}
+    # no avoidance is not flown: straight flight's minimum separation is the miss distance
+    measured = dict(min_separation_m=miss, t_closest_s=t_cpa,
+                    collided=miss < config.collision_distance_m, max_tracking_error_a_m=0.0,
+                    max_tracking_error_b_m=0.0, sim_time_s=0.0, controller=settings.controller)
+    decisions = {"a": UavDecision(), "b": UavDecision()}
     if policy != "none":
         diagram, h, simulator, default, cfg = campaign_diagram(
-            policy=policy, peer=peer, model_path=common.get("model_path"),
-            controller=common["controller"], config=config, orca=common["orca"],
-            sensor_period_s=common.get("sensor_period_s", SENSOR_PERIOD_S))
+            policy=policy, peer=peer, model_path=settings.model_path,
+            controller=settings.controller, config=config, orca=settings.orca,
+            sensor_period_s=settings.sensor_period_s)
         context = simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(default)
         fixed = None
         if policy == "offline":
-            fixed = FixedManeuver(strategy_code(spec["offline_strategy"]), spec["offline_magnitude"])
+            fixed = FixedManeuver(strategy_code(spec.offline_strategy), spec.offline_magnitude)
+        # each UAV's sensor: the sampled model, with its range the detection range
+        observations = {k: replace(getattr(spec, f"observation_{k}"), max_range_m=r_det)
+                        for k in ("a", "b")}
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
-                                  observations={k: _observation(spec, k) for k in ("a", "b")},
-                                  policy=fixed)
-        accuracy = common.get("accuracy", DEFAULT_ACCURACY)
-        period = common.get("sensor_period_s", SENSOR_PERIOD_S)
+                                  observations=observations, policy=fixed)
         # no report can exist before the true range crossing (the sensor's range is r)
-        sensing = Sensing(period_s=period, start_s=max(0.0, t_cpa - t_c),
+        sensing = Sensing(period_s=settings.sensor_period_s, start_s=max(0.0, t_cpa - t_c),
                           stop_s=t_cpa + SENSING_AFTER_CPA_S)
 
-        def t_end(decisions: dict) -> float:
-            ends = [float(r.breaks_s[-1]) for r in decisions.values()
+        def t_end(records: dict) -> float:
+            ends = [float(r.breaks_s[-1]) for r in records.values()
                     if r is not None and r.active and r.breaks_s]
             end = max([t_cpa] + ends) + SETTLE_S
             return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
 
-        flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end, accuracy=accuracy,
-                     context_accuracy=accuracy, sensing=sensing)
-        for key, record in flight.decisions.items():
-            recs[key] = _record(record)
-        # A diverged run (the plant's roll-pitch-yaw state reached gimbal lock) counts as a
-        # collision, with an infinite tracking error: the schema stays the same.
-        row.update(min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
-                   collided=flight.collided(config.collision_distance_m),
-                   max_tracking_error_a_m=flight.max_tracking_error_m["a"],
-                   max_tracking_error_b_m=flight.max_tracking_error_m["b"],
-                   sim_time_s=flight.sim_time_s)
+        flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end, accuracy=settings.accuracy,
+                     context_accuracy=settings.accuracy, sensing=sensing)
+        decisions.update({k: UavDecision.of(r) for k, r in flight.decisions.items()})
+        # a diverged run (gimbal lock) is a collision with infinite tracking errors
+        measured = dict(min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
+                        collided=flight.collided(config.collision_distance_m),
+                        max_tracking_error_a_m=flight.max_tracking_error_m["a"],
+                        max_tracking_error_b_m=flight.max_tracking_error_m["b"],
+                        sim_time_s=flight.sim_time_s, controller=h.controller)
         STATS["encounters"] += 1
-    for key in ("a", "b"):
-        for name, value in recs[key].items():
-            row[f"{name}_{key}"] = value
+    a, b = decisions["a"], decisions["b"]
     both_policy = policy in ("model", "offline") and peer == "cooperative"
-    row["coherent"] = coherent(recs["a"], recs["b"]) if both_policy else None
-    row["maneuvered"] = bool(recs["a"]["active"] or recs["b"]["active"]) if policy not in (
-        "orca", "none") else None
-    row["wall_time_s"] = time.perf_counter() - wall0
-    return row
+    return EncounterOutcome(
+        a=a, b=b, coherent=a.coherent_with(b) if both_policy else None,
+        maneuvered=bool(a.active or b.active) if policy not in ("orca", "none") else None,
+        **measured, wall_time_s=time.perf_counter() - wall0, worker_pid=os.getpid())
 
 
-def run_task(task: dict) -> list[dict]:
-    """Fly every encounter of one chunk; one row per encounter (sampled fields + outcome)."""
-    common = task["common"]
-    rows = []
-    for spec in task["specs"]:
-        out = dict(spec)
-        for key in ("a", "b"):
-            obs = out.pop(f"observation_{key}", None)
-            out[f"obs_seed_{key}"] = None if obs is None else int(obs["seed"])
-        out.update(fly_encounter(spec, common))
-        out["worker_pid"] = os.getpid()
-        rows.append(out)
-    return rows
+def run_task(task: CampaignTask) -> list[dict]:
+    """Fly every encounter of one chunk; one result row per encounter (spec + outcome)."""
+    return [result_row(spec, fly_encounter(spec, task.settings)) for spec in task.specs]
 
 
-__all__ = ["STATS", "campaign_diagram", "coherent", "fly_encounter", "load_policy", "modes_for",
-           "run_task"]
+__all__ = ["STATS", "campaign_diagram", "fly_encounter", "load_policy", "modes_for", "run_task"]

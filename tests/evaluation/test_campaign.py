@@ -17,11 +17,20 @@ from scipy.stats import binomtest
 from drake_ca.cli.main import main
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import general_encounter, predict_collision, standard_encounter
-from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_config
 from drake_ca.evaluation.campaign.report import clopper_pearson, proportion, write_report
 from drake_ca.evaluation.campaign.runner import RUN_DEPENDENT, read_results, run_campaign
 from drake_ca.evaluation.campaign.sampler import draw_geometry
+from drake_ca.sim.campaign_rows import (
+    RESULT_COLUMNS,
+    CampaignSettings,
+    CampaignTask,
+    EncounterOutcome,
+    EncounterSpec,
+    UavDecision,
+    check_row,
+    result_row,
+)
 
 TINY = """
 [campaign]
@@ -177,24 +186,34 @@ def test_clopper_pearson_agrees_with_scipy():
 # -- worker side ----------------------------------------------------------------------------
 
 
+def _spec(**kw) -> EncounterSpec:
+    base = dict(case="t", sweep="t", policy="model", sample=0, seed="0:0:0", angle_deg=90.0,
+                weight=1.0, conflict=True, miss_distance_m=0.0, miss_side=1.0, speed_a_m_s=16.67,
+                speed_b_m_s=16.67, peer="cooperative", position_noise_std_m=0.0,
+                velocity_noise_std_m_s=0.0, latency_s=0.0, position_bias_std_m=0.0,
+                velocity_bias_std_m_s=0.0, dropout_probability=0.0, speed_mismatch=False,
+                detection="range", range_multiple=math.nan, r_star_m=math.nan,
+                detection_range_m=25.0)
+    base.update(kw)
+    return EncounterSpec(**base)
+
+
 def test_reused_diagram_matches_simulate_and_is_built_once():
     from drake_ca.evaluation.generalisation import DEFAULT_POLICY
     from drake_ca.sim.campaign import STATS, fly_encounter
     from drake_ca.sim.simulation import simulate
 
     model = str(DEFAULT_POLICY)
-    common = dict(config=EncounterConfig(), policy="model", model_path=model, controller="flatness",
-                  orca=OrcaConfig())
-    spec = dict(angle_deg=90.0, speed_a_m_s=16.67, speed_b_m_s=16.67, miss_distance_m=0.0,
-                miss_side=1.0, detection_range_m=25.0, peer="cooperative")
+    settings = CampaignSettings(policy="model", model_path=model, controller="flatness")
+    spec = _spec()
     built = STATS["diagrams_built"]
-    first = fly_encounter(spec, common)
-    other = fly_encounter(dict(spec, angle_deg=150.0, speed_b_m_s=12.0, miss_distance_m=0.7), common)
-    again = fly_encounter(spec, common)
+    first = result_row(spec, fly_encounter(spec, settings))
+    other = fly_encounter(_spec(angle_deg=150.0, speed_b_m_s=12.0, miss_distance_m=0.7), settings)
+    again = result_row(spec, fly_encounter(spec, settings))
     assert STATS["diagrams_built"] == built + 1
     assert {k: v for k, v in first.items() if k != "wall_time_s"} == {
         k: v for k, v in again.items() if k != "wall_time_s"}  # no memory of the run between
-    assert other["min_separation_m"] != first["min_separation_m"]
+    assert other.min_separation_m != first["min_separation_m"]
     ref = simulate(angle_deg=90.0, range_m=25.0, policy=model, controller="flatness")
     # perfect sensing: the 100 Hz report at the range crossing is the witness' instant
     assert first["time_s_a"] == pytest.approx(ref.decisions["a"]["time_s"], abs=1e-4)
@@ -281,3 +300,46 @@ def test_report_files_and_provenance(reference, tmp_path):
     assert "risk_ratio" in nominal["model"] and "incoherent_rate" in nominal["model"]
     assert any(Path(f).name == "model_vs_orca.png" for f in summary["figures"])
     assert main(["campaign", "report", str(tmp_path / "nowhere")]) == 2
+
+
+# -- the typed worker contract ------------------------------------------------------------
+
+
+def test_result_schema_is_derived_from_the_row_dataclasses():
+    spec = _spec(offline_strategy="dc")
+    outcome = EncounterOutcome(a=UavDecision(), b=UavDecision(), coherent=None, maneuvered=None,
+                               min_separation_m=1.0, t_closest_s=2.0, collided=True,
+                               max_tracking_error_a_m=0.0, max_tracking_error_b_m=0.0,
+                               sim_time_s=0.0, controller="pd", wall_time_s=0.1, worker_pid=1)
+    row = result_row(spec, outcome)
+    assert list(row) == list(RESULT_COLUMNS)
+    # written out independently: the columns a report reads, with their Arrow types
+    expected = {"case": "string", "sample": "int64", "angle_deg": "float64", "conflict": "bool",
+                "obs_seed_a": "int64", "decided_a": "bool", "strategy_b": "string",
+                "role_a": "int64", "is_reference_b": "bool", "coherent": "bool",
+                "collided": "bool", "controller": "string", "worker_pid": "int64"}
+    assert {k: RESULT_COLUMNS[k] for k in expected} == expected
+    assert len(RESULT_COLUMNS) == 56  # 29 sampled (+ the two seeds) and 27 measured, as before
+
+
+def test_a_missing_or_unknown_column_is_an_error():
+    spec = _spec()
+    outcome = EncounterOutcome(a=UavDecision(), b=UavDecision(), coherent=None, maneuvered=None,
+                               min_separation_m=1.0, t_closest_s=2.0, collided=True,
+                               max_tracking_error_a_m=0.0, max_tracking_error_b_m=0.0,
+                               sim_time_s=0.0, controller="pd", wall_time_s=0.1, worker_pid=1)
+    row = result_row(spec, outcome)
+    with pytest.raises(ValueError, match="missing columns \\['collided'\\]"):
+        check_row({k: v for k, v in row.items() if k != "collided"})
+    with pytest.raises(ValueError, match="unknown columns \\['surprise'\\]"):
+        check_row(dict(row, surprise=1))
+    with pytest.raises(TypeError):
+        _spec(surprise=1)
+    with pytest.raises(ValueError, match="peer='sideways'"):
+        _spec(peer="sideways")
+    with pytest.raises(ValueError, match="EncounterSpecs of policy 'none'"):
+        CampaignTask(settings=CampaignSettings(policy="none"), specs=(spec,))
+    with pytest.raises(ValueError, match="model_path"):
+        CampaignSettings(policy="model")
+    with pytest.raises(ValueError, match="sensor_period_s"):
+        CampaignSettings(policy="none", sensor_period_s=0.5)

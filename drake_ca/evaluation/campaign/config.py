@@ -32,11 +32,12 @@ except ModuleNotFoundError:  # pragma: no cover
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.paths import REPO_ROOT
+from drake_ca.flyability.spec import FlyabilitySpec
+from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
+from drake_ca.sim.campaign_rows import POLICIES
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
 
-PEER_MODES = ("cooperative", "straight", "orca")
 """The peer: runs the same policy, flies straight, or runs ORCA."""
-POLICIES = ("model", "orca", "offline", "none")
 """The committed network, ORCA on both UAVs, the per-angle offline optimum, no avoidance."""
 DETECTION_MODES = ("multiple", "fixed")
 """Detection range: a multiple of the model's r*(theta), or a fixed range."""
@@ -165,7 +166,7 @@ class CampaignConfig:
     model: str = ""
     """Network JSON; empty: the committed model (``evaluation.generalisation.DEFAULT_POLICY``)."""
     flyability: str = "default"
-    """The veto of the r*(theta) search: ``load_flyability`` spec ("default", "flat", "none", a folder)."""
+    """The veto of the r*(theta) search: a :class:`drake_ca.flyability.spec.FlyabilitySpec` name."""
     chunk_size: int = 25
     lead_time_s: float = 1.0
     sensor_period_s: float = 0.01
@@ -246,8 +247,8 @@ def validate(config: CampaignConfig) -> CampaignConfig:
         _fail("campaign.controller", config.controller, f"use one of {', '.join(CONTROLLERS)}")
     if not config.model_path.is_file():
         _fail("campaign.model", config.model or str(config.model_path), "the network file does not exist")
-    if not isinstance(config.flyability, str) or not config.flyability:
-        _fail("campaign.flyability", config.flyability, 'use "default", "flat", "none" or a model folder')
+    # the raw text stays in the config (its digest); the spec is parsed here and by the runner
+    FlyabilitySpec.parse(config.flyability, setting="campaign.flyability")
     _check_number("campaign.chunk_size", config.chunk_size, 1, 100_000)
     _check_number("campaign.lead_time_s", config.lead_time_s, 0.3, 10.0, unit=" s")
     _check_number("campaign.sensor_period_s", config.sensor_period_s, 0.0, 0.01, low_open=True, unit=" s")

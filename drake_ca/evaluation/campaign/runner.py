@@ -35,34 +35,17 @@ from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
-from drake_ca.learning.training import flyability_sha256
+from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign import run_task
+from drake_ca.sim.campaign_rows import (
+    RESULT_COLUMNS,
+    RUN_DEPENDENT,
+    CampaignSettings,
+    CampaignTask,
+    check_row,
+)
 
 TASK_RETRIES = 3
-RESULT_COLUMNS = {
-    # sampled
-    "case": "string", "sweep": "string", "policy": "string", "sample": "int64", "seed": "string",
-    "angle_deg": "float64", "weight": "float64", "conflict": "bool", "miss_distance_m": "float64",
-    "miss_side": "float64", "speed_a_m_s": "float64", "speed_b_m_s": "float64", "peer": "string",
-    "position_noise_std_m": "float64", "velocity_noise_std_m_s": "float64", "latency_s": "float64",
-    "position_bias_std_m": "float64", "velocity_bias_std_m_s": "float64",
-    "dropout_probability": "float64", "speed_mismatch": "bool", "detection": "string",
-    "range_multiple": "float64", "r_star_m": "float64", "detection_range_m": "float64",
-    "offline_angle_deg": "float64", "offline_strategy": "string", "offline_magnitude": "float64",
-    "obs_seed_a": "int64", "obs_seed_b": "int64",
-    # outcome
-    "decided_a": "bool", "time_s_a": "float64", "active_a": "bool", "strategy_a": "string",
-    "magnitude_a": "float64", "role_a": "int64", "is_reference_a": "bool", "t5_s_a": "float64",
-    "decided_b": "bool", "time_s_b": "float64", "active_b": "bool", "strategy_b": "string",
-    "magnitude_b": "float64", "role_b": "int64", "is_reference_b": "bool", "t5_s_b": "float64",
-    "coherent": "bool", "maneuvered": "bool", "min_separation_m": "float64",
-    "t_closest_s": "float64", "collided": "bool", "max_tracking_error_a_m": "float64",
-    "max_tracking_error_b_m": "float64", "sim_time_s": "float64", "controller": "string",
-    "wall_time_s": "float64", "worker_pid": "int64",
-}
-"""Columns of every result file (``wall_time_s`` and ``worker_pid`` are the only ones that
-depend on the run, not on the sample)."""
-RUN_DEPENDENT = ("wall_time_s", "worker_pid")
 
 
 def _sha256(path: Path) -> str | None:
@@ -88,12 +71,7 @@ def code_version() -> str:
 
 def provenance(config: CampaignConfig) -> dict:
     """What produced a result: config digest, controller, model and classifier hashes, code."""
-    from drake_ca.flyability.store import DEFAULT_MODELS_DIR
-
     fly = config.flyability
-    # "default" and "flat" are the closed-form rotor predicate (no files); "classifier" the
-    # committed classifiers; anything else a models folder.
-    folder = Path(DEFAULT_MODELS_DIR) if fly == "classifier" else None if fly in ("default", "flat", "none") else Path(fly)
     try:
         model = str(config.model_path.relative_to(REPO_ROOT))
     except ValueError:
@@ -101,8 +79,7 @@ def provenance(config: CampaignConfig) -> dict:
     return {
         "config_sha256": config.digest(), "config_file": config.source, "controller": config.controller,
         "model": model, "model_sha256": _sha256(config.model_path), "flyability": fly,
-        "flyability_sha256": {s: _sha256(folder / f"flyability_{s}.skops") if folder else
-                              (flyability_sha256(fly) if fly != "none" else None) for s in ("dc", "sc")},
+        "flyability_sha256": FlyabilitySpec.parse(fly).strategy_sha256(),
         "code_version": code_version(),
     }
 
@@ -175,8 +152,10 @@ def _table(rows: list[dict], meta: dict):
     schema = pa.schema([pa.field(k, types[t]) for k, t in RESULT_COLUMNS.items()],
                        metadata={"drake_ca": json.dumps(meta)})
     cols = {}
+    for r in rows:
+        check_row(r)
     for k in RESULT_COLUMNS:
-        vals = [r.get(k) for r in rows]
+        vals = [r[k] for r in rows]
         if RESULT_COLUMNS[k] == "float64":
             vals = [math.nan if v is None else float(v) for v in vals]
         cols[k] = vals
@@ -195,8 +174,9 @@ def write_part(directory: Path, rows: list[dict], meta: dict) -> Path:
     return path
 
 
-def read_results(out) -> list:
-    """All result rows of a campaign folder as a pandas-free list of pyarrow tables' dicts."""
+def read_results(out):
+    """All result rows of a campaign folder, as one ``pyarrow.Table`` (columns
+    :data:`drake_ca.sim.campaign_rows.RESULT_COLUMNS`; an empty table when none is written)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -249,14 +229,14 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     chunks = plan_chunks(config, cases, out)
     r_star = None
     if any(c.factors.detection == "multiple" for c in cases) and chunks:
-        from drake_ca.flyability.predict import load_flyability
         from drake_ca.sim.campaign import load_policy
 
         batch, cfg = load_policy(str(config.model_path), enc)
-        r_star = RStar(batch, cfg, load_flyability(config.flyability))
-    common = {"config": enc, "controller": config.controller, "model_path": str(config.model_path),
-              "orca": OrcaConfig(), "lead_time_s": config.lead_time_s,
-              "sensor_period_s": config.sensor_period_s, "accuracy": config.accuracy}
+        r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
+    settings = {policy: CampaignSettings(
+        policy=policy, config=enc, controller=config.controller, model_path=str(config.model_path),
+        orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
+        accuracy=config.accuracy) for policy in {p for c in cases for p in c.policies}}
     meta = dict(prov)
     total = sum(len(ix) for _, _, ix in chunks)
     t0 = time.perf_counter()
@@ -267,12 +247,9 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
         bar = tqdm(total=total, unit="enc", desc=config.name, smoothing=0.05)
 
-    def task_of(case, policy, idx):
-        specs = [encounter_spec(config, case, i, enc, r_star, table) for i in idx]
-        for s in specs:
-            s["policy"] = policy
-            s["controller"] = config.controller
-        return {"common": dict(common, policy=policy), "specs": specs}
+    def task_of(case, policy, idx) -> CampaignTask:
+        specs = [encounter_spec(config, case, i, enc, r_star, table, policy=policy) for i in idx]
+        return CampaignTask(settings=settings[policy], specs=tuple(specs))
 
     def finish(case, policy, rows):
         nonlocal done

@@ -30,6 +30,8 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
+from drake_ca.sim.campaign_rows import EncounterSpec
+from drake_ca.systems.decision import ObservationModel
 
 R_STAR_BLOCK = 256
 
@@ -120,8 +122,8 @@ class RStar:
 
 
 def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: EncounterConfig,
-                   r_star: RStar | None, offline: dict | None) -> dict:
-    """Everything a worker needs to fly sample ``index`` of ``case``."""
+                   r_star: RStar | None, offline: dict | None, *, policy: str) -> EncounterSpec:
+    """Everything a worker needs to fly sample ``index`` of ``case`` under ``policy``."""
     spec = draw_geometry(campaign, case, index, enc)
     f = case.factors
     rs = r_star(campaign, case, index, enc) if r_star is not None else math.nan
@@ -133,7 +135,9 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
         spec["offline_angle_deg"] = float(angles[j])
         spec["offline_strategy"] = offline["strategy"][j]
         spec["offline_magnitude"] = float(offline["magnitude"][j])
-    return spec
+    for key in ("a", "b"):
+        spec[f"observation_{key}"] = ObservationModel(**spec[f"observation_{key}"])
+    return EncounterSpec(**spec, policy=policy)
 
 
 __all__ = ["R_STAR_BLOCK", "RStar", "case_key", "draw_geometry", "encounter_spec", "seed_sequence"]

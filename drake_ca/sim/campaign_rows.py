@@ -1,0 +1,242 @@
+"""The typed contract between the campaign driver and its workers (docs/campaign.md).
+
+* :class:`CampaignSettings`: what every encounter of one task shares (the driver's settings).
+* :class:`EncounterSpec`: one sampled encounter, as the sampler draws it.
+* :class:`EncounterOutcome`: what flying it measured (:mod:`drake_ca.sim.campaign`).
+
+A result row is a spec's columns (its observation models reduced to their seeds) followed by
+its outcome's, and :data:`RESULT_COLUMNS`, the Parquet schema, is derived from these dataclasses'
+fields, so the code that builds a row and the schema that stores it cannot drift apart.
+:func:`result_row` refuses a row with a missing or unknown column (no silent None or NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_range
+from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S
+from drake_ca.systems.decision import ObservationModel
+from drake_ca.systems.uav import DEFAULT_CONTROLLER, check_controller
+
+POLICIES = ("model", "orca", "offline", "none")
+"""What a campaign case flies: the network, the per-angle offline optimum, ORCA, no avoidance."""
+PEERS = ("cooperative", "straight", "orca")
+"""What the other UAV does."""
+DEFAULT_LEAD_S = 1.0
+"""Nominal flight before the separation reaches the detection range."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampaignSettings:
+    """The settings every encounter of a task shares."""
+
+    policy: str
+    config: EncounterConfig = EncounterConfig()  # noqa: RUF009 (frozen)
+    controller: str = DEFAULT_CONTROLLER
+    model_path: str | None = None
+    """Network JSON of the ``"model"`` policy."""
+    orca: OrcaConfig = OrcaConfig()  # noqa: RUF009 (frozen)
+    lead_time_s: float = DEFAULT_LEAD_S
+    sensor_period_s: float = SENSOR_PERIOD_S
+    accuracy: float = DEFAULT_ACCURACY
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
+        check_controller(self.controller)
+        if self.policy == "model" and not self.model_path:
+            raise ValueError("model_path is required for policy='model'")
+        check_range("lead_time_s", self.lead_time_s, 0.0, 60.0)
+        check_range("sensor_period_s", self.sensor_period_s, 0.0, 0.01, low_open=True)
+        check_range("accuracy", self.accuracy, 0.0, 1.0, low_open=True, high_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncounterSpec:
+    """One sampled encounter (docs/campaign.md, "Sampler"); every field but the observation
+    models is a result column."""
+
+    case: str
+    sweep: str
+    policy: str
+    sample: int
+    seed: str
+    """``"campaign seed:case key:sample"``: what reproduces the draw."""
+    angle_deg: float
+    weight: float
+    """Importance weight (1 without importance sampling)."""
+    conflict: bool
+    miss_distance_m: float
+    miss_side: float
+    speed_a_m_s: float
+    speed_b_m_s: float
+    peer: str
+    position_noise_std_m: float
+    velocity_noise_std_m_s: float
+    latency_s: float
+    position_bias_std_m: float
+    velocity_bias_std_m_s: float
+    dropout_probability: float
+    speed_mismatch: bool
+    detection: str
+    range_multiple: float
+    r_star_m: float
+    detection_range_m: float
+    offline_angle_deg: float = math.nan
+    offline_strategy: str | None = None
+    offline_magnitude: float = math.nan
+    observation_a: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
+    observation_b: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
+        if self.peer not in PEERS:
+            raise ValueError(f"peer={self.peer!r} is not allowed; use one of {PEERS}")
+        for key in ("a", "b"):
+            if not isinstance(getattr(self, f"observation_{key}"), ObservationModel):
+                raise ValueError(f"observation_{key} must be an ObservationModel")
+
+    def columns(self) -> dict:
+        """The spec's result columns (the observation models by their seeds)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if not f.name.startswith("observation_")}
+        out["obs_seed_a"] = int(self.observation_a.seed)
+        out["obs_seed_b"] = int(self.observation_b.seed)
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class UavDecision:
+    """What one UAV decided (columns ``{name}_a`` / ``{name}_b``)."""
+
+    decided: bool = False
+    time_s: float = math.nan
+    active: bool = False
+    strategy: str | None = None
+    magnitude: float = math.nan
+    role: int = 0
+    """+1 speeds up first, -1 slows down, 0 DC (or no decision)."""
+    is_reference: bool | None = None
+    t5_s: float = math.nan
+
+    @classmethod
+    def of(cls, record) -> UavDecision:
+        """From a :class:`drake_ca.systems.decision.DecisionRecord` (None: no decision)."""
+        if record is None:
+            return cls()
+        return cls(decided=True, time_s=float(record.time_s), active=bool(record.active),
+                   strategy=record.strategy, magnitude=float(record.magnitude),
+                   role=int(record.role), is_reference=bool(record.is_reference),
+                   t5_s=float(record.breaks_s[-1]) if record.breaks_s else math.nan)
+
+    def coherent_with(self, other: UavDecision) -> bool:
+        """Both decided, complementary reference roles, same strategy and activity, and
+        SC roles {+1, -1} or both DC."""
+        if not (self.decided and other.decided):
+            return False
+        if self.is_reference == other.is_reference or self.strategy != other.strategy:
+            return False
+        if self.active != other.active:
+            return False
+        if self.strategy == "sc":
+            return {self.role, other.role} == {1, -1}
+        return self.role == other.role == 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncounterOutcome:
+    """What flying one spec measured (:func:`drake_ca.sim.flight.fly`'s definitions)."""
+
+    a: UavDecision
+    b: UavDecision
+    coherent: bool | None
+    """Coherent decisions (None unless both UAVs decide by the same policy)."""
+    maneuvered: bool | None
+    """Either UAV maneuvered (None for ORCA and no avoidance)."""
+    min_separation_m: float
+    t_closest_s: float
+    collided: bool
+    max_tracking_error_a_m: float
+    max_tracking_error_b_m: float
+    sim_time_s: float
+    controller: str
+    """The tracking controller that flew."""
+    wall_time_s: float
+    worker_pid: int
+
+    def columns(self) -> dict:
+        out = {}
+        for key in ("a", "b"):
+            for name, value in asdict(getattr(self, key)).items():
+                out[f"{name}_{key}"] = value
+        out.update({f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("a", "b")})
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampaignTask:
+    """One chunk of encounters, as the driver hands it to a worker."""
+
+    settings: CampaignSettings
+    specs: tuple
+    """:class:`EncounterSpec` s of the chunk, each with ``policy == settings.policy``."""
+
+    def __post_init__(self) -> None:
+        for spec in self.specs:
+            if not isinstance(spec, EncounterSpec) or spec.policy != self.settings.policy:
+                raise ValueError(f"task specs must be EncounterSpecs of policy "
+                                 f"{self.settings.policy!r}")
+
+
+_ARROW = {"str": "string", "float": "float64", "int": "int64", "bool": "bool"}
+
+
+def _columns_of(cls, *, suffix: str = "", skip=()) -> dict:
+    out = {}
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        base = str(f.type).replace(" | None", "")
+        out[f"{f.name}{suffix}"] = _ARROW[base]
+    return out
+
+
+def _result_columns() -> dict:
+    cols = _columns_of(EncounterSpec, skip=("observation_a", "observation_b"))
+    cols.update({"obs_seed_a": "int64", "obs_seed_b": "int64"})
+    for key in ("a", "b"):
+        cols.update(_columns_of(UavDecision, suffix=f"_{key}"))
+    cols.update(_columns_of(EncounterOutcome, skip=("a", "b")))
+    return cols
+
+
+RESULT_COLUMNS = _result_columns()
+"""Column name -> Arrow type of every result file, derived from the dataclasses above."""
+RUN_DEPENDENT = ("wall_time_s", "worker_pid")
+"""The only columns that depend on the run, not on the sample."""
+
+
+def result_row(spec: EncounterSpec, outcome: EncounterOutcome) -> dict:
+    """One result row: the spec's columns, then the outcome's."""
+    row = spec.columns()
+    row.update(outcome.columns())
+    check_row(row)
+    return row
+
+
+def check_row(row: dict) -> None:
+    """Raise ValueError unless ``row`` has exactly the :data:`RESULT_COLUMNS`."""
+    missing = [k for k in RESULT_COLUMNS if k not in row]
+    unknown = [k for k in row if k not in RESULT_COLUMNS]
+    if missing or unknown:
+        raise ValueError(f"result row: missing columns {missing}, unknown columns {unknown}")
+
+
+__all__ = ["DEFAULT_LEAD_S", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
+           "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "UavDecision", "check_row",
+           "result_row"]
