@@ -32,31 +32,6 @@ from drake_ca.sim.campaign_rows import (
     result_row,
 )
 
-TINY = """
-[campaign]
-name = "ci"
-seed = 3
-chunk_size = 5
-
-[sampler]
-near_miss_share = 0.25
-
-[nominal]
-speed_mismatch = true
-
-[[sweep]]
-name = "nominal"
-samples = 30
-policies = ["model", "none"]
-
-[[sweep]]
-name = "straight"
-samples = 10
-policies = ["model"]
-set = { peer = "straight" }
-"""
-"""About 40 Drake encounters (30 cooperative with noise and latency, 10 with a straight peer)."""
-
 
 def _rows(out) -> list[dict]:
     table = read_results(out).drop(list(RUN_DEPENDENT))
@@ -71,19 +46,9 @@ def _same(a: list[dict], b: list[dict]) -> bool:
 
 
 @pytest.fixture(scope="module")
-def tiny_config(tmp_path_factory):
-    path = tmp_path_factory.mktemp("cfg") / "tiny.toml"
-    path.write_text(TINY)
-    return path
-
-
-@pytest.fixture(scope="module")
-def reference(tiny_config, tmp_path_factory):
-    """The tiny campaign on a one-worker LocalCluster."""
-    out = tmp_path_factory.mktemp("ref") / "run"
-    summary = run_campaign(load_campaign_config(tiny_config), out, workers=1, progress=False)
-    assert summary["encounters"] == 70  # 30 x (model, none) + 10
-    return out
+def reference(tiny_campaign):
+    """The tiny campaign on a one-worker LocalCluster (tests/conftest.py)."""
+    return tiny_campaign
 
 
 # -- config -------------------------------------------------------------------------------

@@ -28,8 +28,8 @@ ANGLES_DEG = [1.5, 7.3, 33.3, 61.7, 89.2, 118.9, 151.4, 179.6]
 
 
 @pytest.fixture(scope="module")
-def model():
-    policy, config = dc.load_policy()
+def model(committed_model):
+    policy, config = committed_model
     res = dc.detection_ranges(policy, ANGLES_DEG + [180.0], config=config, flyability=dc.load_flyability())
     return policy, config, res
 

@@ -78,12 +78,12 @@ def test_straight_peer_flies_its_line_and_external_sensing_decides():
     assert np.abs(flight.states["b"][:, 0:2] - line).max() < 1e-6
 
 
-def test_divergence_is_an_outcome():
+def test_divergence_is_an_outcome(small_encounter):
     # A run Drake stops (the plant's gimbal lock raises RuntimeError) is measured, not raised.
-    diagram, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 20.0))
+    encounter, policy = small_encounter
+    diagram, h = MakeEncounterDiagram(policy=policy)
     simulator = Simulator(diagram)
-    headings = h.SetEncounter(simulator.get_mutable_context(),
-                              encounter=standard_encounter(90.0, 30.0, speed_m_s=16.67).at(-1.0),
+    headings = h.SetEncounter(simulator.get_mutable_context(), encounter=encounter,
                               detection_range_m=30.0)
 
     class Failing:  # the real simulator, whose AdvanceTo stops at 1.5 s as Drake does on a flip
