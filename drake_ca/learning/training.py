@@ -1,11 +1,10 @@
 """Training: the R_min tie-break objective and the AGENT run that writes a run folder.
 
 The fitness of a genome (:class:`RminTieBreakFitness`) is R_min + ``mean_range_weight`` x
-mean r*, rounded to :data:`FITNESS_RESOLUTION_M`; R_min = max over the 36 training angles of
-r*_theta, from the
-batched geometric search with the flyability veto (a :mod:`drake_ca.flyability.spec`; by
-default the rotor-thrust predicate) vetoing maneuvers the controller cannot fly (docs/model.md,
-Training objective). Lower is better; 400 m is the penalty.
+mean r*, rounded to :data:`FITNESS_RESOLUTION_M`. R_min = max over the 36 training angles of
+r*_theta, from the batched geometric search with the flyability veto (a
+:mod:`drake_ca.flyability.spec`; by default the rotor-thrust predicate) vetoing maneuvers the
+controller cannot fly (docs/model.md, Training objective). Lower is better; 400 m is the penalty.
 
 A run folder's final files (``best.json``, ``history.csv``, ``run.json``, ``convergence.png``,
 ``best_topology.png``) are a pure function of its last checkpoint and are rewritten on
