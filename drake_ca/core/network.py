@@ -131,7 +131,7 @@ def batch_inputs(inputs, n_policies: int) -> np.ndarray:
 
 
 class NetworkBatch:
-    """``P`` genomes evaluated together: a :class:`drake_ca.policy.BatchPolicy`.
+    """``P`` genomes evaluated together: a :class:`drake_ca.core.policy.BatchPolicy`.
 
     The nodes of all networks are stacked on one axis, ordered by (longest-path) depth:
     every input and bias, then every depth-1 hidden node, every depth-2 hidden node, ...,

@@ -2,7 +2,7 @@
 
 A network file is one JSON object: the schema name and version, the input count, ids and
 scaling, the outputs with their ranges and scaling, the activation formulas, the genome's
-nodes and edges (:func:`drake_ca.network_genome.genome_to_dict`) and free metadata (see
+nodes and edges (:func:`drake_ca.core.network_genome.genome_to_dict`) and free metadata (see
 docs/agent.md). Loading checks every field and the genome, and raises ValueError naming
 what is wrong. :mod:`drake_ca.core.network` re-exports everything defined here.
 """

@@ -1,1 +1,2 @@
-"""Evaluation: the offline optimum, ORCA, the generalisation test, figures and the demo."""
+"""Evaluation: the offline optimum, the combined maneuver, ORCA, the physical limit, the
+generalisation test, the campaigns, figures and the demo."""

@@ -1,12 +1,13 @@
 """``drake-ca demo``: the README's main job on the committed defaults.
 
 Loads the committed network (``training/models/agent_best.json``, or ``--policy``) and the
-committed flyability classifier, finds the model's r* at 10 and 180 deg (geometric search with
-the classifier, as in training), flies both encounters in Drake at that range, prints a short
-table (angle, decision, r*, geometric d_min, Drake minimum separation, collided) and writes
+``"default"`` flyability veto (the rotor-thrust predicate), finds the model's r* at 10 and
+180 deg (geometric search with that veto, as in training), flies both encounters in Drake at
+that range, prints a short table (angle, decision, r*, geometric d_min, Drake minimum
+separation, collided) and writes
 the meshcat replays (``replay_10deg.html``, ``replay_180deg.html``), the flown paths
 (``trajectory_*.csv``), a top-view figure (``trajectories.png``) and ``demo.json`` to the output
-folder. The fixed-maneuver r* table (geometric, no classifier) follows as a second section.
+folder. The fixed-maneuver r* table (geometric, no veto) follows as a second section.
 """
 
 from __future__ import annotations

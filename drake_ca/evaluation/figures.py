@@ -1,7 +1,7 @@
 """The paper's result figures, drawn from the evaluation report's files (no simulation).
 
 Every function takes plain data (the rows of ``evaluation.csv`` / ``evaluation.json``, a
-trajectory CSV written by :func:`drake_ca.simulation.write_log_csv`, a history CSV, a network
+trajectory CSV written by :func:`drake_ca.sim.simulation.write_log_csv`, a history CSV, a network
 file), so the notebook and ``drake-ca evaluate`` draw the same pictures from the same files.
 
 * :func:`plot_min_separation`: minimum separation over the test angles (paper figure 8):

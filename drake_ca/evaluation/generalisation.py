@@ -2,9 +2,10 @@
 and in Drake (docs/evaluation.md).
 
 Per angle: the model's r* and its decision there (geometric search with the flyability
-classifier, exactly as in training); the offline optimum (:func:`drake_ca.offline.grid_optimum`,
-batched over all angles, with the model's own decision added as a candidate so that the
-optimum is a true lower bound of the model's r*) and the gap ``model - offline``; the
+veto, exactly as in training); the offline optimum
+(:func:`drake_ca.evaluation.offline.grid_optimum`, batched over all angles, with the model's
+own decision added as a candidate so that the optimum is a true lower bound of the model's
+r*) and the gap ``model - offline``; the
 geometric d_min at r*; and with ``--fidelity drake|both`` the Drake minimum separation at r*
 and at 0.95 r* (how tight r* is), and collisions. The Drake sweep runs on a
 ``concurrent.futures.ProcessPoolExecutor`` (``workers``), results kept in angle order.

@@ -2,7 +2,7 @@
 
 For one scenario (approach angle theta) the offline optimiser looks for the *constant*
 maneuver with the smallest detection range r*_theta, with the same geometric model, search and
-flyability classifier as training (paper, "Comparison with Offline Optimized Maneuver"). Any
+flyability veto as training (paper, "Comparison with Offline Optimized Maneuver"). Any
 policy's decision at its own r* is such a maneuver, so the offline optimum is a lower bound
 on every policy's r* at that angle (up to the search tolerance).
 
@@ -10,7 +10,7 @@ Three methods (``drake-ca offline --method``):
 
 * ``grid`` (default, certifies the others): ``points`` magnitudes per strategy, evenly spaced
   over [0, dV_max] and [0, phi_max], all searched in one batched
-  :func:`drake_ca.detection.detection_ranges` call (every angle at once), then the best cell
+  :func:`drake_ca.core.detection.detection_ranges` call (every angle at once), then the best cell
   is refined on a finer grid over its two neighbouring intervals (``refine_points``).
 * ``pso``: particle swarm with the paper's settings (population 60, 20 iterations), in the
   unit square ``(s, f)``: ``s > 0.5`` picks DC and ``f`` is the magnitude as a fraction of its

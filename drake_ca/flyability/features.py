@@ -10,7 +10,7 @@ file. Feature sets:
   maneuver is the straight line plus ``offset x bump(t)``, the offset is ``tau V tan(phi)``
   (DC) or ``dV tau`` (SC), and the bump depends only on ``rho = t_r / tau``, so
   ``a_peak = M / tau * G2(rho)`` and ``j_peak = M / tau^2 * G3(rho)`` with ``M = V tan(phi)``
-  or ``dV``; ``G2`` and ``G3`` are tabulated once from :func:`drake_ca.minsnap.bump_from_ratio`
+  or ``dV``; ``G2`` and ``G3`` are tabulated once from :func:`drake_ca.core.minsnap.bump_from_ratio`
   and interpolated (vectorised).
 
 Both ``raw`` and ``physics`` are functions of the full maneuver shape (V1, strategy,

@@ -1,9 +1,9 @@
 """Flyability samples: closed-loop Drake simulations of one UAV flying one maneuver.
 
 Each sample draws one maneuver shape ``(V1, strategy, magnitude, tau, SC role)``, builds its
-min-snap reference with :func:`drake_ca.maneuvers.single_uav_maneuver` (t1 = 0 ... t5 =
+min-snap reference with :func:`drake_ca.core.maneuvers.single_uav_maneuver` (t1 = 0 ... t5 =
 t_r + 3 tau, reaction time t_r from :class:`EncounterConfig`) and simulates one UAV tracking
-it with :func:`drake_ca.tracking.simulate_tracking` until one second after t5. The label is
+it with :func:`drake_ca.sim.tracking.simulate_tracking` until one second after t5. The label is
 1 (*unflyable*) when the run diverged or its maximum 3-D tracking error exceeded 0.355 m.
 
 Sampling (all parameters drawn up front from ``np.random.default_rng(seed)``, so a seed

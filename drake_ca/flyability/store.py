@@ -66,7 +66,7 @@ ALLOWED_TYPES = (
 )
 """Every type a model file may mention (checked against the file's schema before loading).
 
-The union over all candidate model families of :func:`drake_ca.classifier_fit._candidates`
+The union over all candidate model families of :func:`drake_ca.flyability.fit._candidates`
 with scikit-learn 1.9 / skops 0.16 (pinned; ``tests/flyability/test_classifier.py`` checks the
 committed files against it)."""
 TRUSTED_TYPES = (

@@ -3,8 +3,8 @@
 :class:`AgentConfig` holds every setting of a run (training/agent.toml; the TOML tables
 only group the settings and are flattened by :func:`load_agent_config`), checked on
 construction. :class:`MutationRates` holds the per-gene rates the controller adapts
-(:func:`drake_ca.agent_select.update_mutation_rates`). :mod:`drake_ca.learning.agent` re-exports
-everything defined here.
+(:func:`drake_ca.learning.agent_select.update_mutation_rates`).
+:mod:`drake_ca.learning.agent` re-exports everything defined here.
 """
 
 from __future__ import annotations

@@ -8,13 +8,13 @@ Setup (see ``docs/baseline.md``):
 * configuration ``training/neat.cfg`` (``pop_size`` is overridden by ``population``);
   4 inputs, 3 outputs, feed-forward, inputs initially connected straight to the outputs;
 * output nodes always use the identity activation (forced after creation and after every
-  mutation) and their raw values go through :func:`drake_ca.network.scale_outputs`, the
+  mutation) and their raw values go through :func:`drake_ca.core.network.scale_outputs`, the
   output scaling of AGENT's networks;
 * fitness = -objective (neat maximises), the objective of
   :class:`drake_ca.learning.training.RminTieBreakFitness` with its settings: the 36 training
   angles, the same encounter, search and flyability veto (``mean_range_weight`` > 0 adds
   AGENT's mean-r* tie-break to R_min), rounded as AGENT's;
-* one :func:`drake_ca.detection.detection_ranges` call scores a whole generation (or one
+* one :func:`drake_ca.core.detection.detection_ranges` call scores a whole generation (or one
   chunk per worker) through :class:`NeatBatch`, a vectorised batch policy;
 * genomes kept unchanged from the previous generation (neat's elites) keep their fitness
   and are not evaluated again (the fitness is deterministic).

@@ -2,14 +2,14 @@
 
 neat-python is an optional dependency (``pip install drake-ca[baseline]``): this module
 imports without it; the functions that need it import it through
-:func:`drake_ca.neat_policy.require_neat`.
+:func:`drake_ca.learning.neat_policy.require_neat`.
 
 * :func:`load_neat_config` builds a fresh ``neat.Config`` from ``training/neat.cfg`` (with
   ``pop_size`` overridden) whose genomes keep identity-activation output nodes;
 * :func:`genome_document` describes a genome as JSON-ready data (``best.json``);
 * :func:`hidden_nodes` counts a genome's hidden nodes;
 * the run's ``history.csv`` and ``convergence.png`` writers used by
-  :func:`drake_ca.neat_baseline.train_neat`.
+  :func:`drake_ca.learning.neat_baseline.train_neat`.
 """
 
 from __future__ import annotations

@@ -6,12 +6,12 @@ imports without it, and :func:`require_neat` imports it inside the functions tha
 * :func:`compile_genome` turns a neat genome's feed-forward phenotype into plain data
   (picklable, JSON-ready);
 * :class:`NeatBatch` evaluates ``P`` compiled networks as one
-  :class:`drake_ca.policy.BatchPolicy`, so one :func:`drake_ca.detection.detection_ranges`
+  :class:`drake_ca.core.policy.BatchPolicy`, so one :func:`drake_ca.core.detection.detection_ranges`
   call scores a whole generation (or one chunk per worker);
 * :class:`NeatRminFitness` scores compiled networks exactly as
   :class:`drake_ca.learning.training.RminTieBreakFitness` scores AGENT's.
 
-The training run is :func:`drake_ca.neat_baseline.train_neat`.
+The training run is :func:`drake_ca.learning.neat_baseline.train_neat`.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def compile_genome(genome, config) -> dict:
 
 
 class NeatBatch:
-    """``P`` compiled NEAT networks as one :class:`drake_ca.policy.BatchPolicy`.
+    """``P`` compiled NEAT networks as one :class:`drake_ca.core.policy.BatchPolicy`.
 
     ``(P, K, 4)`` inputs give ``(P, K, 3)`` outputs in the output ranges; each network is
     evaluated on all its ``K`` rows at once with numpy (a Python loop over genomes and

@@ -1,8 +1,8 @@
-"""Graphviz pictures of the diagrams, and the ``simulate`` / ``diagram`` CLI subcommands.
+"""Graphviz pictures of the UAV and encounter diagrams.
 
 ``drake-ca diagram --out diagrams/`` writes ``uav.dot`` and ``encounter.dot``
 (``GetGraphvizString``) and, when the ``dot`` binary exists, ``uav.svg`` / ``encounter.svg``.
-``add_simulate_subcommands(subparsers)`` registers both subcommands (the CLI wires it in).
+The subcommand is registered by :func:`drake_ca.cli.simulate.add_simulate_subcommands`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Drake systems of one UAV: plant, controller, reference source, geometry, diagram."""
+"""Drake systems; the names of one UAV (plant, controller, reference source, geometry,
+diagram) are re-exported here."""
 
 from drake_ca.systems.controller import (
     ControlLawConstants,

@@ -4,7 +4,7 @@ Inputs ``"own_state"`` and ``"peer_state"`` (12 each, QuadrotorPlant states); ab
 ``"plan"`` (a :class:`Plan`, the nominal plan until the decision). The trigger, on horizontal
 states, is ``separation <= r`` AND a collision predicted within ``horizon_s``
 (``0 < t_min <= t_H`` and ``d_min < d_col``). The first time it holds, the system asks the
-policy and :func:`drake_ca.maneuvers.plan_own_maneuver`, stores a :class:`DecisionRecord` and
+policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver`, stores a :class:`DecisionRecord` and
 the plan (version 1), and never decides again.
 
 When is it checked (docs/simulation.md): with perfect observation, by a *witness function*

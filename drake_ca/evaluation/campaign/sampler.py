@@ -13,8 +13,8 @@ not shift the others. All policies of a case fly the same samples (paired compar
   (d_col, factor d_col]; the side of the miss uniform;
 * speeds: cruise for both, or each uniform over ``speed_m_s`` (``speed_mismatch``);
 * biases: per UAV, per encounter, Gaussian with the case's bias std per axis;
-* detection range: ``range_multiple`` x the model's geometric r*(theta) (the committed
-  classifier vetoing, as in training), or a fixed range.
+* detection range: ``range_multiple`` x the model's geometric r*(theta) (the campaign's
+  flyability veto, as in training), or a fixed range.
 
 r*(theta) is computed for aligned blocks of :data:`R_STAR_BLOCK` sample indices at a time, so a
 sample's r* does not depend on how many samples are asked for (batch composition fixed).
