@@ -17,7 +17,7 @@ from drake_ca.core.config import TEST_ANGLES_DEG
 from drake_ca.core.detection import detection_ranges
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY, load_policy, run_jobs
 from drake_ca.evaluation.offline import grid_optimum, nlopt_optimum, pso_optimum
-from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.spec import load_flyability
 
 
 def wall(fn):

@@ -233,11 +233,8 @@ def test_path_check_catches_a_stale_path(token):
 
 # Cycles known and not yet removed, each with what removes it. The test fails on any other
 # cycle, and on a listed one that is gone (so the list cannot outlive its cycles).
-KNOWN_CYCLES = {
-    ("drake_ca.flyability.predict", "drake_ca.flyability.spec"):
-        "predict re-exports load_flyability from spec, lazily, for evaluation/{demo,"
-        "generalisation,offline}; it goes when they import it from drake_ca.flyability.spec",
-}
+KNOWN_CYCLES: dict = {}
+"""Cycles inside a layer that are allowed, with the reason (none)."""
 
 def layer_cycles(graph) -> list[list[str]]:
     """The import cycles inside each layer: strongly connected sets of more than one module."""

@@ -22,7 +22,7 @@ from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.policy import DC, SC, FixedManeuver
 from drake_ca.evaluation.figures import plot_trajectories, read_trajectory
 from drake_ca.evaluation.generalisation import load_policy
-from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.spec import load_flyability
 from drake_ca.sim.simulation import simulate
 
 FIXED_MANEUVERS = ((DC, 30.0), (DC, 15.0), (SC, 5.0), (SC, 2.5))

@@ -39,7 +39,7 @@ from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
 from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
 from drake_ca.evaluation.offline import grid_optimum
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
-from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.spec import load_flyability
 from drake_ca.learning.training import first_feasible_generation
 from drake_ca.sim.simulation import simulate
 from drake_ca.systems.uav import DEFAULT_CONTROLLER

@@ -39,7 +39,7 @@ from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.policy import DC, SC, ManeuverBatch
-from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.spec import load_flyability
 
 METHODS = ("grid", "pso", "nlopt")
 MAX_PAIRS_PER_CALL = 12_000

@@ -196,16 +196,6 @@ class FlyabilityModel:
         return np.asarray(sm.model.predict(sm.matrix(v1_m_s, magnitude, tau_s, role))) == 1
 
 
-def __getattr__(name: str):
-    # ``load_flyability`` moved to :mod:`drake_ca.flyability.spec` (which imports this module);
-    # the name stays importable from here, lazily, for the callers not yet switched.
-    if name == "load_flyability":
-        from drake_ca.flyability.spec import load_flyability
-
-        return load_flyability
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def sampled_domain() -> dict[str, tuple[float, float]]:
     """The (V1, tau) box the flyability samples were drawn from; outside it a prediction
     is an extrapolation (the magnitude range is the strategy's whole range)."""

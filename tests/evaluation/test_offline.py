@@ -15,7 +15,7 @@ from drake_ca.evaluation.offline import (
     offline_optimum,
     pso_optimum,
 )
-from drake_ca.flyability.predict import load_flyability
+from drake_ca.flyability.spec import load_flyability
 
 AGREE_M = 0.02
 """The three methods' optima agree to 2 cm (measured: < 2 mm at 10, 90, 170 deg)."""
