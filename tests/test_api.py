@@ -15,6 +15,7 @@ def readme_python_block() -> str:
     return blocks[0]
 
 
+@pytest.mark.slow
 def test_readme_example_runs_and_is_short():
     code = readme_python_block()
     assert len(code.strip().splitlines()) <= 15
@@ -24,6 +25,7 @@ def test_readme_example_runs_and_is_short():
     assert not enc.collided and enc.min_separation_m > enc.collision_distance_m
 
 
+@pytest.mark.slow
 def test_package_doctest():
     failures, tried = doctest.testmod(drake_ca, verbose=False)
     assert tried > 0 and failures == 0

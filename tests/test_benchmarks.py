@@ -36,6 +36,7 @@ def test_unknown_baseline_is_refused_in_one_line():
     assert proc.stdout == ""
 
 
+@pytest.mark.slow
 def test_baseline_before_the_layered_package_is_refused_in_one_line():
     if not _has_commit("1ffb156"):
         pytest.skip("1ffb156 is not in this clone (shallow)")

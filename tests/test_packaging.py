@@ -94,6 +94,7 @@ def wheel(tmp_path_factory):
     return whl
 
 
+@pytest.mark.slow
 def test_wheel_carries_the_committed_models(wheel):
     from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 
@@ -142,6 +143,7 @@ def refit(tmp_path_factory):
     return models
 
 
+@pytest.mark.slow
 def test_group_replace_is_all_or_nothing_at_every_rename(refit, tmp_path, monkeypatch):
     old = tmp_path / "models"
     shutil.copytree(DEFAULT_MODELS_DIR, old)
@@ -174,6 +176,7 @@ def test_group_replace_is_all_or_nothing_at_every_rename(refit, tmp_path, monkey
         assert not [p for p in old.iterdir() if atomic.TEMP_PATTERN.match(p.name)], k
 
 
+@pytest.mark.slow
 def test_fit_killed_before_its_commit_keeps_the_old_set(tmp_path, monkeypatch):
     old = tmp_path / "models"
     shutil.copytree(DEFAULT_MODELS_DIR, old)

@@ -45,6 +45,7 @@ def test_range_json_table(capsys):
         (["nosuchcommand"], "nosuchcommand"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_one_line_status_2(args, needle):
     code, out, err = run_cli(*args)
     assert code == 2

@@ -88,6 +88,7 @@ def test_unbounded_inputs_are_refused_at_once(capsys, argv, needles):
     assert out == ""
 
 
+@pytest.mark.slow
 def test_offline_tolerance_bound_keeps_the_right_optimum(capsys):
     # --tol 1e9 answered SC 1.46 m/s at 19.87 m instead of DC 7.1 deg at 15.10 m (defect 4).
     # Each r* is the feasible end of its bracket, in [true r*, true r* + tol], so the optimum
@@ -111,6 +112,7 @@ def _write(tmp_path, doc, name="net.json"):
     return path
 
 
+@pytest.mark.slow
 def test_network_with_200k_hidden_nodes_is_refused_at_load(tmp_path):
     doc = _network_doc()
     doc["nodes"] = doc["nodes"] + [{"id": 8 + i, "type": "hidden", "activation": "sigmoid"}
@@ -122,6 +124,7 @@ def test_network_with_200k_hidden_nodes_is_refused_at_load(tmp_path):
     assert time.perf_counter() - t0 < 5.0
 
 
+@pytest.mark.slow
 def test_topological_order_is_linear_time():
     # 100k nodes without edges made the old sort-per-pop Kahn quadratic (it hung).
     n = 100_000

@@ -107,6 +107,7 @@ def test_waypoints_follow_design_timing():
 
 
 @pytest.mark.parametrize("strategy,mag", [(DC, 30.0), (DC, 7.0), (SC, 5.0), (SC, 1.5)])
+@pytest.mark.slow
 def test_exact_dmin_matches_dense_sampling(strategy, mag):
     rng = np.random.default_rng(7)
     angles = rng.uniform(1.0, 180.0, 12)
@@ -162,6 +163,7 @@ def _rotated(angles, ranges, *, config):
 
 
 @pytest.mark.parametrize("policy", [FixedManeuver(DC, 20.0), FixedManeuver(SC, 4.0), "network"])
+@pytest.mark.slow
 def test_r_star_invariant_to_labels_mirror_and_rotation(policy):
     if policy == "network":
         policy = NetworkBatch([random_initial_genome(s) for s in range(3)])
@@ -242,6 +244,7 @@ vel = st.floats(-25, 25, allow_nan=False)
     st.floats(0.0, 1.0),
     st.floats(2.0, 150.0),
 )
+@pytest.mark.slow
 def test_random_encounters_properties(state, strategy, frac, detection):
     pa, pb = np.array(state[0:2]), np.array(state[4:6])
     va, vb = np.array(state[2:4]), np.array(state[6:8])

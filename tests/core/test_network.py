@@ -54,6 +54,7 @@ def grown(seed, steps=6):
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 10_000))
+@pytest.mark.slow
 def test_batched_forward_matches_naive(seed):
     genomes = [grown(seed + i) for i in range(4)]
     x = np.random.default_rng(seed).uniform(-1, 1, (4, 7, 4))

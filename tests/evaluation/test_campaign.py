@@ -190,6 +190,7 @@ def test_reused_diagram_matches_simulate_and_is_built_once():
 # -- runner -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_tiny_campaign_identical_across_worker_counts(reference, tiny_config, tmp_path):
     out = tmp_path / "two"
     assert main(["campaign", "run", "--config", str(tiny_config), "--out", str(out),
@@ -220,6 +221,7 @@ def _wait_for_parts(out: Path, n: int, proc, timeout_s: float = 120.0) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_loses_and_duplicates_nothing(reference, tiny_config, tmp_path):
     out = tmp_path / "killed"
     proc = _driver(tiny_config, out, "--workers", "1")
@@ -233,6 +235,7 @@ def test_resume_after_sigkill_loses_and_duplicates_nothing(reference, tiny_confi
     assert _same(_rows(out), _rows(reference))
 
 
+@pytest.mark.slow
 def test_killed_worker_has_its_tasks_retried(reference, tiny_config, tmp_path):
     import psutil
 
@@ -248,6 +251,7 @@ def test_killed_worker_has_its_tasks_retried(reference, tiny_config, tmp_path):
     assert _same(_rows(out), _rows(reference))
 
 
+@pytest.mark.slow
 def test_report_files_and_provenance(reference, tmp_path):
     summary = write_report(reference, report_dir=tmp_path)
     import json

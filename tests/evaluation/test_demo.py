@@ -23,6 +23,7 @@ def policy(tmp_path_factory):
     return str(out / "best.json")
 
 
+@pytest.mark.slow
 def test_demo_end_to_end(tmp_path, capsys, policy):
     args = ["demo", "--out", str(tmp_path), "--json"] + ([] if policy is None else ["--policy", policy])
     assert main(args) == 0
@@ -61,6 +62,7 @@ def listening_addresses(pid: int) -> set[str]:
     return found
 
 
+@pytest.mark.slow
 def test_demo_is_quiet_and_serves_nothing_to_the_network(tmp_path, policy):
     """stdout is the table and where the files went; stderr is empty; no socket on a
     non-loopback address while it runs (replays are static HTML)."""

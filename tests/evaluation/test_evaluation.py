@@ -21,6 +21,7 @@ def report(tmp_path_factory):
     return out, payload
 
 
+@pytest.mark.slow
 def test_keys_and_files(report):
     out, payload = report
     assert set(payload) >= {"summary", "targets", "rows", "files", "orca", "config"}
@@ -35,12 +36,14 @@ def test_keys_and_files(report):
     assert all(Path(f).is_file() for f in payload["files"])
 
 
+@pytest.mark.slow
 def test_offline_never_above_model(report):
     for r in report[1]["rows"]:
         assert r["offline_r_star_m"] <= r["model_r_star_m"] + 2e-3
         assert r["gap_m"] == pytest.approx(r["model_r_star_m"] - r["offline_r_star_m"])
 
 
+@pytest.mark.slow
 def test_drake_columns_only_where_asked(report):
     rows = {r["angle_deg"]: r for r in report[1]["rows"]}
     assert rows[90.0]["drake_min_sep_m"] is None

@@ -55,6 +55,7 @@ def test_pso_and_nlopt_agree_with_grid(grid, angle):
     assert g.r_star_m < 400.0
 
 
+@pytest.mark.slow
 def test_grid_is_a_lower_bound_of_fixed_maneuvers(grid):
     fly = load_flyability("default")
     for angle, g in grid.items():
@@ -63,6 +64,7 @@ def test_grid_is_a_lower_bound_of_fixed_maneuvers(grid):
             assert g.r_star_m <= r + 1e-9
 
 
+@pytest.mark.slow
 def test_pso_is_deterministic():
     a, b = pso_optimum(45.0, seed=3, population=10, iterations=3), pso_optimum(45.0, seed=3, population=10, iterations=3)
     assert (a.strategy, a.magnitude, a.r_star_m) == (b.strategy, b.magnitude, b.r_star_m)
@@ -77,6 +79,7 @@ def test_bad_inputs():
         grid_optimum([90.0], points=1)
 
 
+@pytest.mark.slow
 def test_cli_json(capsys):
     assert main(["offline", "--angle", "90", "--method", "grid", "--points", "51", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -54,6 +54,7 @@ def test_against_rvo2():
     np.testing.assert_allclose([w.x, w.y] if hasattr(w, "x") else list(w), ours, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_drake_generous_range_avoids_tiny_range_collides():
     # ORCA's baseline is flown on pd: its piecewise-constant-jerk reference makes the flatness
     # controller diverge (docs/agile.md, "Targets").

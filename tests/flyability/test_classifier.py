@@ -37,6 +37,7 @@ def _short_params(strategy, n, seed):
     return [p for p in draw_parameters(strategy, 40, np.random.default_rng(seed)) if p["tau_s"] < 0.6][:n]
 
 
+@pytest.mark.slow
 def test_generation_is_deterministic_and_independent_of_workers(tmp_path, monkeypatch):
     # Use short maneuvers only: patch the tau range of the sampler.
     import drake_ca.flyability.samples as fd
@@ -59,6 +60,7 @@ def test_generation_is_deterministic_and_independent_of_workers(tmp_path, monkey
     assert c["dc"] != a["dc"]
 
 
+@pytest.mark.slow
 def test_cli_generate_through_dask_scheduler_matches_local(tmp_path, monkeypatch, capsys):
     distributed = pytest.importorskip("distributed")
     import drake_ca.flyability.samples as fd
@@ -159,6 +161,7 @@ def test_committed_models_only_use_pinned_types(models, data):
         assert set(meta["trusted_types"]) <= set(clf.TRUSTED_TYPES)
 
 
+@pytest.mark.slow
 def test_pinned_type_lists_are_exactly_what_the_candidates_need(tmp_path):
     """Derived, not restated: fit every candidate family of both strategies on a small sample,
     save it with skops and collect the types its file names. The allowed list must be exactly

@@ -42,6 +42,7 @@ def lineage(seed, n=4, steps=8):
 
 @settings(max_examples=30, deadline=None)
 @given(st.integers(0, 100_000))
+@pytest.mark.slow
 def test_mutation_and_crossover_keep_genomes_valid(seed):
     pop, rng = lineage(seed)
     for g in pop:

@@ -51,6 +51,7 @@ def tiny_run(tmp_path_factory):
     )
 
 
+@pytest.mark.slow
 def test_tiny_run_returns_finite_r_min_and_writes_files(tiny_run):
     out, summary = tiny_run
     assert math.isfinite(summary["r_min_m"]) and summary["r_min_m"] > 0
@@ -72,6 +73,7 @@ def test_tiny_run_returns_finite_r_min_and_writes_files(tiny_run):
     )
 
 
+@pytest.mark.slow
 def test_best_json_reproduces_r_min(tiny_run):
     out, summary = tiny_run
     net = json.loads((out / "best.json").read_text())["network"]
@@ -79,6 +81,7 @@ def test_best_json_reproduces_r_min(tiny_run):
     assert r[0] == pytest.approx(summary["r_min_m"])
 
 
+@pytest.mark.slow
 def test_same_seed_same_run(tiny_run, tmp_path):
     _, summary = tiny_run
     state = random.getstate()
@@ -132,6 +135,7 @@ def test_bad_generations_names_value(tmp_path):
         train_neat(out_dir=tmp_path, population=10, generations=0, flyability="none")
 
 
+@pytest.mark.slow
 def test_mean_range_weight_objective(tmp_path):
     s = train_neat(
         out_dir=tmp_path,

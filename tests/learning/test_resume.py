@@ -87,6 +87,7 @@ def reference(tmp_path_factory):
     return folder, snapshot(folder), [str(p.relative_to(folder)) for p in written], summary
 
 
+@pytest.mark.slow
 def test_reference_writes_every_final_file(reference):
     folder, files, written, summary = reference
     final = {"best.json", "history.csv", "run.json", "convergence.png", "best_topology.png"}
@@ -97,6 +98,7 @@ def test_reference_writes_every_final_file(reference):
     assert json.loads(files["run.json"])["wall_time_s"] == 3.0  # one tick per generation
 
 
+@pytest.mark.slow
 def test_kill_at_every_write_then_resume_equals_uninterrupted(reference, tmp_path, monkeypatch):
     _, ref_files, written, _ = reference
     folder = tmp_path / "run"
@@ -116,6 +118,7 @@ def test_kill_at_every_write_then_resume_equals_uninterrupted(reference, tmp_pat
         assert json.loads(got["run.json"]) == summary and summary["fitness"] == reference[3]["fitness"]
 
 
+@pytest.mark.slow
 def test_kill_after_last_checkpoint_rewrites_stale_results(reference, tmp_path, monkeypatch):
     """The issue's case: killed between the final checkpoint and history.csv."""
     _, ref_files, written, summary = reference
@@ -252,6 +255,7 @@ def test_all_checkpoints_unreadable_is_refused(reference, tmp_path, capsys):
     assert snapshot(out) == before  # best.json and the rest untouched
 
 
+@pytest.mark.slow
 def test_newest_unreadable_checkpoint_falls_back(reference, tmp_path):
     out = copy_run(reference, tmp_path)
     (out / "checkpoints" / "gen_0002.json").write_text("{")

@@ -36,6 +36,7 @@ def _safe_at(genome, angle, r, config) -> bool:
     return bool(ev.feasible[0, 0])
 
 
+@pytest.mark.slow
 def test_fitness_is_r_min_by_an_independent_scan():
     """R_min (docs/model.md): the largest over the angles of the smallest safe detection range.
     Expected values come from a dense scan of the per-range evaluation, not from the search:
@@ -65,6 +66,7 @@ def test_fitness_is_r_min_by_an_independent_scan():
     assert RminTieBreakFitness(flyability="none", angles_deg=angles)([]).shape == (0,)
 
 
+@pytest.mark.slow
 def test_mean_weight_adds_mean_r_star():
     genomes = [random_initial_genome(s) for s in range(3)]
     plain = RminTieBreakFitness(flyability="none", angles_deg=(30.0, 120.0))
@@ -121,6 +123,7 @@ class DiesOnce:
         return self.inner(genomes)
 
 
+@pytest.mark.slow
 def test_dead_worker_work_is_retried(tmp_path):
     cfg = AgentConfig(population=8, generations=2, eval_chunk_size=4)
     reference = run_agent(cfg, RminTieBreakFitness(flyability="none", angles_deg=(45.0, 180.0)), seed=3, progress=False)

@@ -62,6 +62,7 @@ def test_default_controller_agreement_is_tighter_than_the_planning_margin():
 @pytest.mark.parametrize("controller", ["flatness", "pd"])
 @pytest.mark.parametrize("angle,strategy,magnitude", [
     (90.0, DC, 30.0), (45.0, SC, 5.0), (180.0, DC, 20.0)])
+@pytest.mark.slow
 def test_agrees_with_geometric_model(angle, strategy, magnitude, controller):
     r = simulate(angle_deg=angle, range_m=60.0, policy=FixedManeuver(strategy, magnitude), controller=controller)
     assert max(r.max_tracking_error_m.values()) < 0.355  # flyable
@@ -78,6 +79,7 @@ def test_agrees_with_geometric_model_table(angle, strategy, magnitude, controlle
     assert r.min_separation_m == pytest.approx(_geo(angle, 60.0, strategy, magnitude), abs=AGREEMENT_M[controller])
 
 
+@pytest.mark.slow
 def test_replay_html_is_self_contained(tmp_path):
     path = tmp_path / "replay.html"
     simulate(angle_deg=90.0, range_m=30.0, policy=FixedManeuver(DC, 20.0), html=path)

@@ -54,6 +54,7 @@ def test_network_policy_decisions_are_coherent():
     _coherent(r.decisions)
 
 
+@pytest.mark.slow
 def test_horizon_delays_the_decision_at_small_angles():
     # 5 deg, r = 60 m: the pair is within range long before t_min - t_H.
     config = EncounterConfig()

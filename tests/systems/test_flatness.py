@@ -127,6 +127,7 @@ class _FlatThrustSource(LeafSystem):
         output.SetFromVector(state.rotor_thrusts_n[0])
 
 
+@pytest.mark.slow
 def test_flat_inverse_thrusts_fed_open_loop_reproduce_the_plan():
     trajectory = dc_test_maneuver(phi_deg=30.0, tau_s=2.0, speed_m_s=SPEED)
     t0, horizon = 1.0, 0.5
