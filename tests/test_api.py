@@ -4,6 +4,8 @@ import doctest
 import re
 from pathlib import Path
 
+import pytest
+
 import drake_ca
 
 README = Path(__file__).resolve().parent.parent / "README.md"
