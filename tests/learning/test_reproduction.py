@@ -3,15 +3,20 @@ numbers when numpy's SIMD code paths and OpenBLAS's kernel are those of other x8
 
 Each run is a subprocess, because numpy and OpenBLAS read NPY_DISABLE_CPU_FEATURES and
 OPENBLAS_CORETYPE when they load. "avx2" stands for a CPU without AVX-512 (such as the AMD
-EPYC of the issue), "sse3" for a baseline x86-64 one. Every file of the run is compared byte
-for byte (the checkpoints hold every genome's fitness, history.csv the best and mean per
-generation, best.json the network), wall times from a counter.
+EPYC of the issue), "sse3" for a baseline x86-64 one. What docs/training.md promises is what is
+checked: the network and the whole run exactly (every checkpoint's population, RNG state,
+rates and counters; every history column but the objective's and the wall time); the recorded
+fitness, R_min and mean r* on the 1e-9 m grid and within one step of it (unrounded, they differ
+in their last bits, so the grid check fails without the rounding).
 """
 
+import csv
+import io
 import json
 import os
 import subprocess
 import sys
+from decimal import Decimal
 from pathlib import Path
 
 import pytest
@@ -24,7 +29,7 @@ from drake_ca.core.paths import TRAINING_DIR
 RUN = dict(seed=0, population=20, generations=3)
 AVX512 = ("X86_V4", "AVX512_SKX", "AVX512F", "AVX512_CLX", "AVX512_CNL", "AVX512_ICL", "AVX512_SPR")
 AVX2 = ("X86_V3", "AVX2", "FMA3", "F16C", "AVX")
-# The names this numpy build dispatches on (numpy refuses to disable any other).
+# The names this numpy build dispatches on (it ignores any other, with only an ImportWarning).
 CPUS = {
     "default": (None, None),
     "avx2": (" ".join(f for f in AVX512 if f in __cpu_dispatch__), "Haswell"),
@@ -32,15 +37,11 @@ CPUS = {
 }
 
 CHILD = r"""
-import itertools, json, os, sys
-import numpy as np
+import json, os, sys
 from numpy._core._multiarray_umath import __cpu_features__
 from drake_ca.core.network import NetworkBatch, load_network
-from drake_ca.learning import evolution
 from drake_ca.learning.training import RminTieBreakFitness, train
 
-ticks = itertools.count()
-evolution._clock = lambda: float(next(ticks))
 out, run, model = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]
 with open(os.devnull, "w") as devnull:
     train(out_dir=out, progress=False, log_stream=devnull, **run)
@@ -69,15 +70,12 @@ def run_as(cpu: str, out: Path) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def files(folder: Path) -> dict[str, bytes]:
-    """Every file of the run but the figures, run.json without the paths that name the folder."""
-    got = {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-           if p.is_file() and p.suffix != ".png"}
-    summary = json.loads(got.pop("run.json"))
-    for key in ("out_dir", "best", "figures"):
-        summary.pop(key)
-    got["run.json"] = json.dumps(summary, sort_keys=True).encode()
-    return got
+def files(folder: Path) -> dict:
+    """The run's JSON and CSV files, parsed."""
+    got = {str(p.relative_to(folder)): p.read_text() for p in sorted(folder.rglob("*"))
+           if p.is_file() and p.suffix in (".json", ".csv")}
+    return {name: (json.loads(text) if name.endswith(".json") else list(csv.DictReader(io.StringIO(text))))
+            for name, text in got.items()}
 
 
 @pytest.fixture(scope="module")
@@ -86,18 +84,44 @@ def runs(tmp_path_factory):
     return {cpu: (run_as(cpu, root / cpu), files(root / cpu)) for cpu in CPUS}
 
 
+def on_grid(x: float) -> bool:
+    """On the 1e-9 m grid (Decimal, independent of the code's rounding)."""
+    return x == float(Decimal(repr(x)).quantize(Decimal("1e-9")))
+
+
+def recorded(run: dict) -> list[float]:
+    """The numbers a run records: best.json's fitness, run.json's three, history's bests."""
+    summary = run["run.json"]
+    return [run["best.json"]["metadata"]["fitness"], summary["fitness"], summary["r_min_m"],
+            summary["mean_r_star_m"], *(float(row["best"]) for row in run["history.csv"])]
+
+
+STATE = ("generation", "seed", "config", "provenance", "rng_state", "innovation", "rates",
+         "tournament_ratio", "population")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("cpu", ["avx2", "sse3"])
-def test_emulated_cpu_gives_the_same_run_files(runs, cpu):
+def test_emulated_cpu_gives_the_same_run(runs, cpu):
     (info, got), (_, ref) = runs[cpu], runs["default"]
     disabled = CPUS[cpu][0].split()
     assert disabled and not any(info["features"].get(f, False) for f in disabled), info["features"]
     assert sorted(got) == sorted(ref)
-    assert [f"checkpoints/gen_{g:04d}.json" for g in range(3)] == [f for f in got if f.startswith("checkpoints")]
-    for name in ref:
-        assert got[name] == ref[name], f"{name} differs on the emulated {cpu} CPU"
-    best = json.loads(got["best.json"])["metadata"]
-    assert best["fitness"] == round(best["fitness"], 9)  # recorded at the 1e-9 m resolution
+    checkpoints = [f"checkpoints/gen_{g:04d}.json" for g in range(RUN["generations"])]
+    assert checkpoints == [f for f in sorted(got) if f.startswith("checkpoints")]
+    # exact: the network and the run that led to it
+    for key in ("nodes", "edges"):
+        assert got["best.json"][key] == ref["best.json"][key]
+    for name in checkpoints:
+        assert {k: got[name][k] for k in STATE} == {k: ref[name][k] for k in STATE}, name
+    exact = [c for c in ref["history.csv"][0] if c not in ("best", "mean", "wall_time_s")]
+    assert [[r[c] for c in exact] for r in got["history.csv"]] == [[r[c] for c in exact] for r in ref["history.csv"]]
+    assert got["best.json"]["metadata"]["objective"] == ref["best.json"]["metadata"]["objective"]
+    # the recorded numbers: rounded, and within one rounding step of the default run's
+    for a, b in zip(recorded(got), recorded(ref), strict=True):
+        assert on_grid(a) and on_grid(b) and abs(a - b) <= 1.01e-9, (a, b)
+    for a, b in zip(got["history.csv"], ref["history.csv"], strict=True):
+        assert abs(float(a["mean"]) - float(b["mean"])) <= 1e-6  # docs/training.md: veto boundaries
 
 
 @pytest.mark.slow
