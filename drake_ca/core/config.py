@@ -22,7 +22,7 @@ body diagonal *is* the X airframe (see ``drake_ca.systems``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -88,11 +88,15 @@ class VehicleConfig:
         return 2.0 * self.diameter_m
 
 
-STRATEGIES = ("sc", "dc", "sc+dc")
+STRATEGIES = ("sc", "dc", "sc+dc", "vc")
 """Strategy names; index 0 is speed change, 1 direction change, 2 both together (the
-``sc+dc`` maneuver family, docs/model.md "Combined maneuver")."""
-MANEUVER_FAMILIES = ("sc/dc", "sc+dc")
-"""``sc/dc``: the paper's choice of one strategy; ``sc+dc``: speed and heading change together."""
+``sc+dc`` maneuver family, docs/model.md "Combined maneuver"), 3 vertical change (the ``vc``
+family, docs/vertical.md)."""
+MANEUVER_FAMILIES = ("sc/dc", "sc+dc", "vc")
+"""``sc/dc``: the paper's choice of one strategy; ``sc+dc``: speed and heading change together;
+``vc``: an altitude change (geometric model only; :class:`VerticalEncounterConfig`)."""
+VERTICAL_ROLES = ("climb/descend", "climb/level", "level/descend")
+"""Vertical roles, reference UAV / the other (docs/vertical.md, "Roles")."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -160,6 +164,52 @@ class EncounterConfig:
     def r_min_m(self) -> float:
         """Smallest detection range searched: d_col."""
         return self.collision_distance_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class VerticalEncounterConfig(EncounterConfig):
+    """An :class:`EncounterConfig` with the settings of the vertical strategy (docs/vertical.md).
+
+    A subclass rather than new fields of :class:`EncounterConfig`: the training provenance
+    records every field of the encounter configuration, so new fields there would change the
+    files of every training run even when unused.
+    """
+
+    maneuver_family: str = "vc"
+    altitude_band_m: float = 10.0
+    """Half-width of the altitude band around the cruise altitude (m). The vertical magnitude
+    is the largest altitude change of a UAV's plan, in [0, altitude_band_m], so no vertical
+    plan leaves the band."""
+    vertical_roles: str = "climb/descend"
+    """Reference UAV / other: ``climb/descend`` (the default), ``climb/level``,
+    ``level/descend``."""
+    push_fraction: float = 1.0
+    """The vertical plan passes its offset waypoint at t2 + push_fraction x tau (1: at t3, the
+    paper's timing; below 1: early, and it keeps climbing through the closest approach)."""
+    return_factor: float = 1.0
+    """Each of the vertical plan's last two segments lasts return_factor x tau (1: the paper's
+    timing; above 1: a slower return)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_range("altitude_band_m", self.altitude_band_m, 0.0, math.inf, low_open=True)
+        check_range("push_fraction", self.push_fraction, 0.0, 1.0, low_open=True)
+        check_range("return_factor", self.return_factor, 1.0, 10.0)
+        if self.vertical_roles not in VERTICAL_ROLES:
+            raise ValueError(f"vertical_roles={self.vertical_roles!r} is not allowed; use one of "
+                             f"{', '.join(VERTICAL_ROLES)}")
+
+    @property
+    def paper_timing(self) -> bool:
+        """True when the vertical plan has the paper's segments (t_r, tau, tau, tau)."""
+        return self.push_fraction == 1.0 and self.return_factor == 1.0
+
+
+def as_vertical_config(config: EncounterConfig) -> VerticalEncounterConfig:
+    """``config`` itself when it has the vertical settings, else it with the default ones."""
+    if isinstance(config, VerticalEncounterConfig):
+        return config
+    return VerticalEncounterConfig(**{f.name: getattr(config, f.name) for f in fields(EncounterConfig)})
 
 
 TRAINING_ANGLES_DEG = np.arange(5.0, 180.0 + 1e-9, 5.0)

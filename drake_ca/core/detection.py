@@ -32,6 +32,7 @@ from drake_ca.core.policy import (
     decode_maneuver,
 )
 from drake_ca.core.separation import minimum_separation, peak_bump_acceleration
+from drake_ca.core.vertical import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,6 +96,12 @@ def evaluate_at_range(
     if combined:
         strategy, magnitude, heading = decode_maneuver(outputs, config)
         plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx], heading.ravel()[idx])
+    elif config.maneuver_family == "vc":
+        if flyability is not None and not getattr(flyability, "covers_vertical", False):
+            raise ValueError("flyability does not cover the vertical strategy (maneuver_family 'vc'); "
+                             "use drake_ca.core.vertical_flyability.VerticalFlyability")
+        strategy, magnitude = decode_decision(outputs, config)
+        plan = plan_vertical(sub, magnitude.ravel()[idx], config=config)
     else:
         strategy, magnitude = decode_decision(outputs, config)
         plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])

@@ -272,6 +272,9 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
         inactive record when tau <= 0.
     """
 
+    if config.maneuver_family == "vc":
+        # The vertical strategy is geometric only so far (core/vertical.py, docs/vertical.md).
+        raise ValueError("maneuver_family='vc' is not flown in Drake yet; use sc/dc or sc+dc")
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
     sep = float(np.linalg.norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)

@@ -25,11 +25,12 @@ from typing import Protocol
 
 import numpy as np
 
-from drake_ca.core.config import STRATEGIES, EncounterConfig
+from drake_ca.core.config import STRATEGIES, EncounterConfig, as_vertical_config
 from drake_ca.core.errors import check_range
 
-SC, DC, SCDC = 0, 1, 2
-"""Strategy codes used in arrays (SCDC: speed and heading change together)."""
+SC, DC, SCDC, VC = 0, 1, 2, 3
+"""Strategy codes used in arrays (SCDC: speed and heading change together; VC: vertical
+change, the ``vc`` family of :mod:`drake_ca.core.vertical`)."""
 
 
 class BatchPolicy(Protocol):
@@ -48,6 +49,14 @@ def strategy_code(name: str) -> int:
     key = str(name).lower()
     if key not in STRATEGIES[:2]:
         raise ValueError(f"strategy={name!r} is not allowed; use 'sc' or 'dc'")
+    return STRATEGIES.index(key)
+
+
+def parse_strategy(name: str) -> int:
+    """The code of any strategy name ('sc', 'dc', 'sc+dc', 'vc'); raise ValueError otherwise."""
+    key = str(name).lower()
+    if key not in STRATEGIES:
+        raise ValueError(f"strategy={name!r} is not allowed; use one of {', '.join(STRATEGIES)}")
     return STRATEGIES.index(key)
 
 
@@ -156,9 +165,14 @@ def decode_decision(outputs: np.ndarray, config: EncounterConfig):
 
     Returns:
         ``(strategy, magnitude)``: int array (0 SC, 1 DC) and the magnitude of the chosen
-        strategy (m/s for SC, degrees for DC), each of shape ``outputs.shape[:-1]``.
+        strategy (m/s for SC, degrees for DC), each of shape ``outputs.shape[:-1]``. For the
+        ``vc`` family: VC and output 0 in metres, clipped to [0, altitude_band_m].
     """
     outputs = np.asarray(outputs, dtype=float)
+    if config.maneuver_family == "vc":
+        # Output 0 (the dV slot) read in metres: the vertical magnitude (docs/vertical.md).
+        band = as_vertical_config(config).altitude_band_m
+        return np.full(outputs.shape[:-1], VC), np.clip(np.nan_to_num(outputs[..., 0]), 0.0, band)
     dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
     phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
     if config.maneuver_family == "sc+dc":

@@ -9,6 +9,10 @@ No sign variation means no root; one variation means exactly one root, found by
 bracketed Newton iterations to machine precision; two or more (rare) send that segment to
 all real roots from companion-matrix eigenvalues. After t5 both fly their original lines:
 closed form.
+
+The offsets may be 3-D (the vertical strategy, :mod:`drake_ca.core.vertical`): the original
+lines are level (z = 0), so ``c`` and ``w`` get a zero z component and ``|r|^2`` is the same
+degree-14 polynomial with 3-D dot products; the isolation above is unchanged.
 """
 
 from __future__ import annotations
@@ -71,6 +75,10 @@ def separation_polynomials(plan: EncounterPlan) -> np.ndarray:
     enc = plan.context.encounter
     c, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
     delta = plan.offset_b - plan.offset_a
+    if delta.shape[-1] > c.shape[-1]:
+        # 3-D offsets over level original lines: pad c and w with z = 0.
+        pad = [(0, 0)] * (c.ndim - 1) + [(0, delta.shape[-1] - c.shape[-1])]
+        c, w = np.pad(c, pad), np.pad(w, pad)
     t = plan.context.breaks_s
     h = np.diff(t, axis=-1)
     a = c[..., None, :] + w[..., None, :] * t[..., :-1, None]  # (..., 4, 2)

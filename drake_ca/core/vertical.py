@@ -1,0 +1,225 @@
+"""The vertical strategy (``vc``): an altitude change planned by the same min-snap bump.
+
+Each UAV's plan is its original level line plus a vertical offset times a scalar bump,
+
+    P_i(t) = q_i(t) + role_i (m / b_peak) b(t) e_z,
+
+with ``m`` the magnitude (the largest altitude change of the plan, in metres), ``b`` the
+min-snap spline through (0, 0, 1, 0, 0) at rest at both ends (:mod:`drake_ca.core.minsnap`)
+and ``b_peak = max_t |b(t)|``, found exactly. Dividing by the peak makes the magnitude the
+plan's largest excursion, so a magnitude in [0, altitude_band_m] never leaves the band
+(the bump overshoots 1 by up to 9 %; with an early push far more, see docs/vertical.md).
+
+Roles follow the SC reference rule (:func:`drake_ca.core.maneuvers.sees_other_on_left`): by
+default the reference UAV climbs (+1) and the other descends (-1); ``climb/level`` and
+``level/descend`` keep one UAV level (role 0).
+
+Timing: the paper's segments (t_r, tau, tau, tau) by default, so the bump is exactly the SC
+and DC one (:func:`drake_ca.core.minsnap.bump_from_ratio`). With ``push_fraction`` f and
+``return_factor`` k (:class:`drake_ca.core.config.VerticalEncounterConfig`) the segments are
+(t_r, f tau, k tau, k tau): the offset waypoint comes early and the return is slower. The
+spline is scale-invariant (fixed waypoints, rest at both ends), so in normalised time it
+depends only on (t_r / tau, f, k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig, as_vertical_config
+from drake_ca.core.errors import check_range
+from drake_ca.core.maneuvers import DecisionContext, EncounterPlan
+from drake_ca.core.minsnap import bump_from_ratio, min_snap_coefficients
+from drake_ca.core.policy import VC
+from drake_ca.core.separation import unit_interval_roots
+
+MAGNITUDE_NAME = "magnitude (vertical, m)"
+"""How errors name the vertical magnitude."""
+_ROLE_PAIRS = {"climb/descend": (1.0, -1.0), "climb/level": (1.0, 0.0), "level/descend": (0.0, -1.0)}
+
+
+def check_vertical_magnitude(magnitude, config: EncounterConfig) -> None:
+    """Raise ValueError unless every magnitude is in [0, altitude_band_m]."""
+    check_range(MAGNITUDE_NAME, magnitude, 0.0, as_vertical_config(config).altitude_band_m)
+
+
+def segment_units(rho, config: VerticalEncounterConfig) -> np.ndarray:
+    """Segment durations in units of tau, ``(..., 4)``: (rho, f, k, k)."""
+    rho = np.asarray(rho, dtype=float)
+    units = np.empty(rho.shape + (4,))
+    units[..., 0] = rho
+    units[..., 1] = config.push_fraction
+    units[..., 2:] = config.return_factor
+    return units
+
+
+def _extrema(coefs: np.ndarray):
+    """Exact ``(min, max)`` over s in [0, 1] of polynomials ``(Q, n + 1)`` (ascending powers).
+
+    Candidates are the ends and every root of the derivative (real parts, clipped to
+    [0, 1]): a superset of the extremal points, so the result is exact to root accuracy.
+    """
+    ends = np.stack([coefs[:, 0], coefs.sum(axis=-1)], axis=-1)
+    deriv = coefs[:, 1:] * np.arange(1, coefs.shape[-1])
+    roots, _ = unit_interval_roots(deriv)
+    powers = roots[..., None] ** np.arange(coefs.shape[-1])
+    vals = np.concatenate([ends, np.einsum("qrc,qc->qr", powers, coefs)], axis=-1)
+    return vals.min(axis=-1), vals.max(axis=-1)
+
+
+@dataclass(frozen=True)
+class VerticalShape:
+    """The bump of a vertical plan and its exact extremes (arrays over the plans)."""
+
+    bump: np.ndarray
+    """(..., 4, 8) normalised-time coefficients of b."""
+    units: np.ndarray
+    """(..., 4) segment durations in units of tau."""
+    peak: np.ndarray
+    """max_t |b(t)|."""
+    curvature_min: np.ndarray
+    """min_t b''(t) tau^2 (dimensionless: b'' in 1/s^2 times tau^2)."""
+    curvature_max: np.ndarray
+    """max_t b''(t) tau^2."""
+
+
+def _shapes(rho: np.ndarray, config: VerticalEncounterConfig) -> VerticalShape:
+    units = segment_units(rho, config)
+    if config.paper_timing:
+        bump = bump_from_ratio(rho)
+    else:
+        breaks = np.concatenate([np.zeros(rho.shape + (1,)), np.cumsum(units, axis=-1)], axis=-1)
+        wp = np.zeros(rho.shape + (5, 1))
+        wp[..., 2, 0] = 1.0
+        zero = np.zeros(rho.shape + (1,))
+        bump = min_snap_coefficients(breaks, wp, zero, zero)[..., 0]
+    n = rho.size
+    flat = bump.reshape(n * 4, 8)
+    lo, hi = _extrema(flat)
+    peak = np.maximum(hi, -lo).reshape(n, 4).max(axis=-1)
+    k = np.arange(2, 8)
+    acc = flat[:, 2:] * (k * (k - 1))  # b'' in normalised time
+    a_lo, a_hi = _extrema(acc)
+    scale = units.reshape(n * 4) ** 2  # b''(t) tau^2 = b''(s) / units^2
+    return VerticalShape(bump, units, peak.reshape(rho.shape),
+                         (a_lo / scale).reshape(n, 4).min(axis=-1).reshape(rho.shape),
+                         (a_hi / scale).reshape(n, 4).max(axis=-1).reshape(rho.shape))
+
+
+def vertical_shapes(rho, config: EncounterConfig) -> VerticalShape:
+    """:class:`VerticalShape` for ratios ``rho = t_r / tau``, computed once per distinct value."""
+    cfg = as_vertical_config(config)
+    flat = np.ravel(np.asarray(rho, dtype=float))
+    uniq, inverse = np.unique(flat, return_inverse=True)
+    s = _shapes(uniq, cfg)
+    shape = np.shape(rho)
+    pick = lambda x, tail=(): x[inverse].reshape(shape + tail)  # noqa: E731
+    return VerticalShape(pick(s.bump, (4, 8)), pick(s.units, (4,)), pick(s.peak), pick(s.curvature_min),
+                         pick(s.curvature_max))
+
+
+def vertical_roles(a_is_reference, config: EncounterConfig):
+    """``(role_a, role_b)``: +1 climbs, -1 descends, 0 stays level (module docstring)."""
+    ref, other = _ROLE_PAIRS[as_vertical_config(config).vertical_roles]
+    a_ref = np.asarray(a_is_reference, dtype=bool)
+    return np.where(a_ref, ref, other), np.where(a_ref, other, ref)
+
+
+def _bump_square(bump: np.ndarray) -> np.ndarray:
+    sq = np.zeros(bump.shape[:-1] + (15,))
+    for i in range(8):
+        sq[..., i : i + 8] += bump[..., i : i + 1] * bump
+    return sq
+
+
+def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -> EncounterPlan:
+    """Both UAVs' vertical plans (3-D offsets ``(..., 3)``) for magnitudes in metres.
+
+    Magnitudes are clipped to [0, altitude_band_m] (they are network outputs); inactive pairs
+    get zero offsets and bumps. With the paper's timing the context's breaks are kept;
+    otherwise they become (t1, t2, t2 + f tau, t2 + (f + k) tau, t2 + (f + 2 k) tau).
+    """
+    cfg = as_vertical_config(config)
+    active = ctx.active
+    magnitude = np.where(active, np.clip(np.asarray(magnitude, dtype=float), 0.0, cfg.altitude_band_m), 0.0)
+    tau = np.where(active, ctx.tau_s, 1.0)
+    rho = np.where(active, ctx.breaks_s[..., 1] - ctx.breaks_s[..., 0], 1.0) / tau
+    shape = vertical_shapes(rho, cfg)
+    if not cfg.paper_timing:
+        t = np.empty_like(ctx.breaks_s)
+        t[..., :2] = ctx.breaks_s[..., :2]
+        t[..., 2:] = ctx.breaks_s[..., 1:2] + tau[..., None] * np.cumsum(shape.units[..., 1:], axis=-1)
+        ctx = replace(ctx, breaks_s=t)
+    role_a, role_b = vertical_roles(ctx.a_is_reference, cfg)
+    dz = magnitude / shape.peak
+    off_a = np.zeros(np.shape(magnitude) + (3,))
+    off_b = np.zeros_like(off_a)
+    off_a[..., 2], off_b[..., 2] = role_a * dz, role_b * dz
+    bump = np.where(active[..., None, None], shape.bump, 0.0)
+    return EncounterPlan(ctx, np.full(np.shape(magnitude), VC), magnitude, role_a, role_b, off_a, off_b,
+                         bump, _bump_square(bump))
+
+
+def vertical_trajectory_coefficients(plan: EncounterPlan, uav: str, *, altitude_m: float = 0.0) -> np.ndarray:
+    """Normalised coefficients ``(..., 4, 8, 3)`` of one UAV's 3-D plan (level line at
+    ``altitude_m`` plus the vertical offset times the bump)."""
+    enc = plan.context.encounter
+    p0, v, off = (enc.p_a, enc.v_a, plan.offset_a) if uav == "a" else (enc.p_b, enc.v_b, plan.offset_b)
+    t = plan.context.breaks_s
+    h = np.diff(t, axis=-1)
+    coeffs = plan.bump[..., None] * off[..., None, None, :]
+    coeffs[..., 0, :2] += p0[..., None, :] + v[..., None, :] * t[..., :-1, None]
+    coeffs[..., 1, :2] += v[..., None, :] * h[..., :, None]
+    coeffs[..., 0, 2] += altitude_m
+    return coeffs
+
+
+def single_uav_vertical_maneuver(*, speed_m_s, magnitude, tau_s, role, config: EncounterConfig):
+    """One UAV's vertical plan from the origin along +x at altitude 0 (as
+    :func:`drake_ca.core.maneuvers.single_uav_maneuver`, in 3-D).
+
+    Returns:
+        ``(breaks (5,), coefficients (4, 8, 3))`` in normalised time.
+    """
+    cfg = as_vertical_config(config)
+    check_vertical_magnitude(magnitude, cfg)
+    check_range("tau_s", tau_s, 0.0, np.inf, low_open=True)
+    check_range("role", role, -1.0, 1.0)
+    tau, t_r = float(tau_s), cfg.reaction_time_s
+    shape = vertical_shapes(np.array(t_r / tau), cfg)
+    breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(shape.units[1:])])
+    v = np.array([float(speed_m_s), 0.0, 0.0])
+    coeffs = shape.bump[..., None] * np.array([0.0, 0.0, float(role) * float(magnitude) / float(shape.peak)])
+    coeffs[:, 0, :] += v * breaks[:-1, None]
+    coeffs[:, 1, :] += v * np.diff(breaks)[:, None]
+    return breaks, coeffs
+
+
+class VerticalManeuverBatch:
+    """``P`` fixed vertical maneuvers (a batch policy for the ``vc`` family).
+
+    Args:
+        magnitude: largest altitude change (m) per policy, ``(P,)`` or ``(P, A)`` (as
+            :class:`drake_ca.core.policy.ManeuverBatch`), in [0, altitude_band_m].
+        config: whose band bounds the magnitudes (default :class:`VerticalEncounterConfig`).
+    """
+
+    def __init__(self, magnitude, *, config: EncounterConfig | None = None) -> None:
+        mag = np.asarray(magnitude, dtype=float)
+        if mag.ndim == 0 or mag.ndim > 2 or mag.size == 0:
+            raise ValueError("magnitude must be a (P,) or (P, A) array, P > 0")
+        check_vertical_magnitude(mag, VerticalEncounterConfig() if config is None else config)
+        self.magnitude = mag if mag.ndim == 2 else mag[:, None]
+        self.n_policies = self.magnitude.shape[0]
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        out = np.zeros(np.asarray(inputs).shape[:-1] + (3,))
+        out[..., 0] = self.magnitude
+        return out
+
+
+__all__ = ["MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
+           "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
+           "vertical_shapes", "vertical_trajectory_coefficients"]
