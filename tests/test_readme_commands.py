@@ -38,13 +38,8 @@ PROGRAMS = ("drake-ca", "python", "python3", "pip", "pytest", "lint-imports", "r
 
 RUN = {
     "drake-ca demo": 900,
-    "drake-ca evaluate --policy training/models/pd/agent_best.json --controller pd "
-    "--flyability training/models/pd --orca --orca-angles 5,10,30,60,90,120,150,180 "
-    "--out training/report-pd": 3600,
-    "drake-ca evaluate --orca --orca-angles 5,10,30,60,90,120,150,180 --out training/report": 3600,
-    "drake-ca limit --angle 180 --json": 1800,
     "drake-ca classifier fit": 1800,
-    "python benchmarks/bench_simulation.py --before 8534ea6": 1800,
+    "python benchmarks/bench_simulation.py": 1800,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
 }
@@ -78,6 +73,10 @@ NOT_RUN = {
     "pip install -e .": "installs the package; CI installs it this way before the suite runs",
     "pip install -e '.[test]'": "installs the test extras; .ci/run does this before the suite",
     "pytest": "the whole suite, which contains this test",
+    'pytest -m "not slow"': "the fast lane of the suite, which contains this test",
+    "drake-ca limit --angle 180 --json": "run as written, in process, by "
+        "tests/evaluation/test_limit.py::head_on (main(['limit', '--angle', '180', '--json'])), "
+        "whose assertions check its output; a second 6-14 min solve here would add nothing",
     ".ci/run": "the CI entry point: the install and the whole suite, which contains this test",
     "cmp": "names the tool; the comparison it describes needs a training output (train --out DIR, "
            "a template)",
@@ -224,3 +223,13 @@ def test_mirror_keeps_outputs_out_of_the_repository(tmp_path):
     assert (tmp_path / "training" / "models").resolve() == ROOT / "training" / "models"
     assert (tmp_path / "README.md").is_symlink() and not (tmp_path / ".git").exists()
     assert not (tmp_path / ".import_linter_cache").exists()  # untracked: not linked
+
+
+def test_the_limit_command_is_run_by_its_own_test():
+    """The README's limit command is not run twice: tests/evaluation/test_limit.py runs the same
+    argv in process (see NOT_RUN); this holds it to that."""
+    command = "drake-ca limit --angle 180 --json"
+    assert command in COMMANDS and command in NOT_RUN
+    source = (ROOT / "tests" / "evaluation" / "test_limit.py").read_text()
+    argv = shlex.split(command)[1:]
+    assert "main([" + ", ".join(f'"{a}"' for a in argv) + "])" in source
