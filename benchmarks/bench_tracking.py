@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 
+from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.flat_inverse import flat_rotor_thrusts, thrusts_within_limits
 from drake_ca.sim.tracking import dc_test_maneuver, simulate_tracking, straight_trajectory
-from drake_ca.systems.plant import yaw_reference_for_heading
 
 CONTROLLERS = ("pd", "flatness")
 CASES = ((30.0, 3.0), (30.0, 2.0), (30.0, 1.75), (30.0, 1.6), (30.0, 1.5), (30.0, 1.3),

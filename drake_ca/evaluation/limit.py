@@ -53,9 +53,11 @@ from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import check_angle
-from drake_ca.systems.plant import NOSE_YAW_OFFSET_RAD, MakeQuadrotorPlant, hover_thrust_n
+from drake_ca.core.rotations import desired_roll_pitch_yaw
+from drake_ca.systems.plant import MakeQuadrotorPlant, hover_thrust_n
 
 ALTITUDE_M = 10.0
 """Common cruise altitude of both UAVs (any value: there is no ground or drag in the plant)."""
@@ -166,13 +168,6 @@ def _layout(theta: float, speed: float, reaction_s: float, mirror: bool):
     return (e_a, e_b), start
 
 
-def _rpy_for_force(force: np.ndarray, yaw: float) -> tuple[float, float]:
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    fx = cy * force[0] + sy * force[1]
-    fy = -sy * force[0] + cy * force[1]
-    return math.atan2(-fy, math.hypot(fx, force[2])), math.atan2(fx, force[2])
-
-
 def _initial_guess(family, theta, headings, start, r0, config, times, side):
     """Straight flight plus a constant push, level at the end: states (12, N) per UAV."""
     veh = config.vehicle
@@ -199,8 +194,7 @@ def _initial_guess(family, theta, headings, start, r0, config, times, side):
             v = speed * e + acc * tp
             x[0:3, j], x[6:9, j] = p, v
             a = acc if t < t_push else np.zeros(3)
-            roll, pitch = _rpy_for_force(a + np.array([0.0, 0.0, g]), yaw)
-            x[3:6, j] = roll, pitch, yaw
+            x[3:6, j] = desired_roll_pitch_yaw(a + np.array([0.0, 0.0, g]), yaw)
         guesses.append(x)
     return guesses
 

@@ -45,6 +45,7 @@ from pydrake.systems.framework import (
 )
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
+from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.encounter import Encounter
 from drake_ca.core.errors import check_range
@@ -53,7 +54,7 @@ from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.decision import TRIGGERS, DecisionSystem
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.orca_reference import OrcaReference
-from drake_ca.systems.plant import STATE_SIZE, yaw_reference_for_heading
+from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import (
     DEFAULT_ALTITUDE_M,

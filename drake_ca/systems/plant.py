@@ -28,7 +28,7 @@ from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Saturation
 
-from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD, yaw_reference_for_heading
+from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.config import NUM_ROTORS, VehicleConfig
 
 THRUST_COEFFICIENT = 1.0
@@ -91,7 +91,6 @@ def AddSaturatedPlantToBuilder(
 
 
 __all__ = [
-    "NOSE_YAW_OFFSET_RAD",  # re-exported from drake_ca.core.airframe
     "NUM_ROTORS",  # re-exported from drake_ca.core.config
     "STATE_SIZE",
     "THRUST_COEFFICIENT",

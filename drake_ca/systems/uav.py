@@ -18,13 +18,14 @@ from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Saturation
 
+from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.flatness_law import FlatnessGains
 from drake_ca.core.rotations import desired_roll_pitch_yaw
 from drake_ca.systems.controller import ControllerGains, PdController
 from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
-from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder, yaw_reference_for_heading
+from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder
 from drake_ca.systems.trajectory import Plan, PlanTrajectorySource
 
 DEFAULT_ALTITUDE_M = 10.0
