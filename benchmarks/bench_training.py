@@ -9,11 +9,11 @@ sets the objective of both methods (``training/agent_paper.toml``: the paper's R
 
 The split is measured from the outside, without touching the training modules:
 
-* the fitness is :class:`drake_ca.training.RminFitness`'s computation with instrumented
+* the fitness is :class:`drake_ca.learning.training.RminTieBreakFitness`'s computation with instrumented
   wrappers around the batch policy (network build + forward passes) and the flyability
   predicate (classifier) handed to ``detection_ranges``; the rest of ``detection_ranges``
   is separation and search (geometry);
-* ``drake_ca.evolution.evaluate``, ``breed``, ``_record`` (niching, diversity and mutation
+* ``drake_ca.learning.evolution.evaluate``, ``breed``, ``_record`` (niching, diversity and mutation
   controllers) and ``_save`` (checkpoint, history, best.json) are wrapped with timers for
   the run and restored afterwards; evolution overhead = total - evaluate.
 
