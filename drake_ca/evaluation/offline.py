@@ -25,6 +25,7 @@ Three methods (``drake-ca offline --method``):
   separately and the better one kept). ``max_evals`` per strategy.
 
 Every method returns an :class:`OfflineResult` (the JSON of ``drake-ca offline --json``).
+:func:`vertical_optimum` is the grid method for the vertical strategy (``vc``, docs/vertical.md).
 """
 
 from __future__ import annotations
@@ -34,11 +35,19 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drake_ca.core.config import MIN_TOLERANCE_M, EncounterConfig, max_tolerance_m
+from drake_ca.core.config import (
+    MIN_TOLERANCE_M,
+    EncounterConfig,
+    VerticalEncounterConfig,
+    as_vertical_config,
+    max_tolerance_m,
+)
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.policy import DC, SC, ManeuverBatch
+from drake_ca.core.vertical import VerticalManeuverBatch
+from drake_ca.core.vertical_flyability import VerticalFlyability
 from drake_ca.flyability.spec import load_flyability
 
 METHODS = ("grid", "pso", "nlopt")
@@ -318,5 +327,53 @@ def format_offline(res: OfflineResult) -> str:
     return "\n".join(lines)
 
 
+def vertical_optimum(angles_deg, *, points: int = 201, refine_points: int = 21,
+                     config: EncounterConfig | None = None, search: SearchConfig | None = None,
+                     flyability=None) -> list[OfflineResult]:
+    """The offline optimum of the vertical strategy (``vc``, docs/vertical.md) at every angle.
+
+    As :func:`grid_optimum` for one strategy: ``points`` magnitudes over [0, altitude_band_m],
+    all searched in one batched r* search, then ``refine_points`` around the best one. The veto
+    is the exact rotor-thrust predicate of vertical plans
+    (:class:`drake_ca.core.vertical_flyability.VerticalFlyability` of ``config``) unless given.
+
+    Args:
+        config: a :class:`drake_ca.core.config.VerticalEncounterConfig` (roles, timing, band);
+            default: its defaults (the paper's timing).
+    """
+    check_range("points", points, 2, 100_000)
+    check_range("refine_points", refine_points, 0, 100_000)
+    config = VerticalEncounterConfig() if config is None else as_vertical_config(config)
+    fly = VerticalFlyability(config) if flyability is None else flyability
+    angles = np.atleast_1d(check_angle(angles_deg)).astype(float)
+    band = config.altitude_band_m
+    t0 = time.perf_counter()
+    mags = np.linspace(0.0, band, int(points))
+    r = np.empty((mags.size, angles.size))
+    step = max(1, MAX_PAIRS_PER_CALL // angles.size)
+    for j in range(0, mags.size, step):
+        r[j:j + step] = detection_ranges(VerticalManeuverBatch(mags[j:j + step], config=config), angles,
+                                         config=config, search=search, flyability=fly).r_star_m
+    k = np.argmin(r, axis=0)
+    mag_best, r_best = mags[k], r[k, np.arange(angles.size)]
+    evaluations = mags.size
+    if refine_points > 0:
+        frac = np.linspace(-1.0, 1.0, int(refine_points))
+        cand = np.clip(mag_best[None, :] + band / (points - 1) * frac[:, None], 0.0, band)  # (R, A)
+        rr = detection_ranges(VerticalManeuverBatch(cand, config=config), angles, config=config, search=search,
+                              flyability=fly).r_star_m
+        evaluations += int(refine_points)
+        j = np.argmin(rr, axis=0)
+        better = rr[j, np.arange(angles.size)] < r_best
+        mag_best = np.where(better, cand[j, np.arange(angles.size)], mag_best)
+        r_best = np.where(better, rr[j, np.arange(angles.size)], r_best)
+    wall = time.perf_counter() - t0
+    return [OfflineResult(angle_deg=float(a), strategy="vc", magnitude=float(mag_best[i]),
+                          r_star_m=float(r_best[i]), evaluations=evaluations, wall_time_s=wall / angles.size,
+                          method="grid",
+                          best_per_strategy={"vc": {"magnitude": float(mag_best[i]), "r_star_m": float(r_best[i])}})
+            for i, a in enumerate(angles)]
+
+
 __all__ = ["METHODS", "ManeuverBatch", "OfflineResult", "grid_optimum", "maneuver_ranges", "nlopt_optimum",
-           "offline_optimum", "pso_optimum"]
+           "offline_optimum", "pso_optimum", "vertical_optimum"]
