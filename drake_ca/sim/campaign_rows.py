@@ -81,6 +81,8 @@ class EncounterSpec:
     position_bias_std_m: float
     velocity_bias_std_m_s: float
     dropout_probability: float
+    estimator: str = "none"
+    """The peer estimator of both UAVs' observation models (``ObservationModel.estimator``)."""
     speed_mismatch: bool
     detection: str
     range_multiple: float
@@ -98,8 +100,12 @@ class EncounterSpec:
         if self.peer not in PEERS:
             raise ValueError(f"peer={self.peer!r} is not allowed; use one of {PEERS}")
         for key in ("a", "b"):
-            if not isinstance(getattr(self, f"observation_{key}"), ObservationModel):
+            obs = getattr(self, f"observation_{key}")
+            if not isinstance(obs, ObservationModel):
                 raise ValueError(f"observation_{key} must be an ObservationModel")
+            if obs.estimator != self.estimator:
+                raise ValueError(f"observation_{key}.estimator={obs.estimator!r} must equal "
+                                 f"estimator={self.estimator!r}")
 
     def columns(self) -> dict:
         """The spec's result columns (the observation models by their seeds)."""

@@ -45,6 +45,7 @@ from pydrake.systems.framework import (
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
+from drake_ca.core.estimation import check_estimator, kalman_update, predict_update
 from drake_ca.core.maneuvers import canonical_inputs, plan_own_maneuver
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
@@ -71,6 +72,11 @@ class ObservationModel:
     (drawn from the same generator, after the noise). The own state is measured exactly.
     ``max_range_m``: the sensor's range; a sample taken while the true horizontal separation
     exceeds it is no report (default unlimited, as before).
+    ``estimator``: how the reports become the peer's *current* state
+    (:mod:`drake_ca.core.estimation`): ``"none"`` uses the latest report as if current (as
+    before, bit for bit), ``"predict"`` predicts it to now at constant velocity from its sample
+    time, ``"kalman"`` runs a constant-velocity Kalman filter with R from the noise stds. With
+    ``"predict"``/``"kalman"`` a lost or out-of-range report is bridged by the prediction.
     """
 
     position_noise_std_m: float = 0.0
@@ -81,6 +87,7 @@ class ObservationModel:
     velocity_bias_m_s: tuple = (0.0, 0.0)
     dropout_probability: float = 0.0
     max_range_m: float = math.inf
+    estimator: str = "none"
 
     @property
     def perfect(self) -> bool:
@@ -95,6 +102,7 @@ class ObservationModel:
         check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
         if not self.max_range_m > 0.0:
             raise ValueError(f"max_range_m={self.max_range_m!r} must be > 0")
+        check_estimator(self.estimator)
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:
@@ -178,6 +186,8 @@ class DecisionSystem(LeafSystem):
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._record_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
         self._history_index = self.DeclareAbstractState(AbstractValue.Make(_Reports()))
+        # the peer estimate of "predict"/"kalman" (a PeerEstimate; None before the first report)
+        self._estimate_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
         self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(initial), self._calc_plan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan_index)})
@@ -231,6 +241,7 @@ class DecisionSystem(LeafSystem):
         context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
         context.get_mutable_abstract_state(self._record_index).set_value((None,))
         context.get_mutable_abstract_state(self._history_index).set_value(_Reports())
+        context.get_mutable_abstract_state(self._estimate_index).set_value((None,))
 
     def DoGetWitnessFunctions(self, context):
         # Once decided the witness is retired: the Simulator re-asks for the active witnesses
@@ -262,7 +273,27 @@ class DecisionSystem(LeafSystem):
         output.set_value(context.get_abstract_state(self._plan_index).get_value())
 
     def _observe_peer(self, context, state, t: float, obs: ObservationModel):
+        """The peer's ``(position, velocity)`` the decision uses at ``t``, or None."""
+        if obs.estimator == "none":
+            return self._report(context, state, t, obs)[0]
+        seen, sample_time = self._report(context, state, t, obs)
+        previous = context.get_abstract_state(self._estimate_index).get_value()[0]
+        if seen is not None:
+            if obs.estimator == "predict":
+                previous = predict_update(previous, sample_time_s=sample_time, position=seen[0],
+                                          velocity=seen[1])
+            else:
+                previous = kalman_update(previous, sample_time_s=sample_time, position=seen[0],
+                                         velocity=seen[1], position_std_m=obs.position_noise_std_m,
+                                         velocity_std_m_s=obs.velocity_noise_std_m_s)
+            state.get_mutable_abstract_state(self._estimate_index).set_value((previous,))
+        return None if previous is None else previous.at(t)
+
+    def _report(self, context, state, t: float, obs: ObservationModel):
+        """``(report, sample time)``: the report delivered at ``t`` (None: none) and the time
+        its peer state was sampled."""
         peer = self._peer.Eval(context)
+        sample_time = t
         in_range = True
         if obs.max_range_m < math.inf:
             own = self._own.Eval(context)
@@ -274,10 +305,10 @@ class DecisionSystem(LeafSystem):
             state.get_mutable_abstract_state(self._history_index).set_value(hist)
             old = [h for h in hist if h[0] <= t - obs.latency_s + 1e-9]
             if not old:
-                return None
-            peer, in_range = np.array(old[-1][1]), old[-1][2]
+                return None, sample_time
+            peer, in_range, sample_time = np.array(old[-1][1]), old[-1][2], old[-1][0]
         if not in_range:
-            return None
+            return None, sample_time
         p, v = peer[0:2].copy(), peer[6:8].copy()
         if any(obs.position_bias_m) or any(obs.velocity_bias_m_s):
             p += np.asarray(obs.position_bias_m)
@@ -289,8 +320,8 @@ class DecisionSystem(LeafSystem):
                 p += obs.position_noise_std_m * rng.standard_normal(2)
                 v += obs.velocity_noise_std_m_s * rng.standard_normal(2)
             if obs.dropout_probability > 0.0 and rng.random() < obs.dropout_probability:
-                return None
-        return p, v
+                return None, sample_time
+        return (p, v), sample_time
 
     def _update(self, context, state):
         if context.get_abstract_state(self._record_index).get_value()[0] is not None:

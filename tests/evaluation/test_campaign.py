@@ -288,7 +288,8 @@ def test_result_schema_is_derived_from_the_row_dataclasses():
                 "role_a": "int64", "is_reference_b": "bool", "coherent": "bool",
                 "collided": "bool", "controller": "string", "worker_pid": "int64"}
     assert {k: RESULT_COLUMNS[k] for k in expected} == expected
-    assert len(RESULT_COLUMNS) == 56  # 29 sampled (+ the two seeds) and 27 measured, as before
+    # 30 sampled (+ the two seeds) and 27 measured: the estimator factor (issue 17) is the 57th
+    assert len(RESULT_COLUMNS) == 57
 
 
 def test_a_missing_or_unknown_column_is_an_error():

@@ -31,6 +31,7 @@ except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
 from drake_ca.core.config import EncounterConfig
+from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
@@ -85,6 +86,9 @@ class Factors:
     """Detection range = this x the model's r*(theta) (``detection = "multiple"``)."""
     range_m: float = 50.0
     """Detection range (``detection = "fixed"``)."""
+    estimator: str = "none"
+    """How each UAV turns the peer's reports into its current state
+    (:data:`drake_ca.core.estimation.ESTIMATORS`; "none": the latest report as if current)."""
 
     def validate(self, where: str) -> Factors:
         for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
@@ -101,10 +105,15 @@ class Factors:
             _fail(f"{where}.detection", self.detection, f"use one of {', '.join(DETECTION_MODES)}")
         _check_number(f"{where}.range_multiple", self.range_multiple, 0.0, 100.0, low_open=True)
         _check_number(f"{where}.range_m", self.range_m, 0.0, 10_000.0, low_open=True, unit=" m")
+        if self.estimator not in ESTIMATORS:
+            _fail(f"{where}.estimator", self.estimator, f"use one of {', '.join(ESTIMATORS)}")
         return self
 
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
+OMITTED_AT_DEFAULT = {"estimator": "none"}
+"""Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
+(so of the digest) while at these values, so an existing file keeps its digest."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -206,8 +215,13 @@ class CampaignConfig:
         return out
 
     def to_dict(self) -> dict:
+        """The settings as plain data (without ``source``, and without the nominal factors of
+        :data:`OMITTED_AT_DEFAULT` at their default value)."""
         doc = asdict(self)
         doc.pop("source")
+        for name, default in OMITTED_AT_DEFAULT.items():
+            if doc["nominal"].get(name) == default:
+                doc["nominal"].pop(name)
         return doc
 
     def digest(self) -> str:

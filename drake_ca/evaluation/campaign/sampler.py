@@ -81,6 +81,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         obs[key] = dict(
             position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
             latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
+            estimator=f.estimator,
             position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
             velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
     return {
@@ -92,6 +93,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "position_noise_std_m": f.position_noise_std_m, "velocity_noise_std_m_s": f.velocity_noise_std_m_s,
         "latency_s": f.latency_s, "position_bias_std_m": f.position_bias_std_m,
         "velocity_bias_std_m_s": f.velocity_bias_std_m_s, "dropout_probability": f.dropout_probability,
+        "estimator": f.estimator,
         "speed_mismatch": f.speed_mismatch, "detection": f.detection,
         "range_multiple": f.range_multiple if f.detection == "multiple" else math.nan,
         "observation_a": obs["a"], "observation_b": obs["b"],

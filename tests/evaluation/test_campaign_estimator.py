@@ -1,0 +1,62 @@
+"""The ``estimator`` campaign factor (issue 17, item 1): validated, recorded, digest-neutral."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_config
+from drake_ca.evaluation.campaign.sampler import encounter_spec
+from drake_ca.sim.campaign_rows import RESULT_COLUMNS
+
+COMMITTED_DIGEST = "511bc04fa5263c6feaa8b1368c4ba493c6f2afdd6bc1852f604d613fcf255691"
+"""training/campaign/campaign.toml's digest before the factor existed."""
+
+
+def test_the_committed_campaign_keeps_its_digest():
+    config = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
+    assert config.nominal.estimator == "none"
+    assert config.digest() == COMMITTED_DIGEST
+
+
+def test_a_non_default_estimator_changes_the_digest():
+    raw = {"sweep": [{"name": "s", "samples": 2}]}
+    plain = config_from_dict(raw)
+    predicted = config_from_dict({**raw, "nominal": {"estimator": "predict"}})
+    explicit = config_from_dict({**raw, "nominal": {"estimator": "none"}})
+    assert explicit.digest() == plain.digest() != predicted.digest()
+
+
+@pytest.mark.parametrize("where", ["nominal", "vary"])
+def test_an_unknown_estimator_is_a_one_line_error(where):
+    raw = {"sweep": [{"name": "s", "samples": 2}]}
+    if where == "nominal":
+        raw["nominal"] = {"estimator": "ekf"}
+        match = r"^campaign config: nominal\.estimator='ekf' is not allowed; use one of none, "
+    else:
+        raw["sweep"][0]["vary"] = {"estimator": ["none", "ekf"]}
+        match = r"^campaign config: sweep 's'\.estimator='ekf' is not allowed; use one of none, "
+    with pytest.raises(ValueError, match=match) as info:
+        config_from_dict(raw)
+    assert "\n" not in str(info.value)
+
+
+def test_the_estimator_reaches_both_observation_models_and_the_row():
+    assert RESULT_COLUMNS["estimator"] == "string"
+    config = config_from_dict({"nominal": {"latency_s": 0.2, "detection": "fixed"},
+                               "sweep": [{"name": "s", "samples": 2,
+                                          "vary": {"estimator": ["none", "kalman"]}}]})
+    for case in config.cases():
+        spec = encounter_spec(config, case, 0, EncounterConfig(), None, None, policy="model")
+        want = case.factors.estimator
+        assert spec.estimator == want
+        assert spec.observation_a.estimator == spec.observation_b.estimator == want
+        assert spec.columns()["estimator"] == want
+    # the two cases differ in nothing but the estimator (and the case name and seeds)
+    a, b = (encounter_spec(config, c, 0, EncounterConfig(), None, None, policy="model")
+            for c in config.cases())
+    assert dataclasses.replace(a.observation_a, estimator="kalman", seed=0) == \
+        dataclasses.replace(b.observation_a, seed=0)
