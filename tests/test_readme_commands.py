@@ -40,6 +40,7 @@ RUN = {
     "drake-ca demo": 900,
     "drake-ca classifier fit": 1800,
     "python benchmarks/bench_simulation.py": 1800,
+    "python benchmarks/bench_vertical.py": 900,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
 }
