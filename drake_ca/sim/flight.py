@@ -155,9 +155,13 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
             _sense(simulator, handles, sensing)
     except RuntimeError:
         diverged = True
-    decisions = {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
-                 for k in KEYS if handles.drivers[k] == "decision"}
-    t_end = t_end_s(decisions) if callable(t_end_s) else float(t_end_s)
+    deciders = [k for k in KEYS if handles.drivers[k] == "decision"]
+
+    def records() -> dict:
+        return {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
+                for k in deciders}
+
+    t_end = t_end_s(records()) if callable(t_end_s) else float(t_end_s)
     if not diverged and context.get_time() < t_end:
         try:
             simulator.AdvanceTo(t_end)
@@ -166,8 +170,7 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
     wall = time.perf_counter() - start
     if record:
         handles.visualizer.StopRecording()
-    decisions = {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
-                 for k in decisions}
+    decisions = records()
     times, states, errors, plans = None, {}, {}, {}
     for key in KEYS:
         t, x = logged_states(handles.logger[key], context)

@@ -9,7 +9,8 @@ in the world) and a *driver* that chooses its plan from what it sees (:data:`DRI
 * ``"orca"``: :class:`drake_ca.systems.orca_reference.OrcaReference` (the ORCA baseline);
 * ``"straight"``: no driver; the UAV flies its nominal line (a peer that does not cooperate).
 
-A driver sees its own and its peer's world state (the frames' outputs) and drives its own
+A driver sees its own and its peer's world state (the frames' outputs; a fixed-heading
+diagram has no frames, its UAVs fly the world frame) and drives its own
 UAV's ``plan`` input. Nothing per encounter is fixed at construction: placement, detection
 range, observation models and the policy are written into a context by
 :meth:`EncounterHandles.SetEncounter`, so one diagram flies many encounters (reset the context,
@@ -127,6 +128,7 @@ class EncounterHandles:
     uav: dict
     uav_diagram: dict
     frame: dict
+    """Each UAV's :class:`FrameToWorld` (None in a fixed-heading, world-frame diagram)."""
     driver: dict
     """The DecisionSystem or OrcaReference of each UAV (absent for ``"straight"``)."""
     logger: dict
@@ -170,7 +172,8 @@ class EncounterHandles:
                                      f"built for {math.degrees(fixed)!r} deg")
                 h = 0.0  # the world frame itself
             headings[key] = h
-            self.frame[key].SetHeading(self.frame[key].GetMyMutableContextFromRoot(root_context), h)
+            if self.frame[key] is not None:
+                self.frame[key].SetHeading(self.frame[key].GetMyMutableContextFromRoot(root_context), h)
             world = straight_plan(p0, v)
             source = self.uav[key].source
             source.SetPlan(source.GetMyMutableContextFromRoot(root_context),
@@ -240,7 +243,7 @@ def MakeEncounterDiagram(
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph()) if meshcat is not None else None
     start = straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]))
-    uav, uav_diagram, frame, driver, logger, ref_logger = {}, {}, {}, {}, {}, {}
+    uav, uav_diagram, frame, driver, logger, ref_logger, world = {}, {}, {}, {}, {}, {}, {}
     per_step = {TriggerType.kForced, TriggerType.kPerStep}
     for key, mode in drivers.items():
         heading = 0.0 if fixed_headings_rad is None else fixed_headings_rad[key]
@@ -250,8 +253,13 @@ def MakeEncounterDiagram(
             yaw_reference_rad=yaw_reference_for_heading(heading))
         uav_diagram[key] = builder.AddSystem(diagram)
         uav[key] = handles
-        frame[key] = builder.AddNamedSystem(f"uav_{key}_frame", FrameToWorld())
-        builder.Connect(uav_diagram[key].GetOutputPort("state"), frame[key].get_input_port(0))
+        if fixed_headings_rad is None:
+            frame[key] = builder.AddNamedSystem(f"uav_{key}_frame", FrameToWorld())
+            builder.Connect(uav_diagram[key].GetOutputPort("state"), frame[key].get_input_port(0))
+            world[key] = frame[key].get_output_port(0)
+        else:  # the world frame itself: no rotation, so no Python call per witness evaluation
+            frame[key] = None
+            world[key] = uav_diagram[key].GetOutputPort("state")
         if mode == "decision":
             driver[key] = builder.AddNamedSystem(f"uav_{key}_decision", DecisionSystem(
                 nominal_plan=start, detection_range_m=config.r_max_m, policy=policy,
@@ -267,13 +275,13 @@ def MakeEncounterDiagram(
         ref_logger[key].set_name(f"uav_{key}_reference_log")
         if scene_graph is not None:
             AirframeGeometry.AddToBuilder(builder, scene_graph=scene_graph,
-                                          state_port=frame[key].get_output_port(0),
+                                          state_port=world[key],
                                           name=f"uav_{key}", vehicle=vehicle, style=STYLES[key])
     for key, peer in (("a", "b"), ("b", "a")):
         if key in driver:
             d = driver[key]
-            builder.Connect(frame[key].get_output_port(0), d.GetInputPort("own_state"))
-            builder.Connect(frame[peer].get_output_port(0), d.GetInputPort("peer_state"))
+            builder.Connect(world[key], d.GetInputPort("own_state"))
+            builder.Connect(world[peer], d.GetInputPort("peer_state"))
             builder.Connect(d.GetOutputPort("plan"), uav_diagram[key].GetInputPort("plan"))
     visualizer = None
     if scene_graph is not None:
