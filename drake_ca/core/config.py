@@ -97,6 +97,9 @@ MANEUVER_FAMILIES = ("sc/dc", "sc+dc", "vc")
 ``vc``: an altitude change (geometric model only; :class:`VerticalEncounterConfig`)."""
 VERTICAL_ROLES = ("climb/descend", "climb/level", "level/descend")
 """Vertical roles, reference UAV / the other (docs/vertical.md, "Roles")."""
+VERTICAL_PROFILES = ("bump", "step")
+"""Vertical plan shapes: ``bump`` (the min-snap bump of SC and DC), ``step`` (a collective-thrust
+step held through the closest approach, then braking and a slow min-snap return)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -189,20 +192,45 @@ class VerticalEncounterConfig(EncounterConfig):
     return_factor: float = 1.0
     """Each of the vertical plan's last two segments lasts return_factor x tau (1: the paper's
     timing; above 1: a slower return)."""
+    vertical_profile: str = "bump"
+    """``bump``: the min-snap bump (push_fraction and return_factor apply); ``step``: constant
+    push acceleration from t2 through t3, braking, then a min-snap return (docs/vertical.md)."""
+    max_push_g: float = 5.0
+    """``step``: largest push acceleration of the climbing UAV, in g (the magnitude's range)."""
+    descent_push_g: float = 0.9
+    """``step``: largest push acceleration of the descending UAV, in g (free fall is 1 g)."""
+    brake_ratio: float = 6.0
+    """``step``: push acceleration / braking acceleration (the climber brakes by cutting thrust,
+    bounded by free fall, so its push is at most brake_ratio g)."""
+    hold_factor: float = 0.5
+    """``step``: the offset is held until hold_factor x tau after t3 (or after braking ends)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_range("altitude_band_m", self.altitude_band_m, 0.0, math.inf, low_open=True)
         check_range("push_fraction", self.push_fraction, 0.0, 1.0, low_open=True)
         check_range("return_factor", self.return_factor, 1.0, 10.0)
+        check_range("max_push_g", self.max_push_g, 0.0, 20.0, low_open=True)
+        check_range("descent_push_g", self.descent_push_g, 0.0, 1.0, low_open=True)
+        check_range("brake_ratio", self.brake_ratio, 1.0, 20.0)
+        check_range("hold_factor", self.hold_factor, 0.0, 10.0, low_open=True)
+        if self.vertical_profile not in VERTICAL_PROFILES:
+            raise ValueError(f"vertical_profile={self.vertical_profile!r} is not allowed; use one of "
+                             f"{', '.join(VERTICAL_PROFILES)}")
         if self.vertical_roles not in VERTICAL_ROLES:
             raise ValueError(f"vertical_roles={self.vertical_roles!r} is not allowed; use one of "
                              f"{', '.join(VERTICAL_ROLES)}")
 
     @property
+    def magnitude_bound(self) -> float:
+        """Upper end of the vertical magnitude: altitude_band_m (m, ``bump``) or max_push_g
+        (g, ``step``)."""
+        return self.altitude_band_m if self.vertical_profile == "bump" else self.max_push_g
+
+    @property
     def paper_timing(self) -> bool:
         """True when the vertical plan has the paper's segments (t_r, tau, tau, tau)."""
-        return self.push_fraction == 1.0 and self.return_factor == 1.0
+        return self.vertical_profile == "bump" and self.push_fraction == 1.0 and self.return_factor == 1.0
 
 
 def as_vertical_config(config: EncounterConfig) -> VerticalEncounterConfig:

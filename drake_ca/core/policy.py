@@ -166,13 +166,14 @@ def decode_decision(outputs: np.ndarray, config: EncounterConfig):
     Returns:
         ``(strategy, magnitude)``: int array (0 SC, 1 DC) and the magnitude of the chosen
         strategy (m/s for SC, degrees for DC), each of shape ``outputs.shape[:-1]``. For the
-        ``vc`` family: VC and output 0 in metres, clipped to [0, altitude_band_m].
+        ``vc`` family: VC and output 0 clipped to [0, magnitude_bound] (metres for the ``bump``
+        profile, g for ``step``).
     """
     outputs = np.asarray(outputs, dtype=float)
     if config.maneuver_family == "vc":
-        # Output 0 (the dV slot) read in metres: the vertical magnitude (docs/vertical.md).
-        band = as_vertical_config(config).altitude_band_m
-        return np.full(outputs.shape[:-1], VC), np.clip(np.nan_to_num(outputs[..., 0]), 0.0, band)
+        # Output 0 (the dV slot): the vertical magnitude, m (bump) or g (step), docs/vertical.md.
+        bound = as_vertical_config(config).magnitude_bound
+        return np.full(outputs.shape[:-1], VC), np.clip(np.nan_to_num(outputs[..., 0]), 0.0, bound)
     dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
     phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
     if config.maneuver_family == "sc+dc":

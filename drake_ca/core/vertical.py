@@ -20,6 +20,10 @@ and DC one (:func:`drake_ca.core.minsnap.bump_from_ratio`). With ``push_fraction
 (t_r, f tau, k tau, k tau): the offset waypoint comes early and the return is slower. The
 spline is scale-invariant (fixed waypoints, rest at both ends), so in normalised time it
 depends only on (t_r / tau, f, k).
+
+Profile ``step`` (``vertical_profile="step"``, :mod:`drake_ca.core.vertical_step`): a
+collective-thrust step held through the closest approach, then braking, a hold and a slow
+min-snap return, in 5 segments; the magnitude is the climber's push acceleration in g.
 """
 
 from __future__ import annotations
@@ -34,15 +38,20 @@ from drake_ca.core.maneuvers import DecisionContext, EncounterPlan
 from drake_ca.core.minsnap import bump_from_ratio, min_snap_coefficients
 from drake_ca.core.policy import VC
 from drake_ca.core.separation import unit_interval_roots
+from drake_ca.core.vertical_step import SEGMENTS, role_push_acceleration, step_push, step_shape
 
 MAGNITUDE_NAME = "magnitude (vertical, m)"
-"""How errors name the vertical magnitude."""
+"""How errors name the vertical magnitude (``bump``)."""
+STEP_MAGNITUDE_NAME = "magnitude (vertical push, g)"
+"""How errors name the vertical magnitude (``step``)."""
 _ROLE_PAIRS = {"climb/descend": (1.0, -1.0), "climb/level": (1.0, 0.0), "level/descend": (0.0, -1.0)}
 
 
 def check_vertical_magnitude(magnitude, config: EncounterConfig) -> None:
-    """Raise ValueError unless every magnitude is in [0, altitude_band_m]."""
-    check_range(MAGNITUDE_NAME, magnitude, 0.0, as_vertical_config(config).altitude_band_m)
+    """Raise ValueError unless every magnitude is in [0, magnitude_bound] (band in m, or g)."""
+    cfg = as_vertical_config(config)
+    name = MAGNITUDE_NAME if cfg.vertical_profile == "bump" else STEP_MAGNITUDE_NAME
+    check_range(name, magnitude, 0.0, cfg.magnitude_bound)
 
 
 def segment_units(rho, config: VerticalEncounterConfig) -> np.ndarray:
@@ -143,9 +152,11 @@ def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -
     """
     cfg = as_vertical_config(config)
     active = ctx.active
-    magnitude = np.where(active, np.clip(np.asarray(magnitude, dtype=float), 0.0, cfg.altitude_band_m), 0.0)
+    magnitude = np.where(active, np.clip(np.asarray(magnitude, dtype=float), 0.0, cfg.magnitude_bound), 0.0)
     tau = np.where(active, ctx.tau_s, 1.0)
     rho = np.where(active, ctx.breaks_s[..., 1] - ctx.breaks_s[..., 0], 1.0) / tau
+    if cfg.vertical_profile == "step":
+        return _plan_step(ctx, magnitude, tau, rho, cfg)
     shape = vertical_shapes(rho, cfg)
     if not cfg.paper_timing:
         t = np.empty_like(ctx.breaks_s)
@@ -162,8 +173,25 @@ def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -
                          bump, _bump_square(bump))
 
 
+def _plan_step(ctx: DecisionContext, magnitude, tau, rho, cfg: VerticalEncounterConfig) -> EncounterPlan:
+    """:func:`plan_vertical` for the ``step`` profile (5 segments)."""
+    _, _, f = step_push(magnitude, tau, cfg)
+    bump, units = step_shape(rho, f, cfg)
+    breaks = np.empty(np.shape(magnitude) + (SEGMENTS + 1,))
+    breaks[..., :2] = ctx.breaks_s[..., :2]
+    breaks[..., 2:] = ctx.breaks_s[..., 1:2] + tau[..., None] * np.cumsum(units[..., 1:], axis=-1)
+    role_a, role_b = vertical_roles(ctx.a_is_reference, cfg)
+    off_a = np.zeros(np.shape(magnitude) + (3,))
+    off_b = np.zeros_like(off_a)
+    off_a[..., 2] = role_a * role_push_acceleration(magnitude, tau, role_a, cfg) * tau**2
+    off_b[..., 2] = role_b * role_push_acceleration(magnitude, tau, role_b, cfg) * tau**2
+    bump = np.where(ctx.active[..., None, None], bump, 0.0)
+    return EncounterPlan(replace(ctx, breaks_s=breaks), np.full(np.shape(magnitude), VC), magnitude, role_a,
+                         role_b, off_a, off_b, bump, _bump_square(bump))
+
+
 def vertical_trajectory_coefficients(plan: EncounterPlan, uav: str, *, altitude_m: float = 0.0) -> np.ndarray:
-    """Normalised coefficients ``(..., 4, 8, 3)`` of one UAV's 3-D plan (level line at
+    """Normalised coefficients ``(..., S, 8, 3)`` (S = 4, or 5 for ``step``) of one UAV's 3-D plan (level line at
     ``altitude_m`` plus the vertical offset times the bump)."""
     enc = plan.context.encounter
     p0, v, off = (enc.p_a, enc.v_a, plan.offset_a) if uav == "a" else (enc.p_b, enc.v_b, plan.offset_b)
@@ -181,13 +209,23 @@ def single_uav_vertical_maneuver(*, speed_m_s, magnitude, tau_s, role, config: E
     :func:`drake_ca.core.maneuvers.single_uav_maneuver`, in 3-D).
 
     Returns:
-        ``(breaks (5,), coefficients (4, 8, 3))`` in normalised time.
+        ``(breaks (S + 1,), coefficients (S, 8, 3))`` in normalised time (S = 4, or 5 for ``step``).
     """
     cfg = as_vertical_config(config)
     check_vertical_magnitude(magnitude, cfg)
     check_range("tau_s", tau_s, 0.0, np.inf, low_open=True)
     check_range("role", role, -1.0, 1.0)
     tau, t_r = float(tau_s), cfg.reaction_time_s
+    if cfg.vertical_profile == "step":
+        _, _, f = step_push(magnitude, tau, cfg)
+        bump, units = step_shape(t_r / tau, f, cfg)
+        breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(units[1:])])
+        dz = float(role) * float(role_push_acceleration(magnitude, tau, role, cfg)) * tau**2
+        v = np.array([float(speed_m_s), 0.0, 0.0])
+        coeffs = bump[..., None] * np.array([0.0, 0.0, dz])
+        coeffs[:, 0, :] += v * breaks[:-1, None]
+        coeffs[:, 1, :] += v * np.diff(breaks)[:, None]
+        return breaks, coeffs
     shape = vertical_shapes(np.array(t_r / tau), cfg)
     breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(shape.units[1:])])
     v = np.array([float(speed_m_s), 0.0, 0.0])
@@ -201,8 +239,9 @@ class VerticalManeuverBatch:
     """``P`` fixed vertical maneuvers (a batch policy for the ``vc`` family).
 
     Args:
-        magnitude: largest altitude change (m) per policy, ``(P,)`` or ``(P, A)`` (as
-            :class:`drake_ca.core.policy.ManeuverBatch`), in [0, altitude_band_m].
+        magnitude: per policy, ``(P,)`` or ``(P, A)`` (as :class:`drake_ca.core.policy.ManeuverBatch`),
+            in [0, magnitude_bound]: the largest altitude change (m, ``bump``) or the climber's
+            push (g, ``step``).
         config: whose band bounds the magnitudes (default :class:`VerticalEncounterConfig`).
     """
 
@@ -220,6 +259,6 @@ class VerticalManeuverBatch:
         return out
 
 
-__all__ = ["MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
+__all__ = ["MAGNITUDE_NAME", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
            "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
            "vertical_shapes", "vertical_trajectory_coefficients"]

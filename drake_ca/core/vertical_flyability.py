@@ -14,7 +14,8 @@ The plan is feasible when every u_i stays in ``[margin u_max, (1 - margin) u_max
 (rotors at 0), climbing by 7 g for the paper's vehicle (rotors at 2 m g). The extremes of
 ``b''`` are exact (roots of ``b'''``, :func:`drake_ca.core.vertical.vertical_shapes`), so the
 predicate is exact, not sampled; ``tests/core/test_vertical.py`` checks it against the flat
-inverse of the 3-D plan.
+inverse of the 3-D plan. The ``step`` profile's extremes are closed-form
+(:func:`drake_ca.core.vertical_step.step_acceleration_range`; ``tests/core/test_vertical_step.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from drake_ca.core.config import VerticalEncounterConfig, as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.policy import VC
 from drake_ca.core.vertical import vertical_shapes
+from drake_ca.core.vertical_step import step_acceleration_range
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,8 @@ class VerticalFlyability:
     def vertical_acceleration_range(self, magnitude, tau_s, role):
         """``(min, max)`` over the plan of a_z (m/s^2), per plan."""
         mag, tau, role = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (magnitude, tau_s, role)))
+        if self.config.vertical_profile == "step":
+            return step_acceleration_range(mag, tau, role, self.config)
         shape = vertical_shapes(self.config.reaction_time_s / tau, self.config)
         scale = role * mag / (shape.peak * tau**2)
         lo, hi = scale * shape.curvature_min, scale * shape.curvature_max

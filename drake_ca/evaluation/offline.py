@@ -332,7 +332,7 @@ def vertical_optimum(angles_deg, *, points: int = 201, refine_points: int = 21,
                      flyability=None) -> list[OfflineResult]:
     """The offline optimum of the vertical strategy (``vc``, docs/vertical.md) at every angle.
 
-    As :func:`grid_optimum` for one strategy: ``points`` magnitudes over [0, altitude_band_m],
+    As :func:`grid_optimum` for one strategy: ``points`` magnitudes over [0, magnitude_bound],
     all searched in one batched r* search, then ``refine_points`` around the best one. The veto
     is the exact rotor-thrust predicate of vertical plans
     (:class:`drake_ca.core.vertical_flyability.VerticalFlyability` of ``config``) unless given.
@@ -346,7 +346,7 @@ def vertical_optimum(angles_deg, *, points: int = 201, refine_points: int = 21,
     config = VerticalEncounterConfig() if config is None else as_vertical_config(config)
     fly = VerticalFlyability(config) if flyability is None else flyability
     angles = np.atleast_1d(check_angle(angles_deg)).astype(float)
-    band = config.altitude_band_m
+    band = config.magnitude_bound  # metres (bump) or g (step)
     t0 = time.perf_counter()
     mags = np.linspace(0.0, band, int(points))
     r = np.empty((mags.size, angles.size))
