@@ -18,9 +18,14 @@ from drake_ca.evaluation.limit import (
     physical_limit,
     physical_limits,
 )
+from drake_ca.evaluation.limit_vertical import vertical_split_range
 
 MODEL_R_STAR_HEAD_ON_M = 19.6
 """The smaller of the two models' head-on r* (pd 19.6 m, flatness 22.07 m; docs/agile.md)."""
+VERTICAL_SPLIT_HEAD_ON_M = 10.22
+"""Issue 16's closed form: one UAV climbs at 7 g, the other falls at 1 g, both level (head-on)."""
+COLLOCATION_TOLERANCE_M = 0.01
+"""Slack for the limit against the vertical split: the fallback flies at 1 mm more separation."""
 
 
 @pytest.mark.parametrize("angle", [0.0, -5.0, 180.5, 360.0])
@@ -56,8 +61,8 @@ def test_kinematic_bound_closed_form():
 def head_on():
     """``drake-ca limit --angle 180 --json`` as the README runs it: every default start family.
 
-    Head-on the first family (perpendicular) wins, so the kept solution is not the last one
-    solved: this is the path that once lost the winning start's plants.
+    The kept solution need not be the last one solved: this is the path that once lost the
+    winning start's plants.
     """
     from drake_ca.cli.main import main
 
@@ -75,6 +80,16 @@ def test_head_on_limit_between_bound_and_model(head_on):
     assert head_on.kinematic_bound_m <= head_on.r_limit_m < MODEL_R_STAR_HEAD_ON_M
     assert head_on.kinematic_bound_dcol_m < head_on.kinematic_bound_m
     assert head_on.start_family in START_FAMILIES
+
+
+@pytest.mark.slow
+def test_head_on_limit_at_most_the_vertical_split(head_on):
+    # The vertical split is an achievable range (flown in Drake), so the limit may not exceed it.
+    assert vertical_split_range(180.0) == pytest.approx(VERTICAL_SPLIT_HEAD_ON_M, abs=0.01)
+    assert head_on.r_limit_m <= VERTICAL_SPLIT_HEAD_ON_M + COLLOCATION_TOLERANCE_M
+    assert 0.0 <= head_on.max_tilt_deg <= 180.0
+    assert head_on.tilt_bound_deg is None
+    assert head_on.plan in ("collocation", "vertical_split")
 
 
 @pytest.mark.slow
