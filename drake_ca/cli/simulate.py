@@ -7,14 +7,31 @@ import math
 from pathlib import Path
 
 from drake_ca.cli.util import check_input_file, check_output_dir, check_output_file
-from drake_ca.core.config import MAX_DIAGRAM_DEPTH, MAX_EXTRA_SIM_TIME_S, EncounterConfig
+from drake_ca.core.config import (
+    MANEUVER_FAMILIES,
+    MAX_DIAGRAM_DEPTH,
+    MAX_EXTRA_SIM_TIME_S,
+    VERTICAL_PROFILES,
+    VERTICAL_ROLES,
+    EncounterConfig,
+    VerticalEncounterConfig,
+)
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_int, check_range
 from drake_ca.core.network_io import load_network
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
+from drake_ca.core.vertical import VerticalManeuverBatch
+from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.sim.diagrams import write_diagrams
 from drake_ca.sim.simulation import DEFAULT_LEAD_TIME_S, default_end_time, simulate
-from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
+
+DEFAULT_CLI_ALTITUDE_BAND_M = 5.0
+"""``--altitude-band`` of ``--family vc``: half the cruise altitude (the config's default, 10 m,
+reaches the ground in Drake, where the cruise altitude is 10 m)."""
+_VERTICAL_OPTIONS = (("--altitude-band", "altitude_band"), ("--push-fraction", "push_fraction"),
+                     ("--return-factor", "return_factor"), ("--vertical-roles", "vertical_roles"),
+                     ("--vertical-profile", "vertical_profile"))
 
 
 def _cmd_diagram(args) -> int:
@@ -25,12 +42,41 @@ def _cmd_diagram(args) -> int:
     return 0
 
 
-def _policy_from_args(args):
+def _config_from_args(args) -> EncounterConfig | None:
+    """The encounter config of ``--family`` (None: the default, as without the option)."""
+    family = getattr(args, "family", None)
+    if family != "vc":
+        for option, name in _VERTICAL_OPTIONS:
+            if getattr(args, name, None) is not None:
+                raise ValueError(f"{option} is only used with --family vc")
+    if family is None:
+        return None
+    if family != "vc":
+        return EncounterConfig(maneuver_family=family)
+    band = DEFAULT_CLI_ALTITUDE_BAND_M if args.altitude_band is None else args.altitude_band
+    extra = {name: getattr(args, name) for _, name in _VERTICAL_OPTIONS[1:] if getattr(args, name) is not None}
+    config = VerticalEncounterConfig(altitude_band_m=band, **extra)
+    check_altitude_band(config, DEFAULT_ALTITUDE_M)
+    return config
+
+
+def _policy_from_args(args, config: EncounterConfig | None = None):
+    family = None if config is None else config.maneuver_family
     if args.policy is not None:
         if args.strategy is not None or args.magnitude is not None:
             raise ValueError("give either --policy FILE or --strategy/--magnitude, not both")
         load_network(check_input_file("--policy", args.policy, "network JSON file"))  # checked before any work
         return str(args.policy)
+    if family == "vc":
+        if args.strategy is not None:
+            raise ValueError("--strategy is not used with --family vc; give --magnitude M (m) or --policy FILE")
+        if args.magnitude is None:
+            raise ValueError("a policy is required: --policy FILE or --magnitude M (vertical: m, or g for step)")
+        if not math.isfinite(args.magnitude):
+            raise ValueError(f"magnitude={args.magnitude!r} is not finite")
+        return VerticalManeuverBatch([float(args.magnitude)], config=config)
+    if family == "sc+dc":
+        raise ValueError("--family sc+dc takes --policy FILE (a fixed combined maneuver has two magnitudes)")
     if args.strategy is None or args.magnitude is None:
         raise ValueError("a policy is required: --policy FILE or --strategy sc|dc --magnitude X")
 
@@ -56,9 +102,13 @@ def check_simulation_inputs(args, config: EncounterConfig | None = None) -> None
 
 
 def _cmd_simulate(args) -> int:
-    check_simulation_inputs(args)
-    result = simulate(angle_deg=args.angle, range_m=args.range, policy=_policy_from_args(args),
-                      t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller)
+    config = _config_from_args(args)
+    check_simulation_inputs(args, config)
+    policy = _policy_from_args(args, config)
+    extra = {} if config is None else {"encounter_config": config}
+    result = simulate(angle_deg=args.angle, range_m=args.range, policy=policy,
+                      t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller,
+                      **extra)
     if args.json:
         print(json.dumps(result.summary()))
     else:
@@ -67,6 +117,9 @@ def _cmd_simulate(args) -> int:
               f"({'COLLIDED' if s['collided'] else 'no collision'}); tracking error "
               f"a {s['max_tracking_error_m']['a']:.4f} m, b {s['max_tracking_error_m']['b']:.4f} m;"
               f" {s['sim_time_s']:.2f} s simulated in {s['wall_time_s']:.2f} s")
+        if "altitude_band_m" in s:
+            ex = s["max_altitude_excursion_m"]
+            print(f"altitude excursion a {ex['a']:.4f} m, b {ex['b']:.4f} m (band +-{s['altitude_band_m']:g} m)")
         for key, d in s["decisions"].items():
             print(f"uav_{key}: " + ("no decision" if d is None else
                   f"t1 = {d['time_s']:.3f} s, {d['strategy']} {d['magnitude']:.3f}, "
@@ -81,7 +134,18 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--range", type=float, required=True, help="detection range, m, (0, r_max = 200]")
     sim.add_argument("--policy", type=Path, default=None, help="network JSON file")
     sim.add_argument("--strategy", choices=("sc", "dc"), default=None)
-    sim.add_argument("--magnitude", type=float, default=None, help="dV m/s (sc) or phi deg (dc)")
+    sim.add_argument("--magnitude", type=float, default=None,
+                     help="dV m/s (sc) or phi deg (dc); --family vc: the altitude change, m (push, g, for step)")
+    sim.add_argument("--family", choices=MANEUVER_FAMILIES, default=None,
+                     help="maneuver family (default: sc/dc, the committed model's)")
+    sim.add_argument("--altitude-band", type=float, default=None,
+                     help=f"vc: altitude band half-width, m, (0, {DEFAULT_ALTITUDE_M:g}) "
+                          f"(default {DEFAULT_CLI_ALTITUDE_BAND_M:g})")
+    sim.add_argument("--push-fraction", type=float, default=None, help="vc: offset waypoint at t2 + f tau, (0, 1]")
+    sim.add_argument("--return-factor", type=float, default=None, help="vc: last two segments k tau each, [1, 10]")
+    sim.add_argument("--vertical-roles", choices=VERTICAL_ROLES, default=None, help="vc: reference / other UAV")
+    sim.add_argument("--vertical-profile", choices=VERTICAL_PROFILES, default=None,
+                     help="vc: bump (magnitude in m, the default) or step (magnitude: the climber's push in g)")
     sim.add_argument("--t-end", type=float, default=None, help="end time, s (default t5 + 3 s; at most t5 + 3 s + 60 s)")
     sim.add_argument("--html", type=Path, default=None, help="write a meshcat replay here")
     sim.add_argument("--log", type=Path, default=None, help="write logged states (CSV) here")

@@ -273,8 +273,10 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
     """
 
     if config.maneuver_family == "vc":
-        # The vertical strategy is geometric only so far (core/vertical.py, docs/vertical.md).
-        raise ValueError("maneuver_family='vc' is not flown in Drake yet; use sc/dc or sc+dc")
+        # core/vertical imports this module, so the vertical planner lives beside it
+        # (core/vertical_decision.py, docs/vertical.md "Drake flight").
+        raise ValueError("maneuver_family='vc' is not flown in Drake by plan_own_maneuver (sc/dc, sc+dc); "
+                         "use drake_ca.core.vertical_decision.plan_own_vertical_maneuver")
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
     sep = float(np.linalg.norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)

@@ -14,6 +14,9 @@ Measurements (docs/simulation.md):
   ``max_step_s``, so samples are at most that far apart.
 * ``max_tracking_error_m``: max of |p - p_ref| (3-D) per UAV over the same samples, the
   arithmetic of a monitor reading the reference port after every step.
+* ``max_altitude_excursion_m``: max of |z - cruise altitude| per UAV over the logged states
+  (the vertical strategy's band check; ``altitude_band_m`` is the ``vc`` config's band, None
+  for the lateral families).
 * ``diverged``: a UAV flipped into the plant's roll-pitch-yaw gimbal lock and Drake stopped
   the run. That is an outcome, not an error: the flight is a collision with infinite tracking
   errors, measured on what was flown until then.
@@ -34,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_ca.core.config import as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
@@ -84,6 +88,10 @@ class Flight:
     """Logged plant states per UAV in the world frame, ``(N, 12)`` at ``times_s``."""
     plans: dict = field(repr=False)
     """Final plan (PiecewisePolynomial, in the UAV's own frame) per UAV."""
+    max_altitude_excursion_m: dict = field(default_factory=dict)
+    """Per UAV, the largest |z - cruise altitude| of the logged states (m)."""
+    altitude_band_m: float | None = None
+    """The ``vc`` config's ``altitude_band_m`` (None for the lateral families)."""
 
     def collided(self, collision_distance_m: float) -> bool:
         """Diverged, or closer than ``collision_distance_m``."""
@@ -171,7 +179,7 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
     if record:
         handles.visualizer.StopRecording()
     decisions = records()
-    times, states, errors, plans = None, {}, {}, {}
+    times, states, errors, plans, excursion = None, {}, {}, {}, {}
     for key in KEYS:
         t, x = logged_states(handles.logger[key], context)
         _, ref = logged_states(handles.reference_logger[key], context)
@@ -183,14 +191,18 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
             t = np.append(t, context.get_time())
             x = np.vstack([x, final.get_continuous_state_vector().CopyToVector()])
         times, states[key] = t, _world(x, headings_rad[key])
+        excursion[key] = float(np.max(np.abs(x[:, 2] - handles.altitude_m))) if len(x) else 0.0
         source = handles.uav[key].source
         plans[key] = source.get_plan(source.GetMyContextFromRoot(context)).trajectory
     d_min, t_closest = hermite_min_separation(
         times, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3], states["b"][:, 6:9])
+    config = handles.config
+    band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else None
     return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
                   max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
                   sim_time_s=float(context.get_time()), wall_time_s=wall,
-                  headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans)
+                  headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans,
+                  max_altitude_excursion_m=excursion, altitude_band_m=band)
 
 
 __all__ = ["DEFAULT_ACCURACY", "SENSOR_PERIOD_S", "WITNESS_ACCURACY", "Flight", "Sensing", "fly"]

@@ -34,6 +34,8 @@ from drake_ca.core.encounter import check_angle, predict_collision, standard_enc
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.core.policy import as_batch_policy, decode_decision
+from drake_ca.core.vertical import plan_vertical
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
@@ -71,6 +73,10 @@ class EncounterResult:
     """Logged plant states per UAV, ``(N, 12)`` at ``times_s``."""
     plans: dict = field(repr=False)
     """Final plan (PiecewisePolynomial) per UAV."""
+    max_altitude_excursion_m: dict = field(default_factory=dict)
+    """Per UAV, the largest |z - cruise altitude| of the logged states."""
+    altitude_band_m: float | None = None
+    """The ``vc`` config's altitude band (None for the lateral families)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -78,7 +84,8 @@ class EncounterResult:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
     def summary(self) -> dict:
-        """The JSON-ready summary printed by ``drake-ca simulate --json``."""
+        """The JSON-ready summary printed by ``drake-ca simulate --json`` (``vc`` runs add
+        ``max_altitude_excursion_m`` and ``altitude_band_m``)."""
         return {
             "angle_deg": self.angle_deg,
             "detection_range_m": self.detection_range_m,
@@ -91,7 +98,10 @@ class EncounterResult:
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
             "controller": self.controller,
-        }
+        } | ({} if self.altitude_band_m is None else {
+            "max_altitude_excursion_m": dict(self.max_altitude_excursion_m),
+            "altitude_band_m": self.altitude_band_m,
+        })
 
 
 def resolve_policy(policy, config: EncounterConfig):
@@ -128,12 +138,23 @@ def load_policy_file(path, config: EncounterConfig):
     return NetworkBatch([genome]), config
 
 
-def default_end_time(angle_deg, range_m, config: EncounterConfig, lead_time_s: float) -> float:
-    """Geometric t5 (or the crossing when tau <= 0) + :data:`SETTLE_S`, in simulation time."""
+def default_end_time(angle_deg, range_m, config: EncounterConfig, lead_time_s: float, policy=None) -> float:
+    """Geometric t5 (or the crossing when tau <= 0) + :data:`SETTLE_S`, in simulation time.
+
+    For the ``vc`` family t5 is the vertical timing's. A ``step`` plan's t5 depends on the
+    magnitude: ``policy``'s at the geometric decision when given, else magnitude 0 (its
+    longest plan: the push fraction is then 1).
+    """
     enc = standard_encounter(angle_deg, range_m, speed_m_s=config.speed_m_s)
     ctx = decision_context(enc, detection_range_m=range_m, config=config)
     if bool(ctx.active):
-        return lead_time_s + float(ctx.breaks_s[4]) + SETTLE_S
+        if config.maneuver_family == "vc":
+            magnitude = 0.0
+            if policy is not None:
+                outputs = np.asarray(as_batch_policy(policy)(ctx.inputs[None, None, :]), dtype=float)[0, 0]
+                magnitude = decode_decision(outputs, config)[1]
+            ctx = plan_vertical(ctx, magnitude, config=config).context
+        return lead_time_s + float(ctx.breaks_s[-1]) + SETTLE_S
     pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
     return lead_time_s + float(pred.t_min_s) + SETTLE_S
 
@@ -199,7 +220,7 @@ def simulate(
     policy, config = resolve_policy(policy, config)
     r_det = float(range_m if detection_range_m is None else detection_range_m)
     if t_end_s is None:
-        t_end_s = default_end_time(angle_deg, range_m, config, lead_time_s)
+        t_end_s = default_end_time(angle_deg, range_m, config, lead_time_s, policy=policy)
     check_range("t_end_s", t_end_s, 0.0, math.inf, low_open=True)
     enc = standard_encounter(angle_deg, range_m, speed_m_s=vehicle.cruise_speed_m_s)
     enc = enc.at(-lead_time_s)
@@ -247,5 +268,6 @@ def _fly_standard(build: dict, fly_args: dict, *, angle_deg: float, meshcat):
         diverged=flight.diverged, sim_time_s=flight.sim_time_s, wall_time_s=flight.wall_time_s,
         angle_deg=angle_deg, detection_range_m=a["detection_range_m"],
         collision_distance_m=d_col, controller=h.controller,
-        times_s=flight.times_s, states=flight.states, plans=flight.plans)
+        times_s=flight.times_s, states=flight.states, plans=flight.plans,
+        max_altitude_excursion_m=flight.max_altitude_excursion_m, altitude_band_m=flight.altitude_band_m)
     return result, h

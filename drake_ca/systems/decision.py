@@ -4,8 +4,12 @@ Inputs ``"own_state"`` and ``"peer_state"`` (12 each, QuadrotorPlant states); ab
 ``"plan"`` (a :class:`Plan`, the nominal plan until the decision). The trigger, on horizontal
 states, is ``separation <= r`` AND a collision predicted within ``horizon_s``
 (``0 < t_min <= t_H`` and ``d_min < d_col``). The first time it holds, the system asks the
-policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver`, stores a :class:`DecisionRecord` and
-the plan (version 1), and never decides again.
+policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver` (the ``vc`` family:
+:func:`drake_ca.core.vertical_decision.plan_own_vertical_maneuver`), stores a
+:class:`DecisionRecord` and the plan (version 1), and never decides again. A lateral plan has
+2 rows (x, y; the trajectory source adds the cruise altitude); a vertical plan has 3 rows, z
+being ``altitude_m`` (the cruise altitude, required for ``vc``) plus the vertical offset
+times the bump.
 
 When is it checked (docs/simulation.md): with perfect observation, by a *witness function*
 ``g = max(sep - r, t_min - t_H, d_min - d_col, -t_min)`` (positive until the trigger holds;
@@ -35,20 +39,23 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import (
     EventStatus,
     LeafSystem,
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.estimation import check_estimator, kalman_update, predict_update
-from drake_ca.core.maneuvers import canonical_inputs, plan_own_maneuver
+from drake_ca.core.maneuvers import canonical_inputs
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
+from drake_ca.core.vertical_decision import check_altitude_band, plan_own_decision
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
@@ -130,7 +137,8 @@ class DecisionSetup:
 
 @dataclass(frozen=True)
 class DecisionRecord:
-    """What one UAV decided, and when (``role``: +1 speeds up first, -1 slows down, 0 DC)."""
+    """What one UAV decided, and when (``role``: +1 speeds up first, -1 slows down, 0 DC;
+    for ``vc``: +1 climbs, -1 descends, 0 stays level)."""
 
     time_s: float
     active: bool
@@ -159,15 +167,35 @@ class _Reports(tuple):
         return self
 
 
+def _trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomial:
+    """The plan from normalised coefficients ``(S, 8, d)``: 4 min-snap segments
+    (:func:`drake_ca.systems.min_snap.to_piecewise_polynomial`), or any other count (the
+    vertical ``step`` profile's 5), converted with the same arithmetic."""
+    if coeffs.shape[0] == 4:
+        return to_piecewise_polynomial(breaks, coeffs)
+    h = np.diff(breaks)
+    segments = []
+    for seg in range(coeffs.shape[0]):
+        raw = coeffs[seg] / (h[seg] ** np.arange(coeffs.shape[1]))[:, None]
+        segments.append(np.array([[Polynomial(raw[:, ax])] for ax in range(coeffs.shape[-1])], dtype=object))
+    return PiecewisePolynomial(segments, list(breaks))
+
+
 class DecisionSystem(LeafSystem):
     """See the module docstring. ``policy``: batch policy or single-policy callable."""
 
     def __init__(self, *, nominal_plan: Plan, detection_range_m: float, policy,
                  config: EncounterConfig, observation: ObservationModel | None = None,
                  period_s: float = 0.01, trigger: str = "auto",
-                 frame_heading_rad: float = 0.0) -> None:
+                 frame_heading_rad: float = 0.0, altitude_m: float | None = None) -> None:
         super().__init__()
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        if config.maneuver_family == "vc":
+            if altitude_m is None:
+                raise ValueError("altitude_m is required with maneuver_family 'vc' (the cruise altitude of the 3-D plans)")
+            check_range("altitude_m", altitude_m, 0.0, math.inf, low_open=True)
+            check_altitude_band(config, altitude_m)
+        self._altitude_m = None if altitude_m is None else float(altitude_m)
         check_range("period_s", period_s, 0.0, 0.01)
         if not callable(policy):
             raise ValueError(f"policy={policy!r} is not callable")
@@ -343,7 +371,7 @@ class DecisionSystem(LeafSystem):
             return EventStatus.Succeeded()
         inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=cfg)
         outputs = np.asarray(setup.policy(inputs[None, None, :]), dtype=float)[0, 0]
-        rec = plan_own_maneuver(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
+        rec = plan_own_decision(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
         breaks = ()
         if rec["active"]:
             # Anchor the plan's line part on the nominal reference (continuity, see docs).
@@ -352,11 +380,14 @@ class DecisionSystem(LeafSystem):
             dv = np.array(nom[3:5]) - v_own
             b = np.asarray(rec["breaks"], dtype=float)
             coeffs = np.array(rec["coefficients"], dtype=float)
-            coeffs[:, 0, :] += dp + dv * (b[:-1, None] - t)
-            coeffs[:, 1, :] += dv * np.diff(b)[:, None]
+            coeffs[:, 0, :2] += dp + dv * (b[:-1, None] - t)
+            coeffs[:, 1, :2] += dv * np.diff(b)[:, None]
+            if coeffs.shape[-1] == 3:  # a vertical plan: z relative to the cruise altitude
+                coeffs[:, 0, 2] += self._altitude_m
             if setup.frame_heading_rad:
-                coeffs = world_to_frame_xy(coeffs, setup.frame_heading_rad)
-            plan = Plan(setup.nominal_plan.version + 1, to_piecewise_polynomial(b, coeffs))
+                # rotate x-y only (z is the same in every frame about the vertical)
+                coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
+            plan = Plan(setup.nominal_plan.version + 1, _trajectory(b, coeffs))
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             breaks = tuple(b.tolist())
         record = DecisionRecord(

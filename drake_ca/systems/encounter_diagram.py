@@ -51,6 +51,7 @@ from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.encounter import Encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.decision import TRIGGERS, DecisionSystem
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
@@ -225,7 +226,8 @@ def MakeEncounterDiagram(
         meshcat: A Meshcat instance: add airframe geometry and a visualizer (replays).
 
     Raises:
-        ValueError: an unknown driver, trigger or controller, or no callable policy.
+        ValueError: an unknown driver, trigger or controller, no callable policy, or a ``vc``
+            config whose ``altitude_band_m`` is not in (0, altitude_m).
     """
     drivers = dict(zip(KEYS, drivers, strict=True))
     for key, mode in drivers.items():
@@ -239,6 +241,7 @@ def MakeEncounterDiagram(
     if fixed_headings_rad is not None:
         fixed_headings_rad = {k: float(fixed_headings_rad[k]) for k in KEYS}
     config = encounter_config or EncounterConfig(vehicle=vehicle)
+    check_altitude_band(config, altitude_m)
     orca = orca or OrcaConfig()
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph()) if meshcat is not None else None
@@ -263,7 +266,8 @@ def MakeEncounterDiagram(
         if mode == "decision":
             driver[key] = builder.AddNamedSystem(f"uav_{key}_decision", DecisionSystem(
                 nominal_plan=start, detection_range_m=config.r_max_m, policy=policy,
-                config=config, period_s=decision_period_s, trigger=decision_trigger))
+                config=config, period_s=decision_period_s, trigger=decision_trigger,
+                altitude_m=altitude_m))
         elif mode == "orca":
             driver[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
                 nominal=start, neighbor_distance_m=config.r_max_m, orca=orca,
