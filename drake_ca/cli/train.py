@@ -16,7 +16,8 @@ from drake_ca.cli.util import (
 )
 from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.core.errors import InputError, check_int
-from drake_ca.learning.agent_config import load_agent_config
+from drake_ca.flyability.spec import load_flyability
+from drake_ca.learning.agent_config import load_agent_config, load_encounter_config
 from drake_ca.learning.neat_baseline import train_neat
 from drake_ca.learning.training import DEFAULT_AGENT_TOML, train
 
@@ -44,6 +45,8 @@ def check_train_inputs(args) -> None:
         load_agent_config(args.config, population=args.population, generations=args.generations, seed=args.seed)
     check_output_dir("--out", args.out)
     check_flyability_spec("--flyability", args.flyability, load=True)
+    if args.baseline != "neat-python":  # the veto must cover the config's maneuver family
+        load_flyability(args.flyability, encounter=load_encounter_config(args.config))
 
 
 def _cmd_train(args) -> None:

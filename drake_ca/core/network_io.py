@@ -12,10 +12,11 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
+from dataclasses import fields
 from pathlib import Path
 
 from drake_ca.core.atomic import write_json_atomic
-from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig
+from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.errors import check_range, interval
 from drake_ca.core.network_genome import (
     ACTIVATION_FORMULAS,
@@ -62,7 +63,42 @@ def network_document(
         "activations": dict(ACTIVATION_FORMULAS),
         **genome_to_dict(genome),
         "metadata": dict(metadata or {}),
+        **({"maneuver": maneuver_settings(enc)} if enc.maneuver_family != "sc/dc" else {}),
     }
+
+
+def maneuver_settings(encounter: EncounterConfig) -> dict:
+    """The maneuver family a network was trained for, as a network file records it (key
+    ``maneuver``; absent for the paper's ``sc/dc`` family): the family and, for ``vc``, every
+    setting of :class:`~drake_ca.core.config.VerticalEncounterConfig` beyond EncounterConfig's."""
+    out = {"maneuver_family": encounter.maneuver_family}
+    if isinstance(encounter, VerticalEncounterConfig):
+        base = {f.name for f in fields(EncounterConfig)}
+        out.update({f.name: getattr(encounter, f.name) for f in fields(VerticalEncounterConfig) if f.name not in base})
+    return out
+
+
+def encounter_config_from_document(doc: Mapping) -> EncounterConfig:
+    """The encounter configuration a validated network document implies: its input scaling and,
+    when it has a ``maneuver`` key, its maneuver family (ValueError names a bad setting)."""
+    scaling = doc["input_scaling"]
+    kwargs = {"position_bound_m": float(scaling["position_bound_m"]),
+              "velocity_bound_m_s": float(scaling["velocity_bound_m_s"])}
+    settings = doc.get("maneuver")
+    if settings is None:
+        return EncounterConfig(**kwargs)
+    if not isinstance(settings, dict):
+        raise ValueError("maneuver must be a JSON object naming maneuver_family and its settings")
+    family = settings.get("maneuver_family")
+    allowed = {f.name for f in fields(VerticalEncounterConfig)} - {f.name for f in fields(EncounterConfig)}
+    if family != "vc":
+        if set(settings) != {"maneuver_family"}:
+            raise ValueError(f"maneuver: family {family!r} takes no other settings")
+        return EncounterConfig(maneuver_family=family, **kwargs)
+    unknown = sorted(set(settings) - allowed - {"maneuver_family"})
+    if unknown:
+        raise ValueError(f"maneuver.{unknown[0]} is not a setting of the vc family; use {', '.join(sorted(allowed))}")
+    return VerticalEncounterConfig(**kwargs, **{k: v for k, v in settings.items() if k != "maneuver_family"})
 
 
 def save_network(
@@ -112,6 +148,7 @@ def network_from_document(doc) -> tuple[Genome, dict]:
     acts = doc.get("activations")
     if not isinstance(acts, dict) or set(acts) != set(ACTIVATIONS):
         raise ValueError(f"activations must name exactly {ACTIVATIONS}")
+    encounter_config_from_document(doc)  # a bad maneuver section fails here, at load
     return genome_from_dict(doc), doc
 
 

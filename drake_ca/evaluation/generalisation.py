@@ -24,20 +24,20 @@ import math
 import os
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from drake_ca.core.atomic import write_json_atomic, write_text_atomic
-from drake_ca.core.config import TEST_ANGLES_DEG, TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.config import STRATEGIES, TEST_ANGLES_DEG, TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.core.network_io import encounter_config_from_document, maneuver_settings
 from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
 from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
-from drake_ca.evaluation.offline import grid_optimum
+from drake_ca.evaluation.offline import grid_optimum, vertical_optimum
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
 from drake_ca.flyability.spec import load_flyability
 from drake_ca.learning.training import first_feasible_generation
@@ -83,9 +83,7 @@ def load_policy(path=None):
         genome, doc = load_network(path)
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"policy file {str(path)!r} cannot be read: {exc}") from exc
-    scaling = doc["input_scaling"]
-    config = replace(EncounterConfig(), position_bound_m=float(scaling["position_bound_m"]),
-                     velocity_bound_m_s=float(scaling["velocity_bound_m_s"]))
+    config = encounter_config_from_document(doc)  # input scaling and maneuver family
     return NetworkBatch([genome]), genome, doc, config, path
 
 
@@ -192,15 +190,18 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 
-    fly = load_flyability(flyability)
+    fly = load_flyability(flyability, encounter=config)
     walls = {}
     t0 = time.perf_counter()
     model = detection_ranges(batch, angles, config=config, search=SearchConfig(), flyability=fly)
     walls["model_geometric_s"] = time.perf_counter() - t0
     log(f"model r*: {angles.size} angles in {walls['model_geometric_s']:.1f} s")
     t0 = time.perf_counter()
-    offline = grid_optimum(angles, points=grid_points, config=config, flyability=fly,
-                           extra=(model.strategy[0], model.magnitude[0]))
+    if config.maneuver_family == "vc":
+        offline = vertical_optimum(angles, points=grid_points, config=config, flyability=fly)
+    else:
+        offline = grid_optimum(angles, points=grid_points, config=config, flyability=fly,
+                               extra=(model.strategy[0], model.magnitude[0]))
     walls["offline_grid_s"] = time.perf_counter() - t0
     log(f"offline grid ({grid_points} magnitudes per strategy): {walls['offline_grid_s']:.1f} s")
     d_col = config.collision_distance_m
@@ -211,7 +212,7 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
         off = offline[i]
         rows.append({
             "angle_deg": float(a), "training_angle": float(a) in training,
-            "model_strategy": "dc" if int(model.strategy[0, i]) == 1 else "sc",
+            "model_strategy": STRATEGIES[int(model.strategy[0, i])],
             "model_magnitude": float(model.magnitude[0, i]), "model_r_star_m": r_model,
             "model_feasible": bool(model.feasible[0, i]),
             "geometric_d_min_m": _clean(float(model.d_min_m[0, i])),
@@ -296,7 +297,8 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
                "orca": orca_rows, "config": {"collision_distance_m": d_col, "grid_points": grid_points,
                                              "separation_margin_m": getattr(config, "separation_margin_m", 0.0),
                                              "tightness_factor": TIGHTNESS_FACTOR, "workers": workers,
-                                             "controller": controller, "flyability": str(flyability)}}
+                                             "controller": controller, "flyability": str(flyability),
+                                             "maneuver": maneuver_settings(config)}}
     files += [str(out / "evaluation.csv"), str(out / "evaluation.json")]
     payload["files"] = files
     write_text_atomic(out / "evaluation.csv", rows_csv(rows))

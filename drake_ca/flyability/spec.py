@@ -29,7 +29,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, committed_veto
+from drake_ca.core.vertical_flyability import VerticalFlyability
 from drake_ca.flyability.predict import FlyabilityModel
 from drake_ca.flyability.store import (
     DEFAULT_MODELS_DIR,
@@ -153,9 +155,24 @@ class FlyabilitySpec:
         except OSError:
             return None
 
-    def load(self):
+    def load(self, encounter: EncounterConfig | None = None):
         """The veto :func:`drake_ca.core.detection.detection_ranges` takes as ``flyability=``
-        (None for ``"none"``); loaded once per process and spec."""
+        (None for ``"none"``); loaded once per process and spec.
+
+        For an ``encounter`` of the ``vc`` family, ``"flat"`` is the exact rotor predicate of
+        vertical plans (:class:`~drake_ca.core.vertical_flyability.VerticalFlyability` of that
+        configuration); the classifiers were fitted on lateral plans only, so a folder is refused.
+        """
+        if encounter is not None and encounter.maneuver_family == "vc":
+            if self.kind == "models":
+                raise ValueError(f"flyability={self.name!r}: the classifiers cover sc and dc only; the vc family "
+                                 "takes 'flat' (its exact rotor predicate) or 'none'")
+            if self.kind == "none":
+                return None
+            key = (self, encounter)
+            if key not in _LOADED:
+                _LOADED[key] = VerticalFlyability(encounter, lateral=committed_veto())
+            return _LOADED[key]
         if self not in _LOADED:
             if self.kind == "none":
                 _LOADED[self] = None
@@ -169,10 +186,10 @@ class FlyabilitySpec:
 _LOADED: dict[FlyabilitySpec, object] = {}
 
 
-def load_flyability(spec="default"):
-    """The veto ``spec`` names (a name, a models folder or a :class:`FlyabilitySpec`):
-    ``FlyabilitySpec.parse(spec).load()``."""
-    return FlyabilitySpec.parse(spec).load()
+def load_flyability(spec="default", *, encounter: EncounterConfig | None = None):
+    """The veto ``spec`` names (a name, a models folder or a :class:`FlyabilitySpec`) for the
+    maneuver family of ``encounter``: ``FlyabilitySpec.parse(spec).load(encounter)``."""
+    return FlyabilitySpec.parse(spec).load(encounter)
 
 
 def committed_classifier() -> FlyabilityModel:

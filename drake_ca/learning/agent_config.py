@@ -19,6 +19,8 @@ from drake_ca.core.config import (
     MAX_NETWORK_HIDDEN_NODES,
     MAX_POPULATION,
     MAX_SEED,
+    EncounterConfig,
+    VerticalEncounterConfig,
 )
 from drake_ca.core.errors import InputError, check_int, check_number, check_range
 
@@ -176,8 +178,13 @@ def _plain(v):
     return list(v) if isinstance(v, tuple) else v
 
 
-def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
-    """Read a TOML file (its tables are only grouping and are flattened) plus overrides."""
+ENCOUNTER_TABLE = "encounter"
+"""The TOML table that sets the training encounter (fields of EncounterConfig or, with
+``maneuver_family = "vc"``, VerticalEncounterConfig); every other table only groups AGENT
+settings."""
+
+
+def _read_toml(path: str | Path) -> dict:
     p = Path(path)
     if p.is_dir():
         raise InputError(f"config {str(p)!r} is a directory; an AGENT TOML file is required")
@@ -192,8 +199,37 @@ def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
         raise InputError(f"config {str(p)!r} is not valid TOML ({str(exc).splitlines()[0]})") from None
     except RecursionError:
         raise InputError(f"config {str(p)!r} is nested too deeply") from None
+    return raw
+
+
+def load_encounter_config(path: str | Path) -> EncounterConfig:
+    """The training encounter of a TOML file's ``[encounter]`` table (the default
+    EncounterConfig when it has none); an unknown key or bad value is a one-line error."""
+    table = _read_toml(path).get(ENCOUNTER_TABLE, {})
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: {ENCOUNTER_TABLE} must be a table")
+    cls = VerticalEncounterConfig if table.get("maneuver_family") == "vc" else EncounterConfig
+    allowed = sorted(f.name for f in fields(cls) if f.name != "vehicle")
+    for key, value in table.items():
+        if key not in allowed:
+            raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {key!r} is not a setting of {cls.__name__}; "
+                             f"use one of {', '.join(allowed)}")
+        if isinstance(value, (dict, list)) or isinstance(value, bool):
+            raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {key}={value!r} must be a number or a string")
+    try:
+        return cls(**table)
+    except TypeError as exc:  # a string where a number belongs
+        raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {exc}") from None
+
+
+def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
+    """Read a TOML file (its tables are only grouping and are flattened, except
+    ``[encounter]``: :func:`load_encounter_config`) plus overrides."""
+    raw = _read_toml(path)
     flat: dict = {}
     for key, value in raw.items():
+        if key == ENCOUNTER_TABLE:
+            continue
         items = value.items() if isinstance(value, dict) else [(key, value)]
         for k, v in items:
             if k in flat:

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.core.atomic import write_json_atomic, write_text_atomic
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.network import Genome, genome_from_dict, genome_to_dict, save_network
 from drake_ca.learning.agent import RATE_NAMES, AgentConfig, InnovationTracker, MutationRates
 from drake_ca.learning.agent_select import best_index
@@ -240,7 +241,8 @@ def write_history_csv(path: str | os.PathLike, history: list[dict]) -> None:
 
 
 def write_run_files(
-    state: EvolutionState, seed: int, out: Path, objective: str = DEFAULT_OBJECTIVE_LABEL
+    state: EvolutionState, seed: int, out: Path, objective: str = DEFAULT_OBJECTIVE_LABEL,
+    encounter: EncounterConfig | None = None,
 ) -> None:
     """``history.csv`` and ``best.json`` from a state (a pure function of its checkpoint).
 
@@ -249,6 +251,8 @@ def write_run_files(
         seed: The run's seed (recorded in ``best.json``).
         out: The run folder.
         objective: What the fitness values are (:func:`objective_label`).
+        encounter: The fitness's encounter configuration: ``best.json`` records its input
+            scaling and, beyond the paper's family, its maneuver settings.
     """
     write_history_csv(out / "history.csv", state.history)
     i = best_index(state.fitness)
@@ -261,6 +265,7 @@ def write_run_files(
             "seed": seed,
             "objective": objective,
         },
+        encounter=encounter,
     )
 
 
@@ -271,13 +276,14 @@ def save_generation(
     out: Path,
     provenance: dict,
     objective: str = DEFAULT_OBJECTIVE_LABEL,
+    encounter: EncounterConfig | None = None,
 ) -> None:
     """The generation's checkpoint, then the run files derived from it."""
     write_json_atomic(
         out / "checkpoints" / f"gen_{state.generation:04d}.json",
         checkpoint_document(state, config, seed, provenance),
     )
-    write_run_files(state, seed, out, objective)
+    write_run_files(state, seed, out, objective, encounter)
 
 
 __all__ = [

@@ -219,7 +219,7 @@ def run_agent(
     out = Path(out_dir) if out_dir is not None else None
     files = None if out is None else _RunFolder(
         out=out, config=config, seed=seed, provenance=run_provenance(config, fitness),
-        objective=objective_label(fitness),
+        objective=objective_label(fitness), encounter=getattr(fitness, "encounter", None),
     )
     doc = last_checkpoint(out) if (resume and out is not None) else None
     if doc is not None:
@@ -265,7 +265,7 @@ def run_agent(
     finally:
         bar.close()
     if files is not None:
-        write_run_files(state, seed, out, files.objective)  # also when resume found nothing to run
+        write_run_files(state, seed, out, files.objective, files.encounter)  # also when resume found nothing to run
     i = best_index(state.fitness)
     return RunResult(
         best_genome=state.population[i],
@@ -286,11 +286,12 @@ class _RunFolder:
     seed: int
     provenance: dict
     objective: str
+    encounter: object = None
 
 
 def _save(state: EvolutionState, files: _RunFolder) -> None:
     """One generation's checkpoint and run files (a separate step so benchmarks can time it)."""
-    save_generation(state, files.config, files.seed, files.out, files.provenance, files.objective)
+    save_generation(state, files.config, files.seed, files.out, files.provenance, files.objective, files.encounter)
 
 
 def _finish_generation(state, config, files, wall, on_generation) -> None:

@@ -31,6 +31,7 @@ from drake_ca.core.network import NetworkBatch
 from drake_ca.core.paths import TRAINING_DIR
 from drake_ca.flyability.spec import FlyabilitySpec, load_flyability
 from drake_ca.learning.agent import load_agent_config
+from drake_ca.learning.agent_config import load_encounter_config
 from drake_ca.learning.checkpoint import run_provenance
 from drake_ca.learning.evolution import format_row, run_agent
 from drake_ca.learning.plots import plot_convergence, plot_network
@@ -96,7 +97,7 @@ class RminTieBreakFitness:
                 np.asarray(self.angles_deg),
                 config=self.encounter,
                 search=self.search,
-                flyability=load_flyability(self.flyability),
+                flyability=load_flyability(self.flyability, encounter=self.encounter),
             )
 
     def objective(self, result) -> np.ndarray:
@@ -216,8 +217,10 @@ def train(
     """
 
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
+    encounter = load_encounter_config(config_path)
     out = Path(out_dir)
-    fitness = RminTieBreakFitness(flyability=flyability, mean_range_weight=config.mean_range_weight)
+    fitness = RminTieBreakFitness(flyability=flyability, mean_range_weight=config.mean_range_weight,
+                                  encounter=encounter)
     provenance = run_provenance(config, fitness)  # validates the flyability models before any work
     out.mkdir(parents=True, exist_ok=True)
     stream = sys.stderr if log_stream is None else log_stream
