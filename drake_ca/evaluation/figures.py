@@ -9,7 +9,9 @@ file), so the notebook and ``drake-ca evaluate`` draw the same pictures from the
 * :func:`plot_r_star`: r* of the model vs the offline optimum over angle (paper figure 10),
   with ORCA's required detection range when given.
 * :func:`plot_trajectories`: Drake flown paths, top view, beside the original straight lines
-  (paper figure 9), one panel per angle.
+  (paper figure 9), one panel per angle; when an altitude varies by more than
+  :data:`ALTITUDE_PANEL_THRESHOLD_M` (a vertical, ``vc``, flight) a second row draws the
+  altitude over time (:func:`plot_altitudes`). Lateral flights keep the one-row figure.
 * :func:`write_report_figures`: all of them (plus convergence and topology) into a folder.
 """
 
@@ -31,6 +33,11 @@ FIGURE_NAMES = {
     "convergence": "convergence.png",
     "network": "network.png",
 }
+
+
+ALTITUDE_PANEL_THRESHOLD_M = 0.25
+"""Altitude range (m) above which a trajectory figure gets its altitude row: above the
+lateral flights' tracking ripple (0.11 m on the committed pd model's head-on flight)."""
 
 
 def _plt():
@@ -60,11 +67,36 @@ def read_rows(path) -> list[dict]:
 
 
 def read_trajectory(path) -> dict:
-    """A trajectory CSV (``t, a_x .. b_vz``) as ``{"t": (N,), "a": (N, 2), "b": (N, 2)}``."""
+    """A trajectory CSV (``t, a_x .. b_vz``) as ``{"t": (N,), "a": (N, 2), "b": (N, 2)}``
+    with the velocities ``"va"``, ``"vb"`` and the altitudes ``"za"``, ``"zb"`` (N,)."""
     rows = read_rows(path)
     t = _col(rows, "t")
     return {"t": t, **{k: np.stack([_col(rows, f"{k}_x"), _col(rows, f"{k}_y")], axis=1) for k in ("a", "b")},
-            **{f"v{k}": np.stack([_col(rows, f"{k}_vx"), _col(rows, f"{k}_vy")], axis=1) for k in ("a", "b")}}
+            **{f"v{k}": np.stack([_col(rows, f"{k}_vx"), _col(rows, f"{k}_vy")], axis=1) for k in ("a", "b")},
+            **{f"z{k}": _col(rows, f"{k}_z") for k in ("a", "b")}}
+
+
+def altitude_varies(trajectories: Mapping[float, Mapping]) -> bool:
+    """True when any UAV's altitude spans more than :data:`ALTITUDE_PANEL_THRESHOLD_M`."""
+    return any(np.ptp(np.asarray(tr[f"z{k}"], dtype=float)) > ALTITUDE_PANEL_THRESHOLD_M
+               for tr in trajectories.values() for k in ("a", "b") if len(tr.get(f"z{k}", ())))
+
+
+def plot_altitudes(trajectories: Mapping[float, Mapping], *, axes):
+    """Altitude over time of both UAVs, one panel per angle (vertical flights)."""
+    colours = {"a": "tab:blue", "b": "tab:red"}
+    for ax, (angle, tr) in zip(axes, sorted(trajectories.items()), strict=False):
+        t = np.asarray(tr["t"])
+        for k in ("a", "b"):
+            z = np.asarray(tr[f"z{k}"], dtype=float)
+            ax.plot(t, z, "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} altitude (Drake)")
+            ax.axhline(z[0], color=colours[k], ls=":", lw=1)
+        ax.set_title(f"{angle:g} deg: altitude")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("z (m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return axes
 
 
 def plot_min_separation(rows: Sequence[Mapping], *, collision_distance_m: float = 1.42, ax=None):
@@ -113,13 +145,22 @@ def plot_r_star(rows: Sequence[Mapping], *, orca: Sequence[Mapping] | None = Non
     return ax
 
 
-def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None):
-    """Top views of the Drake flown paths with the original straight lines."""
+def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None, altitude_axes=None):
+    """Top views of the Drake flown paths with the original straight lines.
+
+    With ``axes`` None a figure is made: one row, or two when :func:`altitude_varies` (the
+    second row from :func:`plot_altitudes`). ``altitude_axes``: draw the altitudes there.
+    """
     plt = _plt()
     items = sorted(trajectories.items())
     if axes is None:
-        _, axes = plt.subplots(1, len(items), figsize=(6 * len(items), 5), squeeze=False)
-        axes = axes[0]
+        rows = 2 if altitude_varies(trajectories) else 1
+        _, grid = plt.subplots(rows, len(items), figsize=(6 * len(items), 5 * rows), squeeze=False)
+        axes = grid[0]
+        if rows == 2:
+            altitude_axes = grid[1]
+    if altitude_axes is not None:
+        plot_altitudes(trajectories, axes=altitude_axes)
     colours = {"a": "tab:blue", "b": "tab:red"}
     for ax, (angle, tr) in zip(axes, items, strict=False):
         t = np.asarray(tr["t"])
@@ -163,8 +204,9 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
     plot_r_star(rows, orca=orca, training_angles=training_angles, ax=ax)
     files.append(_save(fig, out / FIGURE_NAMES["r_star"]))
     if trajectories:
-        fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
-        plot_trajectories(trajectories, axes=axes[0])
+        rows = 2 if altitude_varies(trajectories) else 1
+        fig, axes = plt.subplots(rows, len(trajectories), figsize=(6 * len(trajectories), 5 * rows), squeeze=False)
+        plot_trajectories(trajectories, axes=axes[0], altitude_axes=axes[1] if rows == 2 else None)
         files.append(_save(fig, out / FIGURE_NAMES["trajectories"]))
     if history:
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -177,7 +219,7 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
     return files
 
 
-__all__ = ["FIGURE_NAMES", "plot_min_separation", "plot_r_star", "plot_trajectories", "read_rows",
+__all__ = ["ALTITUDE_PANEL_THRESHOLD_M", "FIGURE_NAMES", "altitude_varies", "plot_altitudes", "plot_min_separation", "plot_r_star", "plot_trajectories", "read_rows",
            "read_trajectory", "write_report_figures"]
 
 
