@@ -97,6 +97,10 @@ MANEUVER_FAMILIES = ("sc/dc", "sc+dc", "vc")
 ``vc``: an altitude change (geometric model only; :class:`VerticalEncounterConfig`)."""
 VERTICAL_ROLES = ("climb/descend", "climb/level", "level/descend")
 """Vertical roles, reference UAV / the other (docs/vertical.md, "Roles")."""
+VERTICAL_ROLE_RULES = ("reference", "course")
+"""Who takes the reference role of a vertical plan: ``reference`` (the SC rule: the UAV that
+sees the other on its left), ``course`` (the UAV with the larger world course angle, except
+near-parallel; docs/vertical.md, "Roles under noise")."""
 VERTICAL_PROFILES = ("bump", "step")
 """Vertical plan shapes: ``bump`` (the min-snap bump of SC and DC), ``step`` (a collective-thrust
 step held through the closest approach, then braking and a slow min-snap return)."""
@@ -204,6 +208,12 @@ class VerticalEncounterConfig(EncounterConfig):
     bounded by free fall, so its push is at most brake_ratio g)."""
     hold_factor: float = 0.5
     """``step``: the offset is held until hold_factor x tau after t3 (or after braking ends)."""
+    role_rule: str = "reference"
+    """Who climbs: ``reference`` (the SC reference rule) or ``course`` (the larger world course
+    angle in [0, 360) deg; the reference rule when the courses differ by less than
+    course_rule_min_deg)."""
+    course_rule_min_deg: float = 10.0
+    """``course``: below this difference of the two courses (deg) the reference rule decides."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -214,6 +224,10 @@ class VerticalEncounterConfig(EncounterConfig):
         check_range("descent_push_g", self.descent_push_g, 0.0, 1.0, low_open=True)
         check_range("brake_ratio", self.brake_ratio, 1.0, 20.0)
         check_range("hold_factor", self.hold_factor, 0.0, 10.0, low_open=True)
+        check_range("course_rule_min_deg", self.course_rule_min_deg, 0.0, 90.0)
+        if self.role_rule not in VERTICAL_ROLE_RULES:
+            raise ValueError(f"role_rule={self.role_rule!r} is not allowed; use one of "
+                             f"{', '.join(VERTICAL_ROLE_RULES)}")
         if self.vertical_profile not in VERTICAL_PROFILES:
             raise ValueError(f"vertical_profile={self.vertical_profile!r} is not allowed; use one of "
                              f"{', '.join(VERTICAL_PROFILES)}")

@@ -129,6 +129,27 @@ def vertical_shapes(rho, config: EncounterConfig) -> VerticalShape:
                          pick(s.curvature_max))
 
 
+def a_takes_reference_role(ctx: DecisionContext, config: EncounterConfig) -> np.ndarray:
+    """Whether UAV a takes the reference role (climbs, by default) under ``role_rule``.
+
+    ``course``: a when its world course angle atan2(v_y, v_x) in [0, 2 pi) is the larger one.
+    Both UAVs compute the same two angles from swapped views, so the choice is complementary
+    bitwise; under noise it can differ only when the courses are nearly equal, where the
+    reference rule decides instead (below ``course_rule_min_deg``). Head-on, where the
+    reference rule's side is near zero and noise flips it, the courses differ by 180 deg.
+    """
+    cfg = as_vertical_config(config)
+    ref = np.asarray(ctx.a_is_reference, dtype=bool)
+    if cfg.role_rule == "reference":
+        return ref
+    enc = ctx.encounter
+    course_a = np.mod(np.arctan2(enc.v_a[..., 1], enc.v_a[..., 0]), 2.0 * np.pi)
+    course_b = np.mod(np.arctan2(enc.v_b[..., 1], enc.v_b[..., 0]), 2.0 * np.pi)
+    diff = np.abs(course_a - course_b)
+    apart = np.minimum(diff, 2.0 * np.pi - diff) >= np.deg2rad(cfg.course_rule_min_deg)
+    return np.where(apart & (course_a != course_b), course_a > course_b, ref)
+
+
 def vertical_roles(a_is_reference, config: EncounterConfig):
     """``(role_a, role_b)``: +1 climbs, -1 descends, 0 stays level (module docstring)."""
     ref, other = _ROLE_PAIRS[as_vertical_config(config).vertical_roles]
@@ -163,7 +184,7 @@ def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -
         t[..., :2] = ctx.breaks_s[..., :2]
         t[..., 2:] = ctx.breaks_s[..., 1:2] + tau[..., None] * np.cumsum(shape.units[..., 1:], axis=-1)
         ctx = replace(ctx, breaks_s=t)
-    role_a, role_b = vertical_roles(ctx.a_is_reference, cfg)
+    role_a, role_b = vertical_roles(a_takes_reference_role(ctx, cfg), cfg)
     dz = magnitude / shape.peak
     off_a = np.zeros(np.shape(magnitude) + (3,))
     off_b = np.zeros_like(off_a)
@@ -180,7 +201,7 @@ def _plan_step(ctx: DecisionContext, magnitude, tau, rho, cfg: VerticalEncounter
     breaks = np.empty(np.shape(magnitude) + (SEGMENTS + 1,))
     breaks[..., :2] = ctx.breaks_s[..., :2]
     breaks[..., 2:] = ctx.breaks_s[..., 1:2] + tau[..., None] * np.cumsum(units[..., 1:], axis=-1)
-    role_a, role_b = vertical_roles(ctx.a_is_reference, cfg)
+    role_a, role_b = vertical_roles(a_takes_reference_role(ctx, cfg), cfg)
     off_a = np.zeros(np.shape(magnitude) + (3,))
     off_b = np.zeros_like(off_a)
     off_a[..., 2] = role_a * role_push_acceleration(magnitude, tau, role_a, cfg) * tau**2
@@ -259,6 +280,6 @@ class VerticalManeuverBatch:
         return out
 
 
-__all__ = ["MAGNITUDE_NAME", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
+__all__ = ["MAGNITUDE_NAME", "a_takes_reference_role", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
            "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
            "vertical_shapes", "vertical_trajectory_coefficients"]

@@ -1,0 +1,92 @@
+"""How often the two UAVs' vertical roles disagree under sensing noise (issue 17, item 2).
+
+Roles are the one choice of the vertical family that both UAVs must make alike: if both climb
+(or both descend) the maneuver separates nothing. Each UAV decides from its own view: its own
+state exactly, the peer's with Gaussian position and velocity errors (latency compensated, so
+only the noise is left). :func:`role_disagreement` draws encounters like the campaign's
+(approach angle uniform over (0, 180] deg, 80 % conflicts with a miss distance uniform over
+[0, d_col] on a random side, 20 % near misses up to 3 d_col), each turned by a uniform world
+heading (the campaign's encounters all start with A along +x, which would hide a rule anchored
+to the world frame), at the detection range of the full push (the geometric r* of the vertical
+maneuver at 5 g), and counts the encounters whose two roles are not complementary. The rules
+are :func:`drake_ca.core.vertical.a_takes_reference_role`'s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import lru_cache
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.detection import detection_ranges
+from drake_ca.core.encounter import Encounter, general_encounter
+from drake_ca.core.errors import check_range
+from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.vertical import VerticalManeuverBatch, a_takes_reference_role
+from drake_ca.core.vertical_flyability import VerticalFlyability
+
+_GRID_DEG = np.linspace(0.5, 180.0, 360)
+
+
+def _rotate(x: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    c, s = np.cos(heading), np.sin(heading)
+    return np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
+
+
+@lru_cache(maxsize=8)
+def _full_push_ranges(cfg) -> np.ndarray:
+    """Geometric r* of the full push on :data:`_GRID_DEG` (the detection range of the draws)."""
+    return detection_ranges(VerticalManeuverBatch([cfg.max_push_g], config=cfg), _GRID_DEG, config=cfg,
+                            flyability=VerticalFlyability(cfg)).r_star_m[0]
+
+
+def draw_encounters(n: int, *, seed: int, config: EncounterConfig) -> Encounter:
+    """``n`` world-frame encounters of the module docstring's distribution at detection."""
+    rng = np.random.default_rng(seed)
+    cfg = as_vertical_config(config)
+    d_col = cfg.collision_distance_m
+    angle = 180.0 - rng.random(n) * 180.0
+    conflict = rng.random(n) >= 0.2
+    u = rng.random(n)
+    miss = np.where(conflict, u * d_col, d_col + (1.0 - u) * 2.0 * d_col)
+    side = np.where(rng.random(n) < 0.5, 1.0, -1.0)
+    r = np.maximum(np.interp(angle, _GRID_DEG, _full_push_ranges(replace(cfg, role_rule="reference"))), miss + 1e-3)
+    enc = general_encounter(angle, r, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s,
+                            miss_distance_m=miss, miss_side=side)
+    heading = rng.uniform(0.0, 2.0 * np.pi, n)
+    return Encounter(_rotate(enc.p_a, heading), _rotate(enc.v_a, heading), _rotate(enc.p_b, heading),
+                     _rotate(enc.v_b, heading))
+
+
+def role_disagreement(*, role_rule: str, position_noise_std_m: float, velocity_noise_std_m_s: float,
+                      n: int = 20_000, seed: int = 0, config: EncounterConfig | None = None) -> dict:
+    """Fraction of encounters whose two UAVs both take, or both refuse, the reference role.
+
+    Returns:
+        ``{"n", "disagreements", "rate", "rule", "position_noise_std_m", "velocity_noise_std_m_s"}``;
+        only encounters both UAVs see as conflicts that need a maneuver count in ``n``.
+    """
+    check_range("position_noise_std_m", position_noise_std_m, 0.0, 100.0)
+    check_range("velocity_noise_std_m_s", velocity_noise_std_m_s, 0.0, 100.0)
+    check_range("n", n, 1, 10_000_000)
+    cfg = replace(as_vertical_config(config or EncounterConfig(maneuver_family="vc")), role_rule=role_rule)
+    enc = draw_encounters(n, seed=seed, config=cfg)
+    rng = np.random.default_rng([seed, 1])
+    noisy = lambda x, s: x + s * rng.standard_normal(x.shape)  # noqa: E731
+    view_a = Encounter(enc.p_a, enc.v_a, noisy(enc.p_b, position_noise_std_m), noisy(enc.v_b, velocity_noise_std_m_s))
+    view_b = Encounter(enc.p_b, enc.v_b, noisy(enc.p_a, position_noise_std_m), noisy(enc.v_a, velocity_noise_std_m_s))
+    r = np.linalg.norm(enc.p_b - enc.p_a, axis=-1)
+    ctx_a = decision_context(view_a, detection_range_m=r, config=cfg)
+    ctx_b = decision_context(view_b, detection_range_m=r, config=cfg)
+    both = ctx_a.active & ctx_b.active
+    a_ref = a_takes_reference_role(ctx_a, cfg)
+    b_ref = a_takes_reference_role(ctx_b, cfg)
+    bad = both & (a_ref == b_ref)
+    return {"rule": role_rule, "position_noise_std_m": position_noise_std_m,
+            "velocity_noise_std_m_s": velocity_noise_std_m_s, "n": int(both.sum()),
+            "disagreements": int(bad.sum()), "rate": float(bad.sum() / max(both.sum(), 1))}
+
+
+__all__ = ["draw_encounters", "role_disagreement"]
