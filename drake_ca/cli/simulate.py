@@ -18,7 +18,7 @@ from drake_ca.core.config import (
 )
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_int, check_range
-from drake_ca.core.network_io import load_network
+from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
 from drake_ca.core.vertical import VerticalManeuverBatch
 from drake_ca.core.vertical_decision import check_altitude_band
@@ -43,12 +43,27 @@ def _cmd_diagram(args) -> int:
 
 
 def _config_from_args(args) -> EncounterConfig | None:
-    """The encounter config of ``--family`` (None: the default, as without the option)."""
+    """The encounter config of ``--family`` (None: the default, as without the option).
+
+    With ``--policy FILE`` the model file's family and ``vc`` settings rule (``--family``, if
+    given, must be the model's; the vertical options are refused); None for a ``sc/dc`` model.
+    """
     family = getattr(args, "family", None)
-    if family != "vc":
-        for option, name in _VERTICAL_OPTIONS:
-            if getattr(args, name, None) is not None:
-                raise ValueError(f"{option} is only used with --family vc")
+    given = [option for option, name in _VERTICAL_OPTIONS if getattr(args, name, None) is not None]
+    if args.policy is not None:
+        if given:
+            raise ValueError(f"{given[0]} is not used with --policy (the model file records its maneuver settings)")
+        _, doc = load_network(check_input_file("--policy", args.policy, "network JSON file"))
+        model = encounter_config_from_document(doc)
+        if family is not None and family != model.maneuver_family:
+            raise ValueError(f"--family {family} does not match the model file's maneuver_family "
+                             f"{model.maneuver_family!r}")
+        if model.maneuver_family == "sc/dc":
+            return None
+        check_altitude_band(model, DEFAULT_ALTITUDE_M)
+        return model
+    if family != "vc" and given:
+        raise ValueError(f"{given[0]} is only used with --family vc")
     if family is None:
         return None
     if family != "vc":
@@ -105,7 +120,8 @@ def _cmd_simulate(args) -> int:
     config = _config_from_args(args)
     check_simulation_inputs(args, config)
     policy = _policy_from_args(args, config)
-    extra = {} if config is None else {"encounter_config": config}
+    # a model file's config is adopted by simulate itself (with the file's input scaling)
+    extra = {} if config is None or args.policy is not None else {"encounter_config": config}
     result = simulate(angle_deg=args.angle, range_m=args.range, policy=policy,
                       t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller,
                       **extra)
@@ -137,7 +153,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--magnitude", type=float, default=None,
                      help="dV m/s (sc) or phi deg (dc); --family vc: the altitude change, m (push, g, for step)")
     sim.add_argument("--family", choices=MANEUVER_FAMILIES, default=None,
-                     help="maneuver family (default: sc/dc, the committed model's)")
+                     help="maneuver family (default: the --policy model's, else sc/dc)")
     sim.add_argument("--altitude-band", type=float, default=None,
                      help=f"vc: altitude band half-width, m, (0, {DEFAULT_ALTITUDE_M:g}) "
                           f"(default {DEFAULT_CLI_ALTITUDE_BAND_M:g})")

@@ -22,18 +22,19 @@ import csv
 import io
 import math
 import os
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.atomic import write_text_atomic
-from drake_ca.core.config import EncounterConfig, VehicleConfig
+from drake_ca.core.config import EncounterConfig, VehicleConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import check_angle, predict_collision, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.policy import as_batch_policy, decode_decision
 from drake_ca.core.vertical import plan_vertical
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
@@ -104,26 +105,42 @@ class EncounterResult:
         })
 
 
-def resolve_policy(policy, config: EncounterConfig):
+def resolve_policy(policy, config: EncounterConfig, *, adopt_maneuver: bool = False):
     """``(policy callable, config)``: a callable as is, or a network JSON file (path).
 
-    A network file's input scaling replaces the config's bounds.
+    A network file's input scaling replaces the config's bounds; its maneuver family is
+    checked or adopted (:func:`load_policy_file`).
 
     Raises:
-        ValueError: missing or malformed file, or a non-callable policy.
+        ValueError: missing or malformed file, a family mismatch, or a non-callable policy.
     """
     if isinstance(policy, (str, os.PathLike)):
-        return load_policy_file(policy, config)
+        return load_policy_file(policy, config, adopt_maneuver=adopt_maneuver)
     if policy is None or not callable(policy):
         raise ValueError(f"policy={policy!r} is neither a callable nor a network file path")
     return policy, config
 
 
-def load_policy_file(path, config: EncounterConfig):
+def _with_maneuver(config: EncounterConfig, model: EncounterConfig) -> EncounterConfig:
+    """``config`` with the maneuver family (and the ``vc`` settings) of ``model``."""
+    base = {f.name: getattr(config, f.name) for f in fields(EncounterConfig)}
+    base["maneuver_family"] = model.maneuver_family
+    if isinstance(model, VerticalEncounterConfig):
+        extra = {f.name: getattr(model, f.name) for f in fields(VerticalEncounterConfig) if f.name not in base}
+        return VerticalEncounterConfig(**base, **extra)
+    return EncounterConfig(**base)
+
+
+def load_policy_file(path, config: EncounterConfig, *, adopt_maneuver: bool = False):
     """``(NetworkBatch, config with the file's input scaling)`` of a network JSON file.
 
+    A file records the maneuver family it was trained for (``maneuver``; absent: ``sc/dc``,
+    :func:`drake_ca.core.network_io.encounter_config_from_document`). With ``adopt_maneuver``
+    the config takes the file's family and ``vc`` settings; without, a family other than the
+    config's is an error (a network's outputs mean different things in each family).
+
     Raises:
-        ValueError: a missing, unreadable or malformed file.
+        ValueError: a missing, unreadable or malformed file, or a family mismatch.
     """
     path = Path(path)
     if not path.is_file():
@@ -132,6 +149,12 @@ def load_policy_file(path, config: EncounterConfig):
         genome, doc = load_network(path)
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"policy file {str(path)!r} cannot be read: {exc}") from exc
+    model = encounter_config_from_document(doc)
+    if adopt_maneuver and (model.maneuver_family != config.maneuver_family or model.maneuver_family == "vc"):
+        config = _with_maneuver(config, model)
+    elif model.maneuver_family != config.maneuver_family:
+        raise ValueError(f"policy file {str(path)!r} is a maneuver_family={model.maneuver_family!r} model; "
+                         f"the encounter's maneuver_family is {config.maneuver_family!r}")
     scaling = doc["input_scaling"]
     config = replace(config, position_bound_m=float(scaling["position_bound_m"]),
                      velocity_bound_m_s=float(scaling["velocity_bound_m_s"]))
@@ -204,7 +227,8 @@ def simulate(
     Args:
         angle_deg: Approach angle in (0, 180].
         range_m: Detection range r (the UAVs reach separation r ``lead_time_s`` after start).
-        policy: Batch or single policy callable, or the path of a network JSON file.
+        policy: Batch or single policy callable, or the path of a network JSON file (whose
+            maneuver family and ``vc`` settings are used when ``encounter_config`` is None).
         t_end_s: End time; default geometric t5 + 3 s (:func:`default_end_time`).
         html: Write a self-contained meshcat replay here (:mod:`drake_ca.sim.replay`).
         log_csv: Write the logged states here (:func:`write_log_csv`).
@@ -217,7 +241,8 @@ def simulate(
     check_range("range_m", range_m, 0.0, math.inf, low_open=True)
     check_range("accuracy", accuracy, 0.0, 1.0, low_open=True, high_open=True)
     config = encounter_config or EncounterConfig(vehicle=vehicle)
-    policy, config = resolve_policy(policy, config)
+    # without an encounter config, a network file's own maneuver family and settings
+    policy, config = resolve_policy(policy, config, adopt_maneuver=encounter_config is None)
     r_det = float(range_m if detection_range_m is None else detection_range_m)
     if t_end_s is None:
         t_end_s = default_end_time(angle_deg, range_m, config, lead_time_s, policy=policy)

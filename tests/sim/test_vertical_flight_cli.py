@@ -7,6 +7,8 @@ import json
 import pytest
 
 from drake_ca.cli.main import main
+from drake_ca.core.config import VerticalEncounterConfig
+from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import MODELS_DIR
 
 BASE = ["simulate", "--angle", "180", "--range", "25.7"]
@@ -36,11 +38,37 @@ def test_simulate_family_vc_step_profile_and_band(capsys):
     assert all(len(d["breaks_s"]) == 6 for d in s["decisions"].values())  # 5 segments
 
 
-def test_simulate_family_vc_with_a_network_reads_output_0_in_metres(capsys):
-    s = _json(capsys, "--family", "vc", "--policy", str(MODELS_DIR / "agent_best.json"))
+@pytest.fixture(scope="module")
+def vc_model(tmp_path_factory):
+    """The committed network saved as a vc step model (8 m band): the file records its family."""
+    genome, _ = load_network(MODELS_DIR / "agent_best.json")
+    path = tmp_path_factory.mktemp("vc_model") / "vc.json"
+    save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0))
+    return path
+
+
+def test_simulate_takes_the_model_files_family_and_settings(capsys, vc_model):
+    s = _json(capsys, "--policy", str(vc_model))  # no --family: the model's (vc, step, 8 m)
+    assert s["altitude_band_m"] == 8.0
+    assert [d["strategy"] for d in s["decisions"].values()] == ["vc", "vc"]
+    assert all(len(d["breaks_s"]) == 6 for d in s["decisions"].values())  # the step profile
     mags = [d["magnitude"] for d in s["decisions"].values()]
     assert mags[0] == mags[1] and 0.0 <= mags[0] <= 5.0
-    assert max(s["max_altitude_excursion_m"].values()) <= 5.0 + max(s["max_tracking_error_m"].values())
+    assert max(s["max_altitude_excursion_m"].values()) <= 8.0 + max(s["max_tracking_error_m"].values())
+    assert _json(capsys, "--family", "vc", "--policy", str(vc_model)) | {"wall_time_s": 0} == s | {"wall_time_s": 0}
+
+
+def test_a_model_files_family_must_match_family(capsys, vc_model):
+    for args, message in (
+        (["--family", "sc/dc", "--policy", str(vc_model)], "--family sc/dc does not match the model file's "
+                                                             "maneuver_family 'vc'"),
+        (["--family", "vc", "--policy", str(MODELS_DIR / "agent_best.json")], "does not match the model file's "
+                                                                                "maneuver_family 'sc/dc'"),
+        (["--policy", str(vc_model), "--altitude-band", "3"], "--altitude-band is not used with --policy"),
+    ):
+        assert main([*BASE, *args]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
 
 
 def test_lateral_runs_keep_their_summary(capsys):
@@ -78,3 +106,11 @@ def test_unknown_family_is_refused(capsys):
     with pytest.raises(SystemExit) as exc:
         main([*BASE, "--family", "vertical", "--magnitude", "1"])
     assert exc.value.code == 2 and "--family" in capsys.readouterr().err
+
+
+def test_simulate_refuses_a_model_of_another_family_for_an_explicit_config(vc_model):
+    from drake_ca.core.config import EncounterConfig
+    from drake_ca.sim.simulation import simulate
+
+    with pytest.raises(ValueError, match=r"is a maneuver_family='vc' model; the encounter's maneuver_family is 'sc/dc'"):
+        simulate(angle_deg=90.0, range_m=20.0, policy=str(vc_model), encounter_config=EncounterConfig())
