@@ -158,6 +158,12 @@ class EncounterConfig:
         return self.vehicle.collision_distance_m
 
     @property
+    def conflict_distance_m(self) -> float:
+        """Predicted miss below which a UAV decides: d_col (the vertical family adds its
+        conflict_margin_m)."""
+        return self.collision_distance_m
+
+    @property
     def required_separation_m(self) -> float:
         """Planned d_min that r* requires: d_col + separation_margin_m."""
         return self.collision_distance_m + self.separation_margin_m
@@ -214,6 +220,9 @@ class VerticalEncounterConfig(EncounterConfig):
     course_rule_min_deg)."""
     course_rule_min_deg: float = 10.0
     """``course``: below this difference of the two courses (deg) the reference rule decides."""
+    conflict_margin_m: float = 0.0
+    """A UAV decides when its predicted miss is below d_col + this: a noisy view of a miss just
+    below d_col must not read as no conflict (docs/safety.md)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -225,6 +234,7 @@ class VerticalEncounterConfig(EncounterConfig):
         check_range("brake_ratio", self.brake_ratio, 1.0, 20.0)
         check_range("hold_factor", self.hold_factor, 0.0, 10.0, low_open=True)
         check_range("course_rule_min_deg", self.course_rule_min_deg, 0.0, 90.0)
+        check_range("conflict_margin_m", self.conflict_margin_m, 0.0, 10.0)
         if self.role_rule not in VERTICAL_ROLE_RULES:
             raise ValueError(f"role_rule={self.role_rule!r} is not allowed; use one of "
                              f"{', '.join(VERTICAL_ROLE_RULES)}")
@@ -234,6 +244,11 @@ class VerticalEncounterConfig(EncounterConfig):
         if self.vertical_roles not in VERTICAL_ROLES:
             raise ValueError(f"vertical_roles={self.vertical_roles!r} is not allowed; use one of "
                              f"{', '.join(VERTICAL_ROLES)}")
+
+    @property
+    def conflict_distance_m(self) -> float:
+        """d_col + conflict_margin_m."""
+        return self.collision_distance_m + self.conflict_margin_m
 
     @property
     def magnitude_bound(self) -> float:

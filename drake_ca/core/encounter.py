@@ -109,12 +109,13 @@ def decision_time(enc: Encounter, *, detection_range_m, config: EncounterConfig)
     """First instant with the other UAV within range AND a collision predicted (NaN: never).
 
     For straight flight: ``t1 = max(0, t_in_range, t_min - t_H)``, valid while ``t1 < t_min``
-    and the closest approach is below d_col.
+    and the closest approach is below ``config.conflict_distance_m`` (d_col, plus the vertical
+    family's conflict margin).
     """
     pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
     t_range = _first_time_within(enc.p_b - enc.p_a, enc.v_b - enc.v_a, detection_range_m)
     t1 = np.maximum(np.maximum(t_range, pred.t_min_s - config.horizon_s), 0.0)
-    ok = (pred.d_min_m < config.collision_distance_m) & (t1 < pred.t_min_s)
+    ok = (pred.d_min_m < config.conflict_distance_m) & (t1 < pred.t_min_s)
     return np.where(ok, t1, np.nan)
 
 

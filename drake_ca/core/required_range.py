@@ -1,0 +1,206 @@
+"""R_req: the detection range at which a vertical-family model is safe on an encounter distribution.
+
+r* (:mod:`drake_ca.core.detection`) is the range at which *one* encounter just works: zero miss,
+equal speeds, perfect sensing. R_req is the range at which *every* draw of a stated
+distribution keeps the true separation at or above d_col + separation_margin_m, when each UAV
+decides from its own perturbed view and the separation is measured on the true motion:
+
+* **Draws** (common random numbers: the same draws at every angle and for every policy):
+  unmitigated miss distance uniform over [-d_col, d_col] (both sides), each UAV's speed uniform
+  over ``speeds_m_s``, and each UAV's view of the peer with Gaussian position and velocity
+  errors (``position_noise_std_m``, ``velocity_noise_std_m_s``; what is left after latency
+  compensation by the timestamped estimate, :mod:`drake_ca.core.estimation`).
+* **Per draw and range r:** both UAVs see each other at separation r; each computes its own
+  vertical plan (network inputs, tau, role, magnitude) from its own view
+  (:func:`drake_ca.core.vertical.plan_vertical`, UAV a of its view); the two true 3-D
+  trajectories (true lines plus each UAV's own altitude offset) are sampled every
+  ``sample_dt_s`` (at most; exact after t5, where both fly their lines) and their minimum
+  distance is compared with the requirement. The smallest such r is found by bisection
+  (to ``tolerance_m``), assuming that a range that works keeps working at larger ranges up to
+  ``r_max_m`` (it does in every scanned draw: the bracket's upper end is checked).
+* **Time to go:** a draw's required range divided by its closing speed. R_req(theta, v_c) is
+  ``v_c (t_req(theta) + latency_s + sensor_period_s)``: the largest time to go over the draws
+  plus the time the first in-range report spends in flight and waiting for the next sample.
+* **Roles:** a draw whose two UAVs take the same role (0.14 % of conflicts at nominal noise,
+  :mod:`drake_ca.evaluation.coherence`) cannot be saved by any range; such draws are counted
+  (``incoherent``) and left out of t_req. The Drake monitor handles them (docs/safety.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.encounter import Encounter, general_encounter
+from drake_ca.core.errors import check_range
+from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.policy import decode_decision
+from drake_ca.core.vertical import plan_vertical
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorModel:
+    """The distribution R_req holds on (module docstring); units in the names."""
+
+    position_noise_std_m: float = 0.1
+    velocity_noise_std_m_s: float = 0.1
+    latency_s: float = 0.05
+    sensor_period_s: float = 0.01
+    speed_min_m_s: float = 10.0
+    speed_max_m_s: float = 16.67
+    miss_fraction: float = 1.0
+    """Misses are uniform over [-miss_fraction d_col, miss_fraction d_col]."""
+    draws: int = 200
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_range("position_noise_std_m", self.position_noise_std_m, 0.0, 10.0)
+        check_range("velocity_noise_std_m_s", self.velocity_noise_std_m_s, 0.0, 10.0)
+        check_range("latency_s", self.latency_s, 0.0, 1.0)
+        check_range("sensor_period_s", self.sensor_period_s, 0.0, 1.0)
+        check_range("speed_min_m_s", self.speed_min_m_s, 0.0, 100.0, low_open=True)
+        check_range("speed_max_m_s", self.speed_max_m_s, self.speed_min_m_s, 100.0)
+        check_range("miss_fraction", self.miss_fraction, 0.0, 1.0)
+        check_range("draws", self.draws, 1, 100_000)
+        check_range("seed", self.seed, 0, 2**63 - 1)
+
+
+@dataclass(frozen=True)
+class RequiredRange:
+    """R_req of one policy: per angle the time to go and the range at nominal speeds."""
+
+    angles_deg: np.ndarray
+    time_to_go_s: np.ndarray
+    """t_req(theta) + latency_s + sensor_period_s: R_req = closing speed x this."""
+    r_req_nominal_m: np.ndarray
+    """R_req at both UAVs' nominal cruise speed."""
+    incoherent: np.ndarray
+    """Draws per angle whose roles were not complementary (left out)."""
+    sensor: SensorModel
+
+    def r_req_m(self, angle_deg, closing_speed_m_s) -> np.ndarray:
+        """R_req at an angle (interpolated in the table) and a closing speed."""
+        return np.interp(angle_deg, self.angles_deg, self.time_to_go_s) * np.asarray(closing_speed_m_s, dtype=float)
+
+    def as_dict(self) -> dict:
+        """JSON form (what a network file records under ``required_range``)."""
+        return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": self.time_to_go_s.tolist(),
+                "r_req_nominal_m": self.r_req_nominal_m.tolist(), "incoherent": self.incoherent.tolist(),
+                "sensor": asdict(self.sensor)}
+
+
+def _draws(sensor: SensorModel, d_col: float):
+    rng = np.random.default_rng(sensor.seed)
+    n = sensor.draws
+    miss = sensor.miss_fraction * rng.uniform(-d_col, d_col, n)
+    speeds = rng.uniform(sensor.speed_min_m_s, sensor.speed_max_m_s, (n, 2))
+    noise = rng.standard_normal((n, 8))
+    heading = rng.uniform(0.0, 2.0 * np.pi, n)
+    return miss, speeds, noise, heading
+
+
+def _rotate(x: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    c, s = np.cos(heading), np.sin(heading)
+    return np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
+
+
+def _views(enc: Encounter, noise: np.ndarray, sensor: SensorModel):
+    sp, sv = sensor.position_noise_std_m, sensor.velocity_noise_std_m_s
+    view_a = Encounter(enc.p_a, enc.v_a, enc.p_b + sp * noise[:, 0:2], enc.v_b + sv * noise[:, 2:4])
+    view_b = Encounter(enc.p_b, enc.v_b, enc.p_a + sp * noise[:, 4:6], enc.v_a + sv * noise[:, 6:8])
+    return view_a, view_b
+
+
+def _own_altitude(view: Encounter, policy, config, t: np.ndarray):
+    """(z (N, T), role (N,), active (N,)) of UAV a of each view, at times t (N, T)."""
+    sep = np.linalg.norm(view.p_b - view.p_a, axis=-1)
+    ctx = decision_context(view, detection_range_m=sep * (1.0 + 1e-12), config=config)
+    outputs = np.asarray(policy(ctx.inputs[None]), dtype=float)[0]
+    _, magnitude = decode_decision(outputs, config)
+    plan = plan_vertical(ctx, magnitude, config=config)
+    b = plan.context.breaks_s  # (N, S + 1)
+    seg = np.clip((t[:, :, None] >= b[:, None, 1:-1]).sum(axis=-1), 0, b.shape[-1] - 2)
+    lo = np.take_along_axis(b[:, :-1], seg, axis=1)
+    h = np.take_along_axis(np.diff(b, axis=-1), seg, axis=1)
+    s = np.clip((t - lo) / h, 0.0, 1.0)
+    coef = np.take_along_axis(plan.bump, seg[..., None], axis=1)  # (N, T, 8)
+    val = np.zeros_like(s)
+    for k in range(coef.shape[-1] - 1, -1, -1):
+        val = val * s + coef[..., k]
+    inside = (t >= b[:, :1]) & (t <= b[:, -1:])
+    z = np.where(inside & plan.context.active[:, None], plan.offset_a[:, 2:3] * val, 0.0)
+    return z, plan.role_a, plan.context.active, b[:, -1]
+
+
+def true_min_separation(enc: Encounter, noise: np.ndarray, policy, config: EncounterConfig,
+                        sensor: SensorModel, *, samples: int = 4000):
+    """(d_min (N,), coherent (N,)): both UAVs plan from their views; measured on the truth."""
+    view_a, view_b = _views(enc, noise, sensor)
+    c, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
+    ww = np.einsum("...i,...i", w, w)
+    t_cpa = np.maximum(-np.einsum("...i,...i", c, w) / ww, 0.0)
+    # Sample from 0 to 3x the closest approach (at least 2 s): the separation grows after.
+    t_end = np.maximum(3.0 * t_cpa, 2.0)
+    t = np.linspace(0.0, 1.0, samples)[None, :] * t_end[:, None]
+    z_a, role_a, act_a, t5a = _own_altitude(view_a, policy, config, t)
+    z_b, role_b, act_b, t5b = _own_altitude(view_b, policy, config, t)
+    rel = c[:, None, :] + w[:, None, :] * t[..., None]
+    d2 = np.einsum("ntk,ntk->nt", rel, rel) + (z_b - z_a) ** 2
+    d_min = np.sqrt(d2.min(axis=-1))
+    # After both plans end (t5) and beyond the sampled window: straight lines, exact.
+    t_after = np.maximum(np.maximum(t5a, t5b), t_end)
+    t_star = np.maximum(t_cpa, t_after)
+    tail = c + w * t_star[:, None]
+    d_min = np.minimum(d_min, np.sqrt(np.einsum("...i,...i", tail, tail)))
+    coherent = ~(act_a & act_b) | (role_a != role_b)
+    return d_min, coherent
+
+
+def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorModel | None = None,
+                    tolerance_m: float = 0.01, r_max_m: float = 60.0) -> RequiredRange:
+    """R_req of ``policy`` (a vertical-family batch of one) at ``angles_deg`` (module docstring)."""
+    cfg = as_vertical_config(config)
+    if config.maneuver_family != "vc":
+        raise ValueError("maneuver_family: R_req is defined for the vertical family (vc) only")
+    sensor = SensorModel() if sensor is None else sensor
+    check_range("tolerance_m", tolerance_m, 1e-4, 1.0)
+    angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))
+    d_col = cfg.collision_distance_m
+    d_req = cfg.required_separation_m
+    miss, speeds, noise, heading = _draws(sensor, d_col)
+    n = sensor.draws
+    theta = np.repeat(angles, n)
+    m, sp, nz = np.tile(miss, angles.size), np.tile(speeds, (angles.size, 1)), np.tile(noise, (angles.size, 1))
+    psi = np.tile(heading, angles.size)
+
+    def ok(r):
+        e = general_encounter(theta, r, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1],
+                              miss_distance_m=np.abs(m), miss_side=np.where(m < 0, -1.0, 1.0))
+        # Turned by a uniform world heading: a world-anchored role rule is tested all around.
+        enc = Encounter(_rotate(e.p_a, psi), _rotate(e.v_a, psi), _rotate(e.p_b, psi), _rotate(e.v_b, psi))
+        d, coherent = true_min_separation(enc, nz, policy, cfg, sensor)
+        return d >= d_req, coherent
+
+    lo = np.full(theta.shape, d_col)
+    hi = np.full(theta.shape, r_max_m)
+    top, _ = ok(hi)
+    while np.any(hi - lo > tolerance_m):
+        mid = 0.5 * (lo + hi)
+        good, _ = ok(mid)
+        lo, hi = np.where(good, lo, mid), np.where(good, mid, hi)
+    _, coherent = ok(hi)  # at the range found: the reference rule's noise grows with range
+    enc = general_encounter(theta, hi, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1], miss_distance_m=np.abs(m),
+                            miss_side=1.0)
+    closing = np.linalg.norm(enc.v_b - enc.v_a, axis=-1)
+    valid = coherent & top
+    t_go = np.where(valid, hi / closing, -np.inf).reshape(angles.size, n).max(axis=-1)
+    t_go = t_go + sensor.latency_s + sensor.sensor_period_s
+    nominal = np.linalg.norm(general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s).v_b
+                             - general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s,
+                                                 speed_b_m_s=cfg.speed_m_s).v_a, axis=-1)
+    return RequiredRange(angles, t_go, t_go * nominal, (~valid).reshape(angles.size, n).sum(axis=-1), sensor)
+
+
+__all__ = ["RequiredRange", "SensorModel", "required_ranges", "true_min_separation"]
