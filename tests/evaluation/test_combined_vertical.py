@@ -112,7 +112,6 @@ def test_bad_grid_values_are_refused():
         combined_vertical_optimum([90.0], push_g=[1.0], dc_deg=[-1.0])
 
 
-@pytest.mark.slow
 def test_small_grid_best_pair_and_its_bounds_head_on():
     """Head-on on a 2 x 2 grid: the vertical-only best is the 5 g step (11.264 m) and no pair
     beats the physical limit (10.14 m, docs/limit.md)."""
