@@ -14,7 +14,13 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
 * **Sensing only while it matters.** Decision systems use ``trigger="external"``:
   :func:`drake_ca.sim.flight.fly` runs the sensor reports (``sensor_period_s``, 100 Hz) as forced
   events only until every decision system has decided, or the nominal closest approach is
-  ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive).
+  ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive). With the
+  monitor (``EncounterSpec.monitor``) the reports run, decided or not, until
+  ``MONITOR_SENSING_AFTER_CPA_S`` past the closest approach: the monitor acts on them after the
+  decision, and the run's end covers its escape plans.
+* **World heading.** The sampled encounter is turned about the origin by
+  ``EncounterSpec.world_heading_deg`` (:func:`turned`; 0 leaves it as drawn, bit for bit). Each
+  UAV flies in its own frame, so any heading is flown the same way.
 * **Short horizon.** The run ends ``SETTLE_S`` after the last planned t5 (both UAVs are then
   back on their original lines, past the closest approach, so the separation only grows) or
   after the nominal closest approach when nobody maneuvers; ORCA UAVs fly ``ORCA_SETTLE_S``
@@ -37,10 +43,11 @@ from dataclasses import replace
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import general_encounter
+from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
+from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.sim.campaign_rows import (
     CampaignSettings,
     CampaignTask,
@@ -55,6 +62,8 @@ from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 
 SENSING_AFTER_CPA_S = 0.2
 """Sensor reports stop this long after the nominal closest approach."""
+MONITOR_SENSING_AFTER_CPA_S = 1.0
+"""With the monitor: reports run, decided or not, until this long after the closest approach."""
 SETTLE_S = 0.5
 """Simulated time after the last planned t5 (or after the closest approach)."""
 ORCA_SETTLE_S = 2.0
@@ -109,6 +118,59 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     return hit
 
 
+class _Undecided:
+    """A decision system as :func:`fly`'s sensing loop sees it: never decided, so the reports
+    run until ``Sensing.stop_s`` (the monitor needs them after the decision)."""
+
+    def __init__(self, system) -> None:
+        self._system = system
+
+    def get_record(self, context):
+        return None
+
+    def GetMyContextFromRoot(self, context):
+        return self._system.GetMyContextFromRoot(context)
+
+
+class _SenseThrough:
+    """Encounter handles whose decision systems all read as undecided while sensing."""
+
+    def __init__(self, handles) -> None:
+        self._handles = handles
+
+    def __getattr__(self, name):
+        return getattr(self._handles, name)
+
+    def decision_systems(self) -> list:
+        return [_Undecided(d) for d in self._handles.decision_systems()]
+
+
+def _all_records(handles, context) -> dict:
+    """Every record of each decision system (``get_records`` where the system has it: the
+    decision, then any monitor escape), else its one record."""
+    out = {}
+    for key, mode in handles.drivers.items():
+        if mode != "decision":
+            continue
+        system = handles.driver[key]
+        sub = system.GetMyContextFromRoot(context)
+        many = getattr(system, "get_records", None)
+        if many is not None:
+            out[key] = tuple(r for r in many(sub) if r is not None)
+        else:
+            one = system.get_record(sub)
+            out[key] = () if one is None else (one,)
+    return out
+
+
+def turned(enc: Encounter, heading_deg: float) -> Encounter:
+    """``enc`` turned about the origin by a world heading (unchanged at 0)."""
+    if not heading_deg:
+        return enc
+    h = math.radians(heading_deg)
+    return Encounter(*(frame_to_world_xy(x, h) for x in (enc.p_a, enc.v_a, enc.p_b, enc.v_b)))
+
+
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
     config = settings.config
@@ -116,9 +178,10 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     wall0 = time.perf_counter()
     r_det = float(spec.detection_range_m)
     miss = float(spec.miss_distance_m)
-    enc = general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
-                            speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss,
-                            miss_side=spec.miss_side)
+    enc = turned(general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
+                                   speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss,
+                                   miss_side=spec.miss_side), spec.world_heading_deg)
+    band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
     w = np.linalg.norm(enc.v_b - enc.v_a)
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
     t_cpa = min(t_c, config.horizon_s + 0.5) + settings.lead_time_s  # nominal closest approach
@@ -126,7 +189,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     # no avoidance is not flown: straight flight's minimum separation is the miss distance
     measured = dict(min_separation_m=miss, t_closest_s=t_cpa,
                     collided=miss < config.collision_distance_m, max_tracking_error_a_m=0.0,
-                    max_tracking_error_b_m=0.0, sim_time_s=0.0, controller=settings.controller)
+                    max_tracking_error_b_m=0.0, sim_time_s=0.0, controller=settings.controller,
+                    altitude_band_m=band, max_altitude_excursion_m=0.0)
     decisions = {"a": UavDecision(), "b": UavDecision()}
     if policy != "none":
         diagram, h, simulator, default, cfg = campaign_diagram(
@@ -143,25 +207,31 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
                         for k in ("a", "b")}
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
                                   observations=observations, policy=fixed)
-        # no report can exist before the true range crossing (the sensor's range is r)
+        # no report can exist before the true range crossing (the sensor's range is r); with
+        # the monitor the reports go on after the decisions, to past the closest approach
         sensing = Sensing(period_s=settings.sensor_period_s, start_s=max(0.0, t_cpa - t_c),
-                          stop_s=t_cpa + SENSING_AFTER_CPA_S)
+                          stop_s=t_cpa + (MONITOR_SENSING_AFTER_CPA_S if spec.monitor else SENSING_AFTER_CPA_S))
 
         def t_end(records: dict) -> float:
+            if spec.monitor:  # the escapes too
+                records = {f"{k}{i}": r for k, rs in _all_records(h, context).items() for i, r in enumerate(rs)}
             ends = [float(r.breaks_s[-1]) for r in records.values()
                     if r is not None and r.active and r.breaks_s]
             end = max([t_cpa] + ends) + SETTLE_S
             return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
 
-        flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end, accuracy=settings.accuracy,
-                     context_accuracy=settings.accuracy, sensing=sensing)
-        decisions.update({k: UavDecision.of(r) for k, r in flight.decisions.items()})
+        flight = fly(simulator, _SenseThrough(h) if spec.monitor else h, headings_rad=headings, t_end_s=t_end,
+                     accuracy=settings.accuracy, context_accuracy=settings.accuracy, sensing=sensing)
+        actions = getattr(flight, "monitor_actions", None) or {}
+        decisions.update({k: UavDecision.of(r, monitor_actions=int(actions.get(k, 0)))
+                          for k, r in flight.decisions.items()})
         # a diverged run (gimbal lock) is a collision with infinite tracking errors
         measured = dict(min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
                         collided=flight.collided(config.collision_distance_m),
                         max_tracking_error_a_m=flight.max_tracking_error_m["a"],
                         max_tracking_error_b_m=flight.max_tracking_error_m["b"],
-                        sim_time_s=flight.sim_time_s, controller=h.controller)
+                        sim_time_s=flight.sim_time_s, controller=h.controller, altitude_band_m=band,
+                        max_altitude_excursion_m=max(flight.max_altitude_excursion_m.values(), default=0.0))
         STATS["encounters"] += 1
     a, b = decisions["a"], decisions["b"]
     both_policy = policy in ("model", "offline") and peer == "cooperative"
@@ -176,4 +246,5 @@ def run_task(task: CampaignTask) -> list[dict]:
     return [result_row(spec, fly_encounter(spec, task.settings)) for spec in task.specs]
 
 
-__all__ = ["STATS", "campaign_diagram", "fly_encounter", "load_policy", "modes_for", "run_task"]
+__all__ = ["MONITOR_SENSING_AFTER_CPA_S", "STATS", "campaign_diagram", "fly_encounter", "load_policy",
+           "modes_for", "run_task", "turned"]

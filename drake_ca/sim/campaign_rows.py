@@ -7,13 +7,16 @@
 A result row is a spec's columns (its observation models reduced to their seeds) followed by
 its outcome's, and :data:`RESULT_COLUMNS`, the Parquet schema, is derived from these dataclasses'
 fields, so the code that builds a row and the schema that stores it cannot drift apart.
+Fields added after campaigns were committed carry the :data:`APPENDED` metadata flag: their
+columns come after every older column (spec, then each UAV's decision, then outcome), so an
+older file's columns keep their order.
 :func:`result_row` refuses a row with a missing or unknown column (no silent None or NaN).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
@@ -28,6 +31,12 @@ PEERS = ("cooperative", "straight", "orca")
 """What the other UAV does."""
 DEFAULT_LEAD_S = 1.0
 """Nominal flight before the separation reaches the detection range."""
+APPENDED = "appended"
+"""Field metadata key: the column is placed after every older column (module docstring)."""
+
+
+def _appended(default):
+    return field(default=default, metadata={APPENDED: True})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,8 +102,15 @@ class EncounterSpec:
     offline_magnitude: float = math.nan
     observation_a: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
     observation_b: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
+    world_heading_deg: float = _appended(0.0)
+    """The whole encounter is turned by this world heading (0: not turned)."""
+    monitor: bool = _appended(False)
+    """Both UAVs' observation models run the monitor (``ObservationModel.monitor``)."""
+    monitor_margin_m: float = _appended(math.nan)
+    """The monitor's margin (NaN without the monitor)."""
 
     def __post_init__(self) -> None:
+        check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
         if self.policy not in POLICIES:
             raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
         if self.peer not in PEERS:
@@ -129,13 +145,15 @@ class UavDecision:
     """+1 speeds up first, -1 slows down, 0 DC (or no decision)."""
     is_reference: bool | None = None
     t5_s: float = math.nan
+    monitor_actions: int = _appended(0)
+    """Escape maneuvers the UAV's monitor commanded (0 without the monitor)."""
 
     @classmethod
-    def of(cls, record) -> UavDecision:
+    def of(cls, record, *, monitor_actions: int = 0) -> UavDecision:
         """From a :class:`drake_ca.systems.decision.DecisionRecord` (None: no decision)."""
         if record is None:
-            return cls()
-        return cls(decided=True, time_s=float(record.time_s), active=bool(record.active),
+            return cls(monitor_actions=int(monitor_actions))
+        return cls(decided=True, monitor_actions=int(monitor_actions), time_s=float(record.time_s), active=bool(record.active),
                    strategy=record.strategy, magnitude=float(record.magnitude),
                    role=int(record.role), is_reference=bool(record.is_reference),
                    t5_s=float(record.breaks_s[-1]) if record.breaks_s else math.nan)
@@ -174,6 +192,10 @@ class EncounterOutcome:
     """The tracking controller that flew."""
     wall_time_s: float
     worker_pid: int
+    altitude_band_m: float = _appended(math.nan)
+    """The ``vc`` family's altitude band (NaN for the lateral families)."""
+    max_altitude_excursion_m: float = _appended(0.0)
+    """The largest |z - cruise altitude| of either UAV (0 when not flown)."""
 
     def columns(self) -> dict:
         out = {}
@@ -202,10 +224,10 @@ class CampaignTask:
 _ARROW = {"str": "string", "float": "float64", "int": "int64", "bool": "bool"}
 
 
-def _columns_of(cls, *, suffix: str = "", skip=()) -> dict:
+def _columns_of(cls, *, suffix: str = "", skip=(), appended: bool = False) -> dict:
     out = {}
     for f in fields(cls):
-        if f.name in skip:
+        if f.name in skip or bool(f.metadata.get(APPENDED)) != appended:
             continue
         base = str(f.type).replace(" | None", "")
         out[f"{f.name}{suffix}"] = _ARROW[base]
@@ -213,11 +235,14 @@ def _columns_of(cls, *, suffix: str = "", skip=()) -> dict:
 
 
 def _result_columns() -> dict:
-    cols = _columns_of(EncounterSpec, skip=("observation_a", "observation_b"))
-    cols.update({"obs_seed_a": "int64", "obs_seed_b": "int64"})
-    for key in ("a", "b"):
-        cols.update(_columns_of(UavDecision, suffix=f"_{key}"))
-    cols.update(_columns_of(EncounterOutcome, skip=("a", "b")))
+    cols = {}
+    for appended in (False, True):
+        cols.update(_columns_of(EncounterSpec, skip=("observation_a", "observation_b"), appended=appended))
+        if not appended:
+            cols.update({"obs_seed_a": "int64", "obs_seed_b": "int64"})
+        for key in ("a", "b"):
+            cols.update(_columns_of(UavDecision, suffix=f"_{key}", appended=appended))
+        cols.update(_columns_of(EncounterOutcome, skip=("a", "b"), appended=appended))
     return cols
 
 
@@ -232,7 +257,7 @@ def result_row(spec: EncounterSpec, outcome: EncounterOutcome) -> dict:
     row = spec.columns()
     row.update(outcome.columns())
     check_row(row)
-    return row
+    return {k: row[k] for k in RESULT_COLUMNS}
 
 
 def check_row(row: dict) -> None:
@@ -243,6 +268,6 @@ def check_row(row: dict) -> None:
         raise ValueError(f"result row: missing columns {missing}, unknown columns {unknown}")
 
 
-__all__ = ["DEFAULT_LEAD_S", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
+__all__ = ["APPENDED", "DEFAULT_LEAD_S", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
            "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "UavDecision", "check_row",
            "result_row"]

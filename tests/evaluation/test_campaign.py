@@ -288,8 +288,13 @@ def test_result_schema_is_derived_from_the_row_dataclasses():
                 "role_a": "int64", "is_reference_b": "bool", "coherent": "bool",
                 "collided": "bool", "controller": "string", "worker_pid": "int64"}
     assert {k: RESULT_COLUMNS[k] for k in expected} == expected
-    # 30 sampled (+ the two seeds) and 27 measured: the estimator factor (issue 17) is the 57th
-    assert len(RESULT_COLUMNS) == 57
+    # 30 sampled (+ the two seeds) and 27 measured: the estimator factor (issue 17) is the 57th;
+    # then appended (issue 17, vertical at R_req): world heading, monitor, its margin, monitor
+    # actions per UAV, the altitude band and the largest altitude excursion
+    assert len(RESULT_COLUMNS) == 64
+    assert list(RESULT_COLUMNS)[57:] == ["world_heading_deg", "monitor", "monitor_margin_m",
+                                         "monitor_actions_a", "monitor_actions_b", "altitude_band_m",
+                                         "max_altitude_excursion_m"]
 
 
 def test_a_missing_or_unknown_column_is_an_error():

@@ -13,7 +13,10 @@ Layout (docs/campaign.md; every key is listed in the dataclasses below)::
 A sweep is the cartesian product of its ``vary`` lists over the nominal factors with ``set``
 applied; each point is one *case*. An unknown key, a negative noise std, a speed range outside
 the vehicle's (0, cruise + max speed change], an unknown peer mode or policy raises a
-one-line ValueError naming the setting and its allowed range.
+one-line ValueError naming the setting and its allowed range. The campaign flies the model
+file's maneuver family (:func:`model_encounter_config`; a ``vc`` band must lie below the
+cruise altitude), and ``detection = "r_req"`` needs the file's ``required_range`` section
+(:func:`required_range_of`).
 """
 
 from __future__ import annotations
@@ -30,18 +33,25 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-from drake_ca.core.config import EncounterConfig
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import ESTIMATORS
+from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.required_range import RequiredRange, SensorModel
+from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES
-from drake_ca.systems.uav import CONTROLLERS, DEFAULT_CONTROLLER
+from drake_ca.systems.decision import ObservationModel
+from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
 
 """The peer: runs the same policy, flies straight, or runs ORCA."""
 """The committed network, ORCA on both UAVs, the per-angle offline optimum, no avoidance."""
-DETECTION_MODES = ("multiple", "fixed")
-"""Detection range: a multiple of the model's r*(theta), or a fixed range."""
+DETECTION_MODES = ("multiple", "fixed", "r_req")
+"""Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's
+R_req (its ``required_range`` section: time to go x the sampled closing speed)."""
 
 
 def _fail(name: str, value, allowed: str):
@@ -89,6 +99,15 @@ class Factors:
     estimator: str = "none"
     """How each UAV turns the peer's reports into its current state
     (:data:`drake_ca.core.estimation.ESTIMATORS`; "none": the latest report as if current)."""
+    r_req_latency_s: float | None = None
+    """``detection = "r_req"``: the latency the range adds (time to go - the table's latency +
+    this); None: the table's own latency."""
+    world_heading: bool = False
+    """Turn each sample's encounter by a uniform world heading in [0, 360) deg."""
+    monitor: bool = False
+    """Each UAV's observation model runs the monitor (``ObservationModel.monitor``)."""
+    monitor_margin_m: float = 0.3
+    """The monitor's margin (``ObservationModel.monitor_margin_m``)."""
 
     def validate(self, where: str) -> Factors:
         for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
@@ -107,11 +126,18 @@ class Factors:
         _check_number(f"{where}.range_m", self.range_m, 0.0, 10_000.0, low_open=True, unit=" m")
         if self.estimator not in ESTIMATORS:
             _fail(f"{where}.estimator", self.estimator, f"use one of {', '.join(ESTIMATORS)}")
+        if self.r_req_latency_s is not None:
+            _check_number(f"{where}.r_req_latency_s", self.r_req_latency_s, 0.0, 5.0, unit=" s")
+        for name in ("world_heading", "monitor"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(f"{where}.{name}", getattr(self, name), "use true or false")
+        _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
         return self
 
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
-OMITTED_AT_DEFAULT = {"estimator": "none"}
+OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False,
+                      "monitor": False, "monitor_margin_m": 0.3}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
 (so of the digest) while at these values, so an existing file keeps its digest."""
 
@@ -302,8 +328,72 @@ def validate(config: CampaignConfig) -> CampaignConfig:
                                      f"factors: {', '.join(FACTOR_NAMES)}")
                 if part == "vary" and (not isinstance(value, list) or not value):
                     _fail(f"{where}.vary.{key}", value, "give a non-empty list of values")
-    config.cases()  # every case's factors validated
+    cases = config.cases()  # every case's factors validated
+    enc = model_encounter_config(config)  # the model file's family; a band reaching the ground fails
+    try:
+        check_altitude_band(enc, DEFAULT_ALTITUDE_M)
+    except ValueError as exc:
+        raise ValueError(f"campaign config: campaign.model's maneuver.{exc} (the cruise altitude is "
+                         f"{DEFAULT_ALTITUDE_M:g} m)") from None
+    if any(c.factors.detection == "r_req" for c in cases):
+        required_range_of(config)
+    if any(c.factors.monitor for c in cases) and "monitor" not in ObservationModel.__dataclass_fields__:
+        _fail("monitor", True, "this checkout's ObservationModel has no monitor; use false")
     return config
+
+
+def model_document(config: CampaignConfig) -> dict:
+    """The campaign's network document (validated; a one-line ValueError naming campaign.model)."""
+    try:
+        return load_network(config.model_path)[1]
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"campaign config: campaign.model: {str(exc).splitlines()[0]}") from None
+
+
+def model_encounter_config(config: CampaignConfig) -> EncounterConfig:
+    """The encounter config the campaign flies: the defaults with the model file's maneuver
+    family and ``vc`` settings (:func:`drake_ca.core.network_io.encounter_config_from_document`);
+    ``EncounterConfig()`` itself for a file without a ``maneuver`` section (the paper's sc/dc)."""
+    doc = model_document(config)
+    if doc.get("maneuver") is None:
+        return EncounterConfig()
+    model = encounter_config_from_document(doc)
+    base = {f.name: getattr(EncounterConfig(), f.name) for f in fields(EncounterConfig)}
+    base["maneuver_family"] = model.maneuver_family
+    if isinstance(model, VerticalEncounterConfig):
+        extra = {f.name: getattr(model, f.name) for f in fields(VerticalEncounterConfig) if f.name not in base}
+        return VerticalEncounterConfig(**base, **extra)
+    return EncounterConfig(**base)
+
+
+def required_range_of(config: CampaignConfig) -> RequiredRange:
+    """The model file's ``required_range`` section (:meth:`RequiredRange.as_dict`'s form), for
+    ``detection = "r_req"``; a file without it is a one-line ValueError naming ``detection``."""
+    doc = model_document(config)
+    raw = doc.get("required_range")
+    where = f"campaign.model {config.model or str(config.model_path)!r}"
+    if raw is None:
+        raise ValueError(f"campaign config: detection='r_req' needs the model file's required_range "
+                         f"section; {where} has none (use detection = \"multiple\" or \"fixed\")")
+    try:
+        angles = np.asarray(raw["angles_deg"], dtype=float)
+        t_go = np.asarray(raw["time_to_go_s"], dtype=float)
+        sensor = raw["sensor"]
+        known = {k: v for k, v in sensor.items() if k in SensorModel.__dataclass_fields__}
+        sensor = SensorModel(**known)
+        ok = (angles.ndim == 1 and angles.size >= 1 and t_go.shape == angles.shape
+              and np.all(np.isfinite(angles)) and np.all(np.isfinite(t_go)) and np.all(t_go > 0.0)
+              and np.all(np.diff(angles) > 0.0))
+    except (KeyError, TypeError, ValueError, AttributeError):
+        ok = False
+    if not ok:
+        raise ValueError(f"campaign config: detection='r_req': {where}'s required_range section is not "
+                         "a RequiredRange.as_dict() object (angles_deg increasing, time_to_go_s > 0 of "
+                         "the same length, sensor)")
+    n = angles.size
+    nominal = np.asarray(raw.get("r_req_nominal_m", [math.nan] * n), dtype=float)
+    incoherent = np.asarray(raw.get("incoherent", [0] * n))
+    return RequiredRange(angles, t_go, nominal, incoherent, sensor)
 
 
 def config_from_dict(raw: dict, *, source: str = "") -> CampaignConfig:
@@ -346,4 +436,5 @@ def load_campaign_config(path) -> CampaignConfig:
 
 __all__ = ["DETECTION_MODES", "FACTOR_NAMES", "PEER_MODES", "POLICIES", "CampaignConfig", "Case",
            "Factors", "OfflineConfig", "SamplerConfig", "Sweep", "config_from_dict",
-           "load_campaign_config", "validate"]
+           "load_campaign_config", "model_document", "model_encounter_config", "required_range_of",
+           "validate"]

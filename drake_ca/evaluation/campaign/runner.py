@@ -29,11 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.core.atomic import atomic_path, write_json_atomic
-from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.evaluation.campaign.config import CampaignConfig, Case
+from drake_ca.evaluation.campaign.config import (
+    CampaignConfig,
+    Case,
+    model_encounter_config,
+    required_range_of,
+)
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign import run_task
@@ -223,7 +227,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     for stale in out.rglob(".*.tmp*"):
         stale.unlink(missing_ok=True)
     write_json_atomic(meta_path, doc)
-    enc = EncounterConfig()
+    enc = model_encounter_config(config)  # the model file's family (EncounterConfig() for sc/dc)
     need_offline = any("offline" in c.policies for c in cases)
     table = offline_table(config, out) if need_offline else None
     chunks = plan_chunks(config, cases, out)
@@ -233,6 +237,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
         batch, cfg = load_policy(str(config.model_path), enc)
         r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
+    table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
     settings = {policy: CampaignSettings(
         policy=policy, config=enc, controller=config.controller, model_path=str(config.model_path),
         orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
@@ -248,7 +253,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
         bar = tqdm(total=total, unit="enc", desc=config.name, smoothing=0.05)
 
     def task_of(case, policy, idx) -> CampaignTask:
-        specs = [encounter_spec(config, case, i, enc, r_star, table, policy=policy) for i in idx]
+        specs = [encounter_spec(config, case, i, enc, r_star, table, policy=policy,
+                                required_range=table_r_req) for i in idx]
         return CampaignTask(settings=settings[policy], specs=tuple(specs))
 
     def finish(case, policy, rows):

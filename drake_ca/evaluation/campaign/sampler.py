@@ -2,7 +2,9 @@
 
 Sample ``i`` of case ``c`` draws everything from ``numpy.random.SeedSequence(campaign seed,
 spawn_key=(crc32(case name), i))``: its first child draws the geometry and biases, the next
-two give the observation seeds of UAV A and UAV B (each UAV sees the other independently).
+two give the observation seeds of UAV A and UAV B (each UAV sees the other independently),
+and a fourth (``spawn(4)`` has ``spawn(3)``'s three first) the world heading, uniform over
+[0, 360) deg, by which the whole encounter is turned when the case has ``world_heading``.
 The draws are made in a fixed order whatever the settings, so a factor switched on or off does
 not shift the others. All policies of a case fly the same samples (paired comparisons).
 
@@ -14,7 +16,10 @@ not shift the others. All policies of a case fly the same samples (paired compar
 * speeds: cruise for both, or each uniform over ``speed_m_s`` (``speed_mismatch``);
 * biases: per UAV, per encounter, Gaussian with the case's bias std per axis;
 * detection range: ``range_multiple`` x the model's geometric r*(theta) (the campaign's
-  flyability veto, as in training), or a fixed range.
+  flyability veto, as in training), a fixed range, or R_req (``detection = "r_req"``): the
+  model file's time to go at the sampled angle (``np.interp`` over its ``angles_deg``) times
+  the sampled closing speed |v_b - v_a|; with ``r_req_latency_s`` the time to go is the
+  table's minus the table's latency plus that latency.
 
 r*(theta) is computed for aligned blocks of :data:`R_STAR_BLOCK` sample indices at a time, so a
 sample's r* does not depend on how many samples are asked for (batch composition fixed).
@@ -29,6 +34,8 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
+from drake_ca.core.encounter import general_encounter
+from drake_ca.core.required_range import RequiredRange
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
 from drake_ca.systems.decision import ObservationModel
@@ -48,11 +55,11 @@ def seed_sequence(campaign_seed: int, case_name: str, index: int) -> np.random.S
 def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: EncounterConfig) -> dict:
     """The sampled quantities of one encounter (no detection range yet)."""
     ss = seed_sequence(config.seed, case.name, index)
-    geo, obs_a, obs_b = ss.spawn(3)
+    s, f = config.sampler, case.factors
+    geo, obs_a, obs_b, *turn = ss.spawn(4 if f.world_heading else 3)
     rng = np.random.default_rng(geo)
     u = rng.random(7)
     bias = rng.standard_normal(8)
-    s, f = config.sampler, case.factors
     lo, hi = s.angle_deg
     b0, b1 = s.head_on_band_deg
     if u[0] < s.head_on_share:
@@ -81,7 +88,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         obs[key] = dict(
             position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
             latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
-            estimator=f.estimator,
+            estimator=f.estimator, **({"monitor": True, "monitor_margin_m": f.monitor_margin_m}
+                                      if f.monitor else {}),
             position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
             velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
     return {
@@ -97,7 +105,23 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "speed_mismatch": f.speed_mismatch, "detection": f.detection,
         "range_multiple": f.range_multiple if f.detection == "multiple" else math.nan,
         "observation_a": obs["a"], "observation_b": obs["b"],
+        "world_heading_deg": float(360.0 * np.random.default_rng(turn[0]).random()) if turn else 0.0,
+        "monitor": f.monitor, "monitor_margin_m": f.monitor_margin_m if f.monitor else math.nan,
     }
+
+
+def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) -> float:
+    """|v_b - v_a| of the sampled geometry (:func:`drake_ca.core.encounter.general_encounter`)."""
+    enc = general_encounter(angle_deg, 10.0, speed_a_m_s=speed_a_m_s, speed_b_m_s=speed_b_m_s)
+    return float(np.linalg.norm(enc.v_b - enc.v_a))
+
+
+def r_req_m(table: RequiredRange, spec: dict, latency_s: float | None = None) -> float:
+    """R_req of one sampled encounter (module docstring)."""
+    t_go = float(np.interp(spec["angle_deg"], table.angles_deg, table.time_to_go_s))
+    if latency_s is not None:
+        t_go = t_go - table.sensor.latency_s + float(latency_s)
+    return t_go * closing_speed_m_s(spec["angle_deg"], spec["speed_a_m_s"], spec["speed_b_m_s"])
 
 
 class RStar:
@@ -124,13 +148,20 @@ class RStar:
 
 
 def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: EncounterConfig,
-                   r_star: RStar | None, offline: dict | None, *, policy: str) -> EncounterSpec:
-    """Everything a worker needs to fly sample ``index`` of ``case`` under ``policy``."""
+                   r_star: RStar | None, offline: dict | None, *, policy: str,
+                   required_range: RequiredRange | None = None) -> EncounterSpec:
+    """Everything a worker needs to fly sample ``index`` of ``case`` under ``policy``
+    (``required_range``: the model file's table, needed by ``detection = "r_req"``)."""
     spec = draw_geometry(campaign, case, index, enc)
     f = case.factors
-    rs = r_star(campaign, case, index, enc) if r_star is not None else math.nan
+    rs = r_star(campaign, case, index, enc) if r_star is not None and f.detection != "r_req" else math.nan
     spec["r_star_m"] = rs
-    spec["detection_range_m"] = float(f.range_multiple * rs if f.detection == "multiple" else f.range_m)
+    if f.detection == "r_req":
+        if required_range is None:
+            raise ValueError("detection='r_req' needs the model file's required_range table")
+        spec["detection_range_m"] = r_req_m(required_range, spec, f.r_req_latency_s)
+    else:
+        spec["detection_range_m"] = float(f.range_multiple * rs if f.detection == "multiple" else f.range_m)
     if offline is not None:
         angles = offline["angles_deg"]
         j = int(np.argmin(np.abs(np.asarray(angles) - spec["angle_deg"])))
@@ -142,4 +173,5 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
     return EncounterSpec(**spec, policy=policy)
 
 
-__all__ = ["R_STAR_BLOCK", "RStar", "case_key", "draw_geometry", "encounter_spec", "seed_sequence"]
+__all__ = ["R_STAR_BLOCK", "RStar", "case_key", "closing_speed_m_s", "draw_geometry", "encounter_spec",
+           "r_req_m", "seed_sequence"]

@@ -1,0 +1,261 @@
+"""The vertical family at R_req in the campaign (issue 17, items 5-6): the model file's family,
+``detection = "r_req"``, the world heading, the monitor factors and their columns."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drake_ca.cli.main import main
+from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.network_io import load_network, save_network
+from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
+from drake_ca.core.required_range import SensorModel
+from drake_ca.evaluation.campaign.config import (
+    config_from_dict,
+    load_campaign_config,
+    model_encounter_config,
+    required_range_of,
+)
+from drake_ca.evaluation.campaign.sampler import case_key, draw_geometry, encounter_spec
+from drake_ca.sim.campaign_rows import RESULT_COLUMNS, RUN_DEPENDENT, CampaignSettings
+
+TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9, 0.8],
+         "r_req_nominal_m": [1.0, 2.0, 3.0, 4.0], "incoherent": [0, 0, 1, 0],
+         "sensor": dataclasses.asdict(SensorModel(latency_s=0.05, sensor_period_s=0.01))}
+"""A made-up R_req table (the plumbing is tested, not the table's values)."""
+NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
+               "altitude_band_m", "max_altitude_excursion_m"]
+
+
+def _vc_model(path, *, band_m: float = 8.0, table: dict | None = TABLE):
+    genome, _ = load_network(MODELS_DIR / "agent_best.json")
+    save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=band_m))
+    if table is not None:
+        doc = json.loads(path.read_text())
+        doc["required_range"] = table
+        path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.fixture(scope="module")
+def vc_model(tmp_path_factory):
+    """The committed genome saved as a vc step model (8 m band) with an R_req table."""
+    return _vc_model(tmp_path_factory.mktemp("vc") / "vc.json")
+
+
+def _config(model, nominal=None, campaign=None, **sweep):
+    return config_from_dict({"campaign": {"model": str(model), "seed": 7, **(campaign or {})},
+                             "nominal": {"detection": "r_req", **(nominal or {})},
+                             "sweep": [{"name": "s", "samples": 4, **sweep}]})
+
+
+def test_the_campaign_flies_the_model_files_family(vc_model):
+    config = _config(vc_model)
+    enc = model_encounter_config(config)
+    assert enc.maneuver_family == "vc" and enc.altitude_band_m == 8.0 and enc.vertical_profile == "step"
+    assert enc.position_bound_m == EncounterConfig().position_bound_m  # the file's scaling is load_policy's
+    committed = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
+    assert model_encounter_config(committed) == EncounterConfig()  # sc/dc: the same config as before
+
+
+def test_r_req_range_is_time_to_go_times_the_sampled_closing_speed(vc_model):
+    config = _config(vc_model, {"speed_mismatch": True}, vary={"latency_s": [0.05, 0.2]})
+    table = required_range_of(config)
+    enc = model_encounter_config(config)
+    for case in config.cases():
+        for i in range(40):
+            spec = encounter_spec(config, case, i, enc, None, None, policy="model", required_range=table)
+            va, vb, th = spec.speed_a_m_s, spec.speed_b_m_s, math.radians(spec.angle_deg)
+            closing = math.sqrt(va * va + vb * vb - 2.0 * va * vb * math.cos(th))  # law of cosines
+            # the table's time to go, linear between its angles (5 deg and below: the first entry)
+            a, t = TABLE["angles_deg"], TABLE["time_to_go_s"]
+            j = max(0, min(len(a) - 2, int(np.searchsorted(a, spec.angle_deg)) - 1))
+            t_go = t[0] if spec.angle_deg <= a[0] else t[j] + (t[j + 1] - t[j]) * (spec.angle_deg - a[j]) / (a[j + 1] - a[j])
+            assert spec.detection_range_m == pytest.approx(t_go * closing, rel=1e-12)
+            assert spec.detection == "r_req" and math.isnan(spec.range_multiple) and math.isnan(spec.r_star_m)
+            assert spec.observation_a.latency_s == case.factors.latency_s
+
+
+def test_r_req_latency_override_adds_latency_times_closing_speed(vc_model):
+    config = _config(vc_model, vary={"r_req_latency_s": [0.0, 0.2]})
+    table = required_range_of(config)
+    enc = model_encounter_config(config)
+    zero, late = config.cases()
+    for i in range(10):
+        s0 = encounter_spec(config, zero, i, enc, None, None, policy="model", required_range=table)
+        s2 = encounter_spec(config, late, i, enc, None, None, policy="model", required_range=table)
+        base = encounter_spec(_config(vc_model), _config(vc_model).cases()[0], i, enc, None, None,
+                              policy="model", required_range=table)
+        for s in (s0, s2, base):
+            closing = 2.0 * enc.speed_m_s * math.sin(math.radians(s.angle_deg) / 2.0)  # equal speeds
+            t_go = float(np.interp(s.angle_deg, TABLE["angles_deg"], TABLE["time_to_go_s"]))
+            want = {id(s0): t_go - 0.05, id(s2): t_go - 0.05 + 0.2, id(base): t_go}[id(s)]
+            assert s.detection_range_m == pytest.approx(want * closing, rel=1e-12)
+
+
+def test_world_heading_is_a_fourth_child_and_leaves_every_other_draw(vc_model):
+    plain = _config(vc_model)
+    turned = _config(vc_model, {"world_heading": True})
+    enc = EncounterConfig()
+    headings = []
+    for i in range(400):
+        a = draw_geometry(plain, plain.cases()[0], i, enc)
+        b = draw_geometry(turned, turned.cases()[0], i, enc)
+        assert a["world_heading_deg"] == 0.0
+        headings.append(b.pop("world_heading_deg"))
+        a.pop("world_heading_deg")
+        assert a == b  # the same geometry, biases and observation seeds
+        ss = np.random.SeedSequence(7, spawn_key=(case_key("s"), i))
+        assert headings[-1] == 360.0 * np.random.default_rng(ss.spawn(4)[3]).random()
+    h = np.array(headings)
+    assert h.min() >= 0.0 and h.max() < 360.0
+    assert np.histogram(h, bins=4, range=(0, 360))[0].min() > 70  # about uniform (100 each)
+
+
+def test_new_factors_at_their_defaults_keep_the_digest():
+    raw = {"sweep": [{"name": "s", "samples": 2}]}
+    plain = config_from_dict(raw)
+    explicit = config_from_dict({**raw, "nominal": {"world_heading": False, "monitor": False,
+                                                     "monitor_margin_m": 0.3}})
+    assert explicit.digest() == plain.digest()
+    for nominal in ({"world_heading": True}, {"monitor_margin_m": 0.5}, {"r_req_latency_s": 0.1}):
+        assert config_from_dict({**raw, "nominal": nominal}).digest() != plain.digest()
+
+
+BAD = [
+    ('detection = "r_req"', "detection"),  # the committed model has no required_range section
+    ('detection = "rreq"', "nominal.detection"),
+    ("world_heading = 1", "nominal.world_heading"),
+    ('monitor = "yes"', "nominal.monitor"),
+    ("monitor_margin_m = -0.1", "nominal.monitor_margin_m"),
+    ("r_req_latency_s = 9.0", "nominal.r_req_latency_s"),
+]
+
+
+@pytest.mark.parametrize(("line", "name"), BAD)
+def test_bad_factor_values_are_one_line_errors_exit_2(tmp_path, capsys, line, name):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(f'[nominal]\n{line}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
+    out = tmp_path / "out"
+    assert main(["campaign", "--config", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and name in err, err
+    assert not out.exists()
+
+
+def test_a_band_reaching_the_ground_and_a_model_without_a_table_are_refused(tmp_path, capsys):
+    ground = _vc_model(tmp_path / "ground.json", band_m=10.0)  # the cruise altitude
+    bare = _vc_model(tmp_path / "bare.json", table=None)
+    for model, needle in ((ground, "altitude_band_m"), (bare, "required_range")):
+        cfg = tmp_path / "c.toml"
+        cfg.write_text(f'[campaign]\nmodel = "{model}"\n[nominal]\ndetection = "r_req"\n'
+                       '[[sweep]]\nname = "s"\nsamples = 3\n')
+        assert main(["campaign", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, err
+    _config(bare, {"detection": "fixed"})  # without r_req the table is not needed
+
+
+def _fly(config, case, index, *, heading=None, policy="model", **obs):
+    from drake_ca.sim.campaign import fly_encounter
+    from drake_ca.sim.campaign_rows import result_row
+
+    enc = model_encounter_config(config)
+    spec = encounter_spec(config, case, index, enc, None, None, policy=policy,
+                          required_range=required_range_of(config))
+    if heading is not None:
+        spec = dataclasses.replace(spec, world_heading_deg=heading)
+    if obs:
+        spec = dataclasses.replace(spec, observation_a=dataclasses.replace(spec.observation_a, **obs),
+                                   observation_b=dataclasses.replace(spec.observation_b, **obs))
+    settings = CampaignSettings(policy=policy, config=enc, controller=config.controller,
+                                model_path=str(config.model_path), lead_time_s=config.lead_time_s)
+    return result_row(spec, fly_encounter(spec, settings))
+
+
+QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
+
+
+def test_a_vc_campaign_row_flies_the_vertical_plan(vc_model):
+    config = _config(vc_model, {**QUIET, "detection": "fixed", "range_m": 30.0})
+    case = config.cases()[0]
+    index = next(i for i in range(50) if (lambda g: g["conflict"] and 60 < g["angle_deg"] < 170)(
+        draw_geometry(config, case, i, EncounterConfig())))
+    row = _fly(config, case, index)
+    assert list(row) == list(RESULT_COLUMNS)
+    assert row["strategy_a"] == row["strategy_b"] == "vc" and {row["role_a"], row["role_b"]} == {1, -1}
+    assert row["altitude_band_m"] == 8.0 and 0.0 < row["max_altitude_excursion_m"] <= 8.0 + 0.5
+    assert row["monitor_actions_a"] == row["monitor_actions_b"] == 0 and row["monitor"] is False
+    assert math.isnan(row["monitor_margin_m"]) and row["world_heading_deg"] == 0.0
+    none = _fly(config, case, index, policy="none")
+    assert none["altitude_band_m"] == 8.0 and none["max_altitude_excursion_m"] == 0.0
+
+
+@pytest.mark.parametrize("heading", [37.0, 221.5])
+def test_world_heading_leaves_a_noise_free_cooperative_vc_encounter_unchanged(vc_model, heading):
+    # A lead time off the 10 ms tick grid: at 1.0 s the range crossing falls on a tick, and
+    # whether the sensor counts the report there (separation <= r, no slack) is decided by
+    # rounding, which the turn changes (the decision 10 ms later: 0.07 m here).
+    config = _config(vc_model, QUIET, campaign={"lead_time_s": 1.005})
+    case = config.cases()[0]
+    index = next(i for i in range(50) if (lambda g: g["conflict"] and 30 < g["angle_deg"] < 170)(
+        draw_geometry(config, case, i, EncounterConfig())))
+    flat, turned = _fly(config, case, index), _fly(config, case, index, heading=heading)
+    assert flat["decided_a"] and flat["strategy_a"] == "vc"
+    assert turned["world_heading_deg"] == heading
+    assert abs(turned["min_separation_m"] - flat["min_separation_m"]) <= 1e-6
+    for key in ("time_s_a", "time_s_b", "role_a", "role_b", "magnitude_a", "collided"):
+        assert turned[key] == pytest.approx(flat[key], abs=1e-9), key
+
+
+def _rows_of_committed_slice() -> list[dict]:
+    from drake_ca.core.orca_rule import OrcaConfig
+    from drake_ca.evaluation.campaign.sampler import RStar
+    from drake_ca.flyability.spec import FlyabilitySpec
+    from drake_ca.sim.campaign import load_policy, run_task
+    from drake_ca.sim.campaign_rows import CampaignTask
+
+    config = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
+    enc = model_encounter_config(config)
+    batch, cfg = load_policy(str(config.model_path), enc)
+    r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
+    settings = CampaignSettings(policy="model", config=enc, controller=config.controller,
+                                model_path=str(config.model_path), orca=OrcaConfig(),
+                                lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
+                                accuracy=config.accuracy)
+    counts = {"nominal": 4, "latency,latency_s=0.2": 3, "peer,peer=straight": 3, "all_on": 3}
+    rows = []
+    for case in config.cases():
+        if case.name in counts:
+            specs = [encounter_spec(config, case, i, enc, r_star, None, policy="model")
+                     for i in range(counts[case.name])]
+            rows += run_task(CampaignTask(settings=settings, specs=tuple(specs)))
+    return rows
+
+
+@pytest.mark.slow
+def test_the_committed_campaigns_rows_are_unchanged_bit_for_bit():
+    """13 rows of the committed campaign (4 cases), flown by the code before this change
+    (tests/evaluation/data/campaign_rows_before_vertical.json, ``wall_time_s`` and
+    ``worker_pid`` left out): every old column is equal, the new ones are at their defaults."""
+    before = json.loads((REPO_ROOT / "tests/evaluation/data/campaign_rows_before_vertical.json").read_text())
+    now = _rows_of_committed_slice()
+    assert len(now) == len(before) == 13
+
+    def same(x, y):
+        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+
+    for old, new in zip(before, now, strict=True):
+        assert list(new)[:len(RESULT_COLUMNS) - len(NEW_COLUMNS)] == [
+            k for k in RESULT_COLUMNS if k not in NEW_COLUMNS]
+        for key, value in old.items():
+            assert same(new[key], value), (old["case"], old["sample"], key)
+        assert set(new) - set(old) == set(NEW_COLUMNS) | set(RUN_DEPENDENT)
+        assert new["world_heading_deg"] == 0.0 and new["monitor"] is False
+        assert new["monitor_actions_a"] == new["monitor_actions_b"] == 0
+        assert math.isnan(new["altitude_band_m"])
