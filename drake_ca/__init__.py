@@ -8,7 +8,7 @@ stays free of Drake.
 Example:
     >>> import drake_ca as dc
     >>> policy, config = dc.load_policy()           # the committed network
-    >>> flyable = dc.load_flyability()              # the committed model's veto (rotor thrusts)
+    >>> flyable = dc.load_flyability(encounter=config)  # its veto (rotor thrusts of its family)
     >>> res = dc.detection_ranges(policy, [90.0, 180.0], config=config, flyability=flyable)
     >>> bool((res.r_star_m < config.r_max_m).all())  # r* (m), one per policy and angle
     True
@@ -29,6 +29,9 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "EncounterConfig": "drake_ca.core.config",
+    "VerticalEncounterConfig": "drake_ca.core.config",
+    "RequiredRange": "drake_ca.core.required_range",
+    "SensorModel": "drake_ca.core.required_range",
     "VehicleConfig": "drake_ca.core.config",
     "Encounter": "drake_ca.core.encounter",
     "standard_encounter": "drake_ca.core.encounter",
@@ -43,7 +46,7 @@ _EXPORTS = {
     "FlyabilitySpec": "drake_ca.flyability.spec",
 }
 
-__all__ = sorted([*_EXPORTS, "load_flyability", "load_policy"])
+__all__ = sorted([*_EXPORTS, "load_flyability", "load_policy", "load_required_range"])
 
 
 def load_policy(path=None):
@@ -62,20 +65,35 @@ def load_policy(path=None):
     return batch, config
 
 
-def load_flyability(spec="default"):
+def load_required_range(path=None):
+    """R_req the network file at ``path`` records (default: the committed network), or None.
+
+    Returns:
+        a :class:`RequiredRange`: ``.r_req_m(angle_deg, closing_speed_m_s)``, the table over the
+        approach angle, and the :class:`SensorModel` it holds on.
+    """
+    from drake_ca.evaluation.generalisation import DEFAULT_POLICY
+    from drake_ca.evaluation.required_range import load_required_range as _load
+
+    return _load(DEFAULT_POLICY if path is None else path)
+
+
+def load_flyability(spec="default", *, encounter=None):
     """The flyability veto ``spec`` names, as :func:`detection_ranges` takes it (``flyability=``).
 
     Args:
-        spec: a :class:`FlyabilitySpec` or its name: ``"default"`` (= ``"flat"``, the rotor-thrust
-            predicate the committed model was trained with), ``"classifier"`` (= ``"model"``,
-            the committed classifiers), ``"none"`` (returns None: no veto) or a models folder.
+        spec: a :class:`FlyabilitySpec` or its name: ``"default"`` (= ``"flat"``, the exact
+            rotor-thrust predicate), ``"classifier"`` (= ``"model"``, the committed
+            classifiers of lateral plans), ``"none"`` (returns None: no veto) or a models folder.
+        encounter: the configuration whose maneuver family the veto must cover (the second
+            value of :func:`load_policy`); None: the paper's lateral family.
 
     Raises:
         ValueError: an unknown name, or a folder without the classifier files (one line).
     """
     from drake_ca.flyability.spec import load_flyability as _load
 
-    return _load(spec)
+    return _load(spec, encounter=encounter)
 
 
 def __getattr__(name: str):

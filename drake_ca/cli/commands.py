@@ -13,8 +13,10 @@ from drake_ca.cli.evaluate import add_evaluate_subcommands
 from drake_ca.cli.limit import add_limit_subcommands
 from drake_ca.cli.offline import add_offline_subcommands
 from drake_ca.cli.orca import add_orca_subcommands
+from drake_ca.cli.required_range import add_required_range_subcommands
 from drake_ca.cli.simulate import add_simulate_subcommands
 from drake_ca.cli.train import add_train_subcommands
 
 REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands,
-              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands, add_campaign_subcommands, add_limit_subcommands]
+              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands, add_campaign_subcommands, add_limit_subcommands,
+              add_required_range_subcommands]

@@ -33,6 +33,7 @@ from drake_ca.core.network_genome import (
     genome_to_dict,
     validate_genome,
 )
+from drake_ca.core.required_range import RequiredRange
 
 SCHEMA = "drake-ca/network"
 SCHEMA_VERSION = 1
@@ -149,6 +150,8 @@ def network_from_document(doc) -> tuple[Genome, dict]:
     if not isinstance(acts, dict) or set(acts) != set(ACTIVATIONS):
         raise ValueError(f"activations must name exactly {ACTIVATIONS}")
     encounter_config_from_document(doc)  # a bad maneuver section fails here, at load
+    if "required_range" in doc:
+        RequiredRange.from_dict(doc["required_range"])
     return genome_from_dict(doc), doc
 
 

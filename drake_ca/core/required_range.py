@@ -85,10 +85,41 @@ class RequiredRange:
         return np.interp(angle_deg, self.angles_deg, self.time_to_go_s) * np.asarray(closing_speed_m_s, dtype=float)
 
     def as_dict(self) -> dict:
-        """JSON form (what a network file records under ``required_range``)."""
-        return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": self.time_to_go_s.tolist(),
-                "r_req_nominal_m": self.r_req_nominal_m.tolist(), "incoherent": self.incoherent.tolist(),
-                "sensor": asdict(self.sensor)}
+        """JSON form (what a network file records under ``required_range``), rounded to
+        :data:`RESOLUTION_S` / :data:`RESOLUTION_M` so that it has the same bits on every machine
+        but at a rounding tie (the bisection's tolerance is 10 mm)."""
+        return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": np.round(self.time_to_go_s, 6).tolist(),
+                "r_req_nominal_m": np.round(self.r_req_nominal_m, 4).tolist(),
+                "incoherent": [int(x) for x in self.incoherent], "sensor": asdict(self.sensor)}
+
+    @classmethod
+    def from_dict(cls, data) -> RequiredRange:
+        """The inverse of :meth:`as_dict`; ValueError names a malformed field."""
+        if not isinstance(data, dict):
+            raise ValueError("required_range must be a JSON object (RequiredRange.as_dict)")
+        missing = [k for k in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "incoherent", "sensor") if k not in data]
+        if missing:
+            raise ValueError(f"required_range.{missing[0]} is missing")
+        arrays = {}
+        for key in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "incoherent"):
+            try:
+                arrays[key] = np.asarray(data[key], dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"required_range.{key} must be a list of numbers") from None
+            if arrays[key].ndim != 1 or arrays[key].size != np.size(data["angles_deg"]) or arrays[key].size == 0:
+                raise ValueError(f"required_range.{key} must be a list as long as angles_deg")
+        check_range("required_range.angles_deg", arrays["angles_deg"], 0.0, 180.0, low_open=True)
+        if np.any(np.diff(arrays["angles_deg"]) <= 0):
+            raise ValueError("required_range.angles_deg must increase")
+        check_range("required_range.time_to_go_s", arrays["time_to_go_s"], 0.0, 1e3, low_open=True)
+        if not isinstance(data["sensor"], dict):
+            raise ValueError("required_range.sensor must be a JSON object (SensorModel fields)")
+        try:
+            sensor = SensorModel(**data["sensor"])
+        except TypeError as exc:
+            raise ValueError(f"required_range.sensor: {exc}") from None
+        return cls(arrays["angles_deg"], arrays["time_to_go_s"], arrays["r_req_nominal_m"],
+                   arrays["incoherent"].astype(int), sensor)
 
 
 def _draws(sensor: SensorModel, d_col: float):
@@ -203,4 +234,11 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
     return RequiredRange(angles, t_go, t_go * nominal, (~valid).reshape(angles.size, n).sum(axis=-1), sensor)
 
 
-__all__ = ["RequiredRange", "SensorModel", "required_ranges", "true_min_separation"]
+RESOLUTION_S = 1e-6
+"""Time to go is recorded to a microsecond."""
+RESOLUTION_M = 1e-4
+"""R_req at nominal speed is recorded to 0.1 mm."""
+DEFAULT_ANGLES_DEG = np.concatenate([[1.0, 2.0, 3.0], np.arange(5.0, 180.0 + 1e-9, 5.0)])
+"""The angles a model file's R_req table has (1, 2, 3, then every 5 deg)."""
+
+__all__ = ["DEFAULT_ANGLES_DEG", "RESOLUTION_M", "RESOLUTION_S", "RequiredRange", "SensorModel", "required_ranges", "true_min_separation"]

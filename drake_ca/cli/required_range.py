@@ -1,0 +1,47 @@
+"""The ``required-range`` subcommand: R_req of a vertical-family network, optionally recorded in it."""
+
+from __future__ import annotations
+
+import time
+
+from drake_ca.cli.util import check_input_file, check_seed, emit, parse_angles
+from drake_ca.core.errors import check_int, check_number
+from drake_ca.core.required_range import SensorModel
+from drake_ca.evaluation.generalisation import DEFAULT_POLICY
+from drake_ca.evaluation.required_range import model_required_range
+
+
+def _cmd_required_range(args) -> None:
+    path = check_input_file("--policy", args.policy, "network JSON file")
+    sensor = SensorModel(position_noise_std_m=check_number("--position-noise", args.position_noise, 0.0, 10.0),
+                         velocity_noise_std_m_s=check_number("--velocity-noise", args.velocity_noise, 0.0, 10.0),
+                         latency_s=check_number("--latency", args.latency, 0.0, 1.0),
+                         draws=check_int("--draws", args.draws, 1, 100_000), seed=check_seed("--seed", args.seed))
+    angles = None if args.angles is None else parse_angles(args.angles)
+    t0 = time.perf_counter()
+    res = model_required_range(path, sensor=sensor, angles_deg=angles, write=args.write,
+                               progress=not args.json and not args.no_progress)
+    payload = {**res.as_dict(), "policy": str(path), "written": bool(args.write),
+               "wall_time_s": time.perf_counter() - t0}
+    lines = [f"{'angle':>6} {'R_req_m':>8} {'time_to_go_s':>12} {'incoherent':>10}"]
+    lines += [f"{a:6.1f} {r:8.3f} {t:12.4f} {int(n):10d}" for a, r, t, n in
+              zip(res.angles_deg, res.r_req_nominal_m, res.time_to_go_s, res.incoherent, strict=True)]
+    emit(args, payload, "\n".join(lines))
+
+
+def add_required_range_subcommands(sub) -> None:
+    p = sub.add_parser("required-range",
+                       help="R_req: the range at which a vertical-family model is safe on its encounter distribution")
+    p.add_argument("--policy", default=str(DEFAULT_POLICY), help="vertical-family network JSON file")
+    p.add_argument("--angles", default=None, help="angle spec START:STOP[:STEP] or a comma list (default 1,2,3,5..180)")
+    p.add_argument("--draws", type=int, default=SensorModel().draws, help="draws per angle, 1 ... 100000")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    p.add_argument("--position-noise", type=float, default=SensorModel().position_noise_std_m,
+                   help="peer position error std (m), 0 ... 10")
+    p.add_argument("--velocity-noise", type=float, default=SensorModel().velocity_noise_std_m_s,
+                   help="peer velocity error std (m/s), 0 ... 10")
+    p.add_argument("--latency", type=float, default=SensorModel().latency_s, help="sensor latency (s), 0 ... 1")
+    p.add_argument("--write", action="store_true", help="record the result in the network file (temp file, rename)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_required_range)
