@@ -1,10 +1,11 @@
 """``drake-ca demo``: the README's main job on the committed defaults.
 
 Loads the committed network (``training/models/agent_best.json``, or ``--policy``) and the
-``"default"`` flyability veto (the rotor-thrust predicate), finds the model's r* at 10 and
-180 deg (geometric search with that veto, as in training), flies both encounters in Drake at
-that range, prints a short table (angle, decision, r*, geometric d_min, Drake minimum
-separation, collided) and writes
+``"default"`` flyability veto of its maneuver family (the rotor-thrust predicate), finds the
+model's r* at 10 and 180 deg (geometric search with that veto, as in training) and, when the
+file records one, its advertised required range R_req (:mod:`drake_ca.core.required_range`),
+flies both encounters in Drake at R_req (at r* for a file without R_req), prints a short table
+(angle, decision, r*, R_req, geometric d_min at r*, Drake minimum separation, collided) and writes
 the meshcat replays (``replay_10deg.html``, ``replay_180deg.html``), the flown paths
 (``trajectory_*.csv``), a top-view figure (``trajectories.png``) and ``demo.json`` to the output
 folder. The fixed-maneuver r* table (geometric, no veto) follows as a second section.
@@ -17,11 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
-from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.config import STRATEGIES, TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.encounter import standard_encounter
 from drake_ca.core.policy import DC, SC, FixedManeuver
 from drake_ca.evaluation.figures import plot_trajectories, read_trajectory
 from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.required_range import load_required_range
 from drake_ca.flyability.spec import load_flyability
 from drake_ca.sim.simulation import simulate
 
@@ -68,18 +71,23 @@ def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[li
 
     batch, _genome, _doc, config, path = load_policy(policy_path)
     angles = np.asarray(angles, dtype=float)
-    res = detection_ranges(batch, angles, config=config, flyability=load_flyability("default"))
+    res = detection_ranges(batch, angles, config=config, flyability=load_flyability("default", encounter=config))
+    required = load_required_range(path)
+    closing = np.linalg.norm(standard_encounter(angles, 10.0, speed_m_s=config.speed_m_s).v_b
+                             - standard_encounter(angles, 10.0, speed_m_s=config.speed_m_s).v_a, axis=-1)
     rows, files, trajectories = [], [], {}
     for i, a in enumerate(angles):
         r_star = float(res.r_star_m[0, i])
-        row = {"angle_deg": float(a), "strategy": "dc" if int(res.strategy[0, i]) == DC else "sc",
-               "magnitude": float(res.magnitude[0, i]), "r_star_m": r_star,
+        r_req = None if required is None else float(required.r_req_m(a, closing[i]))
+        row = {"angle_deg": float(a), "strategy": STRATEGIES[int(res.strategy[0, i])],
+               "magnitude": float(res.magnitude[0, i]), "r_star_m": r_star, "r_req_m": r_req,
+               "flown_range_m": r_star if r_req is None else r_req,
                "feasible": bool(res.feasible[0, i]), "geometric_d_min_m": float(res.d_min_m[0, i]),
                "drake_min_sep_m": None, "collided": None}
         if row["feasible"]:
             tag = f"{a:g}deg"
             html, log = out / f"replay_{tag}.html", out / f"trajectory_{tag}.csv"
-            sim = simulate(angle_deg=float(a), range_m=r_star, policy=str(path), encounter_config=config,
+            sim = simulate(angle_deg=float(a), range_m=row["flown_range_m"], policy=str(path), encounter_config=config,
                            html=html, log_csv=log)
             row.update(drake_min_sep_m=float(sim.min_separation_m), collided=bool(sim.collided),
                        drake_wall_time_s=float(sim.wall_time_s))
@@ -126,20 +134,28 @@ def run_demo(out_dir, *, seed: int = 0, policy=None) -> dict:
     return payload
 
 
+UNITS = {"sc": "m/s", "dc": "deg", "sc+dc": "m/s", "vc": "g"}
+"""The unit of each strategy's magnitude (``vc``: the step profile's push)."""
+
+
 def format_encounters(rows) -> list[str]:
-    lines = [f"{'angle':>6} {'decision':>14} {'r*_m':>8} {'geo_dmin':>9} {'drake_sep':>9} {'collided':>8}"]
+    lines = [f"{'angle':>6} {'decision':>14} {'r*_m':>8} {'R_req_m':>8} {'geo_dmin':>9} {'drake_sep':>9} "
+             f"{'collided':>8}"]
     for r in rows:
-        unit = "m/s" if r["strategy"] == "sc" else "deg"
         sep = "-" if r["drake_min_sep_m"] is None else f"{r['drake_min_sep_m']:.3f}"
         col = "-" if r["collided"] is None else ("YES" if r["collided"] else "no")
-        lines.append(f"{r['angle_deg']:6.0f} {r['strategy'] + ' ' + format(r['magnitude'], '.2f') + ' ' + unit:>14} "
-                     f"{r['r_star_m']:8.3f} {r['geometric_d_min_m']:9.3f} {sep:>9} {col:>8}")
+        req = "-" if r.get("r_req_m") is None else f"{r['r_req_m']:.3f}"
+        decision = f"{r['strategy']} {r['magnitude']:.2f} {UNITS[r['strategy']]}"
+        lines.append(f"{r['angle_deg']:6.0f} {decision:>14} {r['r_star_m']:8.3f} {req:>8} "
+                     f"{r['geometric_d_min_m']:9.3f} {sep:>9} {col:>8}")
     return lines
 
 
 def format_demo(payload: dict) -> str:
     names = list(payload["r_star_m"])
-    lines = [f"Model {payload['policy']} in Drake at its detection range r* (d_col = 1.42 m)"]
+    at = "its required range R_req" if any(e.get("r_req_m") is not None for e in payload["encounters"]) \
+        else "its detection range r*"
+    lines = [f"Model {payload['policy']} in Drake at {at} (d_col = 1.42 m)"]
     lines += format_encounters(payload["encounters"])
     lines.append("")
     lines.append("Detection range r* (m) of fixed maneuvers (geometric model, no flyability veto; 400 = penalty)")

@@ -1,12 +1,17 @@
 """The README's headline claims about the committed model, each with a test that can fail.
 
 * No collision in Drake at the model's own r*, and every maneuver flown within the 0.355 m
-  tracking-error limit, at a spread of angles that includes hidden, non-integer ones.
+  tracking-error limit, at a spread of angles that includes hidden, non-integer ones; the same
+  for the previous (lateral) model, kept beside it.
 * The head-on detection range: never below the closed-form kinematic bound (an independent
-  derivation from the vehicle table), and no worse than the README states.
+  derivation from the vehicle table), and for the vertical model the range that closed-form
+  constant-acceleration kinematics give for its 5 g / 0.9 g push.
+* r* within 1.2x and R_req within 1.6x of the vehicle's physical limit (the limit's table, an
+  independent computation: trajectory optimisation on the Drake plants, docs/limit.md).
 
 The expected numbers come from the vehicle table (d_col = 2 diameters, the tracking limit is
-half a diameter) and from closed-form kinematics, not from the code's own output.
+half a diameter), from closed-form kinematics and from the limit table, not from the code's
+own output.
 """
 
 import math
@@ -16,22 +21,27 @@ import pytest
 
 import drake_ca as dc
 from drake_ca.core.config import VehicleConfig
+from drake_ca.core.paths import MODELS_DIR
 
 DIAMETER_M = 0.71
 """The paper's UAV diameter (the vehicle table)."""
 D_COL_M = 2 * DIAMETER_M
 TRACKING_LIMIT_M = DIAMETER_M / 2
-README_R_STAR_180_M = 22.2
-"""The README's head-on r* of the committed model (22.07 m), rounded up (a regression guard)."""
+README_R_STAR_180_M = {"vertical": 11.3, "lateral": 22.2}
+"""The README's head-on r* of each model (11.26 m and 22.07 m), rounded up (a regression guard)."""
 ANGLES_DEG = [1.5, 7.3, 33.3, 61.7, 89.2, 118.9, 151.4, 179.6]
 """A spread of test angles, none of them a training angle and most not integers."""
+LIMIT_M = {5.0: 1.74, 30.0: 3.11, 60.0: 5.21, 90.0: 7.19, 120.0: 8.70, 150.0: 9.82, 180.0: 10.14}
+"""The vehicle's physical limit (docs/limit.md, the README's table)."""
+MODEL_FILES = {"vertical": MODELS_DIR / "agent_best.json", "lateral": MODELS_DIR / "lateral" / "agent_best.json"}
 
 
-@pytest.fixture(scope="module")
-def model(committed_model):
-    policy, config = committed_model
-    res = dc.detection_ranges(policy, ANGLES_DEG + [180.0], config=config, flyability=dc.load_flyability())
-    return policy, config, res
+@pytest.fixture(scope="module", params=sorted(MODEL_FILES))
+def model(request):
+    policy, config = dc.load_policy(MODEL_FILES[request.param])
+    res = dc.detection_ranges(policy, ANGLES_DEG + [180.0], config=config, flyability=dc.load_flyability(
+        encounter=config))
+    return request.param, policy, config, res
 
 
 def test_vehicle_table_is_the_papers():
@@ -39,10 +49,15 @@ def test_vehicle_table_is_the_papers():
     assert v.diameter_m == DIAMETER_M and v.collision_distance_m == pytest.approx(D_COL_M)
 
 
+def test_the_committed_model_is_the_vertical_family(committed_model):
+    _, config = committed_model
+    assert config.maneuver_family == "vc" and config.vertical_profile == "step"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("k", range(len(ANGLES_DEG)))
 def test_committed_model_flies_its_r_star_without_collision(model, k):
-    policy, config, res = model
+    _, policy, config, res = model
     r_star = float(res.r_star_m[0, k])
     assert bool(res.feasible[0, k]) and r_star < config.r_max_m
     enc = dc.simulate(angle_deg=ANGLES_DEG[k], range_m=r_star, policy=policy, encounter_config=config)
@@ -55,16 +70,55 @@ def test_committed_model_flies_its_r_star_without_collision(model, k):
 def test_head_on_range_between_kinematic_bound_and_readme(model):
     """Kinematic bound: both UAVs push apart at the largest horizontal acceleration the rotors
     allow with unlimited rotation, sqrt((8 m g / m)^2 - g^2), after the reaction time; each
-    needs half the required separation. r* can be no smaller; the README says at most 22.2 m."""
-    _, config, res = model
+    needs half the required separation. r* can be no smaller; the README gives its upper end."""
+    name, _, config, res = model
     g = 9.81
     a = math.sqrt((4 * 2 * g) ** 2 - g**2)
     half = (D_COL_M + config.separation_margin_m) / 2
     t = config.reaction_time_s + math.sqrt(2 * half / a)
     bound = 2 * config.speed_m_s * t
     r_180 = float(res.r_star_m[0, -1])
-    assert bound < r_180 <= README_R_STAR_180_M
+    assert bound < r_180 <= README_R_STAR_180_M[name]
     assert np.isclose(bound, 7.99, atol=0.02)  # the hand computation with the 0.1 m margin
+
+
+def test_vertical_head_on_r_star_is_the_constant_push_kinematics(committed_model):
+    """Head-on, the climber pushes at 5 g and the descender at 0.9 g from t_r through the
+    closest approach t3 = r / (2 V), then both brake at 1/6 of that: the smallest r whose
+    minimum of sqrt((2 V (t3 - t))^2 + dz(t)^2) is d_col + 0.1 m, by bisection on the formula."""
+    policy, config = committed_model
+    g, v, t_r, k = 9.81, config.speed_m_s, config.reaction_time_s, config.brake_ratio
+    acc = (5.0 + 0.9) * g
+
+    def d_min(r):
+        t3 = r / (2 * v)
+        tau = t3 - t_r
+        t = np.linspace(t_r, t3 + k * tau, 100_001)
+        s = np.maximum(t - t3, 0.0)
+        dz = 0.5 * acc * (np.minimum(t, t3) - t_r) ** 2 + acc * tau * s - 0.5 * acc / k * s**2
+        return np.sqrt((2 * v * (t3 - t)) ** 2 + dz**2).min()
+
+    lo, hi = 5.0, 20.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if d_min(mid) >= D_COL_M + config.separation_margin_m else (mid, hi)
+    r = dc.detection_ranges(policy, [180.0], config=config, flyability=dc.load_flyability(encounter=config))
+    assert float(r.r_star_m[0, 0]) == pytest.approx(hi, abs=0.02)
+
+
+def test_r_star_within_1_2_and_r_req_within_1_6_of_the_limit(committed_model):
+    policy, config = committed_model
+    angles = sorted(LIMIT_M)
+    limit = np.array([LIMIT_M[a] for a in angles])
+    r = dc.detection_ranges(policy, angles, config=config, flyability=dc.load_flyability(encounter=config))
+    assert np.all(r.r_star_m[0] <= 1.2 * limit), r.r_star_m[0] / limit
+    required = dc.load_required_range()
+    if required is None:
+        pytest.skip("the committed model records no R_req yet (drake-ca required-range --write)")
+    closing = 2 * config.speed_m_s * np.sin(np.radians(angles) / 2)
+    r_req = required.r_req_m(angles, closing)
+    assert np.all(r_req >= r.r_star_m[0])
+    assert np.all(r_req <= 1.6 * limit), r_req / limit
 
 
 def test_readme_safety_numbers_are_the_committed_campaigns():

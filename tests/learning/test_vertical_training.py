@@ -34,14 +34,16 @@ def test_vertical_toml_gives_the_step_family_and_the_same_agent_settings(repo_ro
 
 def test_model_file_records_the_family_and_load_policy_reads_it(tmp_path, committed_model):
     enc = VerticalEncounterConfig(vertical_profile="step", altitude_band_m=7.5, brake_ratio=5.0)
-    genome, committed_doc = load_network(MODELS_DIR / "agent_best.json")
+    genome, lateral_doc = load_network(MODELS_DIR / "lateral" / "agent_best.json")
     path = save_network(tmp_path / "v.json", genome, {}, encounter=enc)
     _, config = dc.load_policy(path)
     assert config == enc
     # The paper's family writes no maneuver section: the committed file's keys are unchanged.
     assert "maneuver" not in network_document(genome, {}, EncounterConfig())
-    assert "maneuver" not in committed_doc
-    assert committed_model[1] == EncounterConfig()
+    assert "maneuver" not in lateral_doc
+    assert dc.load_policy(MODELS_DIR / "lateral" / "agent_best.json")[1] == EncounterConfig()
+    _, committed = load_network(MODELS_DIR / "agent_best.json")  # the committed model is the vertical one
+    assert committed["maneuver"]["maneuver_family"] == "vc" and committed_model[1].vertical_profile == "step"
 
 
 @pytest.mark.parametrize("section,message", [

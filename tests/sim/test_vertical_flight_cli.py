@@ -40,8 +40,8 @@ def test_simulate_family_vc_step_profile_and_band(capsys):
 
 @pytest.fixture(scope="module")
 def vc_model(tmp_path_factory):
-    """The committed network saved as a vc step model (8 m band): the file records its family."""
-    genome, _ = load_network(MODELS_DIR / "agent_best.json")
+    """The previous (lateral) network saved as a vc step model (8 m band): the file records its family."""
+    genome, _ = load_network(MODELS_DIR / "lateral" / "agent_best.json")
     path = tmp_path_factory.mktemp("vc_model") / "vc.json"
     save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0))
     return path
@@ -62,8 +62,8 @@ def test_a_model_files_family_must_match_family(capsys, vc_model):
     for args, message in (
         (["--family", "sc/dc", "--policy", str(vc_model)], "--family sc/dc does not match the model file's "
                                                              "maneuver_family 'vc'"),
-        (["--family", "vc", "--policy", str(MODELS_DIR / "agent_best.json")], "does not match the model file's "
-                                                                                "maneuver_family 'sc/dc'"),
+        (["--family", "vc", "--policy", str(MODELS_DIR / "lateral" / "agent_best.json")],
+         "does not match the model file's maneuver_family 'sc/dc'"),
         (["--policy", str(vc_model), "--altitude-band", "3"], "--altitude-band is not used with --policy"),
     ):
         assert main([*BASE, *args]) == 2
