@@ -1,12 +1,20 @@
 """Campaign throughput: Drake encounters per second for 1 and 2 workers, with and without noise.
 
     python benchmarks/bench_campaign.py [--encounters 80] [--workers 1,2]
+    python benchmarks/bench_campaign.py --family vc [--vc-model FILE] [--encounters 60] [--workers 1]
 
 Each configuration runs a fresh campaign (committed model, cooperative peer, conflicts and
 near misses, r = the model's r*(theta)) on a Dask LocalCluster and times the steady state: the
 first chunk of every worker (process start, pydrake import, diagram build) is excluded by
 timing from the first finished part file to the last. Prints encounters/s and the
 extrapolated wall time of 100,000 encounters on 64 workers (linear in workers).
+
+``--family vc`` measures the vertical family at R_req side by side instead: the nominal noise
+(sigma_p 0.1 m, sigma_v 0.1 m/s, 50 ms), a random world heading, detection at the model file's
+R_req, once with the ``predict`` estimator and the monitor and once decide-once without an
+estimator, and prints the ratio. ``--vc-model`` is a vc network file with a ``required_range``
+section; without it the committed genome is saved as the vc family of
+training/agent_vertical.toml with an R_req of 20 draws at 5-180 deg (about a minute).
 """
 
 from __future__ import annotations
@@ -24,8 +32,37 @@ NOISY = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s"
 QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
 
 
-def measure(noise: dict, workers: int, encounters: int) -> dict:
-    cfg = config_from_dict({"campaign": {"name": "bench", "seed": 11, "chunk_size": 10},
+VC_MONITOR = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "predict", "monitor": True}
+VC_DECIDE_ONCE = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "none", "monitor": False}
+
+
+def vc_model(path: Path) -> Path:
+    """The committed genome as training/agent_vertical.toml's vc family, with an R_req table."""
+    import numpy as np
+
+    from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+    from drake_ca.core.network_io import load_network, save_network
+    from drake_ca.core.paths import MODELS_DIR, TRAINING_DIR
+    from drake_ca.core.required_range import SensorModel, required_ranges
+    from drake_ca.sim.simulation import load_policy_file
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover
+        import tomli as tomllib
+    settings = tomllib.loads((TRAINING_DIR / "agent_vertical.toml").read_text())["encounter"]
+    genome, _ = load_network(MODELS_DIR / "agent_best.json")
+    save_network(path, genome, encounter=VerticalEncounterConfig(**settings))
+    batch, cfg = load_policy_file(path, EncounterConfig(), adopt_maneuver=True)
+    table = required_ranges(batch, np.arange(5.0, 180.1, 5.0), config=cfg, sensor=SensorModel(draws=20))
+    doc = json.loads(path.read_text())
+    doc["required_range"] = table.as_dict()
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def measure(noise: dict, workers: int, encounters: int, model: str = "") -> dict:
+    cfg = config_from_dict({"campaign": {"name": "bench", "seed": 11, "chunk_size": 10, "model": model},
                             "nominal": noise,
                             "sweep": [{"name": "bench", "samples": encounters, "policies": ["model"]}]})
     with tempfile.TemporaryDirectory() as tmp:
@@ -40,7 +77,8 @@ def measure(noise: dict, workers: int, encounters: int) -> dict:
         first, last = parts[0].stat().st_mtime, parts[-1].stat().st_mtime
         n_first = read_results(out).num_rows // len(parts)
         steady = (summary["encounters"] - n_first) / (last - first) if last > first else float("nan")
-    return {"noise": bool(noise["position_noise_std_m"]), "workers": workers, "encounters": encounters,
+    return {"noise": bool(noise["position_noise_std_m"]), "variant": noise.get("variant", ""),
+            "workers": workers, "encounters": encounters,
             "wall_total_s": total, "encounters_per_s_total": encounters / total,
             "encounters_per_s_steady": steady, "per_encounter_cpu_s": sim / encounters}
 
@@ -50,23 +88,38 @@ def main() -> None:
     ap.add_argument("--encounters", type=int, default=80)
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--family", choices=("sc/dc", "vc"), default="sc/dc")
+    ap.add_argument("--vc-model", default=None, help="vc network file with a required_range section")
     args = ap.parse_args()
     rows = []
-    for noise in (QUIET, NOISY):
-        for w in (int(x) for x in args.workers.split(",")):
-            rows.append(measure(noise, w, args.encounters))
+    if args.family == "vc":
+        with tempfile.TemporaryDirectory() as tmp:
+            model = args.vc_model or str(vc_model(Path(tmp) / "vc.json"))
+            for w in (int(x) for x in args.workers.split(",")):
+                for name, noise in (("vc predict+monitor", VC_MONITOR), ("vc decide-once, no estimator", VC_DECIDE_ONCE)):
+                    rows.append(measure(noise, w, args.encounters, model) | {"variant": name})
+    else:
+        for noise in (QUIET, NOISY):
+            for w in (int(x) for x in args.workers.split(",")):
+                rows.append(measure(noise, w, args.encounters))
     for r in rows:
         per_worker = r["encounters_per_s_steady"] / r["workers"]
         r["extrapolated_100k_on_64_workers_min"] = 100_000 / (per_worker * 64) / 60
     if args.json:
         print(json.dumps(rows))
         return
-    print(f"{'noise':>5} {'workers':>7} {'enc':>5} {'enc/s steady':>12} {'enc/s total':>11} "
+    print(f"{'variant':>28} {'noise':>5} {'workers':>7} {'enc':>5} {'enc/s steady':>12} {'enc/s total':>11} "
           f"{'s/enc (worker)':>14} {'100k on 64 w (min)':>18}")
     for r in rows:
-        print(f"{str(r['noise']):>5} {r['workers']:>7} {r['encounters']:>5} {r['encounters_per_s_steady']:>12.1f} "
-              f"{r['encounters_per_s_total']:>11.1f} {r['per_encounter_cpu_s']:>14.3f} "
+        print(f"{r['variant']:>28} {str(r['noise']):>5} {r['workers']:>7} {r['encounters']:>5} "
+              f"{r['encounters_per_s_steady']:>12.2f} "
+              f"{r['encounters_per_s_total']:>11.2f} {r['per_encounter_cpu_s']:>14.3f} "
               f"{r['extrapolated_100k_on_64_workers_min']:>18.1f}")
+    if args.family == "vc":
+        for a, b in zip(rows[::2], rows[1::2], strict=True):
+            print(f"workers {a['workers']}: predict+monitor / decide-once throughput: steady "
+                  f"{a['encounters_per_s_steady'] / b['encounters_per_s_steady']:.2f}, per encounter in the "
+                  f"worker {b['per_encounter_cpu_s'] / a['per_encounter_cpu_s']:.2f}")
 
 
 if __name__ == "__main__":

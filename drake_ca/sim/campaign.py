@@ -15,9 +15,10 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
   :func:`drake_ca.sim.flight.fly` runs the sensor reports (``sensor_period_s``, 100 Hz) as forced
   events only until every decision system has decided, or the nominal closest approach is
   ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive). With the
-  monitor (``EncounterSpec.monitor``) the reports run, decided or not, until
-  ``MONITOR_SENSING_AFTER_CPA_S`` past the closest approach: the monitor acts on them after the
-  decision, and the run's end covers its escape plans.
+  monitor (``EncounterSpec.monitor``) a decided system keeps taking reports while its
+  ``needs_reports`` holds (a system without that method: until the stop), at most until
+  ``MONITOR_SENSING_AFTER_CPA_S`` past the nominal closest approach; the run's end covers the
+  escape plans.
 * **World heading.** The sampled encounter is turned about the origin by
   ``EncounterSpec.world_heading_deg`` (:func:`turned`; 0 leaves it as drawn, bit for bit). Each
   UAV flies in its own frame, so any heading is flown the same way.
@@ -220,7 +221,10 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
             end = max([t_cpa] + ends) + SETTLE_S
             return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
 
-        flight = fly(simulator, _SenseThrough(h) if spec.monitor else h, headings_rad=headings, t_end_s=t_end,
+        # a monitor keeps its system sensing (``needs_reports``); without that API, every
+        # system reads as undecided until stop_s
+        through = spec.monitor and not all(hasattr(d, "needs_reports") for d in h.decision_systems())
+        flight = fly(simulator, _SenseThrough(h) if through else h, headings_rad=headings, t_end_s=t_end,
                      accuracy=settings.accuracy, context_accuracy=settings.accuracy, sensing=sensing)
         actions = getattr(flight, "monitor_actions", None) or {}
         decisions.update({k: UavDecision.of(r, monitor_actions=int(actions.get(k, 0)))

@@ -159,10 +159,14 @@ class UavDecision:
                    t5_s=float(record.breaks_s[-1]) if record.breaks_s else math.nan)
 
     def coherent_with(self, other: UavDecision) -> bool:
-        """Both decided, complementary reference roles, same strategy and activity, and
-        SC roles {+1, -1} or both DC."""
+        """Both decided, same strategy and activity, and: SC, complementary reference roles
+        and roles {+1, -1}; DC, complementary reference roles and both role 0; ``vc``, different
+        vertical roles (who climbs is the vertical role rule's, e.g. the course rule, so
+        ``is_reference``, the SC reference rule's, is not compared)."""
         if not (self.decided and other.decided):
             return False
+        if self.strategy == "vc" and other.strategy == "vc":
+            return self.active == other.active and self.role != other.role
         if self.is_reference == other.is_reference or self.strategy != other.strategy:
             return False
         if self.active != other.active:

@@ -164,11 +164,14 @@ def _spec(**kw) -> EncounterSpec:
 
 
 def test_reused_diagram_matches_simulate_and_is_built_once():
+    from drake_ca.core.paths import MODELS_DIR
     from drake_ca.evaluation.generalisation import DEFAULT_POLICY
     from drake_ca.sim.campaign import STATS, fly_encounter
     from drake_ca.sim.simulation import simulate
 
-    model = str(DEFAULT_POLICY)
+    # the lateral (sc/dc) model: moved to models/lateral/ when the vertical model took the default
+    lateral = MODELS_DIR / "lateral" / "agent_best.json"
+    model = str(lateral if lateral.is_file() else DEFAULT_POLICY)
     settings = CampaignSettings(policy="model", model_path=model, controller="flatness")
     spec = _spec()
     built = STATS["diagrams_built"]

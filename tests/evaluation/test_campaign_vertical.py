@@ -32,8 +32,17 @@ NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_acti
                "altitude_band_m", "max_altitude_excursion_m"]
 
 
+def _lateral_model():
+    """The committed lateral (sc/dc) network: moved to models/lateral/ when the vertical model
+    became the default."""
+    for path in (MODELS_DIR / "lateral" / "agent_best.json", MODELS_DIR / "agent_best.json"):
+        if path.is_file() and "maneuver" not in json.loads(path.read_text()):
+            return path
+    raise AssertionError("no committed lateral model")
+
+
 def _vc_model(path, *, band_m: float = 8.0, table: dict | None = TABLE):
-    genome, _ = load_network(MODELS_DIR / "agent_best.json")
+    genome, _ = load_network(_lateral_model())
     save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=band_m))
     if table is not None:
         doc = json.loads(path.read_text())
@@ -59,8 +68,8 @@ def test_the_campaign_flies_the_model_files_family(vc_model):
     enc = model_encounter_config(config)
     assert enc.maneuver_family == "vc" and enc.altitude_band_m == 8.0 and enc.vertical_profile == "step"
     assert enc.position_bound_m == EncounterConfig().position_bound_m  # the file's scaling is load_policy's
-    committed = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
-    assert model_encounter_config(committed) == EncounterConfig()  # sc/dc: the same config as before
+    lateral = config_from_dict({"campaign": {"model": str(_lateral_model())}, "sweep": [{"name": "s", "samples": 1}]})
+    assert model_encounter_config(lateral) == EncounterConfig()  # sc/dc: the same config as before
 
 
 def test_r_req_range_is_time_to_go_times_the_sampled_closing_speed(vc_model):
@@ -128,7 +137,7 @@ def test_new_factors_at_their_defaults_keep_the_digest():
 
 
 BAD = [
-    ('detection = "r_req"', "detection"),  # the committed model has no required_range section
+    ('detection = "r_req"', "detection"),  # the model file has no required_range section
     ('detection = "rreq"', "nominal.detection"),
     ("world_heading = 1", "nominal.world_heading"),
     ('monitor = "yes"', "nominal.monitor"),
@@ -139,8 +148,9 @@ BAD = [
 
 @pytest.mark.parametrize(("line", "name"), BAD)
 def test_bad_factor_values_are_one_line_errors_exit_2(tmp_path, capsys, line, name):
+    bare = _vc_model(tmp_path / "bare.json", table=None)
     cfg = tmp_path / "bad.toml"
-    cfg.write_text(f'[nominal]\n{line}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
+    cfg.write_text(f'[campaign]\nmodel = "{bare}"\n[nominal]\n{line}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
     out = tmp_path / "out"
     assert main(["campaign", "--config", str(cfg), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -189,6 +199,7 @@ def test_a_vc_campaign_row_flies_the_vertical_plan(vc_model):
     row = _fly(config, case, index)
     assert list(row) == list(RESULT_COLUMNS)
     assert row["strategy_a"] == row["strategy_b"] == "vc" and {row["role_a"], row["role_b"]} == {1, -1}
+    assert row["coherent"] is True and row["maneuvered"] is True
     assert row["altitude_band_m"] == 8.0 and 0.0 < row["max_altitude_excursion_m"] <= 8.0 + 0.5
     assert row["monitor_actions_a"] == row["monitor_actions_b"] == 0 and row["monitor"] is False
     assert math.isnan(row["monitor_margin_m"]) and row["world_heading_deg"] == 0.0
@@ -221,7 +232,11 @@ def _rows_of_committed_slice() -> list[dict]:
     from drake_ca.sim.campaign_rows import CampaignTask
 
     config = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
+    # the committed campaign's rows are the lateral model's (its default until the vertical
+    # model took the default path)
+    config = dataclasses.replace(config, model=str(_lateral_model()))
     enc = model_encounter_config(config)
+    assert enc == EncounterConfig()
     batch, cfg = load_policy(str(config.model_path), enc)
     r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
     settings = CampaignSettings(policy="model", config=enc, controller=config.controller,
@@ -259,3 +274,64 @@ def test_the_committed_campaigns_rows_are_unchanged_bit_for_bit():
         assert new["world_heading_deg"] == 0.0 and new["monitor"] is False
         assert new["monitor_actions_a"] == new["monitor_actions_b"] == 0
         assert math.isnan(new["altitude_band_m"])
+
+
+def test_vc_coherence_is_different_vertical_roles():
+    from drake_ca.sim.campaign_rows import UavDecision
+
+    def d(role, ref, active=True, strategy="vc"):
+        return UavDecision(decided=True, active=active, strategy=strategy, role=role, is_reference=ref)
+
+    assert d(1, True).coherent_with(d(-1, False))
+    assert d(1, True).coherent_with(d(-1, True))  # the course rule: is_reference is the SC rule's
+    assert d(1, False).coherent_with(d(0, True))  # climb/level
+    assert not d(1, True).coherent_with(d(1, False))  # both climb
+    assert not d(1, True).coherent_with(d(-1, False, active=False))
+    assert not d(1, True).coherent_with(UavDecision())
+    # the lateral rules are unchanged
+    assert d(0, True, strategy="dc").coherent_with(d(0, False, strategy="dc"))
+    assert not d(1, True, strategy="sc").coherent_with(d(-1, True, strategy="sc"))
+
+
+def test_the_committed_vertical_campaign_file_with_a_vc_model(vc_model, tmp_path):
+    text = (REPO_ROOT / "training/campaign_vertical/config.toml").read_text()
+    assert 'model = "training/models/agent_best.json"' in text
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text.replace('model = "training/models/agent_best.json"', f'model = "{vc_model}"'))
+    config = load_campaign_config(cfg)
+    cases = {c.name: c for c in config.cases()}
+    nominal = cases["nominal"].factors
+    assert (nominal.detection, nominal.estimator, nominal.monitor, nominal.world_heading) == ("r_req", "predict", True, True)
+    assert cases["nominal"].samples == 10_000 and cases["nominal"].policies == ("model", "none")
+    assert not cases["decide_once"].factors.monitor
+    for ms in (0, 50, 100, 200):
+        f = cases[f"latency_{ms}ms"].factors
+        assert f.latency_s == f.r_req_latency_s == ms / 1000
+    assert {cases[f"orca_baseline,controller={c}"].factors.controller for c in ("flatness", "pd")} == {"flatness", "pd"}
+
+
+def test_a_case_controller_is_validated_and_left_out_of_the_digest_by_default():
+    raw = {"sweep": [{"name": "s", "samples": 2}]}
+    assert config_from_dict({**raw, "nominal": {"controller": ""}}).digest() == config_from_dict(raw).digest()
+    with pytest.raises(ValueError, match=r"^campaign config: sweep 's'\.controller='lqr' is not allowed"):
+        config_from_dict({"sweep": [{"name": "s", "samples": 2, "vary": {"controller": ["pd", "lqr"]}}]})
+
+
+def test_the_report_names_r_req_and_its_rates(vc_model, tmp_path):
+    from drake_ca.evaluation.campaign.report import write_report
+    from drake_ca.evaluation.campaign.runner import read_results, run_campaign
+
+    config = _config(vc_model, {"world_heading": True, "controller": "pd"}, policies=["model", "none"])
+    run_campaign(config, tmp_path / "run", samples=3, in_process=True, progress=False)
+    rows = read_results(tmp_path / "run").to_pylist()
+    assert {r["controller"] for r in rows if r["policy"] == "model"} == {"pd"}
+    assert all(0.0 <= r["world_heading_deg"] < 360.0 for r in rows) and len({r["world_heading_deg"] for r in rows}) == 3
+    write_report(tmp_path / "run", report_dir=tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    assert "## Detection at R_req" in text and "Cases s detect at the model file's R_req" in text
+    doc = json.loads((tmp_path / "report.json").read_text())
+    model = next(g for g in doc["groups"] if g["policy"] == "model")
+    assert model["factors"]["detection"] == "r_req" and model["factors"]["world_heading"] is True
+    assert model["monitor_actions"] == 0 and model["monitor_action_rate"]["n"] == 3
+    ranges = [r["detection_range_m"] for r in rows if r["policy"] == "model"]
+    assert model["detection_range_mean_m"] == pytest.approx(sum(ranges) / 3)

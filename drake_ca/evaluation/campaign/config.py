@@ -108,6 +108,9 @@ class Factors:
     """Each UAV's observation model runs the monitor (``ObservationModel.monitor``)."""
     monitor_margin_m: float = 0.3
     """The monitor's margin (``ObservationModel.monitor_margin_m``)."""
+    controller: str = ""
+    """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
+    campaign's ``controller``."""
 
     def validate(self, where: str) -> Factors:
         for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
@@ -132,12 +135,15 @@ class Factors:
             if not isinstance(getattr(self, name), bool):
                 _fail(f"{where}.{name}", getattr(self, name), "use true or false")
         _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
+        if self.controller and self.controller not in CONTROLLERS:
+            _fail(f"{where}.controller", self.controller,
+                  f"use one of {', '.join(CONTROLLERS)} (empty: the campaign's)")
         return self
 
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
 OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False,
-                      "monitor": False, "monitor_margin_m": 0.3}
+                      "monitor": False, "monitor_margin_m": 0.3, "controller": ""}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
 (so of the digest) while at these values, so an existing file keeps its digest."""
 

@@ -15,7 +15,14 @@ when any is not 1):
   were not coherent (no complementary roles, different strategies, or one UAV did not decide);
 * ``unnecessary_maneuver_rate``: non-conflicts on which a UAV maneuvered;
 * ``no_decision_rate``: conflicts on which neither UAV decided;
-* minimum-separation quantiles.
+* minimum-separation quantiles;
+* with the monitor (column ``monitor_actions_a``/``_b``; files written before it lack it):
+  ``monitor_action_rate``, encounters on which either UAV's monitor commanded an escape, and
+  ``monitor_actions``, their total count.
+
+R_req (``detection = "r_req"``): the report says which cases use the model file's R_req and
+adds a section with, per such case and policy, P(collision) [95 % CP], the effective n with
+importance weights, the rates above and the mean detection range (the R_req flown).
 
 Range needed: in every sweep that varies ``range_multiple``, per setting of its other varied
 factors (the noise level), the smallest tested multiple from which on the upper end of
@@ -110,6 +117,13 @@ def group_metrics(cols: dict, mask: np.ndarray, base_mask: np.ndarray | None) ->
            "min_separation_m": {q: float(np.quantile(sep, float(q))) for q in ("0.001", "0.01", "0.05", "0.5")}
            if sep.size else {}, "min_separation_min_m": float(sep.min()) if sep.size else None,
            "wall_time_mean_s": float(np.mean(_f(cols["wall_time_s"][mask]))) if mask.any() else None}
+    if "detection_range_m" in cols and mask.any():
+        out["detection_range_mean_m"] = float(np.mean(_f(cols["detection_range_m"][mask])))
+    if "monitor_actions_a" in cols and mask.any():
+        acts = (np.array([int(v or 0) for v in cols["monitor_actions_a"][mask]])
+                + np.array([int(v or 0) for v in cols["monitor_actions_b"][mask]]))
+        out["monitor_action_rate"] = proportion(acts > 0, w)
+        out["monitor_actions"] = int(acts.sum())
     policy = cols["policy"][mask][0] if mask.any() else None
     if policy in ("model", "offline"):
         decided = _b(cols["decided_a"][mask]) | _b(cols["decided_b"][mask])
@@ -159,12 +173,19 @@ def campaign_metrics(out) -> dict:
         for policy in dict.fromkeys(cols["policy"][in_case].tolist()):
             mask = in_case & (cols["policy"] == policy)
             first = np.flatnonzero(mask)[0]
+            factors = {k: (cols[k][first].item() if isinstance(cols[k][first], np.generic) else cols[k][first])
+                       for k in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s",
+                                 "position_bias_std_m", "velocity_bias_std_m_s",
+                                 "dropout_probability", "speed_mismatch", "peer", "detection",
+                                 "range_multiple")}
+            # factors recorded after the committed campaign: only when they are not the default
+            for k, default in (("estimator", "none"), ("monitor", False)):
+                if k in cols and cols[k][first] not in (None, default):
+                    factors[k] = cols[k][first]
+            if "world_heading_deg" in cols and any(_f(cols["world_heading_deg"][mask]) != 0.0):
+                factors["world_heading"] = True
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
-                   "factors": {k: (cols[k][first].item() if isinstance(cols[k][first], np.generic) else cols[k][first])
-                               for k in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s",
-                                         "position_bias_std_m", "velocity_bias_std_m_s",
-                                         "dropout_probability", "speed_mismatch", "peer", "detection",
-                                         "range_multiple")},
+                   "factors": factors,
                    "controller": cols["controller"][first]}
             row.update(group_metrics(cols, mask, base if policy != "none" else None))
             if policy != "none":
@@ -311,6 +332,9 @@ def markdown(metrics: dict, files: list[str]) -> str:
                      f"{_pct(g['p_collision_non_conflicts'])} | {rr_s} | {_pct(g.get('incoherent_rate'))} | "
                      f"{_pct(g.get('unnecessary_maneuver_rate'))} | {_pct(g.get('no_decision_rate'))} | "
                      f"{g['min_separation_m'].get('0.01', math.nan):.3f} |")
+    r_req = [g for g in metrics["groups"] if g["factors"].get("detection") == "r_req"]
+    if r_req:
+        lines += r_req_section(r_req)
     if metrics["range_needed"]:
         lines += ["", "## Detection range needed for an upper bound of P(collision) <= 1e-3", "",
                   "| sweep | noise level | range multiple needed | tested (multiple: P, upper, n) |", "|---|---|---|---|"]
@@ -326,6 +350,27 @@ def markdown(metrics: dict, files: list[str]) -> str:
                 for s in g["collision_seeds"][:5]))
     lines += ["", "Figures: " + ", ".join(f"`{Path(f).name}`" for f in files), ""]
     return "\n".join(lines)
+
+
+def r_req_section(groups: list[dict]) -> list[str]:
+    """The markdown section of the cases flown at the model file's R_req."""
+    cases = ", ".join(dict.fromkeys(g["case"] for g in groups))
+    lines = ["", "## Detection at R_req", "",
+             f"Cases {cases} detect at the model file's R_req (its `required_range` section: time to go "
+             "at the sampled angle x the sampled closing speed; the detection range column holds it).", "",
+             "| case | policy | P(collision) [95% CP] | n_eff | incoherent | monitor actions (encounters, total) "
+             "| unnecessary maneuvers (near misses) | no decision (conflicts) | mean R_req (m) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for g in groups:
+        p = g["p_collision"]
+        n_eff = f"{p['n_eff']:.0f}" if p.get("n_eff") is not None else f"{p['n']} (unweighted)"
+        mon = g.get("monitor_action_rate")
+        mon_s = "n/a" if mon is None else f"{_pct(mon)}, {g.get('monitor_actions', 0)}"
+        mean_r = g.get("detection_range_mean_m")
+        lines.append(f"| {g['case']} | {g['policy']} | {_pct(p)} | {n_eff} | {_pct(g.get('incoherent_rate'))} | "
+                     f"{mon_s} | {_pct(g.get('unnecessary_maneuver_rate'))} | {_pct(g.get('no_decision_rate'))} | "
+                     f"{'n/a' if mean_r is None else f'{mean_r:.2f}'} |")
+    return lines
 
 
 def _clean(obj):

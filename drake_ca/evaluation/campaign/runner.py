@@ -238,10 +238,12 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
         batch, cfg = load_policy(str(config.model_path), enc)
         r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
     table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
-    settings = {policy: CampaignSettings(
-        policy=policy, config=enc, controller=config.controller, model_path=str(config.model_path),
+    # per (policy, controller): a case's controller factor, else the campaign's
+    settings = {(policy, ctrl): CampaignSettings(
+        policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path),
         orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
-        accuracy=config.accuracy) for policy in {p for c in cases for p in c.policies}}
+        accuracy=config.accuracy)
+        for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
     meta = dict(prov)
     total = sum(len(ix) for _, _, ix in chunks)
     t0 = time.perf_counter()
@@ -255,7 +257,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     def task_of(case, policy, idx) -> CampaignTask:
         specs = [encounter_spec(config, case, i, enc, r_star, table, policy=policy,
                                 required_range=table_r_req) for i in idx]
-        return CampaignTask(settings=settings[policy], specs=tuple(specs))
+        return CampaignTask(settings=settings[(policy, case.factors.controller or config.controller)],
+                            specs=tuple(specs))
 
     def finish(case, policy, rows):
         nonlocal done
