@@ -33,13 +33,11 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-import numpy as np
-
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.core.required_range import RequiredRange, SensorModel
+from drake_ca.core.required_range import RequiredRange
 from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
@@ -381,25 +379,10 @@ def required_range_of(config: CampaignConfig) -> RequiredRange:
     if raw is None:
         raise ValueError(f"campaign config: detection='r_req' needs the model file's required_range "
                          f"section; {where} has none (use detection = \"multiple\" or \"fixed\")")
-    try:
-        angles = np.asarray(raw["angles_deg"], dtype=float)
-        t_go = np.asarray(raw["time_to_go_s"], dtype=float)
-        sensor = raw["sensor"]
-        known = {k: v for k, v in sensor.items() if k in SensorModel.__dataclass_fields__}
-        sensor = SensorModel(**known)
-        ok = (angles.ndim == 1 and angles.size >= 1 and t_go.shape == angles.shape
-              and np.all(np.isfinite(angles)) and np.all(np.isfinite(t_go)) and np.all(t_go > 0.0)
-              and np.all(np.diff(angles) > 0.0))
-    except (KeyError, TypeError, ValueError, AttributeError):
-        ok = False
-    if not ok:
-        raise ValueError(f"campaign config: detection='r_req': {where}'s required_range section is not "
-                         "a RequiredRange.as_dict() object (angles_deg increasing, time_to_go_s > 0 of "
-                         "the same length, sensor)")
-    n = angles.size
-    nominal = np.asarray(raw.get("r_req_nominal_m", [math.nan] * n), dtype=float)
-    incoherent = np.asarray(raw.get("incoherent", [0] * n))
-    return RequiredRange(angles, t_go, nominal, incoherent, sensor)
+    try:  # load_network validated it already; a document built in memory may not be
+        return RequiredRange.from_dict(raw)
+    except ValueError as exc:
+        raise ValueError(f"campaign config: detection='r_req': {where}: {str(exc).splitlines()[0]}") from None
 
 
 def config_from_dict(raw: dict, *, source: str = "") -> CampaignConfig:
