@@ -1,4 +1,4 @@
-"""Estimating the peer's *current* horizontal state from timestamped reports (pure numpy).
+"""Estimating the peer's *current* state from timestamped reports (pure numpy).
 
 A sensor report holds the peer's position and velocity at its *sample time* ``t_s``, which
 is ``latency_s`` before the instant the UAV uses it. Three estimators (``ESTIMATORS``):
@@ -16,6 +16,13 @@ is ``latency_s`` before the instant the UAV uses it. Three estimators (``ESTIMAT
   (:data:`WHITE_ACCELERATION_PSD_M2_S3`), i.e. per axis ``Q = q [[dt^3/3, dt^2/2],
   [dt^2/2, dt]]``. The posterior is kept at the latest sample time; the estimate used is its
   prediction to the current time, so a lost report is bridged the same way.
+
+Channels: the filter works on any number of independent axes (``dims``, inferred from the
+report's length): the horizontal channel ``[x, y, vx, vy]`` (every family, the only one for the
+lateral families) and, for the vertical family, a second, independent vertical channel
+``[z, vz]`` with the same stds and process noise (the axes of the 4-state filter are independent
+too, so a 6-state filter would differ only by rounding; two channels keep the horizontal one
+bit for bit what it was).
 
 Why numpy and not filterpy: the filter is ~30 lines here, and filterpy's last release
 (1.4.5) is of October 2018; a dependency for so little, unmaintained since, is not worth it.
@@ -46,8 +53,9 @@ def check_estimator(value) -> str:
 
 @dataclass(frozen=True)
 class PeerEstimate:
-    """The estimator's memory: the state ``[x, y, vx, vy]`` at ``time_s`` (the latest report's
-    sample time) and, for the filter, its covariance (None for ``"predict"``)."""
+    """The estimator's memory: the state ``[positions..., velocities...]`` (``[x, y, vx, vy]``
+    for the horizontal channel, ``[z, vz]`` for the vertical one) at ``time_s`` (the latest
+    report's sample time) and, for the filter, its covariance (None for ``"predict"``)."""
 
     time_s: float
     state: tuple
@@ -59,34 +67,36 @@ class PeerEstimate:
     def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """``(position, velocity)`` predicted to ``t_s`` at constant velocity."""
         x = np.asarray(self.state, dtype=float)
-        p, v = x[0:2].copy(), x[2:4].copy()
+        n = len(x) // 2
+        p, v = x[0:n].copy(), x[n : 2 * n].copy()
         dt = t_s - self.time_s
         if dt:  # dt == 0: the report itself, bit for bit
             p = p + v * dt
         return p, v
 
 
-def cv_transition(dt_s: float) -> np.ndarray:
-    """Constant-velocity transition of ``[x, y, vx, vy]`` over ``dt_s``."""
-    f = np.eye(4)
-    f[0, 2] = f[1, 3] = dt_s
+def cv_transition(dt_s: float, dims: int = 2) -> np.ndarray:
+    """Constant-velocity transition of ``[positions, velocities]`` (``dims`` axes) over ``dt_s``."""
+    f = np.eye(2 * dims)
+    for i in range(dims):
+        f[i, i + dims] = dt_s
     return f
 
 
-def cv_process_noise(dt_s: float, psd_m2_s3: float) -> np.ndarray:
+def cv_process_noise(dt_s: float, psd_m2_s3: float, dims: int = 2) -> np.ndarray:
     """Process noise of a white acceleration of spectral density ``psd_m2_s3`` per axis."""
-    q = np.zeros((4, 4))
-    for i in (0, 1):
+    q = np.zeros((2 * dims, 2 * dims))
+    for i in range(dims):
         q[i, i] = dt_s**3 / 3.0
-        q[i, i + 2] = q[i + 2, i] = dt_s**2 / 2.0
-        q[i + 2, i + 2] = dt_s
+        q[i, i + dims] = q[i + dims, i] = dt_s**2 / 2.0
+        q[i + dims, i + dims] = dt_s
     return psd_m2_s3 * q
 
 
 def predict_update(previous: PeerEstimate | None, *, sample_time_s: float, position, velocity
                    ) -> PeerEstimate:
     """``"predict"``: the estimate is simply the latest report (predicted when used)."""
-    z = np.concatenate([np.asarray(position, float), np.asarray(velocity, float)])
+    z = np.concatenate([np.atleast_1d(np.asarray(position, float)), np.atleast_1d(np.asarray(velocity, float))])
     return PeerEstimate(float(sample_time_s), tuple(z.tolist()))
 
 
@@ -96,22 +106,24 @@ def kalman_update(previous: PeerEstimate | None, *, sample_time_s: float, positi
     """One filter step: predict ``previous`` to ``sample_time_s`` and fuse the report.
 
     The first report initialises the filter at the report with covariance R. A report whose
-    sample time is not after the estimate's (a repeat) leaves the estimate unchanged.
+    sample time is not after the estimate's (a repeat) leaves the estimate unchanged. The
+    channel has as many axes as ``position`` has entries (2 horizontal, 1 vertical).
     """
-    z = np.concatenate([np.asarray(position, float), np.asarray(velocity, float)])
-    r = np.diag([position_std_m**2] * 2 + [velocity_std_m_s**2] * 2)
+    z = np.concatenate([np.atleast_1d(np.asarray(position, float)), np.atleast_1d(np.asarray(velocity, float))])
+    n = len(z) // 2
+    r = np.diag([position_std_m**2] * n + [velocity_std_m_s**2] * n)
     if previous is None:
         return PeerEstimate(float(sample_time_s), tuple(z.tolist()), tuple(map(tuple, r)))
     dt = sample_time_s - previous.time_s
     if not dt > 0.0:
         return previous
-    f = cv_transition(dt)
+    f = cv_transition(dt, n)
     x = f @ np.asarray(previous.state, float)
-    p = f @ np.asarray(previous.covariance, float) @ f.T + cv_process_noise(dt, psd_m2_s3)
+    p = f @ np.asarray(previous.covariance, float) @ f.T + cv_process_noise(dt, psd_m2_s3, n)
     s = p + r  # innovation covariance (H = I)
     k = np.linalg.solve(s.T, p.T).T  # K = P S^-1 (S, P symmetric)
     x = x + k @ (z - x)
-    ik = np.eye(4) - k
+    ik = np.eye(2 * n) - k
     p = ik @ p @ ik.T + k @ r @ k.T  # Joseph form: symmetric and positive semi-definite
     return PeerEstimate(float(sample_time_s), tuple(x.tolist()), tuple(map(tuple, p)))
 
