@@ -25,7 +25,10 @@ Sensing (``sensing``): decision systems with ``trigger="external"`` report only 
 flight runs their forced events. :func:`fly` ticks every ``period_s`` from just before
 ``start_s`` (no report can exist before the true range crossing) until every decision system
 has decided or ``stop_s`` has passed (a later decision has tau <= 0), then flies the rest in
-one ``AdvanceTo`` with no forced step boundary.
+one ``AdvanceTo`` with no forced step boundary. A decision system whose monitor runs
+(``ObservationModel.monitor``, vertical family) keeps taking reports after its decision, while
+its ``needs_reports`` holds (until the predicted closest approach has passed or its escapes
+are used up; docs/safety.md "Monitor"). ``monitor_actions`` counts each UAV's escapes.
 """
 
 from __future__ import annotations
@@ -92,6 +95,10 @@ class Flight:
     """Per UAV, the largest |z - cruise altitude| of the logged states (m)."""
     altitude_band_m: float | None = None
     """The ``vc`` config's ``altitude_band_m`` (None for the lateral families)."""
+    monitor_actions: dict = field(default_factory=dict)
+    """Per decision-driven UAV, the number of its monitor escapes (0 with decide-once)."""
+    decision_records: dict = field(default_factory=dict, repr=False)
+    """Per decision-driven UAV, every record in order (the decision, then the escapes)."""
 
     def collided(self, collision_distance_m: float) -> bool:
         """Diverged, or closer than ``collision_distance_m``."""
@@ -107,6 +114,12 @@ def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
     return out
 
 
+def _needs_reports(system, context) -> bool:
+    """``system.needs_reports`` (undecided, or its monitor running), else undecided."""
+    needs = getattr(system, "needs_reports", None)
+    return needs(context) if needs is not None else system.get_record(context) is None
+
+
 def _sense(simulator, handles, sensing: Sensing) -> None:
     """Run the reports of undecided decision systems, tick by tick (module docstring)."""
     diagram, context = simulator.get_system(), simulator.get_mutable_context()
@@ -119,7 +132,7 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
         diagram.ExecuteForcedEvents(context, publish=False)
-        deciders = [d for d in deciders if d.get_record(d.GetMyContextFromRoot(context)) is None]
+        deciders = [d for d in deciders if _needs_reports(d, d.GetMyContextFromRoot(context))]
         if k * period >= sensing.stop_s:
             break
         k += 1
@@ -179,6 +192,7 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
     if record:
         handles.visualizer.StopRecording()
     decisions = records()
+    every = {k: handles.driver[k].get_records(handles.driver[k].GetMyContextFromRoot(context)) for k in deciders}
     times, states, errors, plans, excursion = None, {}, {}, {}, {}
     for key in KEYS:
         t, x = logged_states(handles.logger[key], context)
@@ -202,7 +216,9 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
                   max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
                   sim_time_s=float(context.get_time()), wall_time_s=wall,
                   headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans,
-                  max_altitude_excursion_m=excursion, altitude_band_m=band)
+                  max_altitude_excursion_m=excursion, altitude_band_m=band,
+                  monitor_actions={k: sum(r.strategy == "escape" for r in every[k]) for k in deciders},
+                  decision_records=every)
 
 
 __all__ = ["DEFAULT_ACCURACY", "SENSOR_PERIOD_S", "WITNESS_ACCURACY", "Flight", "Sensing", "fly"]

@@ -1,9 +1,10 @@
-"""Per-UAV decision system: detect, predict, decide once, output the new plan.
+"""Per-UAV decision system: detect, predict, decide once (or monitor), output the new plan.
 
 Inputs ``"own_state"`` and ``"peer_state"`` (12 each, QuadrotorPlant states); abstract output
 ``"plan"`` (a :class:`Plan`, the nominal plan until the decision). The trigger, on horizontal
-states, is ``separation <= r`` AND a collision predicted within ``horizon_s``
-(``0 < t_min <= t_H`` and ``d_min < d_col``). The first time it holds, the system asks the
+states, is ``separation <= r`` AND a conflict predicted within ``horizon_s``
+(``0 < t_min <= t_H`` and ``d_min < conflict_distance_m``: d_col, plus the vertical family's
+``conflict_margin_m``). The first time it holds, the system asks the
 policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver` (the ``vc`` family:
 :func:`drake_ca.core.vertical_decision.plan_own_vertical_maneuver`), stores a
 :class:`DecisionRecord` and the plan (version 1), and never decides again. A lateral plan has
@@ -24,6 +25,21 @@ run by whoever advances the simulator (``diagram.ExecuteForcedEvents(context, pu
 at each tick; :mod:`drake_ca.sim.campaign` ticks only until every UAV has decided, since
 sensing stops mattering then).
 
+Monitor (``ObservationModel.monitor``, the ``vc`` family only; docs/safety.md "Monitor"): a
+departure from decide-once, off by default. After the decision the system keeps taking
+reports at its period, estimates the peer's current 3-D state, and predicts the separation
+between its own current plan (exact) and the peer at its estimated constant velocity until
+1 s after the predicted horizontal closest approach. Below d_col + ``monitor_margin_m`` it
+escapes (:mod:`drake_ca.core.vertical_escape`): a new plan (version + 1) and a
+:class:`DecisionRecord` with ``strategy="escape"`` appended (:meth:`get_records`; the first
+record stays :meth:`get_record`). It waits first (a grace) until a cooperating peer pushing at
+even the descent push would show 2 x 0.5 m/s, plus the latency and 5 sensor periods; at most
+2 escapes; none after the predicted closest approach. It needs reports after the decision:
+with ``trigger="periodic"`` they come by themselves, ``"witness"`` refuses the monitor
+(``"auto"`` samples periodically when the monitor is on), and with ``"external"`` the caller
+must keep running the forced events at each period while :meth:`needs_reports` holds
+(:func:`drake_ca.sim.flight.fly` does).
+
 Reuse (docs/campaign.md): the nominal plan, the detection range, the observation model, the
 policy and the plan frame are an abstract *parameter* (:class:`DecisionSetup`), so one built
 diagram serves many encounters; :meth:`DecisionSystem.SetEncounter` writes them into a context.
@@ -35,7 +51,7 @@ outputs into the UAV's frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -48,14 +64,26 @@ from pydrake.systems.framework import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.estimation import check_estimator, kalman_update, predict_update
-from drake_ca.core.maneuvers import canonical_inputs
+from drake_ca.core.maneuvers import canonical_inputs, sees_other_on_left
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.vertical_decision import check_altitude_band, plan_own_decision
+from drake_ca.core.vertical_escape import (
+    MAX_ESCAPES,
+    MIN_GAIN_M,
+    PREDICTION_AFTER_S,
+    VERTICAL_SPEED_THRESHOLD_M_S,
+    choose_sense,
+    closest_approach_time,
+    escape_coefficients,
+    evaluate,
+    plan_escape,
+    predicted_min_separation,
+)
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
@@ -65,6 +93,9 @@ TRIGGERS = ("auto", "witness", "periodic", "external")
 
 RANGE_TOLERANCE_M = 1e-6
 """Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
+MONITOR_LAG_PERIODS = 5
+"""The monitor's grace after the decision ends this many sensor periods (plus the latency)
+after a peer pushing at the descent push would exceed twice the vertical-speed threshold."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,6 +115,15 @@ class ObservationModel:
     before, bit for bit), ``"predict"`` predicts it to now at constant velocity from its sample
     time, ``"kalman"`` runs a constant-velocity Kalman filter with R from the noise stds. With
     ``"predict"``/``"kalman"`` a lost or out-of-range report is bridged by the prediction.
+
+    Vertical family (``vc``): a report also holds the peer's altitude and climb rate, with
+    the same noise stds on z and vz (drawn after the horizontal noise and the dropout draw, so
+    the horizontal report is the same, bit for bit); the bias is horizontal only (z bias 0);
+    the estimators run an independent vertical channel (:mod:`drake_ca.core.estimation`).
+    ``monitor`` (``vc`` only; no effect for the lateral families): keep sensing after the
+    decision and escape when the predicted separation falls below d_col +
+    ``monitor_margin_m`` (module docstring, docs/safety.md "Monitor"). False is the paper's
+    decide-once, bit for bit.
     """
 
     position_noise_std_m: float = 0.0
@@ -95,6 +135,8 @@ class ObservationModel:
     dropout_probability: float = 0.0
     max_range_m: float = math.inf
     estimator: str = "none"
+    monitor: bool = False
+    monitor_margin_m: float = 0.3
 
     @property
     def perfect(self) -> bool:
@@ -110,6 +152,9 @@ class ObservationModel:
         if not self.max_range_m > 0.0:
             raise ValueError(f"max_range_m={self.max_range_m!r} must be > 0")
         check_estimator(self.estimator)
+        if not isinstance(self.monitor, (bool, np.bool_)):
+            raise ValueError(f"monitor={self.monitor!r} must be true or false")
+        check_range("monitor_margin_m", self.monitor_margin_m, 0.0, 10.0)
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:
@@ -152,6 +197,21 @@ class DecisionRecord:
 
     def __deepcopy__(self, memo) -> DecisionRecord:
         return self  # immutable (Drake deep-copies abstract state at every state copy)
+
+
+@dataclass(frozen=True)
+class _MonitorState:
+    """The monitor's memory after the decision: the own current plan in the world frame
+    (normalised coefficients ``(S, 8, 3)``, absolute z; None: the nominal line), the end of
+    the grace, and whether it is done (closest approach passed, or :data:`MAX_ESCAPES` used)."""
+
+    breaks_s: np.ndarray | None
+    coefficients: np.ndarray | None
+    grace_s: float
+    done: bool = False
+
+    def __deepcopy__(self, memo) -> _MonitorState:
+        return self  # immutable by convention
 
 
 class _Reports(tuple):
@@ -202,6 +262,7 @@ class DecisionSystem(LeafSystem):
         if trigger not in TRIGGERS:
             raise ValueError(f"trigger={trigger!r}; use one of {TRIGGERS}")
         self._config, self._period = config, period_s
+        self._vertical = config.maneuver_family == "vc"
         observation = observation or ObservationModel()
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
                               observation=observation, policy=as_batch_policy(policy),
@@ -214,8 +275,10 @@ class DecisionSystem(LeafSystem):
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._record_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
         self._history_index = self.DeclareAbstractState(AbstractValue.Make(_Reports()))
-        # the peer estimate of "predict"/"kalman" (a PeerEstimate; None before the first report)
-        self._estimate_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
+        # the peer estimate of "predict"/"kalman": (horizontal, vertical) PeerEstimates (None
+        # before the first report; the vertical channel only for "vc")
+        self._estimate_index = self.DeclareAbstractState(AbstractValue.Make((None, None)))
+        self._monitor_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
         self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(initial), self._calc_plan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan_index)})
@@ -225,12 +288,22 @@ class DecisionSystem(LeafSystem):
             self.DeclareForcedUnrestrictedUpdateEvent(self._update)
             return
         self.DeclareInitializationUnrestrictedUpdateEvent(self._update)
-        if trigger == "witness" or (trigger == "auto" and observation.perfect):
+        if trigger == "witness" or (trigger == "auto" and observation.perfect and not self._monitors(observation)):
             self._witness = self.MakeWitnessFunction(
                 "detection", WitnessFunctionDirection.kPositiveThenNonPositive, self._margin,
                 UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))
         else:
             self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        self._check_monitor(observation)
+
+    def _monitors(self, observation: ObservationModel) -> bool:
+        """Whether the monitor runs (``observation.monitor`` and the vertical family)."""
+        return bool(observation.monitor) and self._vertical
+
+    def _check_monitor(self, observation: ObservationModel) -> None:
+        if self._witness is not None and self._monitors(observation):
+            raise ValueError("monitor=True needs the decision trigger 'periodic' or 'external' "
+                             "(a witness trigger takes no reports after the decision)")
 
     @staticmethod
     def _output_nominal(setup: DecisionSetup) -> Plan:
@@ -259,6 +332,7 @@ class DecisionSystem(LeafSystem):
         (no decision, no report history, the nominal plan as output). ``policy`` None keeps
         the current one. With ``trigger="auto"`` the check mode was fixed at construction."""
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        self._check_monitor(observation or ObservationModel())
         old = self.get_setup(context)
         setup = DecisionSetup(
             nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -269,7 +343,8 @@ class DecisionSystem(LeafSystem):
         context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
         context.get_mutable_abstract_state(self._record_index).set_value((None,))
         context.get_mutable_abstract_state(self._history_index).set_value(_Reports())
-        context.get_mutable_abstract_state(self._estimate_index).set_value((None,))
+        context.get_mutable_abstract_state(self._estimate_index).set_value((None, None))
+        context.get_mutable_abstract_state(self._monitor_index).set_value((None,))
 
     def DoGetWitnessFunctions(self, context):
         # Once decided the witness is retired: the Simulator re-asks for the active witnesses
@@ -291,11 +366,25 @@ class DecisionSystem(LeafSystem):
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
         cfg = self._config
         return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
-                   t_min - cfg.horizon_s, d_min - cfg.collision_distance_m, -t_min)
+                   t_min - cfg.horizon_s, d_min - cfg.conflict_distance_m, -t_min)
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
         return context.get_abstract_state(self._record_index).get_value()[0]
+
+    def get_records(self, context) -> tuple:
+        """Every record stored in ``context``, in order: the decision, then the monitor's
+        escapes (``strategy="escape"``); () before the decision."""
+        records = context.get_abstract_state(self._record_index).get_value()
+        return () if records[0] is None else tuple(records)
+
+    def needs_reports(self, context) -> bool:
+        """Whether the system still uses reports: undecided, or its monitor still running
+        (a caller driving ``trigger="external"`` runs the forced events while this holds)."""
+        if self.get_record(context) is None:
+            return True
+        mon = context.get_abstract_state(self._monitor_index).get_value()[0]
+        return mon is not None and not mon.done
 
     def _calc_plan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan_index).get_value())
@@ -305,21 +394,33 @@ class DecisionSystem(LeafSystem):
         if obs.estimator == "none":
             return self._report(context, state, t, obs)[0]
         seen, sample_time = self._report(context, state, t, obs)
-        previous = context.get_abstract_state(self._estimate_index).get_value()[0]
+        previous, vertical = context.get_abstract_state(self._estimate_index).get_value()
         if seen is not None:
-            if obs.estimator == "predict":
-                previous = predict_update(previous, sample_time_s=sample_time, position=seen[0],
-                                          velocity=seen[1])
-            else:
-                previous = kalman_update(previous, sample_time_s=sample_time, position=seen[0],
-                                         velocity=seen[1], position_std_m=obs.position_noise_std_m,
-                                         velocity_std_m_s=obs.velocity_noise_std_m_s)
-            state.get_mutable_abstract_state(self._estimate_index).set_value((previous,))
-        return None if previous is None else previous.at(t)
+            channels = [(previous, seen[0][0:2], seen[1][0:2])]
+            if self._vertical:
+                channels.append((vertical, seen[0][2:3], seen[1][2:3]))
+            updated = []
+            for prior, position, velocity in channels:
+                if obs.estimator == "predict":
+                    updated.append(predict_update(prior, sample_time_s=sample_time, position=position,
+                                                  velocity=velocity))
+                else:
+                    updated.append(kalman_update(prior, sample_time_s=sample_time, position=position,
+                                                 velocity=velocity, position_std_m=obs.position_noise_std_m,
+                                                 velocity_std_m_s=obs.velocity_noise_std_m_s))
+            previous, vertical = updated[0], updated[1] if self._vertical else None
+            state.get_mutable_abstract_state(self._estimate_index).set_value((previous, vertical))
+        if previous is None:
+            return None
+        p, v = previous.at(t)
+        if self._vertical:
+            pz, vz = vertical.at(t)
+            p, v = np.concatenate([p, pz]), np.concatenate([v, vz])
+        return p, v
 
     def _report(self, context, state, t: float, obs: ObservationModel):
         """``(report, sample time)``: the report delivered at ``t`` (None: none) and the time
-        its peer state was sampled."""
+        its peer state was sampled. The report is 2-D, or 3-D for the vertical family."""
         peer = self._peer.Eval(context)
         sample_time = t
         in_range = True
@@ -337,42 +438,48 @@ class DecisionSystem(LeafSystem):
             peer, in_range, sample_time = np.array(old[-1][1]), old[-1][2], old[-1][0]
         if not in_range:
             return None, sample_time
-        p, v = peer[0:2].copy(), peer[6:8].copy()
+        n = 3 if self._vertical else 2
+        p, v = peer[0:n].copy(), peer[6 : 6 + n].copy()
         if any(obs.position_bias_m) or any(obs.velocity_bias_m_s):
-            p += np.asarray(obs.position_bias_m)
-            v += np.asarray(obs.velocity_bias_m_s)
+            p[0:2] += np.asarray(obs.position_bias_m)
+            v[0:2] += np.asarray(obs.velocity_bias_m_s)
         noisy = obs.position_noise_std_m > 0.0 or obs.velocity_noise_std_m_s > 0.0
         if noisy or obs.dropout_probability > 0.0:
             rng = np.random.default_rng([obs.seed, round(t / self._period)])
             if noisy:
-                p += obs.position_noise_std_m * rng.standard_normal(2)
-                v += obs.velocity_noise_std_m_s * rng.standard_normal(2)
+                p[0:2] += obs.position_noise_std_m * rng.standard_normal(2)
+                v[0:2] += obs.velocity_noise_std_m_s * rng.standard_normal(2)
             if obs.dropout_probability > 0.0 and rng.random() < obs.dropout_probability:
                 return None, sample_time
+            if noisy and self._vertical:  # after the horizontal draws: those stay bit for bit
+                p[2] += obs.position_noise_std_m * rng.standard_normal()
+                v[2] += obs.velocity_noise_std_m_s * rng.standard_normal()
         return (p, v), sample_time
 
     def _update(self, context, state):
         if context.get_abstract_state(self._record_index).get_value()[0] is not None:
-            return EventStatus.DidNothing()
+            if context.get_abstract_state(self._monitor_index).get_value()[0] is None:
+                return EventStatus.DidNothing()
+            return self._monitor(context, state)
         t = context.get_time()
         setup = self.get_setup(context)
         seen = self._observe_peer(context, state, t, setup.observation)
         if seen is None:
             return EventStatus.Succeeded()
         own = self._own.Eval(context)
-        p_own, v_own, (p_oth, v_oth) = own[0:2], own[6:8], seen
+        p_own, v_own, (p_oth, v_oth) = own[0:2], own[6:8], (seen[0][0:2], seen[1][0:2])
         sep = float(math.hypot(*(p_oth - p_own)))
         cfg = self._config
         if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
             return EventStatus.Succeeded()
         pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
-                                 collision_distance_m=cfg.collision_distance_m)
+                                 collision_distance_m=cfg.conflict_distance_m)
         if sep > setup.detection_range_m + RANGE_TOLERANCE_M or not bool(pred.predicted):
             return EventStatus.Succeeded()
         inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=cfg)
         outputs = np.asarray(setup.policy(inputs[None, None, :]), dtype=float)[0, 0]
         rec = plan_own_decision(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
-        breaks = ()
+        breaks, world = (), None
         if rec["active"]:
             # Anchor the plan's line part on the nominal reference (continuity, see docs).
             nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
@@ -384,6 +491,7 @@ class DecisionSystem(LeafSystem):
             coeffs[:, 1, :2] += dv * np.diff(b)[:, None]
             if coeffs.shape[-1] == 3:  # a vertical plan: z relative to the cruise altitude
                 coeffs[:, 0, 2] += self._altitude_m
+                world = (b.copy(), coeffs.copy())
             if setup.frame_heading_rad:
                 # rotate x-y only (z is the same in every frame about the vertical)
                 coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
@@ -395,4 +503,76 @@ class DecisionSystem(LeafSystem):
             magnitude=rec["magnitude"], role=rec["role"], is_reference=rec["is_reference"],
             inputs=tuple(rec["inputs"]), separation_m=sep, breaks_s=breaks)
         state.get_mutable_abstract_state(self._record_index).set_value((record,))
+        if self._monitors(setup.observation):
+            vcfg = as_vertical_config(cfg)
+            grace = (t + cfg.reaction_time_s
+                     + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (vcfg.descent_push_g * cfg.vehicle.gravity_m_s2)
+                     + setup.observation.latency_s + MONITOR_LAG_PERIODS * self._period)
+            state.get_mutable_abstract_state(self._monitor_index).set_value(
+                (_MonitorState(*(world or (None, None)), grace_s=grace),))
+        return EventStatus.Succeeded()
+
+    def _monitor(self, context, state):
+        """One monitor check after the decision (module docstring, docs/safety.md "Monitor")."""
+        mon = context.get_abstract_state(self._monitor_index).get_value()[0]
+        if mon.done:
+            return EventStatus.DidNothing()
+        t = context.get_time()
+        setup = self.get_setup(context)
+        obs = setup.observation
+        seen = self._observe_peer(context, state, t, obs)
+        if seen is None:
+            return EventStatus.Succeeded()
+        p_oth, v_oth = seen
+        cfg = as_vertical_config(self._config)
+        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
+        p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
+        t_cpa = closest_approach_time(p_line, v_line, p_oth, v_oth, t)
+        mon_state = state.get_mutable_abstract_state(self._monitor_index)
+        if t_cpa <= t:  # the predicted closest approach has passed: no more actions
+            mon_state.set_value((replace(mon, done=True),))
+            return EventStatus.Succeeded()
+        if t < mon.grace_s:
+            return EventStatus.Succeeded()
+        if mon.breaks_s is None:  # no maneuver: the own plan is the nominal line at cruise altitude
+            breaks, coeffs = np.array([t, t + 1.0]), np.zeros((1, 8, 3))
+            coeffs[0, 0, :2], coeffs[0, 1, :2], coeffs[0, 0, 2] = p_line, v_line, self._altitude_m
+        else:
+            breaks, coeffs = mon.breaks_s, mon.coefficients
+        t_end = t_cpa + PREDICTION_AFTER_S
+        d_pred, _ = predicted_min_separation(breaks, coeffs, p_oth, v_oth, t, t_end)
+        if d_pred >= cfg.collision_distance_m + obs.monitor_margin_m:
+            return EventStatus.Succeeded()
+        z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
+        own = self._own.Eval(context)
+        is_ref = bool(sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2]))
+        g = cfg.vehicle.gravity_m_s2
+        candidates = {}
+        for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
+            esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
+                              brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
+                              hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
+                              cruise_altitude_m=self._altitude_m, band_m=cfg.altitude_band_m)
+            c = escape_coefficients(esc, p_line, v_line, t)
+            candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
+        sense = choose_sense(own_vz_m_s=vz0, peer_vz_m_s=float(v_oth[2]), own_is_reference=is_ref,
+                             separation_by_sense={k: v[2] for k, v in candidates.items()})
+        esc, c, d_escape = candidates[sense]
+        if d_escape < d_pred + MIN_GAIN_M:  # no better than the current plan: keep it
+            return EventStatus.Succeeded()
+        out = c.copy()
+        if setup.frame_heading_rad:
+            out[..., :2] = world_to_frame_xy(out[..., :2], setup.frame_heading_rad)
+        version = context.get_abstract_state(self._plan_index).get_value().version
+        state.get_mutable_abstract_state(self._plan_index).set_value(
+            Plan(version + 1, _trajectory(esc.breaks_s, out)))
+        records = context.get_abstract_state(self._record_index).get_value()
+        record = DecisionRecord(
+            time_s=t, active=True, strategy="escape", magnitude=esc.push_m_s2 / g, role=sense,
+            is_reference=is_ref, inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own[0:2]))),
+            breaks_s=tuple(esc.breaks_s.tolist()))
+        records = records + (record,)
+        state.get_mutable_abstract_state(self._record_index).set_value(records)
+        mon_state.set_value((replace(mon, breaks_s=esc.breaks_s, coefficients=c,
+                                     done=len(records) - 1 >= MAX_ESCAPES),))
         return EventStatus.Succeeded()
