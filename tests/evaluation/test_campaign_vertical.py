@@ -335,3 +335,20 @@ def test_the_report_names_r_req_and_its_rates(vc_model, tmp_path):
     assert model["monitor_actions"] == 0 and model["monitor_action_rate"]["n"] == 3
     ranges = [r["detection_range_m"] for r in rows if r["policy"] == "model"]
     assert model["detection_range_mean_m"] == pytest.approx(sum(ranges) / 3)
+
+
+def test_the_monitor_factors_reach_both_observation_models(vc_model):
+    from drake_ca.systems.decision import ObservationModel
+
+    if "monitor" not in ObservationModel.__dataclass_fields__:
+        pytest.skip("this checkout's ObservationModel has no monitor")
+    config = _config(vc_model, {"monitor": True, "monitor_margin_m": 0.45})
+    enc = model_encounter_config(config)
+    spec = encounter_spec(config, config.cases()[0], 0, enc, None, None, policy="model",
+                          required_range=required_range_of(config))
+    assert spec.observation_a.monitor and spec.observation_b.monitor
+    assert spec.observation_a.monitor_margin_m == spec.observation_b.monitor_margin_m == 0.45
+    assert spec.monitor is True and spec.monitor_margin_m == 0.45
+    off = encounter_spec(_config(vc_model), _config(vc_model).cases()[0], 0, enc, None, None, policy="model",
+                         required_range=required_range_of(config))
+    assert not off.observation_a.monitor and not off.monitor and math.isnan(off.monitor_margin_m)
