@@ -23,9 +23,9 @@ def _cmd_required_range(args) -> None:
                                progress=not args.json and not args.no_progress)
     payload = {**res.as_dict(), "policy": str(path), "written": bool(args.write),
                "wall_time_s": time.perf_counter() - t0}
-    lines = [f"{'angle':>6} {'R_req_m':>8} {'time_to_go_s':>12} {'incoherent':>10}"]
+    lines = [f"{'angle':>6} {'R_req_m':>8} {'time_to_go_s':>12} {'excluded':>10}"]
     lines += [f"{a:6.1f} {r:8.3f} {t:12.4f} {int(n):10d}" for a, r, t, n in
-              zip(res.angles_deg, res.r_req_nominal_m, res.time_to_go_s, res.incoherent, strict=True)]
+              zip(res.angles_deg, res.r_req_nominal_m, res.time_to_go_s, res.excluded, strict=True)]
     emit(args, payload, "\n".join(lines))
 
 

@@ -21,9 +21,14 @@ decides from its own perturbed view and the separation is measured on the true m
 * **Time to go:** a draw's required range divided by its closing speed. R_req(theta, v_c) is
   ``v_c (t_req(theta) + latency_s + sensor_period_s)``: the largest time to go over the draws
   plus the time the first in-range report spends in flight and waiting for the next sample.
-* **Roles:** a draw whose two UAVs take the same role (0.14 % of conflicts at nominal noise,
-  :mod:`drake_ca.evaluation.coherence`) cannot be saved by any range; such draws are counted
-  (``incoherent``) and left out of t_req. The Drake monitor handles them (docs/safety.md).
+* **Excluded draws** (counted in ``excluded``, left out of t_req): a draw whose two UAVs take
+  the same role at the range found (0.14 % of conflicts at nominal noise,
+  :mod:`drake_ca.evaluation.coherence`), which no range saves, and a draw that no range up to
+  ``r_max_m`` saves. The second happens near parallel (1-10 deg), where the view is taken
+  once, at detection: 10 s of velocity noise before the closest approach moves the predicted
+  miss by about 1 m, and the view reads no conflict. In Drake a UAV re-reads its sensor every
+  period and decides once the prediction says conflict; the campaign measures that
+  (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -76,8 +81,9 @@ class RequiredRange:
     """t_req(theta) + latency_s + sensor_period_s: R_req = closing speed x this."""
     r_req_nominal_m: np.ndarray
     """R_req at both UAVs' nominal cruise speed."""
-    incoherent: np.ndarray
-    """Draws per angle whose roles were not complementary (left out)."""
+    excluded: np.ndarray
+    """Draws per angle left out: roles not complementary at the range found, or no range up to
+    ``r_max_m`` works (the one-shot noisy view misses the conflict, module docstring)."""
     sensor: SensorModel
 
     def r_req_m(self, angle_deg, closing_speed_m_s) -> np.ndarray:
@@ -90,18 +96,18 @@ class RequiredRange:
         but at a rounding tie (the bisection's tolerance is 10 mm)."""
         return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": np.round(self.time_to_go_s, 6).tolist(),
                 "r_req_nominal_m": np.round(self.r_req_nominal_m, 4).tolist(),
-                "incoherent": [int(x) for x in self.incoherent], "sensor": asdict(self.sensor)}
+                "excluded": [int(x) for x in self.excluded], "sensor": asdict(self.sensor)}
 
     @classmethod
     def from_dict(cls, data) -> RequiredRange:
         """The inverse of :meth:`as_dict`; ValueError names a malformed field."""
         if not isinstance(data, dict):
             raise ValueError("required_range must be a JSON object (RequiredRange.as_dict)")
-        missing = [k for k in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "incoherent", "sensor") if k not in data]
+        missing = [k for k in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "excluded", "sensor") if k not in data]
         if missing:
             raise ValueError(f"required_range.{missing[0]} is missing")
         arrays = {}
-        for key in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "incoherent"):
+        for key in ("angles_deg", "time_to_go_s", "r_req_nominal_m", "excluded"):
             try:
                 arrays[key] = np.asarray(data[key], dtype=float)
             except (TypeError, ValueError):
@@ -119,7 +125,7 @@ class RequiredRange:
         except TypeError as exc:
             raise ValueError(f"required_range.sensor: {exc}") from None
         return cls(arrays["angles_deg"], arrays["time_to_go_s"], arrays["r_req_nominal_m"],
-                   arrays["incoherent"].astype(int), sensor)
+                   arrays["excluded"].astype(int), sensor)
 
 
 def _draws(sensor: SensorModel, d_col: float):

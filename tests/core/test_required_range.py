@@ -29,7 +29,7 @@ def test_without_perturbations_r_req_is_r_star_up_to_the_miss():
     zero_miss = replace(PERFECT, draws=1, miss_fraction=0.0)
     res = required_ranges(PUSH, angles, config=CFG, sensor=zero_miss, tolerance_m=0.005)
     np.testing.assert_allclose(res.r_req_nominal_m, r_star, atol=0.02)
-    assert res.incoherent.tolist() == [0, 0, 0]
+    assert res.excluded.tolist() == [0, 0, 0]
 
 
 def test_latency_and_the_sensor_period_add_closing_speed_times_their_sum():

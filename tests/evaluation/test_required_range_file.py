@@ -41,11 +41,11 @@ def test_cli_writes_the_table_and_the_api_reads_it(vc_file, capsys):
 
 @pytest.mark.parametrize("section,message", [
     ({"angles_deg": [90.0]}, "required_range.time_to_go_s is missing"),
-    ({"angles_deg": [90.0, 80.0], "time_to_go_s": [0.4, 0.4], "r_req_nominal_m": [9.0, 9.0], "incoherent": [0, 0],
+    ({"angles_deg": [90.0, 80.0], "time_to_go_s": [0.4, 0.4], "r_req_nominal_m": [9.0, 9.0], "excluded": [0, 0],
       "sensor": {}}, "required_range.angles_deg must increase"),
-    ({"angles_deg": [90.0], "time_to_go_s": [-1.0], "r_req_nominal_m": [9.0], "incoherent": [0], "sensor": {}},
+    ({"angles_deg": [90.0], "time_to_go_s": [-1.0], "r_req_nominal_m": [9.0], "excluded": [0], "sensor": {}},
      "required_range.time_to_go_s=-1 is outside the allowed range (0, 1000]"),
-    ({"angles_deg": [90.0], "time_to_go_s": [0.4], "r_req_nominal_m": [9.0], "incoherent": [0],
+    ({"angles_deg": [90.0], "time_to_go_s": [0.4], "r_req_nominal_m": [9.0], "excluded": [0],
       "sensor": {"draws": 0}}, "draws=0 is outside the allowed range"),
 ])
 def test_malformed_sections_fail_at_load(vc_file, section, message):
