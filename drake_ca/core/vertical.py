@@ -143,11 +143,18 @@ def a_takes_reference_role(ctx: DecisionContext, config: EncounterConfig) -> np.
     if cfg.role_rule == "reference":
         return ref
     enc = ctx.encounter
-    course_a = np.mod(np.arctan2(enc.v_a[..., 1], enc.v_a[..., 0]), 2.0 * np.pi)
-    course_b = np.mod(np.arctan2(enc.v_b[..., 1], enc.v_b[..., 0]), 2.0 * np.pi)
+    return course_order(enc.v_a, enc.v_b, min_deg=cfg.course_rule_min_deg, fallback=ref)
+
+
+def course_order(v_a, v_b, *, min_deg: float, fallback) -> np.ndarray:
+    """True where a's world course angle atan2(v_y, v_x) in [0, 2 pi) is the larger; where the
+    courses differ by less than ``min_deg`` (or are equal), ``fallback``."""
+    v_a, v_b = np.asarray(v_a, dtype=float), np.asarray(v_b, dtype=float)
+    course_a = np.mod(np.arctan2(v_a[..., 1], v_a[..., 0]), 2.0 * np.pi)
+    course_b = np.mod(np.arctan2(v_b[..., 1], v_b[..., 0]), 2.0 * np.pi)
     diff = np.abs(course_a - course_b)
-    apart = np.minimum(diff, 2.0 * np.pi - diff) >= np.deg2rad(cfg.course_rule_min_deg)
-    return np.where(apart & (course_a != course_b), course_a > course_b, ref)
+    apart = np.minimum(diff, 2.0 * np.pi - diff) >= np.deg2rad(min_deg)
+    return np.where(apart & (course_a != course_b), course_a > course_b, np.asarray(fallback, dtype=bool))
 
 
 def vertical_roles(a_is_reference, config: EncounterConfig):
@@ -280,6 +287,6 @@ class VerticalManeuverBatch:
         return out
 
 
-__all__ = ["MAGNITUDE_NAME", "a_takes_reference_role", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
+__all__ = ["MAGNITUDE_NAME", "a_takes_reference_role", "course_order", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
            "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
            "vertical_shapes", "vertical_trajectory_coefficients"]

@@ -170,6 +170,9 @@ def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None, altit
             ax.plot(nominal[:, 0], nominal[:, 1], ":", color=colours[k], lw=1, label=f"UAV {k.upper()} original")
             ax.plot(p[:, 0], p[:, 1], "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} flown (Drake)")
         d = np.linalg.norm(np.asarray(tr["a"]) - np.asarray(tr["b"]), axis=1)
+        za, zb = (np.asarray(tr.get(f"z{k}", ()), dtype=float) for k in ("a", "b"))
+        if za.size == d.size and zb.size == d.size and np.ptp(za - zb) > ALTITUDE_PANEL_THRESHOLD_M:
+            d = np.hypot(d, za - zb)  # the 3-D distance when the plans change altitude
         i = int(np.argmin(d))
         ax.plot(*np.asarray(tr["a"])[i], "k.", ms=6)
         ax.plot(*np.asarray(tr["b"])[i], "k.", ms=6)

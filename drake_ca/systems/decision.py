@@ -71,6 +71,7 @@ from drake_ca.core.estimation import check_estimator, kalman_update, predict_upd
 from drake_ca.core.maneuvers import canonical_inputs, sees_other_on_left
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
+from drake_ca.core.vertical import course_order
 from drake_ca.core.vertical_decision import check_altitude_band, plan_own_decision
 from drake_ca.core.vertical_escape import (
     MAX_ESCAPES,
@@ -123,7 +124,9 @@ class ObservationModel:
     ``monitor`` (``vc`` only; no effect for the lateral families): keep sensing after the
     decision and escape when the predicted separation falls below d_col +
     ``monitor_margin_m`` (module docstring, docs/safety.md "Monitor"). False is the paper's
-    decide-once, bit for bit.
+    decide-once, bit for bit. ``monitor_period_s``: after the decision the monitor takes a
+    report every this long (a multiple of the sensor period, rounded; each report is a forced
+    integrator step, so the 100 Hz of the decision would cost 3x in flight time).
     """
 
     position_noise_std_m: float = 0.0
@@ -137,6 +140,7 @@ class ObservationModel:
     estimator: str = "none"
     monitor: bool = False
     monitor_margin_m: float = 0.3
+    monitor_period_s: float = 0.03
 
     @property
     def perfect(self) -> bool:
@@ -155,6 +159,7 @@ class ObservationModel:
         if not isinstance(self.monitor, (bool, np.bool_)):
             raise ValueError(f"monitor={self.monitor!r} must be true or false")
         check_range("monitor_margin_m", self.monitor_margin_m, 0.0, 10.0)
+        check_range("monitor_period_s", self.monitor_period_s, 0.0, 0.5, low_open=True)
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:
@@ -386,6 +391,13 @@ class DecisionSystem(LeafSystem):
         mon = context.get_abstract_state(self._monitor_index).get_value()[0]
         return mon is not None and not mon.done
 
+    def report_stride(self, context, period_s: float) -> int:
+        """Sensor periods to the next report this system uses: 1 until it decides, then the
+        monitor's period in sensor periods (at least 1)."""
+        if self.get_record(context) is None:
+            return 1
+        return max(1, round(self.get_setup(context).observation.monitor_period_s / period_s))
+
     def _calc_plan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan_index).get_value())
 
@@ -545,7 +557,13 @@ class DecisionSystem(LeafSystem):
             return EventStatus.Succeeded()
         z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
         own = self._own.Eval(context)
-        is_ref = bool(sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2]))
+        # The tie-break is the role rule the decision did not use: where the decision's rule
+        # failed (it is why both move the same way), the other one is robust (docs/safety.md).
+        if cfg.role_rule == "reference":
+            is_ref = bool(course_order(own[6:8], v_oth[0:2], min_deg=cfg.course_rule_min_deg,
+                                       fallback=sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2])))
+        else:
+            is_ref = bool(sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2]))
         g = cfg.vehicle.gravity_m_s2
         candidates = {}
         for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
