@@ -236,7 +236,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
         from drake_ca.sim.campaign import load_policy
 
         batch, cfg = load_policy(str(config.model_path), enc)
-        r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load())
+        r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load(cfg))
     table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
     # per (policy, controller): a case's controller factor, else the campaign's
     settings = {(policy, ctrl): CampaignSettings(
