@@ -38,9 +38,7 @@ PROGRAMS = ("drake-ca", "python", "python3", "pip", "pytest", "lint-imports", "r
 
 RUN = {
     "drake-ca demo": 900,
-    "drake-ca classifier fit": 1800,
     "python benchmarks/bench_simulation.py": 1800,
-    "python benchmarks/bench_vertical.py": 900,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
 }
@@ -51,7 +49,9 @@ FAST = {"lint-imports"}
 """RUN commands of at most 3 s (the import-linter contract: about 1.5 s)."""
 
 TEMPLATES = {
-    "drake-ca train --out DIR --seed 0",
+    "drake-ca train --config training/agent_vertical.toml --out DIR --seed 0",
+    "drake-ca required-range --policy DIR/best.json --write",
+    "drake-ca required-range [--policy F] [--write]",
     "drake-ca range --angle 180 --strategy dc --magnitude 30 [--json]",
     "drake-ca simulate --angle 90 --range 60 --strategy dc --magnitude 30 "
     "[--controller flatness|pd] [--html F] [--log F.csv] [--json]",
@@ -61,7 +61,7 @@ TEMPLATES = {
     "drake-ca evaluate [--policy F] [--angles 1:180] [--fidelity geometric|drake|both] [--out DIR]",
     "drake-ca offline --angle DEG [--method nlopt|pso|grid]",
     "drake-ca orca [--angles ...]",
-    "drake-ca limit --angle DEG [--angles SPEC] [--json]",
+    "drake-ca limit --angle DEG [--angles SPEC] [--max-tilt-deg DEG] [--json]",
     "drake-ca campaign --config F [--samples N] [--workers K | --dask-local K | "
     "--dask-scheduler ADDR] --out DIR [--resume]",
     "drake-ca demo [--out DIR]",
