@@ -31,7 +31,7 @@ README_R_STAR_180_M = {"vertical": 11.3, "lateral": 22.2}
 """The README's head-on r* of each model (11.26 m and 22.07 m), rounded up (a regression guard)."""
 ANGLES_DEG = [1.5, 7.3, 33.3, 61.7, 89.2, 118.9, 151.4, 179.6]
 """A spread of test angles, none of them a training angle and most not integers."""
-LIMIT_M = {5.0: 1.74, 30.0: 3.11, 60.0: 5.21, 90.0: 7.19, 120.0: 8.70, 150.0: 9.82, 180.0: 10.14}
+LIMIT_M = {5.0: 1.737, 30.0: 3.110, 60.0: 5.208, 90.0: 7.091, 120.0: 8.705, 150.0: 9.819, 180.0: 10.096}
 """The vehicle's physical limit (docs/limit.md, the README's table)."""
 MODEL_FILES = {"vertical": MODELS_DIR / "agent_best.json", "lateral": MODELS_DIR / "lateral" / "agent_best.json"}
 
