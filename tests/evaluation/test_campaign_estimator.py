@@ -12,14 +12,20 @@ from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS
 
-COMMITTED_DIGEST = "511bc04fa5263c6feaa8b1368c4ba493c6f2afdd6bc1852f604d613fcf255691"
-"""training/campaign/campaign.toml's digest before the factor existed."""
+COMMITTED_DIGEST = "4a8f633291917b2be2e12607c41294a9d64cf27418f389d4402272d96d6bd2d3"
+"""training/campaign/campaign.toml's digest: the file as before the factor existed (digest
+511bc04f..., which its report.json records), plus the line that names the model it measured,
+``training/models/lateral/agent_best.json``, the committed default when it ran."""
+RUN_DIGEST = "511bc04fa5263c6feaa8b1368c4ba493c6f2afdd6bc1852f604d613fcf255691"
 
 
 def test_the_committed_campaign_keeps_its_digest():
     config = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
     assert config.nominal.estimator == "none"
     assert config.digest() == COMMITTED_DIGEST
+    unnamed = (REPO_ROOT / "training/campaign/campaign.toml").read_text().replace(
+        'model = "training/models/lateral/agent_best.json"', '# model = ""')
+    assert config_from_dict(__import__("tomllib").loads(unnamed)).digest() == RUN_DIGEST
 
 
 def test_a_non_default_estimator_changes_the_digest():
