@@ -45,7 +45,7 @@ from drake_ca.learning.training import RminTieBreakFitness, train
 out, run, model = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]
 with open(os.devnull, "w") as devnull:
     train(out_dir=out, progress=False, log_stream=devnull, **run)
-# The committed model's objective before rounding: shows whether this process's arithmetic
+# The lateral model's objective before rounding (its family is the default TOML's): shows whether this process's arithmetic
 # differs from the default's in the last bits.
 fitness = RminTieBreakFitness(mean_range_weight=0.03)
 res = fitness.search_ranges(NetworkBatch([load_network(model)[0]]))
@@ -63,7 +63,7 @@ def run_as(cpu: str, out: Path) -> dict:
     if coretype:
         env["OPENBLAS_CORETYPE"] = coretype
     done = subprocess.run(
-        [sys.executable, "-c", CHILD, str(out), json.dumps(RUN), str(TRAINING_DIR / "models" / "agent_best.json")],
+        [sys.executable, "-c", CHILD, str(out), json.dumps(RUN), str(TRAINING_DIR / "models" / "lateral" / "agent_best.json")],
         env=env, capture_output=True, text=True, timeout=900,
     )
     assert done.returncode == 0, done.stderr[-2000:]
