@@ -172,13 +172,43 @@ def bump_tables(rho: np.ndarray):
     return bump[inverse].reshape(shape + (4, 8)), sq[inverse].reshape(shape + (4, 15))
 
 
-def plan_encounter(ctx: DecisionContext, strategy, magnitude, heading_change_deg=None) -> EncounterPlan:
+DC_SENSES = ("left", "miss")
+"""Turn sense of DC: the paper's both-turn-left, or away from the predicted miss
+(:func:`dc_turn_senses`)."""
+
+
+def dc_turn_senses(enc: Encounter, *, threshold_m: float = 0.3):
+    """``(sense_a, sense_b)``, +1 left, -1 right: each UAV turns away from the side its peer
+    passes on, where the predicted miss is clearly non-zero (``> threshold_m``), else left.
+
+    The miss vector m = (p_b - p_a) + (v_b - v_a) t_cpa of straight flight is what both see
+    (negated on the other UAV): A turns right when B passes on its left (v_a x m > 0), B when A
+    passes on its left (v_b x -m > 0). Each choice alone widens the miss (the offset of A along
+    m is negative, B's positive), so the two need not agree; below the threshold noise could
+    flip the side, and both turn left (the paper's reciprocal rule).
+    """
+    c, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
+    ww = np.einsum("...i,...i->...", w, w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(ww > 0, np.maximum(-np.einsum("...i,...i->...", c, w) / ww, 0.0), 0.0)
+    m = c + w * t[..., None]
+    clear = np.linalg.norm(m, axis=-1) > threshold_m
+    sense_a = np.where(clear & (_cross(enc.v_a, m) > 0.0), -1.0, 1.0)
+    sense_b = np.where(clear & (_cross(enc.v_b, -m) > 0.0), -1.0, 1.0)
+    return sense_a, sense_b
+
+
+def plan_encounter(ctx: DecisionContext, strategy, magnitude, heading_change_deg=None, *,
+                   dc_sense: str = "left", dc_sense_threshold_m: float = 0.3) -> EncounterPlan:
     """Turn a decision (strategy, magnitude) into both UAVs' plans (SC role rule applied).
 
     The UAV that sees the other on its right (the non-reference one) slows down. With
     ``heading_change_deg`` (the ``sc+dc`` family), ``magnitude`` is dV and both act together
-    (:func:`combined_offset`); the role rule is the same.
+    (:func:`combined_offset`); the role rule is the same. ``dc_sense="miss"`` turns a DC UAV
+    away from the predicted miss (:func:`dc_turn_senses`; not used by the committed models).
     """
+    if dc_sense not in DC_SENSES:
+        raise ValueError(f"dc_sense={dc_sense!r} is not allowed; use one of {', '.join(DC_SENSES)}")
     strategy = np.asarray(strategy)
     magnitude = np.where(ctx.active, np.asarray(magnitude, dtype=float), 0.0)
     is_sc = (strategy == SC) | (strategy == SCDC)
@@ -189,6 +219,11 @@ def plan_encounter(ctx: DecisionContext, strategy, magnitude, heading_change_deg
     if heading_change_deg is None:
         off_a = maneuver_offset(enc.v_a, strategy, magnitude, tau, role_a)
         off_b = maneuver_offset(enc.v_b, strategy, magnitude, tau, role_b)
+        if dc_sense == "miss":
+            sense_a, sense_b = dc_turn_senses(ctx.encounter, threshold_m=dc_sense_threshold_m)
+            dc = (strategy == DC)[..., None]
+            off_a = np.where(dc, sense_a[..., None] * off_a, off_a)
+            off_b = np.where(dc, sense_b[..., None] * off_b, off_b)
     else:
         heading_change_deg = np.where(ctx.active, np.asarray(heading_change_deg, dtype=float), 0.0)
         off_a = combined_offset(enc.v_a, magnitude, heading_change_deg, tau, role_a)
