@@ -42,6 +42,7 @@ from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.policy import decode_decision
+from drake_ca.core.rotations import rotate_xy_each
 from drake_ca.core.vertical import plan_vertical
 
 
@@ -138,11 +139,6 @@ def _draws(sensor: SensorModel, d_col: float):
     return miss, speeds, noise, heading
 
 
-def _rotate(x: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    c, s = np.cos(heading), np.sin(heading)
-    return np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
-
-
 def _views(enc: Encounter, noise: np.ndarray, sensor: SensorModel):
     sp, sv = sensor.position_noise_std_m, sensor.velocity_noise_std_m_s
     view_a = Encounter(enc.p_a, enc.v_a, enc.p_b + sp * noise[:, 0:2], enc.v_b + sv * noise[:, 2:4])
@@ -216,7 +212,7 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
         e = general_encounter(theta, r, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1],
                               miss_distance_m=np.abs(m), miss_side=np.where(m < 0, -1.0, 1.0))
         # Turned by a uniform world heading: a world-anchored role rule is tested all around.
-        enc = Encounter(_rotate(e.p_a, psi), _rotate(e.v_a, psi), _rotate(e.p_b, psi), _rotate(e.v_b, psi))
+        enc = Encounter(rotate_xy_each(e.p_a, psi), rotate_xy_each(e.v_a, psi), rotate_xy_each(e.p_b, psi), rotate_xy_each(e.v_b, psi))
         d, coherent = true_min_separation(enc, nz, policy, cfg, sensor)
         return d >= d_req, coherent
 

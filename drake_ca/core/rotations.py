@@ -44,6 +44,14 @@ def frame_to_world_xy(x, heading_rad: float) -> np.ndarray:
     return out
 
 
+def rotate_xy_each(x, heading_rad) -> np.ndarray:
+    """``(..., 2)`` x-y vectors, each turned by its own heading ``(...)`` (counter-clockwise):
+    :func:`frame_to_world_xy` for a batch of headings (numpy's cos and sin)."""
+    x = np.asarray(x, dtype=float)
+    c, s = np.cos(heading_rad), np.sin(heading_rad)
+    return np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
+
+
 def world_to_frame_xy(x, heading_rad: float) -> np.ndarray:
     """``(..., 2)`` world x-y components, expressed in a frame rotated by ``heading_rad``."""
     x = np.asarray(x, dtype=float)
@@ -140,6 +148,7 @@ __all__ = [
     "desired_roll_pitch_yaw",
     "euler_rate_to_body_moment",
     "frame_to_world_xy",
+    "rotate_xy_each",
     "rotation_from_rpy",
     "rpy_ddot_from_body_acceleration",
     "rpy_rate_from_body_rate",

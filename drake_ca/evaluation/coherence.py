@@ -24,15 +24,11 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.rotations import rotate_xy_each
 from drake_ca.core.vertical import VerticalManeuverBatch, a_takes_reference_role
 from drake_ca.core.vertical_flyability import VerticalFlyability
 
 _GRID_DEG = np.linspace(0.5, 180.0, 360)
-
-
-def _rotate(x: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    c, s = np.cos(heading), np.sin(heading)
-    return np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
 
 
 @lru_cache(maxsize=8)
@@ -56,8 +52,8 @@ def draw_encounters(n: int, *, seed: int, config: EncounterConfig) -> Encounter:
     enc = general_encounter(angle, r, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s,
                             miss_distance_m=miss, miss_side=side)
     heading = rng.uniform(0.0, 2.0 * np.pi, n)
-    return Encounter(_rotate(enc.p_a, heading), _rotate(enc.v_a, heading), _rotate(enc.p_b, heading),
-                     _rotate(enc.v_b, heading))
+    return Encounter(rotate_xy_each(enc.p_a, heading), rotate_xy_each(enc.v_a, heading), rotate_xy_each(enc.p_b, heading),
+                     rotate_xy_each(enc.v_b, heading))
 
 
 def role_disagreement(*, role_rule: str, position_noise_std_m: float, velocity_noise_std_m_s: float,
