@@ -51,41 +51,36 @@ outputs into the UAV's frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import (
     EventStatus,
     LeafSystem,
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
-from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
-from drake_ca.core.estimation import check_estimator, kalman_update, predict_update
-from drake_ca.core.maneuvers import canonical_inputs, sees_other_on_left
+from drake_ca.core.estimation import kalman_update, predict_update
+from drake_ca.core.maneuvers import canonical_inputs
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
-from drake_ca.core.vertical import course_order
 from drake_ca.core.vertical_decision import check_altitude_band, plan_own_decision
 from drake_ca.core.vertical_escape import (
-    MAX_ESCAPES,
-    MIN_GAIN_M,
-    PREDICTION_AFTER_S,
     VERTICAL_SPEED_THRESHOLD_M_S,
-    choose_sense,
-    closest_approach_time,
-    escape_coefficients,
-    evaluate,
-    plan_escape,
-    predicted_min_separation,
 )
-from drake_ca.systems.min_snap import to_piecewise_polynomial
+from drake_ca.systems.decision_state import (
+    DecisionRecord,
+    DecisionSetup,
+    MonitorState,
+    Reports,
+    plan_trajectory,
+)
+from drake_ca.systems.monitor import monitor_check
+from drake_ca.systems.observation import ObservationModel
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
 
@@ -97,153 +92,6 @@ RANGE_TOLERANCE_M = 1e-6
 MONITOR_LAG_PERIODS = 5
 """The monitor's grace after the decision ends this many sensor periods (plus the latency)
 after a peer pushing at the descent push would exceed twice the vertical-speed threshold."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class ObservationModel:
-    """How a UAV observes its peer (default perfect).
-
-    Each report (one per check) is the peer's horizontal position and velocity ``latency_s``
-    old, plus a per-encounter constant bias (``position_bias_m``, ``velocity_bias_m_s``: the
-    realised 2-vectors, drawn by the caller) plus white Gaussian noise of std
-    ``position_noise_std_m`` / ``velocity_noise_std_m_s`` per axis, drawn from
-    ``default_rng([seed, tick])``; a report is lost with probability ``dropout_probability``
-    (drawn from the same generator, after the noise). The own state is measured exactly.
-    ``max_range_m``: the sensor's range; a sample taken while the true horizontal separation
-    exceeds it is no report (default unlimited, as before).
-    ``estimator``: how the reports become the peer's *current* state
-    (:mod:`drake_ca.core.estimation`): ``"none"`` uses the latest report as if current (as
-    before, bit for bit), ``"predict"`` predicts it to now at constant velocity from its sample
-    time, ``"kalman"`` runs a constant-velocity Kalman filter with R from the noise stds. With
-    ``"predict"``/``"kalman"`` a lost or out-of-range report is bridged by the prediction.
-
-    Vertical family (``vc``): a report also holds the peer's altitude and climb rate, with
-    the same noise stds on z and vz (drawn after the horizontal noise and the dropout draw, so
-    the horizontal report is the same, bit for bit); the bias is horizontal only (z bias 0);
-    the estimators run an independent vertical channel (:mod:`drake_ca.core.estimation`).
-    ``monitor`` (``vc`` only; no effect for the lateral families): keep sensing after the
-    decision and escape when the predicted separation falls below d_col +
-    ``monitor_margin_m`` (module docstring, docs/safety.md "Monitor"). False is the paper's
-    decide-once, bit for bit. ``monitor_period_s``: after the decision the monitor takes a
-    report every this long (a multiple of the sensor period, rounded; each report is a forced
-    integrator step, so the 100 Hz of the decision would cost 3x in flight time).
-    """
-
-    position_noise_std_m: float = 0.0
-    velocity_noise_std_m_s: float = 0.0
-    latency_s: float = 0.0
-    seed: int = 0
-    position_bias_m: tuple = (0.0, 0.0)
-    velocity_bias_m_s: tuple = (0.0, 0.0)
-    dropout_probability: float = 0.0
-    max_range_m: float = math.inf
-    estimator: str = "none"
-    monitor: bool = False
-    monitor_margin_m: float = 0.3
-    monitor_period_s: float = 0.03
-
-    @property
-    def perfect(self) -> bool:
-        """No noise, no bias, no latency and no dropout."""
-        return not (self.position_noise_std_m or self.velocity_noise_std_m_s or self.latency_s
-                    or self.dropout_probability or any(self.position_bias_m)
-                    or any(self.velocity_bias_m_s))
-
-    def __post_init__(self) -> None:
-        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
-            check_range(name, getattr(self, name), 0.0, math.inf)
-        check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
-        if not self.max_range_m > 0.0:
-            raise ValueError(f"max_range_m={self.max_range_m!r} must be > 0")
-        check_estimator(self.estimator)
-        if not isinstance(self.monitor, (bool, np.bool_)):
-            raise ValueError(f"monitor={self.monitor!r} must be true or false")
-        check_range("monitor_margin_m", self.monitor_margin_m, 0.0, 10.0)
-        check_range("monitor_period_s", self.monitor_period_s, 0.0, 0.5, low_open=True)
-        for name in ("position_bias_m", "velocity_bias_m_s"):
-            value = tuple(float(x) for x in getattr(self, name))
-            if len(value) != 2:
-                raise ValueError(f"{name}={getattr(self, name)!r} must be a 2-vector")
-            check_range(name, value, -math.inf, math.inf)
-            object.__setattr__(self, name, value)
-
-
-@dataclass(frozen=True)
-class DecisionSetup:
-    """The per-encounter settings of a :class:`DecisionSystem` (its abstract parameter)."""
-
-    nominal_plan: Plan
-    """World-frame nominal straight plan (the anchor of the maneuver's line part)."""
-    detection_range_m: float
-    observation: ObservationModel
-    policy: object
-    """Batch policy (:func:`drake_ca.core.policy.as_batch_policy` applied)."""
-    frame_heading_rad: float = 0.0
-    """The own UAV's frame is the world rotated by this heading; the output plan is in it."""
-
-    def __deepcopy__(self, memo) -> DecisionSetup:
-        return self  # immutable
-
-
-@dataclass(frozen=True)
-class DecisionRecord:
-    """What one UAV decided, and when (``role``: +1 speeds up first, -1 slows down, 0 DC;
-    for ``vc``: +1 climbs, -1 descends, 0 stays level)."""
-
-    time_s: float
-    active: bool
-    strategy: str
-    magnitude: float
-    role: int
-    is_reference: bool
-    inputs: tuple
-    separation_m: float
-    breaks_s: tuple = ()
-
-    def __deepcopy__(self, memo) -> DecisionRecord:
-        return self  # immutable (Drake deep-copies abstract state at every state copy)
-
-
-@dataclass(frozen=True)
-class _MonitorState:
-    """The monitor's memory after the decision: the own current plan in the world frame
-    (normalised coefficients ``(S, 8, 3)``, absolute z; None: the nominal line), the end of
-    the grace, and whether it is done (closest approach passed, or :data:`MAX_ESCAPES` used)."""
-
-    breaks_s: np.ndarray | None
-    coefficients: np.ndarray | None
-    grace_s: float
-    done: bool = False
-
-    def __deepcopy__(self, memo) -> _MonitorState:
-        return self  # immutable by convention
-
-
-class _Reports(tuple):
-    """The buffered sensor reports ``((time, peer state), ...)``: immutable, so the state
-    copies Drake makes at every event share it instead of deep-copying 12 floats per report."""
-
-    __slots__ = ()
-
-    def __copy__(self) -> _Reports:
-        return self
-
-    def __deepcopy__(self, memo) -> _Reports:
-        return self
-
-
-def _trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomial:
-    """The plan from normalised coefficients ``(S, 8, d)``: 4 min-snap segments
-    (:func:`drake_ca.systems.min_snap.to_piecewise_polynomial`), or any other count (the
-    vertical ``step`` profile's 5), converted with the same arithmetic."""
-    if coeffs.shape[0] == 4:
-        return to_piecewise_polynomial(breaks, coeffs)
-    h = np.diff(breaks)
-    segments = []
-    for seg in range(coeffs.shape[0]):
-        raw = coeffs[seg] / (h[seg] ** np.arange(coeffs.shape[1]))[:, None]
-        segments.append(np.array([[Polynomial(raw[:, ax])] for ax in range(coeffs.shape[-1])], dtype=object))
-    return PiecewisePolynomial(segments, list(breaks))
 
 
 class DecisionSystem(LeafSystem):
@@ -279,7 +127,7 @@ class DecisionSystem(LeafSystem):
         initial = self._output_nominal(setup)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._record_index = self.DeclareAbstractState(AbstractValue.Make((None,)))
-        self._history_index = self.DeclareAbstractState(AbstractValue.Make(_Reports()))
+        self._history_index = self.DeclareAbstractState(AbstractValue.Make(Reports()))
         # the peer estimate of "predict"/"kalman": (horizontal, vertical) PeerEstimates (None
         # before the first report; the vertical channel only for "vc")
         self._estimate_index = self.DeclareAbstractState(AbstractValue.Make((None, None)))
@@ -347,7 +195,7 @@ class DecisionSystem(LeafSystem):
         context.get_mutable_abstract_parameter(self._setup_index).set_value(setup)
         context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
         context.get_mutable_abstract_state(self._record_index).set_value((None,))
-        context.get_mutable_abstract_state(self._history_index).set_value(_Reports())
+        context.get_mutable_abstract_state(self._history_index).set_value(Reports())
         context.get_mutable_abstract_state(self._estimate_index).set_value((None, None))
         context.get_mutable_abstract_state(self._monitor_index).set_value((None,))
 
@@ -440,7 +288,7 @@ class DecisionSystem(LeafSystem):
             own = self._own.Eval(context)
             in_range = math.hypot(peer[0] - own[0], peer[1] - own[1]) <= obs.max_range_m
         if obs.latency_s > 0.0:  # samples at the check instants; use the one latency_s ago
-            hist = _Reports(tuple(h for h in context.get_abstract_state(self._history_index).get_value()
+            hist = Reports(tuple(h for h in context.get_abstract_state(self._history_index).get_value()
                                   if h[0] >= t - obs.latency_s - 2 * self._period)
                             + ((t, tuple(peer.tolist()), in_range),))
             state.get_mutable_abstract_state(self._history_index).set_value(hist)
@@ -507,7 +355,7 @@ class DecisionSystem(LeafSystem):
             if setup.frame_heading_rad:
                 # rotate x-y only (z is the same in every frame about the vertical)
                 coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
-            plan = Plan(setup.nominal_plan.version + 1, _trajectory(b, coeffs))
+            plan = Plan(setup.nominal_plan.version + 1, plan_trajectory(b, coeffs))
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             breaks = tuple(b.tolist())
         record = DecisionRecord(
@@ -521,76 +369,9 @@ class DecisionSystem(LeafSystem):
                      + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (vcfg.descent_push_g * cfg.vehicle.gravity_m_s2)
                      + setup.observation.latency_s + MONITOR_LAG_PERIODS * self._period)
             state.get_mutable_abstract_state(self._monitor_index).set_value(
-                (_MonitorState(*(world or (None, None)), grace_s=grace),))
+                (MonitorState(*(world or (None, None)), grace_s=grace),))
         return EventStatus.Succeeded()
 
     def _monitor(self, context, state):
-        """One monitor check after the decision (module docstring, docs/safety.md "Monitor")."""
-        mon = context.get_abstract_state(self._monitor_index).get_value()[0]
-        if mon.done:
-            return EventStatus.DidNothing()
-        t = context.get_time()
-        setup = self.get_setup(context)
-        obs = setup.observation
-        seen = self._observe_peer(context, state, t, obs)
-        if seen is None:
-            return EventStatus.Succeeded()
-        p_oth, v_oth = seen
-        cfg = as_vertical_config(self._config)
-        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-        p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
-        t_cpa = closest_approach_time(p_line, v_line, p_oth, v_oth, t)
-        mon_state = state.get_mutable_abstract_state(self._monitor_index)
-        if t_cpa <= t:  # the predicted closest approach has passed: no more actions
-            mon_state.set_value((replace(mon, done=True),))
-            return EventStatus.Succeeded()
-        if t < mon.grace_s:
-            return EventStatus.Succeeded()
-        if mon.breaks_s is None:  # no maneuver: the own plan is the nominal line at cruise altitude
-            breaks, coeffs = np.array([t, t + 1.0]), np.zeros((1, 8, 3))
-            coeffs[0, 0, :2], coeffs[0, 1, :2], coeffs[0, 0, 2] = p_line, v_line, self._altitude_m
-        else:
-            breaks, coeffs = mon.breaks_s, mon.coefficients
-        t_end = t_cpa + PREDICTION_AFTER_S
-        d_pred, _ = predicted_min_separation(breaks, coeffs, p_oth, v_oth, t, t_end)
-        if d_pred >= cfg.collision_distance_m + obs.monitor_margin_m:
-            return EventStatus.Succeeded()
-        z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
-        own = self._own.Eval(context)
-        # The tie-break is the role rule the decision did not use: where the decision's rule
-        # failed (it is why both move the same way), the other one is robust (docs/safety.md).
-        if cfg.role_rule == "reference":
-            is_ref = bool(course_order(own[6:8], v_oth[0:2], min_deg=cfg.course_rule_min_deg,
-                                       fallback=sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2])))
-        else:
-            is_ref = bool(sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2]))
-        g = cfg.vehicle.gravity_m_s2
-        candidates = {}
-        for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
-            esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                              brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
-                              hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
-                              cruise_altitude_m=self._altitude_m, band_m=cfg.altitude_band_m)
-            c = escape_coefficients(esc, p_line, v_line, t)
-            candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
-        sense = choose_sense(own_vz_m_s=vz0, peer_vz_m_s=float(v_oth[2]), own_is_reference=is_ref,
-                             separation_by_sense={k: v[2] for k, v in candidates.items()})
-        esc, c, d_escape = candidates[sense]
-        if d_escape < d_pred + MIN_GAIN_M:  # no better than the current plan: keep it
-            return EventStatus.Succeeded()
-        out = c.copy()
-        if setup.frame_heading_rad:
-            out[..., :2] = world_to_frame_xy(out[..., :2], setup.frame_heading_rad)
-        version = context.get_abstract_state(self._plan_index).get_value().version
-        state.get_mutable_abstract_state(self._plan_index).set_value(
-            Plan(version + 1, _trajectory(esc.breaks_s, out)))
-        records = context.get_abstract_state(self._record_index).get_value()
-        record = DecisionRecord(
-            time_s=t, active=True, strategy="escape", magnitude=esc.push_m_s2 / g, role=sense,
-            is_reference=is_ref, inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own[0:2]))),
-            breaks_s=tuple(esc.breaks_s.tolist()))
-        records = records + (record,)
-        state.get_mutable_abstract_state(self._record_index).set_value(records)
-        mon_state.set_value((replace(mon, breaks_s=esc.breaks_s, coefficients=c,
-                                     done=len(records) - 1 >= MAX_ESCAPES),))
-        return EventStatus.Succeeded()
+        """One monitor check after the decision (:func:`drake_ca.systems.monitor.monitor_check`)."""
+        return monitor_check(self, context, state)

@@ -1,0 +1,100 @@
+"""The values a decision system keeps: its per-encounter setup (an abstract parameter), its
+decision records, the monitor's memory and the buffered reports (abstract state), and the
+conversion of a plan's normalised coefficients into a Drake trajectory.
+
+All are immutable by convention and share themselves on copy: Drake deep-copies abstract
+values at every state copy (:mod:`drake_ca.systems.decision`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.polynomial import Polynomial
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_ca.systems.min_snap import to_piecewise_polynomial
+from drake_ca.systems.observation import ObservationModel
+from drake_ca.systems.trajectory import Plan
+
+
+@dataclass(frozen=True)
+class DecisionSetup:
+    """The per-encounter settings of a :class:`DecisionSystem` (its abstract parameter)."""
+
+    nominal_plan: Plan
+    """World-frame nominal straight plan (the anchor of the maneuver's line part)."""
+    detection_range_m: float
+    observation: ObservationModel
+    policy: object
+    """Batch policy (:func:`drake_ca.core.policy.as_batch_policy` applied)."""
+    frame_heading_rad: float = 0.0
+    """The own UAV's frame is the world rotated by this heading; the output plan is in it."""
+
+    def __deepcopy__(self, memo) -> DecisionSetup:
+        return self  # immutable
+
+
+@dataclass(frozen=True)
+class DecisionRecord:
+    """What one UAV decided, and when (``role``: +1 speeds up first, -1 slows down, 0 DC;
+    for ``vc``: +1 climbs, -1 descends, 0 stays level)."""
+
+    time_s: float
+    active: bool
+    strategy: str
+    magnitude: float
+    role: int
+    is_reference: bool
+    inputs: tuple
+    separation_m: float
+    breaks_s: tuple = ()
+
+    def __deepcopy__(self, memo) -> DecisionRecord:
+        return self  # immutable (Drake deep-copies abstract state at every state copy)
+
+
+@dataclass(frozen=True)
+class MonitorState:
+    """The monitor's memory after the decision: the own current plan in the world frame
+    (normalised coefficients ``(S, 8, 3)``, absolute z; None: the nominal line), the end of
+    the grace, and whether it is done (closest approach passed, or :data:`MAX_ESCAPES` used)."""
+
+    breaks_s: np.ndarray | None
+    coefficients: np.ndarray | None
+    grace_s: float
+    done: bool = False
+
+    def __deepcopy__(self, memo) -> MonitorState:
+        return self  # immutable by convention
+
+
+class Reports(tuple):
+    """The buffered sensor reports ``((time, peer state), ...)``: immutable, so the state
+    copies Drake makes at every event share it instead of deep-copying 12 floats per report."""
+
+    __slots__ = ()
+
+    def __copy__(self) -> Reports:
+        return self
+
+    def __deepcopy__(self, memo) -> Reports:
+        return self
+
+
+def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomial:
+    """The plan from normalised coefficients ``(S, 8, d)``: 4 min-snap segments
+    (:func:`drake_ca.systems.min_snap.to_piecewise_polynomial`), or any other count (the
+    vertical ``step`` profile's 5), converted with the same arithmetic."""
+    if coeffs.shape[0] == 4:
+        return to_piecewise_polynomial(breaks, coeffs)
+    h = np.diff(breaks)
+    segments = []
+    for seg in range(coeffs.shape[0]):
+        raw = coeffs[seg] / (h[seg] ** np.arange(coeffs.shape[1]))[:, None]
+        segments.append(np.array([[Polynomial(raw[:, ax])] for ax in range(coeffs.shape[-1])], dtype=object))
+    return PiecewisePolynomial(segments, list(breaks))
+
+
+__all__ = ["DecisionRecord", "DecisionSetup", "MonitorState", "Reports", "plan_trajectory"]
