@@ -86,10 +86,20 @@ class RequiredRange:
     """Draws per angle left out: roles not complementary at the range found, or no range up to
     ``r_max_m`` works (the one-shot noisy view misses the conflict, module docstring)."""
     sensor: SensorModel
+    floor_m: float = 1.62
+    """R_req is never below this: d_col + twice the separation margin. Near parallel the closing
+    speed, and with it time to go x closing speed, goes to 0 (below the table's first angle
+    the product would detect inside d_col); a UAV at this range still has its reaction and
+    push before the horizontal gap closes to the miss."""
 
-    def r_req_m(self, angle_deg, closing_speed_m_s) -> np.ndarray:
-        """R_req at an angle (interpolated in the table) and a closing speed."""
-        return np.interp(angle_deg, self.angles_deg, self.time_to_go_s) * np.asarray(closing_speed_m_s, dtype=float)
+    def r_req_m(self, angle_deg, closing_speed_m_s, latency_s=None) -> np.ndarray:
+        """R_req at an angle (time to go interpolated in the table, the end values beyond it)
+        and a closing speed, at least :attr:`floor_m`; ``latency_s`` replaces the table's
+        latency (R_req for another sensor latency)."""
+        t_go = np.interp(angle_deg, self.angles_deg, self.time_to_go_s)
+        if latency_s is not None:
+            t_go = t_go - self.sensor.latency_s + float(latency_s)
+        return np.maximum(t_go * np.asarray(closing_speed_m_s, dtype=float), self.floor_m)
 
     def as_dict(self) -> dict:
         """JSON form (what a network file records under ``required_range``), rounded to
@@ -97,7 +107,8 @@ class RequiredRange:
         but at a rounding tie (the bisection's tolerance is 10 mm)."""
         return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": np.round(self.time_to_go_s, 6).tolist(),
                 "r_req_nominal_m": np.round(self.r_req_nominal_m, 4).tolist(),
-                "excluded": [int(x) for x in self.excluded], "sensor": asdict(self.sensor)}
+                "excluded": [int(x) for x in self.excluded], "sensor": asdict(self.sensor),
+                "floor_m": float(self.floor_m)}
 
     @classmethod
     def from_dict(cls, data) -> RequiredRange:
@@ -125,8 +136,12 @@ class RequiredRange:
             sensor = SensorModel(**data["sensor"])
         except TypeError as exc:
             raise ValueError(f"required_range.sensor: {exc}") from None
+        floor = data.get("floor_m", 1.62)
+        if isinstance(floor, bool) or not isinstance(floor, (int, float)):
+            raise ValueError("required_range.floor_m must be a number")
+        check_range("required_range.floor_m", floor, 0.0, 100.0)
         return cls(arrays["angles_deg"], arrays["time_to_go_s"], arrays["r_req_nominal_m"],
-                   arrays["excluded"].astype(int), sensor)
+                   arrays["excluded"].astype(int), sensor, float(floor))
 
 
 def _draws(sensor: SensorModel, d_col: float):
@@ -233,7 +248,9 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
     nominal = np.linalg.norm(general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s).v_b
                              - general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s,
                                                  speed_b_m_s=cfg.speed_m_s).v_a, axis=-1)
-    return RequiredRange(angles, t_go, t_go * nominal, (~valid).reshape(angles.size, n).sum(axis=-1), sensor)
+    floor = cfg.required_separation_m + cfg.separation_margin_m
+    return RequiredRange(angles, t_go, np.maximum(t_go * nominal, floor), (~valid).reshape(angles.size, n).sum(axis=-1),
+                         sensor, floor)
 
 
 RESOLUTION_S = 1e-6

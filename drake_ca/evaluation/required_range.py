@@ -45,7 +45,8 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     for chunk in tqdm(chunks, desc="R_req", unit="step", disable=not progress):
         parts.append(required_ranges(policy, chunk, config=config, sensor=sensor))
     result = RequiredRange(angles, *(np.concatenate([getattr(p, k) for p in parts])
-                                     for k in ("time_to_go_s", "r_req_nominal_m", "excluded")), sensor)
+                                     for k in ("time_to_go_s", "r_req_nominal_m", "excluded")), sensor,
+                           parts[0].floor_m)
     if write:
         doc = dict(doc)
         doc["required_range"] = result.as_dict()

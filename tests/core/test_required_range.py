@@ -68,6 +68,17 @@ def test_noise_and_speeds_raise_r_req_above_r_star():
     assert np.all(res.r_req_nominal_m < 1.6 * np.array([7.19, 10.14]))  # the issue's target at these angles
 
 
+def test_r_req_never_detects_inside_its_floor():
+    """Near parallel the closing speed goes to 0 and time to go x closing speed with it; below
+    the table's first angle that would detect inside d_col. The floor is d_col + 2 x margin."""
+    res = required_ranges(PUSH, [1.0, 90.0], config=CFG, sensor=PERFECT)
+    assert res.floor_m == pytest.approx(1.42 + 0.1 + 0.1)
+    closing_half_deg = 2 * 16.67 * np.sin(np.radians(0.25))
+    assert res.r_req_m(0.5, closing_half_deg) == pytest.approx(res.floor_m)
+    assert res.r_req_m(90.0, 16.67 * np.sqrt(2)) == pytest.approx(res.r_req_nominal_m[1])
+    assert type(res).from_dict(res.as_dict()).floor_m == res.floor_m
+
+
 def test_bad_settings_are_one_line_errors():
     for kwargs, message in [({"draws": 0}, "draws=0 is outside the allowed range [1, 100000]"),
                             ({"latency_s": -0.1}, "latency_s=-0.1 is outside the allowed range [0, 1]"),

@@ -26,8 +26,8 @@ from drake_ca.sim.campaign_rows import RESULT_COLUMNS, RUN_DEPENDENT, CampaignSe
 
 TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9, 0.8],
          "r_req_nominal_m": [1.0, 2.0, 3.0, 4.0], "excluded": [0, 0, 1, 0],
-         "sensor": dataclasses.asdict(SensorModel(latency_s=0.05, sensor_period_s=0.01))}
-"""A made-up R_req table (the plumbing is tested, not the table's values)."""
+         "sensor": dataclasses.asdict(SensorModel(latency_s=0.05, sensor_period_s=0.01)), "floor_m": 0.0}
+"""A made-up R_req table (the plumbing is tested, not the table's values; no floor)."""
 NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
                "altitude_band_m", "max_altitude_excursion_m"]
 

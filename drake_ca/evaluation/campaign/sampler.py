@@ -118,10 +118,8 @@ def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) 
 
 def r_req_m(table: RequiredRange, spec: dict, latency_s: float | None = None) -> float:
     """R_req of one sampled encounter (module docstring)."""
-    t_go = float(np.interp(spec["angle_deg"], table.angles_deg, table.time_to_go_s))
-    if latency_s is not None:
-        t_go = t_go - table.sensor.latency_s + float(latency_s)
-    return t_go * closing_speed_m_s(spec["angle_deg"], spec["speed_a_m_s"], spec["speed_b_m_s"])
+    closing = closing_speed_m_s(spec["angle_deg"], spec["speed_a_m_s"], spec["speed_b_m_s"])
+    return float(table.r_req_m(spec["angle_deg"], closing, latency_s))
 
 
 class RStar:
