@@ -83,10 +83,20 @@ class Reports(tuple):
         return self
 
 
+MIN_SEGMENT_S = 1e-9
+"""Shortest plan segment kept (s); Drake's trajectories need breaks at least 1e-10 s apart."""
+
+
 def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomial:
     """The plan from normalised coefficients ``(S, 8, d)``: 4 min-snap segments
     (:func:`drake_ca.systems.min_snap.to_piecewise_polynomial`), or any other count (the
-    vertical ``step`` profile's 5), converted with the same arithmetic."""
+    vertical ``step`` profile's 5), converted with the same arithmetic. A segment shorter than
+    :data:`MIN_SEGMENT_S` (an escape planned with nothing left of a phase) is dropped: it holds
+    no motion, and Drake refuses breaks closer than its epsilon (an abort, not an exception)."""
+    breaks, coeffs = np.asarray(breaks, dtype=float), np.asarray(coeffs, dtype=float)
+    keep = np.diff(breaks) > MIN_SEGMENT_S
+    if not np.all(keep):
+        breaks, coeffs = np.concatenate([breaks[:1], breaks[1:][keep]]), coeffs[keep]
     if coeffs.shape[0] == 4:
         return to_piecewise_polynomial(breaks, coeffs)
     h = np.diff(breaks)
@@ -97,4 +107,4 @@ def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomi
     return PiecewisePolynomial(segments, list(breaks))
 
 
-__all__ = ["DecisionRecord", "DecisionSetup", "MonitorState", "Reports", "plan_trajectory"]
+__all__ = ["MIN_SEGMENT_S", "DecisionRecord", "DecisionSetup", "MonitorState", "Reports", "plan_trajectory"]
