@@ -122,21 +122,20 @@ def test_r_star_within_1_2_and_r_req_within_1_6_of_the_limit(committed_model):
 
 
 def test_readme_safety_numbers_are_the_committed_campaigns():
-    """The README's nominal P(collision), its interval and the risk ratio are recomputed with
-    scipy from the committed report's counts (an independent Clopper-Pearson), and must be the
-    ones the README prints."""
+    """The README's nominal P(collision) at R_req and its interval, and the lateral model's at
+    r*, are recomputed with scipy from the committed reports' counts (an independent
+    Clopper-Pearson), and must be the ones the README prints."""
     import json
     from pathlib import Path
 
     from scipy.stats import binomtest
 
     root = Path(__file__).resolve().parents[2]
-    report = json.loads((root / "training" / "campaign" / "report.json").read_text())
     readme = (root / "README.md").read_text()
-    by = {(g["case"], g["policy"]): g for g in report["groups"]}
-    model, none = by[("nominal", "model")]["p_collision"], by[("nominal", "none")]["p_collision"]
-    assert model["n"] >= 10_000
-    ci = binomtest(model["k"], model["n"]).proportion_ci(confidence_level=0.95, method="exact")
-    assert f"**{model['k'] / model['n']:.3f} [{ci.low:.3f}, {ci.high:.3f}]**" in readme
-    ratio = (model["k"] / model["n"]) / (none["k"] / none["n"])
-    assert f"**{ratio:.3f} [" in readme
+    for folder, n_min in (("campaign_vertical", 10_000), ("campaign", 10_000)):
+        report = json.loads((root / "training" / folder / "report.json").read_text())
+        by = {(g["case"], g["policy"]): g for g in report["groups"]}
+        model = by[("nominal", "model")]["p_collision"]
+        assert model["n"] >= n_min
+        ci = binomtest(model["k"], model["n"]).proportion_ci(confidence_level=0.95, method="exact")
+        assert f"{model['k'] / model['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]" in readme, folder
