@@ -115,6 +115,8 @@ class DecisionSystem(LeafSystem):
         if trigger not in TRIGGERS:
             raise ValueError(f"trigger={trigger!r}; use one of {TRIGGERS}")
         self._config, self._period = config, period_s
+        # read once: the witness evaluates it at every integrator step before the decision
+        self._horizon_s, self._conflict_distance_m = config.horizon_s, config.conflict_distance_m
         self._vertical = config.maneuver_family == "vc"
         observation = observation or ObservationModel()
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -217,9 +219,8 @@ class DecisionSystem(LeafSystem):
         ww = wx * wx + wy * wy
         t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
-        cfg = self._config
         return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
-                   t_min - cfg.horizon_s, d_min - cfg.conflict_distance_m, -t_min)
+                   t_min - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
