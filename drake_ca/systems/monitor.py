@@ -51,9 +51,13 @@ def monitor_check(system, context, state):
     p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
     t_cpa = closest_approach_time(p_line, v_line, p_oth, v_oth, t)
     mon_state = state.get_mutable_abstract_state(system._monitor_index)
-    if t_cpa <= t:  # the predicted closest approach has passed: no more actions
-        mon_state.set_value((replace(mon, done=True),))
-        return EventStatus.Succeeded()
+    near = obs.monitor_until_clear_m > 0.0 and math.hypot(*(p_oth[0:2] - p_line)) < (
+        cfg.collision_distance_m + obs.monitor_margin_m + obs.monitor_until_clear_m)
+    if t_cpa <= t:
+        if not near:  # the predicted closest approach has passed: no more actions
+            mon_state.set_value((replace(mon, done=True),))
+            return EventStatus.Succeeded()
+        t_cpa = t  # still close: the prediction is noise (near parallel); keep watching
     if t < mon.grace_s:
         return EventStatus.Succeeded()
     if mon.breaks_s is None:  # no maneuver: the own plan is the nominal line at cruise altitude
@@ -79,7 +83,8 @@ def monitor_check(system, context, state):
     for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
         esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
                           brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
-                          hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
+                          hold_s=max(cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
+                                     1.0 if near else 0.0),
                           cruise_altitude_m=system._altitude_m, band_m=cfg.altitude_band_m)
         c = escape_coefficients(esc, p_line, v_line, t)
         candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])

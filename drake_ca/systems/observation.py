@@ -57,6 +57,11 @@ class ObservationModel:
     monitor: bool = False
     monitor_margin_m: float = 0.3
     monitor_period_s: float = 0.03
+    monitor_until_clear_m: float = 0.0
+    """0: the monitor stops once its predicted closest approach has passed. > 0: it goes on
+    while the peer's horizontal distance is below d_col + monitor_margin_m + this (near
+    parallel the predicted closest approach is noise), and an escape then holds at least
+    1 s (docs/safety.md, "Campaign at R_req"). Not used by the committed campaign."""
 
     @property
     def perfect(self) -> bool:
@@ -76,6 +81,7 @@ class ObservationModel:
             raise ValueError(f"monitor={self.monitor!r} must be true or false")
         check_range("monitor_margin_m", self.monitor_margin_m, 0.0, 10.0)
         check_range("monitor_period_s", self.monitor_period_s, 0.0, 0.5, low_open=True)
+        check_range("monitor_until_clear_m", self.monitor_until_clear_m, 0.0, 100.0)
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:

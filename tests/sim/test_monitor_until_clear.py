@@ -1,0 +1,44 @@
+"""The monitor's near-parallel option: keep watching while the peer is still close (its
+predicted closest approach is noise there). Sample 1336 of the committed vertical campaign's
+nominal case (0.50 deg, closing 0.14 m/s) collides with the committed settings and not with it."""
+
+import dataclasses
+
+import pytest
+
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.evaluation.campaign.config import (
+    load_campaign_config,
+    model_encounter_config,
+    required_range_of,
+)
+from drake_ca.evaluation.campaign.sampler import encounter_spec
+from drake_ca.sim.campaign import fly_encounter
+from drake_ca.sim.campaign_rows import CampaignSettings, result_row
+from drake_ca.systems.observation import ObservationModel
+
+
+def _fly(clear_m):
+    cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
+    enc = model_encounter_config(cfg)
+    case = next(c for c in cfg.cases() if c.name == "nominal")
+    spec = encounter_spec(cfg, case, 1336, enc, None, None, policy="model", required_range=required_range_of(cfg))
+    obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), monitor_until_clear_m=clear_m) for k in "ab"}
+    spec = dataclasses.replace(spec, observation_a=obs["a"], observation_b=obs["b"])
+    settings = CampaignSettings(policy="model", config=enc, controller="flatness", model_path=str(cfg.model_path),
+                                sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy)
+    return spec, result_row(spec, fly_encounter(spec, settings))
+
+
+@pytest.mark.slow
+def test_a_near_parallel_collision_of_the_campaign_is_avoided_when_the_monitor_keeps_watching():
+    spec, committed = _fly(0.0)
+    assert spec.angle_deg < 1.0 and committed["collided"]  # as in training/campaign_vertical
+    _, watched = _fly(1.0)
+    assert not watched["collided"] and watched["min_separation_m"] >= 1.42
+    assert watched["monitor_actions_a"] + watched["monitor_actions_b"] >= 1
+
+
+def test_the_option_is_bounded():
+    with pytest.raises(ValueError, match=r"monitor_until_clear_m=-1 is outside the allowed range \[0, 100\]"):
+        ObservationModel(monitor_until_clear_m=-1.0)
