@@ -247,17 +247,14 @@ def single_uav_vertical_maneuver(*, speed_m_s, magnitude, tau_s, role, config: E
     if cfg.vertical_profile == "step":
         _, _, f = step_push(magnitude, tau, cfg)
         bump, units = step_shape(t_r / tau, f, cfg)
-        breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(units[1:])])
         dz = float(role) * float(role_push_acceleration(magnitude, tau, role, cfg)) * tau**2
-        v = np.array([float(speed_m_s), 0.0, 0.0])
-        coeffs = bump[..., None] * np.array([0.0, 0.0, dz])
-        coeffs[:, 0, :] += v * breaks[:-1, None]
-        coeffs[:, 1, :] += v * np.diff(breaks)[:, None]
-        return breaks, coeffs
-    shape = vertical_shapes(np.array(t_r / tau), cfg)
-    breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(shape.units[1:])])
+    else:
+        shape = vertical_shapes(np.array(t_r / tau), cfg)
+        bump, units = shape.bump, shape.units
+        dz = float(role) * float(magnitude) / float(shape.peak)
+    breaks = np.concatenate([[0.0, t_r], t_r + tau * np.cumsum(units[1:])])
     v = np.array([float(speed_m_s), 0.0, 0.0])
-    coeffs = shape.bump[..., None] * np.array([0.0, 0.0, float(role) * float(magnitude) / float(shape.peak)])
+    coeffs = bump[..., None] * np.array([0.0, 0.0, dz])
     coeffs[:, 0, :] += v * breaks[:-1, None]
     coeffs[:, 1, :] += v * np.diff(breaks)[:, None]
     return breaks, coeffs
@@ -287,6 +284,6 @@ class VerticalManeuverBatch:
         return out
 
 
-__all__ = ["MAGNITUDE_NAME", "a_takes_reference_role", "course_order", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "check_vertical_magnitude",
-           "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
+__all__ = ["MAGNITUDE_NAME", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "a_takes_reference_role",
+           "check_vertical_magnitude", "course_order", "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
            "vertical_shapes", "vertical_trajectory_coefficients"]

@@ -11,8 +11,10 @@ refuses a band that reaches the ground at the flown cruise altitude.
 
 Both UAVs run it on swapped observations. The canonical inputs, tau, the breaks and the
 magnitude are computed with the same formulas from exactly negated relative states, so they
-are bitwise equal on both UAVs, and the roles (the SC reference rule) are complementary
-(``tests/systems/test_vertical_flight.py``).
+are bitwise equal on both UAVs, and the roles (the config's ``role_rule``,
+:func:`drake_ca.core.vertical.a_takes_reference_role`) are complementary
+(``tests/systems/test_vertical_flight.py``). The record's ``is_reference`` is the SC reference
+rule's, whatever the role rule.
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_ca.core.flat_inverse import plan_derivatives
 from drake_ca.core.vertical_step import SMOOTHSTEP_PEAK_CURVATURE
 
 VERTICAL_SPEED_THRESHOLD_M_S = 0.5
@@ -171,26 +172,15 @@ def escape_coefficients(escape: Escape, p_xy, v_xy, t_ref_s: float) -> np.ndarra
 
 def evaluate(breaks, coeffs, t, derivative: int = 0) -> np.ndarray:
     """Value (0), velocity (1) or acceleration (2) of normalised coefficients ``(S, 8, d)`` at
-    times ``t`` ``(N,)`` -> ``(N, d)``; outside the span straight at the end (start) velocity."""
-    breaks, coeffs = np.asarray(breaks, float), np.asarray(coeffs, float)
+    times ``t`` ``(N,)`` -> ``(N, d)``; outside the span straight at the end (start) velocity
+    (:func:`drake_ca.core.flat_inverse.plan_derivatives` inside it)."""
+    breaks = np.asarray(breaks, float)
     t = np.atleast_1d(np.asarray(t, float))
     tc = np.clip(t, breaks[0], breaks[-1])
-    seg = np.clip(np.searchsorted(breaks, tc, side="right") - 1, 0, len(breaks) - 2)
-    h = breaks[seg + 1] - breaks[seg]
-    s = (tc - breaks[seg]) / h
-    k = np.arange(N_COEF)
-
-    def deriv(order):
-        c = coeffs[seg]  # (N, 8, d)
-        fac = np.ones(N_COEF)
-        for j in range(order):
-            fac = fac * np.maximum(k - j, 0)
-        powers = np.where(k >= order, s[:, None] ** np.maximum(k - order, 0), 0.0)
-        return np.einsum("nk,nkd->nd", powers * fac, c) / (h**order)[:, None]
-
     if derivative == 0:
-        return deriv(0) + deriv(1) * (t - tc)[:, None]
-    out = deriv(derivative)
+        p, v = plan_derivatives(breaks, coeffs, tc, (0, 1))
+        return p + v * (t - tc)[:, None]
+    out = plan_derivatives(breaks, coeffs, tc, (derivative,))[0]
     if derivative >= 2:
         out = np.where((t == tc)[:, None], out, 0.0)
     return out

@@ -16,7 +16,7 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
   events only until every decision system has decided, or the nominal closest approach is
   ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive). With the
   monitor (``EncounterSpec.monitor``) a decided system keeps taking reports while its
-  ``needs_reports`` holds (a system without that method: until the stop), at most until
+  ``needs_reports`` holds, at most until
   ``MONITOR_SENSING_AFTER_CPA_S`` past the nominal closest approach; the run's end covers the
   escape plans.
 * **World heading.** The sampled encounter is turned about the origin by
@@ -119,49 +119,10 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     return hit
 
 
-class _Undecided:
-    """A decision system as :func:`fly`'s sensing loop sees it: never decided, so the reports
-    run until ``Sensing.stop_s`` (the monitor needs them after the decision)."""
-
-    def __init__(self, system) -> None:
-        self._system = system
-
-    def get_record(self, context):
-        return None
-
-    def GetMyContextFromRoot(self, context):
-        return self._system.GetMyContextFromRoot(context)
-
-
-class _SenseThrough:
-    """Encounter handles whose decision systems all read as undecided while sensing."""
-
-    def __init__(self, handles) -> None:
-        self._handles = handles
-
-    def __getattr__(self, name):
-        return getattr(self._handles, name)
-
-    def decision_systems(self) -> list:
-        return [_Undecided(d) for d in self._handles.decision_systems()]
-
-
 def _all_records(handles, context) -> dict:
-    """Every record of each decision system (``get_records`` where the system has it: the
-    decision, then any monitor escape), else its one record."""
-    out = {}
-    for key, mode in handles.drivers.items():
-        if mode != "decision":
-            continue
-        system = handles.driver[key]
-        sub = system.GetMyContextFromRoot(context)
-        many = getattr(system, "get_records", None)
-        if many is not None:
-            out[key] = tuple(r for r in many(sub) if r is not None)
-        else:
-            one = system.get_record(sub)
-            out[key] = () if one is None else (one,)
-    return out
+    """Every record of each decision system: the decision, then any monitor escape."""
+    return {key: handles.driver[key].get_records(handles.driver[key].GetMyContextFromRoot(context))
+            for key, mode in handles.drivers.items() if mode == "decision"}
 
 
 def turned(enc: Encounter, heading_deg: float) -> Encounter:
@@ -221,12 +182,10 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
             end = max([t_cpa] + ends) + SETTLE_S
             return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
 
-        # a monitor keeps its system sensing (``needs_reports``); without that API, every
-        # system reads as undecided until stop_s
-        through = spec.monitor and not all(hasattr(d, "needs_reports") for d in h.decision_systems())
-        flight = fly(simulator, _SenseThrough(h) if through else h, headings_rad=headings, t_end_s=t_end,
+        # a monitor keeps its system sensing (``DecisionSystem.needs_reports``)
+        flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end,
                      accuracy=settings.accuracy, context_accuracy=settings.accuracy, sensing=sensing)
-        actions = getattr(flight, "monitor_actions", None) or {}
+        actions = flight.monitor_actions
         decisions.update({k: UavDecision.of(r, monitor_actions=int(actions.get(k, 0)))
                           for k, r in flight.decisions.items()})
         # a diverged run (gimbal lock) is a collision with infinite tracking errors

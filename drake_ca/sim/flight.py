@@ -114,18 +114,6 @@ def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
     return out
 
 
-def _needs_reports(system, context) -> bool:
-    """``system.needs_reports`` (undecided, or its monitor running), else undecided."""
-    needs = getattr(system, "needs_reports", None)
-    return needs(context) if needs is not None else system.get_record(context) is None
-
-
-def _report_stride(system, context, period_s: float) -> int:
-    """``system.report_stride`` (sensor periods to its next report), else 1."""
-    stride = getattr(system, "report_stride", None)
-    return stride(context, period_s) if stride is not None else 1
-
-
 def _sense(simulator, handles, sensing: Sensing) -> None:
     """Run the reports of undecided decision systems, tick by tick (module docstring)."""
     diagram, context = simulator.get_system(), simulator.get_mutable_context()
@@ -138,11 +126,11 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
         diagram.ExecuteForcedEvents(context, publish=False)
-        deciders = [d for d in deciders if _needs_reports(d, d.GetMyContextFromRoot(context))]
+        deciders = [d for d in deciders if d.needs_reports(d.GetMyContextFromRoot(context))]
         if k * period >= sensing.stop_s:
             break
         # Every period until all decided; then at the monitors' (slower) report period.
-        k += min((_report_stride(d, d.GetMyContextFromRoot(context), period) for d in deciders), default=1)
+        k += min((d.report_stride(d.GetMyContextFromRoot(context), period) for d in deciders), default=1)
 
 
 def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[dict], float],
