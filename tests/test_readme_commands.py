@@ -38,7 +38,7 @@ PROGRAMS = ("drake-ca", "python", "python3", "pip", "pytest", "lint-imports", "r
 
 RUN = {
     "drake-ca demo": 900,
-    "python benchmarks/bench_simulation.py": 1800,
+    "python benchmarks/bench_simulation.py --before aedf3e3 --repeats 3": 1800,
     "python benchmarks/bench_campaign.py --family vc --vc-model training/models/agent_best.json": 1800,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
