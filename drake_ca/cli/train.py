@@ -1,4 +1,4 @@
-"""The ``train`` subcommand: AGENT (or the NEAT baseline) on the R_min fitness."""
+"""The ``train`` subcommand: AGENT (or the NEAT baseline) on the R_min fitness or the robust one."""
 
 from __future__ import annotations
 
@@ -17,9 +17,13 @@ from drake_ca.cli.util import (
 from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.core.errors import InputError, check_int
 from drake_ca.flyability.spec import load_flyability
-from drake_ca.learning.agent_config import load_agent_config, load_encounter_config
+from drake_ca.learning.agent_config import (
+    load_agent_config,
+    load_encounter_config,
+    load_sensor_model,
+)
 from drake_ca.learning.neat_baseline import train_neat
-from drake_ca.learning.training import DEFAULT_AGENT_TOML, train
+from drake_ca.learning.training import DEFAULT_AGENT_TOML, make_fitness, train
 
 
 def check_train_inputs(args) -> None:
@@ -42,7 +46,13 @@ def check_train_inputs(args) -> None:
                                  "training/neat.cfg and always starts fresh); drop it or use --baseline agent")
     else:
         check_input_file("--config", args.config, "AGENT TOML file")
-        load_agent_config(args.config, population=args.population, generations=args.generations, seed=args.seed)
+        config = load_agent_config(args.config, population=args.population, generations=args.generations,
+                                   seed=args.seed)
+        sensor = load_sensor_model(args.config)
+        if sensor is not None and config.objective != "r_req":
+            raise InputError(f"{args.config}: [sensor] is the robust objective's distribution; it needs "
+                             f"objective = \"r_req\" (this config has {config.objective!r})")
+        make_fitness(config, load_encounter_config(args.config), sensor=sensor)  # the objective's own checks
     check_output_dir("--out", args.out)
     check_flyability_spec("--flyability", args.flyability, load=True)
     if args.baseline != "neat-python":  # the veto must cover the config's maneuver family

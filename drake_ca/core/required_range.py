@@ -184,7 +184,8 @@ def _own_altitude(view: Encounter, policy, config, t: np.ndarray):
 
 def true_min_separation(enc: Encounter, noise: np.ndarray, policy, config: EncounterConfig,
                         sensor: SensorModel, *, samples: int = 4000):
-    """(d_min (N,), coherent (N,)): both UAVs plan from their views; measured on the truth."""
+    """(d_min (N,), coherent (N,), active (N,)): both UAVs plan from their views; measured on the
+    truth; ``active``: at least one of them maneuvers."""
     view_a, view_b = _views(enc, noise, sensor)
     c, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
     ww = np.einsum("...i,...i", w, w)
@@ -203,17 +204,47 @@ def true_min_separation(enc: Encounter, noise: np.ndarray, policy, config: Encou
     tail = c + w * t_star[:, None]
     d_min = np.minimum(d_min, np.sqrt(np.einsum("...i,...i", tail, tail)))
     coherent = ~(act_a & act_b) | (role_a != role_b)
-    return d_min, coherent
+    return d_min, coherent, act_a | act_b
 
 
-def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorModel | None = None,
-                    tolerance_m: float = 0.01, r_max_m: float = 60.0) -> RequiredRange:
-    """R_req of ``policy`` (a vertical-family batch of one) at ``angles_deg`` (module docstring)."""
+@dataclass(frozen=True)
+class DrawRanges:
+    """Per draw and angle (arrays of shape (angles, draws)): the smallest range found and what it
+    means (:func:`draw_ranges`)."""
+
+    range_m: np.ndarray
+    """Where the bisection ends: the smallest range (to the tolerance) that keeps the requirement."""
+    saved: np.ndarray
+    """The bisection's upper end (``r_max_m``, or less with ``max_time_to_go_s``) keeps the
+    requirement (else ``range_m`` means nothing)."""
+    coherent: np.ndarray
+    """At ``range_m`` the two UAVs' roles are complementary (or at most one maneuvers)."""
+    active_at_max: np.ndarray
+    """At the upper end at least one UAV's view reads a conflict and maneuvers (a draw not saved
+    there without it is the one-shot view's miss, not the maneuver's)."""
+    closing_m_s: np.ndarray
+    """The draw's closing speed."""
+    upper_m: np.ndarray
+    """The bisection's upper end."""
+
+    @property
+    def time_to_go_s(self) -> np.ndarray:
+        """range / closing speed."""
+        return self.range_m / self.closing_m_s
+
+
+def draw_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorModel, tolerance_m: float = 0.01,
+                r_max_m: float = 60.0, samples: int = 4000, max_time_to_go_s: float | None = None) -> DrawRanges:
+    """The smallest range of every draw of ``sensor`` at every angle (module docstring), by
+    bisection to ``tolerance_m`` between d_col and ``r_max_m``; ``samples`` time samples per
+    separation (the closest approach's window, module docstring). With ``max_time_to_go_s`` a
+    draw's upper end is also at most that time to go times its closing speed (near parallel a
+    range of tens of metres is minutes of one-shot prediction)."""
     cfg = as_vertical_config(config)
     if config.maneuver_family != "vc":
         raise ValueError("maneuver_family: R_req is defined for the vertical family (vc) only")
-    sensor = SensorModel() if sensor is None else sensor
     check_range("tolerance_m", tolerance_m, 1e-4, 1.0)
+    check_range("samples", samples, 100, 100_000)
     angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))
     d_col = cfg.collision_distance_m
     d_req = cfg.required_separation_m
@@ -228,29 +259,50 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
                               miss_distance_m=np.abs(m), miss_side=np.where(m < 0, -1.0, 1.0))
         # Turned by a uniform world heading: a world-anchored role rule is tested all around.
         enc = Encounter(rotate_xy_each(e.p_a, psi), rotate_xy_each(e.v_a, psi), rotate_xy_each(e.p_b, psi), rotate_xy_each(e.v_b, psi))
-        d, coherent = true_min_separation(enc, nz, policy, cfg, sensor)
-        return d >= d_req, coherent
+        d, coherent, active = true_min_separation(enc, nz, policy, cfg, sensor, samples=samples)
+        return d >= d_req, coherent, active
 
     lo = np.full(theta.shape, d_col)
     hi = np.full(theta.shape, r_max_m)
-    top, _ = ok(hi)
+    if max_time_to_go_s is not None:
+        check_range("max_time_to_go_s", max_time_to_go_s, 0.1, 1000.0)
+        e = general_encounter(theta, r_max_m, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1])
+        hi = np.clip(max_time_to_go_s * np.linalg.norm(e.v_b - e.v_a, axis=-1), d_col + 2.0 * tolerance_m, r_max_m)
+    upper = hi.copy()
+    top, _, active_top = ok(hi)
     while np.any(hi - lo > tolerance_m):
         mid = 0.5 * (lo + hi)
-        good, _ = ok(mid)
+        good, _, _ = ok(mid)
         lo, hi = np.where(good, lo, mid), np.where(good, mid, hi)
-    _, coherent = ok(hi)  # at the range found: the reference rule's noise grows with range
+    _, coherent, _ = ok(hi)  # at the range found: the reference rule's noise grows with range
     enc = general_encounter(theta, hi, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1], miss_distance_m=np.abs(m),
                             miss_side=1.0)
     closing = np.linalg.norm(enc.v_b - enc.v_a, axis=-1)
-    valid = coherent & top
-    t_go = np.where(valid, hi / closing, -np.inf).reshape(angles.size, n).max(axis=-1)
+    shape = (angles.size, n)
+    return DrawRanges(hi.reshape(shape), top.reshape(shape), coherent.reshape(shape), active_top.reshape(shape),
+                      closing.reshape(shape), upper.reshape(shape))
+
+
+def nominal_closing_speed_m_s(angles_deg, config: EncounterConfig) -> np.ndarray:
+    """The closing speed at ``angles_deg`` when both UAVs fly the cruise speed."""
+    e = general_encounter(np.asarray(angles_deg, dtype=float), 10.0, speed_a_m_s=config.speed_m_s,
+                          speed_b_m_s=config.speed_m_s)
+    return np.linalg.norm(e.v_b - e.v_a, axis=-1)
+
+
+def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorModel | None = None,
+                    tolerance_m: float = 0.01, r_max_m: float = 60.0) -> RequiredRange:
+    """R_req of ``policy`` (a vertical-family batch of one) at ``angles_deg`` (module docstring)."""
+    cfg = as_vertical_config(config)
+    sensor = SensorModel() if sensor is None else sensor
+    angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))
+    draws = draw_ranges(policy, angles, config=config, sensor=sensor, tolerance_m=tolerance_m, r_max_m=r_max_m)
+    valid = draws.coherent & draws.saved
+    t_go = np.where(valid, draws.time_to_go_s, -np.inf).max(axis=-1)
     t_go = t_go + sensor.latency_s + sensor.sensor_period_s
-    nominal = np.linalg.norm(general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s).v_b
-                             - general_encounter(angles, 10.0, speed_a_m_s=cfg.speed_m_s,
-                                                 speed_b_m_s=cfg.speed_m_s).v_a, axis=-1)
     floor = cfg.required_separation_m + cfg.separation_margin_m
-    return RequiredRange(angles, t_go, np.maximum(t_go * nominal, floor), (~valid).reshape(angles.size, n).sum(axis=-1),
-                         sensor, floor)
+    return RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, cfg), floor),
+                         (~valid).sum(axis=-1), sensor, floor)
 
 
 RESOLUTION_S = 1e-6
@@ -260,4 +312,5 @@ RESOLUTION_M = 1e-4
 DEFAULT_ANGLES_DEG = np.concatenate([[1.0, 2.0, 3.0], np.arange(5.0, 180.0 + 1e-9, 5.0)])
 """The angles a model file's R_req table has (1, 2, 3, then every 5 deg)."""
 
-__all__ = ["DEFAULT_ANGLES_DEG", "RESOLUTION_M", "RESOLUTION_S", "RequiredRange", "SensorModel", "required_ranges", "true_min_separation"]
+__all__ = ["DEFAULT_ANGLES_DEG", "RESOLUTION_M", "RESOLUTION_S", "DrawRanges", "RequiredRange", "SensorModel", "draw_ranges",
+           "nominal_closing_speed_m_s", "required_ranges", "true_min_separation"]

@@ -22,7 +22,8 @@ from drake_ca.core.config import (
     EncounterConfig,
     VerticalEncounterConfig,
 )
-from drake_ca.core.errors import InputError, check_int, check_number, check_range
+from drake_ca.core.errors import InputError, check_choice, check_int, check_number, check_range
+from drake_ca.core.required_range import SensorModel
 
 try:  # Python >= 3.11
     import tomllib
@@ -30,6 +31,8 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 RATE_NAMES = ("weight", "add_node", "add_edge", "activation")
+OBJECTIVES = ("r_star", "r_req")
+"""The training objectives (:attr:`AgentConfig.objective`)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,8 +108,18 @@ class AgentConfig:
     other angles, which R_min alone does not see (docs/training.md).
     """
 
+    objective: str = "r_star"
+    """``"r_star"``: the paper's R_min (+ the tie-break above); ``"r_req"``: the robust range on
+    the encounter distribution of the TOML's ``[sensor]`` table (``vc`` only;
+    :mod:`drake_ca.learning.robust_fitness`)."""
+    r_req_quantile: float = 1.0
+    """With ``objective = "r_req"``: the share of each angle's draws its range must keep, in (0, 1]
+    (1: every draw)."""
+
     def __post_init__(self) -> None:
         _check_types(self)
+        check_choice("objective", self.objective, OBJECTIVES)
+        check_range("r_req_quantile", self.r_req_quantile, 0.0, 1.0, low_open=True)
         check_range("population", self.population, 2, MAX_POPULATION)
         check_range("generations", self.generations, 1, MAX_GENERATIONS)
         check_range("seed", self.seed, 0, MAX_SEED)
@@ -178,6 +191,9 @@ def _plain(v):
     return list(v) if isinstance(v, tuple) else v
 
 
+SENSOR_TABLE = "sensor"
+"""The TOML table of the robust objective's encounter distribution (fields of
+:class:`~drake_ca.core.required_range.SensorModel`: perturbations, speeds, draws and their seed)."""
 ENCOUNTER_TABLE = "encounter"
 """The TOML table that sets the training encounter (fields of EncounterConfig or, with
 ``maneuver_family = "vc"``, VerticalEncounterConfig); every other table only groups AGENT
@@ -222,13 +238,33 @@ def load_encounter_config(path: str | Path) -> EncounterConfig:
         raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {exc}") from None
 
 
+def load_sensor_model(path: str | Path) -> SensorModel | None:
+    """The ``[sensor]`` table of a TOML file as a SensorModel (None when it has none); an unknown
+    key or bad value is a one-line error."""
+    table = _read_toml(path).get(SENSOR_TABLE)
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: {SENSOR_TABLE} must be a table")
+    allowed = sorted(f.name for f in fields(SensorModel))
+    for key, value in table.items():
+        if key not in allowed:
+            raise InputError(f"{path}: [{SENSOR_TABLE}] {key!r} is not a setting of SensorModel; use one of "
+                             f"{', '.join(allowed)}")
+        if isinstance(value, (dict, list, str, bool)):
+            raise InputError(f"{path}: [{SENSOR_TABLE}] {key}={value!r} must be a number")
+        if key in ("draws", "seed"):
+            check_int(f"[{SENSOR_TABLE}] {key}", value, 0, 2**63 - 1)
+    return SensorModel(**table)
+
+
 def load_agent_config(path: str | Path, **overrides) -> AgentConfig:
     """Read a TOML file (its tables are only grouping and are flattened, except
     ``[encounter]``: :func:`load_encounter_config`) plus overrides."""
     raw = _read_toml(path)
     flat: dict = {}
     for key, value in raw.items():
-        if key == ENCOUNTER_TABLE:
+        if key in (ENCOUNTER_TABLE, SENSOR_TABLE):
             continue
         items = value.items() if isinstance(value, dict) else [(key, value)]
         for k, v in items:

@@ -46,7 +46,7 @@ def test_true_separation_of_identical_views_matches_the_head_on_formula():
     of sqrt((closing (t3 - t))^2 + dz(t)^2), from the profile's definition."""
     r = 10.0
     enc = general_encounter(np.array([180.0]), r, speed_a_m_s=16.67, speed_b_m_s=16.67)
-    d, coherent = true_min_separation(enc, np.zeros((1, 8)), PUSH, CFG, PERFECT, samples=20_001)
+    d, coherent, _ = true_min_separation(enc, np.zeros((1, 8)), PUSH, CFG, PERFECT, samples=20_001)
     closing, t_r, k = 2 * 16.67, CFG.reaction_time_s, CFG.brake_ratio
     t3 = r / closing
     tau = t3 - t_r

@@ -12,7 +12,8 @@ import pytest
 
 from drake_ca.cli.main import main
 from drake_ca.core import atomic
-from drake_ca.learning import checkpoint, evolution, training
+from drake_ca.core.detection import SearchConfig
+from drake_ca.learning import checkpoint, evolution, fitness, training
 from drake_ca.learning.agent import AgentConfig
 from drake_ca.learning.evolution import run_agent
 from drake_ca.learning.training import RminTieBreakFitness, train
@@ -151,7 +152,7 @@ def test_checkpoint_records_provenance(reference):
     prov = doc["provenance"]
     assert prov["flyability_sha256"] == "none"
     assert prov["fitness_version"] == training.FITNESS_VERSION
-    assert prov["angles_deg"] == [float(a) for a in training.TRAINING_ANGLES_DEG]
+    assert prov["angles_deg"] == [float(a) for a in fitness.TRAINING_ANGLES_DEG]
     assert prov["objective"]["mean_range_weight"] == doc["config"]["mean_range_weight"]
     assert prov["config_sha256"] == checkpoint.config_sha256(AgentConfig.from_dict(doc["config"]))
     assert doc["config"]["population"] == 6
@@ -218,7 +219,7 @@ def test_flyability_hash_is_of_the_model_files(tmp_path):
 
 @pytest.mark.parametrize("change,field", [
     (dict(angles_deg=(10.0, 90.0)), "angles_deg"),
-    (dict(search=training.SearchConfig(tol_m=0.01)), "objective"),
+    (dict(search=SearchConfig(tol_m=0.01)), "objective"),
 ])
 def test_resume_with_other_fitness_is_refused(reference, tmp_path, change, field):
     out = copy_run(reference, tmp_path)
@@ -231,7 +232,7 @@ def test_resume_with_other_fitness_is_refused(reference, tmp_path, change, field
 
 def test_resume_with_other_fitness_version_is_refused(reference, tmp_path, monkeypatch):
     out = copy_run(reference, tmp_path)
-    monkeypatch.setattr(training, "FITNESS_VERSION", training.FITNESS_VERSION + 1)
+    monkeypatch.setattr(fitness, "FITNESS_VERSION", fitness.FITNESS_VERSION + 1)
     with pytest.raises(ValueError, match="fitness_version"):
         train(out_dir=out, resume=True, **RUN)
 
