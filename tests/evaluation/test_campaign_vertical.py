@@ -352,3 +352,26 @@ def test_the_monitor_factors_reach_both_observation_models(vc_model):
     off = encounter_spec(_config(vc_model), _config(vc_model).cases()[0], 0, enc, None, None, policy="model",
                          required_range=required_range_of(config))
     assert not off.observation_a.monitor and not off.monitor and math.isnan(off.monitor_margin_m)
+
+
+def test_incoherence_splits_into_one_decided_and_roles_that_disagree():
+    """By hand: of four cooperative encounters with a decision, one has complementary roles, one
+    a UAV that did not decide, two both climbing (roles disagree): 3/4 incoherent, 1/4 one
+    decided, 2/3 of the both-maneuvering ones disagree."""
+    import numpy as np
+
+    from drake_ca.evaluation.campaign.report import group_metrics
+
+    n = 4
+    cols = {
+        "collided": np.array([False] * n), "weight": np.ones(n), "conflict": np.array([True] * n),
+        "min_separation_m": np.full(n, 3.0), "policy": np.array(["model"] * n), "peer": np.array(["cooperative"] * n),
+        "decided_a": np.array([True, True, True, True]), "decided_b": np.array([True, False, True, True]),
+        "active_a": np.array([True, True, True, True]), "active_b": np.array([True, None, True, True]),
+        "coherent": np.array([True, False, False, False], dtype=object),
+        "maneuvered": np.array([True] * n), "wall_time_s": np.ones(n),
+    }
+    out = group_metrics(cols, np.ones(n, dtype=bool), None)
+    assert out["incoherent_rate"]["k"] == 3 and out["incoherent_rate"]["n"] == 4
+    assert (out["one_decided_rate"]["k"], out["one_decided_rate"]["n"]) == (1, 4)
+    assert (out["role_disagreement_rate"]["k"], out["role_disagreement_rate"]["n"]) == (2, 3)
