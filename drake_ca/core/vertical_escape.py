@@ -47,6 +47,9 @@ MIN_GAIN_M = 0.05
 (a re-plan that changes nothing would spend the escape budget)."""
 PREDICTION_AFTER_S = 1.0
 """The prediction runs until this long after the predicted horizontal closest approach."""
+MAX_HOLD_S = 30.0
+"""The longest hold extension past its check (``ObservationModel.monitor_hold_clear_m``): near
+parallel the relative velocity is near the noise, and a clearing time from it can be unbounded."""
 N_COEF = 8
 _SMOOTHSTEP = np.array([0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0])
 """The rest-to-rest septic S(s) of :mod:`drake_ca.core.vertical_step` (the return's shape)."""
@@ -213,6 +216,22 @@ def closest_approach_time(p_own, v_own, p_peer, v_peer, t_s: float) -> float:
     return float(t_s - (dp @ dv) / ww) if ww > 0.0 else float(t_s)
 
 
+def clearing_time(p_own, v_own, p_peer, v_peer, t_s: float, radius_m: float,
+                  max_s: float = MAX_HOLD_S) -> float:
+    """When two straight lines seen at ``t_s`` are last within ``radius_m`` horizontally (the
+    later root of the horizontal distance = radius; ``t_s`` if they are never within it), at
+    most ``t_s + max_s``."""
+    dp = np.asarray(p_peer, float)[:2] - np.asarray(p_own, float)[:2]
+    dv = np.asarray(v_peer, float)[:2] - np.asarray(v_own, float)[:2]
+    a, b, c = float(dv @ dv), float(dp @ dv), float(dp @ dp) - radius_m * radius_m
+    if a <= 0.0:
+        return float(t_s + max_s) if c < 0.0 else float(t_s)
+    disc = b * b - a * c
+    if disc < 0.0:
+        return float(t_s)
+    return float(t_s + min(max((-b + np.sqrt(disc)) / a, 0.0), max_s))
+
+
 def choose_sense(*, own_vz_m_s, peer_vz_m_s, own_is_reference: bool, separation_by_sense: dict,
                  threshold_m_s: float = VERTICAL_SPEED_THRESHOLD_M_S) -> int:
     """The escape's sense (+1 climbs, -1 descends), docs/safety.md "Monitor".
@@ -232,6 +251,6 @@ def choose_sense(*, own_vz_m_s, peer_vz_m_s, own_is_reference: bool, separation_
     return 1 if separation_by_sense[1] >= separation_by_sense[-1] else -1
 
 
-__all__ = ["MAX_ESCAPES", "MIN_GAIN_M", "PREDICTION_AFTER_S", "PREDICTION_STEP_S", "VERTICAL_SPEED_THRESHOLD_M_S", "Escape",
-           "choose_sense", "closest_approach_time", "escape_coefficients", "evaluate", "plan_escape",
+__all__ = ["MAX_ESCAPES", "MAX_HOLD_S", "MIN_GAIN_M", "PREDICTION_AFTER_S", "PREDICTION_STEP_S", "VERTICAL_SPEED_THRESHOLD_M_S", "Escape",
+           "choose_sense", "clearing_time", "closest_approach_time", "escape_coefficients", "evaluate", "plan_escape",
            "predicted_min_separation"]
