@@ -171,3 +171,21 @@ def test_the_robust_objective_refuses_the_lateral_family(tmp_path, capsys):
     assert main(["train", "--config", str(toml), "--out", str(tmp_path / "o"), "--json"]) == 2
     err = capsys.readouterr().err.strip()
     assert "objective='r_req' needs maneuver_family='vc'" in err and "\n" not in err
+
+
+def test_the_committed_model_is_the_full_push_at_every_draw_of_the_robust_objective(vertical, repo_root):
+    """docs/training.md, "Measured": the committed network pushes the full 5 g at every draw of
+    training/agent_robust.toml, so its robust value is that of a constant 5 g push (which the
+    robust training run also reaches): 13.525132176 m."""
+    from drake_ca.core.vertical import VerticalManeuverBatch
+    from drake_ca.learning.robust_fitness import robust_range_m
+
+    genome, cfg = vertical
+    sensor = load_sensor_model(repo_root / "training/agent_robust.toml")
+    fit = RreqFitness(encounter=cfg, sensor=sensor, mean_range_weight=0.03)
+    push = rr.draw_ranges(VerticalManeuverBatch([5.0], config=cfg), fit.angles_deg, config=cfg, sensor=sensor,
+                          tolerance_m=fit.tolerance_m, r_max_m=fit.r_max_m, samples=fit.samples,
+                          max_time_to_go_s=fit.max_time_to_go_s)
+    constant = robust_range_m(push, np.asarray(fit.angles_deg), cfg, sensor, quantile=1.0)
+    np.testing.assert_array_equal(fit.robust_ranges(genome), constant)
+    assert fit([genome])[0] == pytest.approx(13.525132176, abs=1e-9)
