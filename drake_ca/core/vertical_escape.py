@@ -99,7 +99,7 @@ def _profile(z1, v1, sense, push, brake, t_push):
 
 
 def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, t_cpa_s, reaction_s,
-                hold_s, cruise_altitude_m, band_m) -> Escape:
+                hold_s, cruise_altitude_m, band_m, reverse_fully: bool = False) -> Escape:
     """The escape plan of the module docstring.
 
     Args:
@@ -111,6 +111,9 @@ def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, 
         hold_s: the offset is held this long after max(brake end, closest approach).
         cruise_altitude_m, band_m: the plan returns to the cruise altitude; the push is cut so
             that the sense side of the band (cruise +- band) is not left.
+        reverse_fully: the push lasts at least until a vertical motion against the sense has
+            stopped, so that the other side is reached by at most v^2 / (2 push); otherwise a
+            push ended by ``t_cpa_s`` leaves the rest of that motion to the (weaker) braking.
     """
     if sense not in (1, -1):
         raise ValueError(f"sense={sense!r} must be +1 or -1")
@@ -121,6 +124,8 @@ def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, 
     v1 = v0 + a0 * h_r
     t_p = t0_s + h_r
     t_max = max(float(t_cpa_s) - t_p, 0.0)
+    if reverse_fully:
+        t_max = max(t_max, -sense * v1 / push_m_s2)
     limit = sense * (cruise_altitude_m + sense * band_m)  # sense x z may not exceed this
 
     def extreme(t_push):

@@ -62,6 +62,15 @@ class ObservationModel:
     while the peer's horizontal distance is below d_col + monitor_margin_m + this (near
     parallel the predicted closest approach is noise), and an escape then holds at least
     1 s (docs/safety.md, "Campaign at R_req"). Not used by the committed campaign."""
+    monitor_hold_clear_m: float = 0.0
+    """0: an escape's (or the decision's) hold ends when planned. > 0: while the peer's
+    horizontal distance is below d_col + monitor_margin_m + this, the monitor goes on (also
+    after its escapes) and keeps a held offset until the estimated relative motion has taken
+    the peer out of that distance (at most ``MAX_HOLD_S``); an extension is not an escape."""
+    monitor_early_vz_m_s: float = 0.0
+    """0: nothing happens before the grace. > 0: a peer whose estimated climb rate is above
+    this in the own plan's sense (incoherent roles) is acted on at once, without the grace:
+    the tie-break's loser reverses, the winner keeps its plan."""
 
     @property
     def perfect(self) -> bool:
@@ -82,6 +91,8 @@ class ObservationModel:
         check_range("monitor_margin_m", self.monitor_margin_m, 0.0, 10.0)
         check_range("monitor_period_s", self.monitor_period_s, 0.0, 0.5, low_open=True)
         check_range("monitor_until_clear_m", self.monitor_until_clear_m, 0.0, 100.0)
+        check_range("monitor_hold_clear_m", self.monitor_hold_clear_m, 0.0, 100.0)
+        check_range("monitor_early_vz_m_s", self.monitor_early_vz_m_s, 0.0, 10.0)
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:

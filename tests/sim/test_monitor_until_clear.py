@@ -18,12 +18,14 @@ from drake_ca.sim.campaign_rows import CampaignSettings, result_row
 from drake_ca.systems.observation import ObservationModel
 
 
-def _fly(clear_m):
+def _fly(i=1336, **observation):
+    """Fly sample ``i`` of the committed campaign's nominal case with ``observation`` set on
+    both UAVs' observation models: ``(spec, result row)``."""
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
     enc = model_encounter_config(cfg)
     case = next(c for c in cfg.cases() if c.name == "nominal")
-    spec = encounter_spec(cfg, case, 1336, enc, None, None, policy="model", required_range=required_range_of(cfg))
-    obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), monitor_until_clear_m=clear_m) for k in "ab"}
+    spec = encounter_spec(cfg, case, i, enc, None, None, policy="model", required_range=required_range_of(cfg))
+    obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), **observation) for k in "ab"}
     spec = dataclasses.replace(spec, observation_a=obs["a"], observation_b=obs["b"])
     settings = CampaignSettings(policy="model", config=enc, controller="flatness", model_path=str(cfg.model_path),
                                 sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy)
@@ -32,9 +34,9 @@ def _fly(clear_m):
 
 @pytest.mark.slow
 def test_a_near_parallel_collision_of_the_campaign_is_avoided_when_the_monitor_keeps_watching():
-    spec, committed = _fly(0.0)
+    spec, committed = _fly()
     assert spec.angle_deg < 1.0 and committed["collided"]  # as in training/campaign_vertical
-    _, watched = _fly(1.0)
+    _, watched = _fly(monitor_until_clear_m=1.0)
     assert not watched["collided"] and watched["min_separation_m"] >= 1.42
     assert watched["monitor_actions_a"] + watched["monitor_actions_b"] >= 1
 
