@@ -92,8 +92,22 @@ def _first_time_within(p: np.ndarray, w: np.ndarray, radius) -> np.ndarray:
     return t
 
 
-def predict_collision(enc: Encounter, *, horizon_s: float, collision_distance_m: float) -> CollisionPrediction:
-    """Closed-form collision prediction for straight flight (paper eqs. 1-2)."""
+def horizon_time_s(p: np.ndarray, w: np.ndarray, t_min: np.ndarray, config: EncounterConfig) -> np.ndarray:
+    """The time the decision horizon counts to: the closest approach t_min (the paper), or, for
+    the vertical family, the first predicted entry within the conflict distance if earlier.
+    Near parallel the closing speed is small and the UAVs are inside the conflict distance long
+    before the closest approach: a horizon on t_min would let them close to within d_col
+    before anyone decides (docs/safety.md, "Near parallel")."""
+    if config.maneuver_family != "vc":
+        return t_min
+    t_in = _first_time_within(p, w, config.conflict_distance_m)
+    return np.where(np.isnan(t_in), t_min, np.minimum(t_in, t_min))
+
+
+def predict_collision(enc: Encounter, *, horizon_s: float, collision_distance_m: float,
+                      config: EncounterConfig | None = None) -> CollisionPrediction:
+    """Closed-form collision prediction for straight flight (paper eqs. 1-2); with ``config``
+    the horizon counts to :func:`horizon_time_s` (the vertical family's entry time)."""
     p = enc.p_b - enc.p_a
     w = enc.v_b - enc.v_a
     ww = np.einsum("...i,...i->...", w, w)
@@ -101,20 +115,23 @@ def predict_collision(enc: Encounter, *, horizon_s: float, collision_distance_m:
         t_min = np.where(ww > 0.0, -np.einsum("...i,...i->...", p, w) / ww, 0.0)
     t_min = np.maximum(t_min, 0.0)
     d_min = np.linalg.norm(p + w * t_min[..., None], axis=-1)
-    predicted = (t_min > 0.0) & (t_min <= horizon_s) & (d_min < collision_distance_m)
+    t_h = t_min if config is None else horizon_time_s(p, w, t_min, config)
+    predicted = (t_min > 0.0) & (t_h <= horizon_s) & (d_min < collision_distance_m)
     return CollisionPrediction(t_min, d_min, _first_time_within(p, w, collision_distance_m), predicted)
 
 
 def decision_time(enc: Encounter, *, detection_range_m, config: EncounterConfig) -> np.ndarray:
     """First instant with the other UAV within range AND a collision predicted (NaN: never).
 
-    For straight flight: ``t1 = max(0, t_in_range, t_min - t_H)``, valid while ``t1 < t_min``
+    For straight flight: ``t1 = max(0, t_in_range, t_h - t_H)``, valid while ``t1 < t_min``
     and the closest approach is below ``config.conflict_distance_m`` (d_col, plus the vertical
-    family's conflict margin).
+    family's conflict margin); t_h is :func:`horizon_time_s` (t_min, or the vertical family's
+    entry time).
     """
     pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
-    t_range = _first_time_within(enc.p_b - enc.p_a, enc.v_b - enc.v_a, detection_range_m)
-    t1 = np.maximum(np.maximum(t_range, pred.t_min_s - config.horizon_s), 0.0)
+    p, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
+    t_range = _first_time_within(p, w, detection_range_m)
+    t1 = np.maximum(np.maximum(t_range, horizon_time_s(p, w, pred.t_min_s, config) - config.horizon_s), 0.0)
     ok = (pred.d_min_m < config.conflict_distance_m) & (t1 < pred.t_min_s)
     return np.where(ok, t1, np.nan)
 

@@ -133,6 +133,17 @@ def turned(enc: Encounter, heading_deg: float) -> Encounter:
     return Encounter(*(frame_to_world_xy(x, h) for x in (enc.p_a, enc.v_a, enc.p_b, enc.v_b)))
 
 
+def straight_tail(flight) -> tuple[float, float]:
+    """(minimum distance, its time) over t >= the flight's end of the two UAVs continuing on
+    straight lines from their final states (every plan has ended at cruise, or the reference
+    extrapolates its line): a closest approach after the simulated window is still counted."""
+    p = flight.states["b"][-1, 0:3] - flight.states["a"][-1, 0:3]
+    v = flight.states["b"][-1, 6:9] - flight.states["a"][-1, 6:9]
+    vv = float(v @ v)
+    t = max(-float(p @ v) / vv, 0.0) if vv > 0.0 else 0.0
+    return float(np.linalg.norm(p + v * t)), float(flight.times_s[-1]) + t
+
+
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
     config = settings.config
@@ -146,7 +157,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
     w = np.linalg.norm(enc.v_b - enc.v_a)
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
-    t_cpa = min(t_c, config.horizon_s + 0.5) + settings.lead_time_s  # nominal closest approach
+    cap = config.horizon_s + 0.5 if settings.max_time_to_closest_s is None else settings.max_time_to_closest_s
+    t_cpa = min(t_c, cap) + settings.lead_time_s  # nominal closest approach
     start = enc.at(t_c - t_cpa)
     # no avoidance is not flown: straight flight's minimum separation is the miss distance
     measured = dict(min_separation_m=miss, t_closest_s=t_cpa,
@@ -188,9 +200,14 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         actions = flight.monitor_actions
         decisions.update({k: UavDecision.of(r, monitor_actions=int(actions.get(k, 0)))
                           for k, r in flight.decisions.items()})
+        d_min, t_min = flight.min_separation_m, flight.t_closest_s
+        if not flight.diverged:  # after the end both fly their straight lines: the rest is exact
+            d_tail, t_tail = straight_tail(flight)
+            if d_tail < d_min:
+                d_min, t_min = d_tail, t_tail
         # a diverged run (gimbal lock) is a collision with infinite tracking errors
-        measured = dict(min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
-                        collided=flight.collided(config.collision_distance_m),
+        measured = dict(min_separation_m=d_min, t_closest_s=t_min,
+                        collided=bool(flight.diverged or d_min < config.collision_distance_m),
                         max_tracking_error_a_m=flight.max_tracking_error_m["a"],
                         max_tracking_error_b_m=flight.max_tracking_error_m["b"],
                         sim_time_s=flight.sim_time_s, controller=h.controller, altitude_band_m=band,
@@ -210,4 +227,4 @@ def run_task(task: CampaignTask) -> list[dict]:
 
 
 __all__ = ["MONITOR_SENSING_AFTER_CPA_S", "STATS", "campaign_diagram", "fly_encounter", "load_policy",
-           "modes_for", "run_task", "turned"]
+           "modes_for", "run_task", "straight_tail", "turned"]

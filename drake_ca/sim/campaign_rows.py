@@ -35,8 +35,10 @@ APPENDED = "appended"
 """Field metadata key: the column is placed after every older column (module docstring)."""
 
 
-def _appended(default):
-    return field(default=default, metadata={APPENDED: True})
+def _appended(default, generation: int = 1):
+    """A field added after campaigns were committed; ``generation`` orders the additions (a
+    later one's columns come after every earlier one's)."""
+    return field(default=default, metadata={APPENDED: generation})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,6 +54,9 @@ class CampaignSettings:
     lead_time_s: float = DEFAULT_LEAD_S
     sensor_period_s: float = SENSOR_PERIOD_S
     accuracy: float = DEFAULT_ACCURACY
+    max_time_to_closest_s: float | None = None
+    """:attr:`drake_ca.evaluation.campaign.config.CampaignConfig.max_time_to_closest_s` (None:
+    the encounter's horizon + 0.5 s)."""
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -62,6 +67,8 @@ class CampaignSettings:
         check_range("lead_time_s", self.lead_time_s, 0.0, 60.0)
         check_range("sensor_period_s", self.sensor_period_s, 0.0, 0.01, low_open=True)
         check_range("accuracy", self.accuracy, 0.0, 1.0, low_open=True, high_open=True)
+        if self.max_time_to_closest_s is not None:
+            check_range("max_time_to_closest_s", self.max_time_to_closest_s, 1.0, 3600.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,6 +115,10 @@ class EncounterSpec:
     """Both UAVs' observation models run the monitor (``ObservationModel.monitor``)."""
     monitor_margin_m: float = _appended(math.nan)
     """The monitor's margin (NaN without the monitor)."""
+    monitor_hold_clear_m: float = _appended(math.nan, 2)
+    """The monitor's hold distance (NaN without the monitor; 0: off)."""
+    monitor_early_vz_m_s: float = _appended(math.nan, 2)
+    """The monitor's early-trigger vertical speed (NaN without the monitor; 0: off)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -228,10 +239,10 @@ class CampaignTask:
 _ARROW = {"str": "string", "float": "float64", "int": "int64", "bool": "bool"}
 
 
-def _columns_of(cls, *, suffix: str = "", skip=(), appended: bool = False) -> dict:
+def _columns_of(cls, *, suffix: str = "", skip=(), appended: int = 0) -> dict:
     out = {}
     for f in fields(cls):
-        if f.name in skip or bool(f.metadata.get(APPENDED)) != appended:
+        if f.name in skip or int(f.metadata.get(APPENDED, 0)) != appended:
             continue
         base = str(f.type).replace(" | None", "")
         out[f"{f.name}{suffix}"] = _ARROW[base]
@@ -240,7 +251,9 @@ def _columns_of(cls, *, suffix: str = "", skip=(), appended: bool = False) -> di
 
 def _result_columns() -> dict:
     cols = {}
-    for appended in (False, True):
+    generations = {int(f.metadata.get(APPENDED, 0)) for c in (EncounterSpec, UavDecision, EncounterOutcome)
+                   for f in fields(c)}
+    for appended in sorted(generations):
         cols.update(_columns_of(EncounterSpec, skip=("observation_a", "observation_b"), appended=appended))
         if not appended:
             cols.update({"obs_seed_a": "int64", "obs_seed_b": "int64"})

@@ -3,8 +3,9 @@
 Inputs ``"own_state"`` and ``"peer_state"`` (12 each, QuadrotorPlant states); abstract output
 ``"plan"`` (a :class:`Plan`, the nominal plan until the decision). The trigger, on horizontal
 states, is ``separation <= r`` AND a conflict predicted within ``horizon_s``
-(``0 < t_min <= t_H`` and ``d_min < conflict_distance_m``: d_col, plus the vertical family's
-``conflict_margin_m``). The first time it holds, the system asks the
+(``0 < t_min``, ``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col, plus the vertical
+family's ``conflict_margin_m``; t_h is t_min, or for the vertical family the first predicted
+entry within the conflict distance, :func:`drake_ca.core.encounter.horizon_time_s`). The first time it holds, the system asks the
 policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver` (the ``vc`` family:
 :func:`drake_ca.core.vertical_decision.plan_own_vertical_maneuver`), stores a
 :class:`DecisionRecord` and the plan (version 1), and never decides again. A lateral plan has
@@ -13,7 +14,7 @@ being ``altitude_m`` (the cruise altitude, required for ``vc``) plus the vertica
 times the bump.
 
 When is it checked (docs/simulation.md): with perfect observation, by a *witness function*
-``g = max(sep - r, t_min - t_H, d_min - d_col, -t_min)`` (positive until the trigger holds;
+``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)`` (positive until the trigger holds;
 Drake isolates its zero crossing), plus an initialization check at t = 0. Both UAVs compute
 ``g`` with the same formula from swapped states, which gives bitwise equal values, so both
 trigger in the same step at the same instant and take the same decision. Once decided the
@@ -117,6 +118,7 @@ class DecisionSystem(LeafSystem):
         self._config, self._period = config, period_s
         # read once: the witness evaluates it at every integrator step before the decision
         self._horizon_s, self._conflict_distance_m = config.horizon_s, config.conflict_distance_m
+        self._horizon_to_entry = config.maneuver_family == "vc"  # core.encounter.horizon_time_s
         self._vertical = config.maneuver_family == "vc"
         observation = observation or ObservationModel()
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -219,8 +221,12 @@ class DecisionSystem(LeafSystem):
         ww = wx * wx + wy * wy
         t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
+        t_h = t_min
+        if self._horizon_to_entry and ww > 0.0 and d_min < self._conflict_distance_m:
+            # the vertical family's horizon counts to the entry within the conflict distance
+            t_h = max(t_min - math.sqrt(self._conflict_distance_m**2 - d_min**2) / math.sqrt(ww), 0.0)
         return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
-                   t_min - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
+                   t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
@@ -334,7 +340,7 @@ class DecisionSystem(LeafSystem):
         if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
             return EventStatus.Succeeded()
         pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
-                                 collision_distance_m=cfg.conflict_distance_m)
+                                 collision_distance_m=cfg.conflict_distance_m, config=cfg)
         if sep > setup.detection_range_m + RANGE_TOLERANCE_M or not bool(pred.predicted):
             return EventStatus.Succeeded()
         inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=cfg)

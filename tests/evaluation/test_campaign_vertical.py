@@ -130,10 +130,14 @@ def test_new_factors_at_their_defaults_keep_the_digest():
     raw = {"sweep": [{"name": "s", "samples": 2}]}
     plain = config_from_dict(raw)
     explicit = config_from_dict({**raw, "nominal": {"world_heading": False, "monitor": False,
-                                                     "monitor_margin_m": 0.3}})
+                                                     "monitor_margin_m": 0.3, "monitor_hold_clear_m": 0.0,
+                                                     "monitor_early_vz_m_s": 0.0}})
     assert explicit.digest() == plain.digest()
-    for nominal in ({"world_heading": True}, {"monitor_margin_m": 0.5}, {"r_req_latency_s": 0.1}):
+    assert config_from_dict({**raw, "campaign": {"max_time_to_closest_s": None}}).digest() == plain.digest()
+    for nominal in ({"world_heading": True}, {"monitor_margin_m": 0.5}, {"r_req_latency_s": 0.1},
+                    {"monitor": True, "monitor_hold_clear_m": 1.0}, {"monitor": True, "monitor_early_vz_m_s": 0.5}):
         assert config_from_dict({**raw, "nominal": nominal}).digest() != plain.digest()
+    assert config_from_dict({**raw, "campaign": {"max_time_to_closest_s": 600.0}}).digest() != plain.digest()
 
 
 BAD = [
@@ -143,6 +147,9 @@ BAD = [
     ('monitor = "yes"', "nominal.monitor"),
     ("monitor_margin_m = -0.1", "nominal.monitor_margin_m"),
     ("r_req_latency_s = 9.0", "nominal.r_req_latency_s"),
+    ("monitor = true\nmonitor_hold_clear_m = -1", "nominal.monitor_hold_clear_m=-1 is not allowed; allowed range [0, 100] m"),
+    ("monitor = true\nmonitor_early_vz_m_s = 20", "nominal.monitor_early_vz_m_s=20 is not allowed; allowed range [0, 10] m/s"),
+    ("monitor_hold_clear_m = 1.0", "nominal.monitor_hold_clear_m=1.0 is not allowed; the monitor's options need monitor"),
 ]
 
 
@@ -375,3 +382,33 @@ def test_incoherence_splits_into_one_decided_and_roles_that_disagree():
     assert out["incoherent_rate"]["k"] == 3 and out["incoherent_rate"]["n"] == 4
     assert (out["one_decided_rate"]["k"], out["one_decided_rate"]["n"]) == (1, 4)
     assert (out["role_disagreement_rate"]["k"], out["role_disagreement_rate"]["n"]) == (2, 3)
+
+
+@pytest.mark.parametrize("value", [0.5, 1e5, "long"])
+def test_a_bad_flight_window_is_a_one_line_error_exit_2(tmp_path, capsys, value):
+    bare = _vc_model(tmp_path / "bare.json", table=None)
+    cfg = tmp_path / "bad.toml"
+    v = f'"{value}"' if isinstance(value, str) else value
+    cfg.write_text(f'[campaign]\nmodel = "{bare}"\nmax_time_to_closest_s = {v}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
+    assert main(["campaign", "--config", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "campaign.max_time_to_closest_s" in err and "[1, 3600] s" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_tail_after_a_flight_is_the_straight_lines_closest_approach():
+    """By hand: B 3 m ahead of A in x and 0.5 m to the side, closing at 1 m/s: the lines' closest
+    approach is 0.5 m, 3 s after the end of the flight."""
+    from types import SimpleNamespace
+
+    from drake_ca.sim.campaign import straight_tail
+
+    a = np.zeros((2, 12))
+    b = np.zeros((2, 12))
+    a[-1, 0:3], a[-1, 6:9] = (0.0, 0.0, 10.0), (10.0, 0.0, 0.0)
+    b[-1, 0:3], b[-1, 6:9] = (3.0, 0.5, 10.0), (9.0, 0.0, 0.0)
+    flight = SimpleNamespace(states={"a": a, "b": b}, times_s=np.array([0.0, 20.0]))
+    d, t = straight_tail(flight)
+    assert d == pytest.approx(0.5) and t == pytest.approx(23.0)
+    b[-1, 6:9] = (11.0, 0.0, 0.0)  # separating: the end itself
+    assert straight_tail(flight) == (pytest.approx(np.hypot(3.0, 0.5)), pytest.approx(20.0))

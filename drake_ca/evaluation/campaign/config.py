@@ -3,7 +3,7 @@
 Layout (docs/campaign.md; every key is listed in the dataclasses below)::
 
     [campaign]   name, seed, controller, model, flyability, chunk_size, lead_time_s,
-                 sensor_period_s, accuracy
+                 sensor_period_s, accuracy, max_time_to_closest_s
     [sampler]    angle_deg, speed_m_s, near_miss_share, near_miss_max_factor, head_on_share,
                  head_on_band_deg
     [offline]    points, angle_step_deg
@@ -106,6 +106,10 @@ class Factors:
     """Each UAV's observation model runs the monitor (``ObservationModel.monitor``)."""
     monitor_margin_m: float = 0.3
     """The monitor's margin (``ObservationModel.monitor_margin_m``)."""
+    monitor_hold_clear_m: float = 0.0
+    """The monitor holds an offset while the peer is this close (``ObservationModel.monitor_hold_clear_m``)."""
+    monitor_early_vz_m_s: float = 0.0
+    """The monitor's early trigger on incoherent roles (``ObservationModel.monitor_early_vz_m_s``)."""
     controller: str = ""
     """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
     campaign's ``controller``."""
@@ -133,6 +137,11 @@ class Factors:
             if not isinstance(getattr(self, name), bool):
                 _fail(f"{where}.{name}", getattr(self, name), "use true or false")
         _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
+        _check_number(f"{where}.monitor_hold_clear_m", self.monitor_hold_clear_m, 0.0, 100.0, unit=" m")
+        _check_number(f"{where}.monitor_early_vz_m_s", self.monitor_early_vz_m_s, 0.0, 10.0, unit=" m/s")
+        if not self.monitor and (self.monitor_hold_clear_m or self.monitor_early_vz_m_s):
+            _fail(f"{where}.monitor_hold_clear_m", self.monitor_hold_clear_m or self.monitor_early_vz_m_s,
+                  "the monitor's options need monitor = true")
         if self.controller and self.controller not in CONTROLLERS:
             _fail(f"{where}.controller", self.controller,
                   f"use one of {', '.join(CONTROLLERS)} (empty: the campaign's)")
@@ -141,7 +150,8 @@ class Factors:
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
 OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False,
-                      "monitor": False, "monitor_margin_m": 0.3, "controller": ""}
+                      "monitor": False, "monitor_margin_m": 0.3, "controller": "",
+                      "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
 (so of the digest) while at these values, so an existing file keeps its digest."""
 
@@ -210,6 +220,11 @@ class CampaignConfig:
     lead_time_s: float = 1.0
     sensor_period_s: float = 0.01
     accuracy: float = 0.01
+    max_time_to_closest_s: float | None = None
+    """A flight starts ``lead_time_s`` before the detection range is crossed, unless the nominal
+    closest approach is more than this after the crossing: then it starts this + ``lead_time_s``
+    before the closest approach, inside the detection range (near parallel, where the closing
+    speed is small). None: the encounter's horizon + 0.5 s (the campaigns before this setting)."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     offline: OfflineConfig = field(default_factory=OfflineConfig)
     nominal: Factors = field(default_factory=Factors)
@@ -249,6 +264,8 @@ class CampaignConfig:
         :data:`OMITTED_AT_DEFAULT` at their default value)."""
         doc = asdict(self)
         doc.pop("source")
+        if doc["max_time_to_closest_s"] is None:  # added later: the digests of older files stay
+            doc.pop("max_time_to_closest_s")
         for name, default in OMITTED_AT_DEFAULT.items():
             if doc["nominal"].get(name) == default:
                 doc["nominal"].pop(name)
@@ -297,6 +314,8 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     _check_number("campaign.lead_time_s", config.lead_time_s, 0.3, 10.0, unit=" s")
     _check_number("campaign.sensor_period_s", config.sensor_period_s, 0.0, 0.01, low_open=True, unit=" s")
     _check_number("campaign.accuracy", config.accuracy, 0.0, 0.1, low_open=True)
+    if config.max_time_to_closest_s is not None:
+        _check_number("campaign.max_time_to_closest_s", config.max_time_to_closest_s, 1.0, 3600.0, unit=" s")
     s = config.sampler
     lo, hi = _pair("sampler.angle_deg", s.angle_deg)
     if lo < 0.0 or hi > 180.0:

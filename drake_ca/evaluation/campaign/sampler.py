@@ -88,8 +88,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         obs[key] = dict(
             position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
             latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
-            estimator=f.estimator, **({"monitor": True, "monitor_margin_m": f.monitor_margin_m}
-                                      if f.monitor else {}),
+            estimator=f.estimator, **({"monitor": True, "monitor_margin_m": f.monitor_margin_m,
+                                       "monitor_hold_clear_m": f.monitor_hold_clear_m,
+                                       "monitor_early_vz_m_s": f.monitor_early_vz_m_s} if f.monitor else {}),
             position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
             velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
     return {
@@ -107,6 +108,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "observation_a": obs["a"], "observation_b": obs["b"],
         "world_heading_deg": float(360.0 * np.random.default_rng(turn[0]).random()) if turn else 0.0,
         "monitor": f.monitor, "monitor_margin_m": f.monitor_margin_m if f.monitor else math.nan,
+        "monitor_hold_clear_m": f.monitor_hold_clear_m if f.monitor else math.nan,
+        "monitor_early_vz_m_s": f.monitor_early_vz_m_s if f.monitor else math.nan,
     }
 
 
