@@ -134,22 +134,27 @@ def recorded_ranges(r_min_m: float, r_star_m) -> dict:
     }
 
 
-def fitness_provenance(fitness: RminTieBreakFitness) -> dict:
-    """What the fitness values of a run mean, recorded in every checkpoint (through
-    :func:`drake_ca.learning.checkpoint.run_provenance`)."""
+def provenance_document(what: str, version: int, fitness, objective: dict) -> dict:
+    """The provenance a checkpoint records for any objective: what it computes (``what``,
+    rounded and minimised), its version, the veto's models, the angles and the objective's own
+    settings (``resume`` compares them key by key, :mod:`drake_ca.learning.checkpoint`)."""
     return {
-        "fitness": "RminTieBreakFitness: R_min + mean_range_weight x mean r* (m), "
-                   f"rounded to {FITNESS_RESOLUTION_M:g} m, minimised",
-        "fitness_version": FITNESS_VERSION,
+        "fitness": f"{what}, rounded to {FITNESS_RESOLUTION_M:g} m, minimised",
+        "fitness_version": version,
         "flyability_sha256": flyability_sha256(fitness.flyability),
         "angles_deg": [float(a) for a in fitness.angles_deg],
-        "objective": {
-            "mean_range_weight": float(fitness.mean_range_weight),
-            "encounter": dataclasses.asdict(fitness.encounter),
-            "search": dataclasses.asdict(fitness.search),
-        },
+        "objective": objective,
     }
 
 
+def fitness_provenance(fitness: RminTieBreakFitness) -> dict:
+    """What the fitness values of a run mean, recorded in every checkpoint (through
+    :func:`drake_ca.learning.checkpoint.run_provenance`)."""
+    return provenance_document(
+        "RminTieBreakFitness: R_min + mean_range_weight x mean r* (m)", FITNESS_VERSION, fitness,
+        {"mean_range_weight": float(fitness.mean_range_weight), "encounter": dataclasses.asdict(fitness.encounter),
+         "search": dataclasses.asdict(fitness.search)})
+
+
 __all__ = ["FITNESS_DECIMALS", "FITNESS_RESOLUTION_M", "FITNESS_VERSION", "RminFitness", "RminTieBreakFitness",
-           "fitness_provenance", "flyability_sha256", "quantise_m", "recorded_ranges"]
+           "fitness_provenance", "flyability_sha256", "provenance_document", "quantise_m", "recorded_ranges"]

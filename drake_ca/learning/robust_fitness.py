@@ -43,9 +43,8 @@ from drake_ca.core.network import NetworkBatch
 from drake_ca.core.required_range import SensorModel, draw_ranges, nominal_closing_speed_m_s
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.learning.fitness import (
-    FITNESS_RESOLUTION_M,
     RminTieBreakFitness,
-    flyability_sha256,
+    provenance_document,
     quantise_m,
 )
 
@@ -83,7 +82,7 @@ def robust_range_m(draws, angles_deg, config: EncounterConfig, sensor: SensorMod
 @dataclass(frozen=True)
 class RreqFitness:
     """Picklable fitness: list of ``vc`` genomes -> robust value per genome (m, module
-    docstring), rounded to :data:`FITNESS_RESOLUTION_M`; deterministic, lower is better.
+    docstring), rounded to :data:`~drake_ca.learning.fitness.FITNESS_RESOLUTION_M`; deterministic, lower is better.
 
     Attributes:
         flyability: the veto's flyability spec (as :class:`RminTieBreakFitness`).
@@ -164,20 +163,14 @@ class RreqFitness:
 
     def provenance(self) -> dict:
         """What the values mean, for the run's checkpoints (resume refuses another)."""
-        return {
-            "fitness": "RreqFitness: max over angles of the robust required range + mean_range_weight x mean (m), "
-                       f"rounded to {FITNESS_RESOLUTION_M:g} m, minimised",
-            "fitness_version": ROBUST_FITNESS_VERSION,
-            "flyability_sha256": flyability_sha256(self.flyability),
-            "angles_deg": [float(a) for a in self.angles_deg],
-            "objective": {
-                "quantile": float(self.quantile), "mean_range_weight": float(self.mean_range_weight),
-                "sensor": dataclasses.asdict(self.sensor), "encounter": dataclasses.asdict(self.encounter),
-                "veto_angles_deg": [float(a) for a in self.veto_angles_deg],
-                "search": dataclasses.asdict(self.search), "tolerance_m": self.tolerance_m,
-                "samples": self.samples, "r_max_m": self.r_max_m, "max_time_to_go_s": self.max_time_to_go_s,
-            },
-        }
+        return provenance_document(
+            "RreqFitness: max over angles of the robust required range + mean_range_weight x mean (m)",
+            ROBUST_FITNESS_VERSION, self,
+            {"quantile": float(self.quantile), "mean_range_weight": float(self.mean_range_weight),
+             "sensor": dataclasses.asdict(self.sensor), "encounter": dataclasses.asdict(self.encounter),
+             "veto_angles_deg": [float(a) for a in self.veto_angles_deg], "search": dataclasses.asdict(self.search),
+             "tolerance_m": self.tolerance_m, "samples": self.samples, "r_max_m": self.r_max_m,
+             "max_time_to_go_s": self.max_time_to_go_s})
 
 
 __all__ = ["ROBUST_ANGLES_DEG", "ROBUST_FITNESS_VERSION", "TRAINING_SENSOR", "RreqFitness", "robust_range_m",

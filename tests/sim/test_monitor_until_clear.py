@@ -18,9 +18,13 @@ from drake_ca.sim.campaign_rows import CampaignSettings, result_row
 from drake_ca.systems.observation import ObservationModel
 
 
-def _fly(i=1336, **observation):
-    """Fly sample ``i`` of the committed campaign's nominal case with ``observation`` set on
-    both UAVs' observation models: ``(spec, result row)``."""
+def _fly(i=1336, *, window=None, **observation):
+    """Fly sample ``i`` of the committed campaign's nominal case: ``(spec, result row)``. The
+    monitor's near-parallel options are off (the previous campaign's settings) unless
+    ``observation`` sets them on both UAVs' observation models; ``window`` is the flight's
+    ``max_time_to_closest_s`` (None: the previous campaign's start, capped at the horizon)."""
+    observation = {"monitor_until_clear_m": 0.0, "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0,
+                   **observation}
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
     enc = model_encounter_config(cfg)
     case = next(c for c in cfg.cases() if c.name == "nominal")
@@ -28,7 +32,8 @@ def _fly(i=1336, **observation):
     obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), **observation) for k in "ab"}
     spec = dataclasses.replace(spec, observation_a=obs["a"], observation_b=obs["b"])
     settings = CampaignSettings(policy="model", config=enc, controller="flatness", model_path=str(cfg.model_path),
-                                sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy)
+                                sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy,
+                                max_time_to_closest_s=window)
     return spec, result_row(spec, fly_encounter(spec, settings))
 
 
