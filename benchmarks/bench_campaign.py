@@ -11,8 +11,9 @@ extrapolated wall time of 100,000 encounters on 64 workers (linear in workers).
 
 ``--family vc`` measures the vertical family at R_req side by side instead: the nominal noise
 (sigma_p 0.1 m, sigma_v 0.1 m/s, 50 ms), a random world heading, detection at the model file's
-R_req, once with the ``predict`` estimator and the monitor and once decide-once without an
-estimator, and prints the ratio. ``--vc-model`` is a vc network file with a ``required_range``
+R_req, every flight starting before the range crossing (``max_time_to_closest_s`` 600 s),
+once with the ``predict`` estimator and the monitor with its hold and early trigger (as
+training/campaign_vertical) and once decide-once without an estimator, and prints the ratio. ``--vc-model`` is a vc network file with a ``required_range``
 section; without it the committed genome is saved as the vc family of
 training/agent_vertical.toml with an R_req of 20 draws at 5-180 deg (about a minute).
 """
@@ -32,7 +33,8 @@ NOISY = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s"
 QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
 
 
-VC_MONITOR = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "predict", "monitor": True}
+VC_MONITOR = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "predict", "monitor": True,
+              "monitor_hold_clear_m": 1.0, "monitor_early_vz_m_s": 0.5}  # training/campaign_vertical's
 VC_DECIDE_ONCE = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "none", "monitor": False}
 
 
@@ -61,8 +63,11 @@ def vc_model(path: Path) -> Path:
     return path
 
 
-def measure(noise: dict, workers: int, encounters: int, model: str = "") -> dict:
-    cfg = config_from_dict({"campaign": {"name": "bench", "seed": 11, "chunk_size": 10, "model": model},
+def measure(noise: dict, workers: int, encounters: int, model: str = "", window_s: float | None = None) -> dict:
+    campaign = {"name": "bench", "seed": 11, "chunk_size": 10, "model": model}
+    if window_s is not None:  # every flight starts before the range crossing (the vc campaign's)
+        campaign["max_time_to_closest_s"] = window_s
+    cfg = config_from_dict({"campaign": campaign,
                             "nominal": noise,
                             "sweep": [{"name": "bench", "samples": encounters, "policies": ["model"]}]})
     with tempfile.TemporaryDirectory() as tmp:
@@ -97,7 +102,7 @@ def main() -> None:
             model = args.vc_model or str(vc_model(Path(tmp) / "vc.json"))
             for w in (int(x) for x in args.workers.split(",")):
                 for name, noise in (("vc predict+monitor", VC_MONITOR), ("vc decide-once, no estimator", VC_DECIDE_ONCE)):
-                    rows.append(measure(noise, w, args.encounters, model) | {"variant": name})
+                    rows.append(measure(noise, w, args.encounters, model, window_s=600.0) | {"variant": name})
     else:
         for noise in (QUIET, NOISY):
             for w in (int(x) for x in args.workers.split(",")):

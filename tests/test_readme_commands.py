@@ -51,6 +51,7 @@ FAST = {"lint-imports"}
 
 TEMPLATES = {
     "drake-ca train --config training/agent_vertical.toml --out DIR --seed 0",
+    "drake-ca train --config training/agent_robust.toml --out DIR --seed 0 --workers 2",
     "drake-ca required-range --policy DIR/best.json --write",
     "drake-ca required-range [--policy F] [--write]",
     "drake-ca range --angle 180 --strategy dc --magnitude 30 [--json]",

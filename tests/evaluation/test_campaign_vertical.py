@@ -29,7 +29,7 @@ TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9
          "sensor": dataclasses.asdict(SensorModel(latency_s=0.05, sensor_period_s=0.01)), "floor_m": 0.0}
 """A made-up R_req table (the plumbing is tested, not the table's values; no floor)."""
 NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
-               "altitude_band_m", "max_altitude_excursion_m"]
+               "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s"]
 
 
 def _lateral_model():
