@@ -59,7 +59,8 @@ class DecisionRecord:
 class MonitorState:
     """The monitor's memory after the decision: the own current plan in the world frame
     (normalised coefficients ``(S, 8, 3)``, absolute z; None: the nominal line), the end of
-    the grace, and whether it is done (closest approach passed, or :data:`MAX_ESCAPES` used)."""
+    the grace, and whether it is done (closest approach passed with the peer not near, or
+    :data:`MAX_ESCAPES` used without ``monitor_hold_clear_m``, whose holds go on)."""
 
     breaks_s: np.ndarray | None
     coefficients: np.ndarray | None
