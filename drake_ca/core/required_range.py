@@ -21,6 +21,10 @@ decides from its own perturbed view and the separation is measured on the true m
 * **Time to go:** a draw's required range divided by its closing speed. R_req(theta, v_c) is
   ``v_c (t_req(theta) + latency_s + sensor_period_s)``: the largest time to go over the draws
   plus the time the first in-range report spends in flight and waiting for the next sample.
+* **Per draw** (:func:`draw_ranges`, also the robust training objective's,
+  :mod:`drake_ca.learning.robust_fitness`): the range found, whether the upper end keeps the
+  requirement, whether the roles came out complementary and whether a UAV maneuvers at the
+  upper end; with ``max_time_to_go_s`` a draw's upper end is at most that time of its closing.
 * **Excluded draws** (counted in ``excluded``, left out of t_req): a draw whose two UAVs take
   the same role at the range found (0.14 % of conflicts at nominal noise,
   :mod:`drake_ca.evaluation.coherence`), which no range saves, and a draw that no range up to
