@@ -119,6 +119,8 @@ class EncounterSpec:
     """The monitor's hold distance (NaN without the monitor; 0: off)."""
     monitor_early_vz_m_s: float = _appended(math.nan, 2)
     """The monitor's early-trigger vertical speed (NaN without the monitor; 0: off)."""
+    monitor_confirm_role: bool = _appended(False, 2)
+    """The monitor confirms the decision's role before its push."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)

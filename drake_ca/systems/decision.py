@@ -247,10 +247,14 @@ class DecisionSystem(LeafSystem):
         return mon is not None and not mon.done
 
     def report_stride(self, context, period_s: float) -> int:
-        """Sensor periods to the next report this system uses: 1 until it decides, then the
-        monitor's period in sensor periods (at least 1)."""
+        """Sensor periods to the next report this system uses: 1 until it decides (and, with
+        ``monitor_confirm_role``, until its role is confirmed), then the monitor's period in
+        sensor periods (at least 1)."""
         if self.get_record(context) is None:
             return 1
+        mon = context.get_abstract_state(self._monitor_index).get_value()[0]
+        if mon is not None and not math.isnan(mon.confirm_s):
+            return 1  # every report until the role is confirmed (monitor_confirm_role)
         return max(1, round(self.get_setup(context).observation.monitor_period_s / period_s))
 
     def _calc_plan(self, context, output) -> None:
@@ -343,9 +347,20 @@ class DecisionSystem(LeafSystem):
                                  collision_distance_m=cfg.conflict_distance_m, config=cfg)
         if sep > setup.detection_range_m + RANGE_TOLERANCE_M or not bool(pred.predicted):
             return EventStatus.Succeeded()
+        self._adopt(state, t, setup, self.plan_decision(setup, t, p_own, v_own, p_oth, v_oth), sep, p_own, v_own)
+        return EventStatus.Succeeded()
+
+    def plan_decision(self, setup, t, p_own, v_own, p_oth, v_oth) -> dict:
+        """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted)."""
+        cfg = self._config
         inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=cfg)
         outputs = np.asarray(setup.policy(inputs[None, None, :]), dtype=float)[0, 0]
-        rec = plan_own_decision(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
+        return plan_own_decision(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=cfg)
+
+    def _adopt(self, state, t, setup, rec: dict, sep: float, p_own, v_own, *, confirm: bool = True) -> None:
+        """Make ``rec`` the decision: its plan, its record (replacing an earlier one) and, with
+        the monitor, a fresh monitor state (``confirm``: its role is still to be confirmed)."""
+        cfg = self._config
         breaks, world = (), None
         if rec["active"]:
             # Anchor the plan's line part on the nominal reference (continuity, see docs).
@@ -362,7 +377,9 @@ class DecisionSystem(LeafSystem):
             if setup.frame_heading_rad:
                 # rotate x-y only (z is the same in every frame about the vertical)
                 coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
-            plan = Plan(setup.nominal_plan.version + 1, plan_trajectory(b, coeffs))
+            # newer than the current plan (a confirmed role replaces the decision's plan)
+            version = state.get_mutable_abstract_state(self._plan_index).get_value().version
+            plan = Plan(version + 1, plan_trajectory(b, coeffs))
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             breaks = tuple(b.tolist())
         record = DecisionRecord(
@@ -375,9 +392,21 @@ class DecisionSystem(LeafSystem):
             grace = (t + cfg.reaction_time_s
                      + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (vcfg.descent_push_g * cfg.vehicle.gravity_m_s2)
                      + setup.observation.latency_s + MONITOR_LAG_PERIODS * self._period)
+            confirm_s = t + cfg.reaction_time_s if confirm and setup.observation.monitor_confirm_role else math.nan
             state.get_mutable_abstract_state(self._monitor_index).set_value(
-                (MonitorState(*(world or (None, None)), grace_s=grace),))
-        return EventStatus.Succeeded()
+                (MonitorState(*(world or (None, None)), grace_s=grace, confirm_s=confirm_s),))
+
+    def confirm_role(self, context, state, t, setup, p_oth, v_mean) -> bool:
+        """``monitor_confirm_role``: the decision taken again with the peer's mean reported
+        velocity since the decision; adopted (True) if its role differs."""
+        own = self._own.Eval(context)
+        first = context.get_abstract_state(self._record_index).get_value()[0]
+        rec = self.plan_decision(setup, t, own[0:2], own[6:8], p_oth[0:2], v_mean)
+        if not (rec["active"] and first.active and rec["role"] != first.role):
+            return False
+        self._adopt(state, t, setup, rec, float(math.hypot(*(p_oth[0:2] - own[0:2]))), own[0:2], own[6:8],
+                    confirm=False)
+        return True
 
     def _monitor(self, context, state):
         """One monitor check after the decision (:func:`drake_ca.systems.monitor.monitor_check`)."""

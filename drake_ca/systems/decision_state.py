@@ -8,6 +8,7 @@ values at every state copy (:mod:`drake_ca.systems.decision`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,12 @@ class MonitorState:
     coefficients: np.ndarray | None
     grace_s: float
     done: bool = False
+    confirm_s: float = math.nan
+    """With ``monitor_confirm_role``: the decision's push start (t1 + reaction time), before
+    which the role is confirmed (NaN: confirmed, or not asked)."""
+    velocity_sum: tuple = (0.0, 0.0)
+    """Sum of the peer's reported horizontal velocities since the decision (for the confirmation)."""
+    reports: int = 0
 
     def __deepcopy__(self, memo) -> MonitorState:
         return self  # immutable by convention

@@ -109,6 +109,25 @@ def _own_sense(records) -> int:
     return int(last.role) if last.active and last.role in (1, -1) else 0
 
 
+CONFIRM_BEFORE_PUSH_S = 0.005
+"""The role is confirmed at the first report less than this before the decision's push."""
+
+
+def _confirm(system, context, state, setup, mon, t, p_oth, v_oth):
+    """``monitor_confirm_role``: add the report's velocity to the mean; at the last report before
+    the push (the plan is still level, so the role can change at no cost) take the decision
+    again with the mean reported velocity, which has averaged every report since the decision
+    (the peer flies straight until someone pushes)."""
+    total = (mon.velocity_sum[0] + float(v_oth[0]), mon.velocity_sum[1] + float(v_oth[1]))
+    mon = replace(mon, velocity_sum=total, reports=mon.reports + 1)
+    if t < mon.confirm_s - CONFIRM_BEFORE_PUSH_S:
+        state.get_mutable_abstract_state(system._monitor_index).set_value((mon,))
+        return EventStatus.Succeeded()
+    if not system.confirm_role(context, state, t, setup, p_oth, np.array(total) / mon.reports):
+        state.get_mutable_abstract_state(system._monitor_index).set_value((replace(mon, confirm_s=math.nan),))
+    return EventStatus.Succeeded()
+
+
 def monitor_check(system, context, state):
     """One monitor check after the decision (module docstring, docs/safety.md "Monitor")."""
     mon = context.get_abstract_state(system._monitor_index).get_value()[0]
@@ -121,6 +140,8 @@ def monitor_check(system, context, state):
     if seen is None:
         return EventStatus.Succeeded()
     p_oth, v_oth = seen
+    if not math.isnan(mon.confirm_s):
+        return _confirm(system, context, state, setup, mon, t, p_oth, v_oth)
     cfg = as_vertical_config(system._config)
     nom = system._evaluators(setup.nominal_plan).reference(t, 0.0)
     p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])

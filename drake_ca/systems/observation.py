@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ca.core.errors import check_range
+from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.estimation import check_estimator
 
 
@@ -71,6 +71,10 @@ class ObservationModel:
     """0: nothing happens before the grace. > 0: a peer whose estimated climb rate is above
     this in the own plan's sense (incoherent roles) is acted on at once, without the grace:
     the tie-break's loser reverses, the winner keeps its plan."""
+    monitor_confirm_role: bool = False
+    """Take the decision again at the last report before its push starts (the plan is still
+    level), with the peer's mean reported velocity since the decision, and adopt it if its
+    role differs (docs/safety.md, "Monitor"). Off: the decision's role stands."""
 
     @property
     def perfect(self) -> bool:
@@ -93,6 +97,8 @@ class ObservationModel:
         check_range("monitor_until_clear_m", self.monitor_until_clear_m, 0.0, 100.0)
         check_range("monitor_hold_clear_m", self.monitor_hold_clear_m, 0.0, 100.0)
         check_range("monitor_early_vz_m_s", self.monitor_early_vz_m_s, 0.0, 10.0)
+        if not isinstance(self.monitor_confirm_role, bool):
+            raise InputError(f"monitor_confirm_role={self.monitor_confirm_role!r} is not allowed; use true or false")
         for name in ("position_bias_m", "velocity_bias_m_s"):
             value = tuple(float(x) for x in getattr(self, name))
             if len(value) != 2:

@@ -29,7 +29,8 @@ TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9
          "sensor": dataclasses.asdict(SensorModel(latency_s=0.05, sensor_period_s=0.01)), "floor_m": 0.0}
 """A made-up R_req table (the plumbing is tested, not the table's values; no floor)."""
 NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
-               "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s"]
+               "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s",
+               "monitor_confirm_role"]
 
 
 def _lateral_model():
@@ -131,7 +132,7 @@ def test_new_factors_at_their_defaults_keep_the_digest():
     plain = config_from_dict(raw)
     explicit = config_from_dict({**raw, "nominal": {"world_heading": False, "monitor": False,
                                                      "monitor_margin_m": 0.3, "monitor_hold_clear_m": 0.0,
-                                                     "monitor_early_vz_m_s": 0.0}})
+                                                     "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}})
     assert explicit.digest() == plain.digest()
     assert config_from_dict({**raw, "campaign": {"max_time_to_closest_s": None}}).digest() == plain.digest()
     for nominal in ({"world_heading": True}, {"monitor_margin_m": 0.5}, {"r_req_latency_s": 0.1},
@@ -150,6 +151,8 @@ BAD = [
     ("monitor = true\nmonitor_hold_clear_m = -1", "nominal.monitor_hold_clear_m=-1 is not allowed; allowed range [0, 100] m"),
     ("monitor = true\nmonitor_early_vz_m_s = 20", "nominal.monitor_early_vz_m_s=20 is not allowed; allowed range [0, 10] m/s"),
     ("monitor_hold_clear_m = 1.0", "nominal.monitor_hold_clear_m=1.0 is not allowed; the monitor's options need monitor"),
+    ("monitor_confirm_role = true", "nominal.monitor_confirm_role=True is not allowed; the monitor's options need monitor"),
+    ('monitor = true\nmonitor_confirm_role = "yes"', "nominal.monitor_confirm_role='yes' is not allowed; use true or false"),
 ]
 
 

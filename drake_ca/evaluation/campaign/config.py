@@ -110,6 +110,8 @@ class Factors:
     """The monitor holds an offset while the peer is this close (``ObservationModel.monitor_hold_clear_m``)."""
     monitor_early_vz_m_s: float = 0.0
     """The monitor's early trigger on incoherent roles (``ObservationModel.monitor_early_vz_m_s``)."""
+    monitor_confirm_role: bool = False
+    """The decision's role confirmed before its push (``ObservationModel.monitor_confirm_role``)."""
     controller: str = ""
     """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
     campaign's ``controller``."""
@@ -133,15 +135,15 @@ class Factors:
             _fail(f"{where}.estimator", self.estimator, f"use one of {', '.join(ESTIMATORS)}")
         if self.r_req_latency_s is not None:
             _check_number(f"{where}.r_req_latency_s", self.r_req_latency_s, 0.0, 5.0, unit=" s")
-        for name in ("world_heading", "monitor"):
+        for name in ("world_heading", "monitor", "monitor_confirm_role"):
             if not isinstance(getattr(self, name), bool):
                 _fail(f"{where}.{name}", getattr(self, name), "use true or false")
         _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
         _check_number(f"{where}.monitor_hold_clear_m", self.monitor_hold_clear_m, 0.0, 100.0, unit=" m")
         _check_number(f"{where}.monitor_early_vz_m_s", self.monitor_early_vz_m_s, 0.0, 10.0, unit=" m/s")
-        if not self.monitor and (self.monitor_hold_clear_m or self.monitor_early_vz_m_s):
-            _fail(f"{where}.monitor_hold_clear_m", self.monitor_hold_clear_m or self.monitor_early_vz_m_s,
-                  "the monitor's options need monitor = true")
+        for name in ("monitor_hold_clear_m", "monitor_early_vz_m_s", "monitor_confirm_role"):
+            if not self.monitor and getattr(self, name):
+                _fail(f"{where}.{name}", getattr(self, name), "the monitor's options need monitor = true")
         if self.controller and self.controller not in CONTROLLERS:
             _fail(f"{where}.controller", self.controller,
                   f"use one of {', '.join(CONTROLLERS)} (empty: the campaign's)")
@@ -151,7 +153,7 @@ class Factors:
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
 OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False,
                       "monitor": False, "monitor_margin_m": 0.3, "controller": "",
-                      "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0}
+                      "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
 (so of the digest) while at these values, so an existing file keeps its digest."""
 

@@ -90,7 +90,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
             latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
             estimator=f.estimator, **({"monitor": True, "monitor_margin_m": f.monitor_margin_m,
                                        "monitor_hold_clear_m": f.monitor_hold_clear_m,
-                                       "monitor_early_vz_m_s": f.monitor_early_vz_m_s} if f.monitor else {}),
+                                       "monitor_early_vz_m_s": f.monitor_early_vz_m_s,
+                                       "monitor_confirm_role": f.monitor_confirm_role} if f.monitor else {}),
             position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
             velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
     return {
@@ -110,6 +111,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "monitor": f.monitor, "monitor_margin_m": f.monitor_margin_m if f.monitor else math.nan,
         "monitor_hold_clear_m": f.monitor_hold_clear_m if f.monitor else math.nan,
         "monitor_early_vz_m_s": f.monitor_early_vz_m_s if f.monitor else math.nan,
+        "monitor_confirm_role": bool(f.monitor and f.monitor_confirm_role),
     }
 
 
