@@ -24,7 +24,7 @@ def _fly(i=1336, *, window=None, **observation):
     ``observation`` sets them on both UAVs' observation models; ``window`` is the flight's
     ``max_time_to_closest_s`` (None: the previous campaign's start, capped at the horizon)."""
     observation = {"monitor_until_clear_m": 0.0, "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0,
-                   **observation}
+                   "monitor_confirm_role": False, **observation}
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
     enc = model_encounter_config(cfg)
     case = next(c for c in cfg.cases() if c.name == "nominal")
