@@ -5,10 +5,11 @@ Inputs ``"own_state"`` and ``"peer_state"`` (12 each, QuadrotorPlant states); ab
 states, is ``separation <= r`` AND a conflict predicted within ``horizon_s``
 (``0 < t_min``, ``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col, plus the vertical
 family's ``conflict_margin_m``; t_h is t_min, or for the vertical family the first predicted
-entry within the conflict distance, :func:`drake_ca.core.encounter.horizon_time_s`). The first time it holds, the system asks the
-policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver` (the ``vc`` family:
-:func:`drake_ca.core.vertical_decision.plan_own_vertical_maneuver`), stores a
-:class:`DecisionRecord` and the plan (version 1), and never decides again. A lateral plan has
+entry within the conflict distance, :func:`drake_ca.core.encounter.horizon_time_s`). The first
+time it holds, the system asks the policy and :func:`drake_ca.core.maneuvers.plan_own_maneuver`
+(the ``vc`` family: :func:`drake_ca.core.vertical_decision.plan_own_vertical_maneuver`), stores
+a :class:`DecisionRecord` and the plan (version 1), and never decides again (with the
+monitor's ``monitor_confirm_role``, it may take the decision once more before its push). A lateral plan has
 2 rows (x, y; the trajectory source adds the cruise altitude); a vertical plan has 3 rows, z
 being ``altitude_m`` (the cruise altitude, required for ``vc``) plus the vertical offset
 times the bump.
@@ -118,7 +119,6 @@ class DecisionSystem(LeafSystem):
         self._config, self._period = config, period_s
         # read once: the witness evaluates it at every integrator step before the decision
         self._horizon_s, self._conflict_distance_m = config.horizon_s, config.conflict_distance_m
-        self._horizon_to_entry = config.maneuver_family == "vc"  # core.encounter.horizon_time_s
         self._vertical = config.maneuver_family == "vc"
         observation = observation or ObservationModel()
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -222,8 +222,9 @@ class DecisionSystem(LeafSystem):
         t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
         t_h = t_min
-        if self._horizon_to_entry and ww > 0.0 and d_min < self._conflict_distance_m:
+        if self._vertical and ww > 0.0 and d_min < self._conflict_distance_m:
             # the vertical family's horizon counts to the entry within the conflict distance
+            # (core.encounter.horizon_time_s, here in plain floats: the witness runs every step)
             t_h = max(t_min - math.sqrt(self._conflict_distance_m**2 - d_min**2) / math.sqrt(ww), 0.0)
         return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
                    t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
