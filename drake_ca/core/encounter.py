@@ -11,6 +11,7 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_finite, check_range
+from drake_ca.core.rotations import rotate_xy_each
 
 
 def check_angle(angle_deg) -> np.ndarray:
@@ -44,6 +45,11 @@ class Encounter:
         """Straight-flight states at time ``t`` (broadcast over the batch)."""
         t = np.asarray(t, dtype=float)[..., None]
         return Encounter(self.p_a + self.v_a * t, self.v_a, self.p_b + self.v_b * t, self.v_b)
+
+    def turned(self, heading_rad) -> Encounter:
+        """Every row turned about the origin by its own world heading (counter-clockwise;
+        :func:`drake_ca.core.rotations.rotate_xy_each`)."""
+        return Encounter(*(rotate_xy_each(x, heading_rad) for x in (self.p_a, self.v_a, self.p_b, self.v_b)))
 
 
 def standard_encounter(angle_deg, range_m, *, speed_m_s: float) -> Encounter:

@@ -187,11 +187,8 @@ def dc_turn_senses(enc: Encounter, *, threshold_m: float = 0.3):
     m is negative, B's positive), so the two need not agree; below the threshold noise could
     flip the side, and both turn left (the paper's reciprocal rule).
     """
-    c, w = enc.p_b - enc.p_a, enc.v_b - enc.v_a
-    ww = np.einsum("...i,...i->...", w, w)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(ww > 0, np.maximum(-np.einsum("...i,...i->...", c, w) / ww, 0.0), 0.0)
-    m = c + w * t[..., None]
+    t = predict_collision(enc, horizon_s=np.inf, collision_distance_m=0.0).t_min_s
+    m = (enc.p_b - enc.p_a) + (enc.v_b - enc.v_a) * t[..., None]
     clear = np.linalg.norm(m, axis=-1) > threshold_m
     sense_a = np.where(clear & (_cross(enc.v_a, m) > 0.0), -1.0, 1.0)
     sense_b = np.where(clear & (_cross(enc.v_b, -m) > 0.0), -1.0, 1.0)

@@ -46,7 +46,6 @@ from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.policy import decode_decision
-from drake_ca.core.rotations import rotate_xy_each
 from drake_ca.core.vertical import plan_vertical
 
 
@@ -262,16 +261,18 @@ def draw_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorMo
         e = general_encounter(theta, r, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1],
                               miss_distance_m=np.abs(m), miss_side=np.where(m < 0, -1.0, 1.0))
         # Turned by a uniform world heading: a world-anchored role rule is tested all around.
-        enc = Encounter(rotate_xy_each(e.p_a, psi), rotate_xy_each(e.v_a, psi), rotate_xy_each(e.p_b, psi), rotate_xy_each(e.v_b, psi))
+        enc = e.turned(psi)
         d, coherent, active = true_min_separation(enc, nz, policy, cfg, sensor, samples=samples)
         return d >= d_req, coherent, active
 
+    # the velocities, and so the closing speed, do not depend on the range or the miss
+    e = general_encounter(theta, r_max_m, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1])
+    closing = np.linalg.norm(e.v_b - e.v_a, axis=-1)
     lo = np.full(theta.shape, d_col)
     hi = np.full(theta.shape, r_max_m)
     if max_time_to_go_s is not None:
         check_range("max_time_to_go_s", max_time_to_go_s, 0.1, 1000.0)
-        e = general_encounter(theta, r_max_m, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1])
-        hi = np.clip(max_time_to_go_s * np.linalg.norm(e.v_b - e.v_a, axis=-1), d_col + 2.0 * tolerance_m, r_max_m)
+        hi = np.clip(max_time_to_go_s * closing, d_col + 2.0 * tolerance_m, r_max_m)
     upper = hi.copy()
     top, _, active_top = ok(hi)
     while np.any(hi - lo > tolerance_m):
@@ -279,9 +280,6 @@ def draw_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorMo
         good, _, _ = ok(mid)
         lo, hi = np.where(good, lo, mid), np.where(good, mid, hi)
     _, coherent, _ = ok(hi)  # at the range found: the reference rule's noise grows with range
-    enc = general_encounter(theta, hi, speed_a_m_s=sp[:, 0], speed_b_m_s=sp[:, 1], miss_distance_m=np.abs(m),
-                            miss_side=1.0)
-    closing = np.linalg.norm(enc.v_b - enc.v_a, axis=-1)
     shape = (angles.size, n)
     return DrawRanges(hi.reshape(shape), top.reshape(shape), coherent.reshape(shape), active_top.reshape(shape),
                       closing.reshape(shape), upper.reshape(shape))

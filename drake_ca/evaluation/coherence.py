@@ -24,7 +24,6 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
-from drake_ca.core.rotations import rotate_xy_each
 from drake_ca.core.vertical import VerticalManeuverBatch, a_takes_reference_role
 from drake_ca.core.vertical_flyability import VerticalFlyability
 
@@ -52,8 +51,7 @@ def draw_encounters(n: int, *, seed: int, config: EncounterConfig) -> Encounter:
     enc = general_encounter(angle, r, speed_a_m_s=cfg.speed_m_s, speed_b_m_s=cfg.speed_m_s,
                             miss_distance_m=miss, miss_side=side)
     heading = rng.uniform(0.0, 2.0 * np.pi, n)
-    return Encounter(rotate_xy_each(enc.p_a, heading), rotate_xy_each(enc.v_a, heading), rotate_xy_each(enc.p_b, heading),
-                     rotate_xy_each(enc.v_b, heading))
+    return enc.turned(heading)
 
 
 def role_disagreement(*, role_rule: str, position_noise_std_m: float, velocity_noise_std_m_s: float,

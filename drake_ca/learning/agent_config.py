@@ -218,22 +218,37 @@ def _read_toml(path: str | Path) -> dict:
     return raw
 
 
+def _settings_table(path, name: str, cls_of, *, strings: bool) -> dict | None:
+    """The ``[name]`` table of a TOML file (None when it has none), each key a field of
+    ``cls_of(table)`` and each value a number (or, with ``strings``, a string): else a one-line
+    error naming the key."""
+    table = _read_toml(path).get(name)
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: {name} must be a table")
+    cls = cls_of(table)
+    allowed = sorted(f.name for f in fields(cls) if f.name != "vehicle")
+    wrong = (dict, list, bool) if strings else (dict, list, bool, str)
+    for key, value in table.items():
+        if key not in allowed:
+            raise InputError(f"{path}: [{name}] {key!r} is not a setting of {cls.__name__}; "
+                             f"use one of {', '.join(allowed)}")
+        if isinstance(value, wrong):
+            raise InputError(f"{path}: [{name}] {key}={value!r} must be a number"
+                             + (" or a string" if strings else ""))
+    return table
+
+
 def load_encounter_config(path: str | Path) -> EncounterConfig:
     """The training encounter of a TOML file's ``[encounter]`` table (the default
     EncounterConfig when it has none); an unknown key or bad value is a one-line error."""
-    table = _read_toml(path).get(ENCOUNTER_TABLE, {})
-    if not isinstance(table, dict):
-        raise InputError(f"{path}: {ENCOUNTER_TABLE} must be a table")
-    cls = VerticalEncounterConfig if table.get("maneuver_family") == "vc" else EncounterConfig
-    allowed = sorted(f.name for f in fields(cls) if f.name != "vehicle")
-    for key, value in table.items():
-        if key not in allowed:
-            raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {key!r} is not a setting of {cls.__name__}; "
-                             f"use one of {', '.join(allowed)}")
-        if isinstance(value, (dict, list)) or isinstance(value, bool):
-            raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {key}={value!r} must be a number or a string")
+    def family(table):
+        return VerticalEncounterConfig if table.get("maneuver_family") == "vc" else EncounterConfig
+
+    table = _settings_table(path, ENCOUNTER_TABLE, family, strings=True) or {}
     try:
-        return cls(**table)
+        return family(table)(**table)
     except TypeError as exc:  # a string where a number belongs
         raise InputError(f"{path}: [{ENCOUNTER_TABLE}] {exc}") from None
 
@@ -241,20 +256,12 @@ def load_encounter_config(path: str | Path) -> EncounterConfig:
 def load_sensor_model(path: str | Path) -> SensorModel | None:
     """The ``[sensor]`` table of a TOML file as a SensorModel (None when it has none); an unknown
     key or bad value is a one-line error."""
-    table = _read_toml(path).get(SENSOR_TABLE)
+    table = _settings_table(path, SENSOR_TABLE, lambda _: SensorModel, strings=False)
     if table is None:
         return None
-    if not isinstance(table, dict):
-        raise InputError(f"{path}: {SENSOR_TABLE} must be a table")
-    allowed = sorted(f.name for f in fields(SensorModel))
-    for key, value in table.items():
-        if key not in allowed:
-            raise InputError(f"{path}: [{SENSOR_TABLE}] {key!r} is not a setting of SensorModel; use one of "
-                             f"{', '.join(allowed)}")
-        if isinstance(value, (dict, list, str, bool)):
-            raise InputError(f"{path}: [{SENSOR_TABLE}] {key}={value!r} must be a number")
-        if key in ("draws", "seed"):
-            check_int(f"[{SENSOR_TABLE}] {key}", value, 0, 2**63 - 1)
+    for key in ("draws", "seed"):
+        if key in table:
+            check_int(f"[{SENSOR_TABLE}] {key}", table[key], 0, 2**63 - 1)
     return SensorModel(**table)
 
 

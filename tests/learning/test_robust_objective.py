@@ -16,12 +16,11 @@ import pytest
 
 import drake_ca.core.required_range as rr
 from drake_ca.cli.main import main
-from drake_ca.core.encounter import Encounter, general_encounter
+from drake_ca.core.encounter import general_encounter
 from drake_ca.core.errors import InputError
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.paths import MODELS_DIR
-from drake_ca.core.rotations import rotate_xy_each
 from drake_ca.learning.agent_config import AgentConfig, load_agent_config, load_sensor_model
 from drake_ca.learning.robust_fitness import RreqFitness
 
@@ -43,7 +42,7 @@ def _separation(genome, cfg, angle, ranges, j):
     e = general_encounter(np.full(n, angle), ranges, speed_a_m_s=speeds[j, 0], speed_b_m_s=speeds[j, 1],
                           miss_distance_m=abs(miss[j]), miss_side=-1.0 if miss[j] < 0 else 1.0)
     psi = np.full(n, heading[j])
-    enc = Encounter(*(rotate_xy_each(x, psi) for x in (e.p_a, e.v_a, e.p_b, e.v_b)))
+    enc = e.turned(psi)
     d, coherent, _ = rr.true_min_separation(enc, np.tile(noise[j], (n, 1)), NetworkBatch([genome]), cfg, SENSOR,
                                             samples=4000)
     return d, coherent, float(np.linalg.norm(e.v_b[0] - e.v_a[0]))
