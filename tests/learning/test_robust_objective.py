@@ -23,6 +23,7 @@ from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.paths import MODELS_DIR
 from drake_ca.learning.agent_config import AgentConfig, load_agent_config, load_sensor_model
 from drake_ca.learning.robust_fitness import RreqFitness
+from tests.cli.test_validation import assert_one_line, run
 
 SENSOR = rr.SensorModel(draws=3, seed=4)
 ANGLES = (60.0, 120.0, 180.0)
@@ -158,18 +159,16 @@ def test_bad_objective_settings_are_one_line_errors(kwargs, message):
 def test_bad_sensor_tables_are_one_line_errors_on_the_cli(tmp_path, capsys, table, message):
     toml = tmp_path / "bad.toml"
     toml.write_text(f'objective = "r_req"\n[encounter]\nmaneuver_family = "vc"\n[sensor]\n{table}\n')
-    assert main(["train", "--config", str(toml), "--out", str(tmp_path / "o"), "--json"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert message in err and "\n" not in err
+    code, _, err = run(capsys, ["train", "--config", toml, "--out", tmp_path / "o", "--json"])
+    assert_one_line(code, err, message)
     assert not (tmp_path / "o").exists()  # validated before any work
 
 
 def test_the_robust_objective_refuses_the_lateral_family(tmp_path, capsys):
     toml = tmp_path / "lateral.toml"
     toml.write_text('objective = "r_req"\n')
-    assert main(["train", "--config", str(toml), "--out", str(tmp_path / "o"), "--json"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "objective='r_req' needs maneuver_family='vc'" in err and "\n" not in err
+    code, _, err = run(capsys, ["train", "--config", toml, "--out", tmp_path / "o", "--json"])
+    assert_one_line(code, err, "objective='r_req' needs maneuver_family='vc'")
 
 
 def test_the_committed_model_is_the_full_push_at_every_draw_of_the_robust_objective(vertical, repo_root):
