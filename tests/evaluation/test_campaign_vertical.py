@@ -387,6 +387,42 @@ def test_incoherence_splits_into_one_decided_and_roles_that_disagree():
     assert (out["role_disagreement_rate"]["k"], out["role_disagreement_rate"]["n"]) == (2, 3)
 
 
+def test_incoherence_splits_into_conflicts_and_near_misses():
+    """By hand, rows 0-10 (C conflict, N near miss; decided a/b; coherent; weight):
+
+    0 C T/T coherent w1, 1 C T/F not w1, 2 C T/T not w1, 3 C F/F (no decision) w1,
+    4 N T/F not w1, 5 N F/T not w1, 6 N T/T coherent w1, 7 N F/F (no decision) w1,
+    8 N T/T coherent w3, 9 C T/T not, peer straight (not cooperative) w1,
+    10 N T/T not, peer straight w1.
+    Cooperative with a decision: 0, 1, 2, 4, 5, 6, 8 (3 and 7 did not decide; 9 and 10 are not
+    cooperative). Incoherent among them: 1, 2, 4, 5 -> k 4 of n 7, weighted p 4 / (6 + 3) = 4/9.
+    Conflicts 0, 1, 2: k 2 of n 3, p 2/3. Near misses 4, 5, 6, 8: k 2 of n 4, weighted
+    p 2 / (1 + 1 + 1 + 3) = 1/3. The two splits add up: 2 + 2 = 4, 3 + 4 = 7."""
+    import numpy as np
+
+    from drake_ca.evaluation.campaign.report import group_metrics
+
+    n = 11
+    t, f = True, False
+    cols = {
+        "collided": np.array([f] * n), "min_separation_m": np.full(n, 3.0), "wall_time_s": np.ones(n),
+        "weight": np.array([1.0] * 8 + [3.0, 1.0, 1.0]), "policy": np.array(["model"] * n),
+        "conflict": np.array([t, t, t, t, f, f, f, f, f, t, f]),
+        "peer": np.array(["cooperative"] * 9 + ["straight"] * 2),
+        "decided_a": np.array([t, t, t, f, t, f, t, f, t, t, t]),
+        "decided_b": np.array([t, f, t, f, f, t, t, f, t, t, t]),
+        "active_a": np.array([t, t, t, f, t, f, t, f, t, t, t]),
+        "active_b": np.array([t, f, t, f, f, t, t, f, t, t, t]),
+        "coherent": np.array([t, f, f, None, f, f, t, None, t, f, f], dtype=object),
+        "maneuvered": np.array([t, t, t, f, t, t, t, f, t, t, t]),
+    }
+    out = group_metrics(cols, np.ones(n, dtype=bool), None)
+    whole, conf, near = out["incoherent_rate"], out["incoherent_conflict_rate"], out["incoherent_near_miss_rate"]
+    assert (whole["k"], whole["n"]) == (4, 7) and whole["p"] == pytest.approx(4 / 9)
+    assert (conf["k"], conf["n"]) == (2, 3) and conf["p"] == pytest.approx(2 / 3)
+    assert (near["k"], near["n"]) == (2, 4) and near["p"] == pytest.approx(1 / 3)
+
+
 @pytest.mark.parametrize("value", [0.5, 1e5, "long"])
 def test_a_bad_flight_window_is_a_one_line_error_exit_2(tmp_path, capsys, value):
     bare = _vc_model(tmp_path / "bare.json", table=None)

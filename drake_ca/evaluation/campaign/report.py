@@ -15,7 +15,9 @@ when any is not 1):
   were not coherent (no complementary roles, different strategies, or one UAV did not decide);
   its parts ``one_decided_rate`` (of the same encounters, one UAV decided and the other did
   not) and ``role_disagreement_rate`` (of the encounters where both decided and maneuvered,
-  the decisions were not complementary: the roles disagree);
+  the decisions were not complementary: the roles disagree); and split by the encounter,
+  ``incoherent_conflict_rate`` (the same over conflicts only) and ``incoherent_near_miss_rate``
+  (the same over near-miss non-conflicts);
 * ``unnecessary_maneuver_rate``: non-conflicts on which a UAV maneuvered;
 * ``no_decision_rate``: conflicts on which neither UAV decided;
 * minimum-separation quantiles;
@@ -138,6 +140,10 @@ def group_metrics(cols: dict, mask: np.ndarray, base_mask: np.ndarray | None) ->
             coh = np.array([v is True for v in cols["coherent"][mask]])
             sel = coop & decided
             out["incoherent_rate"] = proportion(~coh[sel], w[sel])
+            # Split by conflict: a near miss has no collision course unless a maneuver makes
+            # one, so the rate over conflicts is the safety-relevant one.
+            out["incoherent_conflict_rate"] = proportion(~coh[sel & conflict], w[sel & conflict])
+            out["incoherent_near_miss_rate"] = proportion(~coh[sel & ~conflict], w[sel & ~conflict])
             # Its two parts: one UAV decided and the other did not (its view read no conflict),
             # and both maneuvered but not complementarily (the roles disagree).
             da, db = _b(cols["decided_a"][mask]), _b(cols["decided_b"][mask])
@@ -367,10 +373,10 @@ def r_req_section(groups: list[dict]) -> list[str]:
     lines = ["", "## Detection at R_req", "",
              f"Cases {cases} detect at the model file's R_req (its `required_range` section: time to go "
              "at the sampled angle x the sampled closing speed; the detection range column holds it).", "",
-             "| case | policy | P(collision) [95% CP] | n_eff | incoherent | of which one decided | roles disagree "
-             "(both maneuver) | monitor actions (encounters, total) "
+             "| case | policy | P(collision) [95% CP] | n_eff | incoherent | incoherent (conflicts) "
+             "| of which one decided | roles disagree (both maneuver) | monitor actions (encounters, total) "
              "| unnecessary maneuvers (near misses) | no decision (conflicts) | mean R_req (m) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for g in groups:
         p = g["p_collision"]
         n_eff = f"{p['n_eff']:.0f}" if p.get("n_eff") is not None else f"{p['n']} (unweighted)"
@@ -378,7 +384,7 @@ def r_req_section(groups: list[dict]) -> list[str]:
         mon_s = "n/a" if mon is None else f"{_pct(mon)}, {g.get('monitor_actions', 0)}"
         mean_r = g.get("detection_range_mean_m")
         lines.append(f"| {g['case']} | {g['policy']} | {_pct(p)} | {n_eff} | {_pct(g.get('incoherent_rate'))} | "
-                     f"{_pct(g.get('one_decided_rate'))} | {_pct(g.get('role_disagreement_rate'))} | {mon_s} | {_pct(g.get('unnecessary_maneuver_rate'))} | {_pct(g.get('no_decision_rate'))} | "
+                     f"{_pct(g.get('incoherent_conflict_rate'))} | {_pct(g.get('one_decided_rate'))} | {_pct(g.get('role_disagreement_rate'))} | {mon_s} | {_pct(g.get('unnecessary_maneuver_rate'))} | {_pct(g.get('no_decision_rate'))} | "
                      f"{'n/a' if mean_r is None else f'{mean_r:.2f}'} |")
     return lines
 
