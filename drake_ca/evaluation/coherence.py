@@ -10,10 +10,14 @@ heading (the campaign's encounters all start with A along +x, which would hide a
 to the world frame), at the detection range of the full push (the geometric r* of the vertical
 maneuver at 5 g), and counts the encounters whose two roles are not complementary. The rules
 are :func:`drake_ca.core.vertical.a_takes_reference_role`'s.
+
+:func:`course_rule_disagreement_floor` is the same rate for the course rule in closed form
+(docs/safety.md, "What the unmet targets need"), derived independently of the draws.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from functools import lru_cache
 
@@ -83,4 +87,40 @@ def role_disagreement(*, role_rule: str, position_noise_std_m: float, velocity_n
             "disagreements": int(bad.sum()), "rate": float(bad.sum() / max(both.sum(), 1))}
 
 
-__all__ = ["draw_encounters", "role_disagreement"]
+def course_rule_disagreement_floor(*, velocity_noise_std_m_s: float, speed_min_m_s: float,
+                                   speed_max_m_s: float | None = None, reports: int = 1) -> float:
+    """Closed-form rate at which the course rule's two roles disagree (both UAVs decided).
+
+    Each UAV knows its own course exactly and reads the peer's from a velocity report with
+    isotropic Gaussian noise of std sigma_v per axis, the mean of ``reports`` independent
+    reports: to first order the read course is off by a Gaussian angle of std
+    sigma_c = sigma_v / (V sqrt(reports)). The roles disagree when the peer's reading of a
+    course puts it on the other side of the 0/360 deg wrap. For a course at a distance x from
+    the wrap that happens with probability Phi(-|x| / sigma_c); a uniform world heading makes x
+    uniform, so per UAV the rate is (1 / 2 pi) int Phi(-|x| / sigma_c) dx = sigma_c / (pi sqrt(2 pi))
+    (for sigma_c << pi), and for the two UAVs twice that. With both speeds equal to V uniform
+    over [speed_min_m_s, speed_max_m_s] (the campaign's draw), 1 / V is replaced by its mean
+    ln(max / min) / (max - min). Left out: the near-parallel fallback (courses closer than
+    ``course_rule_min_deg``, where the reference rule decides) and both courses at the wrap.
+
+    Args:
+        velocity_noise_std_m_s: sigma_v (m/s per axis, >= 0).
+        speed_min_m_s: the speed, or the lower end of its uniform range (m/s, > 0).
+        speed_max_m_s: the upper end (None: the speed is ``speed_min_m_s``).
+        reports: independent reports averaged into the read velocity (>= 1).
+
+    Returns:
+        The probability that the roles disagree, per encounter both UAVs decided.
+    """
+    check_range("velocity_noise_std_m_s", velocity_noise_std_m_s, 0.0, 100.0)
+    check_range("speed_min_m_s", speed_min_m_s, 0.0, 1e3, low_open=True)
+    high = speed_min_m_s if speed_max_m_s is None else speed_max_m_s
+    check_range("speed_max_m_s", high, speed_min_m_s, 1e3)
+    check_range("reports", reports, 1, 100_000)
+    inverse_speed = (1.0 / speed_min_m_s if high == speed_min_m_s
+                     else math.log(high / speed_min_m_s) / (high - speed_min_m_s))
+    sigma_c = velocity_noise_std_m_s * inverse_speed / math.sqrt(reports)
+    return 2.0 * sigma_c / (math.pi * math.sqrt(2.0 * math.pi))
+
+
+__all__ = ["course_rule_disagreement_floor", "draw_encounters", "role_disagreement"]
