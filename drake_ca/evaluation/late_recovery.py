@@ -102,13 +102,15 @@ def late_recoveries(config: EncounterConfig, *, latency_s: float, miss_m: float 
 
 
 def collision_floors(required_range: RequiredRange, config: EncounterConfig, *, conflict_share: float = 0.8,
-                     grid: int = 400) -> dict:
+                     speed_m_s: tuple | None = None, grid: int = 400) -> dict:
     """Lower bounds on P(collision) over the campaign's draw at the table's times to go.
 
     A conflict at angle theta with miss m collides whatever the monitor does where the case's
     separation time exceeds the time left after the decision, t_req(theta) = the table's time
     to go less its latency and sensor period. Theta is uniform over (0, 180] deg and m over
-    [0, d_col) (a midpoint grid of ``grid`` x ``grid``); the sensor is the table's.
+    [0, d_col) (a midpoint grid of ``grid`` x ``grid``); the sensor's noise and latency are the
+    table's. ``speed_m_s``: both UAVs' speed range ``(lo, hi)`` for the role disagreement (None:
+    the config's cruise speed, as the campaign flies without ``speed_mismatch``).
 
     Returns:
         ``{"role_disagreement": rate per decided encounter (closed form),
@@ -132,8 +134,9 @@ def collision_floors(required_range: RequiredRange, config: EncounterConfig, *, 
         rec = late_recoveries(cfg, latency_s=sensor.latency_s, miss_m=float(m))
         for case in CASES:
             share[case] += float(np.mean(rec[case].separated_s > t_left)) / grid
+    lo, hi = (cfg.speed_m_s, cfg.speed_m_s) if speed_m_s is None else speed_m_s
     disagree = course_rule_disagreement_floor(velocity_noise_std_m_s=sensor.velocity_noise_std_m_s,
-                                              speed_min_m_s=sensor.speed_min_m_s, speed_max_m_s=sensor.speed_max_m_s)
+                                              speed_min_m_s=lo, speed_max_m_s=hi)
     incoherent = 0.5 * (share["roles_both_climb"] + share["roles_both_descend"])
     worst = late_recoveries(cfg, latency_s=sensor.latency_s, miss_m=0.0)
     needed = {case: worst[case].separated_s + sensor.latency_s + sensor.sensor_period_s for case in CASES}

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.stats import poisson
 
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import load_campaign_config, model_encounter_config
@@ -77,16 +78,23 @@ def test_averaged_reports_and_the_speed_range():
                                           reports=9) == pytest.approx(one / 3.0, rel=1e-12)
 
 
-def test_the_floors_are_consistent_with_the_committed_campaign_and_above_the_target():
-    """The nominal floor (0.12 %) lies inside the committed campaign's interval and above the
-    target's 1e-3; the closed-form role disagreement lies inside the measured one's interval."""
+def test_the_floors_are_consistent_with_the_committed_campaign_and_the_target_out_of_reach():
+    """At the campaign's cruise speed (16.67 m/s) the roles disagree in 0.152 % of decided
+    encounters (measured: 13 of 8457) and 80 % of those are unrecoverable: a floor of 0.097 %,
+    9.7 expected collisions in 10,000, where the target (a CP upper bound <= 1e-3) needs at most
+    3; with a mean of 9.7 that happens with probability 1.6 %."""
     floors = collision_floors(RR, CFG, grid=100)
     report = json.loads((REPO_ROOT / "training/campaign_vertical/report.json").read_text())
     nominal = next(g for g in report["groups"] if g["case"] == "nominal" and g["policy"] == "model")
-    lo, hi = nominal["p_collision"]["ci95"]
-    assert 1e-3 < floors["nominal_floor"] < hi and lo < floors["nominal_floor"]
     lo, hi = nominal["role_disagreement_rate"]["ci95"]
+    assert floors["role_disagreement"] == pytest.approx(2 * (0.1 / 16.67) / (math.pi * math.sqrt(2 * math.pi)))
     assert lo < floors["role_disagreement"] < hi
+    lo, hi = nominal["p_collision"]["ci95"]
+    assert lo < floors["nominal_floor"] < hi
+    assert 9.0e-4 < floors["nominal_floor"] < 1.0e-3
+    assert poisson.cdf(3, 10_000 * floors["nominal_floor"]) < 0.02
+    # over the R_req sensor's speed range (10-16.67 m/s) the floor is higher: 1 / V is larger
+    assert collision_floors(RR, CFG, grid=100, speed_m_s=(10.0, 16.67))["nominal_floor"] > floors["nominal_floor"]
     straight = next(g for g in report["groups"] if g["case"] == "peer,peer=straight")
     assert floors["straight_peer_floor"] > 0.3 and straight["p_collision"]["p"] > floors["straight_peer_floor"]
     # what would recover even a zero miss head-on: about 0.6 s to go, 1.9-2.0 x the limit's 10.096 m
