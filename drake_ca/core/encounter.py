@@ -46,6 +46,14 @@ class Encounter:
         t = np.asarray(t, dtype=float)[..., None]
         return Encounter(self.p_a + self.v_a * t, self.v_a, self.p_b + self.v_b * t, self.v_b)
 
+    def mirrored(self, mirror=True) -> Encounter:
+        """The encounter reflected about the world x-axis (y -> -y in both UAVs' positions and
+        velocities) where ``mirror`` (a bool or a boolean array broadcast over the batch) is
+        true; the other rows are unchanged."""
+        flip = np.where(np.asarray(mirror, dtype=bool), -1.0, 1.0)
+        return Encounter(*(np.stack(np.broadcast_arrays(x[..., 0], flip * x[..., 1]), axis=-1)
+                           for x in (self.p_a, self.v_a, self.p_b, self.v_b)))
+
     def turned(self, heading_rad) -> Encounter:
         """Every row turned about the origin by its own world heading (counter-clockwise;
         :func:`drake_ca.core.rotations.rotate_xy_each`)."""

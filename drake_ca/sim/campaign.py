@@ -19,9 +19,10 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
   ``needs_reports`` holds, at most until
   ``MONITOR_SENSING_AFTER_CPA_S`` past the nominal closest approach; the run's end covers the
   escape plans.
-* **World heading.** The sampled encounter is turned about the origin by
-  ``EncounterSpec.world_heading_deg`` (:func:`turned`; 0 leaves it as drawn, bit for bit). Each
-  UAV flies in its own frame, so any heading is flown the same way.
+* **World mirror and heading.** With ``EncounterSpec.world_mirror`` the sampled encounter is
+  first reflected about the world x-axis (``Encounter.mirrored``), then turned about the origin
+  by ``EncounterSpec.world_heading_deg`` (:func:`turned`); false and 0 leave it as drawn, bit
+  for bit. Each UAV flies in its own frame, so any heading is flown the same way.
 * **Short horizon.** The run ends ``SETTLE_S`` after the last planned t5 (both UAVs are then
   back on their original lines, past the closest approach, so the separation only grows) or
   after the nominal closest approach when nobody maneuvers; ORCA UAVs fly ``ORCA_SETTLE_S``
@@ -151,9 +152,11 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     wall0 = time.perf_counter()
     r_det = float(spec.detection_range_m)
     miss = float(spec.miss_distance_m)
-    enc = turned(general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
-                                   speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss,
-                                   miss_side=spec.miss_side), spec.world_heading_deg)
+    enc = general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
+                            speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss, miss_side=spec.miss_side)
+    if spec.world_mirror:  # only then: an unmirrored encounter is flown bit for bit as before
+        enc = enc.mirrored()
+    enc = turned(enc, spec.world_heading_deg)
     band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
     w = np.linalg.norm(enc.v_b - enc.v_a)
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing

@@ -121,6 +121,8 @@ class EncounterSpec:
     """The monitor's early-trigger vertical speed (NaN without the monitor; 0: off)."""
     monitor_confirm_role: bool = _appended(False, 2)
     """The monitor confirms the decision's role before its push."""
+    world_mirror: bool = _appended(False, 3)
+    """The encounter is reflected about the world x-axis (y -> -y) before the world heading's turn."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)

@@ -30,7 +30,7 @@ TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9
 """A made-up R_req table (the plumbing is tested, not the table's values; no floor)."""
 NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
                "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s",
-               "monitor_confirm_role"]
+               "monitor_confirm_role", "world_mirror"]
 
 
 def _lateral_model():

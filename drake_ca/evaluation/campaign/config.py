@@ -102,6 +102,10 @@ class Factors:
     this); None: the table's own latency."""
     world_heading: bool = False
     """Turn each sample's encounter by a uniform world heading in [0, 360) deg."""
+    world_mirror: bool = False
+    """Reflect each sample's encounter about the world x-axis (y -> -y) with probability 1/2,
+    before the world heading's turn: the drawn encounters all have B counter-clockwise of A,
+    which the course role rule turns into a fixed climber share (docs/campaign.md)."""
     monitor: bool = False
     """Each UAV's observation model runs the monitor (``ObservationModel.monitor``)."""
     monitor_margin_m: float = 0.3
@@ -135,7 +139,7 @@ class Factors:
             _fail(f"{where}.estimator", self.estimator, f"use one of {', '.join(ESTIMATORS)}")
         if self.r_req_latency_s is not None:
             _check_number(f"{where}.r_req_latency_s", self.r_req_latency_s, 0.0, 5.0, unit=" s")
-        for name in ("world_heading", "monitor", "monitor_confirm_role"):
+        for name in ("world_heading", "world_mirror", "monitor", "monitor_confirm_role"):
             if not isinstance(getattr(self, name), bool):
                 _fail(f"{where}.{name}", getattr(self, name), "use true or false")
         _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
@@ -151,7 +155,7 @@ class Factors:
 
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
-OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False,
+OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False, "world_mirror": False,
                       "monitor": False, "monitor_margin_m": 0.3, "controller": "",
                       "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`

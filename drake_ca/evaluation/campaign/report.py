@@ -199,6 +199,8 @@ def campaign_metrics(out) -> dict:
                     factors[k] = cols[k][first]
             if "world_heading_deg" in cols and any(_f(cols["world_heading_deg"][mask]) != 0.0):
                 factors["world_heading"] = True
+            if "world_mirror" in cols and _b(cols["world_mirror"][mask]).any():
+                factors["world_mirror"] = True
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
                    "factors": factors,
                    "controller": cols["controller"][first]}

@@ -3,9 +3,11 @@
 Sample ``i`` of case ``c`` draws everything from ``numpy.random.SeedSequence(campaign seed,
 spawn_key=(crc32(case name), i))``: its first child draws the geometry and biases, the next
 two give the observation seeds of UAV A and UAV B (each UAV sees the other independently),
-and a fourth (``spawn(4)`` has ``spawn(3)``'s three first) the world heading, uniform over
-[0, 360) deg, by which the whole encounter is turned when the case has ``world_heading``.
-The draws are made in a fixed order whatever the settings, so a factor switched on or off does
+the fourth the world heading, uniform over [0, 360) deg, by which the whole encounter is
+turned when the case has ``world_heading``, and the fifth whether the encounter is reflected
+about the world x-axis (probability 1/2, before the turn) when the case has ``world_mirror``.
+A child is keyed by its index (``spawn(5)`` has ``spawn(4)``'s four first), and each draw
+always comes from the same child whatever the settings, so a factor switched on or off does
 not shift the others. All policies of a case fly the same samples (paired comparisons).
 
 * angle: uniform over (lo, hi]; with ``head_on_share`` > 0 a mixture with a uniform band, and
@@ -56,7 +58,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     """The sampled quantities of one encounter (no detection range yet)."""
     ss = seed_sequence(config.seed, case.name, index)
     s, f = config.sampler, case.factors
-    geo, obs_a, obs_b, *turn = ss.spawn(4 if f.world_heading else 3)
+    # always five children, each draw from its own index (module docstring)
+    geo, obs_a, obs_b, turn, flip = ss.spawn(5)
     rng = np.random.default_rng(geo)
     u = rng.random(7)
     bias = rng.standard_normal(8)
@@ -107,7 +110,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "speed_mismatch": f.speed_mismatch, "detection": f.detection,
         "range_multiple": f.range_multiple if f.detection == "multiple" else math.nan,
         "observation_a": obs["a"], "observation_b": obs["b"],
-        "world_heading_deg": float(360.0 * np.random.default_rng(turn[0]).random()) if turn else 0.0,
+        "world_heading_deg": float(360.0 * np.random.default_rng(turn).random()) if f.world_heading else 0.0,
+        "world_mirror": bool(np.random.default_rng(flip).random() < 0.5) if f.world_mirror else False,
         "monitor": f.monitor, "monitor_margin_m": f.monitor_margin_m if f.monitor else math.nan,
         "monitor_hold_clear_m": f.monitor_hold_clear_m if f.monitor else math.nan,
         "monitor_early_vz_m_s": f.monitor_early_vz_m_s if f.monitor else math.nan,
