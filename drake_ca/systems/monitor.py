@@ -115,9 +115,10 @@ CONFIRM_BEFORE_PUSH_S = 0.005
 
 def _confirm(system, context, state, setup, mon, t, p_oth, v_oth):
     """``monitor_confirm_role``: add the report's velocity to the mean; at the last report before
-    the push (the plan is still level, so the role can change at no cost) take the decision
-    again with the mean reported velocity, which has averaged every report since the decision
-    (the peer flies straight until someone pushes)."""
+    the push take the decision again with the mean reported velocity, which has averaged every
+    report since the decision (the peer flies straight until someone pushes). The plan is still
+    level then, so a changed role reverses nothing, but it is a new plan: its push starts a
+    reaction time after the confirmation, 0.1 s after the peer's (docs/safety.md, "Monitor")."""
     total = (mon.velocity_sum[0] + float(v_oth[0]), mon.velocity_sum[1] + float(v_oth[1]))
     mon = replace(mon, velocity_sum=total, reports=mon.reports + 1)
     if t < mon.confirm_s - CONFIRM_BEFORE_PUSH_S:

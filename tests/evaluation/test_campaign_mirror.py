@@ -171,18 +171,21 @@ def test_world_mirror_1_is_a_one_line_error_exit_2(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_the_committed_vertical_campaign_keeps_its_digest():
-    # the digest its report recorded when it ran, before the factor existed
-    prov = json.loads((REPO_ROOT / "training/campaign_vertical/report.json").read_text())["campaign"]["provenance"]
-    path = REPO_ROOT / prov["config_file"]
+def test_a_campaign_written_before_the_factor_keeps_its_digest():
+    # the lateral campaign's file predates the factor (test_campaign_estimator pins its digest)
+    path = REPO_ROOT / "training/campaign/campaign.toml"
     config = load_campaign_config(path)
     assert config.nominal.world_mirror is False
-    assert config.digest() == prov["config_sha256"]
     doc = tomllib.loads(path.read_text())
     doc["nominal"]["world_mirror"] = False  # explicit at its default: the same digest
-    assert config_from_dict(doc, source=str(path)).digest() == prov["config_sha256"]
+    assert config_from_dict(doc, source=str(path)).digest() == config.digest()
     doc["nominal"]["world_mirror"] = True
-    assert config_from_dict(doc, source=str(path)).digest() != prov["config_sha256"]
+    assert config_from_dict(doc, source=str(path)).digest() != config.digest()
+
+
+def test_the_committed_vertical_campaign_mirrors():
+    config = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
+    assert config.nominal.world_mirror is True and config.nominal.world_heading is True
 
 
 def test_the_report_names_the_factor_when_a_row_is_mirrored(vc_model, tmp_path):

@@ -95,8 +95,10 @@ def test_the_floors_are_consistent_with_the_committed_campaign_and_the_target_ou
     assert poisson.cdf(3, 10_000 * floors["nominal_floor"]) < 0.02
     # over the R_req sensor's speed range (10-16.67 m/s) the floor is higher: 1 / V is larger
     assert collision_floors(RR, CFG, grid=100, speed_m_s=(10.0, 16.67))["nominal_floor"] > floors["nominal_floor"]
+    # a straight peer (the campaign's draw is mirror-symmetric: world_mirror): a floor above the
+    # measured interval would falsify it; 0.33 is 33 x the target's 1e-2
     straight = next(g for g in report["groups"] if g["case"] == "peer,peer=straight")
-    assert floors["straight_peer_floor"] > 0.3 and straight["p_collision"]["p"] > floors["straight_peer_floor"]
+    assert 0.3 < floors["straight_peer_floor"] < straight["p_collision"]["ci95"][1]
     # what would recover even a zero miss head-on: about 0.6 s to go, 1.9-2.0 x the limit's 10.096 m
     needed = floors["time_to_go_needed_s"]
     assert 1.9 < needed["roles_both_descend"] * 33.34 / 10.096 < 2.0

@@ -22,12 +22,16 @@ def _fly(i=1336, *, window=None, **observation):
     """Fly sample ``i`` of the committed campaign's nominal case: ``(spec, result row)``. The
     monitor's near-parallel options are off (the previous campaign's settings) unless
     ``observation`` sets them on both UAVs' observation models; ``window`` is the flight's
-    ``max_time_to_closest_s`` (None: the previous campaign's start, capped at the horizon)."""
+    ``max_time_to_closest_s`` (None: the previous campaign's start, capped at the horizon).
+    Sample i is drawn unmirrored (``world_mirror`` off), as in the campaigns before it."""
     observation = {"monitor_until_clear_m": 0.0, "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0,
                    "monitor_confirm_role": False, **observation}
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
     enc = model_encounter_config(cfg)
     case = next(c for c in cfg.cases() if c.name == "nominal")
+    # the samples as drawn before the campaign mirrored half of them (world_mirror): the
+    # sample numbers in these tests are that campaign's
+    case = dataclasses.replace(case, factors=dataclasses.replace(case.factors, world_mirror=False))
     spec = encounter_spec(cfg, case, i, enc, None, None, policy="model", required_range=required_range_of(cfg))
     obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), **observation) for k in "ab"}
     spec = dataclasses.replace(spec, observation_a=obs["a"], observation_b=obs["b"])
