@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 import tomllib
 
-from drake_ca.cli.main import main
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.network_io import load_network, save_network
@@ -157,18 +156,6 @@ def test_a_mirrored_noise_free_vc_encounter_flies_the_same_with_the_other_climbe
         assert (flat["role_a"], mirror["role_a"]) == (-1, 1)
     assert mirror["magnitude_a"] == pytest.approx(flat["magnitude_a"], abs=1e-9)
     assert mirror["collided"] == flat["collided"]
-
-
-def test_world_mirror_1_is_a_one_line_error_exit_2(tmp_path, capsys):
-    bare = _vc_model(tmp_path / "bare.json", table=None)
-    cfg = tmp_path / "bad.toml"
-    cfg.write_text(f'[campaign]\nmodel = "{bare}"\n[nominal]\nworld_mirror = 1\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
-    out = tmp_path / "out"
-    assert main(["campaign", "--config", str(cfg), "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "nominal.world_mirror=1 is not allowed; use true or false" in err
-    assert not out.exists()
 
 
 def test_a_campaign_written_before_the_factor_keeps_its_digest():

@@ -145,6 +145,7 @@ BAD = [
     ('detection = "r_req"', "detection"),  # the model file has no required_range section
     ('detection = "rreq"', "nominal.detection"),
     ("world_heading = 1", "nominal.world_heading"),
+    ("world_mirror = 1", "nominal.world_mirror=1 is not allowed; use true or false"),
     ('monitor = "yes"', "nominal.monitor"),
     ("monitor_margin_m = -0.1", "nominal.monitor_margin_m"),
     ("r_req_latency_s = 9.0", "nominal.r_req_latency_s"),
