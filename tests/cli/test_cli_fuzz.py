@@ -248,3 +248,12 @@ def test_fuzz_toplevel_junk(paths):
             assert err.count("\n") == 1, (argv, err)
 
     check()
+
+
+@pytest.mark.parametrize("junk", ["\n", "a\rb", "x\u2028y", "\x0b"])
+def test_a_line_break_in_an_argument_stays_one_line(paths, junk):
+    """The fuzz found ``drake-ca demo '\\n'``: argparse quotes the unknown argument, so its
+    newline split the error in two. The parser escapes it (``\\n``) instead."""
+    argv, code, err = run_argv(["demo", junk], paths)
+    assert code == 2 and err.count("\n") == 1 and err.endswith("\n"), (argv, err)
+    assert len(err.splitlines()) == 1 and "unrecognized arguments" in err
