@@ -49,7 +49,6 @@ from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
-from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.sim.campaign_rows import (
     CampaignSettings,
     CampaignTask,
@@ -127,11 +126,9 @@ def _all_records(handles, context) -> dict:
 
 
 def turned(enc: Encounter, heading_deg: float) -> Encounter:
-    """``enc`` turned about the origin by a world heading (unchanged at 0)."""
-    if not heading_deg:
-        return enc
-    h = math.radians(heading_deg)
-    return Encounter(*(frame_to_world_xy(x, h) for x in (enc.p_a, enc.v_a, enc.p_b, enc.v_b)))
+    """``enc`` turned about the origin by a world heading in degrees (:meth:`Encounter.turned`;
+    unchanged, the same object, at 0)."""
+    return enc.turned(math.radians(heading_deg)) if heading_deg else enc
 
 
 def straight_tail(flight) -> tuple[float, float]:
@@ -154,9 +151,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     miss = float(spec.miss_distance_m)
     enc = general_encounter(spec.angle_deg, r_det, speed_a_m_s=spec.speed_a_m_s,
                             speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss, miss_side=spec.miss_side)
-    if spec.world_mirror:  # only then: an unmirrored encounter is flown bit for bit as before
-        enc = enc.mirrored()
-    enc = turned(enc, spec.world_heading_deg)
+    # y x 1.0 is exact: an unmirrored encounter is flown bit for bit as before
+    enc = turned(enc.mirrored(spec.world_mirror), spec.world_heading_deg)
     band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
     w = np.linalg.norm(enc.v_b - enc.v_a)
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
