@@ -11,7 +11,7 @@ extrapolated wall time of 100,000 encounters on 64 workers (linear in workers).
 
 ``--family vc`` measures the vertical family at R_req side by side instead: the nominal noise
 (sigma_p 0.1 m, sigma_v 0.1 m/s, 50 ms), a random world heading, detection at the model file's
-R_req, every flight starting before the range crossing (``max_time_to_closest_s`` 600 s),
+R_req, half of the encounters mirrored, every flight starting before the range crossing (``max_time_to_closest_s`` 600 s),
 once with the ``predict`` estimator and the monitor with its hold and early trigger (as
 training/campaign_vertical) and once decide-once without an estimator, and prints the ratio. ``--vc-model`` is a vc network file with a ``required_range``
 section; without it the committed genome is saved as the vc family of
@@ -33,9 +33,9 @@ NOISY = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s"
 QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
 
 
-VC_MONITOR = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "predict", "monitor": True,
-              "monitor_hold_clear_m": 1.0, "monitor_early_vz_m_s": 0.5}  # training/campaign_vertical's
-VC_DECIDE_ONCE = {**NOISY, "detection": "r_req", "world_heading": True, "estimator": "none", "monitor": False}
+VC_DRAW = {**NOISY, "detection": "r_req", "world_heading": True, "world_mirror": True}  # training/campaign_vertical's
+VC_MONITOR = {**VC_DRAW, "estimator": "predict", "monitor": True, "monitor_hold_clear_m": 1.0, "monitor_early_vz_m_s": 0.5}
+VC_DECIDE_ONCE = {**VC_DRAW, "estimator": "none", "monitor": False}
 
 
 def vc_model(path: Path) -> Path:
