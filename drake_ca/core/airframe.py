@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from drake_ca.core.portable import solve_small
+
 if TYPE_CHECKING:
     from drake_ca.core.config import VehicleConfig
 
@@ -65,7 +67,7 @@ class RotorMixer:
     matrix: np.ndarray = field(init=False, repr=False, compare=False)
     """(4, 4): ``[T, Mx, My, Mz] = matrix @ u`` (module docstring)."""
     inverse: np.ndarray = field(init=False, repr=False, compare=False)
-    """(4, 4): ``np.linalg.inv(matrix)``; :meth:`allocate` uses its columns."""
+    """(4, 4): the inverse of ``matrix`` (:func:`drake_ca.core.portable.solve_small`); :meth:`allocate` uses its columns."""
     roll_pitch_t: tuple = field(init=False, repr=False, compare=False)
     yaw_t: tuple = field(init=False, repr=False, compare=False)
 
@@ -75,9 +77,9 @@ class RotorMixer:
                            [0.0, arm, 0.0, -arm],
                            [-arm, 0.0, arm, 0.0],
                            [k_m, -k_m, k_m, -k_m]])
-        # The allocation reads the LAPACK inverse, not its closed form: the two differ at 1e-17
-        # (rotor 2's roll share is 5e-17, not 0), enough to change flown runs in the last bits.
-        inverse = np.linalg.inv(matrix)
+        # Gauss-Jordan in Python floats, not LAPACK: its inverse is the same bits on every CPU
+        # (a LAPACK kernel's rounding of the zero shares changes flown runs in the last bits).
+        inverse = solve_small(matrix, np.eye(4))
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         put("matrix", matrix)
         put("inverse", inverse)

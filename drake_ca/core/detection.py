@@ -31,6 +31,7 @@ from drake_ca.core.policy import (
     decode_decision,
     decode_maneuver,
 )
+from drake_ca.core.portable import power
 from drake_ca.core.separation import minimum_separation, peak_bump_acceleration
 from drake_ca.core.vertical import plan_vertical
 
@@ -188,7 +189,7 @@ def detection_ranges(
     lo_r = np.full(shape, config.r_min_m)
     cap = np.broadcast_to(relevant_range_cap(angles, config=config, builder=builder), shape)
     frac = np.linspace(0.0, 1.0, search.scan_points)
-    grid = lo_r[..., None] * (cap / lo_r)[..., None] ** frac  # (P, A, K)
+    grid = lo_r[..., None] * power((cap / lo_r)[..., None], frac)  # (P, A, K)
     found = np.zeros(shape, dtype=bool)
     k_star = np.zeros(shape, dtype=int)
     g_grid = np.empty(shape + (search.scan_points,))

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_ca.core.portable import matmul, matvec, solve_spd
+
 ESTIMATORS = ("none", "predict", "kalman")
 """Values of ``ObservationModel.estimator`` (module docstring)."""
 WHITE_ACCELERATION_PSD_M2_S3 = 0.1
@@ -118,13 +120,13 @@ def kalman_update(previous: PeerEstimate | None, *, sample_time_s: float, positi
     if not dt > 0.0:
         return previous
     f = cv_transition(dt, n)
-    x = f @ np.asarray(previous.state, float)
-    p = f @ np.asarray(previous.covariance, float) @ f.T + cv_process_noise(dt, psd_m2_s3, n)
+    x = matvec(f, np.asarray(previous.state, float))
+    p = matmul(matmul(f, np.asarray(previous.covariance, float)), f.T) + cv_process_noise(dt, psd_m2_s3, n)
     s = p + r  # innovation covariance (H = I)
-    k = np.linalg.solve(s.T, p.T).T  # K = P S^-1 (S, P symmetric)
-    x = x + k @ (z - x)
+    k = solve_spd(s.T, p.T).T  # K = P S^-1 (S, P symmetric)
+    x = x + matvec(k, z - x)
     ik = np.eye(2 * n) - k
-    p = ik @ p @ ik.T + k @ r @ k.T  # Joseph form: symmetric and positive semi-definite
+    p = matmul(matmul(ik, p), ik.T) + matmul(matmul(k, r), k.T)  # Joseph form: symmetric, PSD
     return PeerEstimate(float(sample_time_s), tuple(x.tolist()), tuple(map(tuple, p)))
 
 

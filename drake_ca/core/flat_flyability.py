@@ -26,6 +26,7 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.flat_inverse import flat_rotor_thrusts
 from drake_ca.core.minsnap import bump_from_ratio
 from drake_ca.core.policy import DC, SC, SCDC
+from drake_ca.core.portable import exp, ipow, log, powers, tan
 
 FLAT_FLYABILITY_VERSION = 2
 """Bumped whenever the predicate's answers change (recorded in training provenance)."""
@@ -38,7 +39,7 @@ def _segment_rows(points: int, order: int) -> np.ndarray:
     s = np.linspace(0.0, 1.0, points)
     i = np.arange(8)
     fall = np.array([math.perm(k, order) for k in i], dtype=float)
-    return fall * s[:, None] ** np.maximum(i - order, 0)
+    return fall * powers(s, 8)[:, np.maximum(i - order, 0)]
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class FlatFlyability:
         if n == 0:
             return lo, hi
         t_r = self.config.reaction_time_s
-        off = np.stack([role * dv * tau, tau * v1 * np.tan(np.radians(phi))], axis=-1)  # (n, 2)
+        off = np.stack([role * dv * tau, tau * v1 * tan(np.radians(phi))], axis=-1)  # (n, 2)
         bump = bump_from_ratio(t_r / tau)  # (n, 4, 8), normalised time per segment
         h = np.stack([np.full(n, t_r), tau, tau, tau], axis=-1)  # (n, 4)
         veh = self.config.vehicle
@@ -88,7 +89,7 @@ class FlatFlyability:
             derivs = []
             for k, r in zip((2, 3, 4), rows, strict=True):
                 # d^k bump / dt^k at the samples: (m, 4, p), then times the offset: (m*4*p, 3)
-                b = np.einsum("pc,msc->msp", r, bump[sl]) / h[sl][:, :, None] ** k
+                b = np.einsum("pc,msc->msp", r, bump[sl]) / ipow(h[sl][:, :, None], k)
                 d = b[..., None] * off[sl][:, None, None, :]
                 d = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
                 derivs.append(d.reshape(-1, 3))
@@ -133,9 +134,9 @@ class FlatFlyability:
         if key not in _TABLES:
             limit = self.config.max_heading_change_deg if code == DC else self.config.max_speed_change_m_s
             mags = np.linspace(0.0, limit, TABLE_MAGNITUDES)
-            log_tau = np.linspace(np.log(TABLE_TAU_S[0]), np.log(TABLE_TAU_S[1]), TABLE_TAUS)
+            log_tau = np.linspace(math.log(TABLE_TAU_S[0]), math.log(TABLE_TAU_S[1]), TABLE_TAUS)
             mg, lt = np.meshgrid(mags, log_tau, indexing="ij")
-            lo, hi = self.peak_thrust_fractions(np.full(mg.size, code), v1, mg.ravel(), np.exp(lt.ravel()),
+            lo, hi = self.peak_thrust_fractions(np.full(mg.size, code), v1, mg.ravel(), exp(lt.ravel()),
                                                 np.full(mg.size, role))
             _TABLES[key] = (mags, log_tau, np.maximum(hi - 1.0, -lo).reshape(mg.shape))
         return _TABLES[key]
@@ -165,7 +166,7 @@ def _interpolate(table, mag: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Bilinear interpolation of an excess table at (magnitude, log tau)."""
     mags, log_tau, e = table
     x = np.clip((mag - mags[0]) / (mags[1] - mags[0]), 0.0, mags.size - 1.000001)
-    y = np.clip((np.log(tau) - log_tau[0]) / (log_tau[1] - log_tau[0]), 0.0, log_tau.size - 1.000001)
+    y = np.clip((log(tau) - log_tau[0]) / (log_tau[1] - log_tau[0]), 0.0, log_tau.size - 1.000001)
     i, j = x.astype(int), y.astype(int)
     fx, fy = x - i, y - j
     return ((1 - fx) * (1 - fy) * e[i, j] + fx * (1 - fy) * e[i + 1, j]

@@ -40,6 +40,7 @@ import numpy as np
 from drake_ca.core.airframe import RotorMixer
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.errors import check_range
+from drake_ca.core.portable import arctan2, ipow, matmul, powers
 from drake_ca.core.rotations import rotation_from_rpy, rpy_rate_from_body_rate
 
 
@@ -95,7 +96,7 @@ def flat_state(acceleration, jerk, snap, *, yaw_rad, yaw_rate=0.0, yaw_accelerat
         raise ValueError("flat_state: the thrust vanishes (free fall); the attitude is undefined")
     cy, sy = np.cos(psi), np.sin(psi)
     bx, by, fz = cy * f[:, 0] + sy * f[:, 1], -sy * f[:, 0] + cy * f[:, 1], f[:, 2]
-    roll, pitch = np.arctan2(-by, np.hypot(bx, fz)), np.arctan2(bx, fz)
+    roll, pitch = arctan2(-by, np.hypot(bx, fz)), arctan2(bx, fz)
     rpy = np.stack([roll, pitch, psi], axis=1)
     rot = rotation_from_rpy(rpy)
     xb, yb, zb = rot[:, :, 0], rot[:, :, 1], rot[:, :, 2]
@@ -114,7 +115,7 @@ def flat_state(acceleration, jerk, snap, *, yaw_rad, yaw_rate=0.0, yaw_accelerat
     w = np.stack([wx, wy, wz], axis=1)
     w_dot = np.stack([ax, ay, az], axis=1)
     inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
-    moment = w_dot @ inertia.T + np.cross(w, w @ inertia.T)
+    moment = matmul(w_dot, inertia.T) + np.cross(w, matmul(w, inertia.T))
     u = RotorMixer.from_vehicle(vehicle).unmix(thrust, moment)
     return FlatState(thrust_n=thrust, rpy=rpy, body_rate=w, body_acceleration=w_dot,
                      moment_n_m=moment, rotor_thrusts_n=u)
@@ -155,12 +156,12 @@ def plan_derivatives(breaks, coeffs, times, orders) -> list:
     h = np.diff(breaks)[seg]
     x = np.clip((t - breaks[seg]) / h, 0.0, 1.0)
     c = coeffs[seg]                                  # (N, powers, d)
-    powers = np.arange(n_coef)
+    table = powers(x, n_coef)  # (N, powers)
     out = []
     for k in orders:
         fall = np.array([math.perm(i, k) for i in range(n_coef)], dtype=float)
-        rows = fall * x[:, None] ** np.maximum(powers - k, 0)   # (N, powers)
-        out.append(np.einsum("nc,ncd->nd", rows, c) / (h**k)[:, None])
+        rows = fall * table[:, np.maximum(np.arange(n_coef) - k, 0)]
+        out.append(np.einsum("nc,ncd->nd", rows, c) / ipow(h, k)[:, None])
     return out
 
 

@@ -19,6 +19,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, decision_time, predict_collision
 from drake_ca.core.minsnap import bump_from_ratio
 from drake_ca.core.policy import DC, SC, SCDC, decode_maneuver
+from drake_ca.core.portable import norm, tan
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -117,7 +118,7 @@ def maneuver_offset(v, strategy, magnitude, tau_s, role) -> np.ndarray:
     u = v / speed[..., None]
     n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
     sc = (role * magnitude * tau_s)[..., None] * u
-    dc = (tau_s * speed * np.tan(np.radians(magnitude)))[..., None] * n
+    dc = (tau_s * speed * tan(np.radians(magnitude)))[..., None] * n
     return np.where((strategy == DC)[..., None], dc, sc)
 
 
@@ -131,7 +132,7 @@ def combined_offset(v, speed_change_m_s, heading_change_deg, tau_s, role) -> np.
     u = v / speed[..., None]
     n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
     along = (role * speed_change_m_s * tau_s)[..., None] * u
-    across = (tau_s * speed * np.tan(np.radians(heading_change_deg)))[..., None] * n
+    across = (tau_s * speed * tan(np.radians(heading_change_deg)))[..., None] * n
     return along + across
 
 
@@ -310,7 +311,7 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
         raise ValueError("maneuver_family='vc' is not flown in Drake by plan_own_maneuver (sc/dc, sc+dc); "
                          "use drake_ca.core.vertical_decision.plan_own_vertical_maneuver")
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
-    sep = float(np.linalg.norm(enc.p_b - enc.p_a))
+    sep = float(norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
     strategy, dv, phi = decode_maneuver(np.asarray(outputs, dtype=float), config)
     combined = config.maneuver_family == "sc+dc"

@@ -22,6 +22,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from drake_ca.core.portable import det3, ipow, matmul, powers, solve_spd
+
 N_SEG = 4
 """Segments per trajectory."""
 N_COEF = 8
@@ -100,14 +102,13 @@ def _snap_hessian(h: np.ndarray) -> np.ndarray:
     """
     global _K_HERMITE
     if _K_HERMITE is None:
-        _K_HERMITE = HERMITE.T @ snap_cost_matrix() @ HERMITE
+        _K_HERMITE = matmul(matmul(HERMITE.T, snap_cost_matrix()), HERMITE)
     batch = h.shape[:-1]
     hess = np.zeros(batch + ((N_SEG + 1) * 4, (N_SEG + 1) * 4))
-    orders = np.concatenate([np.arange(4), np.arange(4)])
     for seg in range(N_SEG):
         hs = h[..., seg, None]
-        s = hs ** orders  # (..., 8)
-        block = (hs[..., None] ** (-(2 * _SNAP - 1))) * s[..., :, None] * s[..., None, :] * _K_HERMITE
+        s = np.concatenate([powers(hs[..., 0], 4)] * 2, axis=-1)  # (..., 8): h^0..3 twice
+        block = ipow(hs[..., None], -(2 * _SNAP - 1)) * s[..., :, None] * s[..., None, :] * _K_HERMITE
         hess[..., 4 * seg : 4 * seg + 8, 4 * seg : 4 * seg + 8] += block
     return hess
 
@@ -151,8 +152,8 @@ def min_snap_coefficients(breaks, waypoints, start_velocity, end_velocity) -> np
     scale = np.sqrt(diag)
     hess_y = hess / (scale[..., :, None] * scale[..., None, :])
     y_known = data[..., _KNOWN, :] * scale[..., _KNOWN, None]
-    rhs = -hess_y[..., _FREE[:, None], _KNOWN[None, :]] @ y_known
-    y_free = np.linalg.solve(hess_y[..., _FREE[:, None], _FREE[None, :]], rhs)
+    rhs = -matmul(hess_y[..., _FREE[:, None], _KNOWN[None, :]], y_known)
+    y_free = solve_spd(hess_y[..., _FREE[:, None], _FREE[None, :]], rhs)
     data[..., _FREE, :] = y_free / scale[..., _FREE, None]
     coeffs = _coefficients_from_knots(h, data.reshape(batch + (N_SEG + 1, 4, dim)))
     coeffs[..., 0, :] += line[..., :-1, :]
@@ -162,10 +163,9 @@ def min_snap_coefficients(breaks, waypoints, start_velocity, end_velocity) -> np
 
 def _coefficients_from_knots(h: np.ndarray, data: np.ndarray) -> np.ndarray:
     """Normalised coefficients (..., 4, 8, d) from knot data (..., 5, 4, d) in physical units."""
-    powers = np.arange(4)
     coeffs = np.empty(h.shape[:-1] + (N_SEG, N_COEF, data.shape[-1]))
     for seg in range(N_SEG):
-        scale_h = (h[..., seg][..., None] ** powers)[..., :, None]
+        scale_h = powers(h[..., seg], 4)[..., :, None]
         local = np.concatenate([data[..., seg, :, :] * scale_h, data[..., seg + 1, :, :] * scale_h], axis=-2)
         coeffs[..., seg, :, :] = np.einsum("cm,...md->...cd", HERMITE, local)
     return coeffs
@@ -221,17 +221,17 @@ def bump_from_ratio(rho) -> np.ndarray:
     system of knot 1; it is Jacobi-scaled and solved by Cramer's rule, batched.
     """
     rho = np.asarray(rho, dtype=float)
-    s = rho[..., None] ** np.arange(1, 4)
-    a = _BUMP_C + rho[..., None, None] ** -7.0 * s[..., :, None] * s[..., None, :] * _BUMP_K11
+    s = powers(rho, 4)[..., 1:]
+    a = _BUMP_C + ipow(rho[..., None, None], -7) * s[..., :, None] * s[..., None, :] * _BUMP_K11
     d = np.sqrt(np.diagonal(a, axis1=-2, axis2=-1))
     a = a / (d[..., :, None] * d[..., None, :])
     g = _BUMP_G / d
-    det = np.linalg.det(a)
+    det = det3(a)
     x1 = np.empty(rho.shape + (3,))
     for col in range(3):
         ac = a.copy()
         ac[..., :, col] = g
-        x1[..., col] = np.linalg.det(ac) / det
+        x1[..., col] = det3(ac) / det
     x1 = x1 / d
     x2 = _BUMP_P - np.einsum("qj,...j->...q", _BUMP_M, x1)
     data = np.zeros(rho.shape + (N_SEG + 1, 4))
@@ -281,4 +281,4 @@ def evaluate(breaks, coeffs, t, derivative: int = 0) -> np.ndarray:
     seg = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, N_SEG - 1)
     s = np.clip((t - breaks[seg]) / h[seg], 0.0, 1.0)
     rows = np.stack([_deriv_row(derivative, si) for si in s])  # (T, 8)
-    return np.einsum("tc,tcd->td", rows, coeffs[seg]) / h[seg][:, None] ** derivative
+    return np.einsum("tc,tcd->td", rows, coeffs[seg]) / ipow(h[seg][:, None], derivative)

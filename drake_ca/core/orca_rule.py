@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_ca.core.errors import check_range
+from drake_ca.core.portable import dot
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,13 +51,13 @@ def orca_half_plane(p_a, v_a, p_b, v_b, *, radius_m: float, time_horizon_s: floa
     """ORCA line ``(point, direction)`` for A induced by B; permitted side: left of direction."""
     rel_pos = np.asarray(p_b, float) - np.asarray(p_a, float)
     rel_vel = np.asarray(v_a, float) - np.asarray(v_b, float)
-    dist_sq = float(rel_pos @ rel_pos)
+    dist_sq = float(dot(rel_pos, rel_pos))
     r, r_sq = radius_m, radius_m * radius_m
     inv_tau = 1.0 / time_horizon_s
     if dist_sq > r_sq:
         w = rel_vel - inv_tau * rel_pos
-        w_len_sq = float(w @ w)
-        dot1 = float(w @ rel_pos)
+        w_len_sq = float(dot(w, w))
+        dot1 = float(dot(w, rel_pos))
         if dot1 < 0.0 and dot1 * dot1 > r_sq * w_len_sq:  # cut-off circle
             w_len = math.sqrt(w_len_sq)
             unit_w = w / w_len
@@ -68,11 +69,11 @@ def orca_half_plane(p_a, v_a, p_b, v_b, *, radius_m: float, time_horizon_s: floa
                 direction = np.array([rel_pos[0] * leg - rel_pos[1] * r, rel_pos[0] * r + rel_pos[1] * leg]) / dist_sq
             else:
                 direction = -np.array([rel_pos[0] * leg + rel_pos[1] * r, -rel_pos[0] * r + rel_pos[1] * leg]) / dist_sq
-            u = float(rel_vel @ direction) * direction - rel_vel
+            u = float(dot(rel_vel, direction)) * direction - rel_vel
     else:  # overlapping: resolve within one time step
         inv_dt = 1.0 / time_step_s
         w = rel_vel - inv_dt * rel_pos
-        w_len = math.sqrt(float(w @ w))
+        w_len = math.sqrt(float(dot(w, w)))
         unit_w = w / w_len if w_len > 0 else np.array([1.0, 0.0])
         direction = np.array([unit_w[1], -unit_w[0]])
         u = (r * inv_dt - w_len) * unit_w
@@ -88,14 +89,14 @@ def closest_permitted(point, direction, v_pref, max_speed: float) -> np.ndarray:
     if _det(direction, point - cand) <= 0.0:  # already permitted
         return cand
     # on the line, closest to v_pref, clipped to the disc
-    dot = float(point @ direction)
-    disc = dot * dot + max_speed * max_speed - float(point @ point)
+    along = float(dot(point, direction))
+    disc = along * along + max_speed * max_speed - float(dot(point, point))
     if disc < 0.0:  # the disc misses the half-plane: go deepest into it
         normal = np.array([-direction[1], direction[0]])
         return max_speed * normal
     sq = math.sqrt(disc)
-    t_left, t_right = -dot - sq, -dot + sq
-    t = float(direction @ (v_pref - point))
+    t_left, t_right = -along - sq, -along + sq
+    t = float(dot(direction, v_pref - point))
     return point + min(max(t, t_left), t_right) * direction
 
 

@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 
+from drake_ca.core.portable import matvec
+
 
 def frame_to_world_xy(x, heading_rad: float) -> np.ndarray:
     """``(..., 2)`` x-y components in a frame rotated by ``heading_rad``, in the world."""
@@ -139,7 +141,7 @@ def euler_rate_to_body_moment(rpy, rpy_dot, rpy_ddot, inertia: np.ndarray) -> np
     inertia = np.asarray(inertia, dtype=float)
     w = body_rate_from_rpy_rate(rpy, rpy_dot)
     w_dot = body_acceleration_from_rpy_ddot(rpy, rpy_dot, rpy_ddot)
-    return inertia @ w_dot + np.cross(w, inertia @ w)
+    return matvec(inertia, w_dot) + np.cross(w, matvec(inertia, w))
 
 
 __all__ = [

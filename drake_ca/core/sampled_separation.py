@@ -8,9 +8,10 @@ maneuvers, far less at the integrator-step samples the encounter diagram logs.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from drake_ca.core.portable import powers
+from drake_ca.core.unit_roots import unit_interval_roots
 
 
 def hermite_min_separation(t: np.ndarray, pa, va, pb, vb) -> tuple[float, float]:
@@ -36,18 +37,24 @@ def hermite_min_separation(t: np.ndarray, pa, va, pb, vb) -> tuple[float, float]
     # p(s) = c0 + c1 s + c2 s^2 + c3 s^3 on s in [0, 1] (standard Hermite basis)
     c = np.stack([d0, w0, -3 * d0 - 2 * w0 + 3 * d1 - w1, 2 * d0 + w0 - 2 * d1 + w1], axis=1)
     s = np.linspace(0.0, 1.0, 11)
-    powers = s[None, :] ** np.arange(4)[:, None]  # (4, S)
-    sampled = np.linalg.norm(np.einsum("kS,nkd->nSd", powers, c), axis=2).min(axis=1)
-    for i in np.flatnonzero(sampled <= sampled.min() + 0.5):
-        sq = np.zeros(7)  # |p(s)|^2, ascending powers
-        for ax in range(c.shape[2]):
-            sq += np.convolve(c[i, :, ax], c[i, :, ax])
-        roots = np.roots((np.arange(1, 7) * sq[1:])[::-1])
-        cand = [0.0, 1.0] + [r.real for r in roots if abs(r.imag) < 1e-9 and 0.0 < r.real < 1.0]
-        for si in cand:
-            val = math.sqrt(max(float(np.polyval(sq[::-1], si)), 0.0))
-            if val < best[0]:
-                best = (val, float(t[i] + si * h[i]))
+    sampled = np.linalg.norm(np.einsum("kS,nkd->nSd", powers(s, 4).T, c), axis=2).min(axis=1)
+    near = np.flatnonzero(sampled <= sampled.min() + 0.5)
+    cn = c[near]  # (Q, 4, d)
+    sq = np.zeros((near.size, 7))  # |p(s)|^2, ascending powers (the convolution written out)
+    for ax in range(c.shape[2]):
+        for j in range(4):
+            sq[:, j : j + 4] += cn[:, j, ax, None] * cn[:, :, ax]
+    roots, valid = unit_interval_roots(sq[:, 1:] * np.arange(1, 7))
+    cand = np.concatenate([np.zeros((near.size, 1)), np.ones((near.size, 1)), roots], axis=1)
+    ok = np.concatenate([np.ones((near.size, 2), dtype=bool), valid], axis=1)
+    vals = np.zeros(cand.shape)
+    for k in range(6, -1, -1):  # Horner
+        vals = vals * cand + sq[:, k, None]
+    vals = np.where(ok, np.sqrt(np.maximum(vals, 0.0)), np.inf).ravel()
+    k = int(np.argmin(vals))  # the first of equal minima, in interval then candidate order
+    if vals[k] < best[0]:
+        q, j = divmod(k, cand.shape[1])
+        best = (float(vals[k]), float(t[near[q]] + cand[q, j] * h[near[q]]))
     return best
 
 

@@ -7,7 +7,7 @@ derivative, which are isolated *exactly*, not sampled: on each of 4 subintervals
 derivative's Bernstein coefficients are checked (Descartes' rule for the Bernstein basis).
 No sign variation means no root; one variation means exactly one root, found by
 bracketed Newton iterations to machine precision; two or more (rare) send that segment to
-all real roots from companion-matrix eigenvalues. After t5 both fly their original lines:
+all its real roots by Bernstein subdivision (:mod:`drake_ca.core.unit_roots`). After t5 both fly their original lines:
 closed form.
 
 The offsets may be 3-D (the vertical strategy, :mod:`drake_ca.core.vertical`): the original
@@ -22,6 +22,8 @@ from math import comb
 import numpy as np
 
 from drake_ca.core.maneuvers import EncounterPlan
+from drake_ca.core.portable import dot, matmul, powers
+from drake_ca.core.unit_roots import unit_interval_roots
 
 _DEG = 14
 _NSUB = 4
@@ -42,7 +44,7 @@ def _bernstein_matrices() -> np.ndarray:
         for i in range(n + 1):
             for m in range(i + 1):
                 bern[m, i] = comb(i, m) / comb(n, m)
-        blocks.append(shift @ bern)
+        blocks.append(matmul(shift, bern))
     return np.concatenate(blocks, axis=1)
 
 
@@ -50,8 +52,7 @@ _BERN = _bernstein_matrices()
 _DERIV = np.arange(1, _DEG + 1, dtype=float)
 
 
-def _dot(a, b):
-    return np.einsum("...i,...i->...", a, b)
+_dot = dot
 
 
 def _polyval(coefs: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -113,29 +114,8 @@ def _newton_min(fcoef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
     return x
 
 
-def unit_interval_roots(fcoef: np.ndarray):
-    """Real roots in [0, 1] of polynomials ``(Q, n + 1)`` (ascending), by companion eigenvalues.
-
-    Returns:
-        ``(roots, valid)``: ``(Q, n)`` real parts clipped to [0, 1], and which of them are real
-        roots inside the interval.
-    """
-    n = fcoef.shape[-1] - 1
-    lead = fcoef[:, -1]
-    scale = np.maximum(np.max(np.abs(fcoef), axis=-1), 1e-300)
-    # A vanishing leading coefficient sends roots to infinity (outside [0, 1]); keep it finite.
-    lead = np.where(np.abs(lead) <= 1e-14 * scale, 1e-14 * scale, lead)
-    comp = np.zeros((len(fcoef), n, n))
-    comp[:, 0, :] = -fcoef[:, -2::-1] / lead[:, None]
-    comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-    roots = np.linalg.eigvals(comp)
-    real = np.abs(roots.imag) <= 1e-7 * (1.0 + np.abs(roots))
-    valid = real & (roots.real >= 0.0) & (roots.real <= 1.0)
-    return np.clip(roots.real, 0.0, 1.0), valid
-
-
-def _segment_min_by_eigen(fcoef: np.ndarray, pcoef: np.ndarray) -> np.ndarray:
-    """Min of p over [0, 1] from all real roots of f = p' (companion eigenvalues), batched."""
+def _segment_min_by_roots(fcoef: np.ndarray, pcoef: np.ndarray) -> np.ndarray:
+    """Min of p over [0, 1] from all real roots of f = p' (:mod:`drake_ca.core.unit_roots`), batched."""
     roots, valid = unit_interval_roots(fcoef)
     vals = np.where(valid, _polyval(pcoef[:, None, :], roots), np.inf)
     return np.minimum(np.minimum(pcoef[:, 0], pcoef.sum(axis=-1)), vals.min(axis=-1))
@@ -196,17 +176,17 @@ _BERN_FULL = _bernstein_full()
 def _active_min(poly: np.ndarray) -> np.ndarray:
     """Exact min over the 4 segments of each row's ``(4, 15)`` polynomials."""
     grid = np.linspace(0.0, 1.0, _NSUB + 1)
-    vander = grid[None, :] ** np.arange(_DEG + 1)[:, None]  # (15, NSUB+1)
-    ends = poly @ vander  # (M, 4, NSUB+1): values at subinterval ends
+    vander = powers(grid, _DEG + 1).T  # (15, NSUB+1)
+    ends = np.einsum("msk,kj->msj", poly, vander)  # (M, 4, NSUB+1): values at subinterval ends
     best = ends.min(axis=(-1, -2))
     # A segment whose Bernstein lower bound is above a known value cannot hold the minimum.
-    lower = (poly @ _BERN_FULL).min(axis=-1)
+    lower = np.einsum("msk,kj->msj", poly, _BERN_FULL).min(axis=-1)
     rows, segs = np.nonzero(lower < best[:, None])
     if rows.size == 0:
         return best
     sub_poly = poly[rows, segs]  # (Q, 15)
     fcoef = sub_poly[:, 1:] * _DERIV  # (Q, 14)
-    bern = (fcoef @ _BERN).reshape(-1, _NSUB, _DEG)
+    bern = np.einsum("qk,kj->qj", fcoef, _BERN).reshape(-1, _NSUB, _DEG)
     neg = bern < 0.0
     changes = np.sum(neg[..., 1:] != neg[..., :-1], axis=-1)  # (Q, NSUB)
     q, sub = np.nonzero((changes == 1) & neg[..., 0])
@@ -216,5 +196,5 @@ def _active_min(poly: np.ndarray) -> np.ndarray:
         np.minimum.at(best, rows[q], _polyval(sub_poly[q], s))
     hard = np.nonzero(np.any(changes >= 2, axis=-1))[0]
     if hard.size:
-        np.minimum.at(best, rows[hard], _segment_min_by_eigen(fcoef[hard], sub_poly[hard]))
+        np.minimum.at(best, rows[hard], _segment_min_by_roots(fcoef[hard], sub_poly[hard]))
     return best

@@ -37,7 +37,8 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import DecisionContext, EncounterPlan
 from drake_ca.core.minsnap import bump_from_ratio, min_snap_coefficients
 from drake_ca.core.policy import VC
-from drake_ca.core.separation import unit_interval_roots
+from drake_ca.core.portable import arctan2, powers
+from drake_ca.core.unit_roots import unit_interval_roots
 from drake_ca.core.vertical_step import SEGMENTS, role_push_acceleration, step_push, step_shape
 
 MAGNITUDE_NAME = "magnitude (vertical, m)"
@@ -73,8 +74,7 @@ def _extrema(coefs: np.ndarray):
     ends = np.stack([coefs[:, 0], coefs.sum(axis=-1)], axis=-1)
     deriv = coefs[:, 1:] * np.arange(1, coefs.shape[-1])
     roots, _ = unit_interval_roots(deriv)
-    powers = roots[..., None] ** np.arange(coefs.shape[-1])
-    vals = np.concatenate([ends, np.einsum("qrc,qc->qr", powers, coefs)], axis=-1)
+    vals = np.concatenate([ends, np.einsum("qrc,qc->qr", powers(roots, coefs.shape[-1]), coefs)], axis=-1)
     return vals.min(axis=-1), vals.max(axis=-1)
 
 
@@ -150,8 +150,8 @@ def course_order(v_a, v_b, *, min_deg: float, fallback) -> np.ndarray:
     """True where a's world course angle atan2(v_y, v_x) in [0, 2 pi) is the larger; where the
     courses differ by less than ``min_deg`` (or are equal), ``fallback``."""
     v_a, v_b = np.asarray(v_a, dtype=float), np.asarray(v_b, dtype=float)
-    course_a = np.mod(np.arctan2(v_a[..., 1], v_a[..., 0]), 2.0 * np.pi)
-    course_b = np.mod(np.arctan2(v_b[..., 1], v_b[..., 0]), 2.0 * np.pi)
+    course_a = np.mod(arctan2(v_a[..., 1], v_a[..., 0]), 2.0 * np.pi)
+    course_b = np.mod(arctan2(v_b[..., 1], v_b[..., 0]), 2.0 * np.pi)
     diff = np.abs(course_a - course_b)
     apart = np.minimum(diff, 2.0 * np.pi - diff) >= np.deg2rad(min_deg)
     return np.where(apart & (course_a != course_b), course_a > course_b, np.asarray(fallback, dtype=bool))

@@ -26,6 +26,7 @@ from drake_ca.core.encounter import Encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context, plan_own_maneuver
 from drake_ca.core.policy import decode_decision
+from drake_ca.core.portable import norm
 from drake_ca.core.vertical import plan_vertical, vertical_trajectory_coefficients
 
 
@@ -50,7 +51,7 @@ def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outpu
         cruise altitude (0 on the line).
     """
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
-    sep = float(np.linalg.norm(enc.p_b - enc.p_a))
+    sep = float(norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
     _, magnitude = decode_decision(np.asarray(outputs, dtype=float), config)
     plan = plan_vertical(ctx, magnitude, config=config)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_ca.core.flat_inverse import plan_derivatives
+from drake_ca.core.portable import dot
 from drake_ca.core.vertical_step import SMOOTHSTEP_PEAK_CURVATURE
 
 VERTICAL_SPEED_THRESHOLD_M_S = 0.5
@@ -217,8 +218,8 @@ def closest_approach_time(p_own, v_own, p_peer, v_peer, t_s: float) -> float:
     """Time of the horizontal closest approach of two straight lines seen at ``t_s``."""
     dp = np.asarray(p_peer, float)[:2] - np.asarray(p_own, float)[:2]
     dv = np.asarray(v_peer, float)[:2] - np.asarray(v_own, float)[:2]
-    ww = float(dv @ dv)
-    return float(t_s - (dp @ dv) / ww) if ww > 0.0 else float(t_s)
+    ww = float(dot(dv, dv))
+    return float(t_s - dot(dp, dv) / ww) if ww > 0.0 else float(t_s)
 
 
 def clearing_time(p_own, v_own, p_peer, v_peer, t_s: float, radius_m: float,
@@ -228,7 +229,7 @@ def clearing_time(p_own, v_own, p_peer, v_peer, t_s: float, radius_m: float,
     most ``t_s + max_s``."""
     dp = np.asarray(p_peer, float)[:2] - np.asarray(p_own, float)[:2]
     dv = np.asarray(v_peer, float)[:2] - np.asarray(v_own, float)[:2]
-    a, b, c = float(dv @ dv), float(dp @ dv), float(dp @ dp) - radius_m * radius_m
+    a, b, c = float(dot(dv, dv)), float(dot(dp, dv)), float(dot(dp, dp)) - radius_m * radius_m
     if a <= 0.0:
         return float(t_s + max_s) if c < 0.0 else float(t_s)
     disc = b * b - a * c

@@ -43,6 +43,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.portable import norm
 from drake_ca.sim.flight import fly
 from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 from drake_ca.systems.trajectory import straight_plan
@@ -84,7 +85,7 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     closing = 2.0 * config.speed_m_s * math.sin(theta / 2.0)
     start_range = max(float(neighbor_distance_m), 2.0 * closing, 3.0 * config.collision_distance_m)
     enc = standard_encounter(angle, start_range, speed_m_s=config.speed_m_s)
-    t_cross = lead_time_s + float(np.linalg.norm(enc.p_a[..., :]) / config.speed_m_s)
+    t_cross = lead_time_s + float(norm(enc.p_a) / config.speed_m_s)
     start = enc.at(-lead_time_s)
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", start.p_a, start.v_a), ("b", start.p_b, start.v_b))}

@@ -42,13 +42,13 @@ import os
 import time
 from dataclasses import replace
 
-import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
+from drake_ca.core.portable import dot, norm
 from drake_ca.sim.campaign_rows import (
     CampaignSettings,
     CampaignTask,
@@ -137,9 +137,9 @@ def straight_tail(flight) -> tuple[float, float]:
     extrapolates its line): a closest approach after the simulated window is still counted."""
     p = flight.states["b"][-1, 0:3] - flight.states["a"][-1, 0:3]
     v = flight.states["b"][-1, 6:9] - flight.states["a"][-1, 6:9]
-    vv = float(v @ v)
-    t = max(-float(p @ v) / vv, 0.0) if vv > 0.0 else 0.0
-    return float(np.linalg.norm(p + v * t)), float(flight.times_s[-1]) + t
+    vv = float(dot(v, v))
+    t = max(-float(dot(p, v)) / vv, 0.0) if vv > 0.0 else 0.0
+    return float(norm(p + v * t)), float(flight.times_s[-1]) + t
 
 
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
@@ -154,7 +154,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     # y x 1.0 is exact: an unmirrored encounter is flown bit for bit as before
     enc = turned(enc.mirrored(spec.world_mirror), spec.world_heading_deg)
     band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
-    w = np.linalg.norm(enc.v_b - enc.v_a)
+    w = float(norm(enc.v_b - enc.v_a))
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
     cap = config.horizon_s + 0.5 if settings.max_time_to_closest_s is None else settings.max_time_to_closest_s
     t_cpa = min(t_c, cap) + settings.lead_time_s  # nominal closest approach

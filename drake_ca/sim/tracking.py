@@ -34,6 +34,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.errors import check_range
+from drake_ca.core.portable import dot
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.min_snap import min_snap_trajectory
 from drake_ca.systems.trajectory import Plan, validate_trajectory
@@ -140,7 +141,7 @@ class _TrackingMonitor:
         self._saturated_prev = bool(np.any(u >= self._hi) or np.any(u <= self._lo))
         self.samples += 1
         err = x[0:3] - ref[0:3]
-        e3, eh = math.sqrt(err @ err), math.hypot(err[0], err[1])
+        e3, eh = math.sqrt(float(dot(err, err))), math.hypot(err[0], err[1])
         cos_tilt = math.cos(x[3]) * math.cos(x[4])
         if not (np.all(np.isfinite(x)) and math.isfinite(e3)):
             self.reason = "non-finite state"

@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_ca.core.portable import powers
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.observation import ObservationModel
 from drake_ca.systems.trajectory import Plan
@@ -110,7 +111,7 @@ def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomi
     h = np.diff(breaks)
     segments = []
     for seg in range(coeffs.shape[0]):
-        raw = coeffs[seg] / (h[seg] ** np.arange(coeffs.shape[1]))[:, None]
+        raw = coeffs[seg] / powers(h[seg], coeffs.shape[1])[:, None]
         segments.append(np.array([[Polynomial(raw[:, ax])] for ax in range(coeffs.shape[-1])], dtype=object))
     return PiecewisePolynomial(segments, list(breaks))
 

@@ -13,6 +13,7 @@ from pydrake.solvers import MathematicalProgram, Solve
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.minsnap import HERMITE, N_COEF, N_SEG, _segment_durations, _snap_hessian
+from drake_ca.core.portable import matmul, powers
 
 
 def _hermite_maps(h: np.ndarray) -> list[np.ndarray]:
@@ -20,7 +21,7 @@ def _hermite_maps(h: np.ndarray) -> list[np.ndarray]:
     maps = []
     for seg in range(N_SEG):
         e = np.zeros((N_COEF, (N_SEG + 1) * 4))
-        scale = h[seg] ** np.arange(4)
+        scale = powers(h[seg], 4)
         e[:, 4 * seg : 4 * seg + 4] = HERMITE[:, :4] * scale
         e[:, 4 * seg + 4 : 4 * seg + 8] = HERMITE[:, 4:] * scale
         maps.append(e)
@@ -74,7 +75,7 @@ def solve_min_snap_program(breaks, waypoints, start_velocity, end_velocity) -> n
     if not result.is_success():
         raise RuntimeError(f"min-snap QP failed: {result.get_solution_result()}")
     data = np.asarray(result.GetSolution(y), dtype=float).reshape(y.shape) / scale[:, None]
-    return np.stack([m @ data for m in maps])
+    return np.stack([matmul(m, data) for m in maps])
 
 
 def to_piecewise_polynomial(breaks, coeffs):
@@ -86,7 +87,7 @@ def to_piecewise_polynomial(breaks, coeffs):
     segments = []
     for seg in range(N_SEG):
         # Drake wants ascending powers of (t - break): c_j / h^j.
-        raw = coeffs[seg] / (h[seg] ** np.arange(N_COEF))[:, None]
+        raw = coeffs[seg] / powers(h[seg], N_COEF)[:, None]
         segments.append(np.array([[Polynomial(raw[:, ax])] for ax in range(dim)], dtype=object))
     return PiecewisePolynomial(segments, list(breaks))
 

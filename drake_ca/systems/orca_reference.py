@@ -21,6 +21,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_ca.core import portable
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import orca_velocity
 from drake_ca.core.rotations import world_to_frame_xy
@@ -146,7 +147,7 @@ class OrcaReference(LeafSystem):
         w, dt = cfg.filter_omega_rad_s, self._period
         jerk = w * w * (v_new - v0) - 2.0 * w * a0
         a_end = a0 + jerk * dt
-        norm = float(np.linalg.norm(a_end))
+        norm = float(portable.norm(a_end))
         if norm > cfg.accel_limit_m_s2:
             jerk = (a_end * (cfg.accel_limit_m_s2 / norm) - a0) / dt
         # the same cubic over two periods, so the next replan (at t + dt up to rounding) is

@@ -14,6 +14,7 @@ half a diameter), from closed-form kinematics and from the limit table, not from
 own output.
 """
 
+import csv
 import math
 
 import numpy as np
@@ -52,6 +53,26 @@ def test_vehicle_table_is_the_papers():
 def test_the_committed_model_is_the_vertical_family(committed_model):
     _, config = committed_model
     assert config.maneuver_family == "vc" and config.vertical_profile == "step"
+
+
+REPORTS = {"vertical": "report", "lateral": "report-lateral"}
+"""Each model's committed report (``evaluate``), whose evaluation.csv holds its r* at the 180 test angles."""
+
+
+@pytest.mark.parametrize("name", sorted(MODEL_FILES))
+def test_the_committed_models_r_star_at_the_180_test_angles_is_its_report(name):
+    # A golden across machines: the reports were written on another CPU with the arithmetic
+    # before drake_ca.core.portable, so they are compared within 1e-9 m (measured: 7.6e-13 m);
+    # today's r* is the same bits on every x86-64 (tests/test_portability.py).
+    from drake_ca.core.config import TEST_ANGLES_DEG
+    from drake_ca.core.paths import TRAINING_DIR
+
+    policy, config = dc.load_policy(MODEL_FILES[name])
+    res = dc.detection_ranges(policy, TEST_ANGLES_DEG, config=config, flyability=dc.load_flyability(encounter=config))
+    rows = list(csv.DictReader((TRAINING_DIR / REPORTS[name] / "evaluation.csv").open()))
+    assert [float(r["angle_deg"]) for r in rows] == TEST_ANGLES_DEG.tolist()
+    recorded = np.array([float(r["model_r_star_m"]) for r in rows])
+    assert np.max(np.abs(res.r_star_m[0] - recorded)) <= 1e-9
 
 
 @pytest.mark.slow

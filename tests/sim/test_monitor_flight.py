@@ -131,15 +131,19 @@ def _noisy(estimator, **kw):
 STEP_POLICY = VerticalManeuverBatch([5.0], config=STEP)
 # Flown with the code before the monitor and the 3-D sensing existed (commit cad0eb7): min
 # separation, time of the closest approach, and a digest of both UAVs' logged states.
+# Re-recorded when the model's arithmetic became CPU-independent (drake_ca.core.portable): the
+# separations and times moved by at most 6.0e-12 m and 1.3e-13 s, the states in their last
+# bits. Compared bit for bit across machines because they are the same bits on every x86-64
+# by construction (tests/test_portability.py runs this test under a second OpenBLAS kernel).
 BEFORE = [
     ("vc kalman 180", STEP, STEP_POLICY, 180.0, 11.598, "kalman", "external",
-     (1.4280201100999477, 1.3363903715714098, "90c4be9d7ba1f383")),
+     (1.4280201100999477, 1.3363903715714098, "8b2e3ba0821ed6b6")),
     ("vc none 90", STEP, STEP_POLICY, 90.0, 9.0, "none", "external",
-     (1.659749316182759, 1.3563644373396704, "b6548974871b71fb")),
+     (1.659749316182759, 1.3563644373396704, "7282e6f17aab38c6")),
     ("dc predict 90", EncounterConfig(), FixedManeuver(DC, 20.0), 90.0, 20.0, "predict", "external",
-     (5.485577998778407, 1.7204246554693683, "13fb9e3123fccd80")),
+     (5.485577998772435, 1.7204246554694904, "5ba625e8d234c8bf")),
     ("vc witness 180", STEP, STEP_POLICY, 180.0, 11.598, None, "witness",
-     (1.5058908320763595, 1.3358423020153782, "da896af0b00d3e2d")),
+     (1.5058908320763595, 1.3358423020153782, "c61b7ebf8a69bb0d")),
 ]
 
 

@@ -37,6 +37,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
+from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
@@ -122,7 +123,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
 def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) -> float:
     """|v_b - v_a| of the sampled geometry (:func:`drake_ca.core.encounter.general_encounter`)."""
     enc = general_encounter(angle_deg, 10.0, speed_a_m_s=speed_a_m_s, speed_b_m_s=speed_b_m_s)
-    return float(np.linalg.norm(enc.v_b - enc.v_a))
+    return float(norm(enc.v_b - enc.v_a))
 
 
 def r_req_m(table: RequiredRange, spec: dict, latency_s: float | None = None) -> float:
