@@ -295,13 +295,13 @@ def test_no_import_cycle_inside_a_layer(import_graph):
 
 
 def test_cycle_check_catches_a_cycle(import_graph):
-    # The cycle issue 15 removed: encounter_diagram <-> orca_reference, here through a third
-    # module too, so the check sees indirect cycles.
+    # The cycle issue 15 removed: the encounter diagram (now world) <-> orca_reference, here
+    # through a third module too, so the check sees indirect cycles.
     graph = import_graph  # the module fixture is not reused after this test
-    assert graph.direct_import_exists(importer="drake_ca.systems.encounter_diagram",
+    assert graph.direct_import_exists(importer="drake_ca.systems.world",
                                       imported="drake_ca.systems.orca_reference")
     graph.add_import(importer="drake_ca.systems.orca_reference", imported="drake_ca.systems.uav")
-    graph.add_import(importer="drake_ca.systems.uav", imported="drake_ca.systems.encounter_diagram")
+    graph.add_import(importer="drake_ca.systems.uav", imported="drake_ca.systems.world")
     new = [c for c in layer_cycles(graph) if tuple(c) not in KNOWN_CYCLES]
-    assert new == [["drake_ca.systems.encounter_diagram", "drake_ca.systems.orca_reference",
-                    "drake_ca.systems.uav"]]
+    assert new == [["drake_ca.systems.orca_reference", "drake_ca.systems.uav",
+                    "drake_ca.systems.world"]]

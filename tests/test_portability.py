@@ -36,7 +36,7 @@ from drake_ca.core.paths import MODELS_DIR
 from tests.evaluation.test_campaign_vertical import _rows_of_committed_slice
 from tests.sim.test_monitor_flight import BEFORE, V, _digest, _fly, _noisy
 from drake_ca.core.encounter import standard_encounter
-from drake_ca.systems.decision import ObservationModel
+from drake_ca.core.sensing import ObservationModel
 
 def digest(values):
     return hashlib.sha256(repr(values).encode()).hexdigest()
@@ -51,7 +51,7 @@ rows = [{k: v for k, v in r.items() if k not in ("wall_time_s", "worker_pid")} f
 out["campaign rows"] = digest([sorted((k, repr(v)) for k, v in r.items()) for r in rows])
 for name, config, policy, angle, r, estimator, trigger, _ in BEFORE:
     enc = standard_encounter(angle, r, speed_m_s=V).at(-1.0)
-    obs = _noisy(estimator) if estimator else {"a": ObservationModel(), "b": ObservationModel(monitor=False)}
+    obs = _noisy(estimator) if estimator else {"a": ObservationModel(), "b": ObservationModel()}
     f = _fly(config, policy, enc, r, obs, trigger=trigger, t_end_s=6.0, start_s=1.0)
     out["flight " + name] = (repr(f.min_separation_m), repr(f.t_closest_s), _digest(f))
 print(json.dumps(out))

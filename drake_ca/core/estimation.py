@@ -130,5 +130,65 @@ def kalman_update(previous: PeerEstimate | None, *, sample_time_s: float, positi
     return PeerEstimate(float(sample_time_s), tuple(x.tolist()), tuple(map(tuple, p)))
 
 
-__all__ = ["ESTIMATORS", "WHITE_ACCELERATION_PSD_M2_S3", "PeerEstimate", "check_estimator",
-           "cv_process_noise", "cv_transition", "kalman_update", "predict_update"]
+@dataclass(frozen=True)
+class LatestReport:
+    """``"none"``: the latest report is the peer's current state; none this tick is no track."""
+
+    name = "none"
+    bridges = False
+    """Whether a tick without a report keeps a track (by prediction)."""
+
+    def update(self, previous, *, sample_time_s, position, velocity):
+        return predict_update(previous, sample_time_s=sample_time_s, position=position, velocity=velocity)
+
+    def current(self, estimate: PeerEstimate, t_s: float):
+        """The report's own position and velocity, not moved to ``t_s``."""
+        x = np.asarray(estimate.state, dtype=float)
+        n = len(x) // 2
+        return x[0:n].copy(), x[n : 2 * n].copy()
+
+
+@dataclass(frozen=True)
+class ConstantVelocityPredictor:
+    """``"predict"``: the latest report predicted to now at constant velocity."""
+
+    name = "predict"
+    bridges = True
+
+    def update(self, previous, *, sample_time_s, position, velocity):
+        return predict_update(previous, sample_time_s=sample_time_s, position=position, velocity=velocity)
+
+    def current(self, estimate: PeerEstimate, t_s: float):
+        return estimate.at(t_s)
+
+
+@dataclass(frozen=True)
+class KalmanFilter:
+    """``"kalman"``: the constant-velocity Kalman filter, R from the sensor's noise stds."""
+
+    position_std_m: float
+    velocity_std_m_s: float
+    psd_m2_s3: float = WHITE_ACCELERATION_PSD_M2_S3
+    name = "kalman"
+    bridges = True
+
+    def update(self, previous, *, sample_time_s, position, velocity):
+        return kalman_update(previous, sample_time_s=sample_time_s, position=position, velocity=velocity,
+                             position_std_m=self.position_std_m, velocity_std_m_s=self.velocity_std_m_s,
+                             psd_m2_s3=self.psd_m2_s3)
+
+    def current(self, estimate: PeerEstimate, t_s: float):
+        return estimate.at(t_s)
+
+
+def make_estimator(name: str, *, position_std_m: float = 0.0, velocity_std_m_s: float = 0.0):
+    """The estimator object ``name`` (:data:`ESTIMATORS`) selects, for a sensor of these stds."""
+    check_estimator(name)
+    if name == "kalman":
+        return KalmanFilter(position_std_m, velocity_std_m_s)
+    return ConstantVelocityPredictor() if name == "predict" else LatestReport()
+
+
+__all__ = ["ESTIMATORS", "WHITE_ACCELERATION_PSD_M2_S3", "ConstantVelocityPredictor", "KalmanFilter",
+           "LatestReport", "PeerEstimate", "check_estimator", "cv_process_noise", "cv_transition",
+           "kalman_update", "make_estimator", "predict_update"]

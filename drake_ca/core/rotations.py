@@ -1,7 +1,7 @@
 """Frames and rotations, in one place (numpy only).
 
 Horizontal frames: a UAV may fly in its own frame, the world rotated about z by its heading
-(its yaw-aligned frame, :mod:`drake_ca.systems.encounter_diagram`). Gravity is along z, so the
+(its yaw-aligned frame, :mod:`drake_ca.systems.world`). Gravity is along z, so the
 physics in that frame is the physics in the world; only x-y vectors rotate.
 
 * :func:`frame_to_world_xy`: x-y components expressed in the frame, rotated into the world.

@@ -45,9 +45,9 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.portable import norm
 from drake_ca.sim.flight import fly
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.world import MakeEncounterDiagram
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 ORCA_ACCURACY = 1e-3

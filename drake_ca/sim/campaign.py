@@ -5,7 +5,7 @@ data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per enco
 
 * **One diagram per process and kind.** :func:`campaign_diagram` keeps a per-process cache
   keyed by (what drives A, what drives B, policy file, controller, sensor period): the diagram
-  (:func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram`, each UAV in its own frame),
+  (:func:`drake_ca.systems.world.MakeEncounterDiagram`, each UAV in its own frame),
   its Simulator and its context are built once. Each encounter resets the context to the
   default one, writes the encounter's placement, range, observation models and policy into it
   (:meth:`EncounterHandles.SetEncounter`), and :func:`drake_ca.sim.flight.fly` resets the
@@ -59,7 +59,7 @@ from drake_ca.sim.campaign_rows import (
 )
 from drake_ca.sim.flight import Sensing, fly
 from drake_ca.sim.simulation import load_policy_file
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+from drake_ca.systems.world import MakeEncounterDiagram
 
 SENSING_AFTER_CPA_S = 0.2
 """Sensor reports stop this long after the nominal closest approach."""
@@ -93,11 +93,12 @@ def modes_for(policy: str, peer: str) -> tuple[str, str]:
 
 
 def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controller: str,
-                     config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float):
-    """The cached ``(diagram, handles, simulator, default context, config)`` of one kind."""
+                     config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float, monitors: bool = False):
+    """The cached ``(diagram, handles, simulator, default context, config)`` of one kind
+    (``monitors``: the decision pipelines have a monitor)."""
     modes = modes_for(policy, peer)
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
-           sensor_period_s)
+           sensor_period_s, bool(monitors))
     hit = _DIAGRAMS.get(key)
     if hit is not None:
         return hit
@@ -110,7 +111,7 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     diagram, handles = MakeEncounterDiagram(
         drivers=modes, policy=batch, vehicle=cfg.vehicle, encounter_config=cfg,
         decision_period_s=sensor_period_s, decision_trigger="external", orca=orca,
-        controller=controller)
+        controller=controller, monitors=monitors)
     simulator = Simulator(diagram)
     default = diagram.CreateDefaultContext()
     hit = (diagram, handles, simulator, default, cfg)
@@ -120,9 +121,8 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
 
 
 def _all_records(handles, context) -> dict:
-    """Every record of each decision system: the decision, then any monitor escape."""
-    return {key: handles.driver[key].get_records(handles.driver[key].GetMyContextFromRoot(context))
-            for key, mode in handles.drivers.items() if mode == "decision"}
+    """Every record of each decision pipeline: the decision, then any monitor escape."""
+    return {key: p.records(context) for key, p in handles.pipelines().items()}
 
 
 def turned(enc: Encounter, heading_deg: float) -> Encounter:
@@ -169,15 +169,17 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         diagram, h, simulator, default, cfg = campaign_diagram(
             policy=policy, peer=peer, model_path=settings.model_path,
             controller=settings.controller, config=config, orca=settings.orca,
-            sensor_period_s=settings.sensor_period_s)
+            sensor_period_s=settings.sensor_period_s, monitors=spec.monitor)
         context = simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(default)
         fixed = None
         if policy == "offline":
             fixed = FixedManeuver(strategy_code(spec.offline_strategy), spec.offline_magnitude)
         # each UAV's sensor: the sampled model, with its range the detection range
-        observations = {k: replace(getattr(spec, f"observation_{k}"), max_range_m=r_det)
-                        for k in ("a", "b")}
+        observations = {}
+        for k in ("a", "b"):
+            obs = getattr(spec, f"observation_{k}")
+            observations[k] = replace(obs, sensor=replace(obs.sensor, max_range_m=r_det))
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
                                   observations=observations, policy=fixed)
         # no report can exist before the true range crossing (the sensor's range is r); with
@@ -193,7 +195,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
             end = max([t_cpa] + ends) + SETTLE_S
             return max(end, t_cpa + ORCA_SETTLE_S) if "orca" in h.drivers.values() else end
 
-        # a monitor keeps its system sensing (``DecisionSystem.needs_reports``)
+        # a monitor keeps its pipeline sensing (``PipelineHandles.needs_reports``)
         flight = fly(simulator, h, headings_rad=headings, t_end_s=t_end,
                      accuracy=settings.accuracy, context_accuracy=settings.accuracy, sensing=sensing)
         actions = flight.monitor_actions

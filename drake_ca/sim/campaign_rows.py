@@ -21,8 +21,8 @@ from dataclasses import asdict, dataclass, field, fields
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.sensing import ObservationModel
 from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S
-from drake_ca.systems.decision import ObservationModel
 from drake_ca.systems.uav import DEFAULT_CONTROLLER, check_controller
 
 POLICIES = ("model", "orca", "offline", "none")
@@ -142,8 +142,8 @@ class EncounterSpec:
         """The spec's result columns (the observation models by their seeds)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)
                if not f.name.startswith("observation_")}
-        out["obs_seed_a"] = int(self.observation_a.seed)
-        out["obs_seed_b"] = int(self.observation_b.seed)
+        out["obs_seed_a"] = int(self.observation_a.sensor.seed)
+        out["obs_seed_b"] = int(self.observation_b.sensor.seed)
         return out
 
 

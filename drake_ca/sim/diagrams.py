@@ -15,8 +15,8 @@ from drake_ca.core.atomic import atomic_path, write_text_atomic
 from drake_ca.core.config import VehicleConfig
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.systems import ControllerGains, MakeUavDiagram
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.world import MakeEncounterDiagram
 
 
 def _diagrams():

@@ -3,7 +3,7 @@
 This is the one fly-and-measure function: :func:`drake_ca.sim.simulation.simulate`, the
 campaign worker (:mod:`drake_ca.sim.campaign`) and the ORCA baseline
 (:mod:`drake_ca.evaluation.orca`) all call it on a diagram from
-:func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram` whose context holds the
+:func:`drake_ca.systems.world.MakeEncounterDiagram` whose context holds the
 encounter (:meth:`EncounterHandles.SetEncounter`).
 
 Measurements (docs/simulation.md):
@@ -44,7 +44,7 @@ from drake_ca.core.config import as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
-from drake_ca.systems.encounter_diagram import DEFAULT_LOG_PERIOD_S, KEYS, logged_states
+from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, logged_states
 
 DEFAULT_ACCURACY = 1e-2
 """Default integrator target accuracy (see docs/simulation.md, "Speed")."""
@@ -78,7 +78,7 @@ class Flight:
     min_separation_m: float
     t_closest_s: float
     max_tracking_error_m: dict
-    """Per UAV ("a", "b"); infinite when the flight diverged."""
+    """Per UAV (by name); infinite when the flight diverged."""
     diverged: bool
     decisions: dict
     """The DecisionRecord of each decision-driven UAV (None: did not decide)."""
@@ -117,7 +117,7 @@ def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
 def _sense(simulator, handles, sensing: Sensing) -> None:
     """Run the reports of undecided decision systems, tick by tick (module docstring)."""
     diagram, context = simulator.get_system(), simulator.get_mutable_context()
-    deciders = handles.decision_systems()
+    deciders = list(handles.pipelines().values())
     period = sensing.period_s
     k = max(0, math.floor(sensing.start_s / period) - 2)
     if k:
@@ -126,11 +126,11 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
         diagram.ExecuteForcedEvents(context, publish=False)
-        deciders = [d for d in deciders if d.needs_reports(d.GetMyContextFromRoot(context))]
+        deciders = [d for d in deciders if d.needs_reports(context)]
         if k * period >= sensing.stop_s:
             break
         # Every period until all decided; then at the monitors' (slower) report period.
-        k += min((d.report_stride(d.GetMyContextFromRoot(context), period) for d in deciders), default=1)
+        k += min((d.report_stride(context, period) for d in deciders), default=1)
 
 
 def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[dict], float],
@@ -171,11 +171,10 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
             _sense(simulator, handles, sensing)
     except RuntimeError:
         diverged = True
-    deciders = [k for k in KEYS if handles.drivers[k] == "decision"]
+    pipelines = handles.pipelines()
 
     def records() -> dict:
-        return {k: handles.driver[k].get_record(handles.driver[k].GetMyContextFromRoot(context))
-                for k in deciders}
+        return {k: p.record(context) for k, p in pipelines.items()}
 
     t_end = t_end_s(records()) if callable(t_end_s) else float(t_end_s)
     if not diverged and context.get_time() < t_end:
@@ -187,9 +186,9 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
     if record:
         handles.visualizer.StopRecording()
     decisions = records()
-    every = {k: handles.driver[k].get_records(handles.driver[k].GetMyContextFromRoot(context)) for k in deciders}
+    every = {k: p.records(context) for k, p in pipelines.items()}
     times, states, errors, plans, excursion = None, {}, {}, {}, {}
-    for key in KEYS:
+    for key in handles.names:
         t, x = logged_states(handles.logger[key], context)
         _, ref = logged_states(handles.reference_logger[key], context)
         d = x[:, 0:3] - ref[:, 0:3]
@@ -203,8 +202,13 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
         excursion[key] = float(np.max(np.abs(x[:, 2] - handles.altitude_m))) if len(x) else 0.0
         source = handles.uav[key].source
         plans[key] = source.get_plan(source.GetMyContextFromRoot(context)).trajectory
-    d_min, t_closest = hermite_min_separation(
-        times, states["a"][:, 0:3], states["a"][:, 6:9], states["b"][:, 0:3], states["b"][:, 6:9])
+    d_min, t_closest = math.inf, math.nan
+    for i, a in enumerate(handles.names):  # the closest pair (for two UAVs, the pair)
+        for b in handles.names[i + 1:]:
+            d, t_c = hermite_min_separation(times, states[a][:, 0:3], states[a][:, 6:9],
+                                            states[b][:, 0:3], states[b][:, 6:9])
+            if d < d_min:
+                d_min, t_closest = d, t_c
     config = handles.config
     band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else None
     return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
@@ -212,7 +216,7 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
                   sim_time_s=float(context.get_time()), wall_time_s=wall,
                   headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans,
                   max_altitude_excursion_m=excursion, altitude_band_m=band,
-                  monitor_actions={k: sum(r.strategy == "escape" for r in every[k]) for k in deciders},
+                  monitor_actions={k: sum(r.strategy == "escape" for r in every[k]) for k in pipelines},
                   decision_records=every)
 
 

@@ -3,7 +3,7 @@
 The encounter is the standard one (:func:`drake_ca.core.encounter.standard_encounter` at the
 detection range, moved back along the lines by ``lead_time_s``, so both first fly their nominal
 lines), both UAVs driven by their own decision system, in the world frame with the noses along
-the headings. It is built by :func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram`
+the headings. It is built by :func:`drake_ca.systems.world.MakeEncounterDiagram`
 and flown and measured by :func:`drake_ca.sim.flight.fly` (the definitions of the measurements
 are there and in docs/simulation.md); ``collided`` is ``diverged or min_separation_m < d_col``.
 
@@ -36,18 +36,18 @@ from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.policy import as_batch_policy, decode_decision
+from drake_ca.core.sensing import ObservationModel
 from drake_ca.core.vertical import plan_vertical
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
-from drake_ca.systems.decision import ObservationModel
-from drake_ca.systems.encounter_diagram import (
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.world import (
     DEFAULT_LEAD_TIME_S,
     DEFAULT_LOG_PERIOD_S,
     MakeEncounterDiagram,
 )
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
 
 SETTLE_S = 3.0
 """Default simulated time past t5 (or past the crossing when nobody maneuvers)."""
@@ -257,7 +257,8 @@ def simulate(
     observation = observation or ObservationModel()
     build = dict(policy=policy, vehicle=vehicle, encounter_config=config, gains=gains,
                  controller=controller, fixed_headings_rad=headings,
-                 decision_trigger="witness" if observation.perfect else "periodic")
+                 decision_trigger="witness" if observation.perfect and observation.monitor is None else "periodic",
+                 monitors=observation.monitor is not None)
     fly_args = dict(encounter=enc, detection_range_m=r_det, observation=observation,
                     t_end_s=t_end_s, accuracy=accuracy, log_period_s=log_period_s)
     result, _ = _fly_standard(build, fly_args, angle_deg=angle_deg, meshcat=None)

@@ -1,6 +1,6 @@
-"""The values a decision system keeps: its per-encounter setup (an abstract parameter), its
-decision records, the monitor's memory and the buffered reports (abstract state), and the
-conversion of a plan's normalised coefficients into a Drake trajectory.
+"""The values a UAV's pipeline keeps: the decision's per-encounter setup (an abstract parameter),
+its records, the sensor's buffered samples (abstract state), and the conversion of a plan's
+normalised coefficients into a Drake trajectory.
 
 All are immutable by convention and share themselves on copy: Drake deep-copies abstract
 values at every state copy (:mod:`drake_ca.systems.decision`).
@@ -8,7 +8,6 @@ values at every state copy (:mod:`drake_ca.systems.decision`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +16,6 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.portable import powers
 from drake_ca.systems.min_snap import to_piecewise_polynomial
-from drake_ca.systems.observation import ObservationModel
 from drake_ca.systems.trajectory import Plan
 
 
@@ -28,7 +26,6 @@ class DecisionSetup:
     nominal_plan: Plan
     """World-frame nominal straight plan (the anchor of the maneuver's line part)."""
     detection_range_m: float
-    observation: ObservationModel
     policy: object
     """Batch policy (:func:`drake_ca.core.policy.as_batch_policy` applied)."""
     frame_heading_rad: float = 0.0
@@ -55,28 +52,6 @@ class DecisionRecord:
 
     def __deepcopy__(self, memo) -> DecisionRecord:
         return self  # immutable (Drake deep-copies abstract state at every state copy)
-
-
-@dataclass(frozen=True)
-class MonitorState:
-    """The monitor's memory after the decision: the own current plan in the world frame
-    (normalised coefficients ``(S, 8, 3)``, absolute z; None: the nominal line), the end of
-    the grace, and whether it is done (closest approach passed with the peer not near, or
-    :data:`MAX_ESCAPES` used without ``monitor_hold_clear_m``, whose holds go on)."""
-
-    breaks_s: np.ndarray | None
-    coefficients: np.ndarray | None
-    grace_s: float
-    done: bool = False
-    confirm_s: float = math.nan
-    """With ``monitor_confirm_role``: the decision's push start (t1 + reaction time), before
-    which the role is confirmed (NaN: confirmed, or not asked)."""
-    velocity_sum: tuple = (0.0, 0.0)
-    """Sum of the peer's reported horizontal velocities since the decision (for the confirmation)."""
-    reports: int = 0
-
-    def __deepcopy__(self, memo) -> MonitorState:
-        return self  # immutable by convention
 
 
 class Reports(tuple):
@@ -116,4 +91,4 @@ def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomi
     return PiecewisePolynomial(segments, list(breaks))
 
 
-__all__ = ["MIN_SEGMENT_S", "DecisionRecord", "DecisionSetup", "MonitorState", "Reports", "plan_trajectory"]
+__all__ = ["MIN_SEGMENT_S", "DecisionRecord", "DecisionSetup", "Reports", "plan_trajectory"]

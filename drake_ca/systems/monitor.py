@@ -1,228 +1,195 @@
-"""The monitor's check after a decision (docs/safety.md, "Monitor"): predict, and escape if needed.
+"""The monitor of one UAV after its vertical decision (:class:`Monitor`; docs/safety.md "Monitor").
 
-:func:`monitor_check` is the body of :class:`drake_ca.systems.decision.DecisionSystem`'s
-update once the UAV has decided and its observation model has ``monitor`` on (``vc`` only): it
-estimates the peer, predicts the separation between the own current plan and the peer at
-constant velocity, and when that falls below d_col + ``monitor_margin_m`` plans an escape
-(:mod:`drake_ca.core.vertical_escape`), records it and outputs it as the new plan.
-Two options (off by default): ``monitor_hold_clear_m`` keeps a held offset until the peer is
-estimated clear horizontally (``"hold"`` records, not escapes), ``monitor_early_vz_m_s`` acts on
-incoherent roles before the grace (docs/safety.md "Monitor", steps 2 and 6).
+Inputs ``"own_state"`` (12, world frame), the abstract ``"tracks"`` (the estimator's), and the
+decision system's abstract ``"decision"`` (its record and world plan) and ``"decision_plan"``
+(its plan in the own frame). Abstract output ``"plan"``: the decision's plan until the monitor
+escapes, then its own newer plan. The rule it applies at each check is
+:func:`drake_ca.core.monitor_rule.check`; this system holds its memory (abstract state), its
+records (``strategy="escape"`` or ``"hold"``) and its settings (a per-encounter abstract
+parameter, :class:`MonitorSetup`). A UAV without a monitor connects its decision's plan to its
+trajectory source directly: that is the paper's decide-once.
+
+It starts at its first check after the decision. With ``confirm_role`` it may take the
+decision again before the push (the policy's answer to the mean reported peer velocity) and
+replace it (:meth:`Monitor.get_confirmed`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
-from pydrake.systems.framework import EventStatus
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem
 
-from drake_ca.core.config import as_vertical_config
-from drake_ca.core.maneuvers import sees_other_on_left
+from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.family import family_of
+from drake_ca.core.monitor_rule import check, confirm_due, initial_state
+from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
-from drake_ca.core.vertical import course_order
-from drake_ca.core.vertical_escape import (
-    MAX_ESCAPES,
-    MIN_GAIN_M,
-    PREDICTION_AFTER_S,
-    PREDICTION_STEP_S,
-    choose_sense,
-    clearing_time,
-    closest_approach_time,
-    escape_coefficients,
-    evaluate,
-    plan_escape,
-    predicted_min_separation,
-)
-from drake_ca.systems.decision_state import DecisionRecord, plan_trajectory
-from drake_ca.systems.trajectory import Plan
-
-HOLD_REST_M_S = 1e-3
-"""The own plan counts as holding (at rest) where its planned |vz| is below this."""
-HOLD_MIN_OFFSET_M = 0.5
-"""A hold is extended only if its offset from the cruise altitude is at least this."""
-HOLD_LEAVE_M = 0.01
-"""The plan leaves its hold where its z is this far from the held z."""
-HOLD_PREDICTION_S = 1.0
-"""While holding, the prediction runs to at most this long after the check (plus
-``PREDICTION_AFTER_S``)."""
-HOLD_EXTRA_S = 1.0
-"""An extended hold lasts this long past the estimated clearing time (a re-plan only when the
-current hold ends before that time: the extensions are monotone, not one per check)."""
+from drake_ca.core.sensing import MonitorConfig
+from drake_ca.systems.decision import DecisionOutput, adopt_decision, plan_decision
+from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
+from drake_ca.systems.events import declare_check_events
+from drake_ca.systems.plant import STATE_SIZE
+from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
 
 
-def _fly(system, context, state, setup, esc, c, record, mon, *, done):
-    """Output ``esc`` (world coefficients ``c``) as the new plan and append ``record``."""
-    out = c.copy()
-    if setup.frame_heading_rad:
-        out[..., :2] = world_to_frame_xy(out[..., :2], setup.frame_heading_rad)
-    version = context.get_abstract_state(system._plan_index).get_value().version
-    state.get_mutable_abstract_state(system._plan_index).set_value(
-        Plan(version + 1, plan_trajectory(esc.breaks_s, out)))
-    records = context.get_abstract_state(system._record_index).get_value() + (record,)
-    state.get_mutable_abstract_state(system._record_index).set_value(records)
-    state.get_mutable_abstract_state(system._monitor_index).set_value(
-        (replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=done),))
+@dataclass(frozen=True)
+class MonitorSetup:
+    """The per-encounter settings of a :class:`Monitor`."""
+
+    monitor: MonitorConfig | None
+    """None: this encounter is decide-once (the monitor passes the decision's plan through)."""
+    decision: DecisionSetup
+    """The decision's setup (nominal plan, policy, frame heading): the escapes keep to its line."""
+    latency_s: float = 0.0
+    """The UAV's sensor latency (the grace waits for it)."""
+
+    def __deepcopy__(self, memo) -> MonitorSetup:
+        return self
 
 
-def _extend_hold(system, context, state, setup, cfg, mon, t, t_clear, p_line, v_line, p_oth, v_oth):
-    """Keep a held offset until ``t_clear``, when the peer is estimated clear (``monitor_hold_clear_m``).
+class Monitor(LeafSystem):
+    """See the module docstring (``config`` a vertical config; ``period_s`` the sensor period)."""
 
-    Only a plan that rests now and then only returns to the cruise altitude is extended (not
-    an escape still to push, nor one that reverses through the cruise altitude). Returns
-    whether the plan was extended (a ``"hold"`` record, not an escape).
-    """
-    if mon.breaks_s is None:
-        return False
-    breaks, coeffs = mon.breaks_s, mon.coefficients
-    z, vz = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1))
-    offset = z - system._altitude_m
-    if abs(vz) > HOLD_REST_M_S or abs(offset) < HOLD_MIN_OFFSET_M:
-        return False
-    sense = 1 if offset > 0.0 else -1
-    rest = sense * (evaluate(breaks, coeffs, np.arange(t, max(breaks[-1], t) + 0.05, 0.05))[:, 2]
-                    - system._altitude_m)
-    if np.max(rest) > abs(offset) + HOLD_LEAVE_M or np.min(rest) < -HOLD_LEAVE_M:
-        return False  # the plan moves away or reverses: an escape, not a hold and return
-    ahead = np.arange(t, t_clear + 1e-9, PREDICTION_STEP_S * 10)
-    if np.max(np.abs(evaluate(breaks, coeffs, ahead)[:, 2] - z)) < HOLD_LEAVE_M:
-        return False  # the current plan holds past the clearing time already
-    g = cfg.vehicle.gravity_m_s2
-    push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
-    esc = plan_escape(t0_s=t, z0_m=z, vz0_m_s=0.0, az0_m_s2=0.0, sense=sense, push_m_s2=push,
-                      brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t, reaction_s=0.0,
-                      hold_s=t_clear + HOLD_EXTRA_S - t, cruise_altitude_m=system._altitude_m,
-                      band_m=cfg.altitude_band_m)
-    c = escape_coefficients(esc, p_line, v_line, t)
-    own = system._own.Eval(context)
-    record = DecisionRecord(
-        time_s=t, active=True, strategy="hold", magnitude=0.0, role=sense, is_reference=False, inputs=(),
-        separation_m=float(math.hypot(*(p_oth[0:2] - own[0:2]))), breaks_s=tuple(esc.breaks_s.tolist()))
-    _fly(system, context, state, setup, esc, c, record, mon, done=False)
-    return True
+    def __init__(self, *, config: EncounterConfig, altitude_m: float, period_s: float = 0.01,
+                 trigger: str = "external") -> None:
+        super().__init__()
+        if not family_of(config).monitors:
+            raise ValueError(f"maneuver_family={config.maneuver_family!r} has no monitor")
+        self._config, self._cfg = config, as_vertical_config(config)
+        self._family, self._altitude_m, self._period = family_of(config), float(altitude_m), float(period_s)
+        self._evaluators = EvaluatorCache()
+        nominal = straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]))
+        setup = MonitorSetup(MonitorConfig(), DecisionSetup(nominal_plan=nominal, detection_range_m=1.0,
+                                                            policy=None))
+        self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
+        self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
+        self._tracks = self.DeclareAbstractInputPort("tracks", AbstractValue.Make((None,)))
+        self._decision = self.DeclareAbstractInputPort("decision", AbstractValue.Make(DecisionOutput()))
+        self._decision_plan = self.DeclareAbstractInputPort("decision_plan", AbstractValue.Make(nominal))
+        # (memory or None before the first check after the decision, own records, own plan or
+        # None, the confirmed decision or None)
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make((None, (), None, None)))
+        self.DeclareAbstractOutputPort(
+            "plan", lambda: AbstractValue.Make(nominal), self._calc_plan,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index),
+                                   self.input_port_ticket(self._decision_plan.get_index())})
+        declare_check_events(self, trigger, self._update, period_s)
 
+    def get_setup(self, context) -> MonitorSetup:
+        return context.get_abstract_parameter(self._setup_index).get_value()
 
-def _own_sense(records) -> int:
-    """The sense of the own current vertical plan: the latest active record's role (0: none)."""
-    last = records[-1]
-    return int(last.role) if last.active and last.role in (1, -1) else 0
+    def SetEncounter(self, context, *, monitor: MonitorConfig | None, decision: DecisionSetup, latency_s: float) -> None:
+        """Write one encounter's settings into ``context`` and forget everything watched."""
+        if monitor is not None and not isinstance(monitor, MonitorConfig):
+            raise ValueError(f"monitor={monitor!r} must be a MonitorConfig or None")
+        context.get_mutable_abstract_parameter(self._setup_index).set_value(
+            MonitorSetup(monitor, decision, float(latency_s)))
+        context.get_mutable_abstract_state(self._state_index).set_value((None, (), None, None))
 
+    def _state(self, context) -> tuple:
+        return context.get_abstract_state(self._state_index).get_value()
 
-CONFIRM_BEFORE_PUSH_S = 0.005
-"""The role is confirmed at the first report less than this before the decision's push."""
+    def get_records(self, context) -> tuple:
+        """The monitor's own records (escapes and holds), in order."""
+        return self._state(context)[1]
 
+    def get_confirmed(self, context) -> DecisionRecord | None:
+        """``confirm_role``: the decision taken again that replaced the decision's (None: none)."""
+        return self._state(context)[3]
 
-def _confirm(system, context, state, setup, mon, t, p_oth, v_oth):
-    """``monitor_confirm_role``: add the report's velocity to the mean; at the last report before
-    the push take the decision again with the mean reported velocity, which has averaged every
-    report since the decision (the peer flies straight until someone pushes). The plan is still
-    level then, so a changed role reverses nothing, but it is a new plan: its push starts a
-    reaction time after the confirmation, 0.1 s after the peer's (docs/safety.md, "Monitor")."""
-    total = (mon.velocity_sum[0] + float(v_oth[0]), mon.velocity_sum[1] + float(v_oth[1]))
-    mon = replace(mon, velocity_sum=total, reports=mon.reports + 1)
-    if t < mon.confirm_s - CONFIRM_BEFORE_PUSH_S:
-        state.get_mutable_abstract_state(system._monitor_index).set_value((mon,))
-        return EventStatus.Succeeded()
-    if not system.confirm_role(context, state, t, setup, p_oth, np.array(total) / mon.reports):
-        state.get_mutable_abstract_state(system._monitor_index).set_value((replace(mon, confirm_s=math.nan),))
-    return EventStatus.Succeeded()
+    def needs_reports(self, context) -> bool:
+        """Decided and not done (a caller driving ``trigger="external"`` ticks while this holds)."""
+        mon = self._state(context)[0]
+        if self.get_setup(context).monitor is None:
+            return False
+        if mon is None:
+            return self._decision.Eval(context).record is not None
+        return not mon.done
 
+    def report_stride(self, context, period_s: float) -> int:
+        """Sensor periods to the next report the monitor uses: 1 while a role confirmation is
+        pending, else its period in sensor periods (at least 1)."""
+        mon = self._state(context)[0]
+        setup = self.get_setup(context)
+        if setup.monitor is None:
+            return 1
+        pending = setup.monitor.confirm_role if mon is None else not math.isnan(mon.confirm_s)
+        return 1 if pending else max(1, round(setup.monitor.period_s / period_s))
 
-def monitor_check(system, context, state):
-    """One monitor check after the decision (module docstring, docs/safety.md "Monitor")."""
-    mon = context.get_abstract_state(system._monitor_index).get_value()[0]
-    if mon.done:
-        return EventStatus.DidNothing()
-    t = context.get_time()
-    setup = system.get_setup(context)
-    obs = setup.observation
-    seen = system._observe_peer(context, state, t, obs)
-    if seen is None:
-        return EventStatus.Succeeded()
-    p_oth, v_oth = seen
-    if not math.isnan(mon.confirm_s):
-        return _confirm(system, context, state, setup, mon, t, p_oth, v_oth)
-    cfg = as_vertical_config(system._config)
-    nom = system._evaluators(setup.nominal_plan).reference(t, 0.0)
-    p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
-    t_cpa = closest_approach_time(p_line, v_line, p_oth, v_oth, t)
-    mon_state = state.get_mutable_abstract_state(system._monitor_index)
-    records = context.get_abstract_state(system._record_index).get_value()
-    escapes = sum(r.strategy == "escape" for r in records)
-    d_h = math.hypot(*(p_oth[0:2] - p_line))
-    d_act = cfg.collision_distance_m + obs.monitor_margin_m
-    near = obs.monitor_until_clear_m > 0.0 and d_h < d_act + obs.monitor_until_clear_m
-    holding = obs.monitor_hold_clear_m > 0.0 and d_h < d_act + obs.monitor_hold_clear_m
-    t_clear = clearing_time(p_line, v_line, p_oth, v_oth, t, d_act + obs.monitor_hold_clear_m) if holding else t
-    if t_cpa <= t:
-        if not (near or holding):  # the predicted closest approach has passed: no more actions
-            mon_state.set_value((replace(mon, done=True),))
+    def _calc_plan(self, context, output) -> None:
+        own = self._state(context)[2]
+        output.set_value(own if own is not None else self._decision_plan.Eval(context))
+
+    def _plan_version(self, context) -> int:
+        own = self._state(context)[2]
+        return (own if own is not None else self._decision_plan.Eval(context)).version
+
+    def _update(self, context, state):
+        if self.get_setup(context).monitor is None:
+            return EventStatus.DidNothing()
+        decision = self._decision.Eval(context)
+        if decision.record is None:
+            return EventStatus.DidNothing()
+        mon, records, plan, confirmed = self._state(context)
+        setup = self.get_setup(context)
+        if mon is None:  # the first check after the decision
+            mon = initial_state(decision.record.time_s, decision.breaks_s, decision.coefficients,
+                                config=self._cfg, monitor=setup.monitor, latency_s=setup.latency_s,
+                                period_s=self._period)
+        elif mon.done:
+            return EventStatus.DidNothing()
+        out = state.get_mutable_abstract_state(self._state_index)
+        track = self._tracks.Eval(context)[0]
+        if track is None:
+            out.set_value((mon, records, plan, confirmed))
             return EventStatus.Succeeded()
-        t_cpa = t  # still close: the prediction is noise (near parallel); keep watching
-    if holding and _extend_hold(system, context, state, setup, cfg, mon, t, t_clear, p_line, v_line,
-                                p_oth, v_oth):
+        p_oth, v_oth = track
+        t = context.get_time()
+        own = self._own.Eval(context)
+        if not math.isnan(mon.confirm_s):
+            mon, due = confirm_due(mon, t, v_oth)
+            if due:
+                adopted = self._confirm(context, t, setup, decision.record if confirmed is None else confirmed,
+                                        own, p_oth, np.array(mon.velocity_sum) / mon.reports)
+                if adopted is not None:
+                    new_plan, new_mon, confirmed = adopted
+                    out.set_value((new_mon, records, new_plan, confirmed))
+                    return EventStatus.Succeeded()
+                mon = replace(mon, confirm_s=math.nan)
+            out.set_value((mon, records, plan, confirmed))
+            return EventStatus.Succeeded()
+        nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
+        first = (decision.record if confirmed is None else confirmed,)
+        action = check(mon, first + records, t=t, p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
+                       p_oth=p_oth, v_oth=v_oth, own_p=own[0:2], own_v=own[6:8], config=self._cfg,
+                       monitor=setup.monitor, altitude_m=self._altitude_m)
+        if action.escape is not None:
+            c = action.coefficients.copy()
+            if setup.decision.frame_heading_rad:
+                c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
+            plan = Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
+            records = records + (DecisionRecord(**action.record),)
+        out.set_value((action.state, records, plan, confirmed))
         return EventStatus.Succeeded()
-    if escapes >= MAX_ESCAPES:  # only the holds go on (monitor_hold_clear_m)
-        return EventStatus.Succeeded()
-    own_sense = _own_sense(records)
-    # Incoherent roles: a peer clearly moving the own plan's way is a fact, not a peer still
-    # accelerating into its role, so the grace need not wait for it (monitor_early_vz_m_s).
-    early = (obs.monitor_early_vz_m_s > 0.0 and escapes == 0 and own_sense != 0
-             and own_sense * float(v_oth[2]) > obs.monitor_early_vz_m_s)
-    if t < mon.grace_s and not early:
-        return EventStatus.Succeeded()
-    if mon.breaks_s is None:  # no maneuver: the own plan is the nominal line at cruise altitude
-        breaks, coeffs = np.array([t, t + 1.0]), np.zeros((1, 8, 3))
-        coeffs[0, 0, :2], coeffs[0, 1, :2], coeffs[0, 0, 2] = p_line, v_line, system._altitude_m
-    else:
-        breaks, coeffs = mon.breaks_s, mon.coefficients
-    # Near parallel t_cpa is noise and the peer's vz noise grows without bound over a long
-    # prediction: while holding, look only HOLD_PREDICTION_S ahead (the checks go on).
-    t_end = (min(t_cpa, t_clear, t + HOLD_PREDICTION_S) if holding else t_cpa) + PREDICTION_AFTER_S
-    d_pred, _ = predicted_min_separation(breaks, coeffs, p_oth, v_oth, t, t_end)
-    if d_pred >= d_act and not early:
-        return EventStatus.Succeeded()
-    z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
-    own = system._own.Eval(context)
-    # The tie-break is the role rule the decision did not use: where the decision's rule
-    # failed (it is why both move the same way), the other one is robust (docs/safety.md).
-    if cfg.role_rule == "reference":
-        is_ref = bool(course_order(own[6:8], v_oth[0:2], min_deg=cfg.course_rule_min_deg,
-                                   fallback=sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2])))
-    else:
-        is_ref = bool(sees_other_on_left(own[0:2], own[6:8], p_oth[0:2], v_oth[0:2]))
-    if early and is_ref:  # the tie-break's winner keeps its sense: the peer reverses
-        return EventStatus.Succeeded()
-    g = cfg.vehicle.gravity_m_s2
-    if holding:  # near parallel t_cpa is noise: time the escape by the clearing time (the holds extend it)
-        t_push, hold_s = min(t_cpa, t_clear), HOLD_EXTRA_S
-    else:
-        t_push = t_cpa
-        hold_s = max(cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), 1.0 if near else 0.0)
-    candidates = {}
-    for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
-        esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                          brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_push, reaction_s=cfg.reaction_time_s,
-                          hold_s=hold_s, cruise_altitude_m=system._altitude_m, band_m=cfg.altitude_band_m,
-                          reverse_fully=obs.monitor_early_vz_m_s > 0.0)
-        c = escape_coefficients(esc, p_line, v_line, t)
-        candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
-    if early:  # the loser reverses, even where the constant-velocity prediction looks safe
-        sense = -own_sense
-    else:
-        sense = choose_sense(own_vz_m_s=vz0, peer_vz_m_s=float(v_oth[2]), own_is_reference=is_ref,
-                             separation_by_sense={k: v[2] for k, v in candidates.items()})
-    esc, c, d_escape = candidates[sense]
-    if d_escape < d_pred + MIN_GAIN_M and not early:  # no better than the current plan: keep it
-        return EventStatus.Succeeded()
-    record = DecisionRecord(
-        time_s=t, active=True, strategy="escape", magnitude=esc.push_m_s2 / g, role=sense,
-        is_reference=is_ref, inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own[0:2]))),
-        breaks_s=tuple(esc.breaks_s.tolist()))
-    _fly(system, context, state, setup, esc, c, record, mon,
-         done=escapes + 1 >= MAX_ESCAPES and not obs.monitor_hold_clear_m > 0.0)
-    return EventStatus.Succeeded()
+
+    def _confirm(self, context, t, setup: MonitorSetup, first: DecisionRecord, own, p_oth, v_mean):
+        """The decision taken again with the mean reported velocity; ``(plan, memory, record)`` if
+        its role differs (a new plan, whose push starts a reaction time after now), else None."""
+        policy = as_batch_policy(setup.decision.policy)
+        rec = plan_decision(self._family, self._config, policy, t, own[0:2], own[6:8], p_oth[0:2], v_mean)
+        if not (rec["active"] and first.active and rec["role"] != first.role):
+            return None
+        sep = float(math.hypot(*(p_oth[0:2] - own[0:2])))
+        plan, out = adopt_decision(rec, t, sep, own[0:2], own[6:8], setup=setup.decision,
+                                   evaluators=self._evaluators, altitude_m=self._altitude_m,
+                                   version=self._plan_version(context) + 1)
+        mon = initial_state(t, out.breaks_s, out.coefficients, config=self._cfg, monitor=setup.monitor,
+                            latency_s=setup.latency_s, period_s=self._period, confirm=False)
+        return plan, mon, out.record
 
 
-__all__ = ["monitor_check"]
+__all__ = ["Monitor", "MonitorSetup"]

@@ -1,6 +1,6 @@
 """ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.evaluation.orca`).
 
-It is one of the drivers of :func:`drake_ca.systems.encounter_diagram.MakeEncounterDiagram`.
+It is one of the drivers of :func:`drake_ca.systems.world.MakeEncounterDiagram`.
 
 :class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in,
 abstract ``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz``

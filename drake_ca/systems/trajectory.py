@@ -53,7 +53,7 @@ def straight_plan(p0, v, *, heading_rad: float = 0.0, version: int = 0) -> Plan:
     """Straight flight ``p0 + v t`` from t = 0 (the source extrapolates it beyond 1 s).
 
     ``p0`` and ``v`` are world x-y; with ``heading_rad`` != 0 the plan is expressed in the frame
-    rotated by that heading (the UAV's own frame, :mod:`drake_ca.systems.encounter_diagram`).
+    rotated by that heading (the UAV's own frame, :mod:`drake_ca.systems.world`).
     This is the nominal plan of every UAV and the plan of a UAV that flies straight.
     """
     p0, v = np.asarray(p0, dtype=float), np.asarray(v, dtype=float)

@@ -130,8 +130,8 @@ def test_sampler_draws_and_weights():
     w = np.array([x["weight"] for x in d])
     assert abs(w.mean() - 1.0) < 0.05  # E_q[p/q] = 1
     assert d[5] == draw_geometry(cfg, case, 5, enc)  # a pure function of (seed, case, index)
-    assert d[0]["observation_a"]["seed"] != d[0]["observation_b"]["seed"]  # independent views
-    assert d[0]["observation_a"]["position_bias_m"] != d[1]["observation_a"]["position_bias_m"]
+    assert d[0]["observation_a"].sensor.seed != d[0]["observation_b"].sensor.seed  # independent views
+    assert d[0]["observation_a"].sensor.position_bias_m != d[1]["observation_a"].sensor.position_bias_m
 
 
 def test_clopper_pearson_agrees_with_scipy():

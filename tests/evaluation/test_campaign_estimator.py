@@ -64,5 +64,5 @@ def test_the_estimator_reaches_both_observation_models_and_the_row():
     # the two cases differ in nothing but the estimator (and the case name and seeds)
     a, b = (encounter_spec(config, c, 0, EncounterConfig(), None, None, policy="model")
             for c in config.cases())
-    assert dataclasses.replace(a.observation_a, estimator="kalman", seed=0) == \
-        dataclasses.replace(b.observation_a, seed=0)
+    unseeded = lambda o: dataclasses.replace(o, sensor=dataclasses.replace(o.sensor, seed=0))  # noqa: E731
+    assert dataclasses.replace(unseeded(a.observation_a), estimator="kalman") == unseeded(b.observation_a)

@@ -88,7 +88,7 @@ def test_r_req_range_is_time_to_go_times_the_sampled_closing_speed(vc_model):
             t_go = t[0] if spec.angle_deg <= a[0] else t[j] + (t[j + 1] - t[j]) * (spec.angle_deg - a[j]) / (a[j + 1] - a[j])
             assert spec.detection_range_m == pytest.approx(t_go * closing, rel=1e-12)
             assert spec.detection == "r_req" and math.isnan(spec.range_multiple) and math.isnan(spec.r_star_m)
-            assert spec.observation_a.latency_s == case.factors.latency_s
+            assert spec.observation_a.sensor.latency_s == case.factors.latency_s
 
 
 def test_r_req_latency_override_adds_latency_times_closing_speed(vc_model):
@@ -349,16 +349,12 @@ def test_the_report_names_r_req_and_its_rates(vc_model, tmp_path):
 
 
 def test_the_monitor_factors_reach_both_observation_models(vc_model):
-    from drake_ca.systems.decision import ObservationModel
-
-    if "monitor" not in ObservationModel.__dataclass_fields__:
-        pytest.skip("this checkout's ObservationModel has no monitor")
     config = _config(vc_model, {"monitor": True, "monitor_margin_m": 0.45})
     enc = model_encounter_config(config)
     spec = encounter_spec(config, config.cases()[0], 0, enc, None, None, policy="model",
                           required_range=required_range_of(config))
     assert spec.observation_a.monitor and spec.observation_b.monitor
-    assert spec.observation_a.monitor_margin_m == spec.observation_b.monitor_margin_m == 0.45
+    assert spec.observation_a.monitor.margin_m == spec.observation_b.monitor.margin_m == 0.45
     assert spec.monitor is True and spec.monitor_margin_m == 0.45
     off = encounter_spec(_config(vc_model), _config(vc_model).cases()[0], 0, enc, None, None, policy="model",
                          required_range=required_range_of(config))

@@ -12,10 +12,10 @@ from drake_ca.core.encounter import general_encounter, standard_encounter
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.sim.flight import Sensing, fly
 from drake_ca.systems.controller import PdController
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram, encounter_headings
 from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import heading_of_plan
+from drake_ca.systems.world import MakeEncounterDiagram, encounter_headings
 
 
 def _fly(diagram, h, enc, r, **kw):

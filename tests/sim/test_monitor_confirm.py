@@ -7,7 +7,7 @@ with the confirmation: one UAV's second reading, over about 9 reports, takes the
 import pytest
 
 from drake_ca.core.errors import InputError
-from drake_ca.systems.observation import ObservationModel
+from drake_ca.core.sensing import MonitorConfig
 from tests.sim.test_monitor_until_clear import _fly
 
 WITH = {"window": 600.0, "monitor_hold_clear_m": 1.0, "monitor_early_vz_m_s": 0.5}
@@ -36,4 +36,4 @@ def test_a_coherent_encounter_is_flown_unchanged_by_the_confirmation():
 
 def test_the_confirmation_option_is_a_boolean():
     with pytest.raises(InputError, match="monitor_confirm_role='yes' is not allowed; use true or false"):
-        ObservationModel(monitor_confirm_role="yes")
+        MonitorConfig(confirm_role="yes")

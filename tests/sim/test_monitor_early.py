@@ -5,7 +5,7 @@ tie-break's loser reverses before the grace ends and the minimum separation grow
 
 import pytest
 
-from drake_ca.systems.observation import ObservationModel
+from drake_ca.core.sensing import MonitorConfig
 from tests.sim.test_monitor_until_clear import _fly
 
 
@@ -20,4 +20,4 @@ def test_incoherent_roles_are_reversed_before_the_grace():
 
 def test_the_early_option_is_bounded():
     with pytest.raises(ValueError, match=r"monitor_early_vz_m_s=11 is outside the allowed range \[0, 10\]"):
-        ObservationModel(monitor_early_vz_m_s=11.0)
+        MonitorConfig(early_vz_m_s=11.0)

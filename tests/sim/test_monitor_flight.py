@@ -14,10 +14,10 @@ from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.policy import DC, FixedManeuver
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
 from drake_ca.core.vertical import VerticalManeuverBatch, single_uav_vertical_maneuver
 from drake_ca.sim.flight import Sensing, fly
-from drake_ca.systems.decision import ObservationModel
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+from drake_ca.systems.world import MakeEncounterDiagram
 
 V = 16.67
 STEP = VerticalEncounterConfig(altitude_band_m=5.0, vertical_profile="step")
@@ -27,8 +27,9 @@ D_COL = STEP.collision_distance_m
 
 def _fly(config, policy, encounter, r, observations, drivers=("decision", "decision"), trigger="external",
          t_end_s=8.0, start_s=0.9):
+    monitors = any(o.monitor is not None for o in observations.values())
     diagram, h = MakeEncounterDiagram(drivers=drivers, policy=policy, encounter_config=config,
-                                      decision_trigger=trigger)
+                                      decision_trigger=trigger, monitors=monitors)
     simulator = Simulator(diagram)
     headings = h.SetEncounter(simulator.get_mutable_context(), encounter=encounter, detection_range_m=r,
                               observations=observations)
@@ -63,7 +64,7 @@ def test_a_straight_peer_that_should_climb_collides_decide_once_and_not_with_the
     enc = standard_encounter(angle, r, speed_m_s=V).at(-1.0)
     policy = VerticalManeuverBatch([5.0], config=STEP)
     once = _fly(STEP, policy, enc, r, {"a": ObservationModel()}, drivers=("decision", "straight"))
-    mon = _fly(STEP, policy, enc, r, {"a": ObservationModel(monitor=True)}, drivers=("decision", "straight"))
+    mon = _fly(STEP, policy, enc, r, {"a": ObservationModel(monitor=MonitorConfig())}, drivers=("decision", "straight"))
     assert once.decisions["a"].role == -1 and mon.decisions["a"].role == -1
     assert once.collided(D_COL) and once.monitor_actions == {"a": 0}
     assert not mon.collided(D_COL)
@@ -99,8 +100,9 @@ def test_incoherent_roles_collide_decide_once_and_not_with_the_monitor():
     policy = VerticalManeuverBatch([5.0], config=COURSE)
 
     def obs(monitor):
-        return {"a": ObservationModel(monitor=monitor),
-                "b": ObservationModel(monitor=monitor, velocity_bias_m_s=(0.0, -0.3))}
+        mon = MonitorConfig() if monitor else None
+        return {"a": ObservationModel(monitor=mon),
+                "b": ObservationModel(sensor=SensorConfig(velocity_bias_m_s=(0.0, -0.3)), monitor=mon)}
 
     once = _fly(COURSE, policy, enc, r, obs(False))
     assert once.decisions["a"].role == once.decisions["b"].role == -1
@@ -124,7 +126,7 @@ def _digest(flight):
 
 
 def _noisy(estimator, **kw):
-    return {k: ObservationModel(position_noise_std_m=0.05, velocity_noise_std_m_s=0.05, seed=seed,
+    return {k: ObservationModel(sensor=SensorConfig(position_noise_std_m=0.05, velocity_noise_std_m_s=0.05, seed=seed),
                                 estimator=estimator, **kw) for k, seed in (("a", 7), ("b", 8))}
 
 
@@ -151,11 +153,11 @@ BEFORE = [
                          ids=[b[0] for b in BEFORE])
 def test_monitor_off_is_bitwise_the_flight_before_it(name, config, policy, angle, r, estimator, trigger, expected):
     enc = standard_encounter(angle, r, speed_m_s=V).at(-1.0)
-    obs = _noisy(estimator) if estimator else {"a": ObservationModel(), "b": ObservationModel(monitor=False)}
+    obs = _noisy(estimator) if estimator else {"a": ObservationModel(), "b": ObservationModel(monitor=None)}
     flight = _fly(config, policy, enc, r, obs, trigger=trigger, t_end_s=6.0, start_s=1.0)
     assert (flight.min_separation_m, flight.t_closest_s, _digest(flight)) == expected
     assert flight.monitor_actions == {"a": 0, "b": 0}
     assert all(len(v) == 1 for v in flight.decision_records.values())
     if config.maneuver_family != "vc":  # the monitor has no effect on a lateral family
-        on = _fly(config, policy, enc, r, _noisy(estimator, monitor=True), trigger=trigger, t_end_s=6.0, start_s=1.0)
+        on = _fly(config, policy, enc, r, _noisy(estimator, monitor=MonitorConfig()), trigger=trigger, t_end_s=6.0, start_s=1.0)
         assert (on.min_separation_m, on.t_closest_s, _digest(on)) == expected

@@ -5,7 +5,7 @@ cruise altitude while the peer is still within d_col), and not with ``monitor_ho
 
 import pytest
 
-from drake_ca.systems.observation import ObservationModel
+from drake_ca.core.sensing import MonitorConfig
 from tests.sim.test_monitor_until_clear import _fly
 
 
@@ -23,4 +23,4 @@ def test_a_near_parallel_collision_that_watching_leaves_is_avoided_by_holding_un
 
 def test_the_hold_option_is_bounded():
     with pytest.raises(ValueError, match=r"monitor_hold_clear_m=-1 is outside the allowed range \[0, 100\]"):
-        ObservationModel(monitor_hold_clear_m=-1.0)
+        MonitorConfig(hold_clear_m=-1.0)

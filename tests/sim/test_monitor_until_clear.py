@@ -7,6 +7,7 @@ import dataclasses
 import pytest
 
 from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.sensing import MonitorConfig
 from drake_ca.evaluation.campaign.config import (
     load_campaign_config,
     model_encounter_config,
@@ -15,7 +16,6 @@ from drake_ca.evaluation.campaign.config import (
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign import fly_encounter
 from drake_ca.sim.campaign_rows import CampaignSettings, result_row
-from drake_ca.systems.observation import ObservationModel
 
 
 def _fly(i=1336, *, window=None, **observation):
@@ -24,8 +24,8 @@ def _fly(i=1336, *, window=None, **observation):
     ``observation`` sets them on both UAVs' observation models; ``window`` is the flight's
     ``max_time_to_closest_s`` (None: the previous campaign's start, capped at the horizon).
     Sample i is drawn unmirrored (``world_mirror`` off), as in the campaigns before it."""
-    observation = {"monitor_until_clear_m": 0.0, "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0,
-                   "monitor_confirm_role": False, **observation}
+    monitor = {"until_clear_m": 0.0, "hold_clear_m": 0.0, "early_vz_m_s": 0.0, "confirm_role": False,
+               **{k.removeprefix("monitor_"): v for k, v in observation.items()}}
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
     enc = model_encounter_config(cfg)
     case = next(c for c in cfg.cases() if c.name == "nominal")
@@ -33,7 +33,10 @@ def _fly(i=1336, *, window=None, **observation):
     # sample numbers in these tests are that campaign's
     case = dataclasses.replace(case, factors=dataclasses.replace(case.factors, world_mirror=False))
     spec = encounter_spec(cfg, case, i, enc, None, None, policy="model", required_range=required_range_of(cfg))
-    obs = {k: dataclasses.replace(getattr(spec, f"observation_{k}"), **observation) for k in "ab"}
+    obs = {}
+    for k in "ab":
+        o = getattr(spec, f"observation_{k}")
+        obs[k] = dataclasses.replace(o, monitor=dataclasses.replace(o.monitor, **monitor))
     spec = dataclasses.replace(spec, observation_a=obs["a"], observation_b=obs["b"])
     settings = CampaignSettings(policy="model", config=enc, controller="flatness", model_path=str(cfg.model_path),
                                 sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy,
@@ -52,4 +55,4 @@ def test_a_near_parallel_collision_of_the_campaign_is_avoided_when_the_monitor_k
 
 def test_the_option_is_bounded():
     with pytest.raises(ValueError, match=r"monitor_until_clear_m=-1 is outside the allowed range \[0, 100\]"):
-        ObservationModel(monitor_until_clear_m=-1.0)
+        MonitorConfig(until_clear_m=-1.0)

@@ -164,7 +164,7 @@ def test_logged_tracking_error_equals_a_per_step_monitor():
 
     from drake_ca.core.encounter import standard_encounter
     from drake_ca.sim.flight import fly
-    from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+    from drake_ca.systems.world import MakeEncounterDiagram
 
     # pd: its tracking error is large enough (> 5 cm) for the comparison to mean something.
     diagram, h = MakeEncounterDiagram(controller="pd", policy=FixedManeuver(DC, 30.0),
@@ -215,7 +215,7 @@ def test_default_accuracy_agrees_with_1e_3():
 
 
 def test_bad_driver_and_trigger():
-    from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
+    from drake_ca.systems.world import MakeEncounterDiagram
 
     with pytest.raises(ValueError, match="driver_b='sometimes'"):
         MakeEncounterDiagram(drivers=("decision", "sometimes"), policy=FixedManeuver(DC, 30.0))

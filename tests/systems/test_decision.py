@@ -10,8 +10,9 @@ import pytest
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.network import NetworkBatch, random_initial_genome
 from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.core.sensing import ObservationModel, SensorConfig
 from drake_ca.sim.simulation import simulate
-from drake_ca.systems.decision import DecisionSystem, ObservationModel
+from drake_ca.systems.decision import DecisionSystem
 from drake_ca.systems.trajectory import straight_plan
 
 SHORT = 3.0
@@ -77,7 +78,7 @@ def test_decides_once_and_keeps_the_record():
 
 
 def test_noisy_observation_uses_sampled_checks():
-    obs = ObservationModel(position_noise_std_m=0.05, velocity_noise_std_m_s=0.01, seed=7)
+    obs = ObservationModel(sensor=SensorConfig(position_noise_std_m=0.05, velocity_noise_std_m_s=0.01, seed=7))
     r = simulate(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(SC, 3.0), observation=obs,
                  t_end_s=SHORT)
     for key in ("a", "b"):
@@ -87,7 +88,7 @@ def test_noisy_observation_uses_sampled_checks():
 
 
 def test_latency_delays_the_decision():
-    obs = ObservationModel(latency_s=0.1)
+    obs = ObservationModel(sensor=SensorConfig(latency_s=0.1))
     r = simulate(angle_deg=90.0, range_m=40.0, policy=FixedManeuver(SC, 3.0), observation=obs,
                  t_end_s=SHORT)
     for key in ("a", "b"):  # sampled at 100 Hz, nothing observed before t = latency
@@ -111,7 +112,7 @@ def test_bad_arguments():
         DecisionSystem(nominal_plan=plan, detection_range_m=10.0, policy=3,
                        config=EncounterConfig())
     with pytest.raises(ValueError, match="latency_s"):
-        ObservationModel(latency_s=-1.0)
+        SensorConfig(latency_s=-1.0)
 
 
 def test_witness_is_retired_after_the_decision(monkeypatch):

@@ -17,7 +17,8 @@ from drake_ca.core.estimation import (
     predict_update,
 )
 from drake_ca.core.policy import DC, FixedManeuver
-from drake_ca.systems.decision import DecisionSystem, ObservationModel
+from drake_ca.core.sensing import ObservationModel, SensorConfig
+from drake_ca.systems.pipeline import MakeUavPipelineDiagram
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import straight_plan
 
@@ -35,7 +36,7 @@ def _line(p0, v, t):
 
 
 def _run(observation, *, angle_deg=90.0, range_m=R_90_M, lead_s=2.0, t_end_s=None):
-    """Fly UAV A's decision system alone on the exact straight lines of a standard encounter
+    """Fly UAV A's pipeline alone on the exact straight lines of a standard encounter
     (equal speeds, zero miss) with 100 Hz reports from ``lead_s`` before the separation reaches
     ``range_m`` until the nominal closest approach (or ``t_end_s``); ``(record, t_cross)``."""
     th = math.radians(angle_deg)
@@ -45,18 +46,20 @@ def _run(observation, *, angle_deg=90.0, range_m=R_90_M, lead_s=2.0, t_end_s=Non
     t_cpa = t_cross + range_m / w
     # both meet at the origin at t_cpa (zero miss): p(t) = v (t - t_cpa)
     p_a0, p_b0 = -v_a * t_cpa, -v_b * t_cpa
-    system = DecisionSystem(nominal_plan=straight_plan(p_a0, v_a), detection_range_m=range_m,
-                            policy=FixedManeuver(DC, 20.0), config=EncounterConfig(),
-                            observation=observation, period_s=PERIOD, trigger="external")
-    context = system.CreateDefaultContext()
+    config = EncounterConfig()
+    diagram, h = MakeUavPipelineDiagram(config=config, policy=FixedManeuver(DC, 20.0), altitude_m=10.0,
+                                        nominal_plan=straight_plan(p_a0, v_a), period_s=PERIOD)
+    context = diagram.CreateDefaultContext()
+    h.SetEncounter(context, nominal_plan=straight_plan(p_a0, v_a), detection_range_m=range_m,
+                   observation=observation)
     end = t_cpa if t_end_s is None else t_end_s
     for k in range(int(round(end / PERIOD)) + 1):
         t = k * PERIOD
         context.SetTime(t)
-        system.get_input_port(0).FixValue(context, _line(p_a0, v_a, t))
-        system.get_input_port(1).FixValue(context, _line(p_b0, v_b, t))
-        system.ExecuteForcedEvents(context, publish=False)
-        record = system.get_record(context)
+        diagram.GetInputPort("own_state").FixValue(context, _line(p_a0, v_a, t))
+        diagram.GetInputPort("peer_state_0").FixValue(context, _line(p_b0, v_b, t))
+        diagram.ExecuteForcedEvents(context, publish=False)
+        record = h.record(context)
         if record is not None:
             return record, t_cross
     return None, t_cross
@@ -76,13 +79,13 @@ def test_latency_hides_the_conflict_without_timestamps():
     # hub, about 1 m): no conflict is ever predicted, so no decision before the closest approach
     d_col = EncounterConfig().collision_distance_m
     assert V * 0.2 * math.sin(math.radians(45.0)) > d_col
-    record, _ = _run(ObservationModel(latency_s=0.2))
+    record, _ = _run(ObservationModel(sensor=SensorConfig(latency_s=0.2)))
     assert record is None
 
 
 @pytest.mark.parametrize("estimator", ["predict", "kalman"])
 def test_timestamps_restore_the_decision_at_200_ms(estimator):
-    record, t_cross = _run(ObservationModel(latency_s=0.2, estimator=estimator))
+    record, t_cross = _run(ObservationModel(sensor=SensorConfig(latency_s=0.2), estimator=estimator))
     assert record is not None
     # the estimate is the true current state, so it decides when the true separation reaches r
     assert record.time_s == pytest.approx(_first_tick_in_range(t_cross), abs=1e-9)
@@ -102,10 +105,10 @@ def test_predict_is_bitwise_none_without_latency_or_noise():
 def test_dropout_is_bridged_by_prediction():
     # 95 % of the reports lost: without an estimator a decision waits for the next report that
     # gets through; with the prediction it comes at the crossing tick (reports began 2 s before)
-    obs = dict(dropout_probability=0.95, seed=7)
-    bridged, t_cross = _run(ObservationModel(**obs, estimator="predict"))
+    sensor = SensorConfig(dropout_probability=0.95, seed=7)
+    bridged, t_cross = _run(ObservationModel(sensor=sensor, estimator="predict"))
     assert bridged.time_s == pytest.approx(_first_tick_in_range(t_cross), abs=1e-9)
-    plain, _ = _run(ObservationModel(**obs))
+    plain, _ = _run(ObservationModel(sensor=sensor))
     assert plain is not None and plain.time_s > bridged.time_s
 
 

@@ -12,6 +12,7 @@ from numpy.polynomial import polynomial as P
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import kalman_update, predict_update
 from drake_ca.core.policy import DC, FixedManeuver
+from drake_ca.core.sensing import MonitorConfig, ObservationModel
 from drake_ca.core.vertical import VerticalManeuverBatch
 from drake_ca.core.vertical_escape import (
     choose_sense,
@@ -20,7 +21,7 @@ from drake_ca.core.vertical_escape import (
     plan_escape,
     predicted_min_separation,
 )
-from drake_ca.systems.decision import DecisionSystem, ObservationModel
+from drake_ca.systems.pipeline import MakeUavPipelineDiagram
 from drake_ca.systems.trajectory import straight_plan
 
 G = 9.81
@@ -143,36 +144,37 @@ def test_vertical_channel_is_an_independent_axis_of_the_filter():
         pytest.approx([6.0]), pytest.approx([2.0]))
 
 
-def _system(observation, trigger="external", config=STEP):
+def _pipeline(monitor, trigger="external", config=STEP):
     policy = VerticalManeuverBatch([5.0], config=STEP) if config.maneuver_family == "vc" else FixedManeuver(DC, 20.0)
-    return DecisionSystem(nominal_plan=straight_plan([0.0, 0.0], [16.67, 0.0]), detection_range_m=20.0,
-                          policy=policy, config=config, observation=observation, trigger=trigger,
-                          altitude_m=ALT if config.maneuver_family == "vc" else None)
+    return MakeUavPipelineDiagram(config=config, policy=policy, altitude_m=ALT, trigger=trigger, monitor=monitor,
+                                  nominal_plan=straight_plan([0.0, 0.0], [16.67, 0.0]))
 
 
 def test_bad_monitor_settings_are_one_line_errors():
     with pytest.raises(ValueError) as err:
-        ObservationModel(monitor=True, monitor_margin_m=-1.0)
+        MonitorConfig(margin_m=-1.0)
     assert str(err.value) == "monitor_margin_m=-1 is outside the allowed range [0, 10]"
     with pytest.raises(ValueError, match=r"^monitor_margin_m=11 is outside the allowed range \[0, 10\]$"):
-        ObservationModel(monitor_margin_m=11.0)
-    with pytest.raises(ValueError, match=r"^monitor='yes' must be true or false$"):
+        MonitorConfig(margin_m=11.0)
+    with pytest.raises(ValueError, match=r"^monitor='yes' must be a MonitorConfig or None$"):
         ObservationModel(monitor="yes")
-    with pytest.raises(ValueError, match=r"^monitor=True needs the decision trigger 'periodic' or 'external'"):
-        _system(ObservationModel(monitor=True), trigger="witness")
-    system = _system(ObservationModel(), trigger="witness")
-    with pytest.raises(ValueError, match="^monitor=True needs the decision trigger"):
-        system.SetEncounter(system.CreateDefaultContext(), nominal_plan=straight_plan([0.0, 0.0], [16.67, 0.0]),
-                            detection_range_m=20.0, observation=ObservationModel(monitor=True))
-    # "auto" with the monitor samples periodically; a lateral family ignores the monitor
-    assert _system(ObservationModel(monitor=True), trigger="auto")._witness is None
-    assert _system(ObservationModel(), trigger="auto")._witness is not None
-    lateral = _system(ObservationModel(monitor=True), trigger="witness", config=EncounterConfig())
-    assert lateral._witness is not None
+    with pytest.raises(ValueError, match=r"^a monitor needs the decision trigger 'periodic' or 'external'"):
+        _pipeline(True, trigger="witness")
+    diagram, h = _pipeline(False, trigger="witness")
+    with pytest.raises(ValueError, match="^uav: a monitor needs a pipeline built with monitors=True"):
+        h.SetEncounter(diagram.CreateDefaultContext(), nominal_plan=straight_plan([0.0, 0.0], [16.67, 0.0]),
+                       detection_range_m=20.0, observation=ObservationModel(monitor=MonitorConfig()))
+    # "auto" with the monitor samples periodically; a lateral family has no monitor
+    assert _pipeline(True, trigger="auto")[1].decision.trigger == "periodic"
+    assert _pipeline(False, trigger="auto")[1].decision.trigger == "witness"
+    _, lateral = _pipeline(True, trigger="witness", config=EncounterConfig())
+    assert lateral.monitor is None and lateral.decision.trigger == "witness"
 
 
 def test_records_before_the_decision():
-    system = _system(ObservationModel(monitor=True))
-    context = system.CreateDefaultContext()
-    assert system.get_record(context) is None and system.get_records(context) == ()
-    assert system.needs_reports(context)
+    diagram, h = _pipeline(True)
+    context = diagram.CreateDefaultContext()
+    h.SetEncounter(context, nominal_plan=straight_plan([0.0, 0.0], [16.67, 0.0]), detection_range_m=20.0,
+                   observation=ObservationModel(monitor=MonitorConfig()))
+    assert h.record(context) is None and h.records(context) == ()
+    assert h.needs_reports(context)

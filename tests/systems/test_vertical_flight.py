@@ -19,9 +19,9 @@ from drake_ca.sim.flight import fly
 from drake_ca.sim.simulation import default_end_time
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M
 from drake_ca.systems.decision import DecisionSystem
-from drake_ca.systems.encounter_diagram import MakeEncounterDiagram
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, heading_of_plan
+from drake_ca.systems.world import MakeEncounterDiagram
 
 BAND = VerticalEncounterConfig(altitude_band_m=5.0)
 EARLY = VerticalEncounterConfig(altitude_band_m=5.0, push_fraction=0.05, return_factor=4.0)

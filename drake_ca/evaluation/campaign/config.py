@@ -42,7 +42,6 @@ from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES
-from drake_ca.systems.decision import ObservationModel
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
 
 """The peer: runs the same policy, flies straight, or runs ORCA."""
@@ -366,8 +365,6 @@ def validate(config: CampaignConfig) -> CampaignConfig:
                          f"{DEFAULT_ALTITUDE_M:g} m)") from None
     if any(c.factors.detection == "r_req" for c in cases):
         required_range_of(config)
-    if any(c.factors.monitor for c in cases) and "monitor" not in ObservationModel.__dataclass_fields__:
-        _fail("monitor", True, "this checkout's ObservationModel has no monitor; use false")
     return config
 
 

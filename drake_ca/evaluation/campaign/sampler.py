@@ -39,9 +39,9 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
-from drake_ca.systems.decision import ObservationModel
 
 R_STAR_BLOCK = 256
 
@@ -89,15 +89,15 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     obs = {}
     for j, (key, child) in enumerate((("a", obs_a), ("b", obs_b))):
         seed = int(child.generate_state(1, np.uint32)[0])
-        obs[key] = dict(
+        sensor = SensorConfig(
             position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
             latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
-            estimator=f.estimator, **({"monitor": True, "monitor_margin_m": f.monitor_margin_m,
-                                       "monitor_hold_clear_m": f.monitor_hold_clear_m,
-                                       "monitor_early_vz_m_s": f.monitor_early_vz_m_s,
-                                       "monitor_confirm_role": f.monitor_confirm_role} if f.monitor else {}),
             position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
             velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
+        monitor = (MonitorConfig(margin_m=f.monitor_margin_m, hold_clear_m=f.monitor_hold_clear_m,
+                                 early_vz_m_s=f.monitor_early_vz_m_s, confirm_role=f.monitor_confirm_role)
+                   if f.monitor else None)
+        obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=monitor)
     return {
         "case": case.name, "sweep": case.sweep, "sample": int(index),
         "seed": f"{config.seed}:{case_key(case.name)}:{index}",
@@ -176,8 +176,6 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
         spec["offline_angle_deg"] = float(angles[j])
         spec["offline_strategy"] = offline["strategy"][j]
         spec["offline_magnitude"] = float(offline["magnitude"][j])
-    for key in ("a", "b"):
-        spec[f"observation_{key}"] = ObservationModel(**spec[f"observation_{key}"])
     return EncounterSpec(**spec, policy=policy)
 
 

@@ -1,0 +1,150 @@
+"""What a UAV senses of its peers and how it watches them: the settings of its pipeline.
+
+One declaration per quantity, with one bound each (:data:`BOUNDS`): the Drake pipeline
+(:class:`SensorConfig`, :class:`MonitorConfig`, :class:`ObservationModel`), R_req's sensor
+distribution (:class:`drake_ca.core.required_range.SensorModel`) and the campaign's factors
+(:class:`drake_ca.evaluation.campaign.config.Factors`) all check their fields here, so a value
+one accepts the others accept too.
+
+* :class:`SensorConfig`: each report is a peer's position and velocity ``latency_s`` old, plus
+  a per-encounter constant bias (the realised 2-vectors ``position_bias_m`` and
+  ``velocity_bias_m_s``, drawn by the caller) plus white Gaussian noise of std
+  ``position_noise_std_m`` / ``velocity_noise_std_m_s`` per axis, drawn from
+  ``default_rng([seed, tick])``; a report is lost with probability ``dropout_probability``
+  (drawn from the same generator, after the noise); a sample taken while the true horizontal
+  separation exceeds ``max_range_m`` is no report. The own state is measured exactly. For the
+  vertical family a report also holds the altitude and climb rate, with the same noise stds
+  (drawn after the horizontal noise and the dropout draw); the bias is horizontal only.
+* ``estimator`` (:mod:`drake_ca.core.estimation`): how reports become the peer's current state.
+* :class:`MonitorConfig` (the vertical family; docs/safety.md, "Monitor"): after the decision,
+  keep watching and escape when the predicted separation falls below d_col + ``margin_m``.
+  No monitor (``None``) is the paper's decide-once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.estimation import check_estimator
+
+BOUNDS = {
+    "position_noise_std_m": (0.0, 100.0),
+    "velocity_noise_std_m_s": (0.0, 100.0),
+    "position_bias_std_m": (0.0, 100.0),
+    "velocity_bias_std_m_s": (0.0, 100.0),
+    "latency_s": (0.0, 5.0),
+    "sensor_period_s": (0.0, 0.01),
+    "margin_m": (0.0, 10.0),
+    "period_s": (0.0, 0.5),
+    "until_clear_m": (0.0, 100.0),
+    "hold_clear_m": (0.0, 100.0),
+    "early_vz_m_s": (0.0, 10.0),
+}
+"""The allowed closed range of every sensing and monitor quantity (``sensor_period_s`` and
+``period_s`` exclude 0)."""
+_LOW_OPEN = {"sensor_period_s", "period_s"}
+
+
+def check_setting(name: str, value, *, where: str = "") -> float:
+    """``value`` as a float if it is inside ``BOUNDS[name]``, else a one-line InputError that
+    names the setting (prefixed by ``where``) and its range."""
+    lo, hi = BOUNDS[name]
+    check_range(f"{where}{name}", value, lo, hi, low_open=name in _LOW_OPEN)
+    return float(value)
+
+
+def _check_bool(name: str, value) -> None:
+    if not isinstance(value, bool):
+        raise InputError(f"{name}={value!r} is not allowed; use true or false")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """How one UAV's sensor reports a peer (module docstring); default perfect."""
+
+    position_noise_std_m: float = 0.0
+    velocity_noise_std_m_s: float = 0.0
+    latency_s: float = 0.0
+    dropout_probability: float = 0.0
+    max_range_m: float = math.inf
+    position_bias_m: tuple = (0.0, 0.0)
+    velocity_bias_m_s: tuple = (0.0, 0.0)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
+            check_setting(name, getattr(self, name))
+        check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
+        if not (isinstance(self.max_range_m, (int, float)) and self.max_range_m > 0.0):
+            raise InputError(f"max_range_m={self.max_range_m!r} is outside the allowed range (0, inf]")
+        for name in ("position_bias_m", "velocity_bias_m_s"):
+            value = tuple(float(x) for x in getattr(self, name))
+            if len(value) != 2:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be a 2-vector")
+            check_range(name, value, -math.inf, math.inf)
+            object.__setattr__(self, name, value)
+
+    @property
+    def perfect(self) -> bool:
+        """No noise, no bias, no latency and no dropout."""
+        return not (self.position_noise_std_m or self.velocity_noise_std_m_s or self.latency_s
+                    or self.dropout_probability or any(self.position_bias_m) or any(self.velocity_bias_m_s))
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonitorConfig:
+    """The monitor's settings (docs/safety.md, "Monitor")."""
+
+    margin_m: float = 0.3
+    """Escape when the predicted separation is below d_col + this."""
+    period_s: float = 0.03
+    """After the decision the monitor takes a report every this long (a multiple of the sensor
+    period, rounded; each report is a forced integrator step)."""
+    until_clear_m: float = 0.0
+    """0: the monitor stops once its predicted closest approach has passed. > 0: it goes on
+    while the peer's horizontal distance is below d_col + margin_m + this (near parallel the
+    predicted closest approach is noise), and an escape then holds at least 1 s."""
+    hold_clear_m: float = 0.0
+    """0: an escape's (or the decision's) hold ends when planned. > 0: while the peer's horizontal
+    distance is below d_col + margin_m + this, the monitor goes on (also after its escapes) and
+    keeps a held offset until the estimated relative motion has taken the peer out of that
+    distance (at most ``MAX_HOLD_S``); an extension is not an escape."""
+    early_vz_m_s: float = 0.0
+    """0: nothing happens before the grace. > 0: a peer whose estimated climb rate is above this
+    in the own plan's sense (incoherent roles) is acted on at once, without the grace: the
+    tie-break's loser reverses, the winner keeps its plan."""
+    confirm_role: bool = False
+    """Take the decision again at the last report before its push starts (the plan is still
+    level), with the peer's mean reported velocity since the decision, and adopt it if its role
+    differs. Off: the decision's role stands."""
+
+    def __post_init__(self) -> None:
+        for name in ("margin_m", "period_s", "until_clear_m", "hold_clear_m", "early_vz_m_s"):
+            check_setting(name, getattr(self, name), where="monitor_")
+        _check_bool("monitor_confirm_role", self.confirm_role)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObservationModel:
+    """One UAV's pipeline settings: its sensor, its estimator and its monitor (None: decide once)."""
+
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    estimator: str = "none"
+    monitor: MonitorConfig | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.sensor, SensorConfig):
+            raise InputError(f"sensor={self.sensor!r} must be a SensorConfig")
+        check_estimator(self.estimator)
+        if self.monitor is not None and not isinstance(self.monitor, MonitorConfig):
+            raise InputError(f"monitor={self.monitor!r} must be a MonitorConfig or None")
+
+    @property
+    def perfect(self) -> bool:
+        """The sensor is perfect (:attr:`SensorConfig.perfect`)."""
+        return self.sensor.perfect
+
+
+__all__ = ["BOUNDS", "MonitorConfig", "ObservationModel", "SensorConfig", "check_setting"]

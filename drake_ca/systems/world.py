@@ -1,0 +1,373 @@
+"""A world of UAVs in one diagram: one factory, one driver per UAV, built once and reused.
+
+:func:`MakeWorldDiagram` takes a list of :class:`UavSpec` (a name, a driver, the peers it
+senses) and adds, per UAV, its sub-diagram (:func:`drake_ca.systems.uav.MakeUavDiagram`: plan
+source, controller, rotor limits, plant) named ``uav_{name}``, a :class:`FrameToWorld` (its state
+in the world) and a *driver* that chooses its plan from what it sees (:data:`DRIVERS`):
+
+* ``"decision"``: the UAV's avoidance pipeline (:mod:`drake_ca.systems.pipeline`: sensor,
+  estimator, decision and, with ``monitors``, a monitor), sensing its listed peers;
+* ``"orca"``: :class:`drake_ca.systems.orca_reference.OrcaReference` (the ORCA baseline, against
+  its first listed peer);
+* ``"straight"``: no driver; the UAV flies its nominal line (a peer that does not cooperate).
+
+The two-UAV encounter is the case n = 2 (:func:`MakeEncounterDiagram`: UAVs ``"a"`` and ``"b"``,
+each sensing the other). Drivers see world states (the frames' outputs; a fixed-heading diagram
+has no frames, its UAVs fly the world frame) and drive their own UAV's ``plan`` input. Nothing
+per encounter is fixed at construction: placements, detection range, observation models and the
+policy are written into a context by :meth:`WorldHandles.SetWorld` (or
+:meth:`WorldHandles.SetEncounter`), so one diagram flies many encounters (reset the context, set
+the encounter, fly: :func:`drake_ca.sim.flight.fly`).
+
+Frames. With ``fixed_headings_rad=None`` (the default) each UAV flies in its own frame, the
+world rotated about z by its heading, with the yaw reference of heading 0 fixed when its
+controller is built: the nose is along the heading in every encounter, and gravity along z
+makes the physics in that frame the physics in the world. With ``fixed_headings_rad`` (a heading
+per UAV) every UAV flies in the world frame with its nose built for that heading (a diagram for
+one encounter geometry, e.g. :func:`drake_ca.sim.simulation.simulate` and its replay, whose
+numbers are then those of the world-frame model, bit for bit).
+
+Logging: per-step loggers record each UAV's state and reference after every integrator step
+(C++ loggers: no Python call, no forced step boundary), which is what
+:func:`drake_ca.sim.flight.fly` measures.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
+from pydrake.systems.framework import (
+    BasicVector,
+    Diagram,
+    DiagramBuilder,
+    LeafSystem,
+    NumericParameterIndex,
+    TriggerType,
+)
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from drake_ca.core.airframe import yaw_reference_for_heading
+from drake_ca.core.config import EncounterConfig, VehicleConfig
+from drake_ca.core.encounter import Encounter
+from drake_ca.core.errors import check_range
+from drake_ca.core.family import family_of
+from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.systems.controller import ControllerGains
+from drake_ca.systems.events import check_trigger
+from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
+from drake_ca.systems.orca_reference import OrcaReference
+from drake_ca.systems.pipeline import AddUavPipelineToBuilder
+from drake_ca.systems.plant import STATE_SIZE
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import (
+    DEFAULT_ALTITUDE_M,
+    DEFAULT_CONTROLLER,
+    MakeUavDiagram,
+    check_controller,
+)
+
+DEFAULT_LOG_PERIOD_S = 0.05
+"""Largest integrator step (and so the largest gap between logged samples) when flying."""
+DEFAULT_LEAD_TIME_S = 1.0
+"""Nominal flight before the UAVs reach the detection-range placement."""
+DRIVERS = ("decision", "orca", "straight")
+"""What chooses a UAV's plan (module docstring)."""
+KEYS = ("a", "b")
+HEADING_TOLERANCE_RAD = 1e-9
+"""How far an encounter's heading may be from a fixed-heading diagram's (rounding only)."""
+STYLES = {
+    "a": AirframeStyle(body_rgba=(0.1, 0.3, 0.9, 1.0)),
+    "b": AirframeStyle(body_rgba=(0.9, 0.15, 0.1, 1.0)),
+}
+
+
+class FrameToWorld(LeafSystem):
+    """A UAV's 12-state in its own frame (the world rotated by ``heading``) -> world frame.
+
+    Rotation about z by the numeric parameter ``heading`` (rad): x-y position and velocity
+    rotate (:func:`drake_ca.core.rotations.frame_to_world_xy`, written out in plain floats for
+    the hot path), z and the roll, pitch and Euler-rate components are unchanged, and the yaw
+    gains the heading (Drake's R = Rz(yaw) Ry(pitch) Rx(roll), so Rz(h) R has yaw + h). A zero
+    heading copies the state unchanged.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._heading_index = self.DeclareNumericParameter(BasicVector([0.0]))
+        self._in = self.DeclareVectorInputPort("local_state", STATE_SIZE)
+        self.DeclareVectorOutputPort(
+            "state", STATE_SIZE, self._calc,
+            prerequisites_of_calc={self.input_port_ticket(self._in.get_index()),
+                                   self.numeric_parameter_ticket(NumericParameterIndex(self._heading_index))})
+
+    def SetHeading(self, context, heading_rad: float) -> None:
+        """Set the frame's heading in this system's ``context``."""
+        context.get_mutable_numeric_parameter(self._heading_index).SetAtIndex(0, float(heading_rad))
+
+    def _calc(self, context, output) -> None:
+        x = self._in.Eval(context).copy()
+        h = context.get_numeric_parameter(self._heading_index).GetAtIndex(0)
+        if h:
+            c, s = math.cos(h), math.sin(h)
+            for i in (0, 6):
+                x[i], x[i + 1] = c * x[i] - s * x[i + 1], s * x[i] + c * x[i + 1]
+            x[5] += h
+        output.SetFromVector(x)
+
+
+def encounter_headings(encounter: Encounter) -> dict:
+    """World heading (rad, from +x, counter-clockwise) of each UAV's velocity."""
+    return {key: math.atan2(float(v[1]), float(v[0]))
+            for key, v in (("a", encounter.v_a), ("b", encounter.v_b))}
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """One UAV of a world: its name, what drives its plan (:data:`DRIVERS`) and the peers it senses
+    (names of other UAVs; the decision acts on the first)."""
+
+    name: str
+    driver: str = "decision"
+    peers: tuple = ()
+
+
+@dataclass(frozen=True)
+class WorldHandles:
+    """Systems of the world diagram (dicts keyed by UAV name, in :attr:`names` order)."""
+
+    names: tuple
+    peers: dict
+    """Each UAV's sensed peers, by name."""
+    drivers: dict
+    """What drives each UAV (:data:`DRIVERS`)."""
+    uav: dict
+    uav_diagram: dict
+    frame: dict
+    """Each UAV's :class:`FrameToWorld` (None in a fixed-heading, world-frame diagram)."""
+    driver: dict
+    """Each UAV's :class:`drake_ca.systems.pipeline.PipelineHandles` (``"decision"``) or
+    :class:`drake_ca.systems.orca_reference.OrcaReference` (``"orca"``); absent for ``"straight"``."""
+    logger: dict
+    reference_logger: dict
+    config: EncounterConfig
+    altitude_m: float
+    controller: str
+    """The tracking controller every UAV flies (the one that flew, recorded in results)."""
+    fixed_headings_rad: dict | None
+    scene_graph: SceneGraph | None
+    visualizer: MeshcatVisualizer | None
+
+    def pipelines(self) -> dict:
+        """The decision pipelines of the world, by UAV name."""
+        return {k: self.driver[k] for k in self.names if self.drivers[k] == "decision"}
+
+    def SetWorld(self, root_context, *, placements: dict, detection_range_m: float,
+                 observations: dict | None = None, policy=None) -> dict:
+        """Put one world into ``root_context`` and return each UAV's frame heading.
+
+        Sets time 0, every plant on its nominal line ``p0 + v t`` in trim, no decisions, empty
+        logs. ``placements`` maps every UAV's name to ``(p0, v)`` (world x-y at time 0);
+        ``detection_range_m`` is the decision pipelines' range and ORCA's neighbour distance;
+        ``observations`` maps names to a :class:`drake_ca.core.sensing.ObservationModel` (default
+        perfect, decide-once); ``policy`` replaces the decision pipelines' policy (None keeps it).
+
+        Raises:
+            ValueError: a missing placement, or a fixed-heading diagram given other headings.
+        """
+        check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        missing = [k for k in self.names if k not in placements]
+        if missing:
+            raise ValueError(f"placements: no placement for UAV {missing[0]!r}")
+        root_context.SetTime(0.0)
+        observations = observations or {}
+        headings = {}
+        for key in self.names:
+            p0, v = (np.asarray(x, dtype=float) for x in placements[key])
+            h = math.atan2(float(v[1]), float(v[0]))
+            if self.fixed_headings_rad is not None:
+                fixed = self.fixed_headings_rad[key]
+                if abs(math.remainder(h - fixed, 2 * math.pi)) > HEADING_TOLERANCE_RAD:
+                    raise ValueError(f"heading_{key}={math.degrees(h)!r} deg; this diagram was "
+                                     f"built for {math.degrees(fixed)!r} deg")
+                h = 0.0  # the world frame itself
+            headings[key] = h
+            if self.frame[key] is not None:
+                self.frame[key].SetHeading(self.frame[key].GetMyMutableContextFromRoot(root_context), h)
+            world = straight_plan(p0, v)
+            source = self.uav[key].source
+            source.SetPlan(source.GetMyMutableContextFromRoot(root_context), straight_plan(p0, v, heading_rad=h))
+            driver = self.driver.get(key)
+            if self.drivers[key] == "decision":
+                driver.SetEncounter(root_context, nominal_plan=world, detection_range_m=detection_range_m,
+                                    observation=observations.get(key), policy=policy, frame_heading_rad=h)
+            elif self.drivers[key] == "orca":
+                driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
+                                    nominal_plan=world, neighbor_distance_m=detection_range_m,
+                                    frame_heading_rad=h)
+            self.uav[key].SetStateOnReference(root_context)
+            for log in (self.logger[key], self.reference_logger[key]):
+                log.FindMutableLog(root_context).Clear()
+        return headings
+
+    def SetEncounter(self, root_context, *, encounter: Encounter, detection_range_m: float,
+                     observations: dict | None = None, policy=None) -> dict:
+        """:meth:`SetWorld` for the two UAVs ``"a"`` and ``"b"`` of ``encounter`` (time-0 placement)."""
+        return self.SetWorld(root_context, placements={"a": (encounter.p_a, encounter.v_a),
+                                                       "b": (encounter.p_b, encounter.v_b)},
+                             detection_range_m=detection_range_m, observations=observations, policy=policy)
+
+
+def MakeWorldDiagram(
+    uavs, *, policy=None,
+    vehicle: VehicleConfig = VehicleConfig(),  # noqa: B008 (frozen)
+    encounter_config: EncounterConfig | None = None,
+    gains: ControllerGains = ControllerGains(),  # noqa: B008 (frozen)
+    controller: str = DEFAULT_CONTROLLER, altitude_m: float = DEFAULT_ALTITUDE_M,
+    decision_period_s: float = 0.01, decision_trigger: str = "external",
+    orca: OrcaConfig | None = None, fixed_headings_rad: dict | None = None, meshcat=None,
+    monitors: bool = False, perfect: bool = True,
+) -> tuple[Diagram, WorldHandles]:
+    """Build the diagram of a world of UAVs (see the module docstring).
+
+    Args:
+        uavs: :class:`UavSpec` of every UAV (at least 2, unique names; each senses >= 1 peer
+            unless it flies ``"straight"``).
+        policy: Batch policy or single-policy callable of the decision pipelines (replaceable
+            per encounter); required when a driver is ``"decision"``.
+        vehicle: Vehicle parameters of every UAV.
+        encounter_config: Timing, thresholds and network input bounds (default from ``vehicle``).
+        gains: Gains of the ``pd`` controller.
+        controller: ``"pd"`` or ``"flatness"``: the tracking controller of every UAV.
+        altitude_m: Cruise altitude of every UAV.
+        decision_period_s: Sensor report period of the decision pipelines.
+        decision_trigger: When the pipelines check (:mod:`drake_ca.systems.events`).
+        orca: :class:`drake_ca.core.orca_rule.OrcaConfig` of ``"orca"`` UAVs.
+        fixed_headings_rad: None (each UAV in its own frame), or per UAV the world heading its
+            nose is built for (world frame; module docstring).
+        meshcat: A Meshcat instance: add airframe geometry and a visualizer (replays).
+        monitors: Give the decision pipelines a monitor (a family that has one).
+        perfect: ``decision_trigger="auto"`` resolves to the witness for perfect sensing.
+
+    Raises:
+        ValueError: fewer than 2 UAVs, a repeated name, an unknown driver, trigger, peer or
+            controller, no callable policy, or a ``vc`` band not in (0, altitude_m).
+    """
+    uavs = [u if isinstance(u, UavSpec) else UavSpec(*u) for u in uavs]
+    names = tuple(u.name for u in uavs)
+    if len(uavs) < 2:
+        raise ValueError(f"uavs: {len(uavs)} given; a world needs at least 2 UAVs")
+    if len(set(names)) != len(names):
+        raise ValueError(f"uavs: the names {names!r} repeat one")
+    for u in uavs:
+        if u.driver not in DRIVERS:
+            raise ValueError(f"driver_{u.name}={u.driver!r} is not allowed; use one of {DRIVERS}")
+        for p in u.peers:
+            if p not in names or p == u.name:
+                raise ValueError(f"{u.name}.peers: {p!r} is not another UAV of {names!r}")
+        if u.driver != "straight" and not u.peers:
+            raise ValueError(f"{u.name}.peers: a {u.driver!r} UAV senses at least one peer")
+    check_trigger(decision_trigger, name="decision_trigger")
+    check_controller(controller)
+    drivers = {u.name: u.driver for u in uavs}
+    if "decision" in drivers.values() and (policy is None or not callable(policy)):
+        raise ValueError(f"policy={policy!r} is not callable")
+    if fixed_headings_rad is not None:
+        fixed_headings_rad = {k: float(fixed_headings_rad[k]) for k in names}
+    config = encounter_config or EncounterConfig(vehicle=vehicle)
+    family_of(config).check_altitude(config, altitude_m)
+    orca = orca or OrcaConfig()
+    builder = DiagramBuilder()
+    scene_graph = builder.AddSystem(SceneGraph()) if meshcat is not None else None
+    start = straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]))
+    uav, uav_diagram, frame, driver, logger, ref_logger, world = {}, {}, {}, {}, {}, {}, {}
+    per_step = {TriggerType.kForced, TriggerType.kPerStep}
+    for i, u in enumerate(uavs):
+        key, mode = u.name, u.driver
+        heading = 0.0 if fixed_headings_rad is None else fixed_headings_rad[key]
+        diagram, handles = MakeUavDiagram(
+            name=f"uav_{key}", plan_input=mode != "straight", vehicle=vehicle, gains=gains,
+            initial_plan=start, altitude_m=altitude_m, controller=controller,
+            yaw_reference_rad=yaw_reference_for_heading(heading))
+        uav_diagram[key] = builder.AddSystem(diagram)
+        uav[key] = handles
+        if fixed_headings_rad is None:
+            frame[key] = builder.AddNamedSystem(f"uav_{key}_frame", FrameToWorld())
+            builder.Connect(uav_diagram[key].GetOutputPort("state"), frame[key].get_input_port(0))
+            world[key] = frame[key].get_output_port(0)
+        else:  # the world frame itself: no rotation, so no Python call per witness evaluation
+            frame[key] = None
+            world[key] = uav_diagram[key].GetOutputPort("state")
+        if mode == "decision":
+            driver[key] = AddUavPipelineToBuilder(
+                builder, name=f"uav_{key}", config=config, policy=policy, altitude_m=altitude_m,
+                nominal_plan=start, num_peers=len(u.peers), period_s=decision_period_s,
+                trigger=decision_trigger, monitor=monitors, perfect=perfect)
+        elif mode == "orca":
+            driver[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
+                nominal=start, neighbor_distance_m=config.r_max_m, orca=orca,
+                radius_m=orca.radius_scale * config.collision_distance_m))
+        logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, per_step)
+        logger[key].set_name(f"uav_{key}_log")
+        ref_logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("reference"), builder, per_step)
+        ref_logger[key].set_name(f"uav_{key}_reference_log")
+        if scene_graph is not None:
+            AirframeGeometry.AddToBuilder(builder, scene_graph=scene_graph, state_port=world[key],
+                                          name=f"uav_{key}", vehicle=vehicle, style=_style(key, i))
+    for u in uavs:
+        key = u.name
+        if drivers[key] == "decision":
+            d = driver[key]
+            for port in d.own_state_ports:
+                builder.Connect(world[key], port)
+            for peer, port in zip(u.peers, d.peer_state_ports, strict=True):
+                builder.Connect(world[peer], port)
+            builder.Connect(d.plan_port, uav_diagram[key].GetInputPort("plan"))
+        elif drivers[key] == "orca":
+            d = driver[key]
+            builder.Connect(world[key], d.GetInputPort("own_state"))
+            builder.Connect(world[u.peers[0]], d.GetInputPort("peer_state"))
+            builder.Connect(d.GetOutputPort("plan"), uav_diagram[key].GetInputPort("plan"))
+    visualizer = None
+    if scene_graph is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 30))
+    diagram = builder.Build()
+    diagram.set_name("world")
+    return diagram, WorldHandles(
+        names=names, peers={u.name: tuple(u.peers) for u in uavs}, drivers=drivers, uav=uav,
+        uav_diagram=uav_diagram, frame=frame, driver=driver, logger=logger, reference_logger=ref_logger,
+        config=config, altitude_m=float(altitude_m), controller=controller,
+        fixed_headings_rad=fixed_headings_rad, scene_graph=scene_graph, visualizer=visualizer)
+
+
+def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad: dict | None = None,
+                         **kwargs) -> tuple[Diagram, WorldHandles]:
+    """:func:`MakeWorldDiagram` of the two-UAV encounter: ``"a"`` and ``"b"``, each sensing the
+    other, driven by ``drivers`` (keyword arguments as :func:`MakeWorldDiagram`'s)."""
+    if len(drivers) != 2:
+        raise ValueError(f"drivers={drivers!r}; an encounter has 2 UAVs")
+    uavs = [UavSpec(k, d, (p,)) for k, d, p in zip(KEYS, drivers, ("b", "a"), strict=True)]
+    return MakeWorldDiagram(uavs, fixed_headings_rad=fixed_headings_rad, **kwargs)
+
+
+def _style(key: str, index: int) -> AirframeStyle:
+    """A's blue and B's red, then a colour wheel for the other UAVs."""
+    if key in STYLES:
+        return STYLES[key]
+    hue = (0.13 * index) % 1.0
+    r, g, b = colorsys.hsv_to_rgb(hue, 0.8, 0.9)
+    return AirframeStyle(body_rgba=(r, g, b, 1.0))
+
+
+def logged_states(logger: VectorLogSink, root_context) -> tuple[np.ndarray, np.ndarray]:
+    """``(times (N,), states (N, n))`` of one logger."""
+    log = logger.FindLog(root_context)
+    return np.asarray(log.sample_times()), np.asarray(log.data()).T
+
+
+__all__ = ["DEFAULT_LEAD_TIME_S", "DEFAULT_LOG_PERIOD_S", "DRIVERS", "FrameToWorld", "MakeEncounterDiagram",
+           "MakeWorldDiagram", "UavSpec", "WorldHandles", "encounter_headings", "logged_states"]
