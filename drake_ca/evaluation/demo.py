@@ -7,8 +7,10 @@ file records one, its advertised required range R_req (:mod:`drake_ca.core.requi
 flies both encounters in Drake at R_req (at r* for a file without R_req), prints a short table
 (angle, decision, r*, R_req, geometric d_min at r*, Drake minimum separation, collided) and writes
 the meshcat replays (``replay_10deg.html``, ``replay_180deg.html``), the flown paths
-(``trajectory_*.csv``), a top-view figure (``trajectories.png``) and ``demo.json`` to the output
-folder. The fixed-maneuver r* table (geometric, no veto) follows as a second section.
+(``trajectory_*.csv``), their figure (``trajectories.png``: altitude against along-track
+distance for a vertical model, a top view for a lateral one) and ``demo.json`` to the output
+folder. A second table and figure (``ranges.png``) set the model's r* and R_req beside the
+vehicle's physical limit and ORCA over the approach angle (:mod:`drake_ca.evaluation.demo_ranges`).
 """
 
 from __future__ import annotations
@@ -18,60 +20,37 @@ from pathlib import Path
 import numpy as np
 
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
-from drake_ca.core.config import STRATEGIES, TRAINING_ANGLES_DEG, EncounterConfig
-from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.config import STRATEGIES
+from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import standard_encounter
-from drake_ca.core.policy import DC, SC, FixedManeuver
+from drake_ca.evaluation.demo_ranges import (
+    CURVE_ANGLES_DEG,
+    comparison_rows,
+    format_rows,
+    model_ranges,
+    plot_ranges,
+)
 from drake_ca.evaluation.figures import plot_trajectories, read_trajectory
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range
 from drake_ca.flyability.spec import load_flyability
 from drake_ca.sim.simulation import simulate
 
-FIXED_MANEUVERS = ((DC, 30.0), (DC, 15.0), (SC, 5.0), (SC, 2.5))
-"""The fixed maneuvers whose detection ranges the demo tabulates."""
-
-
-def fixed_maneuver_table(angles, *, config: EncounterConfig, search: SearchConfig) -> dict:
-    """r* (m) of each fixed maneuver at each angle, from the geometric model."""
-    table = {}
-    for strategy, magnitude in FIXED_MANEUVERS:
-        res = detection_ranges(FixedManeuver(strategy, magnitude), angles, config=config, search=search)
-        table[f"{'dc' if strategy == DC else 'sc'} {magnitude:g}"] = res.r_star_m[0]
-    return table
-
-
-def plot_fixed_table(angles, table: dict, path: Path, *, config: EncounterConfig) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name, r in table.items():
-        shown = np.where(r <= config.r_max_m, r, np.nan)
-        ax.plot(angles, shown, marker="o", ms=3, label=name)
-    ax.set_xlabel("approach angle (deg)")
-    ax.set_ylabel("detection range r* (m)")
-    ax.set_yscale("log")
-    ax.set_title("Fixed maneuvers, geometric model (missing: no r <= r_max works)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    savefig_atomic(fig, path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 DEMO_ANGLES_DEG = (10.0, 180.0)
 
 
-def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[list[dict], list[str]]:
-    """The model's r* and decision at ``angles`` and the Drake encounters flown there."""
+def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[list[dict], list[str], str, dict]:
+    """The model's r* and decision at ``angles``, the Drake encounters flown there, and the
+    model's r* and R_req at :data:`~drake_ca.evaluation.demo_ranges.CURVE_ANGLES_DEG`.
+
+    Returns:
+        ``(rows, files written, policy path, ranges)``.
+    """
 
     batch, _genome, _doc, config, path = load_policy(policy_path)
     angles = np.asarray(angles, dtype=float)
-    res = detection_ranges(batch, angles, config=config, flyability=load_flyability("default", encounter=config))
+    flyability = load_flyability("default", encounter=config)
+    res = detection_ranges(batch, angles, config=config, flyability=flyability)
     required = load_required_range(path)
     closing = np.linalg.norm(standard_encounter(angles, 10.0, speed_m_s=config.speed_m_s).v_b
                              - standard_encounter(angles, 10.0, speed_m_s=config.speed_m_s).v_a, axis=-1)
@@ -100,34 +79,36 @@ def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[li
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-
         fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
-        plot_trajectories(trajectories, axes=axes[0])
+        plot_trajectories(trajectories, axes=axes[0], vertical=config.maneuver_family == "vc")
         fig.tight_layout()
         files.append(str(savefig_atomic(fig, out / "trajectories.png", dpi=120)))
         plt.close(fig)
-    return rows, files, str(path)
+    ranges = model_ranges(CURVE_ANGLES_DEG, batch=batch, config=config, flyability=flyability, required=required)
+    files.append(str(plot_ranges(ranges, out / "ranges.png", r_max_m=config.r_max_m)))
+    return rows, files, str(path), ranges
 
 
 def run_demo(out_dir, *, seed: int = 0, policy=None) -> dict:
-    """Compute the demo's results and write its files under ``out_dir``."""
+    """Compute the demo's results and write its files under ``out_dir``.
+
+    Returns:
+        The ``demo.json`` payload: ``policy``, ``encounters`` (one row per flown angle),
+        ``ranges`` (r*, R_req, the physical limit and ORCA at seven angles, m), ``files`` and
+        ``wall_time_s``.
+    """
     import time
 
     del seed  # everything here is deterministic
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    encounters, files, policy_path = model_encounters(policy, out)
-    config = EncounterConfig()
-    angles = TRAINING_ANGLES_DEG
-    table = fixed_maneuver_table(angles, config=config, search=SearchConfig())
-    figure = plot_fixed_table(angles, table, out / "fixed_maneuvers.png", config=config)
+    encounters, files, policy_path, ranges = model_encounters(policy, out)
     payload = {
         "policy": policy_path,
         "encounters": encounters,
-        "angles_deg": angles.tolist(),
-        "r_star_m": {k: v.tolist() for k, v in table.items()},
-        "files": [*files, str(figure), str(out / "demo.json")],
+        "ranges": comparison_rows(ranges),
+        "files": [*files, str(out / "demo.json")],
     }
     payload["wall_time_s"] = time.perf_counter() - t0
     write_json_atomic(out / "demo.json", payload)
@@ -152,16 +133,15 @@ def format_encounters(rows) -> list[str]:
 
 
 def format_demo(payload: dict) -> str:
-    names = list(payload["r_star_m"])
+    """The demo's printed report: the flown encounters, then the range comparison."""
     at = "its required range R_req" if any(e.get("r_req_m") is not None for e in payload["encounters"]) \
         else "its detection range r*"
     lines = [f"Model {payload['policy']} in Drake at {at} (d_col = 1.42 m)"]
     lines += format_encounters(payload["encounters"])
     lines.append("")
-    lines.append("Detection range r* (m) of fixed maneuvers (geometric model, no flyability veto; 400 = penalty)")
-    lines.append(f"{'angle':>6} " + " ".join(f"{n:>9}" for n in names))
-    for i, a in enumerate(payload["angles_deg"]):
-        lines.append(f"{a:6.0f} " + " ".join(f"{payload['r_star_m'][n][i]:9.3f}" for n in names))
+    lines.append("Detection range (m): the model's r* and R_req, the vehicle's physical limit, ORCA in Drake "
+                 "(limit and ORCA: committed measurements)")
+    lines += format_rows(payload["ranges"])
     lines.append(f"wrote {len(payload['files'])} files to {Path(payload['files'][-1]).parent} "
                  f"in {payload['wall_time_s']:.1f} s")
     return "\n".join(lines)

@@ -8,10 +8,11 @@ file), so the notebook and ``drake-ca evaluate`` draw the same pictures from the
   geometric d_min at r*, Drake's at r* and at 0.95 r*, and d_col.
 * :func:`plot_r_star`: r* of the model vs the offline optimum over angle (paper figure 10),
   with ORCA's required detection range when given.
-* :func:`plot_trajectories`: Drake flown paths, top view, beside the original straight lines
-  (paper figure 9), one panel per angle; when an altitude varies by more than
-  :data:`ALTITUDE_PANEL_THRESHOLD_M` (a vertical, ``vc``, flight) a second row draws the
-  altitude over time (:func:`plot_altitudes`). Lateral flights keep the one-row figure.
+* :func:`plot_trajectories`: Drake flown paths beside the original straight lines (paper
+  figure 9), one panel per angle: a top view for a lateral (sc/dc) flight; for a vertical
+  (``vc``) flight, whose top view is two straight lines crossing, the side view of
+  :func:`plot_side_views` (altitude against along-track distance) instead. Which one is
+  chosen by :func:`altitude_varies` unless the caller says.
 * :func:`write_report_figures`: all of them (plus convergence and topology) into a folder.
 """
 
@@ -36,8 +37,8 @@ FIGURE_NAMES = {
 
 
 ALTITUDE_PANEL_THRESHOLD_M = 0.25
-"""Altitude range (m) above which a trajectory figure gets its altitude row: above the
-lateral flights' tracking ripple (0.11 m on the committed pd model's head-on flight)."""
+"""Altitude range (m) above which a flight is drawn from the side (:func:`plot_side_views`):
+above the lateral flights' tracking ripple (0.11 m on the committed pd model's head-on flight)."""
 
 
 def _plt():
@@ -82,18 +83,44 @@ def altitude_varies(trajectories: Mapping[float, Mapping]) -> bool:
                for tr in trajectories.values() for k in ("a", "b") if len(tr.get(f"z{k}", ())))
 
 
-def plot_altitudes(trajectories: Mapping[float, Mapping], *, axes):
-    """Altitude over time of both UAVs, one panel per angle (vertical flights)."""
+def closest_index(tr: Mapping) -> tuple[int, np.ndarray]:
+    """Index of the smallest logged separation and the separations (m): horizontal, or 3-D
+    when the two altitudes differ by more than :data:`ALTITUDE_PANEL_THRESHOLD_M`."""
+    d = np.linalg.norm(np.asarray(tr["a"]) - np.asarray(tr["b"]), axis=1)
+    za, zb = (np.asarray(tr.get(f"z{k}", ()), dtype=float) for k in ("a", "b"))
+    if za.size == d.size and zb.size == d.size and np.ptp(za - zb) > ALTITUDE_PANEL_THRESHOLD_M:
+        d = np.hypot(d, za - zb)
+    return int(np.argmin(d)), d
+
+
+def along_track_m(tr: Mapping, k: str, i: int) -> np.ndarray:
+    """UAV ``k``'s horizontal distance (m) along its initial course, 0 at log index ``i``."""
+    p, v0 = np.asarray(tr[k], dtype=float), np.asarray(tr[f"v{k}"], dtype=float)[0]
+    return (p - p[i]) @ (v0 / np.linalg.norm(v0))
+
+
+def plot_side_views(trajectories: Mapping[float, Mapping], *, axes):
+    """Altitude of both UAVs against their along-track distance, one panel per angle.
+
+    The side view of a vertical (``vc``) flight: each UAV's altitude z (m) against its distance
+    along its own course (m), 0 where the logged separation is smallest, so both profiles meet
+    the closest approach at 0; the dotted line is the cruise altitude flown without avoidance.
+    """
     colours = {"a": "tab:blue", "b": "tab:red"}
     for ax, (angle, tr) in zip(axes, sorted(trajectories.items()), strict=False):
-        t = np.asarray(tr["t"])
+        i, d = closest_index(tr)
+        ends = []
         for k in ("a", "b"):
-            z = np.asarray(tr[f"z{k}"], dtype=float)
-            ax.plot(t, z, "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} altitude (Drake)")
-            ax.axhline(z[0], color=colours[k], ls=":", lw=1)
-        ax.set_title(f"{angle:g} deg: altitude")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("z (m)")
+            s, z = along_track_m(tr, k, i), np.asarray(tr[f"z{k}"], dtype=float)
+            ax.plot(s, z, "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} flown (Drake)")
+            ends.append(z[i])
+        for n, z0 in enumerate(sorted({float(tr["za"][0]), float(tr["zb"][0])})):
+            ax.axhline(z0, color="grey", ls=":", lw=1, label=None if n else "original (level) path")
+        ax.plot([0.0, 0.0], ends, "k-", lw=0.8)
+        ax.plot([0.0, 0.0], ends, "k.", ms=6, label=f"closest approach, {abs(ends[0] - ends[1]):.2f} m apart in z")
+        ax.set_title(f"{angle:g} deg: closest logged approach {d[i]:.2f} m")
+        ax.set_xlabel("along-track distance from the closest approach (m)")
+        ax.set_ylabel("altitude z (m)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return axes
@@ -145,22 +172,33 @@ def plot_r_star(rows: Sequence[Mapping], *, orca: Sequence[Mapping] | None = Non
     return ax
 
 
-def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None, altitude_axes=None):
-    """Top views of the Drake flown paths with the original straight lines.
+def _min_span(ax, span_m: float) -> None:
+    """Widen the y limits to at least ``span_m`` about their middle (no 1e-14 m scale)."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < span_m:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - span_m / 2, mid + span_m / 2)
 
-    With ``axes`` None a figure is made: one row, or two when :func:`altitude_varies` (the
-    second row from :func:`plot_altitudes`). ``altitude_axes``: draw the altitudes there.
+
+def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None, vertical: bool | None = None):
+    """The Drake flown paths with the original straight lines, one panel per angle.
+
+    Args:
+        trajectories: angle (deg) -> :func:`read_trajectory` of its log.
+        axes: one axis per angle; None: a new one-row figure.
+        vertical: True draws :func:`plot_side_views` (altitude against along-track distance),
+            False top views (y against x); None: :func:`altitude_varies` decides.
+
+    Returns:
+        The axes.
     """
     plt = _plt()
     items = sorted(trajectories.items())
     if axes is None:
-        rows = 2 if altitude_varies(trajectories) else 1
-        _, grid = plt.subplots(rows, len(items), figsize=(6 * len(items), 5 * rows), squeeze=False)
+        _, grid = plt.subplots(1, len(items), figsize=(6 * len(items), 5), squeeze=False)
         axes = grid[0]
-        if rows == 2:
-            altitude_axes = grid[1]
-    if altitude_axes is not None:
-        plot_altitudes(trajectories, axes=altitude_axes)
+    if altitude_varies(trajectories) if vertical is None else vertical:
+        return plot_side_views(trajectories, axes=axes)
     colours = {"a": "tab:blue", "b": "tab:red"}
     for ax, (angle, tr) in zip(axes, items, strict=False):
         t = np.asarray(tr["t"])
@@ -169,16 +207,13 @@ def plot_trajectories(trajectories: Mapping[float, Mapping], *, axes=None, altit
             nominal = p[0] + np.outer(t - t[0], v[0])
             ax.plot(nominal[:, 0], nominal[:, 1], ":", color=colours[k], lw=1, label=f"UAV {k.upper()} original")
             ax.plot(p[:, 0], p[:, 1], "-", color=colours[k], lw=1.6, label=f"UAV {k.upper()} flown (Drake)")
-        d = np.linalg.norm(np.asarray(tr["a"]) - np.asarray(tr["b"]), axis=1)
-        za, zb = (np.asarray(tr.get(f"z{k}", ()), dtype=float) for k in ("a", "b"))
-        if za.size == d.size and zb.size == d.size and np.ptp(za - zb) > ALTITUDE_PANEL_THRESHOLD_M:
-            d = np.hypot(d, za - zb)  # the 3-D distance when the plans change altitude
-        i = int(np.argmin(d))
+        i, d = closest_index(tr)
         ax.plot(*np.asarray(tr["a"])[i], "k.", ms=6)
         ax.plot(*np.asarray(tr["b"])[i], "k.", ms=6)
         ax.set_title(f"{angle:g} deg: closest logged approach {d[i]:.2f} m")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
+        _min_span(ax, 2.0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return axes
@@ -207,9 +242,8 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
     plot_r_star(rows, orca=orca, training_angles=training_angles, ax=ax)
     files.append(_save(fig, out / FIGURE_NAMES["r_star"]))
     if trajectories:
-        rows = 2 if altitude_varies(trajectories) else 1
-        fig, axes = plt.subplots(rows, len(trajectories), figsize=(6 * len(trajectories), 5 * rows), squeeze=False)
-        plot_trajectories(trajectories, axes=axes[0], altitude_axes=axes[1] if rows == 2 else None)
+        fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
+        plot_trajectories(trajectories, axes=axes[0])
         files.append(_save(fig, out / FIGURE_NAMES["trajectories"]))
     if history:
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -222,7 +256,8 @@ def write_report_figures(out_dir, rows: Sequence[Mapping], *, collision_distance
     return files
 
 
-__all__ = ["ALTITUDE_PANEL_THRESHOLD_M", "FIGURE_NAMES", "altitude_varies", "plot_altitudes", "plot_min_separation", "plot_r_star", "plot_trajectories", "read_rows",
+__all__ = ["ALTITUDE_PANEL_THRESHOLD_M", "FIGURE_NAMES", "along_track_m", "altitude_varies", "closest_index",
+           "plot_min_separation", "plot_r_star", "plot_side_views", "plot_trajectories", "read_rows",
            "read_trajectory", "write_report_figures"]
 
 

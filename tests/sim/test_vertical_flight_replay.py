@@ -1,4 +1,4 @@
-"""Vertical (vc) flights in the replays and figures: plans drawn at their altitude, an altitude row."""
+"""Vertical (vc) flights in the replays and figures: plans drawn at their altitude, a side view."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def test_a_lateral_plan_is_still_drawn_at_the_cruise_altitude():
     assert np.all(pts[2] == 10.0)
 
 
-def test_trajectory_figure_has_an_altitude_row_for_a_vertical_flight(vertical_flight, tmp_path):
+def test_trajectory_figure_is_a_side_view_for_a_vertical_flight(vertical_flight, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -60,8 +60,9 @@ def test_trajectory_figure_has_an_altitude_row_for_a_vertical_flight(vertical_fl
     assert climb == pytest.approx(0.81, abs=0.01) and altitude_varies({180.0: tr})
     axes = plot_trajectories({180.0: tr})
     fig = axes[0].figure
-    assert len(fig.axes) == 2 and fig.axes[1].get_ylabel() == "z (m)"
-    assert max(np.max(line.get_ydata()) for line in fig.axes[1].get_lines()) == pytest.approx(climb + DEFAULT_ALTITUDE_M)
+    assert len(fig.axes) == 1 and fig.axes[0].get_ylabel() == "altitude z (m)"
+    assert "along-track" in fig.axes[0].get_xlabel()
+    assert max(np.max(line.get_ydata()) for line in fig.axes[0].get_lines()) == pytest.approx(climb + DEFAULT_ALTITUDE_M)
     plt.close(fig)
     files = write_report_figures(tmp_path, [], trajectories={180.0: tr})
     assert any(f.endswith("trajectories_10_180.png") for f in files)
@@ -77,7 +78,7 @@ def test_lateral_trajectory_figure_keeps_its_one_row():
     assert 0.05 < np.ptp(tr["za"]) < ALTITUDE_PANEL_THRESHOLD_M
     assert not altitude_varies({180.0: tr})
     axes = plot_trajectories({180.0: tr})
-    assert len(axes[0].figure.axes) == 1
+    assert len(axes[0].figure.axes) == 1 and axes[0].get_ylabel() == "y (m)"
     plt.close(axes[0].figure)
 
 
