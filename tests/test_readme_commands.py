@@ -9,8 +9,8 @@ syntax such as ``[--opt]``, ``a|b``, ``...`` or a placeholder like ``DIR``, ``F`
 ``test_every_readme_command_is_classified`` fails on a README command in none of them, and on
 a listed command the README no longer shows, so a new command cannot be skipped silently.
 
-Where the commands run: the README's relative paths (``training/models/pd``,
-``benchmarks/...``, ``--out training/report``) are relative to the repository root, so each
+Where the commands run: the README's relative paths (``diagrams/``,
+``training/models``, ``--out training/report``) are relative to the repository root, so each
 command runs in a temporary folder that mirrors the root by symbolic links. The folders a
 command writes (its ``--out``) are real folders of the temporary tree, so a command that
 would regenerate a committed report (``--out training/report``) writes a fresh one beside
@@ -38,8 +38,6 @@ PROGRAMS = ("drake-ca", "python", "python3", "pip", "pytest", "lint-imports", "r
 
 RUN = {
     "drake-ca demo": 900,
-    "python benchmarks/bench_simulation.py --before aedf3e3 --repeats 3": 1800,
-    "python benchmarks/bench_campaign.py --family vc --vc-model training/models/agent_best.json": 1800,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
 }
@@ -50,9 +48,6 @@ FAST = {"lint-imports"}
 """RUN commands of at most 3 s (the import-linter contract: about 1.5 s)."""
 
 TEMPLATES = {
-    "drake-ca train --config training/agent_vertical.toml --out DIR --seed 0",
-    "drake-ca train --config training/agent_robust.toml --out DIR --seed 0 --workers 2",
-    "drake-ca required-range --policy DIR/best.json --write",
     "drake-ca required-range [--policy F] [--write]",
     "drake-ca range --angle 180 --strategy dc --magnitude 30 [--json]",
     "drake-ca simulate --angle 90 --range 60 --strategy dc --magnitude 30 "
@@ -81,8 +76,6 @@ NOT_RUN = {
         "tests/evaluation/test_limit.py::head_on (main(['limit', '--angle', '180', '--json'])), "
         "whose assertions check its output; a second 6-14 min solve here would add nothing",
     ".ci/run": "the CI entry point: the install and the whole suite, which contains this test",
-    "cmp": "names the tool; the comparison it describes needs a training output (train --out DIR, "
-           "a template)",
 }
 """Runnable commands this test does not run, with the reason."""
 

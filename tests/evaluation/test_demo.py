@@ -17,7 +17,7 @@ from drake_ca.cli.main import main
 from drake_ca.core.paths import REPO_ROOT, TRAINING_DIR
 from drake_ca.evaluation import demo, demo_ranges
 from drake_ca.evaluation.demo_ranges import COMPARISON_ANGLES_DEG, ORCA_M, PHYSICAL_LIMIT_M
-from drake_ca.evaluation.figures import plot_trajectories
+from drake_ca.evaluation.figures import plot_trajectories, read_trajectory
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 
 
@@ -78,6 +78,17 @@ def test_demo_end_to_end(tmp_path, capsys, policy, monkeypatch):
     assert limit[1].tolist() == [PHYSICAL_LIMIT_M[a] for a in COMPARISON_ANGLES_DEG]
     assert sum(k.startswith("ORCA") for k in lines) == 2 and ranges["legend"]
     if policy is None:  # the committed model: the vertical family, with R_req
+        readme = (REPO_ROOT / "README.md").read_text()
+        printed = re.search(r"```text\n(.*?)```", readme, re.S).group(1).splitlines()
+        assert printed == demo.format_encounters(payload["encounters"])  # the README shows what it prints
+        table = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in readme.splitlines()
+                 if line.startswith("| ") and line.count("|") == 9}
+        for row, key, digits in (("r* (model)", "r_star_m", 3), ("R_req (advertised)", "r_req_m", 2),
+                                 ("physical limit", "limit_m", 3), ("r* / limit", "r_star_over_limit", 2),
+                                 ("R_req / limit", "r_req_over_limit", 2)):
+            assert [float(c) for c in table[row]] == [round(r[key], digits) for r in payload["ranges"]], row
+        tr = read_trajectory(tmp_path / "trajectory_180deg.csv")
+        assert tr["za"].max() == pytest.approx(18.0, abs=0.005) and tr["zb"].min() == pytest.approx(8.56, abs=0.005)
         _assert_is_a_side_view(drawn["trajectories.png"])
         r_req = next(v for k, v in lines.items() if k.startswith("model R_req"))
         # R_req >= r* from 2 deg on; at 1 deg the file's R_req (1.717 m) is below r* (1.744 m):

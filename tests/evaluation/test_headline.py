@@ -29,11 +29,12 @@ DIAMETER_M = 0.71
 D_COL_M = 2 * DIAMETER_M
 TRACKING_LIMIT_M = DIAMETER_M / 2
 README_R_STAR_180_M = {"vertical": 11.3, "lateral": 22.2}
-"""The README's head-on r* of each model (11.26 m and 22.07 m), rounded up (a regression guard)."""
+"""The head-on r* of each model (11.26 m in the README, 22.07 m in docs/results.md), rounded up
+(a regression guard)."""
 ANGLES_DEG = [1.5, 7.3, 33.3, 61.7, 89.2, 118.9, 151.4, 179.6]
 """A spread of test angles, none of them a training angle and most not integers."""
 LIMIT_M = {5.0: 1.737, 30.0: 3.110, 60.0: 5.208, 90.0: 7.091, 120.0: 8.705, 150.0: 9.819, 180.0: 10.096}
-"""The vehicle's physical limit (docs/limit.md, the README's table)."""
+"""The vehicle's physical limit (docs/limit.md, the README's table, drake_ca.evaluation.demo_ranges)."""
 MODEL_FILES = {"vertical": MODELS_DIR / "agent_best.json", "lateral": MODELS_DIR / "lateral" / "agent_best.json"}
 
 
@@ -143,20 +144,19 @@ def test_r_star_within_1_2_and_r_req_within_1_6_of_the_limit(committed_model):
 
 
 def test_readme_safety_numbers_are_the_committed_campaigns():
-    """The README's nominal P(collision) at R_req and its interval, and the lateral model's at
-    r*, are recomputed with scipy from the committed reports' counts (an independent
-    Clopper-Pearson), and must be the ones the README prints."""
+    """The README's nominal P(collision) at R_req and its interval (the vertical campaign), and
+    docs/results.md's for the lateral model at its r*, are recomputed with scipy from the
+    committed reports' counts (an independent Clopper-Pearson), and must be the ones printed."""
     import json
     from pathlib import Path
 
     from scipy.stats import binomtest
 
     root = Path(__file__).resolve().parents[2]
-    readme = (root / "README.md").read_text()
-    for folder, n_min in (("campaign_vertical", 10_000), ("campaign", 10_000)):
+    for folder, page, n_min in (("campaign_vertical", "README.md", 10_000), ("campaign", "docs/results.md", 10_000)):
         report = json.loads((root / "training" / folder / "report.json").read_text())
         by = {(g["case"], g["policy"]): g for g in report["groups"]}
         model = by[("nominal", "model")]["p_collision"]
         assert model["n"] >= n_min
         ci = binomtest(model["k"], model["n"]).proportion_ci(confidence_level=0.95, method="exact")
-        assert f"{model['k'] / model['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]" in readme, folder
+        assert f"{model['k'] / model['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]" in (root / page).read_text(), folder

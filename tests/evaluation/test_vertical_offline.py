@@ -26,7 +26,7 @@ def test_vertical_optimum_is_the_best_searched_magnitude_and_refines():
 
 @pytest.mark.slow
 def test_readme_head_on_vertical_optimum_between_the_one_g_bound_and_the_committed_family():
-    """README: the vertical offline optimum is 19.05 m head-on. A regression guard with
+    """docs/vertical.md: the vertical bump's offline optimum is 19.05 m head-on. A regression guard with
     independent bounds: no plan within +-1 g beats |w| (t_r + sqrt(d_req / g)) (docs/vertical.md,
     "Smoothing"), and the vertical family beats the committed family's 22.07 m head-on."""
     cfg = VerticalEncounterConfig()
