@@ -18,10 +18,11 @@ from drake_ca.core.config import (
 )
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_int, check_range
+from drake_ca.core.family import family_named, family_of
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_decision import check_altitude_band
+from drake_ca.core.vertical.family import check_altitude_band
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.sim.diagrams import write_diagrams
 from drake_ca.sim.simulation import DEFAULT_LEAD_TIME_S, default_end_time, simulate
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
@@ -58,15 +59,16 @@ def _config_from_args(args) -> EncounterConfig | None:
         if family is not None and family != model.maneuver_family:
             raise ValueError(f"--family {family} does not match the model file's maneuver_family "
                              f"{model.maneuver_family!r}")
-        if model.maneuver_family == "sc/dc":
+        if model.maneuver_family == EncounterConfig().maneuver_family:
             return None
-        check_altitude_band(model, DEFAULT_ALTITUDE_M)
+        family_of(model).check_altitude(model, DEFAULT_ALTITUDE_M)
         return model
-    if family != "vc" and given:
+    fam = None if family is None else family_named(family)
+    if (fam is None or fam.config_class is EncounterConfig) and given:
         raise ValueError(f"{given[0]} is only used with --family vc")
-    if family is None:
+    if fam is None:
         return None
-    if family != "vc":
+    if fam.config_class is EncounterConfig:
         return EncounterConfig(maneuver_family=family)
     band = DEFAULT_CLI_ALTITUDE_BAND_M if args.altitude_band is None else args.altitude_band
     extra = {name: getattr(args, name) for _, name in _VERTICAL_OPTIONS[1:] if getattr(args, name) is not None}
@@ -76,13 +78,13 @@ def _config_from_args(args) -> EncounterConfig | None:
 
 
 def _policy_from_args(args, config: EncounterConfig | None = None):
-    family = None if config is None else config.maneuver_family
+    fam = None if config is None else family_of(config)
     if args.policy is not None:
         if args.strategy is not None or args.magnitude is not None:
             raise ValueError("give either --policy FILE or --strategy/--magnitude, not both")
         load_network(check_input_file("--policy", args.policy, "network JSON file"))  # checked before any work
         return str(args.policy)
-    if family == "vc":
+    if fam is not None and fam.dimensions == 3:
         if args.strategy is not None:
             raise ValueError("--strategy is not used with --family vc; give --magnitude M (m) or --policy FILE")
         if args.magnitude is None:
@@ -90,7 +92,7 @@ def _policy_from_args(args, config: EncounterConfig | None = None):
         if not math.isfinite(args.magnitude):
             raise ValueError(f"magnitude={args.magnitude!r} is not finite")
         return VerticalManeuverBatch([float(args.magnitude)], config=config)
-    if family == "sc+dc":
+    if getattr(fam, "combined", False):
         raise ValueError("--family sc+dc takes --policy FILE (a fixed combined maneuver has two magnitudes)")
     if args.strategy is None or args.magnitude is None:
         raise ValueError("a policy is required: --policy FILE or --strategy sc|dc --magnitude X")

@@ -169,6 +169,12 @@ class EncounterConfig:
         return self.collision_distance_m + self.separation_margin_m
 
     @property
+    def horizon_at_conflict_entry(self) -> bool:
+        """The collision prediction's horizon counts to the predicted entry within the conflict
+        distance (the vertical family), not to the closest approach (the paper's)."""
+        return False
+
+    @property
     def speed_m_s(self) -> float:
         """Cruise speed of the vehicle."""
         return self.vehicle.cruise_speed_m_s
@@ -244,6 +250,12 @@ class VerticalEncounterConfig(EncounterConfig):
         if self.vertical_roles not in VERTICAL_ROLES:
             raise ValueError(f"vertical_roles={self.vertical_roles!r} is not allowed; use one of "
                              f"{', '.join(VERTICAL_ROLES)}")
+
+    @property
+    def horizon_at_conflict_entry(self) -> bool:
+        """True: near parallel the UAVs are within the conflict distance long before the closest
+        approach (docs/safety.md, "Near parallel")."""
+        return True
 
     @property
     def conflict_distance_m(self) -> float:

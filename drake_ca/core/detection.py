@@ -22,18 +22,16 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, check_angle, standard_encounter
 from drake_ca.core.errors import check_range
-from drake_ca.core.maneuvers import decision_context, plan_encounter
+from drake_ca.core.family import family_of
+from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.policy import (
     DC,
     SC,
     BatchPolicy,
     as_batch_policy,
-    decode_decision,
-    decode_maneuver,
 )
 from drake_ca.core.portable import power
 from drake_ca.core.separation import minimum_separation, peak_bump_acceleration
-from drake_ca.core.vertical import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -93,19 +91,7 @@ def evaluate_at_range(
     outputs = policy(ctx.inputs)
     idx = np.flatnonzero(np.ones(shape, dtype=bool) if mask is None else mask)
     sub = ctx.take(idx)
-    combined = config.maneuver_family == "sc+dc"
-    if combined:
-        strategy, magnitude, heading = decode_maneuver(outputs, config)
-        plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx], heading.ravel()[idx])
-    elif config.maneuver_family == "vc":
-        if flyability is not None and not getattr(flyability, "covers_vertical", False):
-            raise ValueError("flyability does not cover the vertical strategy (maneuver_family 'vc'); "
-                             "use drake_ca.core.vertical_flyability.VerticalFlyability")
-        strategy, magnitude = decode_decision(outputs, config)
-        plan = plan_vertical(sub, magnitude.ravel()[idx], config=config)
-    else:
-        strategy, magnitude = decode_decision(outputs, config)
-        plan = plan_encounter(sub, strategy.ravel()[idx], magnitude.ravel()[idx])
+    strategy, magnitude, plan = family_of(config).plan(sub, outputs, idx, config=config, flyability=flyability)
     d_sub = minimum_separation(plan)
     d_req = config.required_separation_m
     geometric_ok = sub.active & (d_sub >= d_req)
@@ -116,7 +102,7 @@ def evaluate_at_range(
         both = np.concatenate([j, j])
         role = np.concatenate([plan.role_a[j], plan.role_b[j]])
         speed = np.full(both.shape, config.speed_m_s)
-        extra = {"heading_change_deg": plan.heading_change_deg[both]} if combined else {}
+        extra = {} if plan.heading_change_deg is None else {"heading_change_deg": plan.heading_change_deg[both]}
         fly = np.asarray(flyability(plan.strategy[both], speed, plan.magnitude[both], sub.tau_s[both], role, **extra),
                          dtype=bool)
         ok[j] = fly[: j.size] & fly[j.size :]

@@ -112,7 +112,7 @@ def horizon_time_s(p: np.ndarray, w: np.ndarray, t_min: np.ndarray, config: Enco
     Near parallel the closing speed is small and the UAVs are inside the conflict distance long
     before the closest approach: a horizon on t_min would let them close to within d_col
     before anyone decides (docs/safety.md, "Near parallel")."""
-    if config.maneuver_family != "vc":
+    if not config.horizon_at_conflict_entry:
         return t_min
     t_in = _first_time_within(p, w, config.conflict_distance_m)
     return np.where(np.isnan(t_in), t_min, np.minimum(t_in, t_min))

@@ -290,7 +290,8 @@ def single_uav_maneuver(*, speed_m_s, strategy, magnitude, tau_s, role, reaction
     return breaks, coeffs
 
 
-def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig):
+def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig,
+                      combined: bool = False):
     """What one UAV does at its decision instant, from its own observations only.
 
     Args:
@@ -298,23 +299,17 @@ def plan_own_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs, confi
         t_now_s: the decision instant t1 (absolute simulation time).
         outputs: the policy's raw output ``(3,)`` for the canonical inputs of this instant.
         config: encounter configuration.
+        combined: the ``sc+dc`` family (both magnitudes act together).
 
     Returns:
         dict with ``active``, ``strategy``, ``magnitude``, ``role``, ``breaks`` (absolute
         times, (5,)) and ``coefficients`` ((4, 8, 2), normalised) of the own plan, or the
         inactive record when tau <= 0.
     """
-
-    if config.maneuver_family == "vc":
-        # core/vertical imports this module, so the vertical planner lives beside it
-        # (core/vertical_decision.py, docs/vertical.md "Drake flight").
-        raise ValueError("maneuver_family='vc' is not flown in Drake by plan_own_maneuver (sc/dc, sc+dc); "
-                         "use drake_ca.core.vertical_decision.plan_own_vertical_maneuver")
     enc = Encounter(*(np.asarray(x, dtype=float) for x in (p_own, v_own, p_other, v_other)))
     sep = float(norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
-    strategy, dv, phi = decode_maneuver(np.asarray(outputs, dtype=float), config)
-    combined = config.maneuver_family == "sc+dc"
+    strategy, dv, phi = decode_maneuver(np.asarray(outputs, dtype=float), config, combined=combined)
     magnitude = dv if combined or int(strategy) == SC else phi
     plan = plan_encounter(ctx, strategy, magnitude, heading_change_deg=phi if combined else None)
     record = {

@@ -18,6 +18,7 @@ from pathlib import Path
 from drake_ca.core.atomic import write_json_atomic
 from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.errors import check_range, interval
+from drake_ca.core.family import family_named
 from drake_ca.core.network_genome import (
     ACTIVATION_FORMULAS,
     ACTIVATIONS,
@@ -64,7 +65,7 @@ def network_document(
         "activations": dict(ACTIVATION_FORMULAS),
         **genome_to_dict(genome),
         "metadata": dict(metadata or {}),
-        **({"maneuver": maneuver_settings(enc)} if enc.maneuver_family != "sc/dc" else {}),
+        **({"maneuver": maneuver_settings(enc)} if enc.maneuver_family != EncounterConfig().maneuver_family else {}),
     }
 
 
@@ -90,16 +91,17 @@ def encounter_config_from_document(doc: Mapping) -> EncounterConfig:
         return EncounterConfig(**kwargs)
     if not isinstance(settings, dict):
         raise ValueError("maneuver must be a JSON object naming maneuver_family and its settings")
-    family = settings.get("maneuver_family")
-    allowed = {f.name for f in fields(VerticalEncounterConfig)} - {f.name for f in fields(EncounterConfig)}
-    if family != "vc":
+    name = settings.get("maneuver_family")
+    cls = family_named(name).config_class
+    allowed = {f.name for f in fields(cls)} - {f.name for f in fields(EncounterConfig)}
+    if not allowed:
         if set(settings) != {"maneuver_family"}:
-            raise ValueError(f"maneuver: family {family!r} takes no other settings")
-        return EncounterConfig(maneuver_family=family, **kwargs)
+            raise ValueError(f"maneuver: family {name!r} takes no other settings")
+        return EncounterConfig(maneuver_family=name, **kwargs)
     unknown = sorted(set(settings) - allowed - {"maneuver_family"})
     if unknown:
-        raise ValueError(f"maneuver.{unknown[0]} is not a setting of the vc family; use {', '.join(sorted(allowed))}")
-    return VerticalEncounterConfig(**kwargs, **{k: v for k, v in settings.items() if k != "maneuver_family"})
+        raise ValueError(f"maneuver.{unknown[0]} is not a setting of the {name} family; use {', '.join(sorted(allowed))}")
+    return cls(**kwargs, **{k: v for k, v in settings.items() if k != "maneuver_family"})
 
 
 def save_network(

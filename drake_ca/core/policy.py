@@ -25,12 +25,12 @@ from typing import Protocol
 
 import numpy as np
 
-from drake_ca.core.config import STRATEGIES, EncounterConfig, as_vertical_config
+from drake_ca.core.config import STRATEGIES, EncounterConfig
 from drake_ca.core.errors import check_range
 
 SC, DC, SCDC, VC = 0, 1, 2, 3
 """Strategy codes used in arrays (SCDC: speed and heading change together; VC: vertical
-change, the ``vc`` family of :mod:`drake_ca.core.vertical`)."""
+change, the ``vc`` family of :mod:`drake_ca.core.vertical.plan`)."""
 
 
 class BatchPolicy(Protocol):
@@ -160,41 +160,37 @@ def as_batch_policy(policy) -> BatchPolicy:
     return _SingleAsBatch(policy)
 
 
-def decode_decision(outputs: np.ndarray, config: EncounterConfig):
-    """Clip raw policy outputs to their ranges and split them.
+def decode_lateral(outputs: np.ndarray, config: EncounterConfig, *, combined: bool = False):
+    """Clip raw policy outputs of a lateral family to their ranges and split them.
 
     Returns:
         ``(strategy, magnitude)``: int array (0 SC, 1 DC) and the magnitude of the chosen
-        strategy (m/s for SC, degrees for DC), each of shape ``outputs.shape[:-1]``. For the
-        ``vc`` family: VC and output 0 clipped to [0, magnitude_bound] (metres for the ``bump``
-        profile, g for ``step``).
+        strategy (m/s for SC, degrees for DC), each of shape ``outputs.shape[:-1]``; with
+        ``combined`` (the ``sc+dc`` family) SCDC and dV. The vertical family's is
+        :meth:`drake_ca.core.vertical.family.VerticalFamily.decode`.
     """
     outputs = np.asarray(outputs, dtype=float)
-    if config.maneuver_family == "vc":
-        # Output 0 (the dV slot): the vertical magnitude, m (bump) or g (step), docs/vertical.md.
-        bound = as_vertical_config(config).magnitude_bound
-        return np.full(outputs.shape[:-1], VC), np.clip(np.nan_to_num(outputs[..., 0]), 0.0, bound)
     dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
     phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
-    if config.maneuver_family == "sc+dc":
+    if combined:
         return np.full(dv.shape, SCDC), dv
     strategy = np.where(np.nan_to_num(outputs[..., 2]) > 0.5, DC, SC)
     return strategy, np.where(strategy == DC, phi, dv)
 
 
-def decode_maneuver(outputs: np.ndarray, config: EncounterConfig):
+def decode_maneuver(outputs: np.ndarray, config: EncounterConfig, *, combined: bool = False):
     """Clip raw policy outputs and split them into both magnitudes of the maneuver.
 
     Returns:
         ``(strategy, speed_change_m_s, heading_change_deg)``. For the ``sc/dc`` family the
-        unchosen magnitude is 0 and the heading change is to the left (>= 0). For ``sc+dc``
-        both act, and the heading change is signed: to the left when s > 0.5, else right.
+        unchosen magnitude is 0 and the heading change is to the left (>= 0). With ``combined``
+        (``sc+dc``) both act, and the heading change is signed: to the left when s > 0.5, else right.
     """
     outputs = np.asarray(outputs, dtype=float)
     dv = np.clip(np.nan_to_num(outputs[..., 0]), 0.0, config.max_speed_change_m_s)
     phi = np.clip(np.nan_to_num(outputs[..., 1]), 0.0, config.max_heading_change_deg)
     left = np.nan_to_num(outputs[..., 2]) > 0.5
-    if config.maneuver_family == "sc+dc":
+    if combined:
         return np.full(dv.shape, SCDC), dv, np.where(left, phi, -phi)
     strategy = np.where(left, DC, SC)
     return strategy, np.where(left, 0.0, dv), np.where(left, phi, 0.0)

@@ -12,7 +12,7 @@ decides from its own perturbed view and the separation is measured on the true m
   compensation by the timestamped estimate, :mod:`drake_ca.core.estimation`).
 * **Per draw and range r:** both UAVs see each other at separation r; each computes its own
   vertical plan (network inputs, tau, role, magnitude) from its own view
-  (:func:`drake_ca.core.vertical.plan_vertical`, UAV a of its view); the two true 3-D
+  (:func:`drake_ca.core.vertical.plan.plan_vertical`, UAV a of its view); the two true 3-D
   trajectories (true lines plus each UAV's own altitude offset) are sampled every
   ``sample_dt_s`` (at most; exact after t5, where both fly their lines) and their minimum
   distance is compared with the requirement. The smallest such r is found by bisection
@@ -44,9 +44,9 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
+from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import decision_context
-from drake_ca.core.policy import decode_decision
-from drake_ca.core.vertical import plan_vertical
+from drake_ca.core.vertical.plan import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,7 +169,7 @@ def _own_altitude(view: Encounter, policy, config, t: np.ndarray):
     sep = np.linalg.norm(view.p_b - view.p_a, axis=-1)
     ctx = decision_context(view, detection_range_m=sep * (1.0 + 1e-12), config=config)
     outputs = np.asarray(policy(ctx.inputs[None]), dtype=float)[0]
-    _, magnitude = decode_decision(outputs, config)
+    _, magnitude = family_of(config).decode(outputs, config)
     plan = plan_vertical(ctx, magnitude, config=config)
     b = plan.context.breaks_s  # (N, S + 1)
     seg = np.clip((t[:, :, None] >= b[:, None, 1:-1]).sum(axis=-1), 0, b.shape[-1] - 2)
@@ -244,8 +244,9 @@ def draw_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorMo
     draw's upper end is also at most that time to go times its closing speed (near parallel a
     range of tens of metres is minutes of one-shot prediction)."""
     cfg = as_vertical_config(config)
-    if config.maneuver_family != "vc":
-        raise ValueError("maneuver_family: R_req is defined for the vertical family (vc) only")
+    if not family_of(config).has_required_range:
+        raise ValueError(f"maneuver_family: R_req is defined for the vertical family (vc) only; "
+                         f"this one is {config.maneuver_family!r}")
     check_range("tolerance_m", tolerance_m, 1e-4, 1.0)
     check_range("samples", samples, 100, 100_000)
     angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))

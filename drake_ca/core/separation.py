@@ -10,7 +10,7 @@ bracketed Newton iterations to machine precision; two or more (rare) send that s
 all its real roots by Bernstein subdivision (:mod:`drake_ca.core.unit_roots`). After t5 both fly their original lines:
 closed form.
 
-The offsets may be 3-D (the vertical strategy, :mod:`drake_ca.core.vertical`): the original
+The offsets may be 3-D (the vertical strategy, :mod:`drake_ca.core.vertical.plan`): the original
 lines are level (z = 0), so ``c`` and ``w`` get a zero z component and ``|r|^2`` is the same
 degree-14 polynomial with 3-D dot products; the isolation above is unchanged.
 """

@@ -9,7 +9,7 @@ only the noise is left). :func:`role_disagreement` draws encounters like the cam
 heading (the campaign's encounters all start with A along +x, which would hide a rule anchored
 to the world frame), at the detection range of the full push (the geometric r* of the vertical
 maneuver at 5 g), and counts the encounters whose two roles are not complementary. The rules
-are :func:`drake_ca.core.vertical.a_takes_reference_role`'s.
+are :func:`drake_ca.core.vertical.plan.a_takes_reference_role`'s.
 
 :func:`course_rule_disagreement_floor` is the same rate for the course rule in closed form
 (docs/safety.md, "What the unmet targets need"), derived independently of the draws.
@@ -28,8 +28,8 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
-from drake_ca.core.vertical import VerticalManeuverBatch, a_takes_reference_role
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch, a_takes_reference_role
 
 _GRID_DEG = np.linspace(0.5, 180.0, 360)
 

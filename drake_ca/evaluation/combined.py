@@ -2,7 +2,7 @@
 
 At every angle, the best fixed maneuver of each family on one (dV, phi) grid, under one
 flyability veto (by default the exact rotor-thrust predicate of the flatness controller,
-:class:`drake_ca.core.flat_flyability.FlatFlyability`, which also covers the combined
+:class:`drake_ca.core.lateral.flyability.FlatFlyability`, which also covers the combined
 maneuver): pure SC is the phi = 0 row, pure DC the dV = 0 column, and ``sc+dc`` the whole
 grid, with the heading change signed (left or right). The decision rule of issue 11 is:
 train the committed model with ``sc+dc`` when it lowers the optimum by more than 5 % at some
@@ -20,7 +20,7 @@ from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
-from drake_ca.core.flat_flyability import FlatFlyability
+from drake_ca.core.lateral.flyability import FlatFlyability
 from drake_ca.core.policy import CombinedManeuverBatch
 from drake_ca.evaluation.offline import MAX_PAIRS_PER_CALL
 

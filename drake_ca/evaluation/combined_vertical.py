@@ -2,7 +2,7 @@
 
 A measurement, not a maneuver family (issue 16, item 3): each UAV flies its original level line
 plus its DC lateral offset times the DC bump (4 segments, :func:`drake_ca.core.maneuvers.plan_encounter`)
-plus its vertical offset times the step profile (5 segments, :func:`drake_ca.core.vertical.plan_vertical`
+plus its vertical offset times the step profile (5 segments, :func:`drake_ca.core.vertical.plan.plan_vertical`
 with ``vertical_profile="step"``). Positions and all their derivatives are the sums of the two parts.
 
 At one detection range r a pair ``(push_g, dc_deg)`` is **feasible** when both hold:
@@ -14,7 +14,7 @@ At one detection range r a pair ``(push_g, dc_deg)`` is **feasible** when both h
 * both UAVs' rotor thrusts stay in [0, u_max]: the flat inverse
   (:func:`drake_ca.core.flat_inverse.flat_rotor_thrusts`, no yaw moment, as
   :func:`drake_ca.core.flat_inverse.plan_rotor_thrusts`) of the summed acceleration, jerk and snap,
-  yaw = the UAV's heading + :data:`drake_ca.core.flat_flyability.PLANT_YAW_ALONG_X_RAD` (the plant
+  yaw = the UAV's heading + :data:`drake_ca.core.lateral.flyability.PLANT_YAW_ALONG_X_RAD` (the plant
   convention), at ``thrust_points`` times inside each interval between consecutive knots of the
   union of both profiles' knots (the first and last 1e-9 of the interval inside it, so the one-sided
   values at every knot, where the step's acceleration jumps, are sampled).
@@ -38,11 +38,11 @@ from drake_ca.core.config import VerticalEncounterConfig, as_vertical_config
 from drake_ca.core.detection import relevant_range_cap
 from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
-from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD
 from drake_ca.core.flat_inverse import flat_rotor_thrusts
+from drake_ca.core.lateral.flyability import PLANT_YAW_ALONG_X_RAD
 from drake_ca.core.maneuvers import decision_context, plan_encounter
 from drake_ca.core.policy import DC
-from drake_ca.core.vertical import plan_vertical
+from drake_ca.core.vertical.plan import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)

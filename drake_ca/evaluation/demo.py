@@ -23,6 +23,7 @@ from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.config import STRATEGIES
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import standard_encounter
+from drake_ca.core.family import family_of
 from drake_ca.evaluation.demo_ranges import (
     CURVE_ANGLES_DEG,
     comparison_rows,
@@ -80,7 +81,7 @@ def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[li
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(1, len(trajectories), figsize=(6 * len(trajectories), 5), squeeze=False)
-        plot_trajectories(trajectories, axes=axes[0], vertical=config.maneuver_family == "vc")
+        plot_trajectories(trajectories, axes=axes[0], vertical=family_of(config).dimensions == 3)
         fig.tight_layout()
         files.append(str(savefig_atomic(fig, out / "trajectories.png", dpi=120)))
         plt.close(fig)

@@ -33,6 +33,7 @@ from drake_ca.core.config import STRATEGIES, TEST_ANGLES_DEG, TRAINING_ANGLES_DE
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
+from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document, maneuver_settings
 from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
@@ -197,7 +198,7 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     walls["model_geometric_s"] = time.perf_counter() - t0
     log(f"model r*: {angles.size} angles in {walls['model_geometric_s']:.1f} s")
     t0 = time.perf_counter()
-    if config.maneuver_family == "vc":
+    if family_of(config).dimensions == 3:  # the vertical family's optimum is over its magnitude
         offline = vertical_optimum(angles, points=grid_points, config=config, flyability=fly)
     else:
         offline = grid_optimum(angles, points=grid_points, config=config, flyability=fly,

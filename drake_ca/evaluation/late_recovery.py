@@ -30,7 +30,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.vertical_escape import VERTICAL_SPEED_THRESHOLD_M_S
+from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
 from drake_ca.evaluation.coherence import course_rule_disagreement_floor
 
 CASES = ("coherent", "roles_both_climb", "roles_both_descend", "straight_peer_climber", "straight_peer_descender")

@@ -46,8 +46,8 @@ from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.policy import DC, SC, ManeuverBatch
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.flyability.spec import load_flyability
 
 METHODS = ("grid", "pso", "nlopt")
@@ -335,7 +335,7 @@ def vertical_optimum(angles_deg, *, points: int = 201, refine_points: int = 21,
     As :func:`grid_optimum` for one strategy: ``points`` magnitudes over [0, magnitude_bound],
     all searched in one batched r* search, then ``refine_points`` around the best one. The veto
     is the exact rotor-thrust predicate of vertical plans
-    (:class:`drake_ca.core.vertical_flyability.VerticalFlyability` of ``config``) unless given.
+    (:class:`drake_ca.core.vertical.flyability.VerticalFlyability` of ``config``) unless given.
 
     Args:
         config: a :class:`drake_ca.core.config.VerticalEncounterConfig` (roles, timing, band);

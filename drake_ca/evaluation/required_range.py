@@ -14,6 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_ca.core.atomic import write_json_atomic
+from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.required_range import (
@@ -34,7 +35,7 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     path = Path(path)
     genome, doc = load_network(path)
     config = encounter_config_from_document(doc)
-    if config.maneuver_family != "vc":
+    if not family_of(config).has_required_range:
         raise ValueError(f"policy {str(path)!r}: R_req is defined for the vertical family (vc) only; "
                          f"this network is {config.maneuver_family}")
     sensor = SensorModel() if sensor is None else sensor

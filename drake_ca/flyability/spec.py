@@ -4,7 +4,7 @@ One vocabulary for every entry point (the CLI's ``--flyability``, ``drake_ca.loa
 training and the campaign's ``flyability =``), parsed by :meth:`FlyabilitySpec.parse`:
 
 * ``"flat"``: the closed-form rotor-thrust predicate of the flatness controller,
-  :func:`drake_ca.core.flat_flyability.committed_veto` (no margin). ``"default"`` is the same
+  :func:`drake_ca.core.lateral.flyability.committed_veto` (no margin). ``"default"`` is the same
   spec: it is what the committed model ``training/models/agent_best.json`` was trained with
   (its ``agent_run.json`` records ``"flyability": "default"`` and this predicate's hash).
 * ``"classifier"``: the committed classifiers in
@@ -30,8 +30,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.flat_flyability import FLAT_FLYABILITY_VERSION, committed_veto
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.family import family_of
+from drake_ca.core.lateral.flyability import FLAT_FLYABILITY_VERSION, committed_veto
+from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.flyability.predict import FlyabilityModel
 from drake_ca.flyability.store import (
     DEFAULT_MODELS_DIR,
@@ -128,7 +129,7 @@ class FlyabilitySpec:
         """What training provenance records as ``flyability_sha256`` (and ``resume`` compares).
 
         ``"none"`` for no veto; for ``"flat"`` the SHA-256 of the predicate's definition (its
-        repr and :data:`~drake_ca.core.flat_flyability.FLAT_FLYABILITY_VERSION`); for a folder
+        repr and :data:`~drake_ca.core.lateral.flyability.FLAT_FLYABILITY_VERSION`); for a folder
         :func:`drake_ca.flyability.store.models_sha256` of its classifier files.
         """
         if self.kind == "none":
@@ -160,10 +161,10 @@ class FlyabilitySpec:
         (None for ``"none"``); loaded once per process and spec.
 
         For an ``encounter`` of the ``vc`` family, ``"flat"`` is the exact rotor predicate of
-        vertical plans (:class:`~drake_ca.core.vertical_flyability.VerticalFlyability` of that
+        vertical plans (:class:`~drake_ca.core.vertical.flyability.VerticalFlyability` of that
         configuration); the classifiers were fitted on lateral plans only, so a folder is refused.
         """
-        if encounter is not None and encounter.maneuver_family == "vc":
+        if encounter is not None and family_of(encounter).dimensions == 3:
             if self.kind == "models":
                 raise ValueError(f"flyability={self.name!r}: the classifiers cover sc and dc only; the vc family "
                                  "takes 'flat' (its exact rotor predicate) or 'none'")

@@ -20,9 +20,9 @@ from drake_ca.core.config import (
     MAX_POPULATION,
     MAX_SEED,
     EncounterConfig,
-    VerticalEncounterConfig,
 )
 from drake_ca.core.errors import InputError, check_choice, check_int, check_number, check_range
+from drake_ca.core.family import FAMILIES
 from drake_ca.core.required_range import SensorModel
 
 try:  # Python >= 3.11
@@ -244,7 +244,8 @@ def load_encounter_config(path: str | Path) -> EncounterConfig:
     """The training encounter of a TOML file's ``[encounter]`` table (the default
     EncounterConfig when it has none); an unknown key or bad value is a one-line error."""
     def family(table):
-        return VerticalEncounterConfig if table.get("maneuver_family") == "vc" else EncounterConfig
+        name = table.get("maneuver_family", EncounterConfig().maneuver_family)
+        return FAMILIES[name].config_class if name in FAMILIES else EncounterConfig
 
     table = _settings_table(path, ENCOUNTER_TABLE, family, strings=True) or {}
     try:

@@ -39,6 +39,7 @@ import numpy as np
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig
 from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch
 from drake_ca.core.required_range import SensorModel, draw_ranges, nominal_closing_speed_m_s
 from drake_ca.flyability.spec import FlyabilitySpec
@@ -114,7 +115,7 @@ class RreqFitness:
     max_time_to_go_s: float = 15.0
 
     def __post_init__(self) -> None:
-        if self.encounter.maneuver_family != "vc":
+        if not family_of(self.encounter).has_required_range:
             raise InputError(f"objective='r_req' needs maneuver_family='vc' (R_req's family); "
                              f"this encounter is {self.encounter.maneuver_family!r}")
         check_range("r_req_quantile", self.quantile, 0.0, 1.0, low_open=True)

@@ -44,8 +44,9 @@ from dataclasses import replace
 
 from pydrake.systems.analysis import Simulator
 
-from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, general_encounter
+from drake_ca.core.family import family_of
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.policy import FixedManeuver, strategy_code
 from drake_ca.core.portable import dot, norm
@@ -153,7 +154,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
                             speed_b_m_s=spec.speed_b_m_s, miss_distance_m=miss, miss_side=spec.miss_side)
     # y x 1.0 is exact: an unmirrored encounter is flown bit for bit as before
     enc = turned(enc.mirrored(spec.world_mirror), spec.world_heading_deg)
-    band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else math.nan
+    band = family_of(config).altitude_band_m(config)
+    band = math.nan if band is None else band
     w = float(norm(enc.v_b - enc.v_a))
     t_c = math.sqrt(max(max(r_det, miss) ** 2 - miss**2, 0.0)) / w  # from the range crossing
     cap = config.horizon_s + 0.5 if settings.max_time_to_closest_s is None else settings.max_time_to_closest_s

@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_ca.core.config import as_vertical_config
 from drake_ca.core.errors import check_range
+from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, logged_states
@@ -210,7 +210,7 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
             if d < d_min:
                 d_min, t_closest = d, t_c
     config = handles.config
-    band = as_vertical_config(config).altitude_band_m if config.maneuver_family == "vc" else None
+    band = family_of(config).altitude_band_m(config)
     return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
                   max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
                   sim_time_s=float(context.get_time()), wall_time_s=wall,

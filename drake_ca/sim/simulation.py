@@ -32,12 +32,12 @@ from drake_ca.core.atomic import write_text_atomic
 from drake_ca.core.config import EncounterConfig, VehicleConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import check_angle, predict_collision, standard_encounter
 from drake_ca.core.errors import check_range
+from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
-from drake_ca.core.policy import as_batch_policy, decode_decision
+from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.sensing import ObservationModel
-from drake_ca.core.vertical import plan_vertical
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
@@ -150,7 +150,9 @@ def load_policy_file(path, config: EncounterConfig, *, adopt_maneuver: bool = Fa
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"policy file {str(path)!r} cannot be read: {exc}") from exc
     model = encounter_config_from_document(doc)
-    if adopt_maneuver and (model.maneuver_family != config.maneuver_family or model.maneuver_family == "vc"):
+    # a family with settings of its own (the vertical one) takes the file's settings too
+    has_settings = family_of(model).config_class is not EncounterConfig
+    if adopt_maneuver and (model.maneuver_family != config.maneuver_family or has_settings):
         config = _with_maneuver(config, model)
     elif model.maneuver_family != config.maneuver_family:
         raise ValueError(f"policy file {str(path)!r} is a maneuver_family={model.maneuver_family!r} model; "
@@ -171,12 +173,12 @@ def default_end_time(angle_deg, range_m, config: EncounterConfig, lead_time_s: f
     enc = standard_encounter(angle_deg, range_m, speed_m_s=config.speed_m_s)
     ctx = decision_context(enc, detection_range_m=range_m, config=config)
     if bool(ctx.active):
-        if config.maneuver_family == "vc":
-            magnitude = 0.0
+        family = family_of(config)
+        if family.dimensions == 3:  # a vertical plan's end depends on its magnitude
+            outputs = np.zeros(3)  # magnitude 0: the longest plan
             if policy is not None:
                 outputs = np.asarray(as_batch_policy(policy)(ctx.inputs[None, None, :]), dtype=float)[0, 0]
-                magnitude = decode_decision(outputs, config)[1]
-            ctx = plan_vertical(ctx, magnitude, config=config).context
+            ctx = family.plan(ctx, outputs, config=config)[2].context
         return lead_time_s + float(ctx.breaks_s[-1]) + SETTLE_S
     pred = predict_collision(enc, horizon_s=np.inf, collision_distance_m=config.collision_distance_m)
     return lead_time_s + float(pred.t_min_s) + SETTLE_S

@@ -4,7 +4,7 @@ Inputs ``"own_state"`` (12, world frame), the abstract ``"tracks"`` (the estimat
 decision system's abstract ``"decision"`` (its record and world plan) and ``"decision_plan"``
 (its plan in the own frame). Abstract output ``"plan"``: the decision's plan until the monitor
 escapes, then its own newer plan. The rule it applies at each check is
-:func:`drake_ca.core.monitor_rule.check`; this system holds its memory (abstract state), its
+:func:`drake_ca.core.vertical.monitor_rule.check`; this system holds its memory (abstract state), its
 records (``strategy="escape"`` or ``"hold"``) and its settings (a per-encounter abstract
 parameter, :class:`MonitorSetup`). A UAV without a monitor connects its decision's plan to its
 trajectory source directly: that is the paper's decide-once.
@@ -25,10 +25,10 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.family import family_of
-from drake_ca.core.monitor_rule import check, confirm_due, initial_state
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import MonitorConfig
+from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
 from drake_ca.systems.decision import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events

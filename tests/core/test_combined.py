@@ -5,8 +5,8 @@ import pytest
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
-from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD, FlatFlyability
 from drake_ca.core.flat_inverse import plan_rotor_thrusts
+from drake_ca.core.lateral.flyability import PLANT_YAW_ALONG_X_RAD, FlatFlyability
 from drake_ca.core.maneuvers import combined_offset, maneuver_offset, single_uav_maneuver
 from drake_ca.core.policy import DC, SC, SCDC, CombinedManeuverBatch, FixedManeuver, decode_maneuver
 
@@ -37,7 +37,7 @@ def test_decode_maneuver_families():
     out = np.array([[3.0, 20.0, 0.9], [3.0, 20.0, 0.1], [9.0, 99.0, 0.9]])
     s, dv, phi = decode_maneuver(out, CFG)
     assert s.tolist() == [DC, SC, DC] and dv.tolist() == [0.0, 3.0, 0.0] and phi.tolist() == [20.0, 0.0, 30.0]
-    s, dv, phi = decode_maneuver(out, COMBINED)
+    s, dv, phi = decode_maneuver(out, COMBINED, combined=True)
     assert s.tolist() == [SCDC] * 3 and dv.tolist() == [3.0, 3.0, 5.0] and phi.tolist() == [20.0, -20.0, 30.0]
 
 

@@ -9,9 +9,9 @@ from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.required_range import SensorModel, required_ranges, true_min_separation
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_flyability import VerticalFlyability
-from drake_ca.core.vertical_step import step_push
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
+from drake_ca.core.vertical.step import step_push
 
 CFG = VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0, role_rule="course",
                               conflict_margin_m=0.5)

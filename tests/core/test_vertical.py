@@ -10,19 +10,20 @@ from numpy.polynomial import polynomial as npoly
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, standard_encounter
-from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD, committed_veto
 from drake_ca.core.flat_inverse import flat_state, plan_derivatives, plan_rotor_thrusts
-from drake_ca.core.maneuvers import decision_context, plan_encounter, plan_own_maneuver
+from drake_ca.core.lateral.flyability import PLANT_YAW_ALONG_X_RAD, committed_veto
+from drake_ca.core.maneuvers import decision_context, plan_encounter
 from drake_ca.core.minsnap import min_snap_coefficients
-from drake_ca.core.policy import SC, VC, decode_decision, parse_strategy
+from drake_ca.core.policy import SC, VC, parse_strategy
 from drake_ca.core.separation import minimum_separation
-from drake_ca.core.vertical import (
+from drake_ca.core.vertical.family import VERTICAL
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import (
     VerticalManeuverBatch,
     plan_vertical,
     single_uav_vertical_maneuver,
     vertical_shapes,
 )
-from drake_ca.core.vertical_flyability import VerticalFlyability
 
 PAPER = VerticalEncounterConfig()
 EARLY = VerticalEncounterConfig(push_fraction=0.4, return_factor=3.0)
@@ -135,7 +136,7 @@ def test_both_uavs_compute_equal_inputs_offsets_and_complementary_roles():
         for e in (enc, enc.swapped()):
             sep = np.linalg.norm(e.p_b - e.p_a, axis=-1)
             ctx = decision_context(e, detection_range_m=sep, config=config)
-            _, mag = decode_decision(ctx.inputs @ weights + 1.0, config)
+            _, mag = VERTICAL.decode(ctx.inputs @ weights + 1.0, config)
             views.append((ctx, mag, plan_vertical(ctx, mag, config=config)))
         (c1, m1, p1), (c2, m2, p2) = views
         assert np.array_equal(c1.inputs, c2.inputs) and np.array_equal(m1, m2)
@@ -182,7 +183,7 @@ def test_altitude_band_is_never_left_and_the_uav_returns(config):
 def test_encounter_plans_stay_in_the_band_through_the_search():
     """Network outputs beyond the band are clipped; the searched plans stay inside it."""
     config = VerticalEncounterConfig(altitude_band_m=2.5, push_fraction=0.4, return_factor=3.0)
-    _, mag = decode_decision(np.array([[50.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]), config)
+    _, mag = VERTICAL.decode(np.array([[50.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]), config)
     assert mag.tolist() == [2.5, 0.0]
     enc = standard_encounter(np.array([10.0, 90.0, 180.0]), np.array([6.0, 15.0, 22.0]), speed_m_s=16.67)
     ctx = decision_context(enc, detection_range_m=np.array([6.0, 15.0, 22.0]), config=config)
@@ -296,8 +297,6 @@ def test_default_configuration_and_lateral_rows_unchanged():
     (lambda: detection_ranges(VerticalManeuverBatch([1.0]), [90.0], config=PAPER, flyability=committed_veto()),
      "flyability does not cover the vertical strategy"),
     (lambda: VerticalFlyability(PAPER)(SC, 16.67, 1.0, 1.0, 1.0), "strategy: VerticalFlyability answers only"),
-    (lambda: plan_own_maneuver([0.0, 0.0], [16.67, 0.0], [20.0, 0.0], [-16.67, 0.0], t_now_s=0.0,
-                               outputs=[1.0, 0.0, 0.0], config=PAPER), "maneuver_family='vc' is not flown in Drake"),
 ])
 def test_bad_values_give_one_line_errors(call, message):
     with pytest.raises(ValueError) as err:

@@ -1,9 +1,9 @@
-"""The hold's clearing time (:func:`drake_ca.core.vertical_escape.clearing_time`)."""
+"""The hold's clearing time (:func:`drake_ca.core.vertical.escape.clearing_time`)."""
 
 import numpy as np
 import pytest
 
-from drake_ca.core.vertical_escape import MAX_HOLD_S, clearing_time
+from drake_ca.core.vertical.escape import MAX_HOLD_S, clearing_time
 
 
 def test_a_diverging_peer_is_clear_when_its_distance_reaches_the_radius():

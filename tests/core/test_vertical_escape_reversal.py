@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_ca.core.vertical_escape import evaluate, plan_escape
+from drake_ca.core.vertical.escape import evaluate, plan_escape
 
 
 def _peak(reverse_fully):

@@ -9,17 +9,17 @@ from numpy.polynomial import polynomial as npoly
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, standard_encounter
-from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD
 from drake_ca.core.flat_inverse import plan_derivatives, plan_rotor_thrusts
+from drake_ca.core.lateral.flyability import PLANT_YAW_ALONG_X_RAD
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.separation import minimum_separation
-from drake_ca.core.vertical import (
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import (
     VerticalManeuverBatch,
     plan_vertical,
     single_uav_vertical_maneuver,
 )
-from drake_ca.core.vertical_flyability import VerticalFlyability
-from drake_ca.core.vertical_step import SMOOTHSTEP_PEAK_CURVATURE, step_push
+from drake_ca.core.vertical.step import SMOOTHSTEP_PEAK_CURVATURE, step_push
 
 STEP = VerticalEncounterConfig(vertical_profile="step")
 LEVEL = VerticalEncounterConfig(vertical_profile="step", vertical_roles="climb/level", brake_ratio=4.0,

@@ -14,7 +14,7 @@ from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.core.vertical import course_order
+from drake_ca.core.vertical.plan import course_order
 from drake_ca.evaluation.campaign.config import (
     config_from_dict,
     load_campaign_config,

@@ -6,7 +6,7 @@ import pytest
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.maneuvers import decision_context
-from drake_ca.core.vertical import a_takes_reference_role
+from drake_ca.core.vertical.plan import a_takes_reference_role
 from drake_ca.evaluation.coherence import role_disagreement
 
 

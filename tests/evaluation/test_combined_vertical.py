@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from drake_ca.core.detection import detection_ranges
-from drake_ca.core.flat_flyability import PLANT_YAW_ALONG_X_RAD, committed_veto
 from drake_ca.core.flat_inverse import plan_rotor_thrusts
+from drake_ca.core.lateral.flyability import PLANT_YAW_ALONG_X_RAD, committed_veto
 from drake_ca.core.maneuvers import trajectory_coefficients
 from drake_ca.core.minsnap import evaluate
 from drake_ca.core.policy import DC
 from drake_ca.core.separation import minimum_separation
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_flyability import VerticalFlyability
-from drake_ca.core.vertical_step import step_acceleration_range
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
+from drake_ca.core.vertical.step import step_acceleration_range
 from drake_ca.evaluation.combined_vertical import (
     CombinedVerticalSampling,
     combined_vertical_optimum,

@@ -5,8 +5,8 @@ import pytest
 
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.detection import detection_ranges
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.evaluation.offline import vertical_optimum
 
 

@@ -19,7 +19,7 @@ import tomllib
 import drake_ca as dc
 from drake_ca.cli.util import check_flyability_spec
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.flat_flyability import FlatFlyability
+from drake_ca.core.lateral.flyability import FlatFlyability
 from drake_ca.evaluation.campaign.config import config_from_dict
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.flyability.store import DEFAULT_MODELS_DIR, ModelFileError

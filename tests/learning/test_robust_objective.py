@@ -175,7 +175,7 @@ def test_the_committed_model_is_the_full_push_at_every_draw_of_the_robust_object
     """docs/training.md, "Measured": the committed network pushes the full 5 g at every draw of
     training/agent_robust.toml, so its robust value is that of a constant 5 g push (which the
     robust training run also reaches): 13.525132176 m."""
-    from drake_ca.core.vertical import VerticalManeuverBatch
+    from drake_ca.core.vertical.plan import VerticalManeuverBatch
     from drake_ca.learning.robust_fitness import robust_range_m
 
     genome, cfg = vertical

@@ -13,7 +13,7 @@ from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.network import load_network, save_network
 from drake_ca.core.network_io import encounter_config_from_document, network_document
 from drake_ca.core.paths import MODELS_DIR
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.flyability.spec import load_flyability
 from drake_ca.learning.agent_config import load_agent_config, load_encounter_config
 from drake_ca.learning.training import train

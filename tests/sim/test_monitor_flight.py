@@ -15,7 +15,7 @@ from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
-from drake_ca.core.vertical import VerticalManeuverBatch, single_uav_vertical_maneuver
+from drake_ca.core.vertical.plan import VerticalManeuverBatch, single_uav_vertical_maneuver
 from drake_ca.sim.flight import Sensing, fly
 from drake_ca.systems.world import MakeEncounterDiagram
 

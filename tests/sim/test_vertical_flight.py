@@ -16,8 +16,8 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import VehicleConfig, VerticalEncounterConfig
-from drake_ca.core.vertical import VerticalManeuverBatch, single_uav_vertical_maneuver
-from drake_ca.core.vertical_flyability import VerticalFlyability
+from drake_ca.core.vertical.flyability import VerticalFlyability
+from drake_ca.core.vertical.plan import VerticalManeuverBatch, single_uav_vertical_maneuver
 from drake_ca.evaluation.offline import vertical_optimum
 from drake_ca.sim.simulation import simulate
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M

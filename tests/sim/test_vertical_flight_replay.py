@@ -8,7 +8,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.core.vertical import VerticalManeuverBatch
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.evaluation.figures import (
     ALTITUDE_PANEL_THRESHOLD_M,
     altitude_varies,

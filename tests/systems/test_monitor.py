@@ -13,14 +13,14 @@ from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import kalman_update, predict_update
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.core.sensing import MonitorConfig, ObservationModel
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_escape import (
+from drake_ca.core.vertical.escape import (
     choose_sense,
     closest_approach_time,
     escape_coefficients,
     plan_escape,
     predicted_min_separation,
 )
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.systems.pipeline import MakeUavPipelineDiagram
 from drake_ca.systems.trajectory import straight_plan
 

@@ -10,11 +10,12 @@ from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.encounter import general_encounter, standard_encounter
+from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import plan_own_maneuver
 from drake_ca.core.minsnap import N_COEF
 from drake_ca.core.policy import DC, FixedManeuver
-from drake_ca.core.vertical import VerticalManeuverBatch
-from drake_ca.core.vertical_decision import plan_own_decision, plan_own_vertical_maneuver
+from drake_ca.core.vertical.family import plan_own_vertical_maneuver
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.sim.flight import fly
 from drake_ca.sim.simulation import default_end_time
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M
@@ -74,7 +75,7 @@ def test_both_uavs_plan_complementary_vertical_maneuvers_from_their_own_views(co
 def test_the_dispatcher_keeps_the_lateral_planner_bit_for_bit():
     enc = standard_encounter(90.0, 20.0, speed_m_s=16.67)
     for out in ([1.5, 0.0, 0.0], [0.0, 20.0, 1.0]):
-        a = plan_own_decision(enc.p_a, enc.v_a, enc.p_b, enc.v_b, t_now_s=1.0, outputs=out, config=EncounterConfig())
+        a = family_of(EncounterConfig()).plan_own(enc.p_a, enc.v_a, enc.p_b, enc.v_b, t_now_s=1.0, outputs=out, config=EncounterConfig())
         b = plan_own_maneuver(enc.p_a, enc.v_a, enc.p_b, enc.v_b, t_now_s=1.0, outputs=out, config=EncounterConfig())
         assert a.keys() == b.keys() and np.array_equal(a["coefficients"], b["coefficients"])
         assert a["coefficients"].shape == (4, 8, 2)

@@ -35,10 +35,10 @@ except ModuleNotFoundError:  # pragma: no cover
 
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import ESTIMATORS
+from drake_ca.core.family import family_of
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.vertical_decision import check_altitude_band
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES
@@ -359,7 +359,7 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     cases = config.cases()  # every case's factors validated
     enc = model_encounter_config(config)  # the model file's family; a band reaching the ground fails
     try:
-        check_altitude_band(enc, DEFAULT_ALTITUDE_M)
+        family_of(enc).check_altitude(enc, DEFAULT_ALTITUDE_M)
     except ValueError as exc:
         raise ValueError(f"campaign config: campaign.model's maneuver.{exc} (the cruise altitude is "
                          f"{DEFAULT_ALTITUDE_M:g} m)") from None

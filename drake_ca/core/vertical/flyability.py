@@ -1,6 +1,6 @@
 """Rotor-thrust feasibility of vertical plans, exact and in closed form.
 
-A vertical plan (:mod:`drake_ca.core.vertical`) has no horizontal acceleration, jerk or snap:
+A vertical plan (:mod:`drake_ca.core.vertical.plan`) has no horizontal acceleration, jerk or snap:
 its acceleration is ``a = (0, 0, a_z)`` with ``a_z(t) = role (m / b_peak) b''(t)``. The flat
 inverse (:mod:`drake_ca.core.flat_inverse`) then keeps the vehicle level: ``f = m (a + g e_z)``
 is vertical, so ``z_b = e_z``; the jerk and the snap are along ``z_b``, so the body rates and
@@ -12,10 +12,10 @@ collective thrust,
 The plan is feasible when every u_i stays in ``[margin u_max, (1 - margin) u_max]``, i.e.
 ``-g <= a_z <= (4 u_max / m - 1) g`` with no margin: descending is bounded by free fall
 (rotors at 0), climbing by 7 g for the paper's vehicle (rotors at 2 m g). The extremes of
-``b''`` are exact (roots of ``b'''``, :func:`drake_ca.core.vertical.vertical_shapes`), so the
+``b''`` are exact (roots of ``b'''``, :func:`drake_ca.core.vertical.plan.vertical_shapes`), so the
 predicate is exact, not sampled; ``tests/core/test_vertical.py`` checks it against the flat
 inverse of the 3-D plan. The ``step`` profile's extremes are closed-form
-(:func:`drake_ca.core.vertical_step.step_acceleration_range`; ``tests/core/test_vertical_step.py``).
+(:func:`drake_ca.core.vertical.step.step_acceleration_range`; ``tests/core/test_vertical_step.py``).
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ import numpy as np
 from drake_ca.core.config import VerticalEncounterConfig, as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.policy import VC
-from drake_ca.core.vertical import vertical_shapes
-from drake_ca.core.vertical_step import step_acceleration_range
+from drake_ca.core.vertical.plan import vertical_shapes
+from drake_ca.core.vertical.step import step_acceleration_range
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class VerticalFlyability:
         config: Vehicle, reaction time and vertical timing (must be the planner's).
         margin_fraction: Fraction of ``u_max`` kept free at both thrust limits.
         lateral: Predicate for the other strategies' rows (e.g.
-            :func:`drake_ca.core.flat_flyability.committed_veto`); None: such rows are an error.
+            :func:`drake_ca.core.lateral.flyability.committed_veto`); None: such rows are an error.
     """
 
     config: VerticalEncounterConfig = field(default_factory=VerticalEncounterConfig)

@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_ca.core.flat_inverse import plan_derivatives
 from drake_ca.core.portable import dot
-from drake_ca.core.vertical_step import SMOOTHSTEP_PEAK_CURVATURE
+from drake_ca.core.vertical.step import SMOOTHSTEP_PEAK_CURVATURE
 
 VERTICAL_SPEED_THRESHOLD_M_S = 0.5
 """|vz| above which a UAV counts as climbing or descending (the sense rule)."""
@@ -53,7 +53,7 @@ MAX_HOLD_S = 30.0
 parallel the relative velocity is near the noise, and a clearing time from it can be unbounded."""
 N_COEF = 8
 _SMOOTHSTEP = np.array([0.0, 0.0, 0.0, 0.0, 35.0, -84.0, 70.0, -20.0])
-"""The rest-to-rest septic S(s) of :mod:`drake_ca.core.vertical_step` (the return's shape)."""
+"""The rest-to-rest septic S(s) of :mod:`drake_ca.core.vertical.step` (the return's shape)."""
 
 
 @dataclass(frozen=True)

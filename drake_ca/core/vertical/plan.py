@@ -21,7 +21,7 @@ and DC one (:func:`drake_ca.core.minsnap.bump_from_ratio`). With ``push_fraction
 spline is scale-invariant (fixed waypoints, rest at both ends), so in normalised time it
 depends only on (t_r / tau, f, k).
 
-Profile ``step`` (``vertical_profile="step"``, :mod:`drake_ca.core.vertical_step`): a
+Profile ``step`` (``vertical_profile="step"``, :mod:`drake_ca.core.vertical.step`): a
 collective-thrust step held through the closest approach, then braking, a hold and a slow
 min-snap return, in 5 segments; the magnitude is the climber's push acceleration in g.
 """
@@ -39,7 +39,7 @@ from drake_ca.core.minsnap import bump_from_ratio, min_snap_coefficients
 from drake_ca.core.policy import VC
 from drake_ca.core.portable import arctan2, powers
 from drake_ca.core.unit_roots import unit_interval_roots
-from drake_ca.core.vertical_step import SEGMENTS, role_push_acceleration, step_push, step_shape
+from drake_ca.core.vertical.step import SEGMENTS, role_push_acceleration, step_push, step_shape
 
 MAGNITUDE_NAME = "magnitude (vertical, m)"
 """How errors name the vertical magnitude (``bump``)."""

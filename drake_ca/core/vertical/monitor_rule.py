@@ -3,7 +3,7 @@
 At each of its checks the monitor predicts the separation between the own current plan (exact)
 and the peer at its estimated constant velocity until :data:`PREDICTION_AFTER_S` after the
 predicted horizontal closest approach; below d_col + ``margin_m`` it escapes
-(:mod:`drake_ca.core.vertical_escape`). It waits first (a grace) until a cooperating peer pushing
+(:mod:`drake_ca.core.vertical.escape`). It waits first (a grace) until a cooperating peer pushing
 at even the descent push would show 2 x 0.5 m/s, plus the latency and
 :data:`MONITOR_LAG_PERIODS` sensor periods; at most :data:`MAX_ESCAPES` escapes; none after the
 predicted closest approach. Two options (off by default): ``hold_clear_m`` keeps a held offset
@@ -25,8 +25,7 @@ import numpy as np
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.sensing import MonitorConfig
-from drake_ca.core.vertical import course_order
-from drake_ca.core.vertical_escape import (
+from drake_ca.core.vertical.escape import (
     MAX_ESCAPES,
     MIN_GAIN_M,
     PREDICTION_AFTER_S,
@@ -41,6 +40,7 @@ from drake_ca.core.vertical_escape import (
     plan_escape,
     predicted_min_separation,
 )
+from drake_ca.core.vertical.plan import course_order
 
 MONITOR_LAG_PERIODS = 5
 """The grace ends this many sensor periods (plus the latency) after a peer pushing at the
