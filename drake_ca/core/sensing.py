@@ -19,6 +19,14 @@ one accepts the others accept too.
 * :class:`MonitorConfig` (the vertical family; docs/safety.md, "Monitor"): after the decision,
   keep watching and escape when the predicted separation falls below d_col + ``margin_m``.
   No monitor (``None``) is the paper's decide-once.
+* :class:`ProtocolConfig` (the vertical family; docs/protocol.md): how the two roles are flown
+  (the ``split``: the upper climbs, the lower descends; or the ``hedge``: the lower first climbs at
+  ``hedge_push_g`` and its monitor resolves once the peer's climb rate shows) and how they are
+  agreed: ``observed`` (each UAV from its own view, the paper's premise) or ``broadcast_id`` (the
+  larger broadcast identity is the upper; a peer whose identity has not been heard is treated as
+  non-cooperating, and the own UAV flies the upper's schedule alone). The identity arrives as a
+  Remote ID Basic ID message: every ``id_period_s`` from the peer's ``id_phase_s``, within
+  ``id_range_m``, each lost with ``id_dropout_probability`` (:class:`SensorConfig`).
 """
 
 from __future__ import annotations
@@ -41,10 +49,15 @@ BOUNDS = {
     "until_clear_m": (0.0, 100.0),
     "hold_clear_m": (0.0, 100.0),
     "early_vz_m_s": (0.0, 10.0),
+    "hedge_push_g": (0.0, 20.0),
+    "id_period_s": (0.0, 10.0),
+    "id_range_m": (0.0, 10_000.0),
 }
 """The allowed closed range of every sensing and monitor quantity (``sensor_period_s`` and
 ``period_s`` exclude 0)."""
-_LOW_OPEN = {"sensor_period_s", "period_s"}
+_LOW_OPEN = {"sensor_period_s", "period_s", "id_period_s", "id_range_m"}
+COORDINATION = ("observed", "broadcast_id")
+"""How the roles are agreed (module docstring)."""
 
 
 def check_setting(name: str, value, *, where: str = "") -> float:
@@ -72,10 +85,17 @@ class SensorConfig:
     position_bias_m: tuple = (0.0, 0.0)
     velocity_bias_m_s: tuple = (0.0, 0.0)
     seed: int = 0
+    id_period_s: float = 3.0
+    """The Basic ID message period of Remote ID (ASTM F3411: at least once per 3 s)."""
+    id_range_m: float = 300.0
+    """How far a Basic ID message is received (m)."""
+    id_dropout_probability: float = 0.0
+    """Probability that one Basic ID message is lost."""
 
     def __post_init__(self) -> None:
-        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s", "id_period_s", "id_range_m"):
             check_setting(name, getattr(self, name))
+        check_range("id_dropout_probability", self.id_dropout_probability, 0.0, 1.0)
         check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
         if not (isinstance(self.max_range_m, (int, float)) and self.max_range_m > 0.0):
             raise InputError(f"max_range_m={self.max_range_m!r} is outside the allowed range (0, inf]")
@@ -127,12 +147,40 @@ class MonitorConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ProtocolConfig:
+    """How a vertical UAV flies and agrees its role (module docstring; docs/protocol.md)."""
+
+    hedge_push_g: float = 0.0
+    """0: the split (the lower role descends). > 0: the hedge, the lower role's first climb (g)."""
+    coordination: str = "observed"
+    """``observed`` or ``broadcast_id`` (:data:`COORDINATION`)."""
+    identity: int = 0
+    """The UAV's broadcast identity (``broadcast_id``: the larger is the upper)."""
+    id_phase_s: float = 0.0
+    """When the UAV's first Basic ID message goes out (s of simulation time); then every period."""
+
+    def __post_init__(self) -> None:
+        check_setting("hedge_push_g", self.hedge_push_g)
+        if self.coordination not in COORDINATION:
+            raise InputError(f"coordination={self.coordination!r} is not allowed; use one of {', '.join(COORDINATION)}")
+        check_range("identity", self.identity, 0, 2**63 - 1)
+        check_range("id_phase_s", self.id_phase_s, 0.0, 3600.0)
+
+    @property
+    def hedges(self) -> bool:
+        """The lower role hedges (climbs first)."""
+        return self.hedge_push_g > 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
 class ObservationModel:
-    """One UAV's pipeline settings: its sensor, its estimator and its monitor (None: decide once)."""
+    """One UAV's pipeline settings: its sensor, its estimator, its monitor (None: decide once) and
+    its protocol (the split by default; the hedge needs the monitor, which resolves it)."""
 
     sensor: SensorConfig = field(default_factory=SensorConfig)
     estimator: str = "none"
     monitor: MonitorConfig | None = None
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorConfig):
@@ -140,6 +188,11 @@ class ObservationModel:
         check_estimator(self.estimator)
         if self.monitor is not None and not isinstance(self.monitor, MonitorConfig):
             raise InputError(f"monitor={self.monitor!r} must be a MonitorConfig or None")
+        if not isinstance(self.protocol, ProtocolConfig):
+            raise InputError(f"protocol={self.protocol!r} must be a ProtocolConfig")
+        if self.protocol.hedges and self.monitor is None:
+            raise InputError(f"hedge_push_g={self.protocol.hedge_push_g:g} needs the monitor (it resolves the hedge); "
+                             "give monitor = MonitorConfig() or hedge_push_g = 0")
 
     @property
     def perfect(self) -> bool:
@@ -147,4 +200,5 @@ class ObservationModel:
         return self.sensor.perfect
 
 
-__all__ = ["BOUNDS", "MonitorConfig", "ObservationModel", "SensorConfig", "check_setting"]
+__all__ = ["BOUNDS", "COORDINATION", "MonitorConfig", "ObservationModel", "ProtocolConfig", "SensorConfig",
+           "check_setting"]

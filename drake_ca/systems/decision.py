@@ -1,8 +1,12 @@
 """Per-UAV decision system: detect a conflict in the tracks, ask the policy once, output the plan.
 
-Inputs ``"own_state"`` (12, world frame) and the abstract ``"tracks"`` (a
+Inputs ``"own_state"`` (12, world frame), the abstract ``"tracks"`` (a
 :class:`drake_ca.systems.track_estimator.TrackEstimator`'s: each peer's current position and
-velocity, or None). Abstract outputs ``"plan"`` (a :class:`Plan` in the own UAV's frame: the
+velocity, or None) and the abstract ``"identities"`` (the sensor's: each peer's broadcast
+identity once heard). With the ``broadcast_id`` coordination
+(:class:`drake_ca.core.sensing.ProtocolConfig`) the larger identity is the upper role, and a
+peer not heard is non-cooperating: the own UAV takes the upper's schedule; with ``observed`` the
+family's role rule decides. Abstract outputs ``"plan"`` (a :class:`Plan` in the own UAV's frame: the
 nominal plan until the decision) and ``"decision"`` (a :class:`DecisionOutput`: the record and the
 world-frame plan, which a :class:`drake_ca.systems.monitor.Monitor` watches). The decision is
 family-agnostic: what the policy's outputs mean and how they become a plan is the config's
@@ -52,6 +56,7 @@ from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import canonical_inputs
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
+from drake_ca.core.sensing import ProtocolConfig
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.plant import STATE_SIZE
@@ -103,6 +108,7 @@ class DecisionSystem(LeafSystem):
         self._evaluators = EvaluatorCache()
         self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self._tracks = self.DeclareAbstractInputPort("tracks", AbstractValue.Make((None,)))
+        self._identities = self.DeclareAbstractInputPort("identities", AbstractValue.Make((None,)))
         initial = self._output_nominal(setup)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._decision_index = self.DeclareAbstractState(AbstractValue.Make(DecisionOutput()))
@@ -149,15 +155,15 @@ class DecisionSystem(LeafSystem):
         return context.get_abstract_parameter(self._setup_index).get_value()
 
     def SetEncounter(self, context, *, nominal_plan: Plan, detection_range_m: float, policy=None,
-                     frame_heading_rad: float = 0.0) -> None:
+                     frame_heading_rad: float = 0.0, protocol: ProtocolConfig | None = None) -> None:
         """Write one encounter's settings into ``context`` and reset the state (no decision, the
-        nominal plan as output). ``policy`` None keeps the current one."""
+        nominal plan as output). ``policy`` None keeps the current one; ``protocol`` None: the split."""
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
         old = self.get_setup(context)
         setup = DecisionSetup(
             nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
             policy=old.policy if policy is None else as_batch_policy(policy),
-            frame_heading_rad=float(frame_heading_rad))
+            frame_heading_rad=float(frame_heading_rad), protocol=protocol or ProtocolConfig())
         context.get_mutable_abstract_parameter(self._setup_index).set_value(setup)
         context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
         context.get_mutable_abstract_state(self._decision_index).set_value(DecisionOutput())
@@ -186,6 +192,15 @@ class DecisionSystem(LeafSystem):
         t_h = self._family.horizon_time_s(t_min, d_min, ww, self._conflict_distance_m)
         return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
                    t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
+
+    def protocol_roles(self, context, protocol: ProtocolConfig) -> dict:
+        """The family's protocol arguments: the hedge level and, with ``broadcast_id``, the role
+        the identities order (a peer not heard: the upper's, alone)."""
+        upper = None
+        if protocol.coordination == "broadcast_id":
+            heard = self._identities.Eval(context)[0]
+            upper = True if heard is None else protocol.identity > heard
+        return {"upper": upper, "hedge_push_g": protocol.hedge_push_g}
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
@@ -219,7 +234,8 @@ class DecisionSystem(LeafSystem):
                                  collision_distance_m=cfg.conflict_distance_m, config=cfg)
         if not bool(pred.predicted):
             return EventStatus.Succeeded()
-        rec = plan_decision(self._family, cfg, setup.policy, t, p_own, v_own, p_oth, v_oth)
+        rec = plan_decision(self._family, cfg, setup.policy, t, p_own, v_own, p_oth, v_oth,
+                            **self.protocol_roles(context, setup.protocol))
         plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
                                    altitude_m=self._altitude_m, version=1)
         if plan is not None:
@@ -228,11 +244,12 @@ class DecisionSystem(LeafSystem):
         return EventStatus.Succeeded()
 
 
-def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth) -> dict:
-    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted)."""
+def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol) -> dict:
+    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted);
+    ``protocol``: the family's ``upper`` and ``hedge_push_g`` (:meth:`DecisionSystem.protocol_roles`)."""
     inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=config)
     outputs = np.asarray(policy(inputs[None, None, :]), dtype=float)[0, 0]
-    return family.plan_own(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config)
+    return family.plan_own(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config, **protocol)
 
 
 def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: DecisionSetup, evaluators,

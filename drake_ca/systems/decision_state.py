@@ -15,6 +15,7 @@ from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core.portable import powers
+from drake_ca.core.sensing import ProtocolConfig
 from drake_ca.systems.min_snap import to_piecewise_polynomial
 from drake_ca.systems.trajectory import Plan
 
@@ -30,6 +31,8 @@ class DecisionSetup:
     """Batch policy (:func:`drake_ca.core.policy.as_batch_policy` applied)."""
     frame_heading_rad: float = 0.0
     """The own UAV's frame is the world rotated by this heading; the output plan is in it."""
+    protocol: ProtocolConfig = ProtocolConfig()  # noqa: RUF009 (frozen)
+    """How the roles are flown and agreed (the split, observed, by default)."""
 
     def __deepcopy__(self, memo) -> DecisionSetup:
         return self  # immutable

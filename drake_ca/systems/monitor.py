@@ -28,7 +28,7 @@ from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import MonitorConfig
-from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
+from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state, resolve_hedge
 from drake_ca.systems.decision import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events
@@ -111,13 +111,14 @@ class Monitor(LeafSystem):
         return not mon.done
 
     def report_stride(self, context, period_s: float) -> int:
-        """Sensor periods to the next report the monitor uses: 1 while a role confirmation is
-        pending, else its period in sensor periods (at least 1)."""
+        """Sensor periods to the next report the monitor uses: 1 while a role confirmation or the
+        hedge's resolution is pending, else its period in sensor periods (at least 1)."""
         mon = self._state(context)[0]
         setup = self.get_setup(context)
         if setup.monitor is None:
             return 1
-        pending = setup.monitor.confirm_role if mon is None else not math.isnan(mon.confirm_s)
+        hedging = setup.decision.protocol.hedges and (mon is None or mon.hedge_pending != 0)
+        pending = hedging or (setup.monitor.confirm_role if mon is None else not math.isnan(mon.confirm_s))
         return 1 if pending else max(1, round(setup.monitor.period_s / period_s))
 
     def _calc_plan(self, context, output) -> None:
@@ -136,10 +137,12 @@ class Monitor(LeafSystem):
             return EventStatus.DidNothing()
         mon, records, plan, confirmed = self._state(context)
         setup = self.get_setup(context)
+        protocol = setup.decision.protocol
         if mon is None:  # the first check after the decision
-            mon = initial_state(decision.record.time_s, decision.breaks_s, decision.coefficients,
+            rec = decision.record
+            mon = initial_state(rec.time_s, decision.breaks_s, decision.coefficients,
                                 config=self._cfg, monitor=setup.monitor, latency_s=setup.latency_s,
-                                period_s=self._period)
+                                period_s=self._period, hedge=int(rec.role) if protocol.hedges and rec.active else 0)
         elif mon.done:
             return EventStatus.DidNothing()
         out = state.get_mutable_abstract_state(self._state_index)
@@ -164,9 +167,17 @@ class Monitor(LeafSystem):
             return EventStatus.Succeeded()
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         first = (decision.record if confirmed is None else confirmed,)
-        action = check(mon, first + records, t=t, p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
-                       p_oth=p_oth, v_oth=v_oth, own_p=own[0:2], own_v=own[6:8], config=self._cfg,
-                       monitor=setup.monitor, altitude_m=self._altitude_m)
+        line = dict(t=t, p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]), p_oth=p_oth, v_oth=v_oth,
+                    own_p=own[0:2], own_v=own[6:8], config=self._cfg, altitude_m=self._altitude_m)
+        if mon.hedge_pending:
+            action = resolve_hedge(mon, first[0].time_s, hedge_push_g=protocol.hedge_push_g,
+                                   agreed_roles=protocol.coordination == "broadcast_id",
+                                   latency_s=setup.latency_s, **line)
+            if action is None:  # not yet told apart: nothing else happens before the resolution
+                out.set_value((mon, records, plan, confirmed))
+                return EventStatus.Succeeded()
+        else:
+            action = check(mon, first + records, monitor=setup.monitor, **line)
         if action.escape is not None:
             c = action.coefficients.copy()
             if setup.decision.frame_heading_rad:

@@ -1,10 +1,16 @@
 """The sensor of one UAV: a timestamped report of each peer it senses (:class:`PeerSensor`).
 
 Inputs ``"own_state"`` and ``"peer_state_{i}"`` (12 each, world-frame QuadrotorPlant states);
-abstract output ``"reports"``: a tuple, one entry per peer, of a :class:`PeerReport` or None
-(no report this tick: out of range, not yet old enough for the latency, or lost). What a report
-is, and its errors, are :class:`drake_ca.core.sensing.SensorConfig`'s (the per-encounter
-abstract parameter, :meth:`PeerSensor.SetSensor`).
+abstract outputs ``"reports"``: a tuple, one entry per peer, of a :class:`PeerReport` or None
+(no report this tick: out of range, not yet old enough for the latency, or lost), and
+``"identities"``: per peer, its broadcast identity once a Basic ID message of it has been heard
+(None before, and for a peer that broadcasts none). What a report is, and its errors, are
+:class:`drake_ca.core.sensing.SensorConfig`'s (the per-encounter abstract parameter,
+:meth:`PeerSensor.SetSensor`, with each peer's broadcast: its identity and first message time).
+
+Basic ID messages of a peer go out at ``phase + k id_period_s``; the one sent at a tick's
+period is heard at that tick when the peers are within ``id_range_m`` and it is not lost
+(``default_rng([seed, 7919, i, k])``).
 
 The report is a function of the current inputs and the buffered samples (the abstract state),
 computed when read; the sensor's own update event, at the same check instants as its reader's,
@@ -71,7 +77,12 @@ class PeerSensor(LeafSystem):
         self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self._peers = [self.DeclareVectorInputPort(f"peer_state_{i}", STATE_SIZE) for i in range(self._n)]
         self._history_index = self.DeclareAbstractState(AbstractValue.Make(tuple(Reports() for _ in range(self._n))))
+        self._broadcast_index = self.DeclareAbstractParameter(AbstractValue.Make((None,) * self._n))
+        # per peer: (heard identity or None, index of the last message considered)
+        self._heard_index = self.DeclareAbstractState(AbstractValue.Make(((None, -1),) * self._n))
         self.DeclareAbstractOutputPort("reports", lambda: AbstractValue.Make((None,) * self._n), self._calc)
+        self.DeclareAbstractOutputPort("identities", lambda: AbstractValue.Make((None,) * self._n),
+                                       lambda context, out: out.set_value(tuple(h[0] for h in self._heard(context))))
         declare_check_events(self, trigger, self._update, period_s)
 
     @property
@@ -82,12 +93,42 @@ class PeerSensor(LeafSystem):
         """The sensor settings in ``context``."""
         return context.get_abstract_parameter(self._setup_index).get_value()
 
-    def SetSensor(self, context, sensor: SensorConfig) -> None:
-        """Write one encounter's sensor settings into ``context`` and empty the sample buffer."""
+    def SetSensor(self, context, sensor: SensorConfig, broadcasts=None) -> None:
+        """Write one encounter's sensor settings into ``context`` and empty the sample buffer;
+        ``broadcasts``: per peer ``(identity, first message time s)`` or None (it broadcasts none)."""
         if not isinstance(sensor, SensorConfig):
             raise ValueError(f"sensor={sensor!r} must be a SensorConfig")
+        broadcasts = tuple(broadcasts) if broadcasts is not None else (None,) * self._n
+        if len(broadcasts) != self._n:
+            raise ValueError(f"broadcasts: {len(broadcasts)} given for {self._n} peers")
         context.get_mutable_abstract_parameter(self._setup_index).set_value(sensor)
+        context.get_mutable_abstract_parameter(self._broadcast_index).set_value(broadcasts)
         context.get_mutable_abstract_state(self._history_index).set_value(tuple(Reports() for _ in range(self._n)))
+        context.get_mutable_abstract_state(self._heard_index).set_value(((None, -1),) * self._n)
+
+    def _heard(self, context) -> tuple:
+        """Each peer's ``(identity or None, last message index)`` after this tick's messages."""
+        sensor = self.get_sensor(context)
+        broadcasts = context.get_abstract_parameter(self._broadcast_index).get_value()
+        old = context.get_abstract_state(self._heard_index).get_value()
+        t = context.get_time()
+        own = self._own.Eval(context)
+        out = []
+        for i, (cast, (heard, last)) in enumerate(zip(broadcasts, old, strict=True)):
+            if cast is None or heard is not None:
+                out.append((heard, last))
+                continue
+            identity, phase = cast
+            k = math.floor((t - phase) / sensor.id_period_s + 1e-9)
+            if k <= last or k < 0:
+                out.append((heard, last))
+                continue
+            peer = self._peers[i].Eval(context)
+            in_range = math.hypot(peer[0] - own[0], peer[1] - own[1]) <= sensor.id_range_m
+            lost = (sensor.id_dropout_probability > 0.0
+                    and np.random.default_rng([sensor.seed, 7919, i, k]).random() < sensor.id_dropout_probability)
+            out.append((identity if in_range and not lost else None, k))
+        return tuple(out)
 
     def _buffers(self, context, sensor: SensorConfig, t: float) -> list:
         """Each peer's buffer after this instant's sample (``(time, state, in_range)`` entries)."""
@@ -154,6 +195,8 @@ class PeerSensor(LeafSystem):
 
     def _update(self, context, state):
         sensor = self.get_sensor(context)
+        if any(b is not None for b in context.get_abstract_parameter(self._broadcast_index).get_value()):
+            state.get_mutable_abstract_state(self._heard_index).set_value(self._heard(context))
         if sensor.latency_s > 0.0:
             buffers = self._buffers(context, sensor, context.get_time())
             state.get_mutable_abstract_state(self._history_index).set_value(tuple(buffers))

@@ -51,8 +51,9 @@ class PipelineHandles:
 
     def SetEncounter(self, root_context, *, nominal_plan: Plan, detection_range_m: float,
                      observation: ObservationModel | None = None, policy=None,
-                     frame_heading_rad: float = 0.0) -> None:
-        """Write one encounter's settings into every system of the pipeline and reset them.
+                     frame_heading_rad: float = 0.0, broadcasts=None) -> None:
+        """Write one encounter's settings into every system of the pipeline and reset them
+        (``broadcasts``: each sensed peer's ``(identity, first message time)`` or None).
 
         Raises:
             ValueError: a monitor asked of a pipeline built without one (a vertical family's).
@@ -60,13 +61,13 @@ class PipelineHandles:
         obs = observation or ObservationModel()
         if obs.monitor is not None and self.monitor is None and family_of(self.decision.config).monitors:
             raise ValueError(f"{self.name}: a monitor needs a pipeline built with monitors=True")
-        self.sensor.SetSensor(self._ctx(self.sensor, root_context), obs.sensor)
+        self.sensor.SetSensor(self._ctx(self.sensor, root_context), obs.sensor, broadcasts)
         estimator = make_estimator(obs.estimator, position_std_m=obs.sensor.position_noise_std_m,
                                    velocity_std_m_s=obs.sensor.velocity_noise_std_m_s)
         self.estimator.SetEstimator(self._ctx(self.estimator, root_context), estimator)
         ctx = self._ctx(self.decision, root_context)
         self.decision.SetEncounter(ctx, nominal_plan=nominal_plan, detection_range_m=detection_range_m,
-                                   policy=policy, frame_heading_rad=frame_heading_rad)
+                                   policy=policy, frame_heading_rad=frame_heading_rad, protocol=obs.protocol)
         if self.monitor is not None:
             self.monitor.SetEncounter(self._ctx(self.monitor, root_context), monitor=obs.monitor,
                                       decision=self.decision.get_setup(ctx), latency_s=obs.sensor.latency_s)
@@ -131,6 +132,7 @@ def AddUavPipelineToBuilder(builder: DiagramBuilder, *, name: str, config: Encou
         altitude_m=altitude_m, **kw))
     builder.Connect(sensor.GetOutputPort("reports"), estimator.GetInputPort("reports"))
     builder.Connect(estimator.GetOutputPort("tracks"), decision.GetInputPort("tracks"))
+    builder.Connect(sensor.GetOutputPort("identities"), decision.GetInputPort("identities"))
     plan_port, mon = decision.GetOutputPort("plan"), None
     own_inputs = [sensor.GetInputPort("own_state"), decision.GetInputPort("own_state")]
     if with_monitor:

@@ -203,7 +203,8 @@ class WorldHandles:
             driver = self.driver.get(key)
             if self.drivers[key] == "decision":
                 driver.SetEncounter(root_context, nominal_plan=world, detection_range_m=detection_range_m,
-                                    observation=observations.get(key), policy=policy, frame_heading_rad=h)
+                                    observation=observations.get(key), policy=policy, frame_heading_rad=h,
+                                    broadcasts=[_broadcast(self, p, observations) for p in self.peers[key]])
             elif self.drivers[key] == "orca":
                 driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
                                     nominal_plan=world, neighbor_distance_m=detection_range_m,
@@ -219,6 +220,16 @@ class WorldHandles:
         return self.SetWorld(root_context, placements={"a": (encounter.p_a, encounter.v_a),
                                                        "b": (encounter.p_b, encounter.v_b)},
                              detection_range_m=detection_range_m, observations=observations, policy=policy)
+
+
+def _broadcast(handles: WorldHandles, name: str, observations: dict):
+    """UAV ``name``'s Remote ID broadcast ``(identity, first message time)``, or None: only a
+    UAV that runs the pipeline with ``broadcast_id`` broadcasts (a straight or ORCA peer is
+    treated as unequipped)."""
+    obs = observations.get(name)
+    if handles.drivers[name] != "decision" or obs is None or obs.protocol.coordination != "broadcast_id":
+        return None
+    return (obs.protocol.identity, obs.protocol.id_phase_s)
 
 
 def MakeWorldDiagram(

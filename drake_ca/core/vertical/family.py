@@ -31,7 +31,8 @@ from drake_ca.core.vertical.plan import plan_vertical, vertical_trajectory_coeff
 
 
 def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs,
-                               config: EncounterConfig) -> dict:
+                               config: EncounterConfig, upper: bool | None = None,
+                               hedge_push_g: float = 0.0) -> dict:
     """What one UAV does at its decision instant under the vertical strategy.
 
     Args:
@@ -54,7 +55,7 @@ def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outpu
     sep = float(norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
     _, magnitude = VERTICAL.decode(outputs, config)
-    plan = plan_vertical(ctx, magnitude, config=config)
+    plan = plan_vertical(ctx, magnitude, config=config, a_upper=upper, hedge_push_g=hedge_push_g)
     record = {
         "active": bool(ctx.active),
         "strategy": "vc",
@@ -112,10 +113,12 @@ class VerticalFamily:
         chosen = magnitude if idx is None else magnitude.ravel()[idx]
         return strategy, magnitude, plan_vertical(ctx, chosen, config=config)
 
-    def plan_own(self, p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig) -> dict:
-        """One UAV's decision in Drake (:func:`plan_own_vertical_maneuver`)."""
+    def plan_own(self, p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig,
+                 upper: bool | None = None, hedge_push_g: float = 0.0) -> dict:
+        """One UAV's decision in Drake (:func:`plan_own_vertical_maneuver`): ``upper`` orders the
+        roles (a broadcast identity; None: the role rule), ``hedge_push_g`` the hedge."""
         return plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, t_now_s=t_now_s, outputs=outputs,
-                                          config=config)
+                                          config=config, upper=upper, hedge_push_g=hedge_push_g)
 
     def horizon_time_s(self, t_min_s: float, d_min_m: float, closing_speed_sq: float,
                        conflict_distance_m: float) -> float:

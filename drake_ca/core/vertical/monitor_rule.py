@@ -10,6 +10,16 @@ predicted closest approach. Two options (off by default): ``hold_clear_m`` keeps
 until the peer is estimated clear horizontally (``"hold"`` records, not escapes), and
 ``early_vz_m_s`` acts on incoherent roles before the grace (docs/safety.md, steps 2 and 6).
 
+The hedge (docs/protocol.md): a lower role that climbs at the hedge level first is resolved by
+:func:`resolve_hedge` at the first check where the peer's climb rate tells apart the candidates
+that call for different actions (by :data:`VERTICAL_SPEED_THRESHOLD_M_S`): a peer climbing at the
+upper's push, the own UAV descends; a level peer (straight, ORCA, or one that has not decided),
+it climbs at the upper's push; a peer at the hedge level too (the course rule's roles disagree),
+the SC reference rule's winner climbs and its loser descends. Each after the reaction time. The
+upper role resolves too, and does nothing else before: its peer climbing at the hedge level is
+the cooperating lower (not incoherent roles), a level peer needs nothing; only a peer at the
+upper's push too (both upper: the roles disagree, or two identities not heard) is tie-broken.
+
 :func:`check` is the whole rule: it reads the monitor's memory (:class:`MonitorState`), the
 records so far and this tick's estimate, and returns what to do (:class:`Action`). The Drake
 system that applies it is :class:`drake_ca.systems.monitor.Monitor`.
@@ -57,6 +67,12 @@ HOLD_PREDICTION_S = 1.0
 HOLD_EXTRA_S = 1.0
 """An extended hold lasts this long past the estimated clearing time (a re-plan only when the
 current hold ends before that time: the extensions are monotone, not one per check)."""
+HEDGE_LAG_S = 0.01
+"""A push shows in the reports this much later than planned (the decisions of the two UAVs fall up
+to a sensor tick apart, and the flown climb rate follows the plan's with a few ms of lag)."""
+HEDGE_CONFIDENCE_M_S = 2.0 * VERTICAL_SPEED_THRESHOLD_M_S
+"""The hedge resolves once the candidate climb rates are this far apart (a two-sided 5 sigma test
+of the nominal vz noise); the peer is the candidate whose band, between midpoints, holds its rate."""
 CONFIRM_BEFORE_PUSH_S = 0.005
 """``confirm_role``: the role is confirmed at the first report less than this before the push."""
 
@@ -78,20 +94,28 @@ class MonitorState:
     velocity_sum: tuple = (0.0, 0.0)
     """Sum of the peer's reported horizontal velocities since the decision (for the confirmation)."""
     reports: int = 0
+    hedge_pending: int = 0
+    """The hedge's role still to resolve (:func:`resolve_hedge`): -1 the lower (climbing at the
+    hedge level), +1 the upper, 0 none."""
+    escapes_off: bool = False
+    """No more escapes (the hedge's upper once resolved: its climb is the best it can do against any
+    peer but another upper); holds go on."""
 
     def __deepcopy__(self, memo) -> MonitorState:
         return self  # immutable by convention
 
 
 def initial_state(decision_time_s: float, breaks_s, coefficients, *, config: VerticalEncounterConfig,
-                  monitor: MonitorConfig, latency_s: float, period_s: float, confirm: bool = True) -> MonitorState:
-    """The memory at a decision taken at ``decision_time_s`` (its world plan; module docstring)."""
+                  monitor: MonitorConfig, latency_s: float, period_s: float, confirm: bool = True,
+                  hedge: int = 0) -> MonitorState:
+    """The memory at a decision taken at ``decision_time_s`` (its world plan; module docstring);
+    ``hedge``: the hedge role to resolve (-1 lower, +1 upper, 0 none)."""
     t = decision_time_s
     grace = (t + config.reaction_time_s
              + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (config.descent_push_g * config.vehicle.gravity_m_s2)
              + latency_s + MONITOR_LAG_PERIODS * period_s)
     confirm_s = t + config.reaction_time_s if confirm and monitor.confirm_role else math.nan
-    return MonitorState(breaks_s, coefficients, grace_s=grace, confirm_s=confirm_s)
+    return MonitorState(breaks_s, coefficients, grace_s=grace, confirm_s=confirm_s, hedge_pending=int(hedge))
 
 
 @dataclass(frozen=True)
@@ -162,7 +186,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
         action = _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m)
         if action is not None:
             return action
-    if escapes >= MAX_ESCAPES:  # only the holds go on (hold_clear_m)
+    if escapes >= MAX_ESCAPES or mon.escapes_off:  # only the holds go on (hold_clear_m)
         return keep
     own_sense = _own_sense(records)
     # Incoherent roles: a peer clearly moving the own plan's way is a fact, not a peer still
@@ -220,6 +244,53 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=done), esc, c, record)
 
 
+def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line, v_line, p_oth, v_oth, own_p,
+                  own_v, config: VerticalEncounterConfig, hedge_push_g: float, agreed_roles: bool,
+                  latency_s: float, altitude_m: float) -> Action | None:
+    """The hedge's resolution at this check (module docstring), or None: the peer's climb rate
+    does not tell the candidates apart yet. ``agreed_roles`` (a broadcast identity): a peer at the
+    hedge level too is not a candidate."""
+    cfg = config
+    g = cfg.vehicle.gravity_m_s2
+    # the report's time since the peer's push began (at the latest)
+    dt = max(t - latency_s - (decision_time_s + cfg.reaction_time_s) - HEDGE_LAG_S, 0.0)
+    rates = {"level": 0.0, "upper": cfg.max_push_g * g * dt}
+    if not agreed_roles or mon.hedge_pending > 0:
+        rates["hedge"] = min(hedge_push_g, cfg.max_push_g) * g * dt
+    order = sorted(rates, key=rates.get)
+    values = [rates[k] for k in order]
+    if min(b - a for a, b in zip(values[:-1], values[1:], strict=True)) < HEDGE_CONFIDENCE_M_S:
+        return None
+    vz = float(v_oth[2])
+    peer = order[-1]
+    for k, lo, hi in zip(order, values[:-1], values[1:], strict=False):
+        if vz < 0.5 * (lo + hi):
+            peer = k
+            break
+    same = "upper" if mon.hedge_pending > 0 else "hedge"
+    if peer == same:  # both in the same role: the reference rule's winner climbs
+        sense = 1 if sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]) else -1
+    elif mon.hedge_pending > 0:  # the upper keeps its climb: its peer is the lower, or level
+        sense = 1
+    else:
+        sense = -1 if peer == "upper" else 1
+    if mon.hedge_pending > 0 and sense > 0:
+        return Action(replace(mon, hedge_pending=0, escapes_off=True))
+    push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
+    breaks, coeffs = mon.breaks_s, mon.coefficients
+    z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
+    t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
+    esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
+                      brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
+                      hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
+                      band_m=cfg.altitude_band_m, reverse_fully=True)
+    c = escape_coefficients(esc, p_line, v_line, t)
+    record = dict(time_s=t, active=True, strategy="resolve", magnitude=push / g, role=sense, is_reference=sense > 0,
+                  inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own_p))), breaks_s=tuple(esc.breaks_s.tolist()))
+    return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0,
+                          escapes_off=mon.hedge_pending > 0), esc, c, record)
+
+
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:
     """``confirm_role``: add this report's velocity to the mean; whether the confirmation is due
     (the last report before the push: the peer flies straight until someone pushes)."""
@@ -229,4 +300,4 @@ def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]
 
 
 __all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "check", "confirm_due",
-           "initial_state"]
+           "initial_state", "resolve_hedge"]

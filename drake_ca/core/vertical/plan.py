@@ -39,7 +39,13 @@ from drake_ca.core.minsnap import bump_from_ratio, min_snap_coefficients
 from drake_ca.core.policy import VC
 from drake_ca.core.portable import arctan2, powers
 from drake_ca.core.unit_roots import unit_interval_roots
-from drake_ca.core.vertical.step import SEGMENTS, role_push_acceleration, step_push, step_shape
+from drake_ca.core.vertical.step import (
+    SEGMENTS,
+    role_push_acceleration,
+    signed_push_acceleration,
+    step_push,
+    step_shape,
+)
 
 MAGNITUDE_NAME = "magnitude (vertical, m)"
 """How errors name the vertical magnitude (``bump``)."""
@@ -171,12 +177,16 @@ def _bump_square(bump: np.ndarray) -> np.ndarray:
     return sq
 
 
-def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -> EncounterPlan:
+def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig, a_upper=None,
+                  hedge_push_g: float = 0.0) -> EncounterPlan:
     """Both UAVs' vertical plans (3-D offsets ``(..., 3)``) for magnitudes in metres.
 
     Magnitudes are clipped to [0, altitude_band_m] (they are network outputs); inactive pairs
     get zero offsets and bumps. With the paper's timing the context's breaks are kept;
     otherwise they become (t1, t2, t2 + f tau, t2 + (f + k) tau, t2 + (f + 2 k) tau).
+    ``a_upper`` (``step``) replaces the role rule (True: a takes the reference role, the upper),
+    as a broadcast identity orders the roles; ``hedge_push_g`` > 0 makes the lower role climb at
+    that level first (the hedge, docs/protocol.md; its monitor resolves it in Drake).
     """
     cfg = as_vertical_config(config)
     active = ctx.active
@@ -184,7 +194,7 @@ def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -
     tau = np.where(active, ctx.tau_s, 1.0)
     rho = np.where(active, ctx.breaks_s[..., 1] - ctx.breaks_s[..., 0], 1.0) / tau
     if cfg.vertical_profile == "step":
-        return _plan_step(ctx, magnitude, tau, rho, cfg)
+        return _plan_step(ctx, magnitude, tau, rho, cfg, a_upper, hedge_push_g)
     shape = vertical_shapes(rho, cfg)
     if not cfg.paper_timing:
         t = np.empty_like(ctx.breaks_s)
@@ -201,18 +211,24 @@ def plan_vertical(ctx: DecisionContext, magnitude, *, config: EncounterConfig) -
                          bump, _bump_square(bump))
 
 
-def _plan_step(ctx: DecisionContext, magnitude, tau, rho, cfg: VerticalEncounterConfig) -> EncounterPlan:
+def _plan_step(ctx: DecisionContext, magnitude, tau, rho, cfg: VerticalEncounterConfig, a_upper=None,
+               hedge_push_g: float = 0.0) -> EncounterPlan:
     """:func:`plan_vertical` for the ``step`` profile (5 segments)."""
     _, _, f = step_push(magnitude, tau, cfg)
     bump, units = step_shape(rho, f, cfg)
     breaks = np.empty(np.shape(magnitude) + (SEGMENTS + 1,))
     breaks[..., :2] = ctx.breaks_s[..., :2]
     breaks[..., 2:] = ctx.breaks_s[..., 1:2] + tau[..., None] * np.cumsum(units[..., 1:], axis=-1)
-    role_a, role_b = vertical_roles(a_takes_reference_role(ctx, cfg), cfg)
+    ref = a_takes_reference_role(ctx, cfg) if a_upper is None else np.asarray(a_upper, dtype=bool)
+    role_a, role_b = vertical_roles(ref, cfg)
     off_a = np.zeros(np.shape(magnitude) + (3,))
     off_b = np.zeros_like(off_a)
-    off_a[..., 2] = role_a * role_push_acceleration(magnitude, tau, role_a, cfg) * tau**2
-    off_b[..., 2] = role_b * role_push_acceleration(magnitude, tau, role_b, cfg) * tau**2
+    if hedge_push_g > 0.0:
+        off_a[..., 2] = signed_push_acceleration(magnitude, tau, role_a, cfg, hedge_push_g) * tau**2
+        off_b[..., 2] = signed_push_acceleration(magnitude, tau, role_b, cfg, hedge_push_g) * tau**2
+    else:
+        off_a[..., 2] = role_a * role_push_acceleration(magnitude, tau, role_a, cfg) * tau**2
+        off_b[..., 2] = role_b * role_push_acceleration(magnitude, tau, role_b, cfg) * tau**2
     bump = np.where(ctx.active[..., None, None], bump, 0.0)
     return EncounterPlan(replace(ctx, breaks_s=breaks), np.full(np.shape(magnitude), VC), magnitude, role_a,
                          role_b, off_a, off_b, bump, _bump_square(bump))

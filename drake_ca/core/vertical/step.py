@@ -70,6 +70,17 @@ def role_push_acceleration(magnitude_g, tau_s, role, config: EncounterConfig) ->
     return np.where(role > 0, a_climb, np.where(role < 0, a_descend, 0.0))
 
 
+def signed_push_acceleration(magnitude_g, tau_s, role, config: EncounterConfig, hedge_push_g: float = 0.0):
+    """The vertical push (m/s^2, + up) of a UAV with ``role`` (+1 upper, -1 lower, 0 level): the
+    climber's push up, the lower's descent push down, or with ``hedge_push_g`` > 0 (the hedge,
+    docs/protocol.md) the lower's first climb, at most the climber's push."""
+    a_climb, a_descend, _ = step_push(magnitude_g, tau_s, config)
+    role = np.asarray(role, dtype=float)
+    g = as_vertical_config(config).vehicle.gravity_m_s2
+    lower = np.minimum(hedge_push_g * g, a_climb) if hedge_push_g > 0.0 else -a_descend
+    return np.where(role > 0, a_climb, np.where(role < 0, lower, 0.0))
+
+
 def step_shape(rho, push_fraction, config: EncounterConfig):
     """``(bump (..., 5, 8), units (..., 5))``: p in units of tau^2, normalised-time coefficients,
     and the segment durations in units of tau, for ratios ``rho = t_r / tau``."""
@@ -97,5 +108,5 @@ def step_acceleration_range(magnitude_g, tau_s, role, config: EncounterConfig):
     return np.minimum(lo, hi), np.maximum(lo, hi)
 
 
-__all__ = ["SEGMENTS", "SMOOTHSTEP_PEAK_CURVATURE", "role_push_acceleration", "step_acceleration_range",
-           "step_push", "step_shape"]
+__all__ = ["SEGMENTS", "SMOOTHSTEP_PEAK_CURVATURE", "role_push_acceleration", "signed_push_acceleration",
+           "step_acceleration_range", "step_push", "step_shape"]
