@@ -148,7 +148,7 @@ def altitude(commands, t_s):
     return _state(_knots(commands), np.asarray(t_s, dtype=float))[0]
 
 
-def held(commands, t_cpa_s: float, *, band_m: float, brake_ratio: float):
+def held(commands, t_cpa_s: float, *, band_m: float | tuple[float, float], brake_ratio: float):
     """``commands`` as flown through a closest approach at ``t_cpa_s``: commands from then on are
     dropped (the monitor acts only before it); the last push lasts until ``t_cpa_s`` or until
     braking at |push| / ``brake_ratio`` would just reach the band on its side (``band_m``: both
@@ -198,8 +198,8 @@ def min_separation(own, peer, *, t_cpa_s: float, closing_m_s: float, miss_m: flo
     return math.sqrt(best + miss_m * miss_m)
 
 
-def time_needed(alternatives, *, closing_m_s: float, required_m: float, band_m: float, brake_ratio: float,
-                miss_m: float = 0.0, t_max_s: float = 120.0) -> float:
+def time_needed(alternatives, *, closing_m_s: float, required_m: float, band_m: float | tuple[float, float],
+                brake_ratio: float, miss_m: float = 0.0, t_max_s: float = 120.0) -> float:
     """The smallest decision-to-closest-approach time (s) at which the best of ``alternatives``
     (``[(own_commands, peer_commands), ...]``, before :func:`held`) keeps ``required_m``; the own
     UAV takes the alternative its monitor predicts best (both senses against a level peer)."""
@@ -232,7 +232,8 @@ def _switch(commands, t, a):
     return [c for c in commands if c[0] < t] + [(t, a)]
 
 
-def case_commands(protocol: Protocol, config: EncounterConfig, *, timing: Timing, band_m: float) -> dict:
+def case_commands(protocol: Protocol, config: EncounterConfig, *, timing: Timing,
+                  band_m: float | tuple[float, float]) -> dict:
     """``{case: [(own_commands, peer_commands), ...]}`` of :data:`CASES` (own UAV first; several
     alternatives where the own UAV picks its sense against a level peer)."""
     cfg = as_vertical_config(config)
@@ -285,7 +286,7 @@ def closing_speed_m_s(angle_deg, speed_m_s: float):
 
 
 def case_times(protocol: Protocol, angles_deg=ANGLES_DEG, *, config: EncounterConfig, timing: Timing | None = None,
-               speed_m_s: float = SensorModel().speed_min_m_s, band_m: float | None = None,
+               speed_m_s: float = SensorModel().speed_min_m_s, band_m: float | tuple[float, float] | None = None,
                required_m: float | None = None, miss_m: float = 0.0) -> dict[str, np.ndarray]:
     """``{case: time needed (s, decision to closest approach) per angle}``.
 
