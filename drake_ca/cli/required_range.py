@@ -8,11 +8,30 @@ from drake_ca.cli.util import check_input_file, check_seed, emit, parse_angles
 from drake_ca.core.errors import check_int, check_number
 from drake_ca.core.required_range import SensorModel
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY
-from drake_ca.evaluation.required_range import model_required_range
+from drake_ca.evaluation.required_range import model_required_range, protocol_required_range
+
+
+def _cmd_protocol(args, path) -> None:
+    """``--protocol hedge``: the hedge's any-peer tables (closed form), one per coordination source."""
+    hedge = check_number("--hedge-push (g)", args.hedge_push, 0.0, 20.0, low_open=True)
+    angles = None if args.angles is None else parse_angles(args.angles)
+    t0 = time.perf_counter()
+    res = protocol_required_range(path, hedge_push_g=hedge, angles_deg=angles, write=args.write)
+    tables = res["tables"]
+    payload = {**res, "tables": {k: v.as_dict() for k, v in tables.items()}, "policy": str(path),
+               "written": bool(args.write), "wall_time_s": time.perf_counter() - t0}
+    first = next(iter(tables.values()))
+    lines = [f"{'angle':>6} " + " ".join(f"{k + ' R_req_m':>22}" for k in tables)]
+    lines += [f"{a:6.1f} " + " ".join(f"{float(t.r_req_nominal_m[i]):22.3f}" for t in tables.values())
+              for i, a in enumerate(first.angles_deg)]
+    emit(args, payload, "\n".join(lines))
 
 
 def _cmd_required_range(args) -> None:
     path = check_input_file("--policy", args.policy, "network JSON file")
+    if args.protocol == "hedge":
+        _cmd_protocol(args, path)
+        return
     sensor = SensorModel(position_noise_std_m=check_number("--position-noise", args.position_noise, 0.0, 10.0),
                          velocity_noise_std_m_s=check_number("--velocity-noise", args.velocity_noise, 0.0, 10.0),
                          latency_s=check_number("--latency", args.latency, 0.0, 1.0),
@@ -41,6 +60,10 @@ def add_required_range_subcommands(sub) -> None:
     p.add_argument("--velocity-noise", type=float, default=SensorModel().velocity_noise_std_m_s,
                    help="peer velocity error std (m/s), 0 ... 10")
     p.add_argument("--latency", type=float, default=SensorModel().latency_s, help="sensor latency (s), 0 ... 1")
+    p.add_argument("--protocol", choices=("split", "hedge"), default="split",
+                   help="split: the table against a cooperating twin (Monte Carlo draws); hedge: the hedge "
+                        "protocol's any-peer tables, one per coordination source (closed form, docs/protocol.md)")
+    p.add_argument("--hedge-push", type=float, default=2.5, help="hedge: the lower role's first climb (g), (0, 20]")
     p.add_argument("--write", action="store_true", help="record the result in the network file (temp file, rename)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -4,6 +4,14 @@
 calls :func:`model_required_range`; with ``write`` the file gains (or has replaced) its
 ``required_range`` section, written through a temporary file and a rename. The network itself
 is untouched, so a training run's ``best.json`` plus this step reproduces the committed file.
+
+That table holds against a **cooperating twin** flying the split (the lower role descends).
+:func:`protocol_required_range` is the range of the **hedge** protocol (docs/protocol.md), which
+holds whatever the peer does: a cooperating twin, a straight peer, an ORCA peer (bounded by the
+straight one). It is the worst case over those peers of the protocol's closed-form timelines
+(:mod:`drake_ca.evaluation.hedge_design`, R_req's convention: both UAVs at R_req's slowest speed,
+zero miss, the monitor's period as lag), one table per coordination source, recorded under
+``required_range_any_peer`` with its protocol and the peers it claims (:data:`ANY_PEER`).
 """
 
 from __future__ import annotations
@@ -21,11 +29,18 @@ from drake_ca.core.required_range import (
     DEFAULT_ANGLES_DEG,
     RequiredRange,
     SensorModel,
+    nominal_closing_speed_m_s,
     required_ranges,
 )
+from drake_ca.core.sensing import COORDINATION, check_setting
+from drake_ca.evaluation.hedge_design import Protocol, design_table
 
 CHUNK_ANGLES = 3
 """Angles per computation step (the progress bar's unit); the draws are the same in each."""
+ANY_PEER = ("cooperative", "straight", "orca")
+"""The peers the hedge protocol's table claims."""
+SECTION_ANY_PEER = "required_range_any_peer"
+"""The model file's section of the hedge protocol's tables."""
 
 
 def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=None, write: bool = False,
@@ -55,11 +70,65 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     return result
 
 
-def load_required_range(path) -> RequiredRange | None:
-    """The R_req a network file records (None if it has none)."""
+def protocol_required_range(path, *, hedge_push_g: float = 2.5, angles_deg=None, write: bool = False) -> dict:
+    """The hedge protocol's R_req of the vertical network file at ``path`` for each coordination
+    source (module docstring): ``{"protocol", "hedge_push_g", "peers", "tables": {source: RequiredRange}}``;
+    with ``write`` recorded in the file's ``required_range_any_peer`` section."""
+    path = Path(path)
     _, doc = load_network(path)
-    data = doc.get("required_range")
-    return None if data is None else RequiredRange.from_dict(data)
+    config = encounter_config_from_document(doc)
+    if not family_of(config).has_required_range:
+        raise ValueError(f"policy {str(path)!r}: R_req is defined for the vertical family (vc) only; "
+                         f"this network is {config.maneuver_family}")
+    check_setting("hedge_push_g", hedge_push_g)
+    angles = DEFAULT_ANGLES_DEG if angles_deg is None else np.atleast_1d(np.asarray(angles_deg, dtype=float))
+    sensor = SensorModel()
+    floor = config.required_separation_m + config.separation_margin_m
+    tables = {}
+    for source in COORDINATION:
+        worst = design_table(Protocol(kind="two_level", source=source, lower_g=float(hedge_push_g)), angles,
+                             config=config, limit_m=np.ones(angles.size))["worst"]
+        t_go = np.asarray(worst["time_to_go_s"], dtype=float)
+        tables[source] = RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, config), floor),
+                                       np.zeros(angles.size, dtype=int), sensor, floor)
+    result = {"protocol": "hedge", "hedge_push_g": float(hedge_push_g), "peers": list(ANY_PEER), "tables": tables}
+    if write:
+        doc = dict(doc)
+        doc[SECTION_ANY_PEER] = {**result, "tables": {k: v.as_dict() for k, v in tables.items()}}
+        write_json_atomic(path, doc)
+    return result
 
 
-__all__ = ["CHUNK_ANGLES", "load_required_range", "model_required_range"]
+def load_required_range(path, *, peers: str = "cooperative", coordination: str = "observed") -> RequiredRange | None:
+    """The R_req a network file records (None if it has none): ``peers="cooperative"`` the split's
+    (a cooperating twin), ``"any"`` the hedge protocol's for ``coordination``."""
+    _, doc = load_network(path)
+    if peers == "cooperative":
+        data = doc.get("required_range")
+        return None if data is None else RequiredRange.from_dict(data)
+    if peers != "any":
+        raise ValueError(f"peers={peers!r} is not allowed; use 'cooperative' or 'any'")
+    section = doc.get(SECTION_ANY_PEER)
+    if section is None:
+        return None
+    return any_peer_table(section, coordination)
+
+
+def any_peer_table(section: dict, coordination: str) -> RequiredRange:
+    """The ``required_range_any_peer`` section's table of ``coordination``; a one-line ValueError for
+    an unknown source or a section that does not claim every peer of :data:`ANY_PEER`."""
+    if coordination not in COORDINATION:
+        raise ValueError(f"coordination={coordination!r} is not allowed; use one of {', '.join(COORDINATION)}")
+    peers = section.get("peers") if isinstance(section, dict) else None
+    missing = [p for p in ANY_PEER if not isinstance(peers, list) or p not in peers]
+    if missing:
+        raise ValueError(f"{SECTION_ANY_PEER}.peers does not claim {', '.join(missing)}; an any-peer table "
+                         f"must cover {', '.join(ANY_PEER)}")
+    tables = section.get("tables")
+    if not isinstance(tables, dict) or coordination not in tables:
+        raise ValueError(f"{SECTION_ANY_PEER}.tables has no {coordination!r} table")
+    return RequiredRange.from_dict(tables[coordination])
+
+
+__all__ = ["ANY_PEER", "CHUNK_ANGLES", "SECTION_ANY_PEER", "any_peer_table", "load_required_range",
+           "model_required_range", "protocol_required_range"]
