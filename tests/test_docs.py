@@ -305,3 +305,37 @@ def test_cycle_check_catches_a_cycle(import_graph):
     new = [c for c in layer_cycles(graph) if tuple(c) not in KNOWN_CYCLES]
     assert new == [["drake_ca.systems.orca_reference", "drake_ca.systems.uav",
                     "drake_ca.systems.world"]]
+
+
+def _orphan_strings(tree) -> list[int]:
+    """Line numbers of string statements that document nothing: not a module, class or function
+    docstring (the first statement of its body) and not an attribute docstring (right after an
+    assignment)."""
+    import ast
+
+    out = []
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if not isinstance(body, list):
+            continue
+        for i, stmt in enumerate(body):
+            if (i and isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant)
+                    and isinstance(stmt.value.value, str)
+                    and not isinstance(body[i - 1], (ast.Assign, ast.AnnAssign))):
+                out.append(stmt.lineno)
+    return out
+
+
+def test_no_string_statement_documents_nothing():
+    import ast
+
+    bad = [f"{path.relative_to(ROOT)}:{line}" for path in sorted(PACKAGE.rglob("*.py"))
+           for line in _orphan_strings(ast.parse(path.read_text()))]
+    assert not bad, bad
+
+
+def test_orphan_string_check_catches_one():
+    import ast
+
+    code = 'import os\n"""about nothing"""\nX = 1\n"""X"""\n\n\nclass A:\n    """A."""\n\n    def f(self):\n        pass\n    """after f"""\n'
+    assert _orphan_strings(ast.parse(code)) == [2, 12]

@@ -27,10 +27,10 @@ class OrcaConfig:
     accel_limit_m_s2: float = 15.0
     rate_hz: float = 20.0
     filter_omega_rad_s: float = 8.0
+    """Natural frequency of the reference's velocity filter."""
     own_velocity: str = "measured"
     """ORCA's own velocity: "measured" (plant state, like the peer's) or "command" (the last
     ORCA velocity, as in RVO2's kinematic agents)."""
-    """Natural frequency of the reference's velocity filter."""
     return_gain_1_s: float = 0.5
 
     def __post_init__(self) -> None:

@@ -105,9 +105,9 @@ class RequiredRange:
         return np.maximum(t_go * np.asarray(closing_speed_m_s, dtype=float), self.floor_m)
 
     def as_dict(self) -> dict:
-        """JSON form (what a network file records under ``required_range``), rounded to
-        :data:`RESOLUTION_S` / :data:`RESOLUTION_M` so that it has the same bits on every machine
-        but at a rounding tie (the bisection's tolerance is 10 mm)."""
+        """JSON form (what a network file records under ``required_range``): the times to go
+        rounded to 1e-6 s and the nominal ranges to 0.1 mm, so that it has the same bits on every
+        machine but at a rounding tie (the bisection's tolerance is 10 mm)."""
         return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": np.round(self.time_to_go_s, 6).tolist(),
                 "r_req_nominal_m": np.round(self.r_req_nominal_m, 4).tolist(),
                 "excluded": [int(x) for x in self.excluded], "sensor": asdict(self.sensor),

@@ -7,9 +7,11 @@ the headings. It is built by :func:`drake_ca.systems.world.MakeEncounterDiagram`
 and flown and measured by :func:`drake_ca.sim.flight.fly` (the definitions of the measurements
 are there and in docs/simulation.md); ``collided`` is ``diverged or min_separation_m < d_col``.
 
-Decisions: with perfect observation a witness function isolates the trigger instant (both
-UAVs compute it with the same formula from swapped states, so they decide in the same step);
-with noise or latency a periodic 100 Hz check (a sampled sensor).
+Decisions: with perfect observation and no monitor a witness function isolates the trigger
+instant (both UAVs compute it with the same formula from swapped states, so they decide in the
+same step); with noise, latency or a monitor (``ObservationModel.monitor``, which keeps taking
+reports after the decision and may replace the plan by escapes) a periodic 100 Hz check (a
+sampled sensor).
 
 Accuracy: ``accuracy`` is the integrator's (error-controlled RK3) target accuracy; the
 witness isolation of the decision uses the context accuracy ``min(accuracy,

@@ -44,8 +44,6 @@ from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
 
-"""The peer: runs the same policy, flies straight, or runs ORCA."""
-"""The committed network, ORCA on both UAVs, the per-angle offline optimum, no avoidance."""
 DETECTION_MODES = ("multiple", "fixed", "r_req")
 """Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's
 R_req (its ``required_range`` section: time to go x the sampled closing speed)."""
