@@ -7,15 +7,18 @@ import time
 from drake_ca.cli.util import check_input_file, check_seed, emit, parse_angles
 from drake_ca.core.errors import check_int, check_number
 from drake_ca.core.required_range import SensorModel
+from drake_ca.core.sensing import BOUNDS
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY
 from drake_ca.evaluation.required_range import model_required_range
 
 
 def _cmd_required_range(args) -> None:
     path = check_input_file("--policy", args.policy, "network JSON file")
-    sensor = SensorModel(position_noise_std_m=check_number("--position-noise", args.position_noise, 0.0, 10.0),
-                         velocity_noise_std_m_s=check_number("--velocity-noise", args.velocity_noise, 0.0, 10.0),
-                         latency_s=check_number("--latency", args.latency, 0.0, 1.0),
+    sensor = SensorModel(position_noise_std_m=check_number("--position-noise", args.position_noise,
+                                                           *BOUNDS["position_noise_std_m"]),
+                         velocity_noise_std_m_s=check_number("--velocity-noise", args.velocity_noise,
+                                                             *BOUNDS["velocity_noise_std_m_s"]),
+                         latency_s=check_number("--latency", args.latency, *BOUNDS["latency_s"]),
                          draws=check_int("--draws", args.draws, 1, 100_000), seed=check_seed("--seed", args.seed))
     angles = None if args.angles is None else parse_angles(args.angles)
     t0 = time.perf_counter()
@@ -37,10 +40,10 @@ def add_required_range_subcommands(sub) -> None:
     p.add_argument("--draws", type=int, default=SensorModel().draws, help="draws per angle, 1 ... 100000")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws")
     p.add_argument("--position-noise", type=float, default=SensorModel().position_noise_std_m,
-                   help="peer position error std (m), 0 ... 10")
+                   help="peer position error std (m), {:g} ... {:g}".format(*BOUNDS["position_noise_std_m"]))
     p.add_argument("--velocity-noise", type=float, default=SensorModel().velocity_noise_std_m_s,
-                   help="peer velocity error std (m/s), 0 ... 10")
-    p.add_argument("--latency", type=float, default=SensorModel().latency_s, help="sensor latency (s), 0 ... 1")
+                   help="peer velocity error std (m/s), {:g} ... {:g}".format(*BOUNDS["velocity_noise_std_m_s"]))
+    p.add_argument("--latency", type=float, default=SensorModel().latency_s, help="sensor latency (s), {:g} ... {:g}".format(*BOUNDS["latency_s"]))
     p.add_argument("--write", action="store_true", help="record the result in the network file (temp file, rename)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

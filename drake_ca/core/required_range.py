@@ -46,12 +46,15 @@ from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.sensing import check_setting
 from drake_ca.core.vertical.plan import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)
 class SensorModel:
-    """The distribution R_req holds on (module docstring); units in the names."""
+    """The distribution R_req holds on (module docstring); units in the names. The sensing
+    quantities have the bounds of :data:`drake_ca.core.sensing.BOUNDS`; ``sensor_period_s`` may
+    also be 0 (continuous reports: no wait for the next sample)."""
 
     position_noise_std_m: float = 0.1
     velocity_noise_std_m_s: float = 0.1
@@ -65,10 +68,10 @@ class SensorModel:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        check_range("position_noise_std_m", self.position_noise_std_m, 0.0, 10.0)
-        check_range("velocity_noise_std_m_s", self.velocity_noise_std_m_s, 0.0, 10.0)
-        check_range("latency_s", self.latency_s, 0.0, 1.0)
-        check_range("sensor_period_s", self.sensor_period_s, 0.0, 1.0)
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
+            check_setting(name, getattr(self, name))
+        if self.sensor_period_s != 0.0:  # 0: continuous reports, which only this closed form can take
+            check_setting("sensor_period_s", self.sensor_period_s)
         check_range("speed_min_m_s", self.speed_min_m_s, 0.0, 100.0, low_open=True)
         check_range("speed_max_m_s", self.speed_max_m_s, self.speed_min_m_s, 100.0)
         check_range("miss_fraction", self.miss_fraction, 0.0, 1.0)

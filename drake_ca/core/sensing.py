@@ -1,10 +1,12 @@
 """What a UAV senses of its peers and how it watches them: the settings of its pipeline.
 
-One declaration per quantity, with one bound each (:data:`BOUNDS`): the Drake pipeline
-(:class:`SensorConfig`, :class:`MonitorConfig`, :class:`ObservationModel`), R_req's sensor
-distribution (:class:`drake_ca.core.required_range.SensorModel`) and the campaign's factors
-(:class:`drake_ca.evaluation.campaign.config.Factors`) all check their fields here, so a value
-one accepts the others accept too.
+One declaration per quantity, with one bound each (:data:`BOUNDS`, checked by
+:func:`check_setting`): the Drake pipeline (:class:`SensorConfig`, :class:`MonitorConfig`,
+:class:`ObservationModel`), the sensor of a population of encounters
+(:class:`SensorDistribution`: the campaign's factors, :mod:`drake_ca.evaluation.campaign.factors`),
+R_req's sensor distribution (:class:`drake_ca.core.required_range.SensorModel`), the
+``required-range`` options and the coherence and late-recovery measurements all check their
+fields here, so a value one accepts the others accept too.
 
 * :class:`SensorConfig`: each report is a peer's position and velocity ``latency_s`` old, plus
   a per-encounter constant bias (the realised 2-vectors ``position_bias_m`` and
@@ -15,6 +17,8 @@ one accepts the others accept too.
   separation exceeds ``max_range_m`` is no report. The own state is measured exactly. For the
   vertical family a report also holds the altitude and climb rate, with the same noise stds
   (drawn after the horizontal noise and the dropout draw); the bias is horizontal only.
+* :class:`SensorDistribution`: the same sensor over many encounters, the biases given by their
+  stds (:meth:`SensorDistribution.draw` realises one encounter's :class:`SensorConfig`).
 * ``estimator`` (:mod:`drake_ca.core.estimation`): how reports become the peer's current state.
 * :class:`MonitorConfig` (the vertical family; docs/safety.md, "Monitor"): after the decision,
   keep watching and escape when the predicted separation falls below d_col + ``margin_m``.
@@ -24,7 +28,7 @@ one accepts the others accept too.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.estimation import check_estimator
@@ -35,6 +39,7 @@ BOUNDS = {
     "position_bias_std_m": (0.0, 100.0),
     "velocity_bias_std_m_s": (0.0, 100.0),
     "latency_s": (0.0, 5.0),
+    "dropout_probability": (0.0, 1.0),
     "sensor_period_s": (0.0, 0.01),
     "margin_m": (0.0, 10.0),
     "period_s": (0.0, 0.5),
@@ -42,16 +47,20 @@ BOUNDS = {
     "hold_clear_m": (0.0, 100.0),
     "early_vz_m_s": (0.0, 10.0),
 }
-"""The allowed closed range of every sensing and monitor quantity (``sensor_period_s`` and
-``period_s`` exclude 0)."""
+"""The allowed range of every sensing and monitor quantity: closed, except that
+``sensor_period_s`` and ``period_s`` exclude 0 (a flight ticks at them) and
+``dropout_probability`` excludes 1 (some report must arrive)."""
 _LOW_OPEN = {"sensor_period_s", "period_s"}
+_HIGH_OPEN = {"dropout_probability"}
 
 
-def check_setting(name: str, value, *, where: str = "") -> float:
-    """``value`` as a float if it is inside ``BOUNDS[name]``, else a one-line InputError that
-    names the setting (prefixed by ``where``) and its range."""
-    lo, hi = BOUNDS[name]
-    check_range(f"{where}{name}", value, lo, hi, low_open=name in _LOW_OPEN)
+def check_setting(name: str, value, *, where: str = "", quantity: str | None = None) -> float:
+    """``value`` as a float if it is inside the bound of ``quantity`` (default ``name``) in
+    :data:`BOUNDS`, else a one-line InputError that names the setting (``where`` + ``name``)
+    and its range."""
+    lo, hi = BOUNDS[quantity or name]
+    key = quantity or name
+    check_range(f"{where}{name}", value, lo, hi, low_open=key in _LOW_OPEN, high_open=key in _HIGH_OPEN)
     return float(value)
 
 
@@ -74,9 +83,8 @@ class SensorConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s", "dropout_probability"):
             check_setting(name, getattr(self, name))
-        check_range("dropout_probability", self.dropout_probability, 0.0, 1.0, high_open=True)
         if not (isinstance(self.max_range_m, (int, float)) and self.max_range_m > 0.0):
             raise InputError(f"max_range_m={self.max_range_m!r} is outside the allowed range (0, inf]")
         for name in ("position_bias_m", "velocity_bias_m_s"):
@@ -91,6 +99,36 @@ class SensorConfig:
         """No noise, no bias, no latency and no dropout."""
         return not (self.position_noise_std_m or self.velocity_noise_std_m_s or self.latency_s
                     or self.dropout_probability or any(self.position_bias_m) or any(self.velocity_bias_m_s))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorDistribution:
+    """One UAV's sensor over a population of encounters (module docstring); default perfect.
+
+    The noise stds, latency and dropout are :class:`SensorConfig`'s; the biases are given by the
+    stds of their per-encounter Gaussian draw, per axis.
+    """
+
+    position_noise_std_m: float = 0.0
+    velocity_noise_std_m_s: float = 0.0
+    latency_s: float = 0.0
+    position_bias_std_m: float = 0.0
+    velocity_bias_std_m_s: float = 0.0
+    dropout_probability: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            check_setting(f.name, getattr(self, f.name))
+
+    def draw(self, *, seed: int, position_bias_unit, velocity_bias_unit) -> SensorConfig:
+        """The sensor of one encounter: the biases are the stds times the standard normal
+        2-vectors ``position_bias_unit`` and ``velocity_bias_unit``; the noise is drawn from
+        ``seed`` as :class:`SensorConfig` says."""
+        return SensorConfig(
+            position_noise_std_m=self.position_noise_std_m, velocity_noise_std_m_s=self.velocity_noise_std_m_s,
+            latency_s=self.latency_s, seed=seed, dropout_probability=self.dropout_probability,
+            position_bias_m=tuple((self.position_bias_std_m * position_bias_unit).tolist()),
+            velocity_bias_m_s=tuple((self.velocity_bias_std_m_s * velocity_bias_unit).tolist()))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -147,4 +185,4 @@ class ObservationModel:
         return self.sensor.perfect
 
 
-__all__ = ["BOUNDS", "MonitorConfig", "ObservationModel", "SensorConfig", "check_setting"]
+__all__ = ["BOUNDS", "MonitorConfig", "ObservationModel", "SensorConfig", "SensorDistribution", "check_setting"]

@@ -28,6 +28,7 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.sensing import check_setting
 from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.core.vertical.plan import VerticalManeuverBatch, a_takes_reference_role
 
@@ -66,8 +67,8 @@ def role_disagreement(*, role_rule: str, position_noise_std_m: float, velocity_n
         ``{"n", "disagreements", "rate", "rule", "position_noise_std_m", "velocity_noise_std_m_s"}``;
         only encounters both UAVs see as conflicts that need a maneuver count in ``n``.
     """
-    check_range("position_noise_std_m", position_noise_std_m, 0.0, 100.0)
-    check_range("velocity_noise_std_m_s", velocity_noise_std_m_s, 0.0, 100.0)
+    check_setting("position_noise_std_m", position_noise_std_m)
+    check_setting("velocity_noise_std_m_s", velocity_noise_std_m_s)
     check_range("n", n, 1, 10_000_000)
     cfg = replace(as_vertical_config(config or EncounterConfig(maneuver_family="vc")), role_rule=role_rule)
     enc = draw_encounters(n, seed=seed, config=cfg)
@@ -112,7 +113,7 @@ def course_rule_disagreement_floor(*, velocity_noise_std_m_s: float, speed_min_m
     Returns:
         The probability that the roles disagree, per encounter both UAVs decided.
     """
-    check_range("velocity_noise_std_m_s", velocity_noise_std_m_s, 0.0, 100.0)
+    check_setting("velocity_noise_std_m_s", velocity_noise_std_m_s)
     check_range("speed_min_m_s", speed_min_m_s, 0.0, 1e3, low_open=True)
     high = speed_min_m_s if speed_max_m_s is None else speed_max_m_s
     check_range("speed_max_m_s", high, speed_min_m_s, 1e3)

@@ -30,6 +30,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.errors import check_range
 from drake_ca.core.required_range import RequiredRange
+from drake_ca.core.sensing import check_setting
 from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
 from drake_ca.evaluation.coherence import course_rule_disagreement_floor
 
@@ -72,7 +73,7 @@ def late_recoveries(config: EncounterConfig, *, latency_s: float, miss_m: float 
     """
     cfg = as_vertical_config(config)
     d_col = cfg.collision_distance_m
-    check_range("latency_s", latency_s, 0.0, 10.0)
+    check_setting("latency_s", latency_s)
     check_range("miss_m", miss_m, 0.0, d_col, high_open=True)
     check_range("threshold_m_s", threshold_m_s, 0.0, 10.0)
     g, react = cfg.vehicle.gravity_m_s2, cfg.reaction_time_s

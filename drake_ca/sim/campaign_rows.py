@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field, fields
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
-from drake_ca.core.sensing import ObservationModel
+from drake_ca.core.sensing import ObservationModel, check_setting
 from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S
 from drake_ca.systems.uav import DEFAULT_CONTROLLER, check_controller
 
@@ -65,7 +65,7 @@ class CampaignSettings:
         if self.policy == "model" and not self.model_path:
             raise ValueError("model_path is required for policy='model'")
         check_range("lead_time_s", self.lead_time_s, 0.0, 60.0)
-        check_range("sensor_period_s", self.sensor_period_s, 0.0, 0.01, low_open=True)
+        check_setting("sensor_period_s", self.sensor_period_s)
         check_range("accuracy", self.accuracy, 0.0, 1.0, low_open=True, high_open=True)
         if self.max_time_to_closest_s is not None:
             check_range("max_time_to_closest_s", self.max_time_to_closest_s, 1.0, 3600.0)

@@ -44,6 +44,7 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
+from drake_ca.core.sensing import check_setting
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, logged_states
 
 DEFAULT_ACCURACY = 1e-2
@@ -65,7 +66,7 @@ class Sensing:
     """No report after this time, decided or not."""
 
     def __post_init__(self) -> None:
-        check_range("period_s", self.period_s, 0.0, 0.01, low_open=True)
+        check_setting("period_s", self.period_s, quantity="sensor_period_s")
         check_range("start_s", self.start_s, 0.0, math.inf)
         if not self.stop_s >= self.start_s:
             raise ValueError(f"stop_s={self.stop_s!r} must be >= start_s={self.start_s!r}")

@@ -81,7 +81,8 @@ def test_r_req_never_detects_inside_its_floor():
 
 def test_bad_settings_are_one_line_errors():
     for kwargs, message in [({"draws": 0}, "draws=0 is outside the allowed range [1, 100000]"),
-                            ({"latency_s": -0.1}, "latency_s=-0.1 is outside the allowed range [0, 1]"),
+                            ({"latency_s": -0.1}, "latency_s=-0.1 is outside the allowed range [0, 5]"),
+                            ({"sensor_period_s": 0.02}, "sensor_period_s=0.02 is outside the allowed range (0, 0.01]"),
                             ({"speed_max_m_s": 5.0}, "speed_max_m_s=5 is outside the allowed range [10, 100]")]:
         with pytest.raises(ValueError) as err:
             SensorModel(**kwargs)

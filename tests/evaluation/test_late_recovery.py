@@ -108,7 +108,7 @@ def test_the_floors_are_consistent_with_the_committed_campaign_and_the_target_ou
 def test_bad_inputs_are_one_line_errors():
     with pytest.raises(ValueError, match=r"miss_m=2 is outside the allowed range \[0, 1.42\)"):
         late_recoveries(CFG, latency_s=LAT, miss_m=2.0)
-    with pytest.raises(ValueError, match=r"latency_s=-1 is outside the allowed range \[0, 10\]"):
+    with pytest.raises(ValueError, match=r"latency_s=-1 is outside the allowed range \[0, 5\]"):
         late_recoveries(CFG, latency_s=-1.0)
     with pytest.raises(ValueError, match=r"reports=0 is outside the allowed range \[1, 100000\]"):
         course_rule_disagreement_floor(velocity_noise_std_m_s=0.1, speed_min_m_s=10.0, reports=0)

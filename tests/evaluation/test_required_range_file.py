@@ -59,7 +59,7 @@ def test_malformed_sections_fail_at_load(vc_file, section, message):
 
 @pytest.mark.parametrize("argv,needle", [
     (["--draws", "0"], "--draws=0 is outside the allowed range [1, 100000]"),
-    (["--latency", "2"], "--latency=2 is outside the allowed range [0, 1]"),
+    (["--latency", "6"], "--latency=6 is outside the allowed range [0, 5]"),
     (["--angles", "0"], "angle"),
 ])
 def test_bad_options_exit_2_before_work(vc_file, capsys, argv, needle):

@@ -154,7 +154,7 @@ def test_bad_objective_settings_are_one_line_errors(kwargs, message):
     ("draws = 2.5", "[sensor] draws=2.5 is not an integer"),
     ("draws = 0", "draws=0 is outside the allowed range [1, 100000]"),
     ('latency_s = "fast"', "[sensor] latency_s='fast' must be a number"),
-    ("position_noise_std_m = -1", "position_noise_std_m=-1 is outside the allowed range [0, 10]"),
+    ("position_noise_std_m = -1", "position_noise_std_m=-1 is outside the allowed range [0, 100]"),
 ])
 def test_bad_sensor_tables_are_one_line_errors_on_the_cli(tmp_path, capsys, table, message):
     toml = tmp_path / "bad.toml"
