@@ -9,6 +9,8 @@ what is wrong. :mod:`drake_ca.core.network` re-exports everything defined here.
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
 import os
 from collections.abc import Mapping
@@ -162,8 +164,20 @@ def _short(v) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+_PARSED: dict[bytes, tuple[Genome, dict]] = {}
+"""Validated ``(genome, document)`` by the SHA-256 of the file's bytes (:func:`load_network`)."""
+MAX_PARSED = 128
+"""Most parsed network files kept per process (the oldest is dropped first)."""
+STATS = {"parsed": 0}
+"""Network files parsed and validated in this process (the tests count them)."""
+
+
 def load_network(path: str | os.PathLike) -> tuple[Genome, dict]:
     """Load and validate a network file; return ``(genome, document)``.
+
+    The one loader of network files: a file is parsed and validated once per process (keyed by
+    its content, so a rewritten file is read again); every call returns its own copy of the
+    document.
 
     Raises:
         ValueError: bad JSON, wrong schema or version, wrong input count, unknown activation,
@@ -177,9 +191,22 @@ def load_network(path: str | os.PathLike) -> tuple[Genome, dict]:
     size = p.stat().st_size
     if size > MAX_INPUT_FILE_BYTES:
         raise ValueError(f"network file {str(p)!r} has {size} bytes; at most {MAX_INPUT_FILE_BYTES} are allowed")
+    data = p.read_bytes()
+    key = hashlib.sha256(data).digest()
+    hit = _PARSED.get(key)
+    if hit is None:
+        hit = _parse(path, data)
+        if len(_PARSED) >= MAX_PARSED:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[key] = hit
+        STATS["parsed"] += 1
+    genome, doc = hit
+    return genome, copy.deepcopy(doc)
+
+
+def _parse(path, data: bytes) -> tuple[Genome, dict]:
     try:
-        with open(p, encoding="utf-8") as fh:
-            doc = json.load(fh)
+        doc = json.loads(data.decode("utf-8"))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not valid JSON ({exc})") from exc
     except UnicodeDecodeError:

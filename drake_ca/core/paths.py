@@ -33,3 +33,6 @@ def _models_dir() -> Path:
 
 MODELS_DIR = _models_dir()
 """The committed network, its history and the flyability classifiers (see the module doc)."""
+DEFAULT_POLICY = MODELS_DIR / "agent_best.json"
+"""The committed network: what ``evaluate``, ``demo``, ``required-range`` and a campaign without
+``model`` fly."""

@@ -36,7 +36,7 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document, maneuver_settings
-from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
+from drake_ca.core.paths import DEFAULT_POLICY, REPO_ROOT
 from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
 from drake_ca.evaluation.offline import grid_optimum, vertical_optimum
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
@@ -45,7 +45,6 @@ from drake_ca.learning.training import first_feasible_generation
 from drake_ca.sim.simulation import simulate
 from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
-DEFAULT_POLICY = MODELS_DIR / "agent_best.json"
 DEFAULT_REPORT = Path("drake-ca-report")
 """Where ``evaluate`` writes by default (relative to the working folder): not the committed
 ``training/report``, which is only overwritten when passed as ``out_dir``."""

@@ -94,6 +94,22 @@ def test_json_round_trip(tmp_path):
     assert not list(tmp_path.glob("*.tmp*"))
 
 
+def test_a_network_file_is_parsed_once_per_process(tmp_path):
+    from drake_ca.core import network_io
+
+    g = grown(4)
+    path = save_network(tmp_path / "once.json", g, {"note": "x"})
+    before = network_io.STATS["parsed"]
+    (g1, d1), (g2, d2) = load_network(path), load_network(str(path))
+    assert network_io.STATS["parsed"] == before + 1
+    assert g1 == g2 == g and d1 == d2 and d1 is not d2  # each caller its own document
+    d1["metadata"]["note"] = "changed"
+    assert load_network(path)[1]["metadata"] == {"note": "x"}
+    save_network(path, g, {"note": "y"})  # a rewritten file is read again
+    assert load_network(path)[1]["metadata"] == {"note": "y"}
+    assert network_io.STATS["parsed"] == before + 2
+
+
 def _write(tmp_path, doc):
     p = tmp_path / "bad.json"
     p.write_text(json.dumps(doc) if isinstance(doc, dict) else doc)
