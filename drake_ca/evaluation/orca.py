@@ -37,17 +37,15 @@ import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.portable import norm
-from drake_ca.sim.flight import fly
+from drake_ca.sim.flight import build_and_fly
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
-from drake_ca.systems.world import MakeEncounterDiagram
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 ORCA_ACCURACY = 1e-3
@@ -56,6 +54,9 @@ ORCA_ACCURACY = 1e-3
 
 @dataclass(frozen=True)
 class OrcaEncounterResult:
+    """One ORCA flight as the bisection and ``drake-ca orca --range`` report it (the worst UAV's
+    tracking error; the neighbour distance is the flight's detection range)."""
+
     angle_deg: float
     neighbor_distance_m: float
     min_separation_m: float
@@ -63,6 +64,14 @@ class OrcaEncounterResult:
     max_tracking_error_m: float
     wall_time_s: float
     sim_time_s: float
+
+    @classmethod
+    def of(cls, flight) -> OrcaEncounterResult:
+        """The row of a :class:`drake_ca.sim.flight.Flight`."""
+        return cls(angle_deg=flight.angle_deg, neighbor_distance_m=flight.detection_range_m,
+                   min_separation_m=flight.min_separation_m, collided=flight.collided,
+                   max_tracking_error_m=float(max(flight.max_tracking_error_m.values())),
+                   wall_time_s=flight.wall_time_s, sim_time_s=flight.sim_time_s)
 
 
 def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaConfig | None = None,
@@ -73,8 +82,8 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
 
     The UAVs start ``lead_time_s`` before their separation equals ``max(neighbor distance,
     w * 2 s, 3 d_col)`` (w = closing speed) and fly until ``settle_s`` after the nominal
-    crossing, in the world frame with the noses along their headings; the flight is measured by
-    :func:`drake_ca.sim.flight.fly` (integrator accuracy 1e-3). Returns an
+    crossing, in the world frame with the noses along their headings; the flight is built, flown and
+    measured by :func:`drake_ca.sim.flight.build_and_fly` (integrator accuracy 1e-3). Returns an
     :class:`OrcaEncounterResult` (and ``(times, states)`` with ``with_states``).
     """
     angle = float(check_angle(angle_deg))
@@ -89,20 +98,11 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     start = enc.at(-lead_time_s)
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", start.p_a, start.v_a), ("b", start.p_b, start.v_b))}
-    diagram, h = MakeEncounterDiagram(drivers=("orca", "orca"), vehicle=config.vehicle,
-                                      encounter_config=config, controller=controller, orca=orca,
-                                      fixed_headings_rad=headings)
-    simulator = Simulator(diagram)
-    frames = h.SetEncounter(simulator.get_mutable_context(), encounter=start,
-                            detection_range_m=float(neighbor_distance_m))
-    flight = fly(simulator, h, headings_rad=frames, t_end_s=t_cross + settle_s,
-                 accuracy=ORCA_ACCURACY, max_step_s=None)
-    err = max(flight.max_tracking_error_m.values())
-    res = OrcaEncounterResult(angle_deg=angle, neighbor_distance_m=float(neighbor_distance_m),
-                              min_separation_m=flight.min_separation_m,
-                              collided=flight.collided(config.collision_distance_m),
-                              max_tracking_error_m=float(err), wall_time_s=flight.wall_time_s,
-                              sim_time_s=flight.sim_time_s)
+    build = dict(drivers=("orca", "orca"), vehicle=config.vehicle, encounter_config=config,
+                 controller=controller, orca=orca, fixed_headings_rad=headings)
+    flight, _ = build_and_fly(build, encounter=start, detection_range_m=float(neighbor_distance_m),
+                              t_end_s=t_cross + settle_s, accuracy=ORCA_ACCURACY, angle_deg=angle)
+    res = OrcaEncounterResult.of(flight)
     return (res, flight.times_s, flight.states) if with_states else res
 
 

@@ -36,16 +36,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
 from drake_ca.core.sensing import check_setting
-from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, logged_states
+from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, MakeEncounterDiagram, logged_states
 
 DEFAULT_ACCURACY = 1e-2
 """Default integrator target accuracy (see docs/simulation.md, "Speed")."""
@@ -74,7 +75,8 @@ class Sensing:
 
 @dataclass(frozen=True)
 class Flight:
-    """What :func:`fly` measured (module docstring for the definitions)."""
+    """What :func:`fly` measured: the one result type of a flight (module docstring for the
+    definitions; :func:`drake_ca.sim.simulation.simulate` returns one too)."""
 
     min_separation_m: float
     t_closest_s: float
@@ -87,6 +89,10 @@ class Flight:
     wall_time_s: float
     headings_rad: dict
     """Each UAV's frame heading (0: it flew in the world frame)."""
+    collision_distance_m: float
+    """d_col of the diagram's encounter configuration."""
+    controller: str
+    """The tracking controller that flew."""
     times_s: np.ndarray = field(repr=False)
     states: dict = field(repr=False)
     """Logged plant states per UAV in the world frame, ``(N, 12)`` at ``times_s``."""
@@ -100,10 +106,49 @@ class Flight:
     """Per decision-driven UAV, the number of its monitor escapes (0 with decide-once)."""
     decision_records: dict = field(default_factory=dict, repr=False)
     """Per decision-driven UAV, every record in order (the decision, then the escapes)."""
+    angle_deg: float | None = None
+    """The approach angle of a standard encounter (None when the caller did not say)."""
+    detection_range_m: float | None = None
+    """The detection range the encounter was set with (None when the caller did not say)."""
 
-    def collided(self, collision_distance_m: float) -> bool:
+    @property
+    def collided(self) -> bool:
         """Diverged, or closer than ``collision_distance_m``."""
-        return bool(self.diverged or self.min_separation_m < collision_distance_m)
+        return bool(self.diverged or self.min_separation_m < self.collision_distance_m)
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def summary(self) -> dict:
+        """The JSON-ready summary printed by ``drake-ca simulate --json`` (decisions as plain
+        dicts; ``vc`` runs add ``max_altitude_excursion_m`` and ``altitude_band_m``)."""
+        return {
+            "angle_deg": self.angle_deg,
+            "detection_range_m": self.detection_range_m,
+            "min_separation_m": self.min_separation_m,
+            "collided": self.collided,
+            "diverged": self.diverged,
+            "t_closest_s": self.t_closest_s,
+            "max_tracking_error_m": dict(self.max_tracking_error_m),
+            "decisions": {k: record_dict(r) for k, r in self.decisions.items()},
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "controller": self.controller,
+        } | ({} if self.altitude_band_m is None else {
+            "max_altitude_excursion_m": dict(self.max_altitude_excursion_m),
+            "altitude_band_m": self.altitude_band_m,
+        })
+
+
+def record_dict(record) -> dict | None:
+    """A DecisionRecord as a JSON-ready dict (lists for its tuples); None stays None."""
+    if record is None:
+        return None
+    out = asdict(record)
+    out["inputs"], out["breaks_s"] = list(record.inputs), list(record.breaks_s)
+    return out
 
 
 def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
@@ -137,7 +182,8 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
 def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[dict], float],
         accuracy: float = DEFAULT_ACCURACY, context_accuracy: float | None = None,
         max_step_s: float | None = DEFAULT_LOG_PERIOD_S, sensing: Sensing | None = None,
-        record: bool = False) -> Flight:
+        record: bool = False, angle_deg: float | None = None,
+        detection_range_m: float | None = None) -> Flight:
     """Fly the encounter in ``simulator``'s context and measure it.
 
     Args:
@@ -152,6 +198,8 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
             None leaves the integrator's.
         sensing: Reports of external-trigger decision systems (None: they have none).
         record: Record the diagram's visualizer (a replay) while flying.
+        angle_deg: Recorded in the Flight (the standard encounter's approach angle).
+        detection_range_m: Recorded in the Flight (the range the encounter was set with).
     """
     check_range("accuracy", accuracy, 0.0, 1.0, low_open=True, high_open=True)
     context = simulator.get_mutable_context()
@@ -215,10 +263,35 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
     return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
                   max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
                   sim_time_s=float(context.get_time()), wall_time_s=wall,
-                  headings_rad=dict(headings_rad), times_s=times, states=states, plans=plans,
+                  headings_rad=dict(headings_rad), collision_distance_m=config.collision_distance_m,
+                  controller=handles.controller, times_s=times, states=states, plans=plans,
                   max_altitude_excursion_m=excursion, altitude_band_m=band,
                   monitor_actions={k: sum(r.strategy == "escape" for r in every[k]) for k in pipelines},
-                  decision_records=every)
+                  decision_records=every, angle_deg=angle_deg, detection_range_m=detection_range_m)
 
 
-__all__ = ["DEFAULT_ACCURACY", "SENSOR_PERIOD_S", "WITNESS_ACCURACY", "Flight", "Sensing", "fly"]
+def build_and_fly(build: dict, *, encounter, detection_range_m: float, t_end_s,
+                  observations: dict | None = None, accuracy: float = DEFAULT_ACCURACY,
+                  context_accuracy: float | None = None, max_step_s: float | None = None,
+                  meshcat=None, angle_deg: float | None = None):
+    """Build an encounter diagram for one flight, set the encounter, fly it and measure it.
+
+    The diagram is :func:`drake_ca.systems.world.MakeEncounterDiagram` of ``build`` (its keyword
+    arguments); :func:`fly` flies it. ``max_step_s``: the largest step is at most this (the
+    integrator's own maximum if that is smaller; None: the integrator's). With ``meshcat`` the
+    flight is recorded for a replay. Returns ``(Flight, handles)``.
+    """
+    diagram, handles = MakeEncounterDiagram(**build, meshcat=meshcat)
+    simulator = Simulator(diagram)
+    headings = handles.SetEncounter(simulator.get_mutable_context(), encounter=encounter,
+                                    detection_range_m=detection_range_m, observations=observations)
+    if max_step_s is not None:
+        max_step_s = min(simulator.get_integrator().get_maximum_step_size(), max_step_s)
+    flight = fly(simulator, handles, headings_rad=headings, t_end_s=t_end_s, accuracy=accuracy,
+                 context_accuracy=context_accuracy, max_step_s=max_step_s, record=meshcat is not None,
+                 angle_deg=angle_deg, detection_range_m=detection_range_m)
+    return flight, handles
+
+
+__all__ = ["DEFAULT_ACCURACY", "SENSOR_PERIOD_S", "WITNESS_ACCURACY", "Flight", "Sensing", "build_and_fly", "fly",
+           "record_dict"]

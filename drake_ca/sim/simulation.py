@@ -24,11 +24,10 @@ import csv
 import io
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.atomic import write_text_atomic
 from drake_ca.core.config import EncounterConfig, VehicleConfig, VerticalEncounterConfig
@@ -40,7 +39,7 @@ from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.sensing import ObservationModel
-from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
+from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, Flight, build_and_fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
 from drake_ca.systems.trajectory import straight_plan
@@ -48,63 +47,15 @@ from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
 from drake_ca.systems.world import (
     DEFAULT_LEAD_TIME_S,
     DEFAULT_LOG_PERIOD_S,
-    MakeEncounterDiagram,
 )
 
 SETTLE_S = 3.0
 """Default simulated time past t5 (or past the crossing when nobody maneuvers)."""
 
 
-@dataclass(frozen=True)
-class EncounterResult:
-    """Outcome of one encounter (see the module docstring for the definitions)."""
-
-    min_separation_m: float
-    t_closest_s: float
-    collided: bool
-    max_tracking_error_m: dict
-    decisions: dict
-    diverged: bool
-    sim_time_s: float
-    wall_time_s: float
-    angle_deg: float
-    detection_range_m: float
-    collision_distance_m: float
-    controller: str
-    times_s: np.ndarray = field(repr=False)
-    states: dict = field(repr=False)
-    """Logged plant states per UAV, ``(N, 12)`` at ``times_s``."""
-    plans: dict = field(repr=False)
-    """Final plan (PiecewisePolynomial) per UAV."""
-    max_altitude_excursion_m: dict = field(default_factory=dict)
-    """Per UAV, the largest |z - cruise altitude| of the logged states."""
-    altitude_band_m: float | None = None
-    """The ``vc`` config's altitude band (None for the lateral families)."""
-
-    @property
-    def realtime_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
-
-    def summary(self) -> dict:
-        """The JSON-ready summary printed by ``drake-ca simulate --json`` (``vc`` runs add
-        ``max_altitude_excursion_m`` and ``altitude_band_m``)."""
-        return {
-            "angle_deg": self.angle_deg,
-            "detection_range_m": self.detection_range_m,
-            "min_separation_m": self.min_separation_m,
-            "collided": self.collided,
-            "diverged": self.diverged,
-            "t_closest_s": self.t_closest_s,
-            "max_tracking_error_m": dict(self.max_tracking_error_m),
-            "decisions": self.decisions,
-            "sim_time_s": self.sim_time_s,
-            "wall_time_s": self.wall_time_s,
-            "controller": self.controller,
-        } | ({} if self.altitude_band_m is None else {
-            "max_altitude_excursion_m": dict(self.max_altitude_excursion_m),
-            "altitude_band_m": self.altitude_band_m,
-        })
+EncounterResult = Flight
+"""What :func:`simulate` returns: a :class:`drake_ca.sim.flight.Flight` (the one result type of
+a flight) with its ``angle_deg`` and ``detection_range_m`` set; the name stays for the public API."""
 
 
 def resolve_policy(policy, config: EncounterConfig, *, adopt_maneuver: bool = False):
@@ -186,14 +137,6 @@ def default_end_time(angle_deg, range_m, config: EncounterConfig, lead_time_s: f
     return lead_time_s + float(pred.t_min_s) + SETTLE_S
 
 
-def _record_dict(record) -> dict | None:
-    if record is None:
-        return None
-    out = asdict(record)
-    out["inputs"], out["breaks_s"] = list(record.inputs), list(record.breaks_s)
-    return out
-
-
 def write_log_csv(path, times: np.ndarray, states: dict) -> Path:
     """Write ``t, x y z vx vy vz`` of A then B per logged sample (temp file, then rename)."""
     path = Path(path)
@@ -225,7 +168,7 @@ def simulate(
     html: str | os.PathLike | None = None,
     log_csv: str | os.PathLike | None = None,
     controller: str = DEFAULT_CONTROLLER,
-) -> EncounterResult:
+) -> Flight:
     """Simulate one encounter (:func:`MakeEncounterDiagram`) and measure it.
 
     Args:
@@ -279,25 +222,9 @@ def simulate(
 
 
 def _fly_standard(build: dict, fly_args: dict, *, angle_deg: float, meshcat):
-    """Build the diagram, set the encounter, fly it; ``(EncounterResult, handles)``."""
-    diagram, h = MakeEncounterDiagram(**build, meshcat=meshcat)
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
+    """Build the diagram, set the encounter, fly it; ``(Flight, handles)``."""
     a = fly_args
-    headings = h.SetEncounter(context, encounter=a["encounter"], detection_range_m=a["detection_range_m"],
-                              observations={"a": a["observation"], "b": a["observation"]})
-    max_step = min(simulator.get_integrator().get_maximum_step_size(), a["log_period_s"])
-    flight = fly(simulator, h, headings_rad=headings, t_end_s=a["t_end_s"], accuracy=a["accuracy"],
-                 context_accuracy=min(a["accuracy"], WITNESS_ACCURACY), max_step_s=max_step,
-                 record=meshcat is not None)
-    d_col = h.config.collision_distance_m
-    result = EncounterResult(
-        min_separation_m=flight.min_separation_m, t_closest_s=flight.t_closest_s,
-        collided=flight.collided(d_col), max_tracking_error_m=flight.max_tracking_error_m,
-        decisions={k: _record_dict(r) for k, r in flight.decisions.items()},
-        diverged=flight.diverged, sim_time_s=flight.sim_time_s, wall_time_s=flight.wall_time_s,
-        angle_deg=angle_deg, detection_range_m=a["detection_range_m"],
-        collision_distance_m=d_col, controller=h.controller,
-        times_s=flight.times_s, states=flight.states, plans=flight.plans,
-        max_altitude_excursion_m=flight.max_altitude_excursion_m, altitude_band_m=flight.altitude_band_m)
-    return result, h
+    return build_and_fly(build, encounter=a["encounter"], detection_range_m=a["detection_range_m"],
+                         observations={"a": a["observation"], "b": a["observation"]}, t_end_s=a["t_end_s"],
+                         accuracy=a["accuracy"], context_accuracy=min(a["accuracy"], WITNESS_ACCURACY),
+                         max_step_s=a["log_period_s"], meshcat=meshcat, angle_deg=angle_deg)

@@ -184,8 +184,8 @@ def test_reused_diagram_matches_simulate_and_is_built_once():
     assert other.min_separation_m != first["min_separation_m"]
     ref = simulate(angle_deg=90.0, range_m=25.0, policy=model, controller="flatness")
     # perfect sensing: the 100 Hz report at the range crossing is the witness' instant
-    assert first["time_s_a"] == pytest.approx(ref.decisions["a"]["time_s"], abs=1e-4)
-    assert first["strategy_a"] == ref.decisions["a"]["strategy"]
+    assert first["time_s_a"] == pytest.approx(ref.decisions["a"].time_s, abs=1e-4)
+    assert first["strategy_a"] == ref.decisions["a"].strategy
     assert first["min_separation_m"] == pytest.approx(ref.min_separation_m, abs=0.02)
     assert first["coherent"] is True
 

@@ -97,7 +97,7 @@ def test_divergence_is_an_outcome(small_encounter):
 
     flight = fly(Failing(), h, headings_rad=headings, t_end_s=5.0,
                  sensing=Sensing(start_s=0.0, stop_s=3.0))
-    assert flight.diverged and flight.collided(1.42)
+    assert flight.diverged and flight.collided
     assert flight.max_tracking_error_m == {"a": math.inf, "b": math.inf}
     assert flight.sim_time_s == pytest.approx(1.5)
 

@@ -66,8 +66,8 @@ def test_a_straight_peer_that_should_climb_collides_decide_once_and_not_with_the
     once = _fly(STEP, policy, enc, r, {"a": ObservationModel()}, drivers=("decision", "straight"))
     mon = _fly(STEP, policy, enc, r, {"a": ObservationModel(monitor=MonitorConfig())}, drivers=("decision", "straight"))
     assert once.decisions["a"].role == -1 and mon.decisions["a"].role == -1
-    assert once.collided(D_COL) and once.monitor_actions == {"a": 0}
-    assert not mon.collided(D_COL)
+    assert once.collided and once.monitor_actions == {"a": 0}
+    assert not mon.collided
     escapes = mon.decision_records["a"][1:]
     assert mon.monitor_actions["a"] == len(escapes) >= 1
     first = escapes[0]
@@ -106,10 +106,10 @@ def test_incoherent_roles_collide_decide_once_and_not_with_the_monitor():
 
     once = _fly(COURSE, policy, enc, r, obs(False))
     assert once.decisions["a"].role == once.decisions["b"].role == -1
-    assert once.collided(D_COL)
+    assert once.collided
     mon = _fly(COURSE, policy, enc, r, obs(True))
     assert mon.decisions["a"].role == mon.decisions["b"].role == -1
-    assert not mon.collided(D_COL)
+    assert not mon.collided
     # the SC reference rule on the true lines (A's own view: B's bias does not enter it)
     ref = "a" if sees_other_on_left(enc.p_a, enc.v_a, enc.p_b, enc.v_b) else "b"
     other = "b" if ref == "a" else "a"

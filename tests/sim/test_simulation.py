@@ -40,7 +40,7 @@ def test_far_too_small_detection_range_collides():
 def test_dc_30_flyable_maneuver_tracked_within_10_cm():
     # 90 deg, r = 60 m: t3 = 42.4 m / V = 2.55 s, tau = 2.45 s.
     r = simulate(angle_deg=90.0, range_m=60.0, policy=FixedManeuver(DC, 30.0))
-    tau = r.decisions["a"]["breaks_s"][2] - r.decisions["a"]["breaks_s"][1]
+    tau = r.decisions["a"].breaks_s[2] - r.decisions["a"].breaks_s[1]
     assert tau >= 2.0
     assert max(r.max_tracking_error_m.values()) < 0.1
     assert not r.collided
@@ -207,7 +207,7 @@ def test_default_accuracy_agrees_with_1e_3():
     # 1e-3 either way), d_min and tracking error to well under a millimetre.
     kw = dict(angle_deg=135.0, range_m=60.0, policy=FixedManeuver(DC, 30.0))
     fast, tight = simulate(**kw), simulate(**kw, accuracy=1e-3)
-    assert fast.decisions["a"]["time_s"] == pytest.approx(tight.decisions["a"]["time_s"], abs=1e-5)
+    assert fast.decisions["a"].time_s == pytest.approx(tight.decisions["a"].time_s, abs=1e-5)
     assert fast.min_separation_m == pytest.approx(tight.min_separation_m, abs=1e-3)
     for key in ("a", "b"):
         assert fast.max_tracking_error_m[key] == pytest.approx(tight.max_tracking_error_m[key],

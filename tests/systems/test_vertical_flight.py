@@ -104,7 +104,7 @@ def test_drake_flies_a_vertical_encounter_inside_the_band_and_returns(angle, r, 
     assert ra.inputs == rb.inputs and ra.breaks_s == rb.breaks_s  # bitwise, from their own views
     assert ra.role == -rb.role and abs(ra.role) == 1 and ra.magnitude == rb.magnitude == m
     assert flight.plans["a"].rows() == 3 and flight.plans["b"].rows() == 3
-    assert not flight.collided(h.config.collision_distance_m)
+    assert not flight.collided
     assert flight.altitude_band_m == 5.0
     for key in ("a", "b"):
         err = flight.max_tracking_error_m[key]
