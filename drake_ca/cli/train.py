@@ -16,7 +16,6 @@ from drake_ca.cli.util import (
 )
 from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.core.errors import InputError, check_int
-from drake_ca.flyability.spec import load_flyability
 from drake_ca.learning.agent_config import (
     load_agent_config,
     load_encounter_config,
@@ -54,9 +53,9 @@ def check_train_inputs(args) -> None:
                              f"objective = \"r_req\" (this config has {config.objective!r})")
         make_fitness(config, load_encounter_config(args.config), sensor=sensor)  # the objective's own checks
     check_output_dir("--out", args.out)
-    check_flyability_spec("--flyability", args.flyability, load=True)
+    spec = check_flyability_spec("--flyability", args.flyability, load=True)
     if args.baseline != "neat-python":  # the veto must cover the config's maneuver family
-        load_flyability(args.flyability, encounter=load_encounter_config(args.config))
+        spec.load(load_encounter_config(args.config))
 
 
 def _cmd_train(args) -> None:

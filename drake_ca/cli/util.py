@@ -157,7 +157,7 @@ def check_flyability_spec(name: str, spec: str, *, load: bool = False) -> Flyabi
 def check_models_folder(name: str, path) -> FlyabilitySpec:
     """A flyability spec that names classifiers: a models folder, or ``classifier``/``model``
     (the committed ones); ``flat``, ``default`` and ``none`` are refused (one line)."""
-    parsed = FlyabilitySpec.parse(path, setting=name)
+    parsed = check_flyability_spec(name, path)
     if parsed.kind != "models":
         raise InputError(f"{name}={str(path)!r} names no classifiers; give a models folder written "
                          "by `drake-ca classifier fit`, or classifier (the committed ones)")

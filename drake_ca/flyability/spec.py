@@ -195,4 +195,4 @@ def load_flyability(spec="default", *, encounter: EncounterConfig | None = None)
 
 def committed_classifier() -> FlyabilityModel:
     """The committed classifiers (the ``"classifier"`` spec), loaded once."""
-    return FlyabilitySpec.parse("classifier").load()
+    return load_flyability("classifier")

@@ -22,7 +22,7 @@ import numpy as np
 from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.network import NetworkBatch
-from drake_ca.flyability.spec import FlyabilitySpec, load_flyability
+from drake_ca.flyability.spec import FlyabilitySpec
 
 FITNESS_VERSION = 2
 """Version of what :class:`RminTieBreakFitness` computes. Bump it whenever a change to the
@@ -56,8 +56,9 @@ class RminTieBreakFitness:
 
     Attributes:
         flyability: a :class:`~drake_ca.flyability.spec.FlyabilitySpec` or its name
-            (``"default"`` = ``"flat"``, ``"classifier"``, ``"none"`` or a models folder;
-            loaded once per process).
+            (``"default"`` = ``"flat"``, ``"classifier"``, ``"none"`` or a models folder),
+            parsed once, when the fitness is made (the attribute then holds the spec; loaded
+            once per process).
         angles_deg: training angles.
         encounter: encounter configuration.
         search: r* search settings.
@@ -68,6 +69,9 @@ class RminTieBreakFitness:
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     search: SearchConfig = field(default_factory=SearchConfig)
     mean_range_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "flyability", FlyabilitySpec.parse(self.flyability))
 
     def search_ranges(self, policy):
         """The batched r* search of a batch policy at the training angles (a DetectionResult).
@@ -83,7 +87,7 @@ class RminTieBreakFitness:
                 np.asarray(self.angles_deg),
                 config=self.encounter,
                 search=self.search,
-                flyability=load_flyability(self.flyability, encounter=self.encounter),
+                flyability=self.flyability.load(self.encounter),
             )
 
     def objective(self, result) -> np.ndarray:
@@ -115,7 +119,7 @@ class RminTieBreakFitness:
 
 
 def flyability_sha256(spec) -> str:
-    """The ``flyability_sha256`` a checkpoint records for ``spec``:
+    """The ``flyability_sha256`` a checkpoint records for ``spec`` (a spec or its name):
     :meth:`drake_ca.flyability.spec.FlyabilitySpec.sha256` (ModelFileError if its files are
     missing)."""
     return FlyabilitySpec.parse(spec).sha256()

@@ -115,6 +115,7 @@ class RreqFitness:
     max_time_to_go_s: float = 15.0
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "flyability", FlyabilitySpec.parse(self.flyability))
         if not family_of(self.encounter).has_required_range:
             raise InputError(f"objective='r_req' needs maneuver_family='vc' (R_req's family); "
                              f"this encounter is {self.encounter.maneuver_family!r}")

@@ -90,8 +90,7 @@ def test_default_is_the_rotor_predicate_everywhere():
     assert isinstance(veto, FlatFlyability)
     assert veto == FlatFlyability(EncounterConfig(), margin_fraction=0.0)
     assert dc.load_flyability("default") is veto is dc.load_flyability("flat")
-    assert RminFitness().flyability == "default"
-    assert FlyabilitySpec.parse(RminFitness().flyability) == FLAT
+    assert RminFitness().flyability == FLAT  # "default", parsed once when the fitness is made
     assert dc.load_flyability("none") is None
 
 
