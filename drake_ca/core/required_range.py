@@ -46,12 +46,15 @@ from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import decision_context
+from drake_ca.core.sensing import check_setting
 from drake_ca.core.vertical.plan import plan_vertical
 
 
 @dataclass(frozen=True, kw_only=True)
 class SensorModel:
-    """The distribution R_req holds on (module docstring); units in the names."""
+    """The distribution R_req holds on (module docstring); units in the names. The sensing
+    quantities have the bounds of :data:`drake_ca.core.sensing.BOUNDS`; ``sensor_period_s`` may
+    also be 0 (continuous reports: no wait for the next sample)."""
 
     position_noise_std_m: float = 0.1
     velocity_noise_std_m_s: float = 0.1
@@ -65,10 +68,10 @@ class SensorModel:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        check_range("position_noise_std_m", self.position_noise_std_m, 0.0, 10.0)
-        check_range("velocity_noise_std_m_s", self.velocity_noise_std_m_s, 0.0, 10.0)
-        check_range("latency_s", self.latency_s, 0.0, 1.0)
-        check_range("sensor_period_s", self.sensor_period_s, 0.0, 1.0)
+        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s"):
+            check_setting(name, getattr(self, name))
+        if self.sensor_period_s != 0.0:  # 0: continuous reports, which only this closed form can take
+            check_setting("sensor_period_s", self.sensor_period_s)
         check_range("speed_min_m_s", self.speed_min_m_s, 0.0, 100.0, low_open=True)
         check_range("speed_max_m_s", self.speed_max_m_s, self.speed_min_m_s, 100.0)
         check_range("miss_fraction", self.miss_fraction, 0.0, 1.0)
@@ -105,9 +108,9 @@ class RequiredRange:
         return np.maximum(t_go * np.asarray(closing_speed_m_s, dtype=float), self.floor_m)
 
     def as_dict(self) -> dict:
-        """JSON form (what a network file records under ``required_range``), rounded to
-        :data:`RESOLUTION_S` / :data:`RESOLUTION_M` so that it has the same bits on every machine
-        but at a rounding tie (the bisection's tolerance is 10 mm)."""
+        """JSON form (what a network file records under ``required_range``): the times to go
+        rounded to 1e-6 s and the nominal ranges to 0.1 mm, so that it has the same bits on every
+        machine but at a rounding tie (the bisection's tolerance is 10 mm)."""
         return {"angles_deg": self.angles_deg.tolist(), "time_to_go_s": np.round(self.time_to_go_s, 6).tolist(),
                 "r_req_nominal_m": np.round(self.r_req_nominal_m, 4).tolist(),
                 "excluded": [int(x) for x in self.excluded], "sensor": asdict(self.sensor),

@@ -54,13 +54,13 @@ CASES = [(180.0, 16.8, 0.3), (180.0, 16.8, 3.5), (90.0, 12.3, 0.3), (90.0, 12.3,
 def test_a_straight_peer_is_avoided_in_either_role_with_the_hedge(model, angle, r, heading):
     hedge = _fly(model, angle, r, ("decision", "straight"), (ProtocolConfig(hedge_push_g=HEDGE), ProtocolConfig()),
                  heading)
-    assert not hedge.collided(D_COL), hedge.min_separation_m
+    assert not hedge.collided, hedge.min_separation_m
     first = hedge.decision_records["a"][0]
     if first.role == -1:  # the lower: its monitor saw a level peer and climbed at the upper's push
         resolved = [x for x in hedge.decision_records["a"] if x.strategy == "resolve"]
         assert resolved and resolved[0].role == 1 and resolved[0].magnitude == pytest.approx(5.0)
         split = _fly(model, angle, r, ("decision", "straight"), (ProtocolConfig(), ProtocolConfig()), heading)
-        assert split.decision_records["a"][0].role == -1 and split.collided(D_COL)
+        assert split.decision_records["a"][0].role == -1 and split.collided
 
 
 @pytest.mark.parametrize("coordination", ["observed", "broadcast_id"])
@@ -69,7 +69,7 @@ def test_a_cooperating_twin_separates_and_the_lower_descends(model, angle, r, he
     protocols = tuple(ProtocolConfig(hedge_push_g=HEDGE, coordination=coordination, identity=i, id_phase_s=phase)
                       for i, phase in ((5, 0.0), (9, 0.5)))
     f = _fly(model, angle, r, ("decision", "decision"), protocols, heading)
-    assert not f.collided(D_COL), f.min_separation_m
+    assert not f.collided, f.min_separation_m
     roles = {k: v[0].role for k, v in f.decision_records.items()}
     assert sorted(roles.values()) == [-1, 1]
     lower = next(k for k, v in roles.items() if v == -1)
