@@ -181,7 +181,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         observations = {}
         for k in ("a", "b"):
             obs = getattr(spec, f"observation_{k}")
-            observations[k] = replace(obs, sensor=replace(obs.sensor, max_range_m=r_det))
+            sensing_range = spec.sensor_range_m or r_det  # the monitor watches beyond the decision range
+            observations[k] = replace(obs, sensor=replace(obs.sensor, max_range_m=sensing_range))
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
                                   observations=observations, policy=fixed)
         # no report can exist before the true range crossing (the sensor's range is r); with

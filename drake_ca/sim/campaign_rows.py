@@ -123,6 +123,12 @@ class EncounterSpec:
     """The monitor confirms the decision's role before its push."""
     world_mirror: bool = _appended(False, 3)
     """The encounter is reflected about the world x-axis (y -> -y) before the world heading's turn."""
+    coordination: str = _appended("observed", 4)
+    """How the roles are agreed: ``observed`` or ``broadcast_id`` (docs/protocol.md)."""
+    hedge_push_g: float = _appended(0.0, 4)
+    """0: the split; > 0: the hedge protocol's level (g)."""
+    sensor_range_m: float = _appended(0.0, 4)
+    """The sensor's own range (0: the detection range)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)

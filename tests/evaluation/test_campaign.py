@@ -295,12 +295,13 @@ def test_result_schema_is_derived_from_the_row_dataclasses():
     # then appended (issue 17, vertical at R_req): world heading, monitor, its margin, monitor
     # actions per UAV, the altitude band and the largest altitude excursion; then (a second
     # addition, after all of those) the monitor's hold distance and early-trigger speed; then
-    # (a third) the world mirror
-    assert len(RESULT_COLUMNS) == 68
+    # (a third) the world mirror; then (a fourth) the protocol's coordination, hedge and sensor range
+    assert len(RESULT_COLUMNS) == 71  # 68, then the protocol's coordination, hedge_push_g, sensor_range_m
     assert list(RESULT_COLUMNS)[57:] == ["world_heading_deg", "monitor", "monitor_margin_m",
                                          "monitor_actions_a", "monitor_actions_b", "altitude_band_m",
                                          "max_altitude_excursion_m", "monitor_hold_clear_m",
-                                         "monitor_early_vz_m_s", "monitor_confirm_role", "world_mirror"]
+                                         "monitor_early_vz_m_s", "monitor_confirm_role", "world_mirror",
+                                         "coordination", "hedge_push_g", "sensor_range_m"]
 
 
 def test_a_missing_or_unknown_column_is_an_error():

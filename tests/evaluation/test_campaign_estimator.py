@@ -64,5 +64,6 @@ def test_the_estimator_reaches_both_observation_models_and_the_row():
     # the two cases differ in nothing but the estimator (and the case name and seeds)
     a, b = (encounter_spec(config, c, 0, EncounterConfig(), None, None, policy="model")
             for c in config.cases())
-    unseeded = lambda o: dataclasses.replace(o, sensor=dataclasses.replace(o.sensor, seed=0))  # noqa: E731
+    unseeded = lambda o: dataclasses.replace(  # noqa: E731 (the seeds, identities and phases are the case's)
+        o, sensor=dataclasses.replace(o.sensor, seed=0), protocol=dataclasses.replace(o.protocol, identity=0, id_phase_s=0.0))
     assert dataclasses.replace(unseeded(a.observation_a), estimator="kalman") == unseeded(b.observation_a)

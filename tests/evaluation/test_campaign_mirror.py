@@ -89,14 +89,16 @@ def test_world_mirror_is_a_fifth_child_and_leaves_every_other_draw(vc_model):
     assert 160 <= sum(flips) <= 240
 
 
-def test_the_spec_and_row_carry_the_mirror_in_the_last_column(vc_model):
+def test_the_spec_and_row_carry_the_mirror_in_the_last_column_of_its_generation(vc_model):
     config = _config(vc_model, {"world_mirror": True})
     case = config.cases()[0]
     enc = model_encounter_config(config)
     specs = [encounter_spec(config, case, i, enc, None, None, policy="model",
                             required_range=required_range_of(config)) for i in range(20)]
     assert {s.world_mirror for s in specs} == {True, False}
-    assert list(RESULT_COLUMNS)[-1] == "world_mirror" and RESULT_COLUMNS["world_mirror"] == "bool"
+    # the mirror is the last column of its generation (3); the protocol's come after it (4)
+    assert list(RESULT_COLUMNS)[-4:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m"]
+    assert RESULT_COLUMNS["world_mirror"] == "bool"
 
 
 def _fly(config, index, **change):

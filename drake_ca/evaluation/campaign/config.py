@@ -33,12 +33,16 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
+import numpy as np
+
 from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
 from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.family import family_of
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.core.required_range import RequiredRange
+from drake_ca.core.sensing import BOUNDS, COORDINATION
+from drake_ca.evaluation.required_range import SECTION_ANY_PEER, any_peer_table
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES
@@ -116,6 +120,15 @@ class Factors:
     controller: str = ""
     """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
     campaign's ``controller``."""
+    coordination: str = "observed"
+    """How the roles are agreed (:class:`drake_ca.core.sensing.ProtocolConfig`): ``observed`` or
+    ``broadcast_id`` (each UAV broadcasts a random identity from a random phase)."""
+    hedge_push_g: float = 0.0
+    """0: the split; > 0: the hedge protocol at this level (needs the monitor; ``detection =
+    "r_req"`` then detects at the model file's any-peer table for the case's coordination)."""
+    sensor_range_m: float = 0.0
+    """The sensor's own range (m); 0: the decision range (each encounter's detection range). Else it
+    must be at least every detection range of the case: the monitor watches beyond it."""
 
     def validate(self, where: str) -> Factors:
         for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
@@ -145,6 +158,12 @@ class Factors:
         for name in ("monitor_hold_clear_m", "monitor_early_vz_m_s", "monitor_confirm_role"):
             if not self.monitor and getattr(self, name):
                 _fail(f"{where}.{name}", getattr(self, name), "the monitor's options need monitor = true")
+        if self.coordination not in COORDINATION:
+            _fail(f"{where}.coordination", self.coordination, f"use one of {', '.join(COORDINATION)}")
+        _check_number(f"{where}.hedge_push_g", self.hedge_push_g, *BOUNDS["hedge_push_g"], unit=" g")
+        if self.hedge_push_g and not self.monitor:
+            _fail(f"{where}.hedge_push_g", self.hedge_push_g, "the hedge needs monitor = true (it resolves the hedge)")
+        _check_number(f"{where}.sensor_range_m", self.sensor_range_m, 0.0, 10_000.0, unit=" m")
         if self.controller and self.controller not in CONTROLLERS:
             _fail(f"{where}.controller", self.controller,
                   f"use one of {', '.join(CONTROLLERS)} (empty: the campaign's)")
@@ -152,7 +171,8 @@ class Factors:
 
 
 FACTOR_NAMES = tuple(f.name for f in fields(Factors))
-OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False, "world_mirror": False,
+OMITTED_AT_DEFAULT = {"coordination": "observed", "hedge_push_g": 0.0, "sensor_range_m": 0.0,
+                      "estimator": "none", "r_req_latency_s": None, "world_heading": False, "world_mirror": False,
                       "monitor": False, "monitor_margin_m": 0.3, "controller": "",
                       "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}
 """Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
@@ -361,8 +381,19 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     except ValueError as exc:
         raise ValueError(f"campaign config: campaign.model's maneuver.{exc} (the cruise altitude is "
                          f"{DEFAULT_ALTITUDE_M:g} m)") from None
-    if any(c.factors.detection == "r_req" for c in cases):
-        required_range_of(config)
+    for case in cases:
+        if case.factors.detection == "r_req":
+            table = required_range_of(config, case.factors)
+            if case.factors.sensor_range_m:  # the largest detection range the case can draw
+                lo, hi = config.sampler.speed_m_s
+                theta = np.radians(table.angles_deg)
+                # the closing speed's largest value over the speed range is at a corner of it
+                closing = np.max([np.sqrt(a * a + b * b - 2.0 * a * b * np.cos(theta))
+                                  for a, b in ((hi, hi), (hi, lo), (lo, lo))], axis=0)
+                top = float(np.max(table.r_req_m(table.angles_deg, closing, case.factors.r_req_latency_s)))
+                if case.factors.sensor_range_m < top:
+                    _fail(f"sweep {case.sweep!r}.sensor_range_m", case.factors.sensor_range_m,
+                          f"it is below the decision range (R_req up to {top:.2f} m): it must be at least that")
     return config
 
 
@@ -390,10 +421,25 @@ def model_encounter_config(config: CampaignConfig) -> EncounterConfig:
     return EncounterConfig(**base)
 
 
-def required_range_of(config: CampaignConfig) -> RequiredRange:
+def required_range_of(config: CampaignConfig, factors: Factors | None = None) -> RequiredRange:
     """The model file's ``required_range`` section (:meth:`RequiredRange.as_dict`'s form), for
-    ``detection = "r_req"``; a file without it is a one-line ValueError naming ``detection``."""
+    ``detection = "r_req"``; a file without it is a one-line ValueError naming ``detection``.
+    For factors that hedge, the file's any-peer table of their coordination source
+    (:func:`drake_ca.evaluation.required_range.any_peer_table`), whose hedge level must be theirs."""
     doc = model_document(config)
+    if factors is not None and factors.hedge_push_g > 0.0:
+        section = doc.get(SECTION_ANY_PEER)
+        where = f"campaign.model {config.model or str(config.model_path)!r}"
+        if section is None:
+            raise ValueError(f"campaign config: hedge_push_g > 0 with detection='r_req' needs the model file's "
+                             f"{SECTION_ANY_PEER} section; {where} has none (drake-ca required-range --protocol hedge --write)")
+        if section.get("hedge_push_g") != factors.hedge_push_g:
+            _fail("hedge_push_g", factors.hedge_push_g, f"the model file's any-peer tables are for "
+                                                        f"hedge_push_g = {section.get('hedge_push_g')!r}")
+        try:
+            return any_peer_table(section, factors.coordination)
+        except ValueError as exc:
+            raise ValueError(f"campaign config: {where}: {str(exc).splitlines()[0]}") from None
     raw = doc.get("required_range")
     where = f"campaign.model {config.model or str(config.model_path)!r}"
     if raw is None:

@@ -237,7 +237,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
         batch, cfg = load_policy(str(config.model_path), enc)
         r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load(cfg))
-    table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
+    tables_r_req = {c.name: required_range_of(config, c.factors) for c in cases if c.factors.detection == "r_req"}
     # per (policy, controller): a case's controller factor, else the campaign's
     settings = {(policy, ctrl): CampaignSettings(
         policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path),
@@ -256,7 +256,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
     def task_of(case, policy, idx) -> CampaignTask:
         specs = [encounter_spec(config, case, i, enc, r_star, table, policy=policy,
-                                required_range=table_r_req) for i in idx]
+                                required_range=tables_r_req.get(case.name)) for i in idx]
         return CampaignTask(settings=settings[(policy, case.factors.controller or config.controller)],
                             specs=tuple(specs))
 

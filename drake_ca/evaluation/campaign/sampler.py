@@ -39,7 +39,7 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig, SensorConfig
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
 
@@ -60,7 +60,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     ss = seed_sequence(config.seed, case.name, index)
     s, f = config.sampler, case.factors
     # always five children, each draw from its own index (module docstring)
-    geo, obs_a, obs_b, turn, flip = ss.spawn(5)
+    geo, obs_a, obs_b, turn, flip, ident = ss.spawn(6)
     rng = np.random.default_rng(geo)
     u = rng.random(7)
     bias = rng.standard_normal(8)
@@ -87,6 +87,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     else:
         speed_a = speed_b = enc.speed_m_s
     obs = {}
+    # the broadcast identities and first Basic ID messages (a sixth child: the other draws stay)
+    id_rng = np.random.default_rng(ident)
+    ids, phases = id_rng.integers(0, 2**62, 2), id_rng.uniform(0.0, 3.0, 2)
     for j, (key, child) in enumerate((("a", obs_a), ("b", obs_b))):
         seed = int(child.generate_state(1, np.uint32)[0])
         sensor = SensorConfig(
@@ -97,7 +100,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         monitor = (MonitorConfig(margin_m=f.monitor_margin_m, hold_clear_m=f.monitor_hold_clear_m,
                                  early_vz_m_s=f.monitor_early_vz_m_s, confirm_role=f.monitor_confirm_role)
                    if f.monitor else None)
-        obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=monitor)
+        protocol = ProtocolConfig(hedge_push_g=f.hedge_push_g, coordination=f.coordination,
+                                  identity=int(ids[j]), id_phase_s=float(phases[j]))
+        obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=monitor, protocol=protocol)
     return {
         "case": case.name, "sweep": case.sweep, "sample": int(index),
         "seed": f"{config.seed}:{case_key(case.name)}:{index}",
@@ -117,6 +122,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "monitor_hold_clear_m": f.monitor_hold_clear_m if f.monitor else math.nan,
         "monitor_early_vz_m_s": f.monitor_early_vz_m_s if f.monitor else math.nan,
         "monitor_confirm_role": bool(f.monitor and f.monitor_confirm_role),
+        "coordination": f.coordination, "hedge_push_g": float(f.hedge_push_g),
+        "sensor_range_m": float(f.sensor_range_m),
     }
 
 
