@@ -72,7 +72,7 @@ def table_modules(text: str) -> list[str]:
         if not line.startswith("|"):
             break
         cell = line.split("|")[1].strip()
-        match = re.fullmatch(r"`([a-z_/]+)`", cell)
+        match = re.fullmatch(r"`([a-z][a-z0-9_/]*)`", cell)
         assert match, f"module cell {cell!r} is not one backticked layer/module name"
         rows.append(match.group(1))
     return rows

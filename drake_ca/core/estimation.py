@@ -49,7 +49,7 @@ maneuvering peer within ~40 ms."""
 def check_estimator(value) -> str:
     """``value`` if it is one of :data:`ESTIMATORS`, else a one-line ValueError."""
     if value not in ESTIMATORS:
-        raise ValueError(f"estimator={value!r} is not allowed; use one of {ESTIMATORS}")
+        raise ValueError(f"estimator={value!r} is not allowed; use one of {', '.join(ESTIMATORS)}")
     return value
 
 

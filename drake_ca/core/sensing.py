@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.errors import InputError, check_number, check_range
 from drake_ca.core.estimation import check_estimator
 
 BOUNDS = {
@@ -55,13 +55,12 @@ _HIGH_OPEN = {"dropout_probability"}
 
 
 def check_setting(name: str, value, *, where: str = "", quantity: str | None = None) -> float:
-    """``value`` as a float if it is inside the bound of ``quantity`` (default ``name``) in
-    :data:`BOUNDS`, else a one-line InputError that names the setting (``where`` + ``name``)
-    and its range."""
-    lo, hi = BOUNDS[quantity or name]
+    """``value`` as a float if it is a number (not a bool or a string) inside the bound of
+    ``quantity`` (default ``name``) in :data:`BOUNDS`, else a one-line InputError that names the
+    setting (``where`` + ``name``) and its range."""
     key = quantity or name
-    check_range(f"{where}{name}", value, lo, hi, low_open=key in _LOW_OPEN, high_open=key in _HIGH_OPEN)
-    return float(value)
+    lo, hi = BOUNDS[key]
+    return check_number(f"{where}{name}", value, lo, hi, low_open=key in _LOW_OPEN, high_open=key in _HIGH_OPEN)
 
 
 def _check_bool(name: str, value) -> None:

@@ -1,27 +1,26 @@
 """The typed contract between the campaign driver and its workers (docs/campaign.md).
 
 * :class:`CampaignSettings`: what every encounter of one task shares (the driver's settings).
-* :class:`EncounterSpec`: one sampled encounter, as the sampler draws it.
+* :class:`EncounterSpec`: one sampled encounter, as the sampler draws it: the geometry, the
+  case's sensor distribution and each UAV's drawn observation model.
 * :class:`EncounterOutcome`: what flying it measured (:mod:`drake_ca.sim.campaign`).
 
-A result row is a spec's columns (its observation models reduced to their seeds) followed by
-its outcome's, and :data:`RESULT_COLUMNS`, the Parquet schema, is derived from these dataclasses'
-fields, so the code that builds a row and the schema that stores it cannot drift apart.
-Fields added after campaigns were committed carry the :data:`APPENDED` metadata flag: their
-columns come after every older column (spec, then each UAV's decision, then outcome), so an
-older file's columns keep their order.
-:func:`result_row` refuses a row with a missing or unknown column (no silent None or NaN).
+A result row is a spec's columns (its sensor distribution, and its observation models reduced
+to their seeds, estimator and monitor settings) followed by its outcome's. :data:`RESULT_COLUMNS`
+is the Parquet schema, stated once in its order: a new column goes at its end (the files of a
+campaign folder then keep one schema), and :func:`result_row` refuses a row with a missing or
+unknown column (no silent None or NaN).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.errors import check_range
+from drake_ca.core.errors import check_number, check_range
 from drake_ca.core.orca_rule import OrcaConfig
-from drake_ca.core.sensing import ObservationModel, check_setting
+from drake_ca.core.sensing import ObservationModel, SensorDistribution, check_setting
 from drake_ca.sim.flight import DEFAULT_ACCURACY, SENSOR_PERIOD_S
 from drake_ca.systems.uav import DEFAULT_CONTROLLER, check_controller
 
@@ -31,14 +30,18 @@ PEERS = ("cooperative", "straight", "orca")
 """What the other UAV does."""
 DEFAULT_LEAD_S = 1.0
 """Nominal flight before the separation reaches the detection range."""
-APPENDED = "appended"
-"""Field metadata key: the column is placed after every older column (module docstring)."""
+FLIGHT_BOUNDS = {"lead_time_s": (0.3, 10.0), "accuracy": (0.0, 0.1), "max_time_to_closest_s": (1.0, 3600.0)}
+"""The allowed range of each flight setting of a task (``accuracy`` excludes 0); the sensor
+period's is :data:`drake_ca.core.sensing.BOUNDS`'s."""
 
 
-def _appended(default, generation: int = 1):
-    """A field added after campaigns were committed; ``generation`` orders the additions (a
-    later one's columns come after every earlier one's)."""
-    return field(default=default, metadata={APPENDED: generation})
+def check_flight_setting(name: str, value, *, where: str = "") -> float:
+    """``value`` if it is inside the bound of the flight setting ``name`` (:data:`FLIGHT_BOUNDS`,
+    or the sensor period's), else a one-line ValueError naming ``where`` + ``name``."""
+    if name == "sensor_period_s":
+        return check_setting(name, value, where=where)
+    lo, hi = FLIGHT_BOUNDS[name]
+    return check_number(f"{where}{name}", value, lo, hi, low_open=name == "accuracy")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,8 +58,9 @@ class CampaignSettings:
     sensor_period_s: float = SENSOR_PERIOD_S
     accuracy: float = DEFAULT_ACCURACY
     max_time_to_closest_s: float | None = None
-    """:attr:`drake_ca.evaluation.campaign.config.CampaignConfig.max_time_to_closest_s` (None:
-    the encounter's horizon + 0.5 s)."""
+    """A flight starts ``lead_time_s`` before the range crossing unless the nominal closest
+    approach is more than this after it (the campaign file's setting; None: the encounter's
+    horizon + 0.5 s)."""
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -64,17 +68,19 @@ class CampaignSettings:
         check_controller(self.controller)
         if self.policy == "model" and not self.model_path:
             raise ValueError("model_path is required for policy='model'")
-        check_range("lead_time_s", self.lead_time_s, 0.0, 60.0)
-        check_setting("sensor_period_s", self.sensor_period_s)
-        check_range("accuracy", self.accuracy, 0.0, 1.0, low_open=True, high_open=True)
-        if self.max_time_to_closest_s is not None:
-            check_range("max_time_to_closest_s", self.max_time_to_closest_s, 1.0, 3600.0)
+        for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s"):
+            if getattr(self, name) is not None:
+                check_flight_setting(name, getattr(self, name))
+
+
+MONITOR_COLUMNS = ("margin_m", "hold_clear_m", "early_vz_m_s", "confirm_role")
+"""The monitor settings with a column ``monitor_<name>`` (NaN, or false, without a monitor)."""
 
 
 @dataclass(frozen=True, kw_only=True)
 class EncounterSpec:
-    """One sampled encounter (docs/campaign.md, "Sampler"); every field but the observation
-    models is a result column."""
+    """One sampled encounter (docs/campaign.md, "Sampler"); its result columns are
+    :meth:`columns`."""
 
     case: str
     sweep: str
@@ -91,14 +97,8 @@ class EncounterSpec:
     speed_a_m_s: float
     speed_b_m_s: float
     peer: str
-    position_noise_std_m: float
-    velocity_noise_std_m_s: float
-    latency_s: float
-    position_bias_std_m: float
-    velocity_bias_std_m_s: float
-    dropout_probability: float
-    estimator: str = "none"
-    """The peer estimator of both UAVs' observation models (``ObservationModel.estimator``)."""
+    sensor: SensorDistribution = SensorDistribution()  # noqa: RUF009 (frozen)
+    """The case's sensor (columns by its field names); each UAV's drawn sensor is its observation's."""
     speed_mismatch: bool
     detection: str
     range_multiple: float
@@ -109,19 +109,11 @@ class EncounterSpec:
     offline_magnitude: float = math.nan
     observation_a: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
     observation_b: ObservationModel = ObservationModel()  # noqa: RUF009 (frozen)
-    world_heading_deg: float = _appended(0.0)
+    """Each UAV's sensor, estimator and monitor (both the same estimator and monitor: the row
+    records them once)."""
+    world_heading_deg: float = 0.0
     """The whole encounter is turned by this world heading (0: not turned)."""
-    monitor: bool = _appended(False)
-    """Both UAVs' observation models run the monitor (``ObservationModel.monitor``)."""
-    monitor_margin_m: float = _appended(math.nan)
-    """The monitor's margin (NaN without the monitor)."""
-    monitor_hold_clear_m: float = _appended(math.nan, 2)
-    """The monitor's hold distance (NaN without the monitor; 0: off)."""
-    monitor_early_vz_m_s: float = _appended(math.nan, 2)
-    """The monitor's early-trigger vertical speed (NaN without the monitor; 0: off)."""
-    monitor_confirm_role: bool = _appended(False, 2)
-    """The monitor confirms the decision's role before its push."""
-    world_mirror: bool = _appended(False, 3)
+    world_mirror: bool = False
     """The encounter is reflected about the world x-axis (y -> -y) before the world heading's turn."""
 
     def __post_init__(self) -> None:
@@ -130,20 +122,38 @@ class EncounterSpec:
             raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
         if self.peer not in PEERS:
             raise ValueError(f"peer={self.peer!r} is not allowed; use one of {PEERS}")
+        if not isinstance(self.sensor, SensorDistribution):
+            raise ValueError("sensor must be a SensorDistribution")
         for key in ("a", "b"):
-            obs = getattr(self, f"observation_{key}")
-            if not isinstance(obs, ObservationModel):
+            if not isinstance(getattr(self, f"observation_{key}"), ObservationModel):
                 raise ValueError(f"observation_{key} must be an ObservationModel")
-            if obs.estimator != self.estimator:
-                raise ValueError(f"observation_{key}.estimator={obs.estimator!r} must equal "
-                                 f"estimator={self.estimator!r}")
+        a, b = self.observation_a, self.observation_b
+        if (a.estimator, a.monitor) != (b.estimator, b.monitor):
+            raise ValueError("observation_a and observation_b must have the same estimator and monitor")
+
+    @property
+    def estimator(self) -> str:
+        """Both UAVs' estimator."""
+        return self.observation_a.estimator
+
+    @property
+    def monitor(self) -> bool:
+        """Both UAVs run the monitor."""
+        return self.observation_a.monitor is not None
 
     def columns(self) -> dict:
-        """The spec's result columns (the observation models by their seeds)."""
+        """The spec's result columns."""
         out = {f.name: getattr(self, f.name) for f in fields(self)
-               if not f.name.startswith("observation_")}
+               if f.name not in ("sensor", "observation_a", "observation_b")}
+        out.update(asdict(self.sensor))
+        out["estimator"] = self.estimator
         out["obs_seed_a"] = int(self.observation_a.sensor.seed)
         out["obs_seed_b"] = int(self.observation_b.sensor.seed)
+        monitor = self.observation_a.monitor
+        out["monitor"] = monitor is not None
+        for name in MONITOR_COLUMNS:
+            off = False if name == "confirm_role" else math.nan
+            out[f"monitor_{name}"] = off if monitor is None else getattr(monitor, name)
         return out
 
 
@@ -160,7 +170,7 @@ class UavDecision:
     """+1 speeds up first, -1 slows down, 0 DC (or no decision)."""
     is_reference: bool | None = None
     t5_s: float = math.nan
-    monitor_actions: int = _appended(0)
+    monitor_actions: int = 0
     """Escape maneuvers the UAV's monitor commanded (0 without the monitor)."""
 
     @classmethod
@@ -211,9 +221,9 @@ class EncounterOutcome:
     """The tracking controller that flew."""
     wall_time_s: float
     worker_pid: int
-    altitude_band_m: float = _appended(math.nan)
+    altitude_band_m: float = math.nan
     """The ``vc`` family's altitude band (NaN for the lateral families)."""
-    max_altitude_excursion_m: float = _appended(0.0)
+    max_altitude_excursion_m: float = 0.0
     """The largest |z - cruise altitude| of either UAV (0 when not flown)."""
 
     def columns(self) -> dict:
@@ -240,35 +250,31 @@ class CampaignTask:
                                  f"{self.settings.policy!r}")
 
 
-_ARROW = {"str": "string", "float": "float64", "int": "int64", "bool": "bool"}
+def _schema(text: str) -> dict:
+    types = {"str": "string", "float": "float64", "int": "int64", "bool": "bool"}
+    return {name: types[kind] for name, kind in (token.split(":") for token in text.split())}
 
 
-def _columns_of(cls, *, suffix: str = "", skip=(), appended: int = 0) -> dict:
-    out = {}
-    for f in fields(cls):
-        if f.name in skip or int(f.metadata.get(APPENDED, 0)) != appended:
-            continue
-        base = str(f.type).replace(" | None", "")
-        out[f"{f.name}{suffix}"] = _ARROW[base]
-    return out
-
-
-def _result_columns() -> dict:
-    cols = {}
-    generations = {int(f.metadata.get(APPENDED, 0)) for c in (EncounterSpec, UavDecision, EncounterOutcome)
-                   for f in fields(c)}
-    for appended in sorted(generations):
-        cols.update(_columns_of(EncounterSpec, skip=("observation_a", "observation_b"), appended=appended))
-        if not appended:
-            cols.update({"obs_seed_a": "int64", "obs_seed_b": "int64"})
-        for key in ("a", "b"):
-            cols.update(_columns_of(UavDecision, suffix=f"_{key}", appended=appended))
-        cols.update(_columns_of(EncounterOutcome, skip=("a", "b"), appended=appended))
-    return cols
-
-
-RESULT_COLUMNS = _result_columns()
-"""Column name -> Arrow type of every result file, derived from the dataclasses above."""
+RESULT_COLUMNS = _schema("""
+    case:str sweep:str policy:str sample:int seed:str angle_deg:float weight:float conflict:bool
+    miss_distance_m:float miss_side:float speed_a_m_s:float speed_b_m_s:float peer:str
+    position_noise_std_m:float velocity_noise_std_m_s:float latency_s:float position_bias_std_m:float
+    velocity_bias_std_m_s:float dropout_probability:float estimator:str speed_mismatch:bool detection:str
+    range_multiple:float r_star_m:float detection_range_m:float offline_angle_deg:float
+    offline_strategy:str offline_magnitude:float obs_seed_a:int obs_seed_b:int
+    decided_a:bool time_s_a:float active_a:bool strategy_a:str magnitude_a:float role_a:int
+    is_reference_a:bool t5_s_a:float
+    decided_b:bool time_s_b:float active_b:bool strategy_b:str magnitude_b:float role_b:int
+    is_reference_b:bool t5_s_b:float
+    coherent:bool maneuvered:bool min_separation_m:float t_closest_s:float collided:bool
+    max_tracking_error_a_m:float max_tracking_error_b_m:float sim_time_s:float controller:str
+    wall_time_s:float worker_pid:int
+    world_heading_deg:float monitor:bool monitor_margin_m:float monitor_actions_a:int monitor_actions_b:int
+    altitude_band_m:float max_altitude_excursion_m:float monitor_hold_clear_m:float
+    monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
+""")
+"""Column name -> Arrow type of every result file, in the files' order (the module docstring:
+a new column goes at the end)."""
 RUN_DEPENDENT = ("wall_time_s", "worker_pid")
 """The only columns that depend on the run, not on the sample."""
 
@@ -289,6 +295,6 @@ def check_row(row: dict) -> None:
         raise ValueError(f"result row: missing columns {missing}, unknown columns {unknown}")
 
 
-__all__ = ["APPENDED", "DEFAULT_LEAD_S", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
-           "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "UavDecision", "check_row",
-           "result_row"]
+__all__ = ["DEFAULT_LEAD_S", "FLIGHT_BOUNDS", "MONITOR_COLUMNS", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
+           "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "UavDecision", "check_flight_setting",
+           "check_row", "result_row"]

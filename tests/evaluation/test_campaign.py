@@ -80,6 +80,30 @@ def test_bad_sweep_factor_and_policy(tmp_path):
         config_from_dict({"sweep": [{"name": "s", "samples": 2, "policies": ["acas"]}]})
 
 
+def test_a_campaign_reads_its_model_and_parses_its_flyability_spec_once(tmp_path, monkeypatch):
+    """From its file to the rows: one parse of the network file, one of the flyability spec
+    (``none`` at a fixed range flies nothing: the driver and the sampler run, no Drake)."""
+    import json
+
+    from drake_ca.core import network_io
+    from drake_ca.core.paths import MODELS_DIR
+    from drake_ca.flyability.spec import FlyabilitySpec
+
+    model = tmp_path / "model.json"  # content of its own: the per-process cache has not seen it
+    doc = json.loads((MODELS_DIR / "lateral" / "agent_best.json").read_text())
+    model.write_text(json.dumps({**doc, "metadata": {"note": str(tmp_path)}}))
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[campaign]\nschema_version = 2\nmodel = "{model}"\n[nominal]\ndetection = "fixed"\n'
+                   '[[sweep]]\nname = "s"\nsamples = 3\npolicies = ["none"]\n')
+    parses = []
+    original = FlyabilitySpec.parse.__func__
+    monkeypatch.setattr(FlyabilitySpec, "parse", classmethod(lambda c, *a, **k: parses.append(a) or original(c, *a, **k)))
+    before = network_io.STATS["parsed"]
+    summary = run_campaign(load_campaign_config(cfg), tmp_path / "out", in_process=True, progress=False)
+    assert summary["encounters"] == 3
+    assert network_io.STATS["parsed"] == before + 1 and len(parses) == 1
+
+
 def test_cases_are_the_product_of_vary_over_the_nominal():
     cfg = config_from_dict({"nominal": {"latency_s": 0.05},
                             "sweep": [{"name": "g", "samples": 2,
@@ -89,7 +113,7 @@ def test_cases_are_the_product_of_vary_over_the_nominal():
                                        "g,position_noise_std_m=0,range_multiple=2",
                                        "g,position_noise_std_m=1,range_multiple=1",
                                        "g,position_noise_std_m=1,range_multiple=2"]
-    assert all(c.factors.latency_s == 0.05 for c in cases)
+    assert all(c.factors.sensor.latency_s == 0.05 for c in cases)
     assert cfg.cases(samples=7)[0].samples == 7
 
 
@@ -154,9 +178,7 @@ def test_clopper_pearson_agrees_with_scipy():
 def _spec(**kw) -> EncounterSpec:
     base = dict(case="t", sweep="t", policy="model", sample=0, seed="0:0:0", angle_deg=90.0,
                 weight=1.0, conflict=True, miss_distance_m=0.0, miss_side=1.0, speed_a_m_s=16.67,
-                speed_b_m_s=16.67, peer="cooperative", position_noise_std_m=0.0,
-                velocity_noise_std_m_s=0.0, latency_s=0.0, position_bias_std_m=0.0,
-                velocity_bias_std_m_s=0.0, dropout_probability=0.0, speed_mismatch=False,
+                speed_b_m_s=16.67, peer="cooperative", speed_mismatch=False,
                 detection="range", range_multiple=math.nan, r_star_m=math.nan,
                 detection_range_m=25.0)
     base.update(kw)
@@ -277,7 +299,7 @@ def test_report_files_and_provenance(reference, tmp_path):
 # -- the typed worker contract ------------------------------------------------------------
 
 
-def test_result_schema_is_derived_from_the_row_dataclasses():
+def test_the_result_schema_is_stated_once_and_every_row_has_it():
     spec = _spec(offline_strategy="dc")
     outcome = EncounterOutcome(a=UavDecision(), b=UavDecision(), coherent=None, maneuvered=None,
                                min_separation_m=1.0, t_closest_s=2.0, collided=True,
@@ -285,17 +307,19 @@ def test_result_schema_is_derived_from_the_row_dataclasses():
                                sim_time_s=0.0, controller="pd", wall_time_s=0.1, worker_pid=1)
     row = result_row(spec, outcome)
     assert list(row) == list(RESULT_COLUMNS)
+    kinds = {"string": str, "float64": float, "int64": int, "bool": bool}
+    for name, value in row.items():  # every value of the declared type (or None)
+        assert value is None or type(value) is kinds[RESULT_COLUMNS[name]], (name, value)
     # written out independently: the columns a report reads, with their Arrow types
     expected = {"case": "string", "sample": "int64", "angle_deg": "float64", "conflict": "bool",
                 "obs_seed_a": "int64", "decided_a": "bool", "strategy_b": "string",
                 "role_a": "int64", "is_reference_b": "bool", "coherent": "bool",
                 "collided": "bool", "controller": "string", "worker_pid": "int64"}
     assert {k: RESULT_COLUMNS[k] for k in expected} == expected
-    # 30 sampled (+ the two seeds) and 27 measured: the estimator factor (issue 17) is the 57th;
-    # then appended (issue 17, vertical at R_req): world heading, monitor, its margin, monitor
-    # actions per UAV, the altitude band and the largest altitude excursion; then (a second
-    # addition, after all of those) the monitor's hold distance and early-trigger speed; then
-    # (a third) the world mirror
+    # the committed files' order: 30 sampled (+ the two seeds) and 27 measured, then the columns
+    # added after the first campaigns, each at the end: world heading, monitor, its margin,
+    # monitor actions per UAV, the altitude band and the largest altitude excursion, the
+    # monitor's hold distance, early-trigger speed and role confirmation, the world mirror
     assert len(RESULT_COLUMNS) == 68
     assert list(RESULT_COLUMNS)[57:] == ["world_heading_deg", "monitor", "monitor_margin_m",
                                          "monitor_actions_a", "monitor_actions_b", "altitude_band_m",

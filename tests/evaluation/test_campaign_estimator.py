@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+import tomllib
 
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.paths import REPO_ROOT
@@ -12,20 +13,35 @@ from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS
 
-COMMITTED_DIGEST = "4a8f633291917b2be2e12607c41294a9d64cf27418f389d4402272d96d6bd2d3"
-"""training/campaign/campaign.toml's digest: the file as before the factor existed (digest
-511bc04f..., which its report.json records), plus the line that names the model it measured,
-``training/models/lateral/agent_best.json``, the committed default when it ran."""
+COMMITTED_DIGEST = "786dbeb3a2aca69a3e65b058c950a589d151c962fa9212f7c208502446d494d2"
+"""training/campaign/campaign.toml's digest since it states ``schema_version = 2`` (every setting
+digested)."""
+V1_DIGEST = "4a8f633291917b2be2e12607c41294a9d64cf27418f389d4402272d96d6bd2d3"
+"""The same file without that line, read as version 1: its digest before the migration."""
 RUN_DIGEST = "511bc04fa5263c6feaa8b1368c4ba493c6f2afdd6bc1852f604d613fcf255691"
+"""The version-1 file as it ran (before the line naming the model it measured,
+``training/models/lateral/agent_best.json``, the committed default then): what its report.json
+records."""
 
 
-def test_the_committed_campaign_keeps_its_digest():
+def _committed_text() -> str:
+    return (REPO_ROOT / "training/campaign/campaign.toml").read_text()
+
+
+def _version_1(text: str) -> str:
+    assert "schema_version = 2" in text
+    return "\n".join(line for line in text.splitlines() if not line.startswith("schema_version = 2"))
+
+
+def test_the_committed_campaign_is_version_2_and_its_version_1_text_keeps_the_run_digest():
     config = load_campaign_config(REPO_ROOT / "training/campaign/campaign.toml")
-    assert config.nominal.estimator == "none"
+    assert config.schema_version == 2 and config.nominal.estimator == "none"
     assert config.digest() == COMMITTED_DIGEST
-    unnamed = (REPO_ROOT / "training/campaign/campaign.toml").read_text().replace(
-        'model = "training/models/lateral/agent_best.json"', '# model = ""')
-    assert config_from_dict(__import__("tomllib").loads(unnamed)).digest() == RUN_DIGEST
+    old = config_from_dict(tomllib.loads(_version_1(_committed_text())))
+    assert old.schema_version == 1 and old.digest() == V1_DIGEST
+    assert old.cases() == config.cases() and old.nominal == config.nominal  # the same settings
+    unnamed = _version_1(_committed_text()).replace('model = "training/models/lateral/agent_best.json"', '# model = ""')
+    assert config_from_dict(tomllib.loads(unnamed)).digest() == RUN_DIGEST
 
 
 def test_a_non_default_estimator_changes_the_digest():

@@ -159,15 +159,20 @@ def test_a_mirrored_noise_free_vc_encounter_flies_the_same_with_the_other_climbe
 
 
 def test_a_campaign_written_before_the_factor_keeps_its_digest():
-    # the lateral campaign's file predates the factor (test_campaign_estimator pins its digest)
+    # the lateral campaign's file predates the factor (test_campaign_estimator pins its digests)
     path = REPO_ROOT / "training/campaign/campaign.toml"
     config = load_campaign_config(path)
     assert config.nominal.world_mirror is False
     doc = tomllib.loads(path.read_text())
-    doc["nominal"]["world_mirror"] = False  # explicit at its default: the same digest
-    assert config_from_dict(doc, source=str(path)).digest() == config.digest()
-    doc["nominal"]["world_mirror"] = True
-    assert config_from_dict(doc, source=str(path)).digest() != config.digest()
+    for version in (2, None):  # as committed, and read as version 1 (the file before the migration)
+        if version is None:
+            doc["campaign"].pop("schema_version")
+            doc["nominal"].pop("world_mirror")
+            config = config_from_dict(doc, source=str(path))
+        doc["nominal"]["world_mirror"] = False  # explicit at its default: the same digest
+        assert config_from_dict(doc, source=str(path)).digest() == config.digest()
+        doc["nominal"]["world_mirror"] = True
+        assert config_from_dict(doc, source=str(path)).digest() != config.digest()
 
 
 def test_the_committed_vertical_campaign_mirrors():

@@ -16,6 +16,7 @@ from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
 from drake_ca.core.required_range import SensorModel
 from drake_ca.evaluation.campaign.config import (
+    FACTOR_NAMES,
     config_from_dict,
     load_campaign_config,
     model_encounter_config,
@@ -88,7 +89,7 @@ def test_r_req_range_is_time_to_go_times_the_sampled_closing_speed(vc_model):
             t_go = t[0] if spec.angle_deg <= a[0] else t[j] + (t[j + 1] - t[j]) * (spec.angle_deg - a[j]) / (a[j + 1] - a[j])
             assert spec.detection_range_m == pytest.approx(t_go * closing, rel=1e-12)
             assert spec.detection == "r_req" and math.isnan(spec.range_multiple) and math.isnan(spec.r_star_m)
-            assert spec.observation_a.sensor.latency_s == case.factors.latency_s
+            assert spec.observation_a.sensor.latency_s == case.factors.sensor.latency_s
 
 
 def test_r_req_latency_override_adds_latency_times_closing_speed(vc_model):
@@ -127,18 +128,45 @@ def test_world_heading_is_a_fourth_child_and_leaves_every_other_draw(vc_model):
     assert np.histogram(h, bins=4, range=(0, 360))[0].min() > 70  # about uniform (100 each)
 
 
-def test_new_factors_at_their_defaults_keep_the_digest():
+def test_a_version_1_file_keeps_the_digest_rule_of_version_1():
+    """Version 1 (no schema_version) left the factors added after the first campaigns out of
+    the digest at their defaults, and max_time_to_closest_s while unset."""
     raw = {"sweep": [{"name": "s", "samples": 2}]}
     plain = config_from_dict(raw)
+    assert plain.schema_version == 1
     explicit = config_from_dict({**raw, "nominal": {"world_heading": False, "monitor": False,
                                                      "monitor_margin_m": 0.3, "monitor_hold_clear_m": 0.0,
                                                      "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}})
     assert explicit.digest() == plain.digest()
+    assert "world_heading" not in plain.to_dict()["nominal"] and "schema_version" not in plain.to_dict()
     assert config_from_dict({**raw, "campaign": {"max_time_to_closest_s": None}}).digest() == plain.digest()
-    for nominal in ({"world_heading": True}, {"monitor_margin_m": 0.5}, {"r_req_latency_s": 0.1},
-                    {"monitor": True, "monitor_hold_clear_m": 1.0}, {"monitor": True, "monitor_early_vz_m_s": 0.5}):
+    monitored = config_from_dict({**raw, "nominal": {"monitor": True}}).digest()
+    for nominal in ({"world_heading": True}, {"r_req_latency_s": 0.1}, {"monitor": True}):
         assert config_from_dict({**raw, "nominal": nominal}).digest() != plain.digest()
+    for nominal in ({"monitor": True, "monitor_margin_m": 0.5}, {"monitor": True, "monitor_hold_clear_m": 1.0},
+                    {"monitor": True, "monitor_early_vz_m_s": 0.5}):
+        assert config_from_dict({**raw, "nominal": nominal}).digest() not in (plain.digest(), monitored)
     assert config_from_dict({**raw, "campaign": {"max_time_to_closest_s": 600.0}}).digest() != plain.digest()
+    with pytest.raises(ValueError, match=r"unknown key nominal\.monitor_period_s"):  # a version-2 factor
+        config_from_dict({**raw, "nominal": {"monitor": True, "monitor_period_s": 0.05}})
+
+
+def test_version_2_digests_every_setting():
+    raw = {"campaign": {"schema_version": 2}, "sweep": [{"name": "s", "samples": 2}]}
+    plain = config_from_dict(raw)
+    doc = plain.to_dict()
+    assert plain.schema_version == 2 and doc["schema_version"] == 2
+    assert doc["max_time_to_closest_s"] is None and set(doc["nominal"]) == set(FACTOR_NAMES)
+    # a setting written at its default is the same settings as one left out
+    explicit = config_from_dict({**raw, "nominal": {"world_heading": False, "monitor_margin_m": 0.3}})
+    assert explicit.digest() == plain.digest()
+    # the version is part of the settings: the same settings read as version 1 digest otherwise
+    assert config_from_dict({"sweep": raw["sweep"]}).digest() != plain.digest()
+    for nominal in ({"world_heading": True}, {"monitor": True}, {"monitor": True, "monitor_period_s": 0.05},
+                    {"monitor": True, "monitor_until_clear_m": 1.0}):
+        assert config_from_dict({**raw, "nominal": nominal}).digest() != plain.digest()
+    with pytest.raises(ValueError, match=r"^campaign config: campaign\.schema_version=3 is not supported"):
+        config_from_dict({**raw, "campaign": {"schema_version": 3}})
 
 
 BAD = [
@@ -149,8 +177,11 @@ BAD = [
     ('monitor = "yes"', "nominal.monitor"),
     ("monitor_margin_m = -0.1", "nominal.monitor_margin_m"),
     ("r_req_latency_s = 9.0", "nominal.r_req_latency_s"),
-    ("monitor = true\nmonitor_hold_clear_m = -1", "nominal.monitor_hold_clear_m=-1 is not allowed; allowed range [0, 100] m"),
-    ("monitor = true\nmonitor_early_vz_m_s = 20", "nominal.monitor_early_vz_m_s=20 is not allowed; allowed range [0, 10] m/s"),
+    ("monitor = true\nmonitor_hold_clear_m = -1", "nominal.monitor_hold_clear_m=-1 is outside the allowed range [0, 100]"),
+    ("monitor = true\nmonitor_early_vz_m_s = 20", "nominal.monitor_early_vz_m_s=20 is outside the allowed range [0, 10]"),
+    ("monitor_margin_m = 0.5", "nominal.monitor_margin_m=0.5 is not allowed; the monitor's options need monitor"),
+    ("position_noise_std_m = true", "nominal.position_noise_std_m=True is not a number"),
+    ('latency_s = "0.05"', "nominal.latency_s='0.05' is not a number"),
     ("monitor_hold_clear_m = 1.0", "nominal.monitor_hold_clear_m=1.0 is not allowed; the monitor's options need monitor"),
     ("monitor_confirm_role = true", "nominal.monitor_confirm_role=True is not allowed; the monitor's options need monitor"),
     ('monitor = true\nmonitor_confirm_role = "yes"', "nominal.monitor_confirm_role='yes' is not allowed; use true or false"),
@@ -312,13 +343,61 @@ def test_the_committed_vertical_campaign_file_with_a_vc_model(vc_model, tmp_path
     config = load_campaign_config(cfg)
     cases = {c.name: c for c in config.cases()}
     nominal = cases["nominal"].factors
-    assert (nominal.detection, nominal.estimator, nominal.monitor, nominal.world_heading) == ("r_req", "predict", True, True)
+    assert (nominal.detection, nominal.estimator, nominal.world_heading) == ("r_req", "predict", True)
+    assert (nominal.monitor.hold_clear_m, nominal.monitor.early_vz_m_s) == (1.0, 0.5)
     assert cases["nominal"].samples == 10_000 and cases["nominal"].policies == ("model", "none")
-    assert not cases["decide_once"].factors.monitor
+    assert cases["decide_once"].factors.monitor is None
     for ms in (0, 50, 100, 200):
         f = cases[f"latency_{ms}ms"].factors
-        assert f.latency_s == f.r_req_latency_s == ms / 1000
+        assert f.sensor.latency_s == f.r_req_latency_s == ms / 1000
     assert {cases[f"orca_baseline,controller={c}"].factors.controller for c in ("flatness", "pd")} == {"flatness", "pd"}
+
+
+def test_the_committed_vertical_campaign_is_version_2_and_its_version_1_text_has_the_reports_digest():
+    """The file states schema_version = 2 since the migration (its digest changed with it); the
+    report records the digest of the file as it ran, version 1, which the same text without that
+    line still has, with the same cases."""
+    import tomllib
+
+    path = REPO_ROOT / "training/campaign_vertical/config.toml"
+    report = json.loads((REPO_ROOT / "training/campaign_vertical/report.json").read_text())
+    config = load_campaign_config(path)
+    raw = tomllib.loads(path.read_text())
+    assert raw["campaign"].pop("schema_version") == 2 == config.schema_version
+    old = config_from_dict(raw, source=str(path))
+    assert old.digest() == report["campaign"]["provenance"]["config_sha256"] != config.digest()
+    assert old.cases() == config.cases()
+    # what the run's campaign.json recorded (tuples as JSON lists)
+    assert json.loads(json.dumps(old.to_dict())) == report["campaign"]["config"]
+
+
+def test_the_committed_vertical_campaigns_record_is_still_read_by_campaign_report(tmp_path, capsys):
+    """A folder holding what the committed vertical campaign's run recorded (its campaign.json,
+    as its report.json keeps it: the version-1 config and the provenance) and rows in the
+    committed columns (no-avoidance rows of two of its cases, closed form) is reported by
+    ``drake-ca campaign report``, with the recorded digest."""
+    from drake_ca.evaluation.campaign.runner import part_dir, write_part
+    from drake_ca.sim.campaign import fly_encounter
+    from drake_ca.sim.campaign_rows import result_row
+
+    recorded = json.loads((REPO_ROOT / "training/campaign_vertical/report.json").read_text())["campaign"]
+    config = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
+    enc = model_encounter_config(config)
+    settings = CampaignSettings(policy="none", config=enc, controller=config.controller)
+    out = tmp_path / "run"
+    for case in [c for c in config.cases() if c.name in ("nominal", "speed_mismatch")]:
+        specs = [encounter_spec(config, case, i, enc, None, None, policy="none",
+                                required_range=required_range_of(config)) for i in range(4)]
+        rows = [result_row(spec, fly_encounter(spec, settings)) for spec in specs]
+        assert list(rows[0]) == list(RESULT_COLUMNS)
+        write_part(part_dir(out, "none", case), rows, dict(recorded["provenance"], case=case.name, policy="none"))
+    (out / "campaign.json").write_text(json.dumps(recorded))
+    assert main(["campaign", "report", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    report = json.loads((out / "report.json").read_text())
+    assert summary["groups"] == 2 and report["encounter_rows"] == 8
+    assert report["campaign"]["provenance"]["config_sha256"] == recorded["provenance"]["config_sha256"]
+    assert recorded["provenance"]["config_sha256"][:16] in (out / "report.md").read_text()
 
 
 def test_a_case_controller_is_validated_and_left_out_of_the_digest_by_default():
@@ -355,10 +434,10 @@ def test_the_monitor_factors_reach_both_observation_models(vc_model):
                           required_range=required_range_of(config))
     assert spec.observation_a.monitor and spec.observation_b.monitor
     assert spec.observation_a.monitor.margin_m == spec.observation_b.monitor.margin_m == 0.45
-    assert spec.monitor is True and spec.monitor_margin_m == 0.45
+    assert spec.monitor is True and spec.columns()["monitor_margin_m"] == 0.45
     off = encounter_spec(_config(vc_model), _config(vc_model).cases()[0], 0, enc, None, None, policy="model",
                          required_range=required_range_of(config))
-    assert not off.observation_a.monitor and not off.monitor and math.isnan(off.monitor_margin_m)
+    assert not off.observation_a.monitor and not off.monitor and math.isnan(off.columns()["monitor_margin_m"])
 
 
 def test_incoherence_splits_into_one_decided_and_roles_that_disagree():
@@ -428,7 +507,7 @@ def test_a_bad_flight_window_is_a_one_line_error_exit_2(tmp_path, capsys, value)
     cfg.write_text(f'[campaign]\nmodel = "{bare}"\nmax_time_to_closest_s = {v}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
     assert main(["campaign", "--config", str(cfg), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "campaign.max_time_to_closest_s" in err and "[1, 3600] s" in err, err
+    assert len(err.splitlines()) == 1 and "campaign.max_time_to_closest_s" in err and "[1, 3600]" in err, err
     assert not (tmp_path / "out").exists()
 
 

@@ -13,8 +13,8 @@ from drake_ca.evaluation.campaign.config import load_campaign_config
 from tests.sim.test_monitor_until_clear import _fly
 
 CFG = load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml")
-COMMITTED = {"window": CFG.max_time_to_closest_s, "monitor_hold_clear_m": CFG.nominal.monitor_hold_clear_m,
-             "monitor_early_vz_m_s": CFG.nominal.monitor_early_vz_m_s}
+COMMITTED = {"window": CFG.max_time_to_closest_s, "monitor_hold_clear_m": CFG.nominal.monitor.hold_clear_m,
+             "monitor_early_vz_m_s": CFG.nominal.monitor.early_vz_m_s}
 
 
 def test_the_committed_campaign_starts_every_flight_before_the_range_crossing_and_holds():

@@ -1,22 +1,29 @@
-"""The campaign file (TOML): typed, with units, validated before any work starts.
+"""The campaign file (TOML): typed, with units, validated once before any work starts.
 
 Layout (docs/campaign.md; every key is listed in the dataclasses below)::
 
-    [campaign]   name, seed, controller, model, flyability, chunk_size, lead_time_s,
-                 sensor_period_s, accuracy, max_time_to_closest_s
+    [campaign]   schema_version, name, seed, controller, model, flyability, chunk_size,
+                 lead_time_s, sensor_period_s, accuracy, max_time_to_closest_s
     [sampler]    angle_deg, speed_m_s, near_miss_share, near_miss_max_factor, head_on_share,
                  head_on_band_deg
     [offline]    points, angle_step_deg
-    [nominal]    the factor values of the nominal case (:class:`Factors`)
+    [nominal]    the factor values of the nominal case (flat names,
+                 :mod:`drake_ca.evaluation.campaign.factors`)
     [[sweep]]    name, samples, policies, set = {factor = value}, vary = {factor = [values]}
 
+``schema_version = 2`` is the current layout: every setting, written or at its default, is in
+the digest. A file without it is version 1, read through the one reader of the old version
+(:mod:`drake_ca.evaluation.campaign.schema_v1`, which keeps its defaults and digest rule).
+
 A sweep is the cartesian product of its ``vary`` lists over the nominal factors with ``set``
-applied; each point is one *case*. An unknown key, a negative noise std, a speed range outside
-the vehicle's (0, cruise + max speed change], an unknown peer mode or policy raises a
-one-line ValueError naming the setting and its allowed range. The campaign flies the model
-file's maneuver family (:func:`model_encounter_config`; a ``vc`` band must lie below the
-cruise altitude), and ``detection = "r_req"`` needs the file's ``required_range`` section
-(:func:`required_range_of`).
+applied; each point is one *case*, its :class:`~drake_ca.evaluation.campaign.factors.Factors`
+typed and validated when the file is read. An unknown key, a negative noise std, a speed range
+outside the vehicle's (0, cruise + max speed change], an unknown peer mode or policy raises a
+one-line ValueError naming the setting and its allowed range. The model file is read once
+(:attr:`CampaignConfig.model_file`: its family, policy and R_req table) and the flyability spec
+parsed once (:attr:`CampaignConfig.flyability_spec`); the driver passes them down. The campaign
+flies the model file's maneuver family (a ``vc`` band must lie below the cruise altitude), and
+``detection = "r_req"`` needs the file's ``required_range`` section.
 """
 
 from __future__ import annotations
@@ -24,8 +31,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
+from functools import cached_property
 from pathlib import Path
 
 try:  # Python >= 3.11
@@ -33,130 +40,40 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
-from drake_ca.core.estimation import ESTIMATORS
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_int, check_number
 from drake_ca.core.family import family_of
-from drake_ca.core.network_io import encounter_config_from_document, load_network
-from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.paths import DEFAULT_POLICY, REPO_ROOT
 from drake_ca.core.required_range import RequiredRange
+from drake_ca.evaluation.campaign import schema_v1
+from drake_ca.evaluation.campaign.factors import (
+    DETECTION_MODES,
+    FACTOR_NAMES,
+    Factors,
+    factors_from_flat,
+)
+from drake_ca.evaluation.campaign.model import CampaignModel, load_campaign_model
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
-from drake_ca.sim.campaign_rows import POLICIES
+from drake_ca.sim.campaign_rows import POLICIES, check_flight_setting
 from drake_ca.systems.uav import CONTROLLERS, DEFAULT_ALTITUDE_M, DEFAULT_CONTROLLER
 
-DETECTION_MODES = ("multiple", "fixed", "r_req")
-"""Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's
-R_req (its ``required_range`` section: time to go x the sampled closing speed)."""
+SCHEMA_VERSION = 2
+"""The current layout of a campaign file (module docstring)."""
+SCHEMA_VERSIONS = (1, 2)
+"""The versions a campaign file may state (a file without ``schema_version`` is version 1)."""
 
 
-def _fail(name: str, value, allowed: str):
-    raise ValueError(f"campaign config: {name}={value!r} is not allowed; {allowed}")
+def _fail(message: str):
+    raise ValueError(f"campaign config: {message}")
 
 
-def _check_number(name: str, value, lo: float, hi: float, *, low_open=False, high_open=False,
-                  unit: str = "") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        _fail(name, value, f"it must be a finite number in {_interval(lo, hi, low_open, high_open)}{unit}")
-    ok = (value > lo if low_open else value >= lo) and (value < hi if high_open else value <= hi)
-    if not ok:
-        _fail(name, value, f"allowed range {_interval(lo, hi, low_open, high_open)}{unit}")
-    return float(value)
-
-
-def _interval(lo, hi, low_open, high_open) -> str:
-    return f"{'(' if low_open else '['}{lo:g}, {hi:g}{')' if high_open else ']'}"
-
-
-@dataclass(frozen=True, kw_only=True)
-class Factors:
-    """The sensing, vehicle and peer settings of one case (units in the names)."""
-
-    position_noise_std_m: float = 0.1
-    """White noise on the peer's reported position, per axis."""
-    velocity_noise_std_m_s: float = 0.1
-    """White noise on the peer's reported velocity, per axis."""
-    latency_s: float = 0.05
-    """Age of each report."""
-    position_bias_std_m: float = 0.0
-    """Std of the per-encounter constant position bias, per axis (drawn per UAV)."""
-    velocity_bias_std_m_s: float = 0.0
-    """Std of the per-encounter constant velocity bias, per axis (drawn per UAV)."""
-    dropout_probability: float = 0.0
-    """Probability that a report is lost."""
-    speed_mismatch: bool = False
-    """Each UAV's speed uniform over ``sampler.speed_m_s`` (else both fly the cruise speed)."""
-    peer: str = "cooperative"
-    detection: str = "multiple"
-    range_multiple: float = 1.0
-    """Detection range = this x the model's r*(theta) (``detection = "multiple"``)."""
-    range_m: float = 50.0
-    """Detection range (``detection = "fixed"``)."""
-    estimator: str = "none"
-    """How each UAV turns the peer's reports into its current state
-    (:data:`drake_ca.core.estimation.ESTIMATORS`; "none": the latest report as if current)."""
-    r_req_latency_s: float | None = None
-    """``detection = "r_req"``: the latency the range adds (time to go - the table's latency +
-    this); None: the table's own latency."""
-    world_heading: bool = False
-    """Turn each sample's encounter by a uniform world heading in [0, 360) deg."""
-    world_mirror: bool = False
-    """Reflect each sample's encounter about the world x-axis (y -> -y) with probability 1/2,
-    before the world heading's turn: the drawn encounters all have B counter-clockwise of A,
-    which the course role rule turns into a fixed climber share (docs/campaign.md)."""
-    monitor: bool = False
-    """Each UAV's observation model runs the monitor (``ObservationModel.monitor``)."""
-    monitor_margin_m: float = 0.3
-    """The monitor's margin (``ObservationModel.monitor_margin_m``)."""
-    monitor_hold_clear_m: float = 0.0
-    """The monitor holds an offset while the peer is this close (``ObservationModel.monitor_hold_clear_m``)."""
-    monitor_early_vz_m_s: float = 0.0
-    """The monitor's early trigger on incoherent roles (``ObservationModel.monitor_early_vz_m_s``)."""
-    monitor_confirm_role: bool = False
-    """The decision's role confirmed before its push (``ObservationModel.monitor_confirm_role``)."""
-    controller: str = ""
-    """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
-    campaign's ``controller``."""
-
-    def validate(self, where: str) -> Factors:
-        for name in ("position_noise_std_m", "velocity_noise_std_m_s", "position_bias_std_m",
-                     "velocity_bias_std_m_s"):
-            _check_number(f"{where}.{name}", getattr(self, name), 0.0, 100.0)
-        _check_number(f"{where}.latency_s", self.latency_s, 0.0, 5.0, unit=" s")
-        _check_number(f"{where}.dropout_probability", self.dropout_probability, 0.0, 1.0,
-                      high_open=True)
-        if not isinstance(self.speed_mismatch, bool):
-            _fail(f"{where}.speed_mismatch", self.speed_mismatch, "use true or false")
-        if self.peer not in PEER_MODES:
-            _fail(f"{where}.peer", self.peer, f"use one of {', '.join(PEER_MODES)}")
-        if self.detection not in DETECTION_MODES:
-            _fail(f"{where}.detection", self.detection, f"use one of {', '.join(DETECTION_MODES)}")
-        _check_number(f"{where}.range_multiple", self.range_multiple, 0.0, 100.0, low_open=True)
-        _check_number(f"{where}.range_m", self.range_m, 0.0, 10_000.0, low_open=True, unit=" m")
-        if self.estimator not in ESTIMATORS:
-            _fail(f"{where}.estimator", self.estimator, f"use one of {', '.join(ESTIMATORS)}")
-        if self.r_req_latency_s is not None:
-            _check_number(f"{where}.r_req_latency_s", self.r_req_latency_s, 0.0, 5.0, unit=" s")
-        for name in ("world_heading", "world_mirror", "monitor", "monitor_confirm_role"):
-            if not isinstance(getattr(self, name), bool):
-                _fail(f"{where}.{name}", getattr(self, name), "use true or false")
-        _check_number(f"{where}.monitor_margin_m", self.monitor_margin_m, 0.0, 10.0, unit=" m")
-        _check_number(f"{where}.monitor_hold_clear_m", self.monitor_hold_clear_m, 0.0, 100.0, unit=" m")
-        _check_number(f"{where}.monitor_early_vz_m_s", self.monitor_early_vz_m_s, 0.0, 10.0, unit=" m/s")
-        for name in ("monitor_hold_clear_m", "monitor_early_vz_m_s", "monitor_confirm_role"):
-            if not self.monitor and getattr(self, name):
-                _fail(f"{where}.{name}", getattr(self, name), "the monitor's options need monitor = true")
-        if self.controller and self.controller not in CONTROLLERS:
-            _fail(f"{where}.controller", self.controller,
-                  f"use one of {', '.join(CONTROLLERS)} (empty: the campaign's)")
-        return self
-
-
-FACTOR_NAMES = tuple(f.name for f in fields(Factors))
-OMITTED_AT_DEFAULT = {"estimator": "none", "r_req_latency_s": None, "world_heading": False, "world_mirror": False,
-                      "monitor": False, "monitor_margin_m": 0.3, "controller": "",
-                      "monitor_hold_clear_m": 0.0, "monitor_early_vz_m_s": 0.0, "monitor_confirm_role": False}
-"""Factors added after campaigns were committed: left out of :meth:`CampaignConfig.to_dict`
-(so of the digest) while at these values, so an existing file keeps its digest."""
+def _checked(check, name: str, value, *args, **kw):
+    """``check(name, value, ...)`` with its one-line message prefixed ``campaign config: ``."""
+    try:
+        return check(name, value, *args, **kw)
+    except ValueError as exc:
+        raise ValueError(f"campaign config: {exc}") from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -170,9 +87,11 @@ class SamplerConfig:
     near_miss_share: float = 0.2
     """Share of non-conflicts: unmitigated miss distance uniform over (d_col, factor x d_col]."""
     near_miss_max_factor: float = 3.0
+    """The near misses' largest miss distance, in d_col."""
     head_on_share: float = 0.0
     """Importance sampling: this share of angles from ``head_on_band_deg`` (weights stored)."""
     head_on_band_deg: tuple = (150.0, 180.0)
+    """The band of the importance-sampled angles (deg, inside ``angle_deg``)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -187,7 +106,8 @@ class OfflineConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class Sweep:
-    """A group of cases: the product of ``vary`` over the nominal with ``set`` applied."""
+    """A group of cases: the product of ``vary`` over the nominal with ``set`` applied (flat
+    factor names)."""
 
     name: str
     samples: int
@@ -212,11 +132,13 @@ class Case:
 class CampaignConfig:
     """A whole campaign file (see the module docstring)."""
 
+    schema_version: int = SCHEMA_VERSION
+    """The file's layout: 2, or 1 for a file that states none (module docstring)."""
     name: str = "campaign"
     seed: int = 0
     controller: str = DEFAULT_CONTROLLER
     model: str = ""
-    """Network JSON; empty: the committed model (``evaluation.generalisation.DEFAULT_POLICY``)."""
+    """Network JSON; empty: the committed model (:data:`drake_ca.core.paths.DEFAULT_POLICY`)."""
     flyability: str = "default"
     """The veto of the r*(theta) search: a :class:`drake_ca.flyability.spec.FlyabilitySpec` name."""
     chunk_size: int = 25
@@ -237,25 +159,38 @@ class CampaignConfig:
 
     @property
     def model_path(self) -> Path:
+        """The network file (absolute; a relative ``model`` is from the checkout)."""
         if not self.model:
-            from drake_ca.evaluation.generalisation import DEFAULT_POLICY
-
             return Path(DEFAULT_POLICY)
         path = Path(self.model)
         return path if path.is_absolute() else REPO_ROOT / path
+
+    @cached_property
+    def model_file(self) -> CampaignModel:
+        """The model file, read once (one-line ValueError naming ``campaign.model``)."""
+        return load_campaign_model(self.model_path, shown=self.model or str(self.model_path))
+
+    @cached_property
+    def flyability_spec(self) -> FlyabilitySpec:
+        """:attr:`flyability` parsed, once."""
+        try:
+            return FlyabilitySpec.parse(self.flyability, setting="campaign.flyability")
+        except ValueError as exc:
+            raise ValueError(f"campaign config: {exc}") from None
 
     def cases(self, samples: int | None = None) -> list[Case]:
         """Every case of every sweep (``samples`` overrides each sweep's count)."""
         out, names = [], set()
         for sweep in self.sweeps:
-            base = replace(self.nominal, **sweep.set)
+            where = f"sweep {sweep.name!r}"
+            base = factors_from_flat(sweep.set, where, base=self.nominal)
             keys = list(sweep.vary)
             for values in itertools.product(*(sweep.vary[k] for k in keys)):
                 varied = dict(zip(keys, values, strict=True))
-                factors = replace(base, **varied).validate(f"sweep {sweep.name!r}")
+                factors = factors_from_flat(varied, where, base=base)
                 name = sweep.name + "".join(f",{k}={_fmt(v)}" for k, v in varied.items())
                 if name in names:
-                    raise ValueError(f"campaign config: case {name!r} appears twice")
+                    _fail(f"case {name!r} appears twice")
                 names.add(name)
                 out.append(Case(name=name, sweep=sweep.name, factors=factors,
                                 samples=int(samples if samples is not None else sweep.samples),
@@ -263,19 +198,17 @@ class CampaignConfig:
         return out
 
     def to_dict(self) -> dict:
-        """The settings as plain data (without ``source``, and without the nominal factors of
-        :data:`OMITTED_AT_DEFAULT` at their default value)."""
-        doc = asdict(self)
-        doc.pop("source")
-        if doc["max_time_to_closest_s"] is None:  # added later: the digests of older files stay
-            doc.pop("max_time_to_closest_s")
-        for name, default in OMITTED_AT_DEFAULT.items():
-            if doc["nominal"].get(name) == default:
-                doc["nominal"].pop(name)
-        return doc
+        """The settings as plain data (without ``source``), as the digest hashes them and
+        ``campaign.json`` records them: every setting for version 2; version 1's form
+        (:func:`drake_ca.evaluation.campaign.schema_v1.digest_document`) for a version-1 file."""
+        doc = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ("source", "sampler", "offline", "nominal", "sweeps")}
+        doc.update(sampler=asdict(self.sampler), offline=asdict(self.offline), nominal=self.nominal.flat(),
+                   sweeps=[asdict(s) for s in self.sweeps])
+        return schema_v1.digest_document(doc) if self.schema_version == 1 else doc
 
     def digest(self) -> str:
-        """sha256 of the canonical JSON of the settings (the file's comments do not count)."""
+        """sha256 of the canonical JSON of :meth:`to_dict` (the file's comments do not count)."""
         text = json.dumps(self.to_dict(), sort_keys=True, default=list)
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -284,150 +217,129 @@ def _fmt(v) -> str:
     return str(v).lower() if isinstance(v, bool) else f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def _take(raw: dict, where: str, cls) -> dict:
-    allowed = {f.name for f in fields(cls)} - {"source", "sweeps", "sampler", "offline", "nominal"}
-    for key in raw:
-        if key not in allowed:
-            raise ValueError(f"campaign config: unknown key {where}.{key!s}; allowed keys: "
-                             f"{', '.join(sorted(allowed))}")
-    return dict(raw)
-
-
 def _pair(name: str, value) -> tuple:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        _fail(name, value, "give [low, high]")
-    lo, hi = (_check_number(name, v, -1e9, 1e9) for v in value)
+        _fail(f"{name}={value!r} is not allowed; give [low, high]")
+    lo, hi = (_checked(check_number, name, v, -1e9, 1e9) for v in value)
     if not lo < hi:
-        _fail(name, list(value), "low must be below high")
+        _fail(f"{name}={list(value)!r} is not allowed; low must be below high")
     return (lo, hi)
 
 
 def validate(config: CampaignConfig) -> CampaignConfig:
     """Check every setting (one-line ValueError naming it); returns ``config``."""
-    enc = EncounterConfig()
-    if not isinstance(config.seed, int) or isinstance(config.seed, bool) or config.seed < 0:
-        _fail("campaign.seed", config.seed, "use an integer >= 0")
+    _checked(check_int, "campaign.seed", config.seed, 0, 2**63 - 1)
     if config.controller not in CONTROLLERS:
-        _fail("campaign.controller", config.controller, f"use one of {', '.join(CONTROLLERS)}")
-    if not config.model_path.is_file():
-        _fail("campaign.model", config.model or str(config.model_path), "the network file does not exist")
-    # the raw text stays in the config (its digest); the spec is parsed here and by the runner
-    FlyabilitySpec.parse(config.flyability, setting="campaign.flyability")
-    _check_number("campaign.chunk_size", config.chunk_size, 1, 100_000)
-    _check_number("campaign.lead_time_s", config.lead_time_s, 0.3, 10.0, unit=" s")
-    _check_number("campaign.sensor_period_s", config.sensor_period_s, 0.0, 0.01, low_open=True, unit=" s")
-    _check_number("campaign.accuracy", config.accuracy, 0.0, 0.1, low_open=True)
-    if config.max_time_to_closest_s is not None:
-        _check_number("campaign.max_time_to_closest_s", config.max_time_to_closest_s, 1.0, 3600.0, unit=" s")
-    s = config.sampler
-    lo, hi = _pair("sampler.angle_deg", s.angle_deg)
-    if lo < 0.0 or hi > 180.0:
-        _fail("sampler.angle_deg", list(s.angle_deg), "the range must lie in (0, 180] deg")
-    lo, hi = _pair("sampler.speed_m_s", s.speed_m_s)
-    v_max = enc.speed_m_s + enc.max_speed_change_m_s
-    if lo <= 0.0 or hi > v_max + 1e-9:
-        _fail("sampler.speed_m_s", list(s.speed_m_s),
-              f"the vehicle's speed range is (0, {v_max:g}] m/s (cruise + max speed change)")
-    _check_number("sampler.near_miss_share", s.near_miss_share, 0.0, 1.0, high_open=True)
-    _check_number("sampler.near_miss_max_factor", s.near_miss_max_factor, 1.0, 100.0, low_open=True)
-    _check_number("sampler.head_on_share", s.head_on_share, 0.0, 1.0, high_open=True)
-    lo, hi = _pair("sampler.head_on_band_deg", s.head_on_band_deg)
-    if lo < s.angle_deg[0] or hi > s.angle_deg[1]:
-        _fail("sampler.head_on_band_deg", list(s.head_on_band_deg), "it must lie inside sampler.angle_deg")
-    _check_number("offline.points", config.offline.points, 2, 100_000)
-    _check_number("offline.angle_step_deg", config.offline.angle_step_deg, 0.1, 180.0, unit=" deg")
-    config.nominal.validate("nominal")
+        _fail(f"campaign.controller={config.controller!r} is not allowed; use one of {', '.join(CONTROLLERS)}")
+    _checked(check_int, "campaign.chunk_size", config.chunk_size, 1, 100_000)
+    for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s"):
+        if getattr(config, name) is not None:
+            _checked(check_flight_setting, name, getattr(config, name), where="campaign.")
+    _check_sampler(config.sampler, EncounterConfig())
+    _checked(check_int, "offline.points", config.offline.points, 2, 100_000)
+    _checked(check_number, "offline.angle_step_deg", config.offline.angle_step_deg, 0.1, 180.0)
     if not config.sweeps:
-        raise ValueError("campaign config: no [[sweep]] given; add at least one")
+        _fail("no [[sweep]] given; add at least one")
     for sweep in config.sweeps:
         where = f"sweep {sweep.name!r}"
-        _check_number(f"{where}.samples", sweep.samples, 1, 10_000_000)
-        if not sweep.policies:
-            _fail(f"{where}.policies", list(sweep.policies), f"use some of {', '.join(POLICIES)}")
-        for p in sweep.policies:
-            if p not in POLICIES:
-                _fail(f"{where}.policies", p, f"use some of {', '.join(POLICIES)}")
-        for part in ("set", "vary"):
-            for key, value in getattr(sweep, part).items():
-                if key not in FACTOR_NAMES:
-                    raise ValueError(f"campaign config: unknown key {where}.{part}.{key}; allowed "
-                                     f"factors: {', '.join(FACTOR_NAMES)}")
-                if part == "vary" and (not isinstance(value, list) or not value):
-                    _fail(f"{where}.vary.{key}", value, "give a non-empty list of values")
-    cases = config.cases()  # every case's factors validated
-    enc = model_encounter_config(config)  # the model file's family; a band reaching the ground fails
+        _checked(check_int, f"{where}.samples", sweep.samples, 1, 10_000_000)
+        if not sweep.policies or any(p not in POLICIES for p in sweep.policies):
+            _fail(f"{where}.policies={list(sweep.policies)!r} is not allowed; use some of {', '.join(POLICIES)}")
+        for key, value in sweep.vary.items():
+            if not isinstance(value, list) or not value:
+                _fail(f"{where}.vary.{key}={value!r} is not allowed; give a non-empty list of values")
+    config.flyability_spec  # noqa: B018 (parsed now: a bad name fails before any work)
+    cases = config.cases()  # every case's factors typed and validated
+    enc = config.model_file.encounter  # the model file's family; a band reaching the ground fails
     try:
         family_of(enc).check_altitude(enc, DEFAULT_ALTITUDE_M)
     except ValueError as exc:
-        raise ValueError(f"campaign config: campaign.model's maneuver.{exc} (the cruise altitude is "
-                         f"{DEFAULT_ALTITUDE_M:g} m)") from None
+        _fail(f"campaign.model's maneuver.{exc} (the cruise altitude is {DEFAULT_ALTITUDE_M:g} m)")
     if any(c.factors.detection == "r_req" for c in cases):
         required_range_of(config)
     return config
 
 
+def _check_sampler(s: SamplerConfig, enc: EncounterConfig) -> None:
+    lo, hi = _pair("sampler.angle_deg", s.angle_deg)
+    if lo < 0.0 or hi > 180.0:
+        _fail(f"sampler.angle_deg={list(s.angle_deg)!r} is not allowed; the range must lie in (0, 180] deg")
+    lo, hi = _pair("sampler.speed_m_s", s.speed_m_s)
+    v_max = enc.speed_m_s + enc.max_speed_change_m_s
+    if lo <= 0.0 or hi > v_max + 1e-9:
+        _fail(f"sampler.speed_m_s={list(s.speed_m_s)!r} is not allowed; the vehicle's speed range is "
+              f"(0, {v_max:g}] m/s (cruise + max speed change)")
+    _checked(check_number, "sampler.near_miss_share", s.near_miss_share, 0.0, 1.0, high_open=True)
+    _checked(check_number, "sampler.near_miss_max_factor", s.near_miss_max_factor, 1.0, 100.0, low_open=True)
+    _checked(check_number, "sampler.head_on_share", s.head_on_share, 0.0, 1.0, high_open=True)
+    lo, hi = _pair("sampler.head_on_band_deg", s.head_on_band_deg)
+    if lo < s.angle_deg[0] or hi > s.angle_deg[1]:
+        _fail(f"sampler.head_on_band_deg={list(s.head_on_band_deg)!r} is not allowed; it must lie inside "
+              "sampler.angle_deg")
+
+
 def model_document(config: CampaignConfig) -> dict:
-    """The campaign's network document (validated; a one-line ValueError naming campaign.model)."""
-    try:
-        return load_network(config.model_path)[1]
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"campaign config: campaign.model: {str(exc).splitlines()[0]}") from None
+    """The campaign's network document (:attr:`CampaignConfig.model_file`)."""
+    return config.model_file.document
 
 
 def model_encounter_config(config: CampaignConfig) -> EncounterConfig:
-    """The encounter config the campaign flies: the defaults with the model file's maneuver
-    family and ``vc`` settings (:func:`drake_ca.core.network_io.encounter_config_from_document`);
-    ``EncounterConfig()`` itself for a file without a ``maneuver`` section (the paper's sc/dc)."""
-    doc = model_document(config)
-    if doc.get("maneuver") is None:
-        return EncounterConfig()
-    model = encounter_config_from_document(doc)
-    base = {f.name: getattr(EncounterConfig(), f.name) for f in fields(EncounterConfig)}
-    base["maneuver_family"] = model.maneuver_family
-    if isinstance(model, VerticalEncounterConfig):
-        extra = {f.name: getattr(model, f.name) for f in fields(VerticalEncounterConfig) if f.name not in base}
-        return VerticalEncounterConfig(**base, **extra)
-    return EncounterConfig(**base)
+    """The encounter config the campaign flies (:attr:`CampaignModel.encounter`)."""
+    return config.model_file.encounter
 
 
 def required_range_of(config: CampaignConfig) -> RequiredRange:
-    """The model file's ``required_range`` section (:meth:`RequiredRange.as_dict`'s form), for
-    ``detection = "r_req"``; a file without it is a one-line ValueError naming ``detection``."""
-    doc = model_document(config)
-    raw = doc.get("required_range")
-    where = f"campaign.model {config.model or str(config.model_path)!r}"
-    if raw is None:
-        raise ValueError(f"campaign config: detection='r_req' needs the model file's required_range "
-                         f"section; {where} has none (use detection = \"multiple\" or \"fixed\")")
-    try:  # load_network validated it already; a document built in memory may not be
-        return RequiredRange.from_dict(raw)
-    except ValueError as exc:
-        raise ValueError(f"campaign config: detection='r_req': {where}: {str(exc).splitlines()[0]}") from None
+    """The model file's ``required_range`` table, for ``detection = "r_req"``; a file without it
+    is a one-line ValueError naming ``detection``."""
+    table = config.model_file.required_range
+    if table is None:
+        _fail(f"detection='r_req' needs the model file's required_range section; campaign.model "
+              f"{config.model or str(config.model_path)!r} has none (use detection = \"multiple\" or \"fixed\")")
+    return table
+
+
+def _section(raw: dict, where: str, cls, skip=()) -> dict:
+    allowed = {f.name for f in fields(cls)} - {"source", "sweeps", "sampler", "offline", "nominal", *skip}
+    for key in raw:
+        if key not in allowed:
+            _fail(f"unknown key {where}.{key!s}; allowed keys: {', '.join(sorted(allowed))}")
+    return dict(raw)
 
 
 def config_from_dict(raw: dict, *, source: str = "") -> CampaignConfig:
-    """Build and validate a :class:`CampaignConfig` from the parsed TOML document."""
+    """Build and validate a :class:`CampaignConfig` from the parsed TOML document (version 1
+    when it states no ``campaign.schema_version``)."""
+    camp = raw.get("campaign", {})
+    version = camp.get("schema_version") if isinstance(camp, dict) else None
+    if isinstance(version, bool) or version not in (None, *SCHEMA_VERSIONS):
+        _fail(f"campaign.schema_version={version!r} is not supported; use one of "
+              f"{', '.join(map(str, SCHEMA_VERSIONS))} (none: 1)")
+    if version in (None, 1):  # the one reader of the old version
+        raw = schema_v1.upgrade({**raw, "campaign": {k: v for k, v in camp.items() if k != "schema_version"}})
     top = {"campaign", "sampler", "offline", "nominal", "sweep"}
     for key in raw:
         if key not in top:
-            raise ValueError(f"campaign config: unknown key {key}; allowed sections: "
-                             f"{', '.join(sorted(top))}")
-    camp = _take(raw.get("campaign", {}), "campaign", CampaignConfig)
-    sampler = _take(raw.get("sampler", {}), "sampler", SamplerConfig)
+            _fail(f"unknown key {key}; allowed sections: {', '.join(sorted(top))}")
+    camp = _section(raw.get("campaign", {}), "campaign", CampaignConfig)
+    sampler = _section(raw.get("sampler", {}), "sampler", SamplerConfig)
     for key in ("angle_deg", "speed_m_s", "head_on_band_deg"):
         if key in sampler:
             sampler[key] = _pair(f"sampler.{key}", sampler[key])
-    offline = _take(raw.get("offline", {}), "offline", OfflineConfig)
-    nominal = _take(raw.get("nominal", {}), "nominal", Factors)
+    offline = _section(raw.get("offline", {}), "offline", OfflineConfig)
+    nominal = factors_from_flat(dict(raw.get("nominal", {})), "nominal")
     sweeps = []
     for i, sw in enumerate(raw.get("sweep", [])):
-        sw = _take(sw, f"sweep[{i}]", Sweep)
+        sw = _section(sw, f"sweep[{i}]", Sweep)
         if "name" not in sw or "samples" not in sw:
-            raise ValueError(f"campaign config: sweep[{i}] needs a name and samples")
+            _fail(f"sweep[{i}] needs a name and samples")
+        for part in ("set", "vary"):
+            for key in sw.get(part, {}):
+                if key not in FACTOR_NAMES:
+                    _fail(f"unknown key sweep {sw['name']!r}.{part}.{key}; allowed factors: {', '.join(FACTOR_NAMES)}")
         sw["policies"] = tuple(sw.get("policies", Sweep.__dataclass_fields__["policies"].default))
         sweeps.append(Sweep(**sw))
     config = CampaignConfig(**camp, sampler=SamplerConfig(**sampler), offline=OfflineConfig(**offline),
-                            nominal=Factors(**nominal), sweeps=tuple(sweeps), source=source)
+                            nominal=nominal, sweeps=tuple(sweeps), source=source)
     return validate(config)
 
 
@@ -435,15 +347,14 @@ def load_campaign_config(path) -> CampaignConfig:
     """Read and validate a campaign TOML file."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"campaign config: file {str(path)!r} does not exist")
+        _fail(f"file {str(path)!r} does not exist")
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"campaign config: {path}: {str(exc).splitlines()[0]}") from None
+        _fail(f"{path}: {str(exc).splitlines()[0]}")
     return config_from_dict(raw, source=str(path))
 
 
-__all__ = ["DETECTION_MODES", "FACTOR_NAMES", "PEER_MODES", "POLICIES", "CampaignConfig", "Case",
-           "Factors", "OfflineConfig", "SamplerConfig", "Sweep", "config_from_dict",
-           "load_campaign_config", "model_document", "model_encounter_config", "required_range_of",
-           "validate"]
+__all__ = ["DETECTION_MODES", "FACTOR_NAMES", "PEER_MODES", "POLICIES", "SCHEMA_VERSION", "SCHEMA_VERSIONS",
+           "CampaignConfig", "Case", "Factors", "OfflineConfig", "SamplerConfig", "Sweep", "config_from_dict",
+           "load_campaign_config", "model_document", "model_encounter_config", "required_range_of", "validate"]

@@ -17,7 +17,6 @@ attempt; a worker that dies has its tasks rescheduled by the scheduler).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -32,14 +31,8 @@ from drake_ca.core.atomic import atomic_path, write_json_atomic
 from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.evaluation.campaign.config import (
-    CampaignConfig,
-    Case,
-    model_encounter_config,
-    required_range_of,
-)
+from drake_ca.evaluation.campaign.config import CampaignConfig, Case, required_range_of
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
-from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign import run_task
 from drake_ca.sim.campaign_rows import (
     RESULT_COLUMNS,
@@ -50,13 +43,6 @@ from drake_ca.sim.campaign_rows import (
 )
 
 TASK_RETRIES = 3
-
-
-def _sha256(path: Path) -> str | None:
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
-        return None
 
 
 def code_version() -> str:
@@ -75,15 +61,14 @@ def code_version() -> str:
 
 def provenance(config: CampaignConfig) -> dict:
     """What produced a result: config digest, controller, model and classifier hashes, code."""
-    fly = config.flyability
     try:
         model = str(config.model_path.relative_to(REPO_ROOT))
     except ValueError:
         model = str(config.model_path)
     return {
         "config_sha256": config.digest(), "config_file": config.source, "controller": config.controller,
-        "model": model, "model_sha256": _sha256(config.model_path), "flyability": fly,
-        "flyability_sha256": FlyabilitySpec.parse(fly).strategy_sha256(),
+        "model": model, "model_sha256": config.model_file.sha256, "flyability": config.flyability,
+        "flyability_sha256": config.flyability_spec.strategy_sha256(),
         "code_version": code_version(),
     }
 
@@ -227,16 +212,15 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     for stale in out.rglob(".*.tmp*"):
         stale.unlink(missing_ok=True)
     write_json_atomic(meta_path, doc)
-    enc = model_encounter_config(config)  # the model file's family (EncounterConfig() for sc/dc)
+    model = config.model_file  # read once, when the config was validated
+    enc = model.encounter  # the model file's family (EncounterConfig() for sc/dc)
     need_offline = any("offline" in c.policies for c in cases)
     table = offline_table(config, out) if need_offline else None
     chunks = plan_chunks(config, cases, out)
     r_star = None
     if any(c.factors.detection == "multiple" for c in cases) and chunks:
-        from drake_ca.sim.campaign import load_policy
-
-        batch, cfg = load_policy(str(config.model_path), enc)
-        r_star = RStar(batch, cfg, FlyabilitySpec.parse(config.flyability).load(cfg))
+        cfg = model.policy_config
+        r_star = RStar(model.policy, cfg, config.flyability_spec.load(cfg))
     table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
     # per (policy, controller): a case's controller factor, else the campaign's
     settings = {(policy, ctrl): CampaignSettings(

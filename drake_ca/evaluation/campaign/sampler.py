@@ -39,7 +39,7 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
+from drake_ca.core.sensing import ObservationModel
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
 
@@ -89,34 +89,20 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     obs = {}
     for j, (key, child) in enumerate((("a", obs_a), ("b", obs_b))):
         seed = int(child.generate_state(1, np.uint32)[0])
-        sensor = SensorConfig(
-            position_noise_std_m=f.position_noise_std_m, velocity_noise_std_m_s=f.velocity_noise_std_m_s,
-            latency_s=f.latency_s, seed=seed, dropout_probability=f.dropout_probability,
-            position_bias_m=tuple((f.position_bias_std_m * bias[4 * j:4 * j + 2]).tolist()),
-            velocity_bias_m_s=tuple((f.velocity_bias_std_m_s * bias[4 * j + 2:4 * j + 4]).tolist()))
-        monitor = (MonitorConfig(margin_m=f.monitor_margin_m, hold_clear_m=f.monitor_hold_clear_m,
-                                 early_vz_m_s=f.monitor_early_vz_m_s, confirm_role=f.monitor_confirm_role)
-                   if f.monitor else None)
-        obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=monitor)
+        sensor = f.sensor.draw(seed=seed, position_bias_unit=bias[4 * j:4 * j + 2],
+                               velocity_bias_unit=bias[4 * j + 2:4 * j + 4])
+        obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=f.monitor)
     return {
         "case": case.name, "sweep": case.sweep, "sample": int(index),
         "seed": f"{config.seed}:{case_key(case.name)}:{index}",
         "angle_deg": float(angle), "weight": float(weight), "conflict": conflict,
         "miss_distance_m": float(miss), "miss_side": side, "speed_a_m_s": float(speed_a),
-        "speed_b_m_s": float(speed_b), "peer": f.peer,
-        "position_noise_std_m": f.position_noise_std_m, "velocity_noise_std_m_s": f.velocity_noise_std_m_s,
-        "latency_s": f.latency_s, "position_bias_std_m": f.position_bias_std_m,
-        "velocity_bias_std_m_s": f.velocity_bias_std_m_s, "dropout_probability": f.dropout_probability,
-        "estimator": f.estimator,
+        "speed_b_m_s": float(speed_b), "peer": f.peer, "sensor": f.sensor,
         "speed_mismatch": f.speed_mismatch, "detection": f.detection,
         "range_multiple": f.range_multiple if f.detection == "multiple" else math.nan,
         "observation_a": obs["a"], "observation_b": obs["b"],
         "world_heading_deg": float(360.0 * np.random.default_rng(turn).random()) if f.world_heading else 0.0,
         "world_mirror": bool(np.random.default_rng(flip).random() < 0.5) if f.world_mirror else False,
-        "monitor": f.monitor, "monitor_margin_m": f.monitor_margin_m if f.monitor else math.nan,
-        "monitor_hold_clear_m": f.monitor_hold_clear_m if f.monitor else math.nan,
-        "monitor_early_vz_m_s": f.monitor_early_vz_m_s if f.monitor else math.nan,
-        "monitor_confirm_role": bool(f.monitor and f.monitor_confirm_role),
     }
 
 

@@ -1,0 +1,145 @@
+"""The factors of one campaign case, typed: its sensor, estimator, monitor, peer and detection.
+
+A case's factors are one :class:`Factors`. Its sensing parts are the pipeline's own settings
+(:mod:`drake_ca.core.sensing`): the sensor over the case's encounters
+(:class:`~drake_ca.core.sensing.SensorDistribution`), the estimator, and the monitor
+(:class:`~drake_ca.core.sensing.MonitorConfig`; None: decide once). Each quantity is checked by
+the class that declares it, with its one bound (:data:`drake_ca.core.sensing.BOUNDS`), so the
+campaign accepts exactly what the pipeline flies.
+
+A campaign file names the factors flat (``[nominal]``, a sweep's ``set`` and ``vary``;
+:data:`FACTOR_NAMES`): the sensor's fields by their own names, ``estimator``, ``monitor = true |
+false`` and every monitor setting as ``monitor_<field>`` (``monitor_margin_m``, ...), then the
+campaign's own factors below. :meth:`Factors.flat` and :func:`factors_from_flat` are the two
+directions; case names and the config digest use the flat names. A monitor setting away from its
+default needs ``monitor = true``. A new monitor or sensor setting declared in
+:mod:`drake_ca.core.sensing` is a campaign factor with no edit here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from drake_ca.core.errors import InputError, check_choice, check_number
+from drake_ca.core.estimation import ESTIMATORS
+from drake_ca.core.sensing import MonitorConfig, SensorDistribution, check_setting
+from drake_ca.sim.campaign_rows import PEERS
+from drake_ca.systems.uav import CONTROLLERS
+
+DETECTION_MODES = ("multiple", "fixed", "r_req")
+"""Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's
+R_req (its ``required_range`` section: time to go x the sampled closing speed)."""
+MONITOR_PREFIX = "monitor_"
+"""A monitor setting's flat name is this + its :class:`MonitorConfig` field name."""
+SENSOR_NAMES = tuple(f.name for f in fields(SensorDistribution))
+"""The flat names of the sensor's settings (its :class:`SensorDistribution` fields)."""
+MONITOR_NAMES = tuple(MONITOR_PREFIX + f.name for f in fields(MonitorConfig))
+"""The flat names of the monitor's settings."""
+DEFAULT_SENSOR = SensorDistribution(position_noise_std_m=0.1, velocity_noise_std_m_s=0.1, latency_s=0.05)
+"""The nominal sensor: sigma_p 0.1 m, sigma_v 0.1 m/s, 50 ms latency, no bias, no dropout."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Factors:
+    """The sensing, vehicle and peer settings of one case (units in the names)."""
+
+    sensor: SensorDistribution = DEFAULT_SENSOR
+    """Both UAVs' sensor over the case's encounters (each draws its own biases and noise)."""
+    estimator: str = "none"
+    """How each UAV turns the peer's reports into its current state
+    (:data:`drake_ca.core.estimation.ESTIMATORS`; "none": the latest report as if current)."""
+    monitor: MonitorConfig | None = None
+    """Both UAVs' monitor (None: decide once; ``ObservationModel.monitor``)."""
+    speed_mismatch: bool = False
+    """Each UAV's speed uniform over ``sampler.speed_m_s`` (else both fly the cruise speed)."""
+    peer: str = "cooperative"
+    """The peer: runs the same policy, flies straight, or runs ORCA."""
+    detection: str = "multiple"
+    """How the detection range is set (:data:`DETECTION_MODES`)."""
+    range_multiple: float = 1.0
+    """Detection range = this x the model's r*(theta) (``detection = "multiple"``)."""
+    range_m: float = 50.0
+    """Detection range (``detection = "fixed"``)."""
+    r_req_latency_s: float | None = None
+    """``detection = "r_req"``: the latency the range adds (time to go - the table's latency +
+    this); None: the table's own latency."""
+    world_heading: bool = False
+    """Turn each sample's encounter by a uniform world heading in [0, 360) deg."""
+    world_mirror: bool = False
+    """Reflect each sample's encounter about the world x-axis (y -> -y) with probability 1/2,
+    before the world heading's turn: the drawn encounters all have B counter-clockwise of A,
+    which the course role rule turns into a fixed climber share (docs/campaign.md)."""
+    controller: str = ""
+    """The tracking controller of this case (``"pd"`` or ``"flatness"``); empty: the
+    campaign's ``controller``."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.sensor, SensorDistribution):
+            raise InputError(f"sensor={self.sensor!r} must be a SensorDistribution")
+        check_choice("estimator", self.estimator, ESTIMATORS)
+        if self.monitor is not None and not isinstance(self.monitor, MonitorConfig):
+            raise InputError(f"monitor={self.monitor!r} must be a MonitorConfig or None")
+        for name in ("speed_mismatch", "world_heading", "world_mirror"):
+            _check_bool(name, getattr(self, name))
+        check_choice("peer", self.peer, PEERS)
+        check_choice("detection", self.detection, DETECTION_MODES)
+        check_number("range_multiple", self.range_multiple, 0.0, 100.0, low_open=True)
+        check_number("range_m", self.range_m, 0.0, 10_000.0, low_open=True)
+        if self.r_req_latency_s is not None:
+            check_setting("r_req_latency_s", self.r_req_latency_s, quantity="latency_s")
+        if self.controller:
+            check_choice("controller", self.controller, CONTROLLERS)
+
+    def flat(self) -> dict:
+        """The factors by their flat names (module docstring), in :data:`FACTOR_NAMES` order."""
+        out = {name: getattr(self.sensor, name) for name in SENSOR_NAMES}
+        out["estimator"] = self.estimator
+        out["monitor"] = self.monitor is not None
+        monitor = self.monitor or MonitorConfig()
+        out.update({MONITOR_PREFIX + f.name: getattr(monitor, f.name) for f in fields(MonitorConfig)})
+        out.update({name: getattr(self, name) for name in OTHER_NAMES})
+        return out
+
+
+OTHER_NAMES = tuple(f.name for f in fields(Factors) if f.name not in ("sensor", "estimator", "monitor"))
+"""The flat names of the campaign's own factors (the fields of :class:`Factors` but its sensing)."""
+FACTOR_NAMES = (*SENSOR_NAMES, "estimator", "monitor", *MONITOR_NAMES, *OTHER_NAMES)
+"""Every flat factor name a campaign file may give (module docstring)."""
+
+
+def _check_bool(name: str, value) -> None:
+    if not isinstance(value, bool):
+        raise InputError(f"{name}={value!r} is not allowed; use true or false")
+
+
+def factors_from_flat(values: dict, where: str, *, base: Factors | None = None) -> Factors:
+    """The :class:`Factors` of ``base`` (default: the defaults) with the flat ``values`` applied;
+    a bad value is a one-line ValueError ``campaign config: {where}.{name}=...`` naming its range.
+
+    Raises:
+        ValueError: an unknown name, a bad value, or a monitor setting away from its default
+            without ``monitor = true``.
+    """
+    for name in values:
+        if name not in FACTOR_NAMES:
+            raise ValueError(f"campaign config: unknown key {where}.{name}; allowed factors: "
+                             f"{', '.join(FACTOR_NAMES)}")
+    flat = {**(base or Factors()).flat(), **values}
+    try:
+        _check_bool("monitor", flat["monitor"])
+        monitor = MonitorConfig(**{f.name: flat[MONITOR_PREFIX + f.name] for f in fields(MonitorConfig)})
+        if not flat["monitor"]:
+            for f in fields(MonitorConfig):
+                if getattr(monitor, f.name) != f.default:
+                    value = flat[MONITOR_PREFIX + f.name]
+                    raise InputError(f"{MONITOR_PREFIX}{f.name}={value!r} is not allowed; the monitor's "
+                                     "options need monitor = true")
+        sensor = SensorDistribution(**{name: flat[name] for name in SENSOR_NAMES})
+        return Factors(sensor=sensor, estimator=flat["estimator"], monitor=monitor if flat["monitor"] else None,
+                       **{name: flat[name] for name in OTHER_NAMES})
+    except ValueError as exc:
+        raise ValueError(f"campaign config: {where}.{str(exc).splitlines()[0]}") from None
+
+
+__all__ = ["DEFAULT_SENSOR", "DETECTION_MODES", "FACTOR_NAMES", "MONITOR_NAMES", "MONITOR_PREFIX",
+           "OTHER_NAMES", "SENSOR_NAMES", "Factors", "factors_from_flat"]
