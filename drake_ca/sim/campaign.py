@@ -1,7 +1,9 @@
 """Worker side of a Monte Carlo campaign: fly many sampled encounters on cached diagrams.
 
-:func:`run_task` is what a Dask task calls: it flies every encounter of one chunk (plain
-data from :mod:`drake_ca.evaluation.campaign`) and returns one row dict per encounter.
+:func:`run_task` is what a Dask task calls: it flies every encounter of one chunk (the typed
+:class:`~drake_ca.sim.campaign_rows.CampaignTask` the campaign driver hands it; the ``"model"``
+policy comes in it, read by the driver, so a worker reads no file) and returns one row dict per
+encounter.
 
 * **One diagram per process and kind.** :func:`campaign_diagram` keeps a per-process cache
   keyed by (what drives A, what drives B, policy file, controller, sensor period): the diagram
@@ -55,6 +57,7 @@ from drake_ca.sim.campaign_rows import (
     CampaignTask,
     EncounterOutcome,
     EncounterSpec,
+    ModelPolicy,
     UavDecision,
     result_row,
 )
@@ -94,9 +97,11 @@ def modes_for(policy: str, peer: str) -> tuple[str, str]:
 
 
 def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controller: str,
-                     config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float, monitors: bool = False):
+                     config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float, monitors: bool = False,
+                     model: ModelPolicy | None = None):
     """The cached ``(diagram, handles, simulator, default context, config)`` of one kind
-    (``monitors``: the decision pipelines have a monitor)."""
+    (``monitors``: the decision pipelines have a monitor; ``model``: the ``"model"`` policy as
+    the driver read it, else it is read from ``model_path``)."""
     modes = modes_for(policy, peer)
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
            sensor_period_s, bool(monitors))
@@ -106,7 +111,7 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     cfg, batch = config, None
     if "decision" in modes:
         if policy == "model":
-            batch, cfg = load_policy(model_path, config)
+            batch, cfg = (model.policy, model.config) if model is not None else load_policy(model_path, config)
         else:  # "offline": a fixed maneuver, replaced per encounter
             batch = FixedManeuver(0, 0.0)
     diagram, handles = MakeEncounterDiagram(
@@ -171,7 +176,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         diagram, h, simulator, default, cfg = campaign_diagram(
             policy=policy, peer=peer, model_path=settings.model_path,
             controller=settings.controller, config=config, orca=settings.orca,
-            sensor_period_s=settings.sensor_period_s, monitors=spec.monitor)
+            sensor_period_s=settings.sensor_period_s, monitors=spec.monitor, model=settings.model)
         context = simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(default)
         fixed = None

@@ -44,6 +44,15 @@ def check_flight_setting(name: str, value, *, where: str = "") -> float:
     return check_number(f"{where}{name}", value, lo, hi, low_open=name == "accuracy")
 
 
+@dataclass(frozen=True)
+class ModelPolicy:
+    """The ``"model"`` policy as the driver read it from its file: the batch policy and the
+    encounter configuration it decides in (the file's input scaling)."""
+
+    policy: object
+    config: EncounterConfig
+
+
 @dataclass(frozen=True, kw_only=True)
 class CampaignSettings:
     """The settings every encounter of a task shares."""
@@ -52,7 +61,10 @@ class CampaignSettings:
     config: EncounterConfig = EncounterConfig()  # noqa: RUF009 (frozen)
     controller: str = DEFAULT_CONTROLLER
     model_path: str | None = None
-    """Network JSON of the ``"model"`` policy."""
+    """Network JSON of the ``"model"`` policy (the worker's cache key; the file is read, once per
+    process, only when ``model`` is not given)."""
+    model: ModelPolicy | None = None
+    """The ``"model"`` policy, read by the driver: a worker then reads no file."""
     orca: OrcaConfig = OrcaConfig()  # noqa: RUF009 (frozen)
     lead_time_s: float = DEFAULT_LEAD_S
     sensor_period_s: float = SENSOR_PERIOD_S
@@ -68,6 +80,8 @@ class CampaignSettings:
         check_controller(self.controller)
         if self.policy == "model" and not self.model_path:
             raise ValueError("model_path is required for policy='model'")
+        if self.model is not None and not isinstance(self.model, ModelPolicy):
+            raise ValueError(f"model={self.model!r} must be a ModelPolicy or None")
         for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s"):
             if getattr(self, name) is not None:
                 check_flight_setting(name, getattr(self, name))
@@ -296,5 +310,5 @@ def check_row(row: dict) -> None:
 
 
 __all__ = ["DEFAULT_LEAD_S", "FLIGHT_BOUNDS", "MONITOR_COLUMNS", "PEERS", "POLICIES", "RESULT_COLUMNS", "RUN_DEPENDENT",
-           "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "UavDecision", "check_flight_setting",
+           "CampaignSettings", "CampaignTask", "EncounterOutcome", "EncounterSpec", "ModelPolicy", "UavDecision", "check_flight_setting",
            "check_row", "result_row"]

@@ -39,6 +39,7 @@ from drake_ca.sim.campaign_rows import (
     RUN_DEPENDENT,
     CampaignSettings,
     CampaignTask,
+    ModelPolicy,
     check_row,
 )
 
@@ -222,9 +223,11 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
         cfg = model.policy_config
         r_star = RStar(model.policy, cfg, config.flyability_spec.load(cfg))
     table_r_req = required_range_of(config) if any(c.factors.detection == "r_req" for c in cases) else None
-    # per (policy, controller): a case's controller factor, else the campaign's
+    # per (policy, controller): a case's controller factor, else the campaign's; the workers fly
+    # the policy the driver read (they read no file)
+    network = ModelPolicy(policy=model.policy, config=model.policy_config)
     settings = {(policy, ctrl): CampaignSettings(
-        policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path),
+        policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path), model=network,
         orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
         accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s)
         for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
