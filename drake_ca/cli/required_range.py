@@ -14,10 +14,9 @@ from drake_ca.evaluation.required_range import model_required_range, protocol_re
 
 def _cmd_protocol(args, path) -> None:
     """``--protocol hedge``: the hedge's any-peer tables (closed form), one per coordination source."""
-    hedge = check_number("--hedge-push (g)", args.hedge_push, 0.0, 20.0, low_open=True)
     angles = None if args.angles is None else parse_angles(args.angles)
     t0 = time.perf_counter()
-    res = protocol_required_range(path, hedge_push_g=hedge, angles_deg=angles, write=args.write)
+    res = protocol_required_range(path, angles_deg=angles, write=args.write)
     tables = res["tables"]
     payload = {**res, "tables": {k: v.as_dict() for k, v in tables.items()}, "policy": str(path),
                "written": bool(args.write), "wall_time_s": time.perf_counter() - t0}
@@ -66,7 +65,6 @@ def add_required_range_subcommands(sub) -> None:
     p.add_argument("--protocol", choices=("split", "hedge"), default="split",
                    help="split: the table against a cooperating twin (Monte Carlo draws); hedge: the hedge "
                         "protocol's any-peer tables, one per coordination source (closed form, docs/protocol.md)")
-    p.add_argument("--hedge-push", type=float, default=2.5, help="hedge: the lower role's first climb (g), (0, 20]")
     p.add_argument("--write", action="store_true", help="record the result in the network file (temp file, rename)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -189,7 +189,16 @@ class ProtocolConfig:
     """How a vertical UAV flies and agrees its role (module docstring; docs/protocol.md)."""
 
     hedge_push_g: float = 0.0
-    """0: the split (the lower role descends). > 0: the hedge, the lower role's first climb (g)."""
+    """0: the split (the lower role descends). > 0: the hedge, the lower (bottom) role's first climb (g)."""
+    middle_push_g: float = 0.0
+    """0: two levels. > 0 (``observed`` only): three, the middle level's first climb (g), taken by
+    a UAV whose own course lies within ``wrap_deg`` of the 0/360 deg wrap, where the peer may
+    misread the course order: two cooperating UAVs then never share a level (docs/protocol.md)."""
+    wrap_deg: float = 2.9
+    """The middle level's half-width around the wrap (5 sigma of the course noise at 10 m/s)."""
+    climb_band_m: float = 0.0
+    """0: every plan keeps to the config's ``altitude_band_m`` on both sides. > 0: a climb keeps to
+    this above the cruise altitude (the ground bounds only a descent: docs/protocol.md)."""
     coordination: str = "observed"
     """``observed`` or ``broadcast_id`` (:data:`COORDINATION`)."""
     identity: int = 0
@@ -199,6 +208,12 @@ class ProtocolConfig:
 
     def __post_init__(self) -> None:
         check_setting("hedge_push_g", self.hedge_push_g)
+        check_setting("middle_push_g", self.middle_push_g, quantity="hedge_push_g")
+        check_range("wrap_deg", self.wrap_deg, 0.0, 45.0)
+        check_range("climb_band_m", self.climb_band_m, 0.0, 1000.0)
+        if self.middle_push_g and not 0.0 < self.hedge_push_g < self.middle_push_g:
+            raise InputError(f"middle_push_g={self.middle_push_g:g} is not allowed; three levels need "
+                             f"0 < hedge_push_g ({self.hedge_push_g:g}) < middle_push_g")
         if self.coordination not in COORDINATION:
             raise InputError(f"coordination={self.coordination!r} is not allowed; use one of {', '.join(COORDINATION)}")
         check_range("identity", self.identity, 0, 2**63 - 1)
@@ -208,6 +223,11 @@ class ProtocolConfig:
     def hedges(self) -> bool:
         """The lower role hedges (climbs first)."""
         return self.hedge_push_g > 0.0
+
+    @property
+    def three_levels(self) -> bool:
+        """Three levels (the middle one for a UAV near the course wrap; ``observed`` roles only)."""
+        return self.middle_push_g > 0.0 and self.coordination == "observed"
 
 
 @dataclass(frozen=True, kw_only=True)

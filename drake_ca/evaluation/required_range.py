@@ -10,8 +10,9 @@ That table holds against a **cooperating twin** flying the split (the lower role
 holds whatever the peer does: a cooperating twin, a straight peer, an ORCA peer (bounded by the
 straight one). It is the worst case over those peers of the protocol's closed-form timelines
 (:mod:`drake_ca.evaluation.hedge_design`, R_req's convention: both UAVs at R_req's slowest speed,
-zero miss, the monitor's period as lag), one table per coordination source, recorded under
-``required_range_any_peer`` with its protocol and the peers it claims (:data:`ANY_PEER`).
+zero miss, the monitor's period as lag), one table per coordination source and its protocol
+(:data:`PROTOCOLS`), recorded under ``required_range_any_peer`` with the protocol's settings and
+the peers it claims (:data:`ANY_PEER`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from drake_ca.core.required_range import (
     nominal_closing_speed_m_s,
     required_ranges,
 )
-from drake_ca.core.sensing import COORDINATION, check_setting
+from drake_ca.core.sensing import COORDINATION, ProtocolConfig
 from drake_ca.evaluation.hedge_design import Protocol, design_table
 
 CHUNK_ANGLES = 3
@@ -70,28 +71,54 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     return result
 
 
-def protocol_required_range(path, *, hedge_push_g: float = 2.5, angles_deg=None, write: bool = False) -> dict:
+PROTOCOLS = {
+    "observed": ProtocolConfig(hedge_push_g=1.8, middle_push_g=3.4, climb_band_m=20.0, coordination="observed"),
+    "broadcast_id": ProtocolConfig(hedge_push_g=2.5, climb_band_m=20.0, coordination="broadcast_id"),
+}
+"""The hedge protocol of each coordination source (docs/protocol.md): three levels (5 / 3.4 / 1.8 g)
+for roles the UAVs observe, two (5 / 2.5 g) for roles broadcast identities order; a climb band of
+20 m above the cruise altitude (the config's below)."""
+PROTOCOL_FIELDS = ("hedge_push_g", "middle_push_g", "climb_band_m")
+"""The protocol settings an any-peer table holds on (with its coordination source)."""
+
+
+def _design(protocol: ProtocolConfig) -> Protocol:
+    """The closed-form design's protocol of a :class:`ProtocolConfig`."""
+    if protocol.three_levels:
+        return Protocol(kind="three_level", source="observed", lower_g=protocol.hedge_push_g,
+                        middle_g=protocol.middle_push_g)
+    return Protocol(kind="two_level", source=protocol.coordination, lower_g=protocol.hedge_push_g)
+
+
+def protocol_required_range(path, *, protocols: dict | None = None, angles_deg=None, write: bool = False) -> dict:
     """The hedge protocol's R_req of the vertical network file at ``path`` for each coordination
-    source (module docstring): ``{"protocol", "hedge_push_g", "peers", "tables": {source: RequiredRange}}``;
-    with ``write`` recorded in the file's ``required_range_any_peer`` section."""
+    source (module docstring; ``protocols``: source -> :class:`ProtocolConfig`, default
+    :data:`PROTOCOLS`): ``{"protocol", "peers", "tables": {source: RequiredRange}, "settings":
+    {source: {hedge_push_g, middle_push_g, climb_band_m}}}``; with ``write`` recorded in the
+    file's ``required_range_any_peer`` section."""
     path = Path(path)
     _, doc = load_network(path)
     config = encounter_config_from_document(doc)
     if not family_of(config).has_required_range:
         raise ValueError(f"policy {str(path)!r}: R_req is defined for the vertical family (vc) only; "
                          f"this network is {config.maneuver_family}")
-    check_setting("hedge_push_g", hedge_push_g)
+    protocols = PROTOCOLS if protocols is None else protocols
     angles = DEFAULT_ANGLES_DEG if angles_deg is None else np.atleast_1d(np.asarray(angles_deg, dtype=float))
     sensor = SensorModel()
     floor = config.required_separation_m + config.separation_margin_m
-    tables = {}
+    tables, settings = {}, {}
     for source in COORDINATION:
-        worst = design_table(Protocol(kind="two_level", source=source, lower_g=float(hedge_push_g)), angles,
-                             config=config, limit_m=np.ones(angles.size))["worst"]
+        protocol = protocols[source]
+        if not protocol.hedges or protocol.coordination != source:
+            raise ValueError(f"protocols[{source!r}]: a hedge protocol of coordination {source!r} is required")
+        band = (config.altitude_band_m, protocol.climb_band_m or config.altitude_band_m)
+        worst = design_table(_design(protocol), angles, config=config, limit_m=np.ones(angles.size),
+                             band_m=band)["worst"]
         t_go = np.asarray(worst["time_to_go_s"], dtype=float)
         tables[source] = RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, config), floor),
                                        np.zeros(angles.size, dtype=int), sensor, floor)
-    result = {"protocol": "hedge", "hedge_push_g": float(hedge_push_g), "peers": list(ANY_PEER), "tables": tables}
+        settings[source] = {k: float(getattr(protocol, k)) for k in PROTOCOL_FIELDS}
+    result = {"protocol": "hedge", "peers": list(ANY_PEER), "tables": tables, "settings": settings}
     if write:
         doc = dict(doc)
         doc[SECTION_ANY_PEER] = {**result, "tables": {k: v.as_dict() for k, v in tables.items()}}
@@ -114,9 +141,10 @@ def load_required_range(path, *, peers: str = "cooperative", coordination: str =
     return any_peer_table(section, coordination)
 
 
-def any_peer_table(section: dict, coordination: str) -> RequiredRange:
+def any_peer_table(section: dict, coordination: str, protocol: ProtocolConfig | None = None) -> RequiredRange:
     """The ``required_range_any_peer`` section's table of ``coordination``; a one-line ValueError for
-    an unknown source or a section that does not claim every peer of :data:`ANY_PEER`."""
+    an unknown source, a section that does not claim every peer of :data:`ANY_PEER`, or (with
+    ``protocol``) a protocol other than the one the table holds on."""
     if coordination not in COORDINATION:
         raise ValueError(f"coordination={coordination!r} is not allowed; use one of {', '.join(COORDINATION)}")
     peers = section.get("peers") if isinstance(section, dict) else None
@@ -127,8 +155,14 @@ def any_peer_table(section: dict, coordination: str) -> RequiredRange:
     tables = section.get("tables")
     if not isinstance(tables, dict) or coordination not in tables:
         raise ValueError(f"{SECTION_ANY_PEER}.tables has no {coordination!r} table")
+    if protocol is not None:
+        held = (section.get("settings") or {}).get(coordination, {})
+        for name in PROTOCOL_FIELDS:
+            if held.get(name) != float(getattr(protocol, name)):
+                raise ValueError(f"{name}={getattr(protocol, name)!r} is not allowed; the model file's "
+                                 f"{coordination} table holds on {name} = {held.get(name)!r}")
     return RequiredRange.from_dict(tables[coordination])
 
 
-__all__ = ["ANY_PEER", "CHUNK_ANGLES", "SECTION_ANY_PEER", "any_peer_table", "load_required_range",
-           "model_required_range", "protocol_required_range"]
+__all__ = ["ANY_PEER", "CHUNK_ANGLES", "PROTOCOLS", "PROTOCOL_FIELDS", "SECTION_ANY_PEER", "any_peer_table",
+           "load_required_range", "model_required_range", "protocol_required_range"]

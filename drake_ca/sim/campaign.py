@@ -19,7 +19,7 @@ encounter.
   ``SENSING_AFTER_CPA_S`` past (a later decision has tau <= 0 and is inactive). With the
   monitor (``EncounterSpec.monitor``) a decided system keeps taking reports while its
   ``needs_reports`` holds, at most until
-  ``MONITOR_SENSING_AFTER_CPA_S`` past the nominal closest approach; the run's end covers the
+  ``CampaignSettings.monitor_watch_s`` past the nominal closest approach (or until every monitor is done); the run's end covers the
   escape plans.
 * **World mirror and heading.** With ``EncounterSpec.world_mirror`` the sampled encounter is
   first reflected about the world x-axis (``Encounter.mirrored``), then turned about the origin
@@ -66,9 +66,8 @@ from drake_ca.sim.simulation import load_policy_file
 from drake_ca.systems.world import MakeEncounterDiagram
 
 SENSING_AFTER_CPA_S = 0.2
-"""Sensor reports stop this long after the nominal closest approach."""
-MONITOR_SENSING_AFTER_CPA_S = 1.0
-"""With the monitor: reports run, decided or not, until this long after the closest approach."""
+"""Sensor reports stop this long after the nominal closest approach (without a monitor; with one,
+``CampaignSettings.monitor_watch_s``)."""
 SETTLE_S = 0.5
 """Simulated time after the last planned t5 (or after the closest approach)."""
 ORCA_SETTLE_S = 2.0
@@ -193,7 +192,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         # no report can exist before the true range crossing (the sensor's range is r); with
         # the monitor the reports go on after the decisions, to past the closest approach
         sensing = Sensing(period_s=settings.sensor_period_s, start_s=max(0.0, t_cpa - t_c),
-                          stop_s=t_cpa + (MONITOR_SENSING_AFTER_CPA_S if spec.monitor else SENSING_AFTER_CPA_S))
+                          stop_s=t_cpa + (settings.monitor_watch_s if spec.monitor else SENSING_AFTER_CPA_S))
 
         def t_end(records: dict) -> float:
             if spec.monitor:  # the escapes too
@@ -235,5 +234,5 @@ def run_task(task: CampaignTask) -> list[dict]:
     return [result_row(spec, fly_encounter(spec, task.settings)) for spec in task.specs]
 
 
-__all__ = ["MONITOR_SENSING_AFTER_CPA_S", "STATS", "campaign_diagram", "fly_encounter", "load_policy",
+__all__ = ["STATS", "campaign_diagram", "fly_encounter", "load_policy",
            "modes_for", "run_task", "straight_tail", "turned"]

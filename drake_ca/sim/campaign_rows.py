@@ -30,7 +30,8 @@ PEERS = ("cooperative", "straight", "orca")
 """What the other UAV does."""
 DEFAULT_LEAD_S = 1.0
 """Nominal flight before the separation reaches the detection range."""
-FLIGHT_BOUNDS = {"lead_time_s": (0.3, 10.0), "accuracy": (0.0, 0.1), "max_time_to_closest_s": (1.0, 3600.0)}
+FLIGHT_BOUNDS = {"lead_time_s": (0.3, 10.0), "accuracy": (0.0, 0.1), "max_time_to_closest_s": (1.0, 3600.0),
+                 "monitor_watch_s": (0.0, 3600.0)}
 """The allowed range of each flight setting of a task (``accuracy`` excludes 0); the sensor
 period's is :data:`drake_ca.core.sensing.BOUNDS`'s."""
 
@@ -73,6 +74,9 @@ class CampaignSettings:
     """A flight starts ``lead_time_s`` before the range crossing unless the nominal closest
     approach is more than this after it (the campaign file's setting; None: the encounter's
     horizon + 0.5 s)."""
+    monitor_watch_s: float = 1.0
+    """With a monitor, reports go on at most this long past the nominal closest approach, and
+    end sooner when every monitor is done (near parallel the UAVs stay close long after it)."""
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -82,7 +86,7 @@ class CampaignSettings:
             raise ValueError("model_path is required for policy='model'")
         if self.model is not None and not isinstance(self.model, ModelPolicy):
             raise ValueError(f"model={self.model!r} must be a ModelPolicy or None")
-        for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s"):
+        for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s", "monitor_watch_s"):
             if getattr(self, name) is not None:
                 check_flight_setting(name, getattr(self, name))
 
@@ -135,6 +139,10 @@ class EncounterSpec:
     """0: the split; > 0: the hedge protocol's level (g)."""
     sensor_range_m: float = 0.0
     """The sensor's own range (0: the detection range)."""
+    middle_push_g: float = 0.0
+    """The hedge's middle level (0: two levels)."""
+    climb_band_m: float = 0.0
+    """The hedge's band above the cruise altitude (0: the model's)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -292,7 +300,7 @@ RESULT_COLUMNS = _schema("""
     world_heading_deg:float monitor:bool monitor_margin_m:float monitor_actions_a:int monitor_actions_b:int
     altitude_band_m:float max_altitude_excursion_m:float monitor_hold_clear_m:float
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
-    coordination:str hedge_push_g:float sensor_range_m:float
+    coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

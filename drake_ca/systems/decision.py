@@ -200,7 +200,9 @@ class DecisionSystem(LeafSystem):
         if protocol.coordination == "broadcast_id":
             heard = self._identities.Eval(context)[0]
             upper = True if heard is None else protocol.identity > heard
-        return {"upper": upper, "hedge_push_g": protocol.hedge_push_g}
+        three = {"middle_push_g": protocol.middle_push_g, "wrap_deg": protocol.wrap_deg} if protocol.three_levels else {}
+        band = {"climb_band_m": protocol.climb_band_m} if protocol.climb_band_m else {}
+        return {"upper": upper, "hedge_push_g": protocol.hedge_push_g, **three, **band}
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""

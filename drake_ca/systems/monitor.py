@@ -168,9 +168,12 @@ class Monitor(LeafSystem):
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         first = (decision.record if confirmed is None else confirmed,)
         line = dict(t=t, p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]), p_oth=p_oth, v_oth=v_oth,
-                    own_p=own[0:2], own_v=own[6:8], config=self._cfg, altitude_m=self._altitude_m)
+                    own_p=own[0:2], own_v=own[6:8], config=self._cfg, altitude_m=self._altitude_m,
+                    climb_band_m=protocol.climb_band_m)
         if mon.hedge_pending:
-            action = resolve_hedge(mon, first[0].time_s, hedge_push_g=protocol.hedge_push_g,
+            levels = {"top": self._cfg.max_push_g, "bottom": protocol.hedge_push_g,
+                      **({"middle": protocol.middle_push_g} if protocol.three_levels else {})}
+            action = resolve_hedge(mon, first[0].time_s, levels=levels,
                                    agreed_roles=protocol.coordination == "broadcast_id",
                                    latency_s=setup.latency_s, **line)
             if action is None:  # not yet told apart: nothing else happens before the resolution

@@ -97,7 +97,8 @@ def test_the_spec_and_row_carry_the_mirror_in_the_last_column_of_its_generation(
                             required_range=required_range_of(config)) for i in range(20)]
     assert {s.world_mirror for s in specs} == {True, False}
     # the mirror is the last column of its generation (3); the protocol's come after it (4)
-    assert list(RESULT_COLUMNS)[-4:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m"]
+    assert list(RESULT_COLUMNS)[-6:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
+                                         "middle_push_g", "climb_band_m"]
     assert RESULT_COLUMNS["world_mirror"] == "bool"
 
 

@@ -80,3 +80,32 @@ def test_a_cooperating_twin_separates_and_the_lower_descends(model, angle, r, he
     assert resolved and resolved[0].role == -1  # it saw the upper climb, and descends
     assert resolved[0].time_s - f.decision_records[lower][0].time_s < 0.25
     assert f.monitor_actions[upper] == 0  # the upper keeps its climb: the hedge is not incoherence
+
+
+THREE = ProtocolConfig(hedge_push_g=1.8, middle_push_g=3.4, climb_band_m=20.0)
+"""The observed source's protocol (drake_ca.evaluation.required_range.PROTOCOLS)."""
+
+
+@pytest.mark.parametrize("bias", [(0.0, 0.0), (0.0, -0.3)])
+def test_three_levels_keep_the_roles_apart_at_the_course_wrap(model, bias):
+    # A's course is 0.5 deg, at the course rule's wrap: A takes the middle level whatever B reads,
+    # and B (course 180.5 deg) the top, or with B's velocity bias of 0.3 m/s (A's course read as
+    # 359.5 deg, the split's both-descend case) the bottom: never A's level.
+    batch, config = model
+    r = 17.85  # the observed table's R_req head-on (1.77 x the limit)
+    diagram, h = MakeEncounterDiagram(policy=batch, encounter_config=config, decision_trigger="external",
+                                      monitors=True)
+    simulator = Simulator(diagram)
+    enc = standard_encounter(180.0, r, speed_m_s=V).turned(math.radians(0.5)).at(-1.0)
+    obs = {k: ObservationModel(
+        sensor=SensorConfig(position_noise_std_m=0.1, velocity_noise_std_m_s=0.1, latency_s=0.05, seed=seed,
+                            velocity_bias_m_s=b), estimator="predict",
+        monitor=MonitorConfig(hold_clear_m=1.0, early_vz_m_s=0.5), protocol=THREE)
+        for k, seed, b in (("a", 1, (0.0, 0.0)), ("b", 2, bias))}
+    headings = h.SetEncounter(simulator.get_mutable_context(), encounter=enc, detection_range_m=r, observations=obs)
+    t_cpa = 1.0 + r / (2 * V)
+    f = fly(simulator, h, headings_rad=headings, t_end_s=t_cpa + 3.0, sensing=Sensing(start_s=0.9, stop_s=t_cpa + 1.0))
+    roles = {k: v[0].role for k, v in f.decision_records.items()}
+    assert roles["a"] == 2 and roles["b"] in (1, -1)  # the middle level is A's alone
+    assert not f.collided, f.min_separation_m
+    assert f.max_altitude_excursion_m["a"] <= 20.0 + 0.1 and min(f.states["a"][:, 2]) >= 10.0 - 8.0 - 0.1

@@ -47,7 +47,7 @@ class LateralFamily:
         return strategy, magnitude, plan_encounter(ctx, pick(strategy), pick(magnitude))
 
     def plan_own(self, p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig,
-                 upper: bool | None = None, hedge_push_g: float = 0.0) -> dict:
+                 **protocol) -> dict:
         """One UAV's decision in Drake (:func:`drake_ca.core.maneuvers.plan_own_maneuver`; the
         vertical protocol's ``upper`` and ``hedge_push_g`` do not apply)."""
         return plan_own_maneuver(p_own, v_own, p_other, v_other, t_now_s=t_now_s,

@@ -17,7 +17,7 @@ rule's, whatever the role rule.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,10 +29,14 @@ from drake_ca.core.policy import VC
 from drake_ca.core.portable import norm
 from drake_ca.core.vertical.plan import plan_vertical, vertical_trajectory_coefficients
 
+MIDDLE = 2
+"""The ``role`` of the three-level protocol's middle level (+1 top, -1 bottom)."""
+
 
 def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outputs,
                                config: EncounterConfig, upper: bool | None = None,
-                               hedge_push_g: float = 0.0) -> dict:
+                               hedge_push_g: float = 0.0, middle_push_g: float = 0.0,
+                               wrap_deg: float = 2.9, climb_band_m: float = 0.0) -> dict:
     """What one UAV does at its decision instant under the vertical strategy.
 
     Args:
@@ -43,10 +47,17 @@ def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outpu
             [0, magnitude_bound] (:meth:`VerticalFamily.decode`).
         config: a ``vc`` encounter configuration (the vertical settings of
             :class:`drake_ca.core.config.VerticalEncounterConfig`, defaults if absent).
+        upper, hedge_push_g: the protocol (:class:`drake_ca.core.sensing.ProtocolConfig`): the role a
+            broadcast identity orders (None: the role rule) and the lower role's first climb.
+        middle_push_g, wrap_deg: three levels: a UAV whose own course is within ``wrap_deg`` of the
+            0/360 deg wrap takes the middle level (``role`` :data:`MIDDLE`), climbing at
+            ``middle_push_g`` first.
+        climb_band_m: > 0: the climbs keep to this band above the cruise altitude (the push
+            fraction of the step profile), not the config's.
 
     Returns:
         dict as :func:`drake_ca.core.maneuvers.plan_own_maneuver` (``strategy`` "vc",
-        ``role`` +1 climbs, -1 descends, 0 level), with ``breaks`` (absolute, (S + 1,); the
+        ``role`` +1 climbs (the upper), -1 descends (the lower), 0 level), with ``breaks`` (absolute, (S + 1,); the
         vertical timing's) and ``coefficients`` ``(S, 8, 3)`` normalised (S = 4, or 5 for the
         ``step`` profile): x, y of the own line plus z = role x offset x bump relative to the
         cruise altitude (0 on the line).
@@ -55,13 +66,19 @@ def plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, *, t_now_s, outpu
     sep = float(norm(enc.p_b - enc.p_a))
     ctx = decision_context(enc, detection_range_m=max(sep, 1e-9), config=config)
     _, magnitude = VERTICAL.decode(outputs, config)
+    course = math.degrees(math.atan2(float(enc.v_a[1]), float(enc.v_a[0]))) % 360.0
+    middle = middle_push_g > 0.0 and upper is None and min(course, 360.0 - course) < wrap_deg
+    if middle:  # planned as a lower role climbing at the middle level
+        upper, hedge_push_g = False, middle_push_g
+    if climb_band_m > 0.0:
+        config = replace(as_vertical_config(config), altitude_band_m=float(climb_band_m))
     plan = plan_vertical(ctx, magnitude, config=config, a_upper=upper, hedge_push_g=hedge_push_g)
     record = {
         "active": bool(ctx.active),
         "strategy": "vc",
         "magnitude": float(plan.magnitude),
         "heading_change_deg": 0.0,
-        "role": int(plan.role_a),
+        "role": MIDDLE if middle and ctx.active else int(plan.role_a),
         "is_reference": bool(ctx.a_is_reference),
         "inputs": ctx.inputs.tolist(),
     }
@@ -114,11 +131,11 @@ class VerticalFamily:
         return strategy, magnitude, plan_vertical(ctx, chosen, config=config)
 
     def plan_own(self, p_own, v_own, p_other, v_other, *, t_now_s, outputs, config: EncounterConfig,
-                 upper: bool | None = None, hedge_push_g: float = 0.0) -> dict:
-        """One UAV's decision in Drake (:func:`plan_own_vertical_maneuver`): ``upper`` orders the
-        roles (a broadcast identity; None: the role rule), ``hedge_push_g`` the hedge."""
+                 **protocol) -> dict:
+        """One UAV's decision in Drake (:func:`plan_own_vertical_maneuver`): ``protocol`` its
+        ``upper``, ``hedge_push_g``, ``middle_push_g`` and ``wrap_deg``."""
         return plan_own_vertical_maneuver(p_own, v_own, p_other, v_other, t_now_s=t_now_s, outputs=outputs,
-                                          config=config, upper=upper, hedge_push_g=hedge_push_g)
+                                          config=config, **protocol)
 
     def horizon_time_s(self, t_min_s: float, d_min_m: float, closing_speed_sq: float,
                        conflict_distance_m: float) -> float:
@@ -137,4 +154,4 @@ VERTICAL = VerticalFamily()
 """The vertical family."""
 
 
-__all__ = ["VERTICAL", "VerticalFamily", "check_altitude_band", "plan_own_vertical_maneuver"]
+__all__ = ["MIDDLE", "VERTICAL", "VerticalFamily", "check_altitude_band", "plan_own_vertical_maneuver"]

@@ -19,6 +19,8 @@ the SC reference rule's winner climbs and its loser descends. Each after the rea
 upper role resolves too, and does nothing else before: its peer climbing at the hedge level is
 the cooperating lower (not incoherent roles), a level peer needs nothing; only a peer at the
 upper's push too (both upper: the roles disagree, or two identities not heard) is tie-broken.
+A resolved UAV makes no more escapes, only holds: the regular check's constant-velocity
+prediction reads a peer still reversing its first climb as a conflict.
 
 :func:`check` is the whole rule: it reads the monitor's memory (:class:`MonitorState`), the
 records so far and this tick's estimate, and returns what to do (:class:`Action`). The Drake
@@ -95,8 +97,8 @@ class MonitorState:
     """Sum of the peer's reported horizontal velocities since the decision (for the confirmation)."""
     reports: int = 0
     hedge_pending: int = 0
-    """The hedge's role still to resolve (:func:`resolve_hedge`): -1 the lower (climbing at the
-    hedge level), +1 the upper, 0 none."""
+    """The hedge's level still to resolve (:func:`resolve_hedge`): the decision's role (+1 top,
+    2 middle, -1 bottom), 0 none."""
     escapes_off: bool = False
     """No more escapes (the hedge's upper once resolved: its climb is the best it can do against any
     peer but another upper); holds go on."""
@@ -109,7 +111,7 @@ def initial_state(decision_time_s: float, breaks_s, coefficients, *, config: Ver
                   monitor: MonitorConfig, latency_s: float, period_s: float, confirm: bool = True,
                   hedge: int = 0) -> MonitorState:
     """The memory at a decision taken at ``decision_time_s`` (its world plan; module docstring);
-    ``hedge``: the hedge role to resolve (-1 lower, +1 upper, 0 none)."""
+    ``hedge``: the hedge level to resolve (the decision's role: +1 top, 2 middle, -1 bottom; 0 none)."""
     t = decision_time_s
     grace = (t + config.reaction_time_s
              + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (config.descent_push_g * config.vehicle.gravity_m_s2)
@@ -130,13 +132,19 @@ class Action:
     record: dict | None = None
 
 
+def band_of(sense: int, config: VerticalEncounterConfig, climb_band_m: float = 0.0) -> float:
+    """The band a plan of ``sense`` keeps to: ``climb_band_m`` for a climb when given, else the
+    config's ``altitude_band_m``."""
+    return climb_band_m if sense > 0 and climb_band_m > 0.0 else config.altitude_band_m
+
+
 def _own_sense(records) -> int:
     """The sense of the own current vertical plan: the latest active record's role (0: none)."""
     last = records[-1]
     return int(last.role) if last.active and last.role in (1, -1) else 0
 
 
-def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m):
+def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m, climb_band_m=0.0):
     """A longer hold of the current plan until ``t_clear`` (``hold_clear_m``), or None: only a
     plan that rests now and then only returns to the cruise altitude is extended."""
     if mon.breaks_s is None:
@@ -157,7 +165,8 @@ def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m):
     push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
     esc = plan_escape(t0_s=t, z0_m=z, vz0_m_s=0.0, az0_m_s2=0.0, sense=sense, push_m_s2=push,
                       brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t, reaction_s=0.0,
-                      hold_s=t_clear + HOLD_EXTRA_S - t, cruise_altitude_m=altitude_m, band_m=cfg.altitude_band_m)
+                      hold_s=t_clear + HOLD_EXTRA_S - t, cruise_altitude_m=altitude_m,
+                      band_m=band_of(sense, cfg, climb_band_m))
     c = escape_coefficients(esc, p_line, v_line, t)
     record = dict(time_s=t, active=True, strategy="hold", magnitude=0.0, role=sense, is_reference=False,
                   inputs=(), separation_m=sep_m, breaks_s=tuple(esc.breaks_s.tolist()))
@@ -165,7 +174,8 @@ def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m):
 
 
 def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth, v_oth, own_p, own_v,
-          config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float) -> Action:
+          config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float,
+          climb_band_m: float = 0.0) -> Action:
     """One check after the decision (module docstring): ``p_line``, ``v_line`` the nominal line now,
     ``p_oth``, ``v_oth`` the peer's 3-D estimate, ``own_p``, ``own_v`` the own horizontal state."""
     cfg, obs = config, monitor
@@ -183,7 +193,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
             return Action(replace(mon, done=True))
         t_cpa = t  # still close: the prediction is noise (near parallel); keep watching
     if holding:
-        action = _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m)
+        action = _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m, climb_band_m)
         if action is not None:
             return action
     if escapes >= MAX_ESCAPES or mon.escapes_off:  # only the holds go on (hold_clear_m)
@@ -226,7 +236,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
         esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
                           brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_push, reaction_s=cfg.reaction_time_s,
-                          hold_s=hold_s, cruise_altitude_m=altitude_m, band_m=cfg.altitude_band_m,
+                          hold_s=hold_s, cruise_altitude_m=altitude_m, band_m=band_of(sense, cfg, climb_band_m),
                           reverse_fully=obs.early_vz_m_s > 0.0)
         c = escape_coefficients(esc, p_line, v_line, t)
         candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
@@ -244,38 +254,57 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=done), esc, c, record)
 
 
+LEVEL_NAMES = {1: "top", 2: "middle", -1: "bottom"}
+"""A decision record's role -> its level (:data:`drake_ca.core.vertical.family.MIDDLE` is 2)."""
+
+
+def _resolution_candidates(levels: dict, own: str, agreed_roles: bool) -> list:
+    """``[(rate factor in g, action)]`` of every peer the own UAV may face, sorted by rate: a level
+    peer (0 g) and each level's push. The own level is a tie where two UAVs can share it: the top
+    (two unheard identities, or the course rule's order misread), and the bottom of two observed
+    levels (the course rule's roles disagree); with three levels or identities the lower levels
+    are never shared, so their resolution waits only for the candidates it acts on."""
+    shared = own == "top" or (own == "bottom" and not agreed_roles and "middle" not in levels)
+    out = [(0.0, "climb")]
+    for name, g in levels.items():
+        if name == own:
+            if shared:
+                out.append((g, "tie"))
+        else:
+            out.append((g, "descend" if g > levels[own] else "climb"))
+    return sorted(out)
+
+
 def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line, v_line, p_oth, v_oth, own_p,
-                  own_v, config: VerticalEncounterConfig, hedge_push_g: float, agreed_roles: bool,
-                  latency_s: float, altitude_m: float) -> Action | None:
+                  own_v, config: VerticalEncounterConfig, levels: dict, agreed_roles: bool,
+                  latency_s: float, altitude_m: float, climb_band_m: float = 0.0) -> Action | None:
     """The hedge's resolution at this check (module docstring), or None: the peer's climb rate
-    does not tell the candidates apart yet. ``agreed_roles`` (a broadcast identity): a peer at the
-    hedge level too is not a candidate."""
+    does not tell apart the candidates that call for different actions yet. ``levels``: each
+    level's first push in g (``top``, ``bottom`` and, with three levels, ``middle``); the own level
+    is ``mon.hedge_pending``'s; ``agreed_roles`` (a broadcast identity): no lower level is shared."""
     cfg = config
     g = cfg.vehicle.gravity_m_s2
+    own = LEVEL_NAMES[mon.hedge_pending]
     # the report's time since the peer's push began (at the latest)
     dt = max(t - latency_s - (decision_time_s + cfg.reaction_time_s) - HEDGE_LAG_S, 0.0)
-    rates = {"level": 0.0, "upper": cfg.max_push_g * g * dt}
-    if not agreed_roles or mon.hedge_pending > 0:
-        rates["hedge"] = min(hedge_push_g, cfg.max_push_g) * g * dt
-    order = sorted(rates, key=rates.get)
-    values = [rates[k] for k in order]
-    if min(b - a for a, b in zip(values[:-1], values[1:], strict=True)) < HEDGE_CONFIDENCE_M_S:
+    cands = [(r * g * dt, action) for r, action in _resolution_candidates(levels, own, agreed_roles)]
+    cuts = [(a[0], b[0]) for a, b in zip(cands[:-1], cands[1:], strict=True) if a[1] != b[1]]
+    if any(hi - lo < HEDGE_CONFIDENCE_M_S for lo, hi in cuts):
         return None
     vz = float(v_oth[2])
-    peer = order[-1]
-    for k, lo, hi in zip(order, values[:-1], values[1:], strict=False):
-        if vz < 0.5 * (lo + hi):
-            peer = k
+    action = cands[-1][1]
+    for (rate, act), nxt in zip(cands[:-1], cands[1:], strict=True):
+        if act != nxt[1] and vz < 0.5 * (rate + nxt[0]):
+            action = act
             break
-    same = "upper" if mon.hedge_pending > 0 else "hedge"
-    if peer == same:  # both in the same role: the reference rule's winner climbs
-        sense = 1 if sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]) else -1
-    elif mon.hedge_pending > 0:  # the upper keeps its climb: its peer is the lower, or level
-        sense = 1
-    else:
-        sense = -1 if peer == "upper" else 1
-    if mon.hedge_pending > 0 and sense > 0:
+        if act == nxt[1] and vz < nxt[0]:  # inside a run of one action: it is that action
+            action = act
+            break
+    if action == "tie":  # both in the same level: the reference rule's winner climbs
+        action = "climb" if sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]) else "descend"
+    if own == "top" and action == "climb":  # the top keeps its climb: its peer is below, or level
         return Action(replace(mon, hedge_pending=0, escapes_off=True))
+    sense = 1 if action == "climb" else -1
     push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
     breaks, coeffs = mon.breaks_s, mon.coefficients
     z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
@@ -283,12 +312,12 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
                       brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
                       hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
-                      band_m=cfg.altitude_band_m, reverse_fully=True)
+                      band_m=band_of(sense, cfg, climb_band_m), reverse_fully=True)
     c = escape_coefficients(esc, p_line, v_line, t)
     record = dict(time_s=t, active=True, strategy="resolve", magnitude=push / g, role=sense, is_reference=sense > 0,
                   inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own_p))), breaks_s=tuple(esc.breaks_s.tolist()))
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0,
-                          escapes_off=mon.hedge_pending > 0), esc, c, record)
+                          escapes_off=True), esc, c, record)
 
 
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:

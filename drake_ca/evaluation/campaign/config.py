@@ -153,6 +153,10 @@ class CampaignConfig:
     closest approach is more than this after the crossing: then it starts this + ``lead_time_s``
     before the closest approach, inside the detection range (near parallel, where the closing
     speed is small). None: the encounter's horizon + 0.5 s (the campaigns before this setting)."""
+    monitor_watch_s: float = 1.0
+    """With a monitor, reports go on at most this long past the nominal closest approach (and end
+    once every monitor is done): near parallel the UAVs stay within d_col long after it, and a
+    monitor that stops watching lets its hold return into the peer."""
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     offline: OfflineConfig = field(default_factory=OfflineConfig)
     nominal: Factors = field(default_factory=Factors)
@@ -235,7 +239,7 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     if config.controller not in CONTROLLERS:
         _fail(f"campaign.controller={config.controller!r} is not allowed; use one of {', '.join(CONTROLLERS)}")
     _checked(check_int, "campaign.chunk_size", config.chunk_size, 1, 100_000)
-    for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s"):
+    for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s", "monitor_watch_s"):
         if getattr(config, name) is not None:
             _checked(check_flight_setting, name, getattr(config, name), where="campaign.")
     _check_sampler(config.sampler, EncounterConfig())
@@ -318,11 +322,8 @@ def required_range_of(config: CampaignConfig, factors: Factors | None = None) ->
         if section is None:
             _fail(f"hedge_push_g > 0 with detection='r_req' needs the model file's {SECTION_ANY_PEER} section; "
                   f"{where} has none (drake-ca required-range --protocol hedge --write)")
-        if section.get("hedge_push_g") != factors.hedge_push_g:
-            _fail(f"hedge_push_g={factors.hedge_push_g!r} is not allowed; the model file's any-peer tables are "
-                  f"for hedge_push_g = {section.get('hedge_push_g')!r}")
         try:
-            return any_peer_table(section, factors.coordination)
+            return any_peer_table(section, factors.coordination, factors.protocol(identity=0, id_phase_s=0.0))
         except ValueError as exc:
             _fail(f"{where}: {str(exc).splitlines()[0]}")
     table = config.model_file.required_range

@@ -22,7 +22,13 @@ from dataclasses import dataclass, fields
 
 from drake_ca.core.errors import InputError, check_choice, check_number
 from drake_ca.core.estimation import ESTIMATORS
-from drake_ca.core.sensing import COORDINATION, MonitorConfig, SensorDistribution, check_setting
+from drake_ca.core.sensing import (
+    COORDINATION,
+    MonitorConfig,
+    ProtocolConfig,
+    SensorDistribution,
+    check_setting,
+)
 from drake_ca.sim.campaign_rows import PEERS
 from drake_ca.systems.uav import CONTROLLERS
 
@@ -76,8 +82,13 @@ class Factors:
     """How the roles are agreed (:class:`drake_ca.core.sensing.ProtocolConfig`): ``observed`` or
     ``broadcast_id`` (each UAV broadcasts a random identity from a random phase)."""
     hedge_push_g: float = 0.0
-    """0: the split; > 0: the hedge protocol at this level (needs the monitor; ``detection =
-    "r_req"`` then detects at the model file's any-peer table for the case's coordination)."""
+    """0: the split; > 0: the hedge protocol, the lower (bottom) level's first climb (needs the
+    monitor; ``detection = "r_req"`` then detects at the model file's any-peer table of the case's
+    coordination, whose protocol settings must be the case's)."""
+    middle_push_g: float = 0.0
+    """The hedge's middle level (0: two levels; > 0: three, ``observed`` only)."""
+    climb_band_m: float = 0.0
+    """The hedge's band above the cruise altitude (0: the model's ``altitude_band_m``)."""
     sensor_range_m: float = 0.0
     """The sensor's own range (m); 0: the decision range (each encounter's detection range). Else it
     must be at least every detection range of the case: the monitor watches beyond it."""
@@ -104,6 +115,13 @@ class Factors:
             raise InputError(f"hedge_push_g={self.hedge_push_g!r} is not allowed; the hedge needs monitor = true "
                              "(its monitor resolves it)")
         check_number("sensor_range_m", self.sensor_range_m, 0.0, 10_000.0)
+        self.protocol(identity=0, id_phase_s=0.0)  # the protocol's own checks
+
+    def protocol(self, *, identity: int, id_phase_s: float) -> ProtocolConfig:
+        """A UAV's protocol settings in this case (its identity and first Basic ID message drawn)."""
+        return ProtocolConfig(hedge_push_g=self.hedge_push_g, middle_push_g=self.middle_push_g,
+                              climb_band_m=self.climb_band_m, coordination=self.coordination,
+                              identity=identity, id_phase_s=id_phase_s)
 
     def flat(self) -> dict:
         """The factors by their flat names (module docstring), in :data:`FACTOR_NAMES` order."""

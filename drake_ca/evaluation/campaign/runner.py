@@ -229,7 +229,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     settings = {(policy, ctrl): CampaignSettings(
         policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path), model=network,
         orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
-        accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s)
+        accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s,
+        monitor_watch_s=config.monitor_watch_s)
         for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
     meta = dict(prov)
     total = sum(len(ix) for _, _, ix in chunks)

@@ -40,7 +40,7 @@ from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.sensing import ObservationModel, ProtocolConfig
+from drake_ca.core.sensing import ObservationModel
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.sim.campaign_rows import EncounterSpec
 
@@ -95,8 +95,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         seed = int(child.generate_state(1, np.uint32)[0])
         sensor = f.sensor.draw(seed=seed, position_bias_unit=bias[4 * j:4 * j + 2],
                                velocity_bias_unit=bias[4 * j + 2:4 * j + 4])
-        protocol = ProtocolConfig(hedge_push_g=f.hedge_push_g, coordination=f.coordination,
-                                  identity=int(ids[j]), id_phase_s=float(phases[j]))
+        protocol = f.protocol(identity=int(ids[j]), id_phase_s=float(phases[j]))
         obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=f.monitor, protocol=protocol)
     return {
         "case": case.name, "sweep": case.sweep, "sample": int(index),
@@ -110,7 +109,8 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "world_heading_deg": float(360.0 * np.random.default_rng(turn).random()) if f.world_heading else 0.0,
         "world_mirror": bool(np.random.default_rng(flip).random() < 0.5) if f.world_mirror else False,
         "coordination": f.coordination, "hedge_push_g": float(f.hedge_push_g),
-        "sensor_range_m": float(f.sensor_range_m),
+        "sensor_range_m": float(f.sensor_range_m), "middle_push_g": float(f.middle_push_g),
+        "climb_band_m": float(f.climb_band_m),
     }
 
 
