@@ -28,6 +28,7 @@ from pathlib import Path
 
 from drake_ca.evaluation.campaign.config import config_from_dict
 from drake_ca.evaluation.campaign.runner import read_results, run_campaign
+from tests.legacy_vc import legacy_vc
 
 NOISY = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s": 0.05}
 QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
@@ -42,7 +43,7 @@ def vc_model(path: Path) -> Path:
     """The committed genome as training/agent_vertical.toml's vc family, with an R_req table."""
     import numpy as np
 
-    from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+    from drake_ca.core.config import EncounterConfig
     from drake_ca.core.network_io import load_network, save_network
     from drake_ca.core.paths import MODELS_DIR, TRAINING_DIR
     from drake_ca.core.required_range import SensorModel, required_ranges
@@ -54,7 +55,7 @@ def vc_model(path: Path) -> Path:
         import tomli as tomllib
     settings = tomllib.loads((TRAINING_DIR / "agent_vertical.toml").read_text())["encounter"]
     genome, _ = load_network(MODELS_DIR / "agent_best.json")
-    save_network(path, genome, encounter=VerticalEncounterConfig(**settings))
+    save_network(path, genome, encounter=legacy_vc(**settings))
     batch, cfg = load_policy_file(path, EncounterConfig(), adopt_maneuver=True)
     table = required_ranges(batch, np.arange(5.0, 180.1, 5.0), config=cfg, sensor=SensorModel(draws=20))
     doc = json.loads(path.read_text())

@@ -153,7 +153,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--policy", type=Path, default=None, help="network JSON file")
     sim.add_argument("--strategy", choices=("sc", "dc"), default=None)
     sim.add_argument("--magnitude", type=float, default=None,
-                     help="dV m/s (sc) or phi deg (dc); --family vc: the altitude change, m (push, g, for step)")
+                     help="dV m/s (sc) or phi deg (dc); --family vc: the climber's push, g (step) or altitude change, m (bump)")
     sim.add_argument("--family", choices=MANEUVER_FAMILIES, default=None,
                      help="maneuver family (default: the --policy model's, else sc/dc)")
     sim.add_argument("--altitude-band", type=float, default=None,
@@ -163,7 +163,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--return-factor", type=float, default=None, help="vc: last two segments k tau each, [1, 10]")
     sim.add_argument("--vertical-roles", choices=VERTICAL_ROLES, default=None, help="vc: reference / other UAV")
     sim.add_argument("--vertical-profile", choices=VERTICAL_PROFILES, default=None,
-                     help="vc: bump (magnitude in m, the default) or step (magnitude: the climber's push in g)")
+                     help="vc: step (the default: magnitude is the climber's push, g) or bump (magnitude in m)")
     sim.add_argument("--t-end", type=float, default=None, help="end time, s (default t5 + 3 s; at most t5 + 3 s + 60 s)")
     sim.add_argument("--html", type=Path, default=None, help="write a meshcat replay here")
     sim.add_argument("--log", type=Path, default=None, help="write logged states (CSV) here")

@@ -191,11 +191,14 @@ class VerticalEncounterConfig(EncounterConfig):
 
     A subclass rather than new fields of :class:`EncounterConfig`: the training provenance
     records every field of the encounter configuration, so new fields there would change the
-    files of every training run even when unused.
+    files of every training run even when unused. The defaults are the committed model's
+    (``training/models/agent_best.json``'s ``maneuver`` section; ``tests/core/test_vertical.py``
+    holds them equal): the step profile, a +-8 m band, the course rule (the reference rule below
+    2 deg of course difference) and a 0.5 m conflict margin.
     """
 
     maneuver_family: str = "vc"
-    altitude_band_m: float = 10.0
+    altitude_band_m: float = 8.0
     """Half-width of the altitude band around the cruise altitude (m). The vertical magnitude
     is the largest altitude change of a UAV's plan, in [0, altitude_band_m], so no vertical
     plan leaves the band."""
@@ -208,7 +211,7 @@ class VerticalEncounterConfig(EncounterConfig):
     return_factor: float = 1.0
     """Each of the vertical plan's last two segments lasts return_factor x tau (1: the paper's
     timing; above 1: a slower return)."""
-    vertical_profile: str = "bump"
+    vertical_profile: str = "step"
     """``bump``: the min-snap bump (push_fraction and return_factor apply); ``step``: constant
     push acceleration from t2 through t3, braking, then a min-snap return (docs/vertical.md)."""
     max_push_g: float = 5.0
@@ -220,13 +223,13 @@ class VerticalEncounterConfig(EncounterConfig):
     bounded by free fall, so its push is at most brake_ratio g)."""
     hold_factor: float = 0.5
     """``step``: the offset is held until hold_factor x tau after t3 (or after braking ends)."""
-    role_rule: str = "reference"
+    role_rule: str = "course"
     """Who climbs: ``reference`` (the SC reference rule) or ``course`` (the larger world course
     angle in [0, 360) deg; the reference rule when the courses differ by less than
     course_rule_min_deg)."""
-    course_rule_min_deg: float = 10.0
+    course_rule_min_deg: float = 2.0
     """``course``: below this difference of the two courses (deg) the reference rule decides."""
-    conflict_margin_m: float = 0.0
+    conflict_margin_m: float = 0.5
     """A UAV decides when its predicted miss is below d_col + this: a noisy view of a miss just
     below d_col must not read as no conflict (docs/safety.md)."""
 

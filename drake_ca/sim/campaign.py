@@ -192,7 +192,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         # no report can exist before the true range crossing (the sensor's range is r); with
         # the monitor the reports go on after the decisions, to past the closest approach
         sensing = Sensing(period_s=settings.sensor_period_s, start_s=max(0.0, t_cpa - t_c),
-                          stop_s=t_cpa + (settings.monitor_watch_s if spec.monitor else SENSING_AFTER_CPA_S))
+                          stop_s=t_cpa + (settings.monitor_watch_s if spec.monitor else SENSING_AFTER_CPA_S),
+                          decide_stop_s=t_cpa + SENSING_AFTER_CPA_S)
 
         def t_end(records: dict) -> float:
             if spec.monitor:  # the escapes too

@@ -24,7 +24,8 @@ Measurements (docs/simulation.md):
 Sensing (``sensing``): decision systems with ``trigger="external"`` report only when the
 flight runs their forced events. :func:`fly` ticks every ``period_s`` from just before
 ``start_s`` (no report can exist before the true range crossing) until every decision system
-has decided or ``stop_s`` has passed (a later decision has tau <= 0), then flies the rest in
+has decided or ``stop_s`` has passed, and drops a pipeline still undecided at ``decide_stop_s``
+(a later decision has tau <= 0), then flies the rest in
 one ``AdvanceTo`` with no forced step boundary. A decision system whose monitor runs
 (``ObservationModel.monitor``, vertical family) keeps taking reports after its decision, while
 its ``needs_reports`` holds (until the predicted closest approach has passed or its escapes
@@ -65,12 +66,16 @@ class Sensing:
     """No report before this time (the true range crossing)."""
     stop_s: float = math.inf
     """No report after this time, decided or not."""
+    decide_stop_s: float = math.inf
+    """No report after this time to a pipeline that has not decided (past the closest approach
+    a decision has tau <= 0); a monitor watching goes on to ``stop_s``."""
 
     def __post_init__(self) -> None:
         check_setting("period_s", self.period_s, quantity="sensor_period_s")
         check_range("start_s", self.start_s, 0.0, math.inf)
-        if not self.stop_s >= self.start_s:
-            raise ValueError(f"stop_s={self.stop_s!r} must be >= start_s={self.start_s!r}")
+        for name in ("stop_s", "decide_stop_s"):
+            if not getattr(self, name) >= self.start_s:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be >= start_s={self.start_s!r}")
 
 
 @dataclass(frozen=True)
@@ -172,7 +177,8 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
         diagram.ExecuteForcedEvents(context, publish=False)
-        deciders = [d for d in deciders if d.needs_reports(context)]
+        late = k * period >= sensing.decide_stop_s
+        deciders = [d for d in deciders if d.needs_reports(context) and not (late and d.undecided(context))]
         if k * period >= sensing.stop_s:
             break
         # Every period until all decided; then at the monitors' (slower) report period.

@@ -93,6 +93,10 @@ class PipelineHandles:
             return True
         return self.monitor is not None and self.monitor.needs_reports(self._ctx(self.monitor, root_context))
 
+    def undecided(self, root_context) -> bool:
+        """Its decision system has not decided."""
+        return self.decision.needs_reports(self._ctx(self.decision, root_context))
+
     def report_stride(self, root_context, period_s: float) -> int:
         """Sensor periods to the next report the pipeline uses (1 until it decides)."""
         if self.decision.needs_reports(self._ctx(self.decision, root_context)) or self.monitor is None:

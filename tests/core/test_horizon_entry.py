@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, decision_time, predict_collision
+from tests.legacy_vc import legacy_vc
 
-VC = VerticalEncounterConfig(vertical_profile="step", conflict_margin_m=0.5)
+VC = legacy_vc(vertical_profile="step", conflict_margin_m=0.5)
 
 
 def _pair(sep_x, miss, closing):

@@ -5,15 +5,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import general_encounter
 from drake_ca.core.required_range import SensorModel, required_ranges, true_min_separation
 from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.core.vertical.step import step_push
+from tests.legacy_vc import legacy_vc
 
-CFG = VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0, role_rule="course",
+CFG = legacy_vc(vertical_profile="step", altitude_band_m=8.0, role_rule="course",
                               conflict_margin_m=0.5)
 PUSH = VerticalManeuverBatch([5.0], config=CFG)
 PERFECT = SensorModel(position_noise_std_m=0.0, velocity_noise_std_m_s=0.0, latency_s=0.0, sensor_period_s=0.0,
@@ -90,4 +91,4 @@ def test_bad_settings_are_one_line_errors():
     with pytest.raises(ValueError, match="R_req is defined for the vertical family"):
         required_ranges(PUSH, [90.0], config=EncounterConfig())
     with pytest.raises(ValueError, match=r"conflict_margin_m=-1 is outside the allowed range \[0, 10\]"):
-        VerticalEncounterConfig(conflict_margin_m=-1.0)
+        legacy_vc(conflict_margin_m=-1.0)

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.errors import interval
 from drake_ca.core.required_range import SensorModel
 from drake_ca.core.sensing import BOUNDS, SensorConfig, SensorDistribution, check_setting
 from drake_ca.evaluation.coherence import role_disagreement
 from drake_ca.evaluation.late_recovery import late_recoveries
+from tests.legacy_vc import legacy_vc
 
 SHARED = {
     "position_noise_std_m": (SensorConfig, SensorDistribution, SensorModel),
@@ -41,7 +41,7 @@ def test_the_measurements_check_the_same_bounds():
     with pytest.raises(ValueError, match=rf"position_noise_std_m=101 is outside the allowed range \[0, {hi:g}\]"):
         role_disagreement(role_rule="course", position_noise_std_m=101.0, velocity_noise_std_m_s=0.1)
     with pytest.raises(ValueError, match=r"latency_s=6 is outside the allowed range \[0, 5\]"):
-        late_recoveries(VerticalEncounterConfig(), latency_s=6.0)
+        late_recoveries(legacy_vc(), latency_s=6.0)
 
 
 def test_check_setting_names_the_setting_and_its_range():

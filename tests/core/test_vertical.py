@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.flat_inverse import flat_state, plan_derivatives, plan_rotor_thrusts
@@ -24,10 +24,11 @@ from drake_ca.core.vertical.plan import (
     single_uav_vertical_maneuver,
     vertical_shapes,
 )
+from tests.legacy_vc import legacy_vc
 
-PAPER = VerticalEncounterConfig()
-EARLY = VerticalEncounterConfig(push_fraction=0.4, return_factor=3.0)
-LEVEL = VerticalEncounterConfig(vertical_roles="climb/level", push_fraction=0.25, return_factor=4.0)
+PAPER = legacy_vc()
+EARLY = legacy_vc(push_fraction=0.4, return_factor=3.0)
+LEVEL = legacy_vc(vertical_roles="climb/level", push_fraction=0.25, return_factor=4.0)
 G = 9.81
 
 
@@ -160,7 +161,7 @@ def test_exactly_head_on_tie_break_gives_complementary_roles():
     assert roles[0] == roles[1][::-1] and sorted(roles[0]) == [-1.0, 1.0]
 
 
-@pytest.mark.parametrize("config", [PAPER, EARLY, VerticalEncounterConfig(push_fraction=0.15, return_factor=6.0,
+@pytest.mark.parametrize("config", [PAPER, EARLY, legacy_vc(push_fraction=0.15, return_factor=6.0,
                                                                        altitude_band_m=3.0)])
 def test_altitude_band_is_never_left_and_the_uav_returns(config):
     """Dense independent sampling: the largest altitude change is the magnitude (to 1e-6),
@@ -182,7 +183,7 @@ def test_altitude_band_is_never_left_and_the_uav_returns(config):
 
 def test_encounter_plans_stay_in_the_band_through_the_search():
     """Network outputs beyond the band are clipped; the searched plans stay inside it."""
-    config = VerticalEncounterConfig(altitude_band_m=2.5, push_fraction=0.4, return_factor=3.0)
+    config = legacy_vc(altitude_band_m=2.5, push_fraction=0.4, return_factor=3.0)
     _, mag = VERTICAL.decode(np.array([[50.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]), config)
     assert mag.tolist() == [2.5, 0.0]
     enc = standard_encounter(np.array([10.0, 90.0, 180.0]), np.array([6.0, 15.0, 22.0]), speed_m_s=16.67)
@@ -211,7 +212,7 @@ def test_paper_timing_bump_is_the_sc_dc_bump():
     ctx = decision_context(enc, detection_range_m=np.array([9.0, 20.0]), config=PAPER)
     assert np.array_equal(plan_vertical(ctx, [1.0, 1.0], config=PAPER).bump,
                           plan_encounter(ctx, np.array([SC, SC]), np.array([1.0, 1.0])).bump)
-    almost = VerticalEncounterConfig(push_fraction=1.0 - 1e-12)  # the generic min-snap path
+    almost = legacy_vc(push_fraction=1.0 - 1e-12)  # the generic min-snap path
     rho = np.array([0.01, 0.3, 2.0])
     np.testing.assert_allclose(vertical_shapes(rho, almost).bump, vertical_shapes(rho, PAPER).bump, atol=1e-8)
 
@@ -284,12 +285,12 @@ def test_default_configuration_and_lateral_rows_unchanged():
 
 
 @pytest.mark.parametrize(("call", "message"), [
-    (lambda: VerticalEncounterConfig(altitude_band_m=-1.0), "altitude_band_m=-1 is outside the allowed range (0, inf)"),
-    (lambda: VerticalEncounterConfig(push_fraction=1.5), "push_fraction=1.5 is outside the allowed range (0, 1]"),
-    (lambda: VerticalEncounterConfig(return_factor=0.5), "return_factor=0.5 is outside the allowed range [1, 10]"),
-    (lambda: VerticalEncounterConfig(vertical_roles="up/down"),
+    (lambda: legacy_vc(altitude_band_m=-1.0), "altitude_band_m=-1 is outside the allowed range (0, inf)"),
+    (lambda: legacy_vc(push_fraction=1.5), "push_fraction=1.5 is outside the allowed range (0, 1]"),
+    (lambda: legacy_vc(return_factor=0.5), "return_factor=0.5 is outside the allowed range [1, 10]"),
+    (lambda: legacy_vc(vertical_roles="up/down"),
      "vertical_roles='up/down' is not allowed; use one of climb/descend, climb/level, level/descend"),
-    (lambda: VerticalManeuverBatch([1.0, 12.0]), "magnitude (vertical, m)=12 is outside the allowed range [0, 10]"),
+    (lambda: VerticalManeuverBatch([1.0, 12.0], config=legacy_vc()), "magnitude (vertical, m)=12 is outside the allowed range [0, 10]"),
     (lambda: single_uav_vertical_maneuver(speed_m_s=16.67, magnitude=-0.5, tau_s=1.0, role=1.0, config=PAPER),
      "magnitude (vertical, m)=-0.5 is outside the allowed range [0, 10]"),
     (lambda: parse_strategy("up"), "strategy='up' is not allowed; use one of sc, dc, sc+dc, vc"),

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as npoly
 
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.flat_inverse import plan_derivatives, plan_rotor_thrusts
@@ -20,9 +19,10 @@ from drake_ca.core.vertical.plan import (
     single_uav_vertical_maneuver,
 )
 from drake_ca.core.vertical.step import SMOOTHSTEP_PEAK_CURVATURE, step_push
+from tests.legacy_vc import legacy_vc
 
-STEP = VerticalEncounterConfig(vertical_profile="step")
-LEVEL = VerticalEncounterConfig(vertical_profile="step", vertical_roles="climb/level", brake_ratio=4.0,
+STEP = legacy_vc(vertical_profile="step")
+LEVEL = legacy_vc(vertical_profile="step", vertical_roles="climb/level", brake_ratio=4.0,
                                 hold_factor=1.5, altitude_band_m=6.0)
 G = 9.81
 
@@ -115,11 +115,11 @@ def test_rotor_predicate_matches_the_flat_inverse(role, tau):
 
 def test_predicate_vetoes_pushes_beyond_the_rotors():
     """Climber: rotors at 2 m g allow 7 g; braking by cutting thrust allows kappa g of push."""
-    loose = VerticalEncounterConfig(vertical_profile="step", max_push_g=10.0, brake_ratio=9.0)
+    loose = legacy_vc(vertical_profile="step", max_push_g=10.0, brake_ratio=9.0)
     fly = VerticalFlyability(loose)
     ok = fly(np.full(4, 3), 16.67, np.array([6.9, 7.1, 2.0, 0.5]), 0.3, np.array([1.0, 1.0, -1.0, -1.0]))
     assert ok.tolist() == [True, False, True, True]
-    tight = VerticalFlyability(VerticalEncounterConfig(vertical_profile="step", brake_ratio=4.0))
+    tight = VerticalFlyability(legacy_vc(vertical_profile="step", brake_ratio=4.0))
     assert tight(3, 16.67, np.array([3.9, 4.1]), 0.3, 1.0).tolist() == [True, False]
 
 
@@ -202,7 +202,7 @@ def test_head_on_range_from_constant_acceleration_kinematics():
 ])
 def test_bad_values_give_one_line_errors(kwargs, message):
     with pytest.raises(ValueError) as err:
-        VerticalEncounterConfig(vertical_profile=kwargs.pop("vertical_profile", "step"), **kwargs)
+        legacy_vc(vertical_profile=kwargs.pop("vertical_profile", "step"), **kwargs)
     assert message in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(ValueError, match=r"magnitude \(vertical push, g\)=6 is outside the allowed range \[0, 5\]"):
         VerticalManeuverBatch([6.0], config=STEP)

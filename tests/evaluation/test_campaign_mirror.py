@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import REPO_ROOT
@@ -24,6 +24,7 @@ from drake_ca.evaluation.campaign.config import (
 from drake_ca.evaluation.campaign.sampler import case_key, draw_geometry, encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS, CampaignSettings
 from tests.evaluation.test_campaign_vertical import QUIET, TABLE, _config, _lateral_model, _vc_model
+from tests.legacy_vc import legacy_vc
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +126,7 @@ def course_model(tmp_path_factory):
     """vc_model's genome and table with the course role rule."""
     path = tmp_path_factory.mktemp("course") / "vc_course.json"
     genome, _ = load_network(_lateral_model())
-    save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0,
+    save_network(path, genome, encounter=legacy_vc(vertical_profile="step", altitude_band_m=8.0,
                                                                  role_rule="course"))
     doc = json.loads(path.read_text())
     doc["required_range"] = TABLE

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from drake_ca.cli.main import main
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import MODELS_DIR, REPO_ROOT
 from drake_ca.core.required_range import SensorModel
@@ -24,6 +24,7 @@ from drake_ca.evaluation.campaign.config import (
 )
 from drake_ca.evaluation.campaign.sampler import case_key, draw_geometry, encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS, RUN_DEPENDENT, CampaignSettings
+from tests.legacy_vc import legacy_vc
 
 TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9, 0.8],
          "r_req_nominal_m": [1.0, 2.0, 3.0, 4.0], "excluded": [0, 0, 1, 0],
@@ -45,7 +46,7 @@ def _lateral_model():
 
 def _vc_model(path, *, band_m: float = 8.0, table: dict | None = TABLE):
     genome, _ = load_network(_lateral_model())
-    save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=band_m))
+    save_network(path, genome, encounter=legacy_vc(vertical_profile="step", altitude_band_m=band_m))
     if table is not None:
         doc = json.loads(path.read_text())
         doc["required_range"] = table

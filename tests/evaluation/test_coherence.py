@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.maneuvers import decision_context
 from drake_ca.core.vertical.plan import a_takes_reference_role
 from drake_ca.evaluation.coherence import role_disagreement
+from tests.legacy_vc import legacy_vc
 
 
 @pytest.mark.parametrize("rule", ["reference", "course"])
@@ -34,7 +34,7 @@ def test_disagreement_under_noise_is_below_one_percent(rule, sigma_p):
 def test_the_course_rule_is_immune_to_the_head_on_tie_and_falls_back_near_parallel():
     """Exactly head-on the reference rule's side is 0 and noise decides it; the course rule
     compares the two courses, 180 deg apart. Below course_rule_min_deg it is the reference rule."""
-    cfg = VerticalEncounterConfig(vertical_profile="step", role_rule="course")
+    cfg = legacy_vc(vertical_profile="step", role_rule="course")
     heading = np.deg2rad(40.0)
     c, s = np.cos(heading), np.sin(heading)
     rot = lambda x: np.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)  # noqa: E731
@@ -55,8 +55,8 @@ def test_the_course_rule_is_immune_to_the_head_on_tie_and_falls_back_near_parall
 
 def test_bad_rule_names_and_noise_are_one_line_errors():
     with pytest.raises(ValueError, match="role_rule='coin' is not allowed; use one of reference, course"):
-        VerticalEncounterConfig(role_rule="coin")
+        legacy_vc(role_rule="coin")
     with pytest.raises(ValueError, match=r"course_rule_min_deg=95 is outside the allowed range \[0, 90\]"):
-        VerticalEncounterConfig(course_rule_min_deg=95.0)
+        legacy_vc(course_rule_min_deg=95.0)
     with pytest.raises(ValueError, match=r"position_noise_std_m=-1 is outside the allowed range \[0, 100\]"):
         role_disagreement(role_rule="reference", position_noise_std_m=-1.0, velocity_noise_std_m_s=0.1)

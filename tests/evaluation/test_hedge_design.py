@@ -11,7 +11,6 @@ import math
 import numpy as np
 import pytest
 
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.core.vertical.escape import plan_escape
 from drake_ca.evaluation.campaign.config import load_campaign_config, model_encounter_config
@@ -32,6 +31,7 @@ from drake_ca.evaluation.hedge_design import (
 from drake_ca.evaluation.late_recovery import late_recoveries
 from drake_ca.evaluation.limit_vertical import vertical_split_range
 from drake_ca.evaluation.required_range import load_required_range
+from tests.legacy_vc import legacy_vc
 
 CFG = model_encounter_config(load_campaign_config(REPO_ROOT / "training/campaign_vertical/config.toml"))
 RR = load_required_range(REPO_ROOT / "training/models/agent_best.json")
@@ -234,4 +234,4 @@ def test_bad_inputs_are_one_line_errors():
     with pytest.raises(ValueError, match=r"monitor_lag_s=-1 is outside the allowed range \[0, 1\]"):
         Timing(monitor_lag_s=-1.0)
     with pytest.raises(ValueError, match=r"miss_m=2 is outside the allowed range \[0, 1.52\)"):
-        case_times(Protocol(), [90.0], config=VerticalEncounterConfig(), miss_m=2.0)
+        case_times(Protocol(), [90.0], config=legacy_vc(), miss_m=2.0)

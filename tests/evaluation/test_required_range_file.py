@@ -8,12 +8,12 @@ import pytest
 
 import drake_ca as dc
 from drake_ca.cli.main import main
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.network import load_network, save_network
 from drake_ca.core.paths import MODELS_DIR
 from drake_ca.core.required_range import SensorModel, required_ranges
+from tests.legacy_vc import legacy_vc
 
-VC = VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0, role_rule="course", conflict_margin_m=0.5)
+VC = legacy_vc(vertical_profile="step", altitude_band_m=8.0, role_rule="course", conflict_margin_m=0.5)
 
 
 @pytest.fixture()

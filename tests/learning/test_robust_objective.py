@@ -24,6 +24,7 @@ from drake_ca.core.paths import MODELS_DIR
 from drake_ca.learning.agent_config import AgentConfig, load_agent_config, load_sensor_model
 from drake_ca.learning.robust_fitness import RreqFitness
 from tests.cli.test_validation import assert_one_line, run
+from tests.legacy_vc import legacy_vc
 
 SENSOR = rr.SensorModel(draws=3, seed=4)
 ANGLES = (60.0, 120.0, 180.0)
@@ -98,10 +99,9 @@ def test_a_quantile_keeps_fewer_draws_and_sensor_noise_costs_range(vertical):
 def test_a_draw_that_a_maneuver_does_not_save_counts_as_the_largest_range_tried():
     """Exclusions by hand: an incoherent draw and one no view reads as a conflict are left out;
     a draw with a maneuver that no range saves counts as the upper end."""
-    from drake_ca.core.config import VerticalEncounterConfig
     from drake_ca.learning.robust_fitness import robust_range_m
 
-    cfg = VerticalEncounterConfig(vertical_profile="step")
+    cfg = legacy_vc(vertical_profile="step")
     draws = rr.DrawRanges(range_m=np.array([[5.0, 6.0, 7.0, 8.0]]), saved=np.array([[True, True, False, False]]),
                           coherent=np.array([[True, False, True, True]]),
                           active_at_max=np.array([[True, True, False, True]]),

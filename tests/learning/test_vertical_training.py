@@ -17,6 +17,7 @@ from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.flyability.spec import load_flyability
 from drake_ca.learning.agent_config import load_agent_config, load_encounter_config
 from drake_ca.learning.training import train
+from tests.legacy_vc import legacy_vc
 
 VERTICAL_TOML = "training/agent_vertical.toml"
 
@@ -33,7 +34,7 @@ def test_vertical_toml_gives_the_step_family_and_the_same_agent_settings(repo_ro
 
 
 def test_model_file_records_the_family_and_load_policy_reads_it(tmp_path, committed_model):
-    enc = VerticalEncounterConfig(vertical_profile="step", altitude_band_m=7.5, brake_ratio=5.0)
+    enc = legacy_vc(vertical_profile="step", altitude_band_m=7.5, brake_ratio=5.0)
     genome, lateral_doc = load_network(MODELS_DIR / "lateral" / "agent_best.json")
     path = save_network(tmp_path / "v.json", genome, {}, encounter=enc)
     _, config = dc.load_policy(path)
@@ -61,7 +62,7 @@ def test_bad_maneuver_sections_are_one_line_errors(section, message):
 
 
 def test_the_flat_veto_of_the_vertical_family_is_its_rotor_predicate():
-    enc = VerticalEncounterConfig(vertical_profile="step")
+    enc = legacy_vc(vertical_profile="step")
     veto = load_flyability("flat", encounter=enc)
     assert isinstance(veto, VerticalFlyability) and veto.config == enc
     assert load_flyability("none", encounter=enc) is None

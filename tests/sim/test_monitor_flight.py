@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, standard_encounter
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.policy import DC, FixedManeuver
@@ -18,10 +18,11 @@ from drake_ca.core.sensing import MonitorConfig, ObservationModel, SensorConfig
 from drake_ca.core.vertical.plan import VerticalManeuverBatch, single_uav_vertical_maneuver
 from drake_ca.sim.flight import Sensing, fly
 from drake_ca.systems.world import MakeEncounterDiagram
+from tests.legacy_vc import legacy_vc
 
 V = 16.67
-STEP = VerticalEncounterConfig(altitude_band_m=5.0, vertical_profile="step")
-COURSE = VerticalEncounterConfig(altitude_band_m=5.0, vertical_profile="step", role_rule="course")
+STEP = legacy_vc(altitude_band_m=5.0, vertical_profile="step")
+COURSE = legacy_vc(altitude_band_m=5.0, vertical_profile="step", role_rule="course")
 D_COL = STEP.collision_distance_m
 
 

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.core.config import VehicleConfig, VerticalEncounterConfig
+from drake_ca.core.config import VehicleConfig
 from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.core.vertical.plan import VerticalManeuverBatch, single_uav_vertical_maneuver
 from drake_ca.evaluation.offline import vertical_optimum
@@ -23,11 +23,12 @@ from drake_ca.sim.simulation import simulate
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M
 from drake_ca.systems.plant import MakeQuadrotorPlant
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M
+from tests.legacy_vc import legacy_vc
 
 VEHICLE = VehicleConfig()
-BUMP = VerticalEncounterConfig(altitude_band_m=5.0)
-EARLY = VerticalEncounterConfig(altitude_band_m=5.0, push_fraction=0.05, return_factor=4.0)
-STEP = VerticalEncounterConfig(altitude_band_m=5.0, vertical_profile="step")
+BUMP = legacy_vc(altitude_band_m=5.0)
+EARLY = legacy_vc(altitude_band_m=5.0, push_fraction=0.05, return_factor=4.0)
+STEP = legacy_vc(altitude_band_m=5.0, vertical_profile="step")
 
 
 def _segments(breaks, coeffs, axis: int, derivative: int = 0):

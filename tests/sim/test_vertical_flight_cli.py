@@ -7,9 +7,9 @@ import json
 import pytest
 
 from drake_ca.cli.main import main
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.network_io import load_network, save_network
 from drake_ca.core.paths import MODELS_DIR
+from tests.legacy_vc import legacy_vc
 
 BASE = ["simulate", "--angle", "180", "--range", "25.7"]
 
@@ -20,7 +20,7 @@ def _json(capsys, *args) -> dict:
 
 
 def test_simulate_family_vc_reports_the_band_and_the_excursion(capsys):
-    s = _json(capsys, "--family", "vc", "--magnitude", "0.81")
+    s = _json(capsys, "--family", "vc", "--vertical-profile", "bump", "--magnitude", "0.81")
     assert s["altitude_band_m"] == 5.0  # the CLI's default band (the config's 10 m reaches the ground)
     assert not s["collided"] and s["min_separation_m"] >= 1.42
     assert [d["strategy"] for d in s["decisions"].values()] == ["vc", "vc"]
@@ -43,7 +43,7 @@ def vc_model(tmp_path_factory):
     """The previous (lateral) network saved as a vc step model (8 m band): the file records its family."""
     genome, _ = load_network(MODELS_DIR / "lateral" / "agent_best.json")
     path = tmp_path_factory.mktemp("vc_model") / "vc.json"
-    save_network(path, genome, encounter=VerticalEncounterConfig(vertical_profile="step", altitude_band_m=8.0))
+    save_network(path, genome, encounter=legacy_vc(vertical_profile="step", altitude_band_m=8.0))
     return path
 
 
@@ -80,7 +80,9 @@ def test_lateral_runs_keep_their_summary(capsys):
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--family", "vc", "--magnitude", "7"], "magnitude (vertical, m)=7 is outside the allowed range [0, 5]"),
+    (["--family", "vc", "--vertical-profile", "bump", "--magnitude", "7"],
+     "magnitude (vertical, m)=7 is outside the allowed range [0, 5]"),
+    (["--family", "vc", "--magnitude", "7"], "magnitude (vertical push, g)=7 is outside the allowed range [0, 5]"),
     (["--family", "vc", "--magnitude", "1", "--altitude-band", "10"],
      "altitude_band_m=10 is outside the allowed range (0, 10)"),
     (["--family", "vc", "--magnitude", "1", "--altitude-band", "0"],

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.evaluation.figures import (
@@ -19,8 +18,9 @@ from drake_ca.evaluation.figures import (
 from drake_ca.sim.replay import EXTERNAL_URL, _plan_points
 from drake_ca.sim.simulation import simulate
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M
+from tests.legacy_vc import legacy_vc
 
-BAND = VerticalEncounterConfig(altitude_band_m=5.0)
+BAND = legacy_vc(altitude_band_m=5.0)
 LATERAL_CSV = REPO_ROOT / "training" / "report-pd" / "trajectory_180deg.csv"
 
 

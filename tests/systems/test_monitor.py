@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as P
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.estimation import kalman_update, predict_update
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.core.sensing import MonitorConfig, ObservationModel
@@ -23,10 +23,11 @@ from drake_ca.core.vertical.escape import (
 from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.systems.pipeline import MakeUavPipelineDiagram
 from drake_ca.systems.trajectory import straight_plan
+from tests.legacy_vc import legacy_vc
 
 G = 9.81
 ALT, BAND = 10.0, 5.0
-STEP = VerticalEncounterConfig(altitude_band_m=BAND, vertical_profile="step")
+STEP = legacy_vc(altitude_band_m=BAND, vertical_profile="step")
 
 
 def _segments(esc):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import general_encounter, standard_encounter
 from drake_ca.core.family import family_of
 from drake_ca.core.maneuvers import plan_own_maneuver
@@ -23,9 +23,10 @@ from drake_ca.systems.decision import DecisionSystem
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, heading_of_plan
 from drake_ca.systems.world import MakeEncounterDiagram
+from tests.legacy_vc import legacy_vc
 
-BAND = VerticalEncounterConfig(altitude_band_m=5.0)
-EARLY = VerticalEncounterConfig(altitude_band_m=5.0, push_fraction=0.05, return_factor=4.0)
+BAND = legacy_vc(altitude_band_m=5.0)
+EARLY = legacy_vc(altitude_band_m=5.0, push_fraction=0.05, return_factor=4.0)
 
 
 def _z(coeffs: np.ndarray, breaks: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -154,12 +155,12 @@ def test_lateral_flight_has_no_band():
 ])
 def test_a_band_reaching_the_ground_is_refused_before_any_flight(build):
     with pytest.raises(ValueError) as err:
-        build(VerticalEncounterConfig(), DEFAULT_ALTITUDE_M)  # the config's default band, 10 m
+        build(legacy_vc(), DEFAULT_ALTITUDE_M)  # the config's default band, 10 m
     assert str(err.value) == "altitude_band_m=10 is outside the allowed range (0, 10)"
     with pytest.raises(ValueError, match=r"altitude_band_m=12 is outside the allowed range \(0, 10\)"):
-        build(VerticalEncounterConfig(altitude_band_m=12.0), DEFAULT_ALTITUDE_M)
-    build(VerticalEncounterConfig(), 20.0)  # a higher cruise altitude holds the default band
-    build(VerticalEncounterConfig(altitude_band_m=math.nextafter(10.0, 0.0)), DEFAULT_ALTITUDE_M)
+        build(legacy_vc(altitude_band_m=12.0), DEFAULT_ALTITUDE_M)
+    build(legacy_vc(), 20.0)  # a higher cruise altitude holds the default band
+    build(legacy_vc(altitude_band_m=math.nextafter(10.0, 0.0)), DEFAULT_ALTITUDE_M)
 
 
 def test_a_vertical_decision_system_needs_the_cruise_altitude():
