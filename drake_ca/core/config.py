@@ -16,25 +16,47 @@ For the defaults (0.6 kg hub of radius 0.1 m, 0.1 kg motors, L = 0.355 m) that g
 Ixx = Iyy = 0.027605 kg m^2 and Izz = 0.052810 kg m^2. The X airframe has the same point
 masses rotated by 45 degrees about z, which leaves these moments unchanged (two motors at
 +-L/sqrt(2) on each axis contribute 4 m_motor L^2 / 2), so the "+" plant with its nose on a
-body diagonal *is* the X airframe (see ``drake_ca.systems``).
+body diagonal *is* the X airframe (see ``drake_ca.systems``). A vehicle with published moments
+(a preset of :mod:`drake_ca.core.vehicles`) gives them as ``principal_inertia_kg_m2`` instead,
+and the split is then unused.
+
+Rotor lag: ``motor_time_constant_s`` > 0 puts a first-order lag on each rotor's thrust
+(``u_dot = (u_cmd - u) / tau``) between the rotor limits and the plant
+(:mod:`drake_ca.systems.plant`); 0, the default, is the paper's instant rotors.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from drake_ca.core.errors import check_finite, check_range
+from drake_ca.core.errors import InputError, check_finite, check_range
 
 NUM_ROTORS = 4
 """Rotors of the quadcopter (inputs of Drake's QuadrotorPlant)."""
 
 
-@dataclass(frozen=True, kw_only=True)
+VEHICLE_FIELDS_OMITTED_AT_DEFAULT = {"motor_time_constant_s": 0.0, "principal_inertia_kg_m2": None}
+"""The :class:`VehicleConfig` fields added after training runs were committed: a configuration
+document (:func:`config_document`) leaves each out while it holds its default, so the provenance
+of every run of the paper's vehicle is the same document as before they existed (and so is the
+vehicle's ``repr``)."""
+
+
+_NO_DEFAULT = object()
+
+
+@dataclass(frozen=True, kw_only=True, repr=False)
 class VehicleConfig:
-    """The quadcopter (paper, UAV specifications table)."""
+    """The quadcopter (paper, UAV specifications table).
+
+    Its ``repr`` is the dataclass one without the fields of
+    :data:`VEHICLE_FIELDS_OMITTED_AT_DEFAULT` that hold their defaults: the repr is part of
+    recorded hashes (the flat veto's, :meth:`drake_ca.flyability.spec.FlyabilitySpec.sha256`), which
+    stay those of the committed runs.
+    """
 
     mass_kg: float = 1.0
     """Total mass."""
@@ -52,13 +74,30 @@ class VehicleConfig:
     """Radius of the hub, modelled as a solid sphere, in the inertia derivation."""
     yaw_moment_coefficient_m: float = 0.0245
     """Drake's kM (rotor drag torque per newton of thrust): Drake's default, stated."""
+    motor_time_constant_s: float = 0.0
+    """First-order rotor thrust lag, in [0, 1] s; 0: instant rotors (the paper's plant)."""
+    principal_inertia_kg_m2: tuple[float, float, float] | None = None
+    """Principal moments (Ixx, Iyy, Izz) as published; None: the hub-and-motors split."""
 
     def __post_init__(self) -> None:
         for name in ("mass_kg", "diameter_m", "cruise_speed_m_s", "gravity_m_s2", "hub_radius_m"):
             check_range(name, getattr(self, name), 0.0, math.inf, low_open=True)
-        check_range("thrust_to_weight", self.thrust_to_weight, 1.0, math.inf, low_open=True)
-        check_range("hub_mass_kg", self.hub_mass_kg, 0.0, self.mass_kg, high_open=True)
+        check_finite("thrust_to_weight", self.thrust_to_weight)
+        if not self.thrust_to_weight > 1.0:
+            raise InputError(f"thrust_to_weight={self.thrust_to_weight:g} is outside the allowed range "
+                             "(1, inf): a vehicle whose total thrust is at most its weight cannot hover")
         check_finite("yaw_moment_coefficient_m", self.yaw_moment_coefficient_m)
+        check_range("motor_time_constant_s", self.motor_time_constant_s, 0.0, 1.0)
+        if self.principal_inertia_kg_m2 is None:
+            check_range("hub_mass_kg", self.hub_mass_kg, 0.0, self.mass_kg, high_open=True)
+        else:
+            object.__setattr__(self, "principal_inertia_kg_m2",
+                               checked_principal_inertia(self.principal_inertia_kg_m2))
+
+    def __repr__(self) -> str:
+        shown = [f"{f.name}={getattr(self, f.name)!r}" for f in fields(self)
+                 if VEHICLE_FIELDS_OMITTED_AT_DEFAULT.get(f.name, _NO_DEFAULT) != getattr(self, f.name)]
+        return f"{type(self).__qualname__}({', '.join(shown)})"
 
     @property
     def arm_length_m(self) -> float:
@@ -77,7 +116,10 @@ class VehicleConfig:
 
     @property
     def inertia_kg_m2(self) -> np.ndarray:
-        """Diagonal inertia matrix from the mass split documented in the module docstring."""
+        """Diagonal inertia matrix: the published moments, else the mass split documented in the
+        module docstring."""
+        if self.principal_inertia_kg_m2 is not None:
+            return np.diag(np.array(self.principal_inertia_kg_m2, dtype=float))
         hub = 0.4 * self.hub_mass_kg * self.hub_radius_m**2
         arm = self.motor_mass_kg * self.arm_length_m**2
         return np.diag([hub + 2.0 * arm, hub + 2.0 * arm, hub + 4.0 * arm])
@@ -86,6 +128,38 @@ class VehicleConfig:
     def collision_distance_m(self) -> float:
         """d_col = 2 x diameter (1.42 m for the paper)."""
         return 2.0 * self.diameter_m
+
+
+def checked_principal_inertia(value, name: str = "principal_inertia_kg_m2") -> tuple[float, float, float]:
+    """Three principal moments in (0, inf), each at most the sum of the other two (a rigid body's;
+    Drake's ``RotationalInertia`` refuses others), as a tuple of floats; else one-line InputError."""
+    try:
+        moments = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}={value!r} is not three numbers (Ixx, Iyy, Izz)") from None
+    if len(moments) != 3:
+        raise InputError(f"{name} has {len(moments)} values; three (Ixx, Iyy, Izz) are required")
+    check_range(name, moments, 0.0, math.inf, low_open=True)
+    # a relative 1e-9 allows a rounded planar (Izz = Ixx + Iyy) body
+    for i in range(3):
+        if moments[i] > (sum(moments) - moments[i]) * (1.0 + 1e-9):
+            raise InputError(f"{name}={list(moments)} is not a rigid body's: each principal moment "
+                             "must be at most the sum of the other two")
+    return moments
+
+
+def config_document(config) -> dict:
+    """``dataclasses.asdict(config)`` of an encounter configuration, without the vehicle fields
+    of :data:`VEHICLE_FIELDS_OMITTED_AT_DEFAULT` that hold their defaults (training provenance)."""
+    doc = asdict(config)
+    vehicle = doc.get("vehicle")
+    if isinstance(vehicle, dict):
+        for name, default in VEHICLE_FIELDS_OMITTED_AT_DEFAULT.items():
+            if name in vehicle and vehicle[name] == default:
+                del vehicle[name]
+            elif isinstance(vehicle.get(name), tuple):
+                vehicle[name] = list(vehicle[name])
+    return doc
 
 
 STRATEGIES = ("sc", "dc", "sc+dc", "vc")

@@ -16,8 +16,9 @@ Conventions (the project's, as :class:`~drake_ca.core.config.VehicleConfig`):
   ``QuadrotorPlant``); a source's per-rotor limit T_max gives 4 T_max / (m g).
 * ``yaw_moment_coefficient_m`` is Drake's kM: rotor drag torque per newton of thrust.
 
-The presets are data only: nothing here changes :class:`~drake_ca.core.config.VehicleConfig`;
-:meth:`VehiclePreset.vehicle_config_fields` gives the fields a preset maps to.
+:meth:`VehiclePreset.vehicle_config` maps a preset to the
+:class:`~drake_ca.core.config.VehicleConfig` the commands fly (``--vehicle NAME``, docs/cli.md);
+the paper's preset maps to ``VehicleConfig()`` exactly.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import types
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from drake_ca.core.config import VehicleConfig
+from drake_ca.core.config import VehicleConfig, checked_principal_inertia
 from drake_ca.core.errors import InputError, check_choice, check_range, check_type, interval
 
 GRAVITY_M_S2 = VehicleConfig().gravity_m_s2
@@ -121,18 +122,26 @@ class VehiclePreset:
         return self.thrust_to_weight * self.mass_kg * GRAVITY_M_S2 / NUM_ROTORS
 
     def vehicle_config_fields(self) -> dict[str, float]:
-        """The :class:`~drake_ca.core.config.VehicleConfig` fields this preset maps to.
-
-        Mass, diameter, cruise speed, thrust-to-weight and kM (the rotor lag, the inertia and
-        the speed and tilt limits are not ``VehicleConfig`` fields). ``VehicleConfig(**fields)``
-        builds the paper's, the x500 and the SIH vehicle; at or below 0.6 kg ``VehicleConfig``'s
-        own inertia split (a ``hub_mass_kg`` of 0.6 kg) refuses the mass unless a lighter hub is
-        passed too: that split is what a preset's published inertia replaces once wired.
-        """
+        """The five scalar :class:`~drake_ca.core.config.VehicleConfig` fields this preset
+        gives as they are: mass, diameter, cruise speed, thrust-to-weight and kM
+        (:meth:`vehicle_config` adds the rotor lag and the inertia)."""
         return {"mass_kg": self.mass_kg, "diameter_m": self.diameter_m,
                 "cruise_speed_m_s": self.cruise_speed_m_s,
                 "thrust_to_weight": self.thrust_to_weight,
                 "yaw_moment_coefficient_m": self.yaw_moment_coefficient_m}
+
+    def vehicle_config(self) -> VehicleConfig:
+        """The :class:`~drake_ca.core.config.VehicleConfig` of this preset.
+
+        The five scalar fields of :meth:`vehicle_config_fields`, the rotor lag
+        (``motor_time_constant_s``) and the published inertia as ``principal_inertia_kg_m2``;
+        an inertia the project chose (the paper's: the hub-and-motors split) stays
+        ``VehicleConfig``'s own derivation, so the paper's preset is exactly ``VehicleConfig()``.
+        """
+        inertia = None if "inertia_kg_m2" in self.chosen else self.inertia_kg_m2
+        return VehicleConfig(**self.vehicle_config_fields(),
+                             motor_time_constant_s=self.motor_time_constant_s,
+                             principal_inertia_kg_m2=inertia)
 
     def as_dict(self) -> dict:
         """Every field and the arm length, JSON-ready (inertia as a list, notes as dicts)."""
@@ -159,22 +168,7 @@ def _check_hover(where: str, thrust_to_weight) -> None:
 
 
 def _checked_inertia(where: str, value) -> tuple[float, float, float]:
-    try:
-        moments = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}inertia_kg_m2={value!r} is not three numbers (Ixx, Iyy, Izz)") from None
-    if len(moments) != 3:
-        raise InputError(f"{where}inertia_kg_m2 has {len(moments)} values; three (Ixx, Iyy, Izz) "
-                         "are required")
-    _check(where, "inertia_kg_m2", moments, 0.0, math.inf, low_open=True)
-    # a rigid body's principal moments obey the triangle inequality (Drake's RotationalInertia
-    # refuses any that do not); a relative 1e-9 allows a rounded planar (Izz = Ixx + Iyy) body
-    for i in range(3):
-        others = sum(moments) - moments[i]
-        if moments[i] > others * (1.0 + 1e-9):
-            raise InputError(f"{where}inertia_kg_m2={list(moments)} is not a rigid body's: each "
-                             "principal moment must be at most the sum of the other two")
-    return moments
+    return checked_principal_inertia(value, name=where + "inertia_kg_m2")
 
 
 def _checked_notes(name: str, notes) -> dict[str, str]:

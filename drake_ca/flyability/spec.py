@@ -29,9 +29,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.family import family_of
-from drake_ca.core.lateral.flyability import FLAT_FLYABILITY_VERSION, committed_veto
+from drake_ca.core.lateral.flyability import FLAT_FLYABILITY_VERSION, FlatFlyability, committed_veto
 from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.flyability.predict import FlyabilityModel
 from drake_ca.flyability.store import (
@@ -163,7 +163,14 @@ class FlyabilitySpec:
         For an ``encounter`` of the ``vc`` family, ``"flat"`` is the exact rotor predicate of
         vertical plans (:class:`~drake_ca.core.vertical.flyability.VerticalFlyability` of that
         configuration); the classifiers were fitted on lateral plans only, so a folder is refused.
+        For an ``encounter`` whose vehicle is not the paper's (``--vehicle``), ``"flat"`` is the
+        flat predicate of that vehicle and the classifiers (fitted on the paper's vehicle) are
+        refused.
         """
+        other_vehicle = encounter is not None and encounter.vehicle != VehicleConfig()
+        if other_vehicle and self.kind == "models":
+            raise ValueError(f"flyability={self.name!r}: the classifiers were fitted on the paper's vehicle; "
+                             "another vehicle takes 'flat' (its exact rotor predicate) or 'none'")
         if encounter is not None and family_of(encounter).dimensions == 3:
             if self.kind == "models":
                 raise ValueError(f"flyability={self.name!r}: the classifiers cover sc and dc only; the vc family "
@@ -172,7 +179,13 @@ class FlyabilitySpec:
                 return None
             key = (self, encounter)
             if key not in _LOADED:
-                _LOADED[key] = VerticalFlyability(encounter, lateral=committed_veto())
+                lateral = FlatFlyability(encounter, margin_fraction=0.0) if other_vehicle else committed_veto()
+                _LOADED[key] = VerticalFlyability(encounter, lateral=lateral)
+            return _LOADED[key]
+        if other_vehicle and self.kind == "flat":
+            key = (self, encounter)
+            if key not in _LOADED:
+                _LOADED[key] = FlatFlyability(encounter, margin_fraction=0.0)
             return _LOADED[key]
         if self not in _LOADED:
             if self.kind == "none":

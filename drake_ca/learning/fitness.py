@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig, config_document
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.network import NetworkBatch
 from drake_ca.flyability.spec import FlyabilitySpec
@@ -156,7 +156,7 @@ def fitness_provenance(fitness: RminTieBreakFitness) -> dict:
     :func:`drake_ca.learning.checkpoint.run_provenance`)."""
     return provenance_document(
         "RminTieBreakFitness: R_min + mean_range_weight x mean r* (m)", FITNESS_VERSION, fitness,
-        {"mean_range_weight": float(fitness.mean_range_weight), "encounter": dataclasses.asdict(fitness.encounter),
+        {"mean_range_weight": float(fitness.mean_range_weight), "encounter": config_document(fitness.encounter),
          "search": dataclasses.asdict(fitness.search)})
 
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig
+from drake_ca.core.config import TRAINING_ANGLES_DEG, EncounterConfig, config_document
 from drake_ca.core.detection import SearchConfig
 from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.family import family_of
@@ -169,7 +169,7 @@ class RreqFitness:
             "RreqFitness: max over angles of the robust required range + mean_range_weight x mean (m)",
             ROBUST_FITNESS_VERSION, self,
             {"quantile": float(self.quantile), "mean_range_weight": float(self.mean_range_weight),
-             "sensor": dataclasses.asdict(self.sensor), "encounter": dataclasses.asdict(self.encounter),
+             "sensor": dataclasses.asdict(self.sensor), "encounter": config_document(self.encounter),
              "veto_angles_deg": [float(a) for a in self.veto_angles_deg], "search": dataclasses.asdict(self.search),
              "tolerance_m": self.tolerance_m, "samples": self.samples, "r_max_m": self.r_max_m,
              "max_time_to_go_s": self.max_time_to_go_s})

@@ -16,6 +16,24 @@ The plan is feasible when every u_i stays in ``[margin u_max, (1 - margin) u_max
 predicate is exact, not sampled; ``tests/core/test_vertical.py`` checks it against the flat
 inverse of the 3-D plan. The ``step`` profile's extremes are closed-form
 (:func:`drake_ca.core.vertical.step.step_acceleration_range`; ``tests/core/test_vertical_step.py``).
+
+Rotor lag (``vehicle.motor_time_constant_s`` = tau > 0; docs/simulation.md, "Rotor lag"). The
+predicate is on the *commanded* thrusts, and what it assumes is stated here:
+
+* the flown thrusts stay in the limits whenever the commands do: each rotor's thrust is the
+  first-order lag of its saturated command, a weighted average of past commands in
+  ``[0, u_max]`` (``tests/systems/test_rotor_lag.py`` flies it);
+* the rotors deliver a thrust step when the plan needs it only if it is commanded early: the
+  UAV feeds its controller the plan's acceleration tau ahead
+  (:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`, ``preview_s``), so the command is
+  the plan's thrust profile shifted by tau, with the same extremes, and the push of t2 is
+  commanded at t2 - tau. That is after the decision at t1 = t2 - t_r only when
+  ``tau <= reaction_time_s`` (:attr:`VerticalFlyability.lag_led`); with a longer lag no vertical
+  plan is flyable (the push could not be delivered on time), for every magnitude.
+
+The lag still costs the plan a little: a step commanded tau early reaches 1 - exp(-1) = 63 %
+of its size at t2 and the flown offset runs ahead of the plan's by ``a tau^2 / 2``; the
+controller's feedback takes it up (the measured tracking errors are in docs/simulation.md).
 """
 
 from __future__ import annotations
@@ -54,6 +72,12 @@ class VerticalFlyability:
         check_range("margin_fraction", self.margin_fraction, 0.0, 0.5, high_open=True)
         object.__setattr__(self, "config", as_vertical_config(self.config))
 
+    @property
+    def lag_led(self) -> bool:
+        """The rotor lag can be led by the preview before the push: ``motor_time_constant_s <=
+        reaction_time_s`` (always for instant rotors; module docstring)."""
+        return self.config.vehicle.motor_time_constant_s <= self.config.reaction_time_s
+
     def vertical_acceleration_range(self, magnitude, tau_s, role):
         """``(min, max)`` over the plan of a_z (m/s^2), per plan."""
         mag, tau, role = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (magnitude, tau_s, role)))
@@ -78,12 +102,13 @@ class VerticalFlyability:
         return np.maximum(hi - 1.0, -lo)
 
     def __call__(self, strategy, v1_m_s, magnitude, tau_s, role, **kwargs) -> np.ndarray:
-        """True where the plan's rotor thrusts stay inside the limits with the margin."""
+        """True where the plan's rotor thrusts stay inside the limits with the margin (and the
+        rotor lag is led, :attr:`lag_led`)."""
         strategy, v1, mag, tau, role = np.broadcast_arrays(*(np.asarray(x) for x in
                                                               (strategy, v1_m_s, magnitude, tau_s, role)))
         vert = strategy == VC
         out = np.zeros(strategy.shape, dtype=bool)
-        if np.any(vert):
+        if np.any(vert) and self.lag_led:
             out[vert] = self.excess(mag[vert].astype(float), tau[vert].astype(float),
                                     role[vert].astype(float)) <= -self.margin_fraction
         if not np.all(vert):

@@ -1,7 +1,8 @@
 """The ``step`` profile of the vertical strategy: a collective-thrust step held through t3.
 
-A quadrotor changes its vertical acceleration with collective thrust alone, at once (the
-plant's rotors have no lag), and a plan that must be at rest at its offset by t3 brakes as
+A quadrotor changes its vertical acceleration with collective thrust alone, at once with
+instant rotors (a lagging rotor is led by its time constant: docs/simulation.md, "Rotor lag",
+and :mod:`drake_ca.core.vertical.flyability`), and a plan that must be at rest at its offset by t3 brakes as
 hard as it pushes, which the 1 g of free fall bounds (docs/vertical.md, "The step profile").
 So the climber pushes at a constant acceleration from t2, keeps climbing through the closest
 approach, brakes gently, holds, and returns slowly:
