@@ -176,6 +176,8 @@ def simulate(
         range_m: Detection range r (the UAVs reach separation r ``lead_time_s`` after start).
         policy: Batch or single policy callable, or the path of a network JSON file (whose
             maneuver family and ``vc`` settings are used when ``encounter_config`` is None).
+        vehicle: The vehicle both UAVs are (``encounter_config.vehicle`` when that is given;
+            its cruise speed is the encounter's speed).
         t_end_s: End time; default geometric t5 + 3 s (:func:`default_end_time`).
         html: Write a self-contained meshcat replay here (:mod:`drake_ca.sim.replay`).
         log_csv: Write the logged states here (:func:`write_log_csv`).
@@ -187,7 +189,10 @@ def simulate(
     angle_deg = float(check_angle(angle_deg))
     check_range("range_m", range_m, 0.0, math.inf, low_open=True)
     check_range("accuracy", accuracy, 0.0, 1.0, low_open=True, high_open=True)
+    if encounter_config is not None and vehicle != VehicleConfig() and vehicle != encounter_config.vehicle:
+        raise ValueError("vehicle differs from encounter_config.vehicle; give the vehicle in one of them")
     config = encounter_config or EncounterConfig(vehicle=vehicle)
+    vehicle = config.vehicle  # the encounter's vehicle flies it
     # without an encounter config, a network file's own maneuver family and settings
     policy, config = resolve_policy(policy, config, adopt_maneuver=encounter_config is None)
     r_det = float(range_m if detection_range_m is None else detection_range_m)

@@ -17,6 +17,12 @@ zero acceleration: after t5 the UAV flies its original line.
 ``derivative_order=4`` (the flatness controller's reference) appends the jerk and snap, taken
 exactly from the polynomial coefficients (zero outside the span, like the acceleration); the
 first 9 entries are the same, bit for bit, as with the default ``derivative_order=2``.
+
+``preview_s`` > 0 (a UAV whose rotors lag by tau: :mod:`drake_ca.systems.uav`) outputs the
+acceleration, jerk and snap of time ``t + preview_s`` beside the position and velocity of ``t``:
+the controllers' feedforward is then commanded tau early, so a lagging rotor delivers a thrust
+step about when the plan needs it (docs/simulation.md, "Rotor lag"). 0, the default, is the
+plain reference (no second evaluation).
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ca.core.errors import check_finite
+from drake_ca.core.errors import check_finite, check_range
 from drake_ca.core.rotations import world_to_frame_xy
 
 
@@ -269,13 +275,17 @@ class PlanTrajectorySource(LeafSystem):
         altitude_m: z of the reference when the trajectory has 2 rows.
         plan_input: Declare the abstract ``"plan"`` input port.
         derivative_order: 2 (p, v, a) or 4 (p, v, a, jerk, snap).
+        preview_s: The acceleration, jerk and snap are the plan's at ``t + preview_s``
+            (module docstring), in [0, 1] s.
     """
 
     def __init__(
         self, *, initial_plan: Plan, altitude_m: float, plan_input: bool = True,
-        derivative_order: int = 2,
+        derivative_order: int = 2, preview_s: float = 0.0,
     ) -> None:
         super().__init__()
+        check_range("preview_s", preview_s, 0.0, 1.0)
+        self._preview_s = float(preview_s)
         self._derivative_order = derivative_order
         size = reference_size(derivative_order)
         validate_trajectory(initial_plan.trajectory)
@@ -338,6 +348,8 @@ class PlanTrajectorySource(LeafSystem):
         last, last_t, last_out = self._memo
         if current is not last or t != last_t:
             last_out = np.array(current.evaluator.reference(t, self._altitude_m))
+            if self._preview_s:
+                last_out[6:] = current.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
             self._memo = (current, t, last_out)
         output.SetFromVector(last_out)
 

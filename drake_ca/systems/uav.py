@@ -1,8 +1,12 @@
-"""One UAV: trajectory source -> controller (pd or flatness) -> rotor saturation -> plant.
+"""One UAV: trajectory source -> controller (pd or flatness) -> rotor saturation [-> lag] -> plant.
 
 :func:`AddUavToBuilder` adds the systems (named ``{name}_plan``, ``{name}_controller``,
-``{name}_rotor_limits``, ``{name}_plant`` and, with a SceneGraph, ``{name}_geometry``) to a
-builder and returns :class:`UavHandles`. :func:`MakeUavDiagram` wraps them in a diagram of
+``{name}_rotor_limits``, ``{name}_plant``, with a rotor lag (``vehicle.motor_time_constant_s``
+> 0) ``{name}_rotor_lag`` and, with a SceneGraph, ``{name}_geometry``) to a builder and returns
+:class:`UavHandles`. With a lag the plan source previews the feedforward by tau
+(:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`, ``preview_s``), unless
+``lag_preview=False``, and :meth:`UavHandles.SetStateOnReference` starts the rotors at their
+trim thrusts. :func:`MakeUavDiagram` wraps them in a diagram of
 their own with exported ports ``"state"`` (12), ``"reference"`` (9 for ``pd``, 15 for
 ``flatness``: + jerk, snap), ``"propeller_force"``
 (4, commanded thrusts before saturation) and, with ``plan_input``, the abstract ``"plan"``.
@@ -16,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.examples import QuadrotorPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort
-from pydrake.systems.primitives import Saturation
+from pydrake.systems.primitives import FirstOrderLowPassFilter, Saturation
 
 from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.config import VehicleConfig
@@ -25,7 +29,7 @@ from drake_ca.core.rotations import desired_roll_pitch_yaw
 from drake_ca.systems.controller import ControllerGains, PdController
 from drake_ca.systems.flatness_controller import FlatnessController
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
-from drake_ca.systems.plant import STATE_SIZE, AddSaturatedPlantToBuilder
+from drake_ca.systems.plant import STATE_SIZE, AddRotorsAndPlantToBuilder, trim_rotor_thrusts
 from drake_ca.systems.trajectory import Plan, PlanTrajectorySource
 
 DEFAULT_ALTITUDE_M = 10.0
@@ -58,6 +62,10 @@ class UavHandles:
     propeller_force_port: OutputPort
     plan_port: InputPort | None
     yaw_reference_rad: float
+    rotor_lag: FirstOrderLowPassFilter | None = None
+    """The rotor lag between the saturation and the plant (None: instant rotors)."""
+    vehicle: VehicleConfig | None = None
+    """The vehicle the UAV was built for (its trim rotor thrusts start the lag)."""
 
     def SetStateOnReference(self, root_context) -> np.ndarray:
         """Put the plant exactly on the reference at the context's time, in trim; return it.
@@ -67,13 +75,18 @@ class UavHandles:
 
         Position and velocity come from the reference; the attitude makes the thrust balance
         gravity plus the reference acceleration, with the nose at the yaw reference; the
-        angular rates are zero.
+        angular rates are zero. A rotor lag starts at the rotors' trim thrusts (a quarter of
+        ``m |a + g e_z|`` each, :func:`~drake_ca.systems.plant.trim_rotor_thrusts`).
         """
         source_context = self.source.GetMyContextFromRoot(root_context)
         ref = self.source.get_output_port(0).Eval(source_context)
         state = trim_state(ref[0:9], yaw_reference_rad=self.yaw_reference_rad,
                            gravity_m_s2=self.plant.g())
         self.plant.GetMyMutableContextFromRoot(root_context).SetContinuousState(state)
+        if self.rotor_lag is not None:
+            self.rotor_lag.set_initial_output_value(
+                self.rotor_lag.GetMyMutableContextFromRoot(root_context),
+                trim_rotor_thrusts(self.vehicle, ref[6:9]))
         return state
 
 
@@ -106,6 +119,7 @@ def AddUavToBuilder(
     plan_input: bool = True,
     controller: str = DEFAULT_CONTROLLER,
     flatness_gains: FlatnessGains | None = None,
+    lag_preview: bool = True,
 ) -> UavHandles:
     """Add one UAV to ``builder``.
 
@@ -124,6 +138,8 @@ def AddUavToBuilder(
         controller: ``"pd"`` (cascaded PD, the paper's) or ``"flatness"``
             (:class:`FlatnessController`; the source then also outputs jerk and snap).
         flatness_gains: Gains of the ``flatness`` controller (default :class:`FlatnessGains`).
+        lag_preview: With a rotor lag, feed the controller the plan's acceleration (jerk, snap)
+            tau ahead (module docstring); False: the plain reference. No effect without a lag.
 
     Returns:
         The handles of the added systems and ports.
@@ -131,12 +147,13 @@ def AddUavToBuilder(
     check_controller(controller)
     if yaw_reference_rad is None:
         yaw_reference_rad = yaw_reference_for_heading(heading_of_plan(initial_plan))
-    plant, saturation = AddSaturatedPlantToBuilder(builder, name=name, vehicle=vehicle)
+    plant, saturation, lag = AddRotorsAndPlantToBuilder(builder, name=name, vehicle=vehicle)
+    preview = {"preview_s": vehicle.motor_time_constant_s} if lag is not None and lag_preview else {}
     source = builder.AddNamedSystem(
         f"{name}_plan",
         PlanTrajectorySource(initial_plan=initial_plan, altitude_m=altitude_m,
                              plan_input=plan_input,
-                             derivative_order=4 if controller == "flatness" else 2),
+                             derivative_order=4 if controller == "flatness" else 2, **preview),
     )
     if controller == "flatness":
         law = FlatnessController(vehicle=vehicle, gains=flatness_gains,
@@ -159,7 +176,7 @@ def AddUavToBuilder(
         reference_port=source.GetOutputPort("reference"),
         propeller_force_port=controller.GetOutputPort("propeller_force"),
         plan_port=source.GetInputPort("plan") if plan_input else None,
-        yaw_reference_rad=float(yaw_reference_rad),
+        yaw_reference_rad=float(yaw_reference_rad), rotor_lag=lag, vehicle=vehicle,
     )
 
 
