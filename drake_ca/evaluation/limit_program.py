@@ -8,6 +8,12 @@ rotors in ``[0, 2 m g]``, pitch inside the representation bound, an optional til
 interval midpoint of the cubic Hermite position, and a level, non-rotating, non-climbing end
 whose separation is not decreasing. :mod:`drake_ca.evaluation.limit` runs one solve per start
 and keeps the best verified one; ``docs/limit.md`` has the derivation.
+
+Rotor lag (``vehicle.motor_time_constant_s`` = tau > 0): each transcription is of
+:func:`~drake_ca.systems.plant.MakeRotorPlant`, the plant behind a first-order lag, so the state
+holds the 4 rotor thrusts too (``u_dot = (u_cmd - u) / tau``, the command the input). Both the
+commands and the rotor thrusts are bounded to ``[0, u_max]``, and the rotors start at hover thrust
+(straight trimmed flight). With tau = 0 the program is the instant-rotor one, unchanged.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ from drake_ca.core.airframe import NOSE_YAW_OFFSET_RAD
 from drake_ca.core.config import EncounterConfig
 from drake_ca.evaluation.limit_flight import min_separation, simulate_open_loop
 from drake_ca.evaluation.limit_starts import initial_guess, layout
-from drake_ca.systems.plant import MakeQuadrotorPlant, hover_thrust_n
+from drake_ca.systems.plant import STATE_SIZE, MakeRotorPlant, hover_thrust_n
 
 MAJOR_ITERATIONS = 1000
 """SNOPT major iterations per start; a start that stops there is kept when its rotor commands, flown open loop in Drake, keep the separation (head-on: 10.14 m, flown 1.5217 m >= 1.52 m)."""
@@ -98,7 +104,8 @@ def solve_once(theta, config, *, family, side, mirror, num_knots, knot_margin_m,
     headings, start = layout(theta, config.speed_m_s, config.reaction_time_s, mirror)
     dcs = []
     prog = None
-    plants = [MakeQuadrotorPlant(veh) for _ in range(2)]
+    plants = [MakeRotorPlant(veh) for _ in range(2)]
+    lagged = veh.motor_time_constant_s > 0.0
     contexts = [plant.CreateDefaultContext() for plant in plants]
     for plant, context in zip(plants, contexts, strict=True):
         dc = DirectCollocation(plant, context, num_knots, h, h, prog=prog)
@@ -117,11 +124,16 @@ def solve_once(theta, config, *, family, side, mirror, num_knots, knot_margin_m,
             prog.AddLinearEqualityConstraint(x0[6 + i] == config.speed_m_s * e[i])
         prog.AddBoundingBoxConstraint([0.0, 0.0, yaw, 0.0, 0.0, 0.0], [0.0, 0.0, yaw, 0.0, 0.0, 0.0],
                                       np.concatenate([x0[3:6], x0[9:12]]))
+        if lagged:  # straight trimmed flight: every rotor at hover thrust
+            hover = np.full(4, hover_thrust_n(veh))
+            prog.AddBoundingBoxConstraint(hover, hover, x0[STATE_SIZE:])
         xf = dc.final_state()
         prog.AddBoundingBoxConstraint(np.zeros(6), np.zeros(6),
                                       np.array([xf[3], xf[4], xf[8], xf[9], xf[10], xf[11]]))
         for k in range(num_knots):
             prog.AddBoundingBoxConstraint(0.0, u_max, dc.input(k))
+            if lagged:  # the rotor thrusts themselves
+                prog.AddBoundingBoxConstraint(0.0, u_max, dc.state(k)[STATE_SIZE:])
             prog.AddBoundingBoxConstraint(-max_pitch_rad, max_pitch_rad, dc.state(k)[4])
             if max_tilt_deg is not None:  # body z . world z = cos(roll) cos(pitch)
                 xk = dc.state(k)
@@ -153,6 +165,8 @@ def solve_once(theta, config, *, family, side, mirror, num_knots, knot_margin_m,
     guesses, u_guesses = initial_guess(family, headings, start, r_guess, config, times, side,
                                        max_tilt_deg)
     for dc, xg, ug in zip(dcs, guesses, u_guesses, strict=True):
+        if lagged:  # the rotor states' guess: the commands themselves
+            xg = np.vstack([xg, ug])
         dc.SetInitialTrajectory(PiecewisePolynomial.ZeroOrderHold(times, ug),
                                 PiecewisePolynomial.FirstOrderHold(times, xg))
     prog.SetInitialGuess(r, r_guess)

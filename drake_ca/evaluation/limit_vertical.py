@@ -19,6 +19,14 @@ the closest approach, then hover thrust: level flight on straight lines whose se
 grows), the achievable range the physical limit can fall back on (:mod:`drake_ca.evaluation.limit`).
 Its end state is level with zero rates but *not* zero climb rate (A keeps climbing, B keeps
 descending, on straight lines), which the collocation program's terminal condition excludes.
+
+Rotor lag (``vehicle.motor_time_constant_s`` = tau > 0): the rotors follow the step commands as
+``1 - exp(-tau_m / tau)``, so the vertical gap is ``a P(tau_m)`` with
+``P(s) = s^2 / 2 - tau s + tau^2 (1 - exp(-s / tau))`` (:func:`lagged_step_offset`; P = s^2 / 2
+at tau = 0). The squared separation stays convex in the time (P, P' and P'' are >= 0), so its
+minimum is the one root of its derivative, found by bisection on ``[0, d0 / w]``, and the range by
+the same bisection on ``r``. After the switch back to hover thrust the lag keeps A's thrust above
+and B's below hover, so the gap still only grows.
 """
 
 from __future__ import annotations
@@ -49,14 +57,44 @@ def _accelerations(config: EncounterConfig, climb_accel_m_s2, descent_accel_m_s2
     return float(a1), float(a2)
 
 
-def _closest(r: float, w: float, t_react: float, a: float) -> tuple[float, float]:
-    """``(min separation, time of it from the maneuver start)`` of the vertical split at range r.
+def lagged_step_offset(s, tau: float):
+    """Offset per unit acceleration ``s`` after a step command through a first-order lag of ``tau``:
+    ``s^2 / 2 - tau s + tau^2 (1 - exp(-s / tau))`` for s > 0 (``s^2 / 2`` at tau = 0), 0 before."""
+    s = np.maximum(np.asarray(s, dtype=float), 0.0)
+    if tau == 0.0:
+        return 0.5 * s * s
+    return 0.5 * s * s - tau * s - tau * tau * np.expm1(-s / tau)
+
+
+def _closest_lagged(d0: float, w: float, a: float, tau: float) -> tuple[float, float]:
+    """The lagged split's closest approach from gap ``d0`` (module docstring): bisection on the
+    derivative of the convex squared separation over ``[0, d0 / w]``."""
+    def slope(t: float) -> float:
+        z = a * float(lagged_step_offset(t, tau))
+        dz = a * (t + tau * math.expm1(-t / tau))
+        return -w * (d0 - w * t) + z * dz
+
+    lo, hi = 0.0, d0 / w
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        lo, hi = (mid, hi) if slope(mid) < 0.0 else (lo, mid)
+    tau_c = 0.5 * (lo + hi)
+    return math.hypot(d0 - w * tau_c, a * float(lagged_step_offset(tau_c, tau))), tau_c
+
+
+def _closest(r: float, w: float, t_react: float, a: float, tau: float = 0.0) -> tuple[float, float]:
+    """``(min separation, time of it from the maneuver start)`` of the vertical split at range r,
+    with rotors that lag by ``tau``.
 
     A range at or below ``w t_react`` collides during the reaction time (separation 0).
     """
     d0 = r - w * t_react
     if d0 <= 0.0:
         return 0.0, -t_react
+    if tau > 0.0:
+        return _closest_lagged(d0, w, a, tau)
     # Stationary point of (d0 - w tau)^2 + (a tau^2 / 2)^2: tau^3 + p tau + q = 0 (Cardano).
     p, q = 2.0 * w * w / (a * a), -2.0 * w * d0 / (a * a)
     root = math.sqrt(q * q / 4.0 + p**3 / 27.0)
@@ -67,10 +105,13 @@ def _closest(r: float, w: float, t_react: float, a: float) -> tuple[float, float
 def _range(theta: float, config: EncounterConfig, s: float, a: float) -> float:
     w = 2.0 * config.speed_m_s * math.sin(theta / 2.0)
     t_r = config.reaction_time_s
+    tau = config.vehicle.motor_time_constant_s
     lo, hi = s, s + w * (t_r + math.sqrt(2.0 * s / a))  # hi: vertical gap s before horizontal < s
+    if tau > 0.0:  # P(t) >= t^2 / 2 - tau t: the gap s is open by tau + sqrt(tau^2 + 2 s / a)
+        hi = s + w * (t_r + tau + math.sqrt(tau * tau + 2.0 * s / a))
     for _ in range(100):
         mid = 0.5 * (lo + hi)
-        if _closest(mid, w, t_r, a)[0] >= s:
+        if _closest(mid, w, t_r, a, tau)[0] >= s:
             hi = mid
         else:
             lo = mid
@@ -143,7 +184,8 @@ def fly_vertical_split(angle_deg: float, r_m: float, *, config: EncounterConfig 
     theta = math.radians(float(angle_deg))
     a1, a2 = _accelerations(config, None, None)
     w = 2.0 * config.speed_m_s * math.sin(theta / 2.0)
-    d_plan, tau = _closest(float(r_m), w, config.reaction_time_s, a1 + a2)
+    lag = veh.motor_time_constant_s
+    d_plan, tau = _closest(float(r_m), w, config.reaction_time_s, a1 + a2, lag)
     switch = max(tau, 0.0) + 0.05
     horizon = max(float(horizon_s), switch + 0.1)
     headings, start = layout(theta, config.speed_m_s, config.reaction_time_s, mirror)
@@ -165,7 +207,10 @@ def fly_vertical_split(angle_deg: float, r_m: float, *, config: EncounterConfig 
     dev = 0.0
     for x0, x, lift in zip(x0s, (xa, xb), lifts, strict=True):
         ref = x0[0:3, None] + x0[6:9, None] * t
-        ref[2] += lift * (0.5 * tp**2 + tp * (t - tp))
+        if lag > 0.0:  # the step on at 0 and off at the switch, each through the lag
+            ref[2] += lift * (lagged_step_offset(t, lag) - lagged_step_offset(t - switch, lag))
+        else:
+            ref[2] += lift * (0.5 * tp**2 + tp * (t - tp))
         dev = max(dev, float(np.linalg.norm(x[0:3] - ref, axis=0).max()))
     dp, dv = xa[0:3, -1] - xb[0:3, -1], xa[6:9, -1] - xb[6:9, -1]
     tilt = float(max(tilt_deg(xa).max(), tilt_deg(xb).max()))
