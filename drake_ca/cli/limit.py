@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from drake_ca.cli.util import emit, parse_angles
+from drake_ca.cli.util import add_vehicle_option, check_vehicle, emit, parse_angles
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.evaluation.limit import physical_limits
@@ -22,8 +22,10 @@ def _cmd_limit(args) -> None:
             raise ValueError(f"angles: {len(angles)} angles; the limit takes at most 36 (minutes each)")
     if args.max_tilt_deg is not None:
         check_range("max_tilt_deg", args.max_tilt_deg, 0.0, 90.0, low_open=True, high_open=True)
+    vehicle = check_vehicle(args)
+    config = None if vehicle.is_default else vehicle.encounter_config()
     t0 = time.perf_counter()
-    rows = [r.as_dict() for r in physical_limits(angles, max_tilt_deg=args.max_tilt_deg)]
+    rows = [r.as_dict() for r in physical_limits(angles, config=config, max_tilt_deg=args.max_tilt_deg)]
     lines = [f"{'angle':>6} {'limit_m':>8} {'kinematic_m':>11} {'verified_sep_m':>14} "
              f"{'max_tilt':>8} {'family':>16} {'solve_s':>8}"]
     lines += [f"{r['angle_deg']:6.1f} {r['r_limit_m']:8.3f} {r['kinematic_bound_m']:11.3f} "
@@ -39,5 +41,6 @@ def add_limit_subcommands(sub) -> None:
     p.add_argument("--angles", help="angle spec START:STOP[:STEP] or a comma list (at most 36 angles)")
     p.add_argument("--max-tilt-deg", type=float, default=None,
                    help="practical limit: keep both UAVs' tilt at or below DEG, in (0, 90) (default: none)")
+    add_vehicle_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_limit)

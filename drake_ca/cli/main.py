@@ -18,8 +18,10 @@ import sys
 from drake_ca.cli import commands
 from drake_ca.cli.util import (
     FLYABILITY_HELP,
+    add_vehicle_option,
     check_flyability_spec,
     check_tolerance,
+    check_vehicle,
     describe_error,
     emit,
     parse_angles,
@@ -59,7 +61,8 @@ def format_range_table(rows) -> str:
 
 
 def _cmd_range(args) -> None:
-    config = EncounterConfig(timing=args.timing)
+    vehicle = check_vehicle(args)
+    config = vehicle.encounter_config(EncounterConfig(timing=args.timing))
     strategy = strategy_code(args.strategy)
     check_magnitude(strategy, args.magnitude, config)
     search = SearchConfig(tol_m=check_tolerance("tol", args.tol, config))
@@ -67,7 +70,8 @@ def _cmd_range(args) -> None:
         raise ValueError("give exactly one of --angle DEG or --angles SPEC")
     angles = parse_angles(args.angles, name="--angles") if args.angles is not None else parse_angles(
         repr(args.angle), name="--angle")
-    flyability = check_flyability_spec("--flyability", args.flyability).load()
+    flyability = check_flyability_spec("--flyability", args.flyability).load(
+        None if vehicle.is_default else config)
     rows = range_rows(angles, strategy, args.magnitude, config=config, search=search, flyability=flyability)
     payload = rows[0] if args.angle is not None else {"rows": rows}
     emit(args, payload, format_range_table(rows))
@@ -78,9 +82,11 @@ def _add_range(sub) -> None:
     p.add_argument("--angle", type=float, help="approach angle in (0, 180] deg")
     p.add_argument("--angles", help="angle spec START:STOP[:STEP] or a comma list")
     p.add_argument("--strategy", required=True, help="sc or dc")
-    p.add_argument("--magnitude", type=float, required=True, help="dV in m/s (sc) or phi in deg (dc)")
+    p.add_argument("--magnitude", type=float, required=True,
+                   help="dV in m/s (sc, up to the vehicle's speed headroom, 5 for the paper's) or phi in deg (dc)")
     p.add_argument("--tol", type=float, default=SearchConfig().tol_m,
-                   help="bracket tolerance (m), in [1e-6, 0.1 d_col = 0.142]")
+                   help="bracket tolerance (m), in [1e-6, 0.1 d_col] (0.142 for the paper's vehicle)")
+    add_vehicle_option(p)
     p.add_argument("--timing", default="default", choices=["default", "paper"], help="t3 rule")
     p.add_argument("--flyability", default="none", help=f"veto of unflyable maneuvers (default none): {FLYABILITY_HELP}")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -6,9 +6,11 @@ import time
 
 from drake_ca.cli.util import (
     FLYABILITY_HELP,
+    add_vehicle_option,
     check_flyability_spec,
     check_seed,
     check_tolerance,
+    check_vehicle,
     emit,
 )
 from drake_ca.core.config import MAX_GRID_POINTS, MAX_OPTIMIZER_EVALS
@@ -33,9 +35,13 @@ def _cmd_offline(args) -> None:
         if value is not None and args.method != method:
             raise ValueError(f"{option} applies to --method {method} only, not {args.method}")
     check_seed("--seed", args.seed)
-    search = SearchConfig(tol_m=check_tolerance("--tol", args.tol))
-    flyability = check_flyability_spec("--flyability", args.flyability).load()
+    vehicle = check_vehicle(args)
+    config = None if vehicle.is_default else vehicle.encounter_config()
+    search = SearchConfig(tol_m=check_tolerance("--tol", args.tol, config))
+    flyability = check_flyability_spec("--flyability", args.flyability).load(config)
     kwargs: dict = {"flyability": flyability, "search": search}
+    if config is not None:
+        kwargs["config"] = config
     if args.method == "grid":
         kwargs["points"] = check_int("--points", DEFAULT_POINTS if args.points is None else args.points,
                                      2, MAX_GRID_POINTS)
@@ -58,7 +64,8 @@ def add_offline_subcommands(sub) -> None:
                    help=f"nlopt: evaluations per strategy, 1 ... {MAX_OPTIMIZER_EVALS} (default {DEFAULT_MAX_EVALS})")
     p.add_argument("--seed", type=int, default=0, help="pso: random seed")
     p.add_argument("--tol", type=float, default=SearchConfig().tol_m,
-                   help="r* bracket tolerance (m), in [1e-6, 0.1 d_col = 0.142]")
+                   help="r* bracket tolerance (m), in [1e-6, 0.1 d_col] (0.142 for the paper's vehicle)")
     p.add_argument("--flyability", default="default", help=f"veto of the r* search: {FLYABILITY_HELP}")
+    add_vehicle_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_offline)

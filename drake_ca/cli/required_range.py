@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import time
 
-from drake_ca.cli.util import check_input_file, check_seed, emit, parse_angles
+from drake_ca.cli.util import (
+    add_vehicle_option,
+    check_input_file,
+    check_seed,
+    check_vehicle,
+    emit,
+    parse_angles,
+)
 from drake_ca.core.errors import check_int, check_number
 from drake_ca.core.required_range import SensorModel
 from drake_ca.core.sensing import BOUNDS
@@ -30,7 +37,10 @@ def _cmd_protocol(args, path) -> None:
 
 def _cmd_required_range(args) -> None:
     path = check_input_file("--policy", args.policy, "network JSON file")
+    vehicle = check_vehicle(args)
     if args.protocol == "hedge":
+        if not vehicle.is_default:
+            raise ValueError("--protocol hedge is the paper's vehicle's closed form; --vehicle is not used with it")
         _cmd_protocol(args, path)
         return
     sensor = SensorModel(position_noise_std_m=check_number("--position-noise", args.position_noise,
@@ -42,7 +52,7 @@ def _cmd_required_range(args) -> None:
     angles = None if args.angles is None else parse_angles(args.angles)
     t0 = time.perf_counter()
     res = model_required_range(path, sensor=sensor, angles_deg=angles, write=args.write,
-                               progress=not args.json and not args.no_progress)
+                               progress=not args.json and not args.no_progress, vehicle=vehicle)
     payload = {**res.as_dict(), "policy": str(path), "written": bool(args.write),
                "wall_time_s": time.perf_counter() - t0}
     lines = [f"{'angle':>6} {'R_req_m':>8} {'time_to_go_s':>12} {'excluded':>10}"]
@@ -67,7 +77,9 @@ def add_required_range_subcommands(sub) -> None:
                    help="split: the table against a cooperating twin (Monte Carlo draws); hedge: the hedge "
                         "protocol's any-peer tables, one per coordination source (closed form, docs/protocol.md)")
     p.add_argument("--hedge-push", type=float, default=2.5, help="hedge: the lower role's first climb (g), (0, 20]")
-    p.add_argument("--write", action="store_true", help="record the result in the network file (temp file, rename)")
+    p.add_argument("--write", action="store_true",
+                   help="record the result in the network file (temp file, rename; the paper's vehicle only)")
+    add_vehicle_option(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_required_range)

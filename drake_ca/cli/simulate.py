@@ -6,7 +6,13 @@ import json
 import math
 from pathlib import Path
 
-from drake_ca.cli.util import check_input_file, check_output_dir, check_output_file
+from drake_ca.cli.util import (
+    add_vehicle_option,
+    check_input_file,
+    check_output_dir,
+    check_output_file,
+    check_vehicle,
+)
 from drake_ca.core.config import (
     MANEUVER_FAMILIES,
     MAX_DIAGRAM_DEPTH,
@@ -77,6 +83,15 @@ def _config_from_args(args) -> EncounterConfig | None:
     return config
 
 
+def _vehicle_config(args, config: EncounterConfig | None):
+    """``config`` (None: the default family's) flown by ``--vehicle``; ``config`` itself for the
+    paper's vehicle. A ``vc`` config of another vehicle keeps its band inside the cruise altitude."""
+    vehicle = check_vehicle(args)
+    if vehicle.is_default:
+        return config
+    return vehicle.encounter_config(config)
+
+
 def _policy_from_args(args, config: EncounterConfig | None = None):
     fam = None if config is None else family_of(config)
     if args.policy is not None:
@@ -100,7 +115,7 @@ def _policy_from_args(args, config: EncounterConfig | None = None):
     code = strategy_code(args.strategy)
     if not math.isfinite(args.magnitude):
         raise ValueError(f"magnitude={args.magnitude!r} is not finite")
-    check_magnitude(code, args.magnitude, EncounterConfig())
+    check_magnitude(code, args.magnitude, EncounterConfig() if config is None else config)
     return FixedManeuver(code, float(args.magnitude))
 
 
@@ -119,11 +134,14 @@ def check_simulation_inputs(args, config: EncounterConfig | None = None) -> None
 
 
 def _cmd_simulate(args) -> int:
-    config = _config_from_args(args)
+    family_config = _config_from_args(args)
+    config = _vehicle_config(args, family_config)
     check_simulation_inputs(args, config)
     policy = _policy_from_args(args, config)
-    # a model file's config is adopted by simulate itself (with the file's input scaling)
-    extra = {} if config is None or args.policy is not None else {"encounter_config": config}
+    # a model file's config is adopted by simulate itself (with the file's input scaling), unless
+    # another vehicle flies it (then the file's family and settings with that vehicle)
+    adopted = config is family_config and args.policy is not None
+    extra = {} if config is None or adopted else {"encounter_config": config}
     result = simulate(angle_deg=args.angle, range_m=args.range, policy=policy,
                       t_end_s=args.t_end, html=args.html, log_csv=args.log, controller=args.controller,
                       **extra)
@@ -168,6 +186,7 @@ def add_simulate_subcommands(subparsers) -> None:
     sim.add_argument("--html", type=Path, default=None, help="write a meshcat replay here")
     sim.add_argument("--log", type=Path, default=None, help="write logged states (CSV) here")
     sim.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER, help="tracking controller")
+    add_vehicle_option(sim)
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_cmd_simulate, handler=_cmd_simulate)
     dia = subparsers.add_parser("diagram", help="write Graphviz pictures of the diagrams")

@@ -24,6 +24,8 @@ from drake_ca.core.config import (
     max_tolerance_m,
 )
 from drake_ca.core.errors import InputError, check_int, check_range
+from drake_ca.core.vehicle_choice import VehicleChoice, vehicle_choice
+from drake_ca.core.vehicles import PRESETS
 from drake_ca.flyability.spec import FlyabilitySpec
 
 
@@ -133,6 +135,22 @@ def check_scheduler_address(option: str, address) -> None:
     """A Dask scheduler address ``tcp://host:port`` (or ``host:port``)."""
     if address is not None and not _ADDRESS.match(str(address)):
         raise InputError(f"{option}={str(address)[:60]!r} is not a scheduler address; use tcp://HOST:PORT")
+
+
+VEHICLE_HELP = (f"vehicle preset ({', '.join(PRESETS)}; default paper) or a TOML file with a "
+                "[vehicle] table (docs/vehicles.md)")
+"""The ``--vehicle`` option's help."""
+
+
+def add_vehicle_option(parser) -> None:
+    """Add ``--vehicle NAME|FILE.toml`` (default: the paper's vehicle) to a subcommand's parser."""
+    parser.add_argument("--vehicle", default=None, help=VEHICLE_HELP)
+
+
+def check_vehicle(args) -> VehicleChoice:
+    """The vehicle of ``--vehicle`` (:func:`drake_ca.core.vehicle_choice.vehicle_choice`): one
+    line on an unknown preset, a bad file, a value out of range or a vehicle that cannot hover."""
+    return vehicle_choice(getattr(args, "vehicle", None))
 
 
 FLYABILITY_HELP = ("default (= flat, the flatness controller's rotor-thrust predicate), "

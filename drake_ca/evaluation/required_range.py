@@ -33,6 +33,7 @@ from drake_ca.core.required_range import (
     required_ranges,
 )
 from drake_ca.core.sensing import COORDINATION, check_setting
+from drake_ca.core.vehicle_choice import VehicleChoice
 from drake_ca.evaluation.hedge_design import Protocol, design_table
 
 CHUNK_ANGLES = 3
@@ -44,12 +45,26 @@ SECTION_ANY_PEER = "required_range_any_peer"
 
 
 def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=None, write: bool = False,
-                         progress: bool = True) -> RequiredRange:
+                         progress: bool = True, vehicle: VehicleChoice | None = None) -> RequiredRange:
     """R_req of the network file at ``path`` (a ``vc`` model) at ``angles_deg`` (default
-    :data:`~drake_ca.core.required_range.DEFAULT_ANGLES_DEG`); with ``write``, recorded in it."""
+    :data:`~drake_ca.core.required_range.DEFAULT_ANGLES_DEG`); with ``write``, recorded in it.
+
+    ``vehicle`` (default the paper's) flies the model's encounter distribution (its speed and
+    d_col); a network file records no vehicle, so only the paper's table can be written, and a
+    model whose pushes the vehicle cannot fly (``max_push_g`` above ``thrust_to_weight - 1``) is
+    refused: R_req does not veto unflyable plans."""
     path = Path(path)
     genome, doc = load_network(path)
     config = encounter_config_from_document(doc)
+    if vehicle is not None and not vehicle.is_default:
+        if write:
+            raise ValueError(f"--write records the paper's vehicle's R_req in {str(path)!r}; "
+                             f"drop --write for --vehicle {vehicle.name}")
+        climb_g = vehicle.vehicle.thrust_to_weight - 1.0
+        if getattr(config, "max_push_g", 0.0) > climb_g:  # R_req does not veto unflyable plans
+            raise ValueError(f"policy {str(path)!r} pushes up to max_push_g={config.max_push_g:g} g; vehicle "
+                             f"{vehicle.name} climbs at most (thrust_to_weight - 1) = {climb_g:.3g} g")
+        config = vehicle.encounter_config(config)
     if not family_of(config).has_required_range:
         raise ValueError(f"policy {str(path)!r}: R_req is defined for the vertical family (vc) only; "
                          f"this network is {config.maneuver_family}")
