@@ -1,6 +1,6 @@
 """Benchmark: realtime factor of a 20 s two-UAV encounter run by ``simulate()``.
 
-Run: ``python benchmarks/bench_simulation.py [--before COMMIT] [--repeats N] [--quick]``.
+Run: ``python benchmarks/bench_simulation.py [--before COMMIT] [--repeats N] [--quick] [--lag TAU]``.
 
 The encounter is 90 deg, r = 150 m, DC 30 deg (maneuver t1 = 1 s to t5 = 16.9 s), both
 decision systems, logging and the tracking-error measurement exactly as ``simulate()`` does
@@ -23,6 +23,11 @@ cannot run this way (a commit before the layered package, 8534ea6, has no
 
 ``--quick`` (for tests): one repeat of the baseline and the default configuration, 2 s of
 flight instead of 20 s.
+
+Rotor lag: a full run also flies the paper's vehicle with rotors that lag by ``--lag`` seconds
+(default 0.05, the PX4 SIH and Crazyflie Brushless value; ``VehicleConfig.motor_time_constant_s``)
+and prints the lag / no-lag realtime ratio of that one run (issue 25's target: at least 0.5).
+``--lag-only`` flies just those two, interleaved, with no baseline.
 """
 
 from __future__ import annotations
@@ -42,6 +47,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BEFORE = "58ab02c"
 """The last commit before this round's refactoring; any commit from 8534ea6 (the layered
 package) on can run the worker."""
+DEFAULT_LAG_S = 0.05
+"""Rotor time constant of the lag variant (s)."""
 T_END_S = 20.0
 QUICK_T_END_S = 2.0
 ISOLATION_EXIT = 3
@@ -84,8 +91,16 @@ class CountingSimulator(Simulator):
                      cpu_rt=(t - t0) / cpu if cpu > 0 else 0.0)
         return out
 
-sim_module.Simulator = CountingSimulator
+# simulate() builds its Simulator where it flies (sim/flight.py since the one fly function;
+# sim/simulation.py before): count there
+for module_name in ("drake_ca.sim.flight", "drake_ca.sim.simulation"):
+    module = sys.modules.get(module_name)
+    if module is not None and hasattr(module, "Simulator"):
+        module.Simulator = CountingSimulator
 kwargs = json.loads(sys.argv[1])
+if "motor_time_constant_s" in kwargs:  # the paper's vehicle with lagging rotors
+    from drake_ca.core.config import VehicleConfig
+    kwargs["vehicle"] = VehicleConfig(motor_time_constant_s=kwargs.pop("motor_time_constant_s"))
 r = sim_module.simulate(angle_deg=90.0, range_m=150.0, policy=FixedManeuver(DC, 30.0),
                         t_end_s=float(sys.argv[2]), **kwargs)
 print(json.dumps(dict(rt=r.realtime_factor, d_min=r.min_separation_m,
@@ -135,22 +150,33 @@ def main(argv=None) -> int:
     parser.add_argument("--before", default=DEFAULT_BEFORE, help=f"git commit of the baseline (default {DEFAULT_BEFORE})")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="one repeat, baseline and default only, 2 s flights")
+    parser.add_argument("--lag", type=float, default=DEFAULT_LAG_S,
+                        help=f"rotor time constant (s) of the lag variant, in (0, 1] (default {DEFAULT_LAG_S:g})")
+    parser.add_argument("--lag-only", action="store_true", help="fly only the default and its lag variant")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats={args.repeats}: must be at least 1")
+    if not 0.0 < args.lag <= 1.0:
+        parser.error(f"--lag={args.lag}: must be in (0, 1] s")
     t_end = QUICK_T_END_S if args.quick else T_END_S
-    try:
-        before = snapshot(args.before)
-    except BaselineError as exc:
-        print(f"bench_simulation: --before {args.before} refused: {exc}", file=sys.stderr)
-        return 2
-    configs = {
-        f"before ({args.before}), accuracy 1e-3": (before, {"accuracy": 1e-3}),
-        "after, default (flatness)": (ROOT, {}),
-        "after, pd controller": (ROOT, {"controller": "pd"}),
-        "after, accuracy 1e-3": (ROOT, {"accuracy": 1e-3}),
-        "after, accuracy 1e-2": (ROOT, {"accuracy": 1e-2}),
-    }
+    lag_name = f"after, rotor lag tau = {args.lag:g} s"
+    if args.lag_only:
+        before = None
+        configs = {"after, default (flatness)": (ROOT, {}), lag_name: (ROOT, {"motor_time_constant_s": args.lag})}
+    else:
+        try:
+            before = snapshot(args.before)
+        except BaselineError as exc:
+            print(f"bench_simulation: --before {args.before} refused: {exc}", file=sys.stderr)
+            return 2
+        configs = {
+            f"before ({args.before}), accuracy 1e-3": (before, {"accuracy": 1e-3}),
+            "after, default (flatness)": (ROOT, {}),
+            "after, pd controller": (ROOT, {"controller": "pd"}),
+            "after, accuracy 1e-3": (ROOT, {"accuracy": 1e-3}),
+            "after, accuracy 1e-2": (ROOT, {"accuracy": 1e-2}),
+            lag_name: (ROOT, {"motor_time_constant_s": args.lag}),
+        }
     if args.quick:
         configs = dict(list(configs.items())[:2])
     results = {name: [] for name in configs}
@@ -165,7 +191,8 @@ def main(argv=None) -> int:
                     print(f"bench_simulation: --before {args.before} refused: {exc}", file=sys.stderr)
                     return 2
     finally:
-        shutil.rmtree(before, ignore_errors=True)
+        if before is not None:
+            shutil.rmtree(before, ignore_errors=True)
     for name, runs in results.items():
         best = max(runs, key=lambda r: r["rt"])
         factors = ", ".join(f"{r['rt']:.0f}x" for r in runs)
@@ -174,6 +201,12 @@ def main(argv=None) -> int:
               f"{best['derivs']} derivative evaluations for {t_end:g} s; "
               f"d_min {best['d_min']:.5f} m, max tracking error {best['err']:.5f} m; "
               f"runs {factors})")
+    if lag_name in results:
+        def best_of(name):
+            return max(results[name], key=lambda r: r["rt"])
+        lag, plain = best_of(lag_name), best_of("after, default (flatness)")
+        print(f"rotor lag / no lag: {lag['rt'] / plain['rt']:.2f} of the realtime factor, "
+              f"{lag['cpu_rt'] / plain['cpu_rt']:.2f} of the CPU-time factor (target >= 0.5)")
     return 0
 
 
