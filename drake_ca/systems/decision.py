@@ -12,18 +12,23 @@ world-frame plan, which a :class:`drake_ca.systems.monitor.Monitor` watches). Th
 family-agnostic: what the policy's outputs mean and how they become a plan is the config's
 :class:`drake_ca.core.family.ManeuverFamily`'s.
 
-The trigger, on the first peer's horizontal track (multi-threat decisions are not modelled):
-``separation <= r`` AND a conflict predicted within ``horizon_s`` (``0 < t_min``,
-``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col, plus the vertical family's
-``conflict_margin_m``; t_h is the family's horizon time). The first time it holds, the policy's
-outputs become the family's plan (:meth:`ManeuverFamily.plan_own`), stored with a
-:class:`DecisionRecord` (plan version 1); the system never decides again. A lateral plan has 2
-rows (x, y; the trajectory source adds the cruise altitude); a vertical plan 3, z being
-``altitude_m`` plus the vertical offset.
+The trigger, on each peer's horizontal track: ``separation <= r`` AND a conflict predicted
+within ``horizon_s`` (``0 < t_min``, ``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col,
+plus the vertical family's ``conflict_margin_m``; t_h is the family's horizon time). The first
+time it holds for some peer, the system decides against the *threat*: of the peers for which it
+holds, the one with the smallest predicted time to the closest approach ``t_min`` (ties: the
+first listed). The policy's outputs for that pair become the family's plan
+(:meth:`ManeuverFamily.plan_own`), stored with a :class:`DecisionRecord` (plan version 1), and the
+threat's index is kept (:meth:`DecisionSystem.get_threat`; a monitor watches that peer). The
+system never decides again: a peer that comes into conflict after the decision is not decided
+against (no re-decision; docs/traffic.md measures what that costs). With one peer this is the
+two-UAV decision, bit for bit. A lateral plan has 2 rows (x, y; the trajectory source adds the
+cruise altitude); a vertical plan 3, z being ``altitude_m`` plus the vertical offset.
 
 When it checks (docs/simulation.md, :mod:`drake_ca.systems.events`): with perfect sensing, by
-a *witness function* ``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)`` (positive until the
-trigger holds; Drake isolates its zero crossing) plus an initialization check; both UAVs compute
+a *witness function* ``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)``, the smallest over
+the peers (positive until the trigger holds; Drake isolates its zero crossing) plus an
+initialization check; both UAVs compute
 ``g`` with the same formula from swapped states, which gives bitwise equal values, so they
 trigger in the same step. Once decided the witness is retired. Otherwise at the sensor's ticks
 (``"periodic"``, or ``"external"``: forced events run by :func:`drake_ca.sim.flight.fly`).
@@ -74,6 +79,8 @@ class DecisionOutput:
     record: DecisionRecord | None = None
     breaks_s: np.ndarray | None = None
     coefficients: np.ndarray | None = None
+    peer: int = 0
+    """The index (in the UAV's sensed peers) of the threat it decided against."""
 
     def __deepcopy__(self, memo) -> DecisionOutput:
         return self  # immutable by convention
@@ -176,13 +183,22 @@ class DecisionSystem(LeafSystem):
         return [self._witness]
 
     def _margin(self, context) -> float:
-        """Witness: > 0 until the trigger holds (1 once decided)."""
+        """Witness: > 0 until the trigger holds for some peer (1 once decided, or no track)."""
         if self.get_record(context) is not None:
             return 1.0
-        track = self._tracks.Eval(context)[0]
-        if track is None:
-            return 1.0
-        own = self._own.Eval(context)
+        g = None
+        own, r = None, self.get_setup(context).detection_range_m
+        for track in self._tracks.Eval(context):
+            if track is None:
+                continue
+            if own is None:
+                own = self._own.Eval(context)
+            g_peer = self._peer_margin(own, track, r)
+            g = g_peer if g is None else min(g, g_peer)
+        return 1.0 if g is None else g
+
+    def _peer_margin(self, own, track, detection_range_m: float) -> float:
+        """The witness of one peer's track (module docstring)."""
         (p, v) = track
         px, py = p[0] - own[0], p[1] - own[1]
         wx, wy = v[0] - own[6], v[1] - own[7]
@@ -190,21 +206,26 @@ class DecisionSystem(LeafSystem):
         t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
         d_min = math.hypot(px + wx * t_min, py + wy * t_min)
         t_h = self._family.horizon_time_s(t_min, d_min, ww, self._conflict_distance_m)
-        return max(math.hypot(px, py) - self.get_setup(context).detection_range_m,
+        return max(math.hypot(px, py) - detection_range_m,
                    t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
 
-    def protocol_roles(self, context, protocol: ProtocolConfig) -> dict:
-        """The family's protocol arguments: the hedge level and, with ``broadcast_id``, the role
-        the identities order (a peer not heard: the upper's, alone)."""
+    def protocol_roles(self, context, protocol: ProtocolConfig, peer: int = 0) -> dict:
+        """The family's protocol arguments against sensed peer ``peer``: the hedge level and, with
+        ``broadcast_id``, the role the identities order (a peer not heard: the upper's, alone)."""
         upper = None
         if protocol.coordination == "broadcast_id":
-            heard = self._identities.Eval(context)[0]
+            heard = self._identities.Eval(context)[peer]
             upper = True if heard is None else protocol.identity > heard
         return {"upper": upper, "hedge_push_g": protocol.hedge_push_g}
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""
         return context.get_abstract_state(self._decision_index).get_value().record
+
+    def get_threat(self, context) -> int | None:
+        """The index, in the sensed peers, of the peer decided against (None before the decision)."""
+        out = context.get_abstract_state(self._decision_index).get_value()
+        return None if out.record is None else out.peer
 
     def needs_reports(self, context) -> bool:
         """Whether the system still uses reports: until it has decided."""
@@ -219,29 +240,43 @@ class DecisionSystem(LeafSystem):
     def _update(self, context, state):
         if self.get_record(context) is not None:
             return EventStatus.DidNothing()
-        track = self._tracks.Eval(context)[0]
-        if track is None:
+        threat = self._threat(context)
+        if threat is None:
             return EventStatus.Succeeded()
+        peer, sep, p_oth, v_oth = threat
         t = context.get_time()
         setup = self.get_setup(context)
         own = self._own.Eval(context)
-        p_own, v_own, p_oth, v_oth = own[0:2], own[6:8], track[0][0:2], track[1][0:2]
-        sep = float(math.hypot(*(p_oth - p_own)))
-        cfg = self._config
-        if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
-            return EventStatus.Succeeded()
-        pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
-                                 collision_distance_m=cfg.conflict_distance_m, config=cfg)
-        if not bool(pred.predicted):
-            return EventStatus.Succeeded()
-        rec = plan_decision(self._family, cfg, setup.policy, t, p_own, v_own, p_oth, v_oth,
-                            **self.protocol_roles(context, setup.protocol))
+        p_own, v_own = own[0:2], own[6:8]
+        rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
+                            **self.protocol_roles(context, setup.protocol, peer))
         plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
-                                   altitude_m=self._altitude_m, version=1)
+                                   altitude_m=self._altitude_m, version=1, peer=peer)
         if plan is not None:
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._decision_index).set_value(out)
         return EventStatus.Succeeded()
+
+
+    def _threat(self, context):
+        """``(peer index, separation, position, velocity)`` of the threat now (module docstring:
+        in range and in predicted conflict, the smallest ``t_min``), or None."""
+        setup, cfg = self.get_setup(context), self._config
+        own = self._own.Eval(context)
+        p_own, v_own = own[0:2], own[6:8]
+        best = None
+        for i, track in enumerate(self._tracks.Eval(context)):
+            if track is None:
+                continue
+            p_oth, v_oth = track[0][0:2], track[1][0:2]
+            sep = float(math.hypot(*(p_oth - p_own)))
+            if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
+                continue
+            pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
+                                     collision_distance_m=cfg.conflict_distance_m, config=cfg)
+            if bool(pred.predicted) and (best is None or float(pred.t_min_s) < best[0]):
+                best = (float(pred.t_min_s), (i, sep, p_oth, v_oth))
+        return None if best is None else best[1]
 
 
 def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol) -> dict:
@@ -253,9 +288,10 @@ def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_ot
 
 
 def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: DecisionSetup, evaluators,
-                   altitude_m: float | None, version: int):
-    """``(plan or None, DecisionOutput)`` of a decision record: its plan anchored on the nominal
-    reference (continuity, docs/simulation.md), with absolute z for 3 rows, in the own frame."""
+                   altitude_m: float | None, version: int, peer: int = 0):
+    """``(plan or None, DecisionOutput)`` of a decision record against sensed peer ``peer``: its
+    plan anchored on the nominal reference (continuity, docs/simulation.md), with absolute z for 3
+    rows, in the own frame."""
     breaks, plan, world = (), None, (None, None)
     if rec["active"]:
         nom = evaluators(setup.nominal_plan).reference(t, 0.0)
@@ -277,7 +313,7 @@ def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: Deci
         time_s=t, active=rec["active"], strategy=rec["strategy"], magnitude=rec["magnitude"],
         role=rec["role"], is_reference=rec["is_reference"], inputs=tuple(rec["inputs"]),
         separation_m=sep, breaks_s=breaks)
-    return plan, DecisionOutput(record, *world)
+    return plan, DecisionOutput(record, *world, peer=peer)
 
 
 __all__ = ["RANGE_TOLERANCE_M", "DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]

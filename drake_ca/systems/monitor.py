@@ -1,6 +1,7 @@
 """The monitor of one UAV after its vertical decision (:class:`Monitor`; docs/safety.md "Monitor").
 
-Inputs ``"own_state"`` (12, world frame), the abstract ``"tracks"`` (the estimator's), and the
+Inputs ``"own_state"`` (12, world frame), the abstract ``"tracks"`` (the estimator's; it watches
+the track of the peer decided against, :attr:`DecisionOutput.peer`), and the
 decision system's abstract ``"decision"`` (its record and world plan) and ``"decision_plan"``
 (its plan in the own frame). Abstract output ``"plan"``: the decision's plan until the monitor
 escapes, then its own newer plan. The rule it applies at each check is
@@ -146,7 +147,7 @@ class Monitor(LeafSystem):
         elif mon.done:
             return EventStatus.DidNothing()
         out = state.get_mutable_abstract_state(self._state_index)
-        track = self._tracks.Eval(context)[0]
+        track = self._tracks.Eval(context)[decision.peer]  # the threat decided against
         if track is None:
             out.set_value((mon, records, plan, confirmed))
             return EventStatus.Succeeded()

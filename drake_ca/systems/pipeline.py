@@ -113,7 +113,7 @@ def AddUavPipelineToBuilder(builder: DiagramBuilder, *, name: str, config: Encou
         policy: The decision's batch policy (replaceable per encounter).
         altitude_m: Cruise altitude (the vertical family's plans are absolute in z).
         nominal_plan: A placeholder nominal plan (each encounter sets its own).
-        num_peers: How many peers the UAV senses (the decision acts on the first).
+        num_peers: How many peers the UAV senses (the decision acts on the threat among them).
         period_s: Sensor period.
         trigger: When the systems check (:mod:`drake_ca.systems.events`).
         monitor: Add a monitor (only for a family that has one; ignored otherwise).
