@@ -1,7 +1,11 @@
-"""The two-agent ORCA velocity rule (Van den Berg et al. 2011): pure maths, no Drake.
+"""The ORCA velocity rule (Van den Berg et al. 2011): pure maths, no Drake.
 
-Written out from RVO2's ``Agent::computeNewVelocity`` for one neighbour and no obstacles;
-the steps and the defaults of :class:`OrcaConfig` are described in
+Written out from RVO2's ``Agent::computeNewVelocity`` with no obstacles: for one neighbour
+(:func:`orca_velocity`, the two-agent rule), and for many (:func:`orca_velocity_many`: one
+half-plane per neighbour, nearest first, and RVO2's 2-D linear program over them,
+``linearProgram1/2/3``: the velocity closest to the preferred one in every half-plane and the
+speed disc, or, when no velocity is in all of them, the one that least violates the worst).
+The steps and the defaults of :class:`OrcaConfig` are described in
 :mod:`drake_ca.evaluation.orca`, which flies it on the Drake UAVs.
 """
 
@@ -106,3 +110,96 @@ def orca_velocity(p_a, v_a, p_b, v_b, v_pref, *, radius_m: float, time_horizon_s
     point, direction = orca_half_plane(p_a, v_a, p_b, v_b, radius_m=radius_m,
                                        time_horizon_s=time_horizon_s, time_step_s=time_step_s)
     return closest_permitted(point, direction, v_pref, max_speed_m_s)
+
+
+EPSILON = 1e-5
+"""RVO2's ``RVO_EPSILON``: lines closer to parallel than this are treated as parallel."""
+
+
+def _lp1(lines, i: int, radius: float, opt, direction_opt: bool):
+    """RVO2's ``linearProgram1``: the optimum on line ``i`` within the disc and lines ``< i``
+    (None: infeasible)."""
+    point, direction = lines[i]
+    along = float(dot(point, direction))
+    disc = along * along + radius * radius - float(dot(point, point))
+    if disc < 0.0:  # the speed disc misses line i
+        return None
+    sq = math.sqrt(disc)
+    t_left, t_right = -along - sq, -along + sq
+    for j in range(i):
+        p_j, d_j = lines[j]
+        denominator = _det(direction, d_j)
+        numerator = _det(d_j, point - p_j)
+        if abs(denominator) <= EPSILON:  # (almost) parallel
+            if numerator < 0.0:
+                return None
+            continue
+        t = numerator / denominator
+        if denominator >= 0.0:
+            t_right = min(t_right, t)
+        else:
+            t_left = max(t_left, t)
+        if t_left > t_right:
+            return None
+    if direction_opt:
+        return point + (t_right if float(dot(opt, direction)) > 0.0 else t_left) * direction
+    t = float(dot(direction, opt - point))
+    return point + min(max(t, t_left), t_right) * direction
+
+
+def _lp2(lines, radius: float, opt, direction_opt: bool):
+    """RVO2's ``linearProgram2``: ``(result, index of the first infeasible line or len(lines))``."""
+    opt = np.asarray(opt, float)
+    if direction_opt:
+        result = opt * radius
+    elif float(dot(opt, opt)) > radius * radius:
+        result = opt / math.sqrt(float(dot(opt, opt))) * radius
+    else:
+        result = opt
+    for i, (point, direction) in enumerate(lines):
+        if _det(direction, point - result) > 0.0:  # result violates line i
+            new = _lp1(lines, i, radius, opt, direction_opt)
+            if new is None:
+                return result, i
+            result = new
+    return result, len(lines)
+
+
+def _lp3(lines, begin: int, radius: float, result):
+    """RVO2's ``linearProgram3`` (no obstacle lines): minimise the largest violation."""
+    distance = 0.0
+    for i in range(begin, len(lines)):
+        p_i, d_i = lines[i]
+        if _det(d_i, p_i - result) > distance:
+            projected = []
+            for j in range(i):
+                p_j, d_j = lines[j]
+                determinant = _det(d_i, d_j)
+                if abs(determinant) <= EPSILON:
+                    if float(dot(d_i, d_j)) > 0.0:  # same direction
+                        continue
+                    point = 0.5 * (p_i + p_j)
+                else:
+                    point = p_i + (_det(d_j, p_i - p_j) / determinant) * d_i
+                diff = d_j - d_i
+                projected.append((point, diff / math.sqrt(float(dot(diff, diff)))))
+            new, fail = _lp2(projected, radius, np.array([-d_i[1], d_i[0]]), True)
+            if fail == len(projected):  # else rounding: keep the current result (RVO2)
+                result = new
+            distance = _det(d_i, p_i - result)
+    return result
+
+
+def orca_velocity_many(p_a, v_a, neighbours, v_pref, *, radius_m: float, time_horizon_s: float,
+                       max_speed_m_s: float, time_step_s: float = 0.05) -> np.ndarray:
+    """A's new velocity under ORCA against every neighbour ``(p_b, v_b)`` (module docstring):
+    one :func:`orca_half_plane` each, nearest first (RVO2's neighbour order), then the linear
+    program. No neighbour: ``v_pref`` within the speed disc."""
+    p_a = np.asarray(p_a, float)
+    order = sorted(neighbours, key=lambda n: float(dot(np.asarray(n[0], float) - p_a, np.asarray(n[0], float) - p_a)))
+    lines = [orca_half_plane(p_a, v_a, p_b, v_b, radius_m=radius_m, time_horizon_s=time_horizon_s,
+                             time_step_s=time_step_s) for p_b, v_b in order]
+    result, fail = _lp2(lines, max_speed_m_s, v_pref, False)
+    if fail < len(lines):
+        result = _lp3(lines, fail, max_speed_m_s, result)
+    return np.asarray(result, float)

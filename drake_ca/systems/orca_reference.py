@@ -1,14 +1,19 @@
 """ORCA as a reference generator for the project's UAV (see :mod:`drake_ca.evaluation.orca`).
 
-It is one of the drivers of :func:`drake_ca.systems.world.MakeEncounterDiagram`.
+It is one of the drivers of :func:`drake_ca.systems.world.MakeWorldDiagram`.
 
-:class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in,
-abstract ``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz``
-seconds (a periodic unrestricted update) it reads both states, computes the ORCA velocity
-when the peer is within the neighbour distance (else the preferred velocity), and stores a new
+:class:`OrcaReference` has the decision system's ports (``own_state``, ``peer_state`` in: the
+first peer, and ``peer_state_1`` ... ``peer_state_{n-1}`` for ``num_peers`` = n > 1; abstract
+``plan`` out), so it drops into the UAV diagram in its place. Every ``1 / rate_hz`` seconds (a
+periodic unrestricted update) it reads the states, computes the ORCA velocity against the peers
+within the neighbour distance (else the preferred velocity), and stores a new
 :class:`Plan`: from the current reference (p, v, a), one period of constant jerk from a critically
 damped second-order filter of the new velocity (natural frequency ``filter_omega_rad_s``,
 acceleration clipped to ``accel_limit_m_s2``), so that p, v and a are continuous across replans.
+
+One peer: the two-agent rule (:func:`drake_ca.core.orca_rule.orca_velocity`). More: RVO2's
+linear program over one half-plane per neighbour in range
+(:func:`drake_ca.core.orca_rule.orca_velocity_many`).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ca.core import portable
 from drake_ca.core.errors import check_range
-from drake_ca.core.orca_rule import orca_velocity
+from drake_ca.core.orca_rule import orca_velocity, orca_velocity_many
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, TrajectoryEvaluator
@@ -53,16 +58,19 @@ class OrcaReference(LeafSystem):
 
     The nominal plan, the neighbour distance and the plan frame are an abstract parameter
     (:class:`OrcaSetup`, :meth:`SetEncounter`), so a built diagram can fly many encounters.
+    ``num_peers``: how many peers it sees (one input port each).
     """
 
     def __init__(self, *, nominal: Plan, neighbor_distance_m: float, orca, radius_m: float,
-                 frame_heading_rad: float = 0.0) -> None:
+                 frame_heading_rad: float = 0.0, num_peers: int = 1) -> None:
         super().__init__()
+        check_range("num_peers", num_peers, 1, 1000)
         self._orca, self._radius = orca, float(radius_m)
         self._period = 1.0 / orca.rate_hz
         self._evaluators = EvaluatorCache()
         self.DeclareVectorInputPort("own_state", STATE_SIZE)
-        self.DeclareVectorInputPort("peer_state", STATE_SIZE)
+        self._peers = [self.DeclareVectorInputPort("peer_state" if i == 0 else f"peer_state_{i}", STATE_SIZE)
+                       for i in range(int(num_peers))]
         setup = OrcaSetup(nominal, float(neighbor_distance_m), float(frame_heading_rad))
         self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
         initial = self._initial_plans(setup)
@@ -108,14 +116,17 @@ class OrcaReference(LeafSystem):
     def _calc_plan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan_index).get_value()[1])
 
+    @property
+    def num_peers(self) -> int:
+        return len(self._peers)
+
     def active_updates(self, context) -> int:
-        """How many updates used ORCA (the peer within the neighbour distance)."""
+        """How many updates used ORCA (a peer within the neighbour distance)."""
         return int(context.get_abstract_state(self._active_index).get_value())
 
     def _update(self, context, state):
         t = context.get_time()
         own = self.get_input_port(0).Eval(context)
-        peer = self.get_input_port(1).Eval(context)
         setup = self.get_setup(context)
         p = own[0:2]
         cfg = self._orca
@@ -127,15 +138,20 @@ class OrcaReference(LeafSystem):
         plan = context.get_abstract_state(self._plan_index).get_value()[0]
         ref = TrajectoryEvaluator(plan.trajectory).reference(t, 0.0)
         p0, v0 = np.array(ref[0:2]), np.array(ref[3:5])
-        if math.hypot(*(peer[0:2] - p)) <= setup.neighbor_distance_m:
+        peers = [port.Eval(context) for port in self._peers]
+        near = [q for q in peers if math.hypot(*(q[0:2] - p)) <= setup.neighbor_distance_m]
+        if near:
             # own velocity: the last ORCA command, as RVO2's agent velocity (the reference lags
-            # it through the filter); the peer's is observed (its plant state)
+            # it through the filter); the peers' are observed (their plant states)
             v_cmd = np.array(context.get_abstract_state(self._command_index).get_value())
             if cfg.own_velocity == "measured":
                 v_cmd = np.array(own[6:8])
-            v_new = orca_velocity(p, v_cmd, peer[0:2], peer[6:8], v_pref, radius_m=self._radius,
-                                  time_horizon_s=cfg.time_horizon_s, max_speed_m_s=cfg.max_speed_m_s,
-                                  time_step_s=self._period)
+            kw = dict(radius_m=self._radius, time_horizon_s=cfg.time_horizon_s,
+                      max_speed_m_s=cfg.max_speed_m_s, time_step_s=self._period)
+            if len(self._peers) == 1:  # the two-agent rule, as flown before n-body ORCA
+                v_new = orca_velocity(p, v_cmd, near[0][0:2], near[0][6:8], v_pref, **kw)
+            else:
+                v_new = orca_velocity_many(p, v_cmd, [(q[0:2], q[6:8]) for q in near], v_pref, **kw)
             count = context.get_abstract_state(self._active_index).get_value()
             state.get_mutable_abstract_state(self._active_index).set_value(count + 1)
         else:

@@ -8,7 +8,8 @@ in the world) and a *driver* that chooses its plan from what it sees (:data:`DRI
 * ``"decision"``: the UAV's avoidance pipeline (:mod:`drake_ca.systems.pipeline`: sensor,
   estimator, decision and, with ``monitors``, a monitor), sensing its listed peers;
 * ``"orca"``: :class:`drake_ca.systems.orca_reference.OrcaReference` (the ORCA baseline, against
-  its first listed peer);
+  every listed peer within its neighbour distance: the two-agent rule for one peer, RVO2's
+  linear program for more);
 * ``"straight"``: no driver; the UAV flies its nominal line (a peer that does not cooperate).
 
 The two-UAV encounter is the case n = 2 (:func:`MakeEncounterDiagram`: UAVs ``"a"`` and ``"b"``,
@@ -128,7 +129,8 @@ def encounter_headings(encounter: Encounter) -> dict:
 @dataclass(frozen=True)
 class UavSpec:
     """One UAV of a world: its name, what drives its plan (:data:`DRIVERS`) and the peers it senses
-    (names of other UAVs; the decision acts on the first)."""
+    (names of other UAVs; the decision acts on the one of them it finds the threat,
+    :mod:`drake_ca.systems.decision`; ORCA on all of them)."""
 
     name: str
     driver: str = "decision"
@@ -320,14 +322,14 @@ def MakeWorldDiagram(
         elif mode == "orca":
             driver[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
                 nominal=start, neighbor_distance_m=config.r_max_m, orca=orca,
-                radius_m=orca.radius_scale * config.collision_distance_m))
+                radius_m=orca.radius_scale * config.collision_distance_m, num_peers=len(u.peers)))
         logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, per_step)
         logger[key].set_name(f"uav_{key}_log")
         ref_logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("reference"), builder, per_step)
         ref_logger[key].set_name(f"uav_{key}_reference_log")
         if scene_graph is not None:
             AirframeGeometry.AddToBuilder(builder, scene_graph=scene_graph, state_port=world[key],
-                                          name=f"uav_{key}", vehicle=vehicle, style=_style(key, i))
+                                          name=f"uav_{key}", vehicle=vehicle, style=uav_style(key, i))
     for u in uavs:
         key = u.name
         if drivers[key] == "decision":
@@ -340,7 +342,8 @@ def MakeWorldDiagram(
         elif drivers[key] == "orca":
             d = driver[key]
             builder.Connect(world[key], d.GetInputPort("own_state"))
-            builder.Connect(world[u.peers[0]], d.GetInputPort("peer_state"))
+            for i, peer in enumerate(u.peers):
+                builder.Connect(world[peer], d.GetInputPort("peer_state" if i == 0 else f"peer_state_{i}"))
             builder.Connect(d.GetOutputPort("plan"), uav_diagram[key].GetInputPort("plan"))
     visualizer = None
     if scene_graph is not None:
@@ -365,8 +368,9 @@ def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad
     return MakeWorldDiagram(uavs, fixed_headings_rad=fixed_headings_rad, **kwargs)
 
 
-def _style(key: str, index: int) -> AirframeStyle:
-    """A's blue and B's red, then a colour wheel for the other UAVs."""
+def uav_style(key: str, index: int) -> AirframeStyle:
+    """The airframe style of UAV ``key``, the ``index``-th of its world: A's blue and B's red,
+    then a colour wheel for the other UAVs (replays draw their paths in the same colour)."""
     if key in STYLES:
         return STYLES[key]
     hue = (0.13 * index) % 1.0
@@ -381,4 +385,4 @@ def logged_states(logger: VectorLogSink, root_context) -> tuple[np.ndarray, np.n
 
 
 __all__ = ["DEFAULT_LEAD_TIME_S", "DEFAULT_LOG_PERIOD_S", "DRIVERS", "FrameToWorld", "MakeEncounterDiagram",
-           "MakeWorldDiagram", "UavSpec", "WorldHandles", "encounter_headings", "logged_states"]
+           "MakeWorldDiagram", "UavSpec", "WorldHandles", "encounter_headings", "logged_states", "uav_style"]
