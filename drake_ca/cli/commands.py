@@ -15,9 +15,11 @@ from drake_ca.cli.offline import add_offline_subcommands
 from drake_ca.cli.orca import add_orca_subcommands
 from drake_ca.cli.required_range import add_required_range_subcommands
 from drake_ca.cli.simulate import add_simulate_subcommands
+from drake_ca.cli.traffic import add_traffic_subcommands
 from drake_ca.cli.train import add_train_subcommands
 from drake_ca.cli.vehicles import add_vehicles_subcommands
 
 REGISTRARS = [add_demo_subcommands, add_train_subcommands, add_simulate_subcommands, add_classifier_subcommands,
-              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands, add_campaign_subcommands, add_limit_subcommands,
+              add_offline_subcommands, add_evaluate_subcommands, add_orca_subcommands, add_traffic_subcommands,
+              add_campaign_subcommands, add_limit_subcommands,
               add_required_range_subcommands, add_vehicles_subcommands]

@@ -47,7 +47,7 @@ STUBS = [
     "drake_ca.cli.evaluate.evaluate", "drake_ca.cli.demo.run_demo",
     "drake_ca.cli.classifier.generate", "drake_ca.cli.classifier.fit", "drake_ca.cli.classifier.plot_boundary",
     "drake_ca.cli.orca.simulate_orca", "drake_ca.cli.orca.required_ranges",
-    "drake_ca.cli.offline.offline_optimum",
+    "drake_ca.cli.offline.offline_optimum", "drake_ca.cli.traffic.fly_traffic",
 ]
 
 
@@ -140,6 +140,11 @@ COMMANDS = {
                 "--max-evals": integer(1, 10_000), "--seed": INTS, "--tol": num(1e-6, 0.142), "--flyability": FLYABILITY, "--json": None},
     "orca": {"--angles": ANGLE_SPECS, "--range": num(0.1, 200), "--tol": num(1e-3, 0.142),
              "--time-horizon": num(0.1, 60), "--radius-scale": num(0.1, 10), "--workers": integer(1, 256), "--out": OUT_FILES, "--json": None},
+    "traffic": {"--scenario": st.sampled_from(["circle", "streams", "random", "x", ""]), "--uavs": integer(2, 64),
+                "--driver": st.sampled_from(["model", "orca", "x"]), "--policy": POLICIES, "--range": num(0.1, 200),
+                "--seed": INTS, "--radius": num(1, 1000), "--spacing": num(1.42, 1000), "--angle": num(0.5, 180),
+                "--density": num(1, 1000), "--flight-time": num(1, 100), "--html": OUT_FILES, "--no-progress": None,
+                "--json": None},
     "demo": {"--out": OUT_DIRS, "--seed": INTS, "--policy": POLICIES, "--json": None},
     "train": {"--config": st.sampled_from(["PATH:agent_toml", "PATH:bad_toml", "PATH:broken_toml", "PATH:table_toml",
                                            "PATH:dir", "PATH:missing", "PATH:policy"]),
@@ -169,6 +174,7 @@ COMMANDS = {
 }
 REQUIRED = {  # options given in most examples, so that validation gets past argparse
     "range": ["--angle", "--strategy", "--magnitude"], "simulate": ["--angle", "--range"], "offline": ["--angle"],
+    "traffic": ["--scenario", "--uavs"],
     "classifier predict": ["--strategy", "--speed", "--magnitude", "--tau"],
 }
 

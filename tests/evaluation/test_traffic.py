@@ -1,0 +1,127 @@
+"""Traffic of n UAVs in Drake (evaluation/traffic, cli/traffic; docs/traffic.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from drake_ca.core.traffic import Scenario, circle
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.traffic import fly_traffic, make_scenario, measure
+from drake_ca.sim.flight import fly
+from drake_ca.sim.simulation import simulate
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import heading_of_plan
+from drake_ca.systems.world import MakeWorldDiagram, UavSpec
+
+R_REQ = 13.6707  # the committed model's head-on R_req (its largest)
+
+
+@pytest.fixture(scope="module")
+def model():
+    batch, _, _, config, _ = load_policy(None)
+    return batch, config
+
+
+def test_a_two_uav_circle_flies_as_the_head_on_encounter(model):
+    batch, config = model
+    v = config.speed_m_s
+    res = fly_traffic(circle(2, 60.0, speed_m_s=v, collision_distance_m=1.42), policy=batch, config=config,
+                      detection_range_m=R_REQ)
+    # simulate() places the head-on pair at range r one lead time (1 s) after the start
+    enc = simulate(angle_deg=180.0, range_m=2 * (60.0 - v), policy=batch, encounter_config=config,
+                   detection_range_m=R_REQ)
+    assert res.threats == {"u00": "u01", "u01": "u00"}
+    assert res.decision_times_s["u00"] == pytest.approx(enc.decisions["a"].time_s, abs=1e-9)
+    assert res.min_separation_m == pytest.approx(enc.min_separation_m, abs=1e-6)
+    assert res.min_separation_m > 1.42 and res.collisions == []
+    assert {res.roles["u00"], res.roles["u01"]} == {1, -1}
+    assert res.conflict_pairs == (("u00", "u01"),) and res.pair_kind("u00", "u01") == "mutual"
+
+
+def test_a_third_uav_after_the_decision_is_not_decided_against(model):
+    # A and B head-on meet at 3 s; C crosses A's line 20 m on, at 4.2 s, and comes within range of
+    # A at 3.62 s, after A and B decided (2.59 s). The world is turned by 30 deg (off the course
+    # rule's 0/360 wrap). A keeps its one decision against B; C decides against A.
+    batch, config = model
+    v, h = config.speed_m_s, math.radians(30.0)
+    rot = np.array([[math.cos(h), -math.sin(h)], [math.sin(h), math.cos(h)]])
+    p = np.array([[-50.0, 0.0], [50.0, 0.0], [20.0, -70.0]]) @ rot.T
+    w = np.array([[v, 0.0], [-v, 0.0], [0.0, v]]) @ rot.T
+    res = fly_traffic(Scenario("late", p, w, 6.0, {}), policy=batch, config=config, detection_range_m=R_REQ)
+    a, b, c = "u00", "u01", "u02"
+    assert res.threats == {a: b, b: a, c: a}
+    assert res.decision_times_s[a] == res.decision_times_s[b] < res.decision_times_s[c]
+    assert res.decision_times_s[c] == pytest.approx((70.0 - R_REQ / math.sqrt(2)) / v, abs=1e-3)
+    assert {k: len(r) for k, r in res.flight.decision_records.items()} == {a: 1, b: 1, c: 1}
+    assert res.conflict_pairs == ((a, b), (a, c))
+    assert res.pair_kind(a, c) == "one-sided" and res.pair_kind(b, c) == "unaddressed"
+
+
+def test_orca_avoids_every_neighbour_of_a_three_circle(model):
+    # n-body ORCA (a half-plane per neighbour) separates the 3-circle at a 40 m neighbour
+    # distance; ORCA against only the next UAV on the circle does not
+    _, config = model
+    s = circle(3, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=1.42)
+    res = fly_traffic(s, driver="orca", config=config, detection_range_m=40.0)
+    assert res.controller == "pd" and res.collisions == [] and len(res.maneuvered) == 3
+    headings = {k: heading_of_plan(straight_plan(q, u)) for k, (q, u) in s.placements().items()}
+    names = s.names
+    diagram, handles = MakeWorldDiagram([UavSpec(k, "orca", (names[(i + 1) % 3],)) for i, k in enumerate(names)],
+                                        vehicle=config.vehicle, encounter_config=config, controller="pd",
+                                        fixed_headings_rad=headings)
+    simulator = Simulator(diagram)
+    headings = handles.SetWorld(simulator.get_mutable_context(), placements=s.placements(), detection_range_m=40.0)
+    flight = fly(simulator, handles, headings_rad=headings, t_end_s=s.t_end_s, accuracy=1e-3,
+                 detection_range_m=40.0)
+    first_only = measure(s, flight, handles, simulator.get_context(), driver="orca")
+    assert first_only.collisions and first_only.min_separation_m < res.min_separation_m
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "drake_ca.cli.main", "traffic", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_the_cli_flies_a_circle_and_prints_one_json_object():
+    proc = _cli("--scenario", "circle", "--uavs", "3", "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    for key in ("collisions", "min_separation_m", "conflict_pairs", "maneuvers", "max_altitude_excursion_m",
+                "extra_path_m", "realtime_factor", "threats", "roles"):
+        assert key in out
+    assert out["uavs"] == 3 and out["conflict_pairs"] == 3 and out["detection_range_m"] == R_REQ
+    # two levels for three UAVs meeting at one point: two of them share one
+    assert out["collision_count"] >= 1 and out["roles"]["climb"] + out["roles"]["descend"] == 3
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--scenario", "circle", "--uavs", "1"), "--uavs=1 is outside the allowed range [2, 64]"),
+    (("--scenario", "circle", "--uavs", "12", "--radius", "2"), "closer than d_col = 1.42 m"),
+    (("--scenario", "random", "--uavs", "4", "--density", "1000"), "shorter than one flight"),
+    (("--scenario", "square", "--uavs", "4"), "--scenario='square' is not a scenario"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, message):
+    proc = _cli(*args)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and message in proc.stderr
+
+
+def test_make_scenario_dispatches_by_name(model):
+    _, config = model
+    assert make_scenario("streams", 5, config=config).parameters["stream_a"] == 3
+    assert make_scenario("random", 3, config=config, seed=2).parameters["seed"] == 2
+    assert make_scenario("circle", 4, config=config, radius_m=30.0).parameters["radius_m"] == 30.0
+
+
+def test_the_replay_draws_every_uav(tmp_path):
+    html = tmp_path / "traffic.html"
+    proc = _cli("--scenario", "circle", "--uavs", "4", "--html", str(html), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert html.stat().st_size > 1_000_000 and json.loads(proc.stdout)["html"] == str(html)
