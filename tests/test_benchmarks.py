@@ -64,3 +64,25 @@ def test_default_baseline_runs_on_its_snapshot():
     assert len(lines) == 2
     assert lines[0].startswith(f"before ({before})") and lines[1].startswith("after, default")
     assert all("x realtime" in line for line in lines)
+
+
+TRAFFIC = ROOT / "benchmarks" / "bench_traffic.py"
+
+
+def test_bench_traffic_prints_the_circle_table_beside_the_two_uav_encounter():
+    proc = subprocess.run([sys.executable, str(TRAFFIC), "--uavs", "2,3", "--no-orca"], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| ")]
+    assert rows[1].startswith("| two-UAV encounter (simulate) | 2 | 13.671 | 0 |")
+    assert rows[2].startswith("| circle model | 2 | 13.671 | 0 |") and rows[3].startswith("| circle model | 3 |")
+
+
+def test_kinematic_orca_keeps_a_head_on_pair_at_the_combined_radius():
+    from drake_ca.core.traffic import circle
+
+    spec = importlib.util.spec_from_file_location("bench_traffic", TRAFFIC)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    d = module.kinematic_orca(circle(2, 60.0, speed_m_s=16.67, collision_distance_m=1.42), 13.67)
+    assert d == pytest.approx(1.1 * 1.42, abs=2e-3)
