@@ -32,7 +32,9 @@ TABLE = {"angles_deg": [5.0, 60.0, 120.0, 180.0], "time_to_go_s": [2.0, 1.1, 0.9
 """A made-up R_req table (the plumbing is tested, not the table's values; no floor)."""
 NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_actions_a", "monitor_actions_b",
                "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s",
-               "monitor_confirm_role", "world_mirror"]
+               "monitor_confirm_role", "world_mirror",
+               # the protocol's factors (issue 24), at their defaults in these rows
+               "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g", "climb_band_m"]
 
 
 def _lateral_model():
@@ -317,6 +319,8 @@ def test_the_committed_campaigns_rows_are_unchanged_bit_for_bit():
         assert new["world_heading_deg"] == 0.0 and new["monitor"] is False
         assert new["monitor_actions_a"] == new["monitor_actions_b"] == 0
         assert math.isnan(new["altitude_band_m"])
+        assert new["coordination"] == "observed"  # no hedge, no own sensor range: the decide-once rows
+        assert new["hedge_push_g"] == new["middle_push_g"] == new["climb_band_m"] == new["sensor_range_m"] == 0.0
 
 
 def test_vc_coherence_is_different_vertical_roles():
