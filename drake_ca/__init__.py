@@ -65,8 +65,15 @@ def load_policy(path=None):
     return batch, config
 
 
-def load_required_range(path=None):
+def load_required_range(path=None, *, peers="cooperative", coordination="observed"):
     """R_req the network file at ``path`` records (default: the committed network), or None.
+
+    Args:
+        path: a network JSON file (None: the committed network).
+        peers: ``"cooperative"``, the table against a cooperating twin (the split), or ``"any"``,
+            the hedge protocol's table covering a cooperating twin, a straight peer and an ORCA peer.
+        coordination: with ``peers="any"``, the table of this coordination source
+            (``"observed"`` or ``"broadcast_id"``).
 
     Returns:
         a :class:`RequiredRange`: ``.r_req_m(angle_deg, closing_speed_m_s)``, the table over the
@@ -75,7 +82,7 @@ def load_required_range(path=None):
     from drake_ca.evaluation.generalisation import DEFAULT_POLICY
     from drake_ca.evaluation.required_range import load_required_range as _load
 
-    return _load(DEFAULT_POLICY if path is None else path)
+    return _load(DEFAULT_POLICY if path is None else path, peers=peers, coordination=coordination)
 
 
 def load_flyability(spec="default", *, encounter=None):

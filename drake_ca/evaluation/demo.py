@@ -24,6 +24,7 @@ from drake_ca.core.config import STRATEGIES
 from drake_ca.core.detection import detection_ranges
 from drake_ca.core.encounter import standard_encounter
 from drake_ca.core.family import family_of
+from drake_ca.core.sensing import COORDINATION
 from drake_ca.evaluation.demo_ranges import (
     CURVE_ANGLES_DEG,
     comparison_rows,
@@ -85,7 +86,10 @@ def model_encounters(policy_path, out: Path, angles=DEMO_ANGLES_DEG) -> tuple[li
         fig.tight_layout()
         files.append(str(savefig_atomic(fig, out / "trajectories.png", dpi=120)))
         plt.close(fig)
-    ranges = model_ranges(CURVE_ANGLES_DEG, batch=batch, config=config, flyability=flyability, required=required)
+    any_peer = {source: table for source in COORDINATION
+                if (table := load_required_range(path, peers="any", coordination=source)) is not None}
+    ranges = model_ranges(CURVE_ANGLES_DEG, batch=batch, config=config, flyability=flyability, required=required,
+                          any_peer=any_peer)
     files.append(str(plot_ranges(ranges, out / "ranges.png", r_max_m=config.r_max_m)))
     return rows, files, str(path), ranges
 
@@ -140,8 +144,9 @@ def format_demo(payload: dict) -> str:
     lines = [f"Model {payload['policy']} in Drake at {at} (d_col = 1.42 m)"]
     lines += format_encounters(payload["encounters"])
     lines.append("")
-    lines.append("Detection range (m): the model's r* and R_req, the vehicle's physical limit, ORCA in Drake "
-                 "(limit and ORCA: committed measurements)")
+    lines.append("Detection range (m): the model's r*, its R_req against a cooperating twin and against any "
+                 "peer (twin, straight, ORCA; per coordination source), the vehicle's physical limit, ORCA in "
+                 "Drake (limit and ORCA: committed measurements)")
     lines += format_rows(payload["ranges"])
     lines.append(f"wrote {len(payload['files'])} files to {Path(payload['files'][-1]).parent} "
                  f"in {payload['wall_time_s']:.1f} s")

@@ -48,27 +48,34 @@ def closing_speed_m_s(angle_deg, speed_m_s: float) -> np.ndarray:
     return 2.0 * speed_m_s * np.sin(np.radians(np.asarray(angle_deg, dtype=float)) / 2.0)
 
 
-def model_ranges(angles_deg, *, batch, config, flyability, required) -> dict:
-    """The model's r* (m) and, when the file records one, R_req (m) at ``angles_deg``.
+def model_ranges(angles_deg, *, batch, config, flyability, required, any_peer: dict | None = None) -> dict:
+    """The model's r* and, when the file records them, its R_req tables (m) at ``angles_deg``.
 
     Args:
         angles_deg: approach angles (deg).
         batch, config, flyability: the model, its encounter configuration and its veto.
-        required: the file's :class:`~drake_ca.core.required_range.RequiredRange`, or None.
+        required: the file's cooperative :class:`~drake_ca.core.required_range.RequiredRange`
+            (a cooperating twin), or None.
+        any_peer: the file's any-peer tables (a cooperating twin, a straight peer, an ORCA
+            peer), coordination source -> RequiredRange; None or empty without them.
 
     Returns:
-        ``{"angle_deg", "r_star_m", "r_req_m"}`` arrays (``r_req_m`` None without R_req).
+        ``{"angle_deg", "r_star_m", "r_req_m", "r_req_any_peer_m"}``: arrays (``r_req_m`` None
+        without R_req), and ``r_req_any_peer_m`` source -> array.
     """
     from drake_ca.core.detection import detection_ranges
 
     angles = np.asarray(angles_deg, dtype=float)
     r_star = detection_ranges(batch, angles, config=config, flyability=flyability).r_star_m[0]
-    r_req = None if required is None else required.r_req_m(angles, closing_speed_m_s(angles, config.speed_m_s))
-    return {"angle_deg": angles, "r_star_m": r_star, "r_req_m": r_req}
+    closing = closing_speed_m_s(angles, config.speed_m_s)
+    r_req = None if required is None else required.r_req_m(angles, closing)
+    peers = {source: table.r_req_m(angles, closing) for source, table in (any_peer or {}).items()}
+    return {"angle_deg": angles, "r_star_m": r_star, "r_req_m": r_req, "r_req_any_peer_m": peers}
 
 
 def comparison_rows(ranges: dict) -> list[dict]:
-    """One row per angle of :data:`COMPARISON_ANGLES_DEG`: r*, R_req, limit, their ratios, ORCA."""
+    """One row per angle of :data:`COMPARISON_ANGLES_DEG`: r*, R_req (a cooperating twin, and
+    ``r_req_any_peer_<source>_m`` for each any-peer table), the limit, their ratios, ORCA."""
     rows = []
     for a in COMPARISON_ANGLES_DEG:
         i = int(np.flatnonzero(ranges["angle_deg"] == a)[0])
@@ -79,6 +86,9 @@ def comparison_rows(ranges: dict) -> list[dict]:
                      "r_star_over_limit": r_star / limit,
                      "r_req_over_limit": None if r_req is None else r_req / limit,
                      "orca_flatness_m": ORCA_M["flatness"][a], "orca_pd_m": ORCA_M["pd"][a]})
+        for source, values in ranges.get("r_req_any_peer_m", {}).items():
+            rows[-1][f"r_req_any_peer_{source}_m"] = float(values[i])
+            rows[-1][f"r_req_any_peer_{source}_over_limit"] = float(values[i]) / limit
     return rows
 
 
@@ -104,7 +114,9 @@ def plot_ranges(ranges: dict, path, *, r_max_m: float) -> Path:
     ax.plot(a, r_star, "-", color="tab:blue", lw=1.8, label="model r* (geometric, rotor veto)")
     if ranges["r_req_m"] is not None:
         ax.plot(a, ranges["r_req_m"], "-", color="tab:orange", lw=1.8,
-                label="model R_req (advertised, at nominal speeds)")
+                label="model R_req, a cooperating twin (at nominal speeds)")
+    for (source, values), color in zip(ranges.get("r_req_any_peer_m", {}).items(), ("tab:purple", "tab:brown"), strict=False):
+        ax.plot(a, values, "--", color=color, lw=1.5, label=f"model R_req, any peer ({source})")
     limit_a = list(PHYSICAL_LIMIT_M)
     ax.plot(limit_a, [PHYSICAL_LIMIT_M[x] for x in limit_a], "s-", color="k", ms=5, lw=1,
             label="physical limit (Drake trajectory optimisation)")
@@ -132,12 +144,18 @@ def format_rows(rows) -> list[str]:
     def cell(x, fmt):
         return "-" if x is None else format(x, fmt)
 
-    lines = [f"{'angle':>6} {'r*_m':>7} {'R_req_m':>7} {'limit_m':>7} {'r*/lim':>6} {'Rreq/lim':>8} "
+    sources = [k[len("r_req_any_peer_"):-2] for k in (rows[0] if rows else {})
+               if k.startswith("r_req_any_peer_") and k.endswith("_m")]
+    short = {"observed": "obs", "broadcast_id": "bid"}
+    head = "".join(f" {'any_' + short.get(s, s) + '_m':>9} {'/lim':>5}" for s in sources)
+    lines = [f"{'angle':>6} {'r*_m':>7} {'R_req_m':>7} {'limit_m':>7} {'r*/lim':>6} {'Rreq/lim':>8}{head} "
              f"{'orca_flat_m':>11} {'orca_pd_m':>9}"]
     for r in rows:
+        peers = "".join(f" {r[f'r_req_any_peer_{s}_m']:9.2f} {r[f'r_req_any_peer_{s}_over_limit']:5.2f}"
+                        for s in sources)
         lines.append(f"{r['angle_deg']:6.0f} {r['r_star_m']:7.3f} {cell(r['r_req_m'], '7.2f'):>7} "
-                     f"{r['limit_m']:7.3f} {r['r_star_over_limit']:6.2f} {cell(r['r_req_over_limit'], '8.2f'):>8} "
-                     f"{r['orca_flatness_m']:11.2f} {r['orca_pd_m']:9.2f}")
+                     f"{r['limit_m']:7.3f} {r['r_star_over_limit']:6.2f} {cell(r['r_req_over_limit'], '8.2f'):>8}"
+                     f"{peers} {r['orca_flatness_m']:11.2f} {r['orca_pd_m']:9.2f}")
     return lines
 
 

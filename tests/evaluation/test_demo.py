@@ -85,7 +85,12 @@ def test_demo_end_to_end(tmp_path, capsys, policy, monkeypatch):
                  if line.startswith("| ") and line.count("|") == 9}
         for row, key, digits in (("r* (model)", "r_star_m", 3), ("R_req (advertised)", "r_req_m", 2),
                                  ("physical limit", "limit_m", 3), ("r* / limit", "r_star_over_limit", 2),
-                                 ("R_req / limit", "r_req_over_limit", 2)):
+                                 ("R_req / limit", "r_req_over_limit", 2),
+                                 ("R_req, any peer, observed", "r_req_any_peer_observed_m", 2),
+                                 ("R_req, any peer, observed / limit", "r_req_any_peer_observed_over_limit", 2),
+                                 ("R_req, any peer, broadcast ID", "r_req_any_peer_broadcast_id_m", 2),
+                                 ("R_req, any peer, broadcast ID / limit",
+                                  "r_req_any_peer_broadcast_id_over_limit", 2)):
             assert [float(c) for c in table[row]] == [round(r[key], digits) for r in payload["ranges"]], row
         tr = read_trajectory(tmp_path / "trajectory_180deg.csv")
         assert tr["za"].max() == pytest.approx(18.0, abs=0.005) and tr["zb"].min() == pytest.approx(8.56, abs=0.005)
@@ -95,6 +100,11 @@ def test_demo_end_to_end(tmp_path, capsys, policy, monkeypatch):
         # 88 of its 200 draws are excluded there (docs/safety.md, "R_req").
         assert np.all((r_req[1] >= r_star[1])[r_star[0] >= 2.0])
         assert payload["ranges"][-1]["r_req_m"] == pytest.approx(13.67, abs=0.005)
+        # the any-peer tables: a straight peer costs range (the lower role climbs alone), and the
+        # broadcast identity's two levels cost less than the observed three
+        for r in payload["ranges"]:
+            assert r["r_req_m"] < r["r_req_any_peer_broadcast_id_m"] < r["r_req_any_peer_observed_m"]
+        assert sum(k.startswith("model R_req, any peer") for k in lines) == 2
 
 
 def _assert_is_a_side_view(axes):
