@@ -97,13 +97,15 @@ def modes_for(policy: str, peer: str) -> tuple[str, str]:
 
 def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controller: str,
                      config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float, monitors: bool = False,
-                     model: ModelPolicy | None = None):
+                     model: ModelPolicy | None = None, peer_controller: str = ""):
     """The cached ``(diagram, handles, simulator, default context, config)`` of one kind
     (``monitors``: the decision pipelines have a monitor; ``model``: the ``"model"`` policy as
-    the driver read it, else it is read from ``model_path``)."""
+    the driver read it, else it is read from ``model_path``; ``peer_controller``: a straight or
+    ORCA peer's controller, empty: ``controller``)."""
     modes = modes_for(policy, peer)
+    peer_controller = "" if peer == "cooperative" else peer_controller
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
-           sensor_period_s, bool(monitors))
+           sensor_period_s, bool(monitors), peer_controller)
     hit = _DIAGRAMS.get(key)
     if hit is not None:
         return hit
@@ -116,7 +118,7 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     diagram, handles = MakeEncounterDiagram(
         drivers=modes, policy=batch, vehicle=cfg.vehicle, encounter_config=cfg,
         decision_period_s=sensor_period_s, decision_trigger="external", orca=orca,
-        controller=controller, monitors=monitors)
+        controller=controller, controllers=("", peer_controller), monitors=monitors)
     simulator = Simulator(diagram)
     default = diagram.CreateDefaultContext()
     hit = (diagram, handles, simulator, default, cfg)
@@ -175,7 +177,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         diagram, h, simulator, default, cfg = campaign_diagram(
             policy=policy, peer=peer, model_path=settings.model_path,
             controller=settings.controller, config=config, orca=settings.orca,
-            sensor_period_s=settings.sensor_period_s, monitors=spec.monitor, model=settings.model)
+            sensor_period_s=settings.sensor_period_s, monitors=spec.monitor, model=settings.model,
+            peer_controller=spec.peer_controller)
         context = simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(default)
         fixed = None

@@ -143,6 +143,8 @@ class EncounterSpec:
     """The hedge's middle level (0: two levels)."""
     climb_band_m: float = 0.0
     """The hedge's band above the cruise altitude (0: the model's)."""
+    peer_controller: str = ""
+    """A straight or ORCA peer's tracking controller (empty: the case's)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -150,6 +152,8 @@ class EncounterSpec:
             raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
         if self.peer not in PEERS:
             raise ValueError(f"peer={self.peer!r} is not allowed; use one of {PEERS}")
+        if self.peer_controller:
+            check_controller(self.peer_controller)
         if not isinstance(self.sensor, SensorDistribution):
             raise ValueError("sensor must be a SensorDistribution")
         for key in ("a", "b"):
@@ -301,6 +305,7 @@ RESULT_COLUMNS = _schema("""
     altitude_band_m:float max_altitude_excursion_m:float monitor_hold_clear_m:float
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
+    peer_controller:str
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

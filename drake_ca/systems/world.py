@@ -135,6 +135,8 @@ class UavSpec:
     name: str
     driver: str = "decision"
     peers: tuple = ()
+    controller: str = ""
+    """Its tracking controller (``"pd"`` or ``"flatness"``); empty: the world's."""
 
 
 @dataclass(frozen=True)
@@ -158,7 +160,9 @@ class WorldHandles:
     config: EncounterConfig
     altitude_m: float
     controller: str
-    """The tracking controller every UAV flies (the one that flew, recorded in results)."""
+    """The world's tracking controller: every UAV's whose :class:`UavSpec` names none (the one
+    that flew, recorded in results; :attr:`controllers` has each UAV's)."""
+    controllers: dict
     fixed_headings_rad: dict | None
     scene_graph: SceneGraph | None
     visualizer: MeshcatVisualizer | None
@@ -283,6 +287,8 @@ def MakeWorldDiagram(
                 raise ValueError(f"{u.name}.peers: {p!r} is not another UAV of {names!r}")
         if u.driver != "straight" and not u.peers:
             raise ValueError(f"{u.name}.peers: a {u.driver!r} UAV senses at least one peer")
+        if u.controller:
+            check_controller(u.controller)
     check_trigger(decision_trigger, name="decision_trigger")
     check_controller(controller)
     drivers = {u.name: u.driver for u in uavs}
@@ -303,7 +309,7 @@ def MakeWorldDiagram(
         heading = 0.0 if fixed_headings_rad is None else fixed_headings_rad[key]
         diagram, handles = MakeUavDiagram(
             name=f"uav_{key}", plan_input=mode != "straight", vehicle=vehicle, gains=gains,
-            initial_plan=start, altitude_m=altitude_m, controller=controller,
+            initial_plan=start, altitude_m=altitude_m, controller=u.controller or controller,
             yaw_reference_rad=yaw_reference_for_heading(heading))
         uav_diagram[key] = builder.AddSystem(diagram)
         uav[key] = handles
@@ -355,16 +361,17 @@ def MakeWorldDiagram(
         names=names, peers={u.name: tuple(u.peers) for u in uavs}, drivers=drivers, uav=uav,
         uav_diagram=uav_diagram, frame=frame, driver=driver, logger=logger, reference_logger=ref_logger,
         config=config, altitude_m=float(altitude_m), controller=controller,
-        fixed_headings_rad=fixed_headings_rad, scene_graph=scene_graph, visualizer=visualizer)
+        controllers={u.name: u.controller or controller for u in uavs}, fixed_headings_rad=fixed_headings_rad, scene_graph=scene_graph, visualizer=visualizer)
 
 
 def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad: dict | None = None,
-                         **kwargs) -> tuple[Diagram, WorldHandles]:
+                         controllers=("", ""), **kwargs) -> tuple[Diagram, WorldHandles]:
     """:func:`MakeWorldDiagram` of the two-UAV encounter: ``"a"`` and ``"b"``, each sensing the
-    other, driven by ``drivers`` (keyword arguments as :func:`MakeWorldDiagram`'s)."""
-    if len(drivers) != 2:
-        raise ValueError(f"drivers={drivers!r}; an encounter has 2 UAVs")
-    uavs = [UavSpec(k, d, (p,)) for k, d, p in zip(KEYS, drivers, ("b", "a"), strict=True)]
+    other, driven by ``drivers``, each flying its entry of ``controllers`` (empty: the world's
+    ``controller``; other keyword arguments as :func:`MakeWorldDiagram`'s)."""
+    if len(drivers) != 2 or len(controllers) != 2:
+        raise ValueError(f"drivers={drivers!r}, controllers={controllers!r}; an encounter has 2 UAVs")
+    uavs = [UavSpec(k, d, (p,), c) for k, d, p, c in zip(KEYS, drivers, ("b", "a"), controllers, strict=True)]
     return MakeWorldDiagram(uavs, fixed_headings_rad=fixed_headings_rad, **kwargs)
 
 

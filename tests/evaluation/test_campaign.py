@@ -59,6 +59,8 @@ BAD = [
     ("[sampler]\nspeed_m_s = [5.0, 30.0]\n", "sampler.speed_m_s"),
     ("[nominal]\npeer = \"hostile\"\n", "nominal.peer"),
     ("[campaign]\ncontroller = \"lqr\"\n", "campaign.controller"),
+    ("[nominal]\npeer_controller = \"pd\"\n", "peer_controller"),  # a cooperating peer flies the case's
+    ("[nominal]\npeer = \"orca\"\npeer_controller = \"lqr\"\n", "peer_controller"),
 ]
 
 
@@ -71,6 +73,23 @@ def test_bad_config_is_one_line_exit_2_before_any_work(tmp_path, capsys, text, n
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and name in err
     assert not out.exists()  # nothing was started
+
+
+def test_a_peer_of_another_design_flies_its_own_controller():
+    """``peer_controller``: the ORCA peer (UAV b) on pd while the model's UAV flies flatness; a
+    cooperating peer ignores it (the same diagram as without)."""
+    from drake_ca.core.orca_rule import OrcaConfig
+    from drake_ca.sim.campaign import campaign_diagram
+
+    kw = dict(policy="orca", model_path=None, controller="flatness", config=EncounterConfig(),
+              orca=OrcaConfig(), sensor_period_s=0.01)
+    _, h, *_ = campaign_diagram(peer="orca", peer_controller="pd", **kw)
+    assert h.controllers == {"a": "flatness", "b": "pd"} and h.controller == "flatness"
+    assert type(h.uav["b"].controller).__name__ == "PdController"
+    assert type(h.uav["a"].controller).__name__ != "PdController"
+    same = campaign_diagram(peer="cooperative", peer_controller="pd", **kw)
+    assert same is campaign_diagram(peer="cooperative", **kw)
+    assert same[1].controllers == {"a": "flatness", "b": "flatness"}
 
 
 def test_bad_sweep_factor_and_policy(tmp_path):
@@ -320,13 +339,13 @@ def test_the_result_schema_is_stated_once_and_every_row_has_it():
     # added after the first campaigns, each at the end: world heading, monitor, its margin,
     # monitor actions per UAV, the altitude band and the largest altitude excursion, the
     # monitor's hold distance, early-trigger speed and role confirmation, the world mirror
-    assert len(RESULT_COLUMNS) == 73  # 68, then the protocol's coordination, levels, sensor range, climb band
+    assert len(RESULT_COLUMNS) == 74  # 68, then the protocol's coordination, levels, sensor range, climb band, peer controller
     assert list(RESULT_COLUMNS)[57:] == ["world_heading_deg", "monitor", "monitor_margin_m",
                                          "monitor_actions_a", "monitor_actions_b", "altitude_band_m",
                                          "max_altitude_excursion_m", "monitor_hold_clear_m",
                                          "monitor_early_vz_m_s", "monitor_confirm_role", "world_mirror",
                                          "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g",
-                                         "climb_band_m"]
+                                         "climb_band_m", "peer_controller"]
 
 
 def test_a_missing_or_unknown_column_is_an_error():

@@ -97,9 +97,10 @@ def test_the_spec_and_row_carry_the_mirror_in_the_last_column_of_its_generation(
     specs = [encounter_spec(config, case, i, enc, None, None, policy="model",
                             required_range=required_range_of(config)) for i in range(20)]
     assert {s.world_mirror for s in specs} == {True, False}
-    # the mirror is the last column of its generation (3); the protocol's come after it (4)
-    assert list(RESULT_COLUMNS)[-6:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
-                                         "middle_push_g", "climb_band_m"]
+    # the mirror is the last column of its generation (3); the protocol's and the peer's
+    # controller come after it (4)
+    assert list(RESULT_COLUMNS)[-7:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
+                                         "middle_push_g", "climb_band_m", "peer_controller"]
     assert RESULT_COLUMNS["world_mirror"] == "bool"
 
 

@@ -34,7 +34,7 @@ NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_acti
                "altitude_band_m", "max_altitude_excursion_m", "monitor_hold_clear_m", "monitor_early_vz_m_s",
                "monitor_confirm_role", "world_mirror",
                # the protocol's factors (issue 24), at their defaults in these rows
-               "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g", "climb_band_m"]
+               "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g", "climb_band_m", "peer_controller"]
 
 
 def _lateral_model():

@@ -92,6 +92,10 @@ class Factors:
     sensor_range_m: float = 0.0
     """The sensor's own range (m); 0: the decision range (each encounter's detection range). Else it
     must be at least every detection range of the case: the monitor watches beyond it."""
+    peer_controller: str = ""
+    """A straight or ORCA peer's tracking controller (``"pd"`` or ``"flatness"``); empty: the
+    case's. An ORCA peer is a UAV of another design: it flies ORCA on the controller that flies it
+    best (docs/safety.md, "The hedge protocol")."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorDistribution):
@@ -109,6 +113,11 @@ class Factors:
             check_setting("r_req_latency_s", self.r_req_latency_s, quantity="latency_s")
         if self.controller:
             check_choice("controller", self.controller, CONTROLLERS)
+        if self.peer_controller:
+            check_choice("peer_controller", self.peer_controller, CONTROLLERS)
+            if self.peer == "cooperative":
+                raise InputError(f"peer_controller={self.peer_controller!r} is not allowed; it is only used with "
+                                 "peer = straight or orca (a cooperating peer flies the case's controller)")
         check_choice("coordination", self.coordination, COORDINATION)
         check_setting("hedge_push_g", self.hedge_push_g)
         if self.hedge_push_g and self.monitor is None:

@@ -110,7 +110,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "world_mirror": bool(np.random.default_rng(flip).random() < 0.5) if f.world_mirror else False,
         "coordination": f.coordination, "hedge_push_g": float(f.hedge_push_g),
         "sensor_range_m": float(f.sensor_range_m), "middle_push_g": float(f.middle_push_g),
-        "climb_band_m": float(f.climb_band_m),
+        "climb_band_m": float(f.climb_band_m), "peer_controller": f.peer_controller,
     }
 
 
