@@ -2,6 +2,7 @@
 
     python benchmarks/bench_campaign.py [--encounters 80] [--workers 1,2]
     python benchmarks/bench_campaign.py --family vc [--vc-model FILE] [--encounters 60] [--workers 1]
+    python benchmarks/bench_campaign.py --family protocol [--encounters 60] [--workers 1]
 
 Each configuration runs a fresh campaign (committed model, cooperative peer, conflicts and
 near misses, r = the model's r*(theta)) on a Dask LocalCluster and times the steady state: the
@@ -16,6 +17,11 @@ once with the ``predict`` estimator and the monitor with its hold and early trig
 training/campaign_vertical) and once decide-once without an estimator, and prints the ratio. ``--vc-model`` is a vc network file with a ``required_range``
 section; without it the committed genome is saved as the vc family of
 training/agent_vertical.toml with an R_req of 20 draws at 5-180 deg (about a minute).
+
+``--family protocol`` measures the committed model with the hedge protocol (observed, three
+levels, at its any-peer R_req, the monitor watching with an 80 m sensor until it is done:
+training/campaign_protocol's nominal case) beside decide-once at its cooperative R_req (no
+estimator, no monitor), and prints the ratio (issue 24's target: at least 0.5).
 """
 
 from __future__ import annotations
@@ -28,7 +34,6 @@ from pathlib import Path
 
 from drake_ca.evaluation.campaign.config import config_from_dict
 from drake_ca.evaluation.campaign.runner import read_results, run_campaign
-from tests.legacy_vc import legacy_vc
 
 NOISY = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s": 0.05}
 QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0}
@@ -37,13 +42,15 @@ QUIET = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s"
 VC_DRAW = {**NOISY, "detection": "r_req", "world_heading": True, "world_mirror": True}  # training/campaign_vertical's
 VC_MONITOR = {**VC_DRAW, "estimator": "predict", "monitor": True, "monitor_hold_clear_m": 1.0, "monitor_early_vz_m_s": 0.5}
 VC_DECIDE_ONCE = {**VC_DRAW, "estimator": "none", "monitor": False}
+HEDGE = {**VC_MONITOR, "monitor_margin_m": 0.3, "sensor_range_m": 80.0, "climb_band_m": 20.0,
+         "coordination": "observed", "hedge_push_g": 1.8, "middle_push_g": 3.4}  # training/campaign_protocol's
 
 
 def vc_model(path: Path) -> Path:
     """The committed genome as training/agent_vertical.toml's vc family, with an R_req table."""
     import numpy as np
 
-    from drake_ca.core.config import EncounterConfig
+    from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
     from drake_ca.core.network_io import load_network, save_network
     from drake_ca.core.paths import MODELS_DIR, TRAINING_DIR
     from drake_ca.core.required_range import SensorModel, required_ranges
@@ -55,7 +62,7 @@ def vc_model(path: Path) -> Path:
         import tomli as tomllib
     settings = tomllib.loads((TRAINING_DIR / "agent_vertical.toml").read_text())["encounter"]
     genome, _ = load_network(MODELS_DIR / "agent_best.json")
-    save_network(path, genome, encounter=legacy_vc(**settings))
+    save_network(path, genome, encounter=VerticalEncounterConfig(**settings))  # the file states every setting
     batch, cfg = load_policy_file(path, EncounterConfig(), adopt_maneuver=True)
     table = required_ranges(batch, np.arange(5.0, 180.1, 5.0), config=cfg, sensor=SensorModel(draws=20))
     doc = json.loads(path.read_text())
@@ -64,8 +71,11 @@ def vc_model(path: Path) -> Path:
     return path
 
 
-def measure(noise: dict, workers: int, encounters: int, model: str = "", window_s: float | None = None) -> dict:
-    campaign = {"name": "bench", "seed": 11, "chunk_size": 10, "model": model}
+def measure(noise: dict, workers: int, encounters: int, model: str = "", window_s: float | None = None,
+            watch_s: float | None = None) -> dict:
+    campaign = {"name": "bench", "seed": 11, "chunk_size": 10, "model": model, "schema_version": 2}
+    if watch_s is not None:
+        campaign["monitor_watch_s"] = watch_s
     if window_s is not None:  # every flight starts before the range crossing (the vc campaign's)
         campaign["max_time_to_closest_s"] = window_s
     cfg = config_from_dict({"campaign": campaign,
@@ -94,7 +104,7 @@ def main() -> None:
     ap.add_argument("--encounters", type=int, default=80)
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--family", choices=("sc/dc", "vc"), default="sc/dc")
+    ap.add_argument("--family", choices=("sc/dc", "vc", "protocol"), default="sc/dc")
     ap.add_argument("--vc-model", default=None, help="vc network file with a required_range section")
     args = ap.parse_args()
     rows = []
@@ -104,6 +114,12 @@ def main() -> None:
             for w in (int(x) for x in args.workers.split(",")):
                 for name, noise in (("vc predict+monitor", VC_MONITOR), ("vc decide-once, no estimator", VC_DECIDE_ONCE)):
                     rows.append(measure(noise, w, args.encounters, model, window_s=600.0) | {"variant": name})
+    elif args.family == "protocol":
+        for w in (int(x) for x in args.workers.split(",")):
+            rows.append(measure(HEDGE, w, args.encounters, "", window_s=600.0, watch_s=300.0)
+                        | {"variant": "hedge protocol, observed"})
+            rows.append(measure(VC_DECIDE_ONCE, w, args.encounters, "", window_s=600.0)
+                        | {"variant": "vc decide-once, no estimator"})
     else:
         for noise in (QUIET, NOISY):
             for w in (int(x) for x in args.workers.split(",")):
@@ -121,9 +137,9 @@ def main() -> None:
               f"{r['encounters_per_s_steady']:>12.2f} "
               f"{r['encounters_per_s_total']:>11.2f} {r['per_encounter_cpu_s']:>14.3f} "
               f"{r['extrapolated_100k_on_64_workers_min']:>18.1f}")
-    if args.family == "vc":
+    if args.family in ("vc", "protocol"):
         for a, b in zip(rows[::2], rows[1::2], strict=True):
-            print(f"workers {a['workers']}: predict+monitor / decide-once throughput: steady "
+            print(f"workers {a['workers']}: {a['variant']} / decide-once throughput: steady "
                   f"{a['encounters_per_s_steady'] / b['encounters_per_s_steady']:.2f}, per encounter in the "
                   f"worker {b['per_encounter_cpu_s'] / a['per_encounter_cpu_s']:.2f}")
 

@@ -18,8 +18,13 @@ import time
 
 import numpy as np
 
+from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.evaluation.offline import grid_optimum, vertical_optimum
-from tests.legacy_vc import legacy_vc
+
+PAPER_BUMP = dict(altitude_band_m=10.0, vertical_profile="bump", role_rule="reference", course_rule_min_deg=10.0,
+                  conflict_margin_m=0.0)
+"""The paper-timed bump this benchmark measures (the settings whose defaults became the committed
+model's step)."""
 
 ISSUE_ANGLES = (5.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 LIMIT_M = (1.74, 3.11, 5.21, 7.19, 8.70, 9.82, 10.14)
@@ -33,7 +38,7 @@ def best_over_timings(angles, roles, timings, points, refine):
     """Per angle: the best (r*, magnitude, f, k) over the timings."""
     best = [(np.inf, 0.0, 1.0, 1.0)] * len(angles)
     for f, k in timings:
-        cfg = legacy_vc(vertical_roles=roles, push_fraction=f, return_factor=k)
+        cfg = VerticalEncounterConfig(**PAPER_BUMP, vertical_roles=roles, push_fraction=f, return_factor=k)
         for i, res in enumerate(vertical_optimum(angles, points=points, refine_points=refine, config=cfg)):
             if res.r_star_m < best[i][0]:
                 best[i] = (res.r_star_m, res.magnitude, f, k)

@@ -97,7 +97,9 @@ def written_samples(directory: Path) -> set:
 
 
 def plan_chunks(config: CampaignConfig, cases: list[Case], out: Path) -> list[tuple]:
-    """``(case, policy, [indices])`` for every sample not yet written, chunked."""
+    """``(case, policy, [indices])`` for every sample not yet written, chunked, interleaved by
+    sample index across the cases (each case's first chunk, then each one's second, ...): a run
+    stopped early holds the first samples of every case, so its report covers them all."""
     size = int(config.chunk_size)
     chunks = []
     for case in cases:
@@ -112,6 +114,7 @@ def plan_chunks(config: CampaignConfig, cases: list[Case], out: Path) -> list[tu
                 run.append(i)
             if run:
                 chunks.append((case, policy, run))
+    chunks.sort(key=lambda chunk: chunk[2][0] // size)  # stable: the cases' order within an index
     return chunks
 
 
