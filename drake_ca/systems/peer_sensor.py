@@ -10,7 +10,12 @@ abstract outputs ``"reports"``: a tuple, one entry per peer, of a :class:`PeerRe
 
 Basic ID messages of a peer go out at ``phase + k id_period_s``; the one sent at a tick's
 period is heard at that tick when the peers are within ``id_range_m`` and it is not lost
-(``default_rng([seed, 7919, i, k])``).
+(``default_rng([seed, 7919, i, k])``). The messages sent before the flight began (k < 0, up to
+:data:`ID_HISTORY_S` earlier) are heard at the first tick on the same terms: the UAVs flew their
+straight lines then, so their positions at each message time are the first tick's moved back
+along the velocities (a flight starts straight and level; loss ``default_rng([seed, 7920, i, -k])``).
+A flight that starts a second before the range crossing would otherwise hear a 3 s broadcast in
+only a third of its encounters, where a 300 m broadcast range has been heard for seconds.
 
 The report is a function of the current inputs and the buffered samples (the abstract state),
 computed when read; the sensor's own update event, at the same check instants as its reader's,
@@ -55,6 +60,27 @@ class PeerReport:
         return self  # immutable by convention
 
 
+ID_HISTORY_S = 600.0
+"""How long before the flight began a peer's Basic ID messages count (s): 200 messages at 3 s."""
+
+
+def _heard_before(sensor: SensorConfig, i: int, phase: float, t: float, own, peer) -> bool:
+    """Whether one of peer ``i``'s messages sent before the flight began (times ``phase + k
+    id_period_s < 0``, back to ``-ID_HISTORY_S``) was heard: in range at its time on the straight
+    lines through the states at ``t`` (the first tick), and not lost (module docstring)."""
+    dx, dy = peer[0] - own[0], peer[1] - own[1]
+    dvx, dvy = peer[6] - own[6], peer[7] - own[7]
+    k = -1
+    while phase + k * sensor.id_period_s >= -ID_HISTORY_S:
+        back = phase + k * sensor.id_period_s - t
+        if math.hypot(dx + dvx * back, dy + dvy * back) <= sensor.id_range_m and not (
+                sensor.id_dropout_probability > 0.0
+                and np.random.default_rng([sensor.seed, 7920, i, -k]).random() < sensor.id_dropout_probability):
+            return True
+        k -= 1
+    return False
+
+
 class PeerSensor(LeafSystem):
     """See the module docstring.
 
@@ -78,8 +104,9 @@ class PeerSensor(LeafSystem):
         self._peers = [self.DeclareVectorInputPort(f"peer_state_{i}", STATE_SIZE) for i in range(self._n)]
         self._history_index = self.DeclareAbstractState(AbstractValue.Make(tuple(Reports() for _ in range(self._n))))
         self._broadcast_index = self.DeclareAbstractParameter(AbstractValue.Make((None,) * self._n))
-        # per peer: (heard identity or None, index of the last message considered)
-        self._heard_index = self.DeclareAbstractState(AbstractValue.Make(((None, -1),) * self._n))
+        # per peer: (heard identity or None, index of the last message considered; None: not
+        # even those sent before the flight)
+        self._heard_index = self.DeclareAbstractState(AbstractValue.Make(((None, None),) * self._n))
         self.DeclareAbstractOutputPort("reports", lambda: AbstractValue.Make((None,) * self._n), self._calc)
         self.DeclareAbstractOutputPort("identities", lambda: AbstractValue.Make((None,) * self._n),
                                        lambda context, out: out.set_value(tuple(h[0] for h in self._heard(context))))
@@ -104,7 +131,7 @@ class PeerSensor(LeafSystem):
         context.get_mutable_abstract_parameter(self._setup_index).set_value(sensor)
         context.get_mutable_abstract_parameter(self._broadcast_index).set_value(broadcasts)
         context.get_mutable_abstract_state(self._history_index).set_value(tuple(Reports() for _ in range(self._n)))
-        context.get_mutable_abstract_state(self._heard_index).set_value(((None, -1),) * self._n)
+        context.get_mutable_abstract_state(self._heard_index).set_value(((None, None),) * self._n)
 
     def _heard(self, context) -> tuple:
         """Each peer's ``(identity or None, last message index)`` after this tick's messages."""
@@ -119,6 +146,12 @@ class PeerSensor(LeafSystem):
                 out.append((heard, last))
                 continue
             identity, phase = cast
+            if last is None:  # the first tick: the messages sent before the flight began
+                peer = self._peers[i].Eval(context)
+                if _heard_before(sensor, i, phase, t, own, peer):
+                    out.append((identity, -1))
+                    continue
+                last = -1
             k = math.floor((t - phase) / sensor.id_period_s + 1e-9)
             if k <= last or k < 0:
                 out.append((heard, last))
@@ -203,4 +236,4 @@ class PeerSensor(LeafSystem):
         return EventStatus.Succeeded()
 
 
-__all__ = ["PeerReport", "PeerSensor"]
+__all__ = ["ID_HISTORY_S", "PeerReport", "PeerSensor"]
