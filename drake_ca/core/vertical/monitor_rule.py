@@ -20,7 +20,11 @@ upper role resolves too, and does nothing else before: its peer climbing at the 
 the cooperating lower (not incoherent roles), a level peer needs nothing; only a peer at the
 upper's push too (both upper: the roles disagree, or two identities not heard) is tie-broken.
 A resolved UAV makes no more escapes, only holds: the regular check's constant-velocity
-prediction reads a peer still reversing its first climb as a conflict.
+prediction reads a peer still reversing its first climb as a conflict. A peer whose climb rate
+exceeds the threshold before any push of the protocol could show (a report older than the
+decision plus the reaction time) is not a twin in step: no level explains it, and the own UAV
+resolves at once to the sense whose full push separates more from the peer at its constant
+climb rate (record strategy ``"unexplained"``).
 
 :func:`check` is the whole rule: it reads the monitor's memory (:class:`MonitorState`), the
 records so far and this tick's estimate, and returns what to do (:class:`Action`). The Drake
@@ -285,13 +289,23 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     cfg = config
     g = cfg.vehicle.gravity_m_s2
     own = LEVEL_NAMES[mon.hedge_pending]
+    vz = float(v_oth[2])
+    t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
+    kw = dict(mon=mon, t=t, p_line=p_line, v_line=v_line, config=cfg, t_cpa=t_cpa, altitude_m=altitude_m,
+              climb_band_m=climb_band_m, separation_m=float(math.hypot(*(p_oth[0:2] - own_p))))
+    if t - latency_s < decision_time_s + cfg.reaction_time_s and abs(vz) > VERTICAL_SPEED_THRESHOLD_M_S:
+        # the peer moves vertically before any push of the protocol could show: it is not a twin
+        # in step (a peer of its own that climbs or descends); no level explains it, so the own
+        # UAV takes the sense that its full push separates more from the peer's constant climb rate
+        z_peer = float(p_oth[2]) + vz * (t_cpa - t)
+        gaps = {sense: abs(_resolved(sense=sense, **kw)[2] - z_peer) for sense in (1, -1)}
+        return _resolved(sense=max(gaps, key=gaps.get), strategy="unexplained", **kw)[0]
     # the report's time since the peer's push began (at the latest)
     dt = max(t - latency_s - (decision_time_s + cfg.reaction_time_s) - HEDGE_LAG_S, 0.0)
     cands = [(r * g * dt, action) for r, action in _resolution_candidates(levels, own, agreed_roles)]
     cuts = [(a[0], b[0]) for a, b in zip(cands[:-1], cands[1:], strict=True) if a[1] != b[1]]
     if any(hi - lo < HEDGE_CONFIDENCE_M_S for lo, hi in cuts):
         return None
-    vz = float(v_oth[2])
     action = cands[-1][1]
     for (rate, act), nxt in zip(cands[:-1], cands[1:], strict=True):
         if act != nxt[1] and vz < 0.5 * (rate + nxt[0]):
@@ -304,20 +318,29 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
         action = "climb" if sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]) else "descend"
     if own == "top" and action == "climb":  # the top keeps its climb: its peer is below, or level
         return Action(replace(mon, hedge_pending=0, escapes_off=True))
-    sense = 1 if action == "climb" else -1
+    return _resolved(sense=1 if action == "climb" else -1, **kw)[0]
+
+
+def _resolved(*, mon: MonitorState, sense: int, t: float, p_line, v_line, config: VerticalEncounterConfig,
+              t_cpa: float, altitude_m: float, climb_band_m: float, separation_m: float,
+              strategy: str = "resolve") -> tuple:
+    """``(Action, Escape, z at t_cpa)`` of the resolution to ``sense`` at ``t``: the family's full
+    push that way (a reaction time on), held, then back to the cruise altitude."""
+    cfg = config
+    g = cfg.vehicle.gravity_m_s2
     push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
     breaks, coeffs = mon.breaks_s, mon.coefficients
     z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
-    t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
     esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
                       brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
                       hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
                       band_m=band_of(sense, cfg, climb_band_m), reverse_fully=True)
     c = escape_coefficients(esc, p_line, v_line, t)
-    record = dict(time_s=t, active=True, strategy="resolve", magnitude=push / g, role=sense, is_reference=sense > 0,
-                  inputs=(), separation_m=float(math.hypot(*(p_oth[0:2] - own_p))), breaks_s=tuple(esc.breaks_s.tolist()))
-    return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0,
-                          escapes_off=True), esc, c, record)
+    record = dict(time_s=t, active=True, strategy=strategy, magnitude=push / g, role=sense, is_reference=sense > 0,
+                  inputs=(), separation_m=separation_m, breaks_s=tuple(esc.breaks_s.tolist()))
+    action = Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0, escapes_off=True),
+                    esc, c, record)
+    return action, esc, float(evaluate(esc.breaks_s, c, [t_cpa], 0)[0, 2])
 
 
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:
