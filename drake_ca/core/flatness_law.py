@@ -62,6 +62,9 @@ class FlatnessConstants:
     max_thrust_n: float
     max_rate: float = math.inf
     euler_yaw: bool = False
+    kp_vertical: float | None = None
+    """Altitude loop gains (None: ``kp_position``, ``kd_position``)."""
+    kd_vertical: float | None = None
     fast_t: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -70,7 +73,9 @@ class FlatnessConstants:
             self.min_force_z_n, self.max_force_n, self.max_force_n**2, self.max_thrust_n,
             math.cos(self.yaw_reference_rad), math.sin(self.yaw_reference_rad),
             *(k / d for k, d in zip(self.kr, self.kw, strict=True)), *self.kw,
-            *self.inertia_diagonal, self.max_rate, self.euler_yaw))
+            *self.inertia_diagonal, self.max_rate, self.euler_yaw,
+            self.kp_position if self.kp_vertical is None else self.kp_vertical,
+            self.kd_position if self.kd_vertical is None else self.kd_vertical))
 
     @classmethod
     def create(cls, *, vehicle: VehicleConfig, gains: FlatnessGains,
@@ -82,6 +87,7 @@ class FlatnessConstants:
             raise ValueError("vehicle.inertia_kg_m2 is not diagonal; the flatness law needs a "
                              "diagonal inertia")
         min_force_z_n, max_force_n = gains.force_bounds_n(vehicle)
+        kp_vertical, kd_vertical = gains.vertical_gains
         return cls(
             mass_kg=vehicle.mass_kg, gravity_m_s2=vehicle.gravity_m_s2,
             inertia_diagonal=tuple(np.diag(inertia).tolist()),
@@ -91,7 +97,7 @@ class FlatnessConstants:
             kw=(gains.attitude_kd_1_s, gains.attitude_kd_1_s, gains.yaw_kd_1_s),
             min_force_z_n=min_force_z_n, max_force_n=max_force_n,
             max_thrust_n=NUM_ROTORS * vehicle.max_rotor_thrust_n, max_rate=gains.max_rate_rad_s,
-            euler_yaw=gains.euler_yaw_feedforward,
+            euler_yaw=gains.euler_yaw_feedforward, kp_vertical=kp_vertical, kd_vertical=kd_vertical,
         )
 
 
@@ -102,7 +108,7 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     reference (lists of floats). The Euler yaw reference is the constant in ``c`` (yaw rate and
     acceleration zero: every plan in this project holds its yaw). Law:
 
-    1. ``f = m (a_r + kp (p_r - p) + kd (v_r - v) + g e_z)``; clamp ``f_z`` to
+    1. ``f = m (a_r + kp (p_r - p) + kd (v_r - v) + g e_z)`` (z with the vertical gains); clamp ``f_z`` to
        ``[min, max] x 4 u_max`` first, then the horizontal part to ``|f| <= max x 4 u_max``
        (altitude before lateral acceleration); no tilt cap.
     2. Desired frame ``R_d``: roll and pitch that put ``z_d`` along ``f`` at the yaw reference.
@@ -119,12 +125,12 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
         raise ValueError(f"controller input is not finite: state={s!r}, reference={r!r}; "
                          "finite values are required")
     (kp, kd, m, g, fz_lo, f_hi, f_hi2, t_hi, cy, sy, q0, q1, q2, kw0, kw1, kw2,
-     ia, ib, ic, rmax, euler_yaw) = c.fast_t
+     ia, ib, ic, rmax, euler_yaw, kpz, kdz) = c.fast_t
     s0, s1, s2, roll, pitch, yaw, s6, s7, s8, rd, pd, yd = s
     # 1. desired force, clamped (vertical first)
     fx = m * ((r[6] + kp * (r[0] - s0)) + kd * (r[3] - s6))
     fy = m * ((r[7] + kp * (r[1] - s1)) + kd * (r[4] - s7))
-    fz = m * (((r[8] + kp * (r[2] - s2)) + kd * (r[5] - s8)) + g)
+    fz = m * (((r[8] + kpz * (r[2] - s2)) + kdz * (r[5] - s8)) + g)
     fz = fz_lo if fz_lo > fz else fz
     fz = f_hi if f_hi < fz else fz
     fh2 = fx * fx + fy * fy

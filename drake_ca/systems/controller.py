@@ -8,7 +8,7 @@ of both tracking controllers (this one and
 
 Law, for the plant state ``x = [p, rpy, p_dot, rpy_dot]`` and reference ``[p_r, v_r, a_r]``:
 
-1. ``a_cmd = a_r + kp (p_r - p) + kd (v_r - p_dot)``; desired force ``f = m (a_cmd + g e_z)``.
+1. ``a_cmd = a_r + kp (p_r - p) + kd (v_r - p_dot)`` (z with the vertical gains); desired force ``f = m (a_cmd + g e_z)``.
 2. Clamp ``f``: vertical part in ``[min_collective, max_collective] x 4 u_max``; horizontal part
    limited to the tilt ``max_tilt_deg`` and to ``|f| <= max_collective x 4 u_max`` (altitude
    keeps priority over lateral acceleration; some thrust is left for the moments).
@@ -81,6 +81,9 @@ class ControlLawConstants:
     tan_max_tilt: float
     max_rate: float
     mixer: RotorMixer
+    kp_vertical: float | None = None
+    """Altitude loop gains (None: ``kp_position``, ``kd_position``)."""
+    kd_vertical: float | None = None
     kp_attitude_t: tuple = field(init=False, repr=False)
     kd_attitude_t: tuple = field(init=False, repr=False)
     attitude_ratio_t: tuple = field(init=False, repr=False)
@@ -104,7 +107,9 @@ class ControlLawConstants:
             self.kp_position, self.kd_position, self.mass_kg, self.gravity_m_s2,
             self.min_force_z_n, self.max_force_n, self.max_force_n**2, self.tan_max_tilt,
             self.yaw_reference_rad, *self.attitude_ratio_t, *self.kd_attitude_t,
-            self.max_rate, self.inertia_is_diagonal, *self.inertia_diagonal_t))
+            self.max_rate, self.inertia_is_diagonal, *self.inertia_diagonal_t,
+            self.kp_position if self.kp_vertical is None else self.kp_vertical,
+            self.kd_position if self.kd_vertical is None else self.kd_vertical))
 
     @classmethod
     def create(
@@ -113,6 +118,7 @@ class ControlLawConstants:
         """Precompute the law's constants from the vehicle, gains and yaw reference."""
         check_range("yaw_reference_rad", yaw_reference_rad, -4.0 * math.pi, 4.0 * math.pi)
         min_force_z_n, max_force_n = gains.force_bounds_n(vehicle)
+        kp_vertical, kd_vertical = gains.vertical_gains
         return cls(
             mass_kg=vehicle.mass_kg,
             gravity_m_s2=vehicle.gravity_m_s2,
@@ -127,6 +133,8 @@ class ControlLawConstants:
             tan_max_tilt=math.tan(math.radians(gains.max_tilt_deg)),
             max_rate=gains.max_attitude_rate_rad_s,
             mixer=RotorMixer.from_vehicle(vehicle),
+            kp_vertical=kp_vertical,
+            kd_vertical=kd_vertical,
         )
 
 
@@ -162,12 +170,12 @@ def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
         if not (all(map(math.isfinite, s)) and all(map(math.isfinite, r))):
             _raise_not_finite(s, r)
     (kp, kd, m, g, fz_lo, f_hi, f_hi2, tan_tilt, yaw_ref, q0, q1, q2, kd0, kd1, kd2, rmax,
-     diagonal, ia, ib, ic) = c.fast_t
+     diagonal, ia, ib, ic, kpz, kdz) = c.fast_t
     s0, s1, s2, roll, pitch, yaw, s6, s7, s8, rd, pd, yd = s
     # 1. commanded acceleration and desired force
     fx = m * ((r[6] + kp * (r[0] - s0)) + kd * (r[3] - s6))
     fy = m * ((r[7] + kp * (r[1] - s1)) + kd * (r[4] - s7))
-    fz = m * (((r[8] + kp * (r[2] - s2)) + kd * (r[5] - s8)) + g)
+    fz = m * (((r[8] + kpz * (r[2] - s2)) + kdz * (r[5] - s8)) + g)
     # 2. clamp (vertical first, then horizontal by tilt and total thrust)
     fz = fz_lo if fz_lo > fz else fz
     fz = f_hi if f_hi < fz else fz

@@ -5,8 +5,9 @@
 > 0) ``{name}_rotor_lag`` and, with a SceneGraph, ``{name}_geometry``) to a builder and returns
 :class:`UavHandles`. With a lag the plan source previews the feedforward by tau
 (:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`, ``preview_s``), unless
-``lag_preview=False``, and :meth:`UavHandles.SetStateOnReference` starts the rotors at their
-trim thrusts. :func:`MakeUavDiagram` wraps them in a diagram of
+``lag_preview=False``, the controller flies its gains scaled for the lag
+(:meth:`~drake_ca.core.gains.TrackingGains.for_rotor_lag`), unless ``lag_gains=False``, and
+:meth:`UavHandles.SetStateOnReference` starts the rotors at their trim thrusts. :func:`MakeUavDiagram` wraps them in a diagram of
 their own with exported ports ``"state"`` (12), ``"reference"`` (9 for ``pd``, 15 for
 ``flatness``: + jerk, snap), ``"propeller_force"``
 (4, commanded thrusts before saturation) and, with ``plan_input``, the abstract ``"plan"``.
@@ -120,6 +121,7 @@ def AddUavToBuilder(
     controller: str = DEFAULT_CONTROLLER,
     flatness_gains: FlatnessGains | None = None,
     lag_preview: bool = True,
+    lag_gains: bool = True,
 ) -> UavHandles:
     """Add one UAV to ``builder``.
 
@@ -140,6 +142,9 @@ def AddUavToBuilder(
         flatness_gains: Gains of the ``flatness`` controller (default :class:`FlatnessGains`).
         lag_preview: With a rotor lag, feed the controller the plan's acceleration (jerk, snap)
             tau ahead (module docstring); False: the plain reference. No effect without a lag.
+        lag_gains: With a rotor lag, fly the gains scaled for it
+            (:meth:`~drake_ca.core.gains.TrackingGains.for_rotor_lag`: every lagged loop stable
+            up to 3 tau); False: the given gains as they are. No effect without a lag.
 
     Returns:
         The handles of the added systems and ports.
@@ -155,11 +160,12 @@ def AddUavToBuilder(
                              plan_input=plan_input,
                              derivative_order=4 if controller == "flatness" else 2, **preview),
     )
+    tau = vehicle.motor_time_constant_s if lag_gains else 0.0
     if controller == "flatness":
-        law = FlatnessController(vehicle=vehicle, gains=flatness_gains,
+        law = FlatnessController(vehicle=vehicle, gains=(flatness_gains or FlatnessGains()).for_rotor_lag(tau),
                                  yaw_reference_rad=yaw_reference_rad)
     else:
-        law = PdController(vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad)
+        law = PdController(vehicle=vehicle, gains=gains.for_rotor_lag(tau), yaw_reference_rad=yaw_reference_rad)
     controller = builder.AddNamedSystem(f"{name}_controller", law)
     builder.Connect(plant.get_output_port(0), controller.GetInputPort("state"))
     builder.Connect(source.GetOutputPort("reference"), controller.GetInputPort("reference"))

@@ -15,6 +15,7 @@ import pytest
 
 import drake_ca.systems.uav as uav_module
 from drake_ca.core.config import VerticalEncounterConfig
+from drake_ca.core.policy import FixedManeuver, strategy_code
 from drake_ca.core.vehicle_choice import vehicle_choice
 from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.sim.simulation import simulate
@@ -54,3 +55,33 @@ def test_rotor_lag_costs_tracking_and_the_preview_takes_most_of_it_back(flights)
     assert err["lagged"] > 3 * err["instant"]
     assert err["unled"] > 2 * err["lagged"]  # measured 0.036 m against 0.013 m
     assert flights["unled"].min_separation_m < flights["lagged"].min_separation_m < flights["instant"].min_separation_m
+
+
+TRACKING_BOUND_M = 0.05
+"""Half the planning margin (``separation_margin_m``, 0.1 m): a plan keeps d_col + 0.1 m, so two
+UAVs each within 0.05 m of it keep d_col whichever way their errors point."""
+
+
+def _fly_lateral(**uav_options):
+    config = CRAZYFLIE.encounter_config()
+    assert config.separation_margin_m == 2 * TRACKING_BOUND_M
+    policy = FixedManeuver(strategy_code("dc"), 20.0)
+    if not uav_options:
+        return simulate(angle_deg=180.0, range_m=1.0, policy=policy, encounter_config=config)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(uav_module, "AddUavToBuilder", functools.partial(uav_module.AddUavToBuilder, **uav_options))
+        return simulate(angle_deg=180.0, range_m=1.0, policy=policy, encounter_config=config)
+
+
+def test_crazyflie_tracks_a_lateral_maneuver_with_its_lag_gains():
+    """`drake-ca simulate --angle 180 --range 1 --strategy dc --magnitude 20 --vehicle crazyflie`:
+    with the instant-rotor gains its 72 ms lag makes the attitude loop unstable (5.6 m); with the
+    gains scaled for the lag (every lagged loop stable up to 3 tau) it tracks within the bound
+    (measured 0.040 m; 0.00002 m with instant rotors)."""
+    flight = _fly_lateral()
+    err = max(flight.max_tracking_error_m.values())
+    assert err < TRACKING_BOUND_M
+    assert not flight.collided
+    assert flight.decisions["a"].strategy == "dc"
+    unstable = _fly_lateral(lag_gains=False)
+    assert max(unstable.max_tracking_error_m.values()) > 1.0
