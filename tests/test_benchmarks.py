@@ -64,3 +64,26 @@ def test_default_baseline_runs_on_its_snapshot():
     assert len(lines) == 2
     assert lines[0].startswith(f"before ({before})") and lines[1].startswith("after, default")
     assert all("x realtime" in line for line in lines)
+
+
+FAMILIES = ROOT / "benchmarks" / "vehicle_families.py"
+
+
+def test_vehicle_families_refuses_an_unknown_preset_in_one_line():
+    proc = subprocess.run([sys.executable, str(FAMILIES), "--vehicle", "nope"], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "'nope'" in proc.stderr and "crazyflie" in proc.stderr
+    assert proc.stdout == ""
+
+
+def test_vehicle_families_caps_the_vertical_push_at_what_the_vehicle_can_climb():
+    spec = importlib.util.spec_from_file_location("vehicle_families", FAMILIES)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # nothing is run at import
+    paper, crazyflie = module.vehicle_configs("paper"), module.vehicle_configs("crazyflie")
+    assert paper["vc"].max_push_g == 5.0  # the committed model's push
+    assert crazyflie["vc"].max_push_g == pytest.approx(0.1302 * 4 / (0.027 * 9.81) - 1.0, rel=1e-3)
+    assert crazyflie["sc/dc"].max_speed_change_m_s == pytest.approx(0.5)  # 1.0 - 0.5 m/s headroom
+    assert crazyflie["sc+dc"].maneuver_family == "sc+dc" and crazyflie["vc"].vertical_profile == "step"
+    assert {c.vehicle for c in crazyflie.values()} == {crazyflie["sc/dc"].vehicle}
