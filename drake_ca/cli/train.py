@@ -6,11 +6,13 @@ import json
 
 from drake_ca.cli.util import (
     FLYABILITY_HELP,
+    add_vehicle_option,
     check_flyability_spec,
     check_input_file,
     check_output_dir,
     check_scheduler_address,
     check_seed,
+    check_vehicle,
     check_workers,
     emit,
 )
@@ -18,15 +20,15 @@ from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.core.errors import InputError, check_int
 from drake_ca.learning.agent_config import (
     load_agent_config,
-    load_encounter_config,
     load_sensor_model,
 )
 from drake_ca.learning.neat_baseline import train_neat
-from drake_ca.learning.training import DEFAULT_AGENT_TOML, make_fitness, train
+from drake_ca.learning.training import DEFAULT_AGENT_TOML, make_fitness, train, training_encounter
 
 
-def check_train_inputs(args) -> None:
-    """Every option, the TOML config, the flyability models and --out, before any work."""
+def check_train_inputs(args):
+    """Every option, the TOML config, the vehicle, the flyability models and --out, before any
+    work; returns the ``--vehicle`` choice."""
     if args.population is not None:
         check_int("--population", args.population, 2, MAX_POPULATION)
     if args.generations is not None:
@@ -36,8 +38,10 @@ def check_train_inputs(args) -> None:
     if args.dask_local is not None:
         check_workers("--dask-local", args.dask_local)
     check_scheduler_address("--dask-scheduler", args.dask_scheduler)
+    vehicle = check_vehicle(args)
     if args.baseline == "neat-python":
         for option, given in (("--config", args.config != str(DEFAULT_AGENT_TOML)), ("--resume", args.resume),
+                              ("--vehicle", not vehicle.is_default),
                               ("--dask-local", args.dask_local is not None),
                               ("--dask-scheduler", args.dask_scheduler is not None)):
             if given:
@@ -51,15 +55,17 @@ def check_train_inputs(args) -> None:
         if sensor is not None and config.objective != "r_req":
             raise InputError(f"{args.config}: [sensor] is the robust objective's distribution; it needs "
                              f"objective = \"r_req\" (this config has {config.objective!r})")
-        make_fitness(config, load_encounter_config(args.config), sensor=sensor)  # the objective's own checks
+        encounter = training_encounter(args.config, vehicle)
+        make_fitness(config, encounter, sensor=sensor)  # the objective's own checks
     check_output_dir("--out", args.out)
-    spec = check_flyability_spec("--flyability", args.flyability, load=True)
-    if args.baseline != "neat-python":  # the veto must cover the config's maneuver family
-        spec.load(load_encounter_config(args.config))
+    spec = check_flyability_spec("--flyability", args.flyability, load=vehicle.is_default)
+    if args.baseline != "neat-python":  # the veto must cover the config's maneuver family and vehicle
+        spec.load(encounter)
+    return vehicle
 
 
 def _cmd_train(args) -> None:
-    check_train_inputs(args)
+    vehicle = check_train_inputs(args)
     if args.baseline == "neat-python":
         summary = train_neat(
             out_dir=args.out, seed=args.seed, population=args.population, generations=args.generations,
@@ -78,6 +84,7 @@ def _cmd_train(args) -> None:
             resume=args.resume,
             flyability=args.flyability,
             progress=not args.no_progress,
+            vehicle=vehicle,
         )
     text = json.dumps(summary, indent=1)
     emit(args, summary, text)
@@ -97,6 +104,7 @@ def add_train_subcommands(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
     p.add_argument("--flyability", default="default", help=f"veto of the r* search: {FLYABILITY_HELP}")
     p.add_argument("--baseline", choices=["agent", "neat-python"], default="agent", help="learning method")
+    add_vehicle_option(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_train)

@@ -3,8 +3,10 @@
 A network file is one JSON object: the schema name and version, the input count, ids and
 scaling, the outputs with their ranges and scaling, the activation formulas, the genome's
 nodes and edges (:func:`drake_ca.core.network_genome.genome_to_dict`) and free metadata (see
-docs/agent.md). Loading checks every field and the genome, and raises ValueError naming
-what is wrong. :mod:`drake_ca.core.network` re-exports everything defined here.
+docs/agent.md); beyond the paper's family its maneuver settings (``maneuver``), and beyond the
+paper's vehicle the vehicle it was trained for (``vehicle``), so a network of the paper's vehicle
+is the same document as before vehicles existed. Loading checks every field and the genome, and
+raises ValueError naming what is wrong. :mod:`drake_ca.core.network` re-exports everything defined here.
 """
 
 from __future__ import annotations
@@ -18,7 +20,12 @@ from dataclasses import fields
 from pathlib import Path
 
 from drake_ca.core.atomic import write_json_atomic
-from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.config import (
+    MAX_INPUT_FILE_BYTES,
+    EncounterConfig,
+    VehicleConfig,
+    VerticalEncounterConfig,
+)
 from drake_ca.core.errors import check_range, interval
 from drake_ca.core.family import family_named
 from drake_ca.core.network_genome import (
@@ -68,7 +75,53 @@ def network_document(
         **genome_to_dict(genome),
         "metadata": dict(metadata or {}),
         **({"maneuver": maneuver_settings(enc)} if enc.maneuver_family != EncounterConfig().maneuver_family else {}),
+        **({"vehicle": vehicle_settings(enc)} if enc.vehicle != VehicleConfig() else {}),
     }
+
+
+VEHICLE_KEYS = tuple(f.name for f in fields(VehicleConfig)) + ("max_speed_change_m_s",)
+"""The keys of a network file's ``vehicle`` section: every VehicleConfig field, and the encounter's
+SC speed change (which the vehicle's speed headroom caps)."""
+
+
+def vehicle_settings(encounter: EncounterConfig) -> dict:
+    """The vehicle a network was trained for, as a network file records it (key ``vehicle``;
+    absent for the paper's vehicle): every :class:`~drake_ca.core.config.VehicleConfig` field and
+    the encounter's ``max_speed_change_m_s``."""
+    vehicle = encounter.vehicle
+    out = {}
+    for f in fields(VehicleConfig):
+        value = getattr(vehicle, f.name)
+        out[f.name] = list(value) if isinstance(value, tuple) else value
+    out["max_speed_change_m_s"] = encounter.max_speed_change_m_s
+    return out
+
+
+def _vehicle_fields(doc: Mapping) -> dict:
+    """The encounter fields a document's ``vehicle`` section gives (none when it has none)."""
+    if "vehicle" not in doc:
+        return {}
+    section = doc["vehicle"]
+    if not isinstance(section, dict):
+        raise ValueError("vehicle must be a JSON object of VehicleConfig fields and max_speed_change_m_s")
+    unknown = sorted(set(section) - set(VEHICLE_KEYS))
+    if unknown:
+        raise ValueError(f"vehicle.{_short(unknown[0])} is not a vehicle setting; use {', '.join(VEHICLE_KEYS)}")
+    missing = [k for k in VEHICLE_KEYS if k not in section]
+    if missing:
+        raise ValueError(f"vehicle.{missing[0]} is missing; the section records every one of {', '.join(VEHICLE_KEYS)}")
+    for key, value in section.items():
+        numbers = value if key == "principal_inertia_kg_m2" and isinstance(value, list) else [value]
+        if key == "principal_inertia_kg_m2" and value is None:
+            continue
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in numbers):
+            raise ValueError(f"vehicle.{key}={_short(value)} is not a number")
+    settings = {k: v for k, v in section.items() if k != "max_speed_change_m_s"}
+    try:
+        vehicle = VehicleConfig(**settings)
+    except ValueError as exc:
+        raise ValueError(f"vehicle: {exc}") from None
+    return {"vehicle": vehicle, "max_speed_change_m_s": float(section["max_speed_change_m_s"])}
 
 
 def maneuver_settings(encounter: EncounterConfig) -> dict:
@@ -83,11 +136,12 @@ def maneuver_settings(encounter: EncounterConfig) -> dict:
 
 
 def encounter_config_from_document(doc: Mapping) -> EncounterConfig:
-    """The encounter configuration a validated network document implies: its input scaling and,
-    when it has a ``maneuver`` key, its maneuver family (ValueError names a bad setting)."""
+    """The encounter configuration a validated network document implies: its input scaling, when
+    it has a ``maneuver`` key its maneuver family, and when it has a ``vehicle`` key its vehicle
+    (ValueError names a bad setting)."""
     scaling = doc["input_scaling"]
     kwargs = {"position_bound_m": float(scaling["position_bound_m"]),
-              "velocity_bound_m_s": float(scaling["velocity_bound_m_s"])}
+              "velocity_bound_m_s": float(scaling["velocity_bound_m_s"]), **_vehicle_fields(doc)}
     settings = doc.get("maneuver")
     if settings is None:
         return EncounterConfig(**kwargs)

@@ -72,6 +72,21 @@ class VehicleChoice:
         config = EncounterConfig() if config is None else config
         return config if self.is_default else replace(config, **self.encounter_fields())
 
+    @property
+    def climb_g(self) -> float:
+        """The largest climbing acceleration the vehicle has, in g: ``thrust_to_weight - 1``."""
+        return self.vehicle.thrust_to_weight - 1.0
+
+    def flyable_encounter(self, config: EncounterConfig, *, source: str) -> EncounterConfig:
+        """:meth:`encounter_config` of ``config``, refused (one-line InputError naming ``source``)
+        when its vertical push (``max_push_g``) is more than the vehicle can climb."""
+        push = getattr(config, "max_push_g", None)
+        if not self.is_default and push is not None and push > self.climb_g:
+            bound = math.floor(self.climb_g * 1e6) / 1e6
+            raise InputError(f"{source}: max_push_g={push:g} g is more than vehicle {self.name} can climb "
+                             f"(thrust_to_weight - 1 = {bound:g} g); set max_push_g in (0, {bound:g}]")
+        return self.encounter_config(config)
+
 
 def vehicle_choice(spec: str | None, *, setting: str = "--vehicle") -> VehicleChoice:
     """The vehicle ``spec`` names: None or a preset name, or a path ending in ``.toml``."""

@@ -35,8 +35,13 @@ from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
-from drake_ca.core.network_io import encounter_config_from_document, maneuver_settings
+from drake_ca.core.network_io import (
+    encounter_config_from_document,
+    maneuver_settings,
+    vehicle_settings,
+)
 from drake_ca.core.paths import DEFAULT_POLICY, REPO_ROOT
+from drake_ca.core.vehicle_choice import VehicleChoice
 from drake_ca.evaluation.figures import read_rows, read_trajectory, write_report_figures
 from drake_ca.evaluation.offline import grid_optimum, vertical_optimum
 from drake_ca.evaluation.orca import DEFAULT_ORCA_ANGLES, required_ranges
@@ -164,7 +169,8 @@ def _clean(v):
 def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAULT_REPORT,
              workers: int = 2, grid_points: int = 501, drake_angles=None, orca: bool = False,
              orca_angles=None, history=None, progress: bool = True, replays: bool = True,
-             log=None, controller: str = DEFAULT_CONTROLLER, flyability: str = "default") -> dict:
+             log=None, controller: str = DEFAULT_CONTROLLER, flyability: str = "default",
+             vehicle: VehicleChoice | None = None) -> dict:
     """Evaluate a network (see the module docstring); return the ``evaluation.json`` document.
 
     Args:
@@ -175,7 +181,10 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
         drake_angles: subset of ``angles`` simulated in Drake (default: all).
         controller: the tracking controller flown in Drake (``pd`` or ``flatness``); the
             flyability models ``flyability`` must be the ones fitted for it.
-        orca: also find ORCA's required detection range (:mod:`drake_ca.evaluation.orca`) on ``orca_angles``.
+        orca: also find ORCA's required detection range (:mod:`drake_ca.evaluation.orca`) on ``orca_angles``
+            (the paper's vehicle only).
+        vehicle: the vehicle both UAVs are (its encounter, flyability and rotor lag); default the
+            one the network file records (``vehicle``; the paper's when it records none).
     """
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity={fidelity!r} is not allowed; use one of {', '.join(FIDELITIES)}")
@@ -184,6 +193,11 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True) if progress else None)
     t_start = time.perf_counter()
     batch, genome, doc, config, policy_path = load_policy(policy)
+    if vehicle is not None and not vehicle.is_default:
+        config = vehicle.flyable_encounter(config, source=f"policy {str(policy_path)!r}")
+    if orca and config.vehicle != EncounterConfig().vehicle:
+        raise ValueError("orca=True flies the paper's vehicle (the ORCA baseline has no other); "
+                         "drop it for another vehicle")
     angles = TEST_ANGLES_DEG.copy() if angles is None else np.atleast_1d(np.asarray(angles, dtype=float))
 
     check_angle(angles)
@@ -298,7 +312,9 @@ def evaluate(*, policy=None, angles=None, fidelity: str = "both", out_dir=DEFAUL
                                              "separation_margin_m": getattr(config, "separation_margin_m", 0.0),
                                              "tightness_factor": TIGHTNESS_FACTOR, "workers": workers,
                                              "controller": controller, "flyability": str(flyability),
-                                             "maneuver": maneuver_settings(config)}}
+                                             "maneuver": maneuver_settings(config),
+                                             **({"vehicle": vehicle_settings(config)}
+                                                if config.vehicle != EncounterConfig().vehicle else {})}}
     files += [str(out / "evaluation.csv"), str(out / "evaluation.json")]
     payload["files"] = files
     write_text_atomic(out / "evaluation.csv", rows_csv(rows))

@@ -50,16 +50,17 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     """R_req of the network file at ``path`` (a ``vc`` model) at ``angles_deg`` (default
     :data:`~drake_ca.core.required_range.DEFAULT_ANGLES_DEG`); with ``write``, recorded in it.
 
-    ``vehicle`` (default the paper's) flies the model's encounter distribution (its speed and
-    d_col); a network file records no vehicle, so only the paper's table can be written, and a
-    model whose pushes the vehicle cannot fly (``max_push_g`` above ``thrust_to_weight - 1``) is
-    refused: R_req does not veto unflyable plans."""
+    The model's encounter distribution is flown by the vehicle the network file records (the
+    paper's when it records none), or by ``vehicle`` when that is another one; ``write`` records
+    only the table of the file's own vehicle. A model whose pushes the vehicle cannot fly
+    (``max_push_g`` above ``thrust_to_weight - 1``) is refused: R_req does not veto unflyable
+    plans."""
     path = Path(path)
     genome, doc = load_network(path)
     config = encounter_config_from_document(doc)
-    if vehicle is not None and not vehicle.is_default:
+    if vehicle is not None and not vehicle.is_default and vehicle.vehicle != config.vehicle:
         if write:
-            raise ValueError(f"--write records the paper's vehicle's R_req in {str(path)!r}; "
+            raise ValueError(f"--write records the R_req of the vehicle {str(path)!r} was trained for; "
                              f"drop --write for --vehicle {vehicle.name}")
         climb_g = vehicle.vehicle.thrust_to_weight - 1.0
         if getattr(config, "max_push_g", 0.0) > climb_g:  # R_req does not veto unflyable plans

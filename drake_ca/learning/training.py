@@ -20,6 +20,7 @@ from pathlib import Path
 
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic
 from drake_ca.core.paths import TRAINING_DIR
+from drake_ca.core.vehicle_choice import VehicleChoice
 from drake_ca.learning.agent import load_agent_config
 from drake_ca.learning.agent_config import load_encounter_config, load_sensor_model
 from drake_ca.learning.checkpoint import run_provenance
@@ -40,6 +41,15 @@ from drake_ca.learning.robust_fitness import RreqFitness
 from drake_ca.sim.executors import make_executor
 
 DEFAULT_AGENT_TOML = TRAINING_DIR / "agent.toml"
+
+
+def training_encounter(config_path, vehicle: VehicleChoice | None = None):
+    """The TOML's ``[encounter]`` flown by ``vehicle`` (None or the paper's: the TOML's as is); a
+    vertical push the vehicle cannot climb is refused (one-line InputError)."""
+    encounter = load_encounter_config(config_path)
+    if vehicle is None:
+        return encounter
+    return vehicle.flyable_encounter(encounter, source=f"{config_path}: [encounter]")
 
 
 def make_fitness(config, encounter, *, flyability="default", sensor=None):
@@ -95,15 +105,20 @@ def train(
     flyability: str = "default",
     progress: bool = True,
     log_stream=None,
+    vehicle: VehicleChoice | None = None,
 ) -> dict:
     """Run AGENT on the config's objective (module docstring) and write the run's files into ``out_dir``.
+
+    ``vehicle`` (default the paper's) flies the training encounter (its cruise speed, d_col, speed
+    headroom, and the flyability of its rotors); the run's provenance and ``best.json`` record it
+    when it is not the paper's.
 
     Every file is a pure function of the last checkpoint: ``run.json``'s ``wall_time_s`` is
     the sum of the generations' recorded wall times, not this call's duration.
     """
 
     config = load_agent_config(config_path, population=population, generations=generations, seed=seed)
-    encounter = load_encounter_config(config_path)
+    encounter = training_encounter(config_path, vehicle)
     out = Path(out_dir)
     fitness = make_fitness(config, encounter, flyability=flyability, sensor=load_sensor_model(config_path))
     provenance = run_provenance(config, fitness)  # validates the flyability models before any work
