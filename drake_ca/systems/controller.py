@@ -233,27 +233,46 @@ def control_law_floats(s: list, r: list, c: ControlLawConstants) -> tuple:
 class MemoizedController(LeafSystem):
     """The ports and the call memo shared by the tracking controllers.
 
-    Input ports: ``"state"`` (12, QuadrotorPlant state), ``"reference"`` (``reference_size``).
+    Input ports: ``"state"`` (12, QuadrotorPlant state), ``"reference"`` (``reference_size``)
+    and, with ``feedforward_size``, ``"feedforward"`` (the lead of a lagged UAV, :meth:`_led_law`).
     Output port: ``"propeller_force"`` (4 rotor thrusts in newtons, before saturation),
     continuous with direct feedthrough; a subclass supplies the law as :meth:`_law` on lists of
     floats.
     """
 
-    def __init__(self, *, reference_size: int) -> None:
+    def __init__(self, *, reference_size: int, feedforward_size: int = 0) -> None:
         super().__init__()
         self._state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._reference_port = self.DeclareVectorInputPort("reference", reference_size)
-        # Exact prerequisites: the output depends on the two inputs only (not on time).
+        inputs = [self._state_port, self._reference_port]
+        self._feedforward_port = None
+        if feedforward_size:
+            self._feedforward_port = self.DeclareVectorInputPort("feedforward", feedforward_size)
+            inputs.append(self._feedforward_port)
+        # Exact prerequisites: the output depends on the inputs only (not on time).
         self._output_port = self.DeclareVectorOutputPort(
-            "propeller_force", NUM_ROTORS, self._calc_propeller_force,
-            prerequisites_of_calc={self.input_port_ticket(self._state_port.get_index()),
-                                   self.input_port_ticket(self._reference_port.get_index())},
+            "propeller_force", NUM_ROTORS,
+            self._calc_led_force if feedforward_size else self._calc_propeller_force,
+            prerequisites_of_calc={self.input_port_ticket(p.get_index()) for p in inputs},
         )
         self._last_state = self._last_reference = None
         self._last_u = None
 
     def _law(self, state: list, reference: list) -> tuple:
         raise NotImplementedError
+
+    def _led_law(self, state: list, reference: list, feedforward: list) -> tuple:
+        raise NotImplementedError
+
+    def _calc_led_force(self, context, output) -> None:
+        # As _calc_propeller_force, with the optional "feedforward" input in the memo.
+        state = self._state_port.Eval(context).tolist()
+        reference = self._reference_port.Eval(context).tolist() + self._feedforward_port.Eval(context).tolist()
+        if state != self._last_state or reference != self._last_reference:
+            n = self._reference_port.size()
+            self._last_u = np.array(self._led_law(state, reference[:n], reference[n:]))
+            self._last_state, self._last_reference = state, reference
+        output.SetFromVector(self._last_u)
 
     def _calc_propeller_force(self, context, output) -> None:
         # Memo of the last call: a Simulator monitor evaluating this port after a step asks

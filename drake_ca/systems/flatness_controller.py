@@ -6,6 +6,8 @@ thrust and body moment from the plant state and the extended reference ``[p, v, 
 (:meth:`drake_ca.core.airframe.RotorMixer.allocate`, the pd controller's too: roll/pitch
 moment first, then collective, then yaw, all rotors in ``[0, u_max]``). Continuous, direct
 feedthrough, no state, same port names as :class:`drake_ca.systems.controller.PdController`.
+With ``lead=True`` (a UAV whose rotors lag) it has a third input, ``"feedforward"`` (9: the plan's
+acceleration, jerk and snap tau ahead), and flies :func:`drake_ca.core.flatness_lead.flatness_lead_floats`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from drake_ca.core.flatness_law import (
     FlatnessGains,
     flatness_control_floats,
 )
+from drake_ca.core.flatness_lead import FEEDFORWARD_SIZE, flatness_lead_floats
 from drake_ca.systems.controller import MemoizedController
 
 
@@ -35,8 +38,8 @@ class FlatnessController(MemoizedController):
     """Drake wrapper of the flatness law (reference: 15, p, v, a, j, s)."""
 
     def __init__(self, *, vehicle: VehicleConfig, gains: FlatnessGains | None = None,
-                 yaw_reference_rad: float) -> None:
-        super().__init__(reference_size=FLAT_REFERENCE_SIZE)
+                 yaw_reference_rad: float, lead: bool = False) -> None:
+        super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0)
         self._constants = FlatnessConstants.create(
             vehicle=vehicle, gains=gains or FlatnessGains(), yaw_reference_rad=yaw_reference_rad)
         self._mixer = RotorMixer.from_vehicle(vehicle)
@@ -53,3 +56,6 @@ class FlatnessController(MemoizedController):
 
     def _law(self, state: list, reference: list) -> tuple:
         return self._mixer.allocate(*flatness_control_floats(state, reference, self._constants))
+
+    def _led_law(self, state: list, reference: list, feedforward: list) -> tuple:
+        return self._mixer.allocate(*flatness_lead_floats(state, reference, feedforward, self._constants))

@@ -22,7 +22,9 @@ first 9 entries are the same, bit for bit, as with the default ``derivative_orde
 acceleration, jerk and snap of time ``t + preview_s`` beside the position and velocity of ``t``:
 the controllers' feedforward is then commanded tau early, so a lagging rotor delivers a thrust
 step about when the plan needs it (docs/simulation.md, "Rotor lag"). 0, the default, is the
-plain reference (no second evaluation).
+plain reference (no second evaluation). ``feedforward_preview_s`` > 0 instead keeps the
+reference plain and adds an output ``"feedforward"``: the acceleration, jerk and snap of
+``t + feedforward_preview_s`` (9; the flatness controller's lead, :mod:`drake_ca.core.flatness_lead`).
 """
 
 from __future__ import annotations
@@ -277,15 +279,22 @@ class PlanTrajectorySource(LeafSystem):
         derivative_order: 2 (p, v, a) or 4 (p, v, a, jerk, snap).
         preview_s: The acceleration, jerk and snap are the plan's at ``t + preview_s``
             (module docstring), in [0, 1] s.
+        feedforward_preview_s: With ``derivative_order=4``, a second output ``"feedforward"``:
+            the acceleration, jerk and snap at ``t + feedforward_preview_s``, in (0, 1] s (0: no
+            such output). Not with ``preview_s``.
     """
 
     def __init__(
         self, *, initial_plan: Plan, altitude_m: float, plan_input: bool = True,
-        derivative_order: int = 2, preview_s: float = 0.0,
+        derivative_order: int = 2, preview_s: float = 0.0, feedforward_preview_s: float = 0.0,
     ) -> None:
         super().__init__()
         check_range("preview_s", preview_s, 0.0, 1.0)
+        check_range("feedforward_preview_s", feedforward_preview_s, 0.0, 1.0)
+        if feedforward_preview_s and (preview_s or derivative_order != 4):
+            raise ValueError("feedforward_preview_s needs derivative_order=4 and no preview_s")
         self._preview_s = float(preview_s)
+        self._feedforward_s = float(feedforward_preview_s)
         self._derivative_order = derivative_order
         size = reference_size(derivative_order)
         validate_trajectory(initial_plan.trajectory)
@@ -310,6 +319,12 @@ class PlanTrajectorySource(LeafSystem):
             prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
         )
         self._memo = (None, None, None)
+        self._ff_memo = (None, None, None)
+        if self._feedforward_s:
+            self.DeclareVectorOutputPort(
+                "feedforward", size - 6, self._calc_feedforward,
+                prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
+            )
 
     def _stored_plan(self, context) -> Plan:
         return context.get_abstract_state(self._plan_index).get_value()
@@ -351,6 +366,15 @@ class PlanTrajectorySource(LeafSystem):
             if self._preview_s:
                 last_out[6:] = current.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
             self._memo = (current, t, last_out)
+        output.SetFromVector(last_out)
+
+    def _calc_feedforward(self, context, output) -> None:
+        current = self._current_entry.EvalAbstract(context).get_value()
+        t = context.get_time()
+        last, last_t, last_out = self._ff_memo
+        if current is not last or t != last_t:
+            last_out = np.array(current.evaluator.reference(t + self._feedforward_s, self._altitude_m)[6:])
+            self._ff_memo = (current, t, last_out)
         output.SetFromVector(last_out)
 
 

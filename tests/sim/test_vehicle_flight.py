@@ -77,7 +77,7 @@ def test_crazyflie_tracks_a_lateral_maneuver_with_its_lag_gains():
     """`drake-ca simulate --angle 180 --range 1 --strategy dc --magnitude 20 --vehicle crazyflie`:
     with the instant-rotor gains its 72 ms lag makes the attitude loop unstable (5.6 m); with the
     gains scaled for the lag (every lagged loop stable up to 3 tau) it tracks within the bound
-    (measured 0.040 m; 0.00002 m with instant rotors)."""
+    (measured 0.0045 m; 0.00002 m with instant rotors)."""
     flight = _fly_lateral()
     err = max(flight.max_tracking_error_m.values())
     assert err < TRACKING_BOUND_M
@@ -85,3 +85,14 @@ def test_crazyflie_tracks_a_lateral_maneuver_with_its_lag_gains():
     assert flight.decisions["a"].strategy == "dc"
     unstable = _fly_lateral(lag_gains=False)
     assert max(unstable.max_tracking_error_m.values()) > 1.0
+
+
+def test_a_lateral_maneuver_of_the_x500_tracks_with_the_lead():
+    """x500 (30 ms), DC 30 head-on at 10 m: with the instant-rotor gains and the whole reference
+    led by tau this diverged (13.6 m); with the scaled gains and the lead of the feedforward only it
+    tracks within 0.05 m (measured 0.004 m)."""
+    x500 = vehicle_choice("x500")
+    flight = simulate(angle_deg=180.0, range_m=10.0, policy=FixedManeuver(strategy_code("dc"), 30.0),
+                      encounter_config=x500.encounter_config())
+    assert max(flight.max_tracking_error_m.values()) < TRACKING_BOUND_M
+    assert not flight.collided

@@ -25,7 +25,8 @@ predicate is on the *commanded* thrusts, and what it assumes is stated here:
   ``[0, u_max]`` (``tests/systems/test_rotor_lag.py`` flies it);
 * the rotors deliver a thrust step when the plan needs it only if it is commanded early: the
   UAV feeds its controller the plan's acceleration tau ahead
-  (:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`, ``preview_s``), so the command is
+  (:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`, ``feedforward_preview_s`` for
+  the flatness controller, ``preview_s`` for pd), so the command is
   the plan's thrust profile shifted by tau, with the same extremes, and the push of t2 is
   commanded at t2 - tau. That is after the decision at t1 = t2 - t_r only when
   ``tau <= reaction_time_s`` (:attr:`VerticalFlyability.lag_led`); with a longer lag no vertical
