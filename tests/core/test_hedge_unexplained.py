@@ -34,20 +34,21 @@ def _resolve(t: float, vz: float, hedge: int = -1):
                          agreed_roles=False, latency_s=0.05, altitude_m=10.0, climb_band_m=20.0)
 
 
-@pytest.mark.parametrize(("vz", "sense"), [(1.0, 1), (-1.0, 1), (-3.0, 1), (3.0, 1)])
-def test_a_peer_climbing_before_any_push_is_resolved_at_once(vz, sense):
-    """The own UAV is level (z 10 m); t_cpa = 20 / 33.34 s later. Its full push up (5 g) gains far
-    more than its descent (0.9 g) against any of these constant climb rates, so it climbs."""
+@pytest.mark.parametrize(("vz", "sense"), [(1.0, -1), (3.0, -1), (20.0, -1), (-1.0, 1), (-3.0, 1)])
+def test_a_peer_moving_vertically_before_any_push_is_answered_by_the_other_sense(vz, sense):
+    """A climber's climb goes on (a twin that decided a tick earlier has only begun its push), so
+    the own UAV descends from it; from a descender it climbs. The rule reads only the sign."""
     action = _resolve(1.08, vz)
     assert action is not None and action.record["strategy"] == "unexplained"
     assert action.record["role"] == sense and action.state.hedge_pending == 0
 
 
-def test_a_fast_climber_sends_the_own_uav_down():
-    """A peer at +20 m/s climbs 12 m by the closest approach (0.6 s): the own 5 g push (a 0.1 s
-    reaction, then about 0.5 s: about 6 m) stays below it, closer than the 0.9 g descent's gap."""
-    action = _resolve(1.08, 20.0)
-    assert action.record["strategy"] == "unexplained" and action.record["role"] == -1
+@pytest.mark.parametrize("hedge", [1, 2, -1])
+def test_every_level_descends_from_a_twin_that_climbed_first(hedge):
+    """A twin at the top that decided 20 ms earlier shows +1 m/s at the own first report: the own
+    UAV, whatever its level, goes down (climbing, it would chase a climber at 5 g)."""
+    action = _resolve(1.08, 1.0, hedge=hedge)
+    assert action.record["role"] == -1
 
 
 def test_a_still_peer_or_a_push_in_time_is_not_unexplained():

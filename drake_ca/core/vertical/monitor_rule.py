@@ -22,9 +22,9 @@ upper's push too (both upper: the roles disagree, or two identities not heard) i
 A resolved UAV makes no more escapes, only holds: the regular check's constant-velocity
 prediction reads a peer still reversing its first climb as a conflict. A peer whose climb rate
 exceeds the threshold before any push of the protocol could show (a report older than the
-decision plus the reaction time) is not a twin in step: no level explains it, and the own UAV
-resolves at once to the sense whose full push separates more from the peer at its constant
-climb rate (record strategy ``"unexplained"``).
+decision plus the reaction time) is a twin that decided earlier or a peer of its own design:
+the own UAV resolves at once to the other sense, down from a climber and up from a descender
+(record strategy ``"unexplained"``).
 
 :func:`check` is the whole rule: it reads the monitor's memory (:class:`MonitorState`), the
 records so far and this tick's estimate, and returns what to do (:class:`Action`). The Drake
@@ -294,12 +294,11 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     kw = dict(mon=mon, t=t, p_line=p_line, v_line=v_line, config=cfg, t_cpa=t_cpa, altitude_m=altitude_m,
               climb_band_m=climb_band_m, separation_m=float(math.hypot(*(p_oth[0:2] - own_p))))
     if t - latency_s < decision_time_s + cfg.reaction_time_s and abs(vz) > VERTICAL_SPEED_THRESHOLD_M_S:
-        # the peer moves vertically before any push of the protocol could show: it is not a twin
-        # in step (a peer of its own that climbs or descends); no level explains it, so the own
-        # UAV takes the sense that its full push separates more from the peer's constant climb rate
-        z_peer = float(p_oth[2]) + vz * (t_cpa - t)
-        gaps = {sense: abs(_resolved(sense=sense, **kw)[2] - z_peer) for sense in (1, -1)}
-        return _resolved(sense=max(gaps, key=gaps.get), strategy="unexplained", **kw)[0]
+        # the peer moves vertically before the own push could show: a twin that decided earlier
+        # (its noisy range crossed first) or a peer of its own design. Either way its climb goes
+        # on, so the own UAV takes the other sense at once (judging by the peer's constant climb
+        # rate instead climbed into twins that had only begun their push)
+        return _resolved(sense=-1 if vz > 0.0 else 1, strategy="unexplained", **kw)[0]
     # the report's time since the peer's push began (at the latest)
     dt = max(t - latency_s - (decision_time_s + cfg.reaction_time_s) - HEDGE_LAG_S, 0.0)
     cands = [(r * g * dt, action) for r, action in _resolution_candidates(levels, own, agreed_roles)]

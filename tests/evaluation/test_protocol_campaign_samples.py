@@ -1,0 +1,50 @@
+"""Samples of the committed protocol campaign that once collided, flown as the campaign flies
+them (training/campaign_protocol/config.toml, its seed, the case's sample index).
+
+Each pair decided a sensor tick or more apart (at small angles the noisy range crosses R_req at
+instants far apart): the later one saw the earlier one's push before its own could show. These
+fail if that peer is again answered by a climb into it.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.evaluation.campaign.config import load_campaign_config, required_range_of
+from drake_ca.evaluation.campaign.sampler import encounter_spec
+from drake_ca.sim.campaign import fly_encounter
+from drake_ca.sim.campaign_rows import CampaignSettings, ModelPolicy, result_row
+
+CONFIG = REPO_ROOT / "training" / "campaign_protocol" / "config.toml"
+
+
+def _fly(case_name: str, index: int) -> dict:
+    cfg = load_campaign_config(CONFIG)
+    enc = cfg.model_file.encounter
+    case = next(c for c in cfg.cases() if c.name == case_name)
+    spec = encounter_spec(cfg, case, index, enc, None, None, policy="model",
+                          required_range=required_range_of(cfg, case.factors))
+    settings = CampaignSettings(
+        policy="model", config=enc, controller=case.factors.controller or cfg.controller,
+        model_path=str(cfg.model_path), monitor_watch_s=cfg.monitor_watch_s,
+        model=ModelPolicy(policy=cfg.model_file.policy, config=cfg.model_file.policy_config),
+        orca=OrcaConfig(), sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s,
+        accuracy=cfg.accuracy, max_time_to_closest_s=cfg.max_time_to_closest_s)
+    return result_row(spec, fly_encounter(spec, settings))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("case_name", "index"), [
+    ("nominal_observed", 16),  # 5.7 deg: the bottom climbed after its top, to 30 m with it
+    ("nominal_broadcast_id", 22),  # 3.9 deg
+    ("sigma_p_1m_broadcast_id", 61),  # 4.6 deg, 1 m position noise
+    ("sigma_p_1m_observed", 29),  # 13.1 deg
+    ("orca_on_flatness_broadcast_id", 52),  # the ORCA peer that climbs as it turns
+])
+def test_a_pair_that_decided_ticks_apart_separates(case_name, index):
+    row = _fly(case_name, index)
+    assert row["decided_a"] and row["conflict"]
+    assert not row["collided"]
+    assert row["min_separation_m"] > 1.42  # d_col of the paper's vehicle, the campaign's
