@@ -1,9 +1,11 @@
 """Samples of the committed protocol campaign that once collided, flown as the campaign flies
 them (training/campaign_protocol/config.toml, its seed, the case's sample index).
 
-Each pair decided a sensor tick or more apart (at small angles the noisy range crosses R_req at
-instants far apart): the later one saw the earlier one's push before its own could show. These
-fail if that peer is again answered by a climb into it.
+In the first five, the pair decided a sensor tick or more apart (at small angles the noisy range
+crosses R_req at instants far apart): the later one saw the earlier one's push before its own
+could show, and climbed after it. In the last three, an ORCA peer climbed as it turned, and the
+top reversed its push for it. These fail if a lower level climbs into an early climber again, or
+if the top gives up its push for one.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def _fly(case_name: str, index: int) -> dict:
     ("sigma_p_1m_broadcast_id", 61),  # 4.6 deg, 1 m position noise
     ("sigma_p_1m_observed", 29),  # 13.1 deg
     ("orca_on_flatness_broadcast_id", 52),  # the ORCA peer that climbs as it turns
+    ("orca_on_flatness_broadcast_id", 23),  # the top reversed from that climber
+    ("orca_broadcast_id", 9),  # the ORCA peer on pd climbs 2 m as it turns: the top reversed
+    ("orca_broadcast_id", 17),
 ])
 def test_a_pair_that_decided_ticks_apart_separates(case_name, index):
     row = _fly(case_name, index)

@@ -10,21 +10,9 @@ predicted closest approach. Two options (off by default): ``hold_clear_m`` keeps
 until the peer is estimated clear horizontally (``"hold"`` records, not escapes), and
 ``early_vz_m_s`` acts on incoherent roles before the grace (docs/safety.md, steps 2 and 6).
 
-The hedge (docs/protocol.md): a lower role that climbs at the hedge level first is resolved by
-:func:`resolve_hedge` at the first check where the peer's climb rate tells apart the candidates
-that call for different actions (by :data:`VERTICAL_SPEED_THRESHOLD_M_S`): a peer climbing at the
-upper's push, the own UAV descends; a level peer (straight, ORCA, or one that has not decided),
-it climbs at the upper's push; a peer at the hedge level too (the course rule's roles disagree),
-the SC reference rule's winner climbs and its loser descends. Each after the reaction time. The
-upper role resolves too, and does nothing else before: its peer climbing at the hedge level is
-the cooperating lower (not incoherent roles), a level peer needs nothing; only a peer at the
-upper's push too (both upper: the roles disagree, or two identities not heard) is tie-broken.
-A resolved UAV makes no more escapes, only holds: the regular check's constant-velocity
-prediction reads a peer still reversing its first climb as a conflict. A peer whose climb rate
-exceeds the threshold before any push of the protocol could show (a report older than the
-decision plus the reaction time) is a twin that decided earlier or a peer of its own design:
-the own UAV resolves at once to the other sense, down from a climber and up from a descender
-(record strategy ``"unexplained"``).
+The hedge's resolution (docs/protocol.md) is :mod:`drake_ca.core.vertical.hedge_resolution`;
+a resolved UAV makes no more escapes, only holds (``escapes_off``): the regular check's
+constant-velocity prediction reads a peer still reversing its first climb as a conflict.
 
 :func:`check` is the whole rule: it reads the monitor's memory (:class:`MonitorState`), the
 records so far and this tick's estimate, and returns what to do (:class:`Action`). The Drake
@@ -73,12 +61,6 @@ HOLD_PREDICTION_S = 1.0
 HOLD_EXTRA_S = 1.0
 """An extended hold lasts this long past the estimated clearing time (a re-plan only when the
 current hold ends before that time: the extensions are monotone, not one per check)."""
-HEDGE_LAG_S = 0.01
-"""A push shows in the reports this much later than planned (the decisions of the two UAVs fall up
-to a sensor tick apart, and the flown climb rate follows the plan's with a few ms of lag)."""
-HEDGE_CONFIDENCE_M_S = 2.0 * VERTICAL_SPEED_THRESHOLD_M_S
-"""The hedge resolves once the candidate climb rates are this far apart (a two-sided 5 sigma test
-of the nominal vz noise); the peer is the candidate whose band, between midpoints, holds its rate."""
 CONFIRM_BEFORE_PUSH_S = 0.005
 """``confirm_role``: the role is confirmed at the first report less than this before the push."""
 
@@ -103,6 +85,12 @@ class MonitorState:
     hedge_pending: int = 0
     """The hedge's level still to resolve (:func:`resolve_hedge`): the decision's role (+1 top,
     2 middle, -1 bottom), 0 none."""
+    peer_onset_s: float = math.nan
+    """The hedge: the time of the first report of the peer's current run of |vz| above
+    :data:`VERTICAL_SPEED_THRESHOLD_M_S` (NaN: the peer is level)."""
+    watch_until_s: float = math.nan
+    """The hedge: a lower level's climb against a peer that had not pushed, watched until this time
+    (the predicted closest approach) for a push of a twin that decided later (NaN: not watching)."""
     escapes_off: bool = False
     """No more escapes (the hedge's upper once resolved: its climb is the best it can do against any
     peer but another upper); holds go on."""
@@ -258,90 +246,6 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=done), esc, c, record)
 
 
-LEVEL_NAMES = {1: "top", 2: "middle", -1: "bottom"}
-"""A decision record's role -> its level (:data:`drake_ca.core.vertical.family.MIDDLE` is 2)."""
-
-
-def _resolution_candidates(levels: dict, own: str, agreed_roles: bool) -> list:
-    """``[(rate factor in g, action)]`` of every peer the own UAV may face, sorted by rate: a level
-    peer (0 g) and each level's push. The own level is a tie where two UAVs can share it: the top
-    (two unheard identities, or the course rule's order misread), and the bottom of two observed
-    levels (the course rule's roles disagree); with three levels or identities the lower levels
-    are never shared, so their resolution waits only for the candidates it acts on."""
-    shared = own == "top" or (own == "bottom" and not agreed_roles and "middle" not in levels)
-    out = [(0.0, "climb")]
-    for name, g in levels.items():
-        if name == own:
-            if shared:
-                out.append((g, "tie"))
-        else:
-            out.append((g, "descend" if g > levels[own] else "climb"))
-    return sorted(out)
-
-
-def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line, v_line, p_oth, v_oth, own_p,
-                  own_v, config: VerticalEncounterConfig, levels: dict, agreed_roles: bool,
-                  latency_s: float, altitude_m: float, climb_band_m: float = 0.0) -> Action | None:
-    """The hedge's resolution at this check (module docstring), or None: the peer's climb rate
-    does not tell apart the candidates that call for different actions yet. ``levels``: each
-    level's first push in g (``top``, ``bottom`` and, with three levels, ``middle``); the own level
-    is ``mon.hedge_pending``'s; ``agreed_roles`` (a broadcast identity): no lower level is shared."""
-    cfg = config
-    g = cfg.vehicle.gravity_m_s2
-    own = LEVEL_NAMES[mon.hedge_pending]
-    vz = float(v_oth[2])
-    t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
-    kw = dict(mon=mon, t=t, p_line=p_line, v_line=v_line, config=cfg, t_cpa=t_cpa, altitude_m=altitude_m,
-              climb_band_m=climb_band_m, separation_m=float(math.hypot(*(p_oth[0:2] - own_p))))
-    if t - latency_s < decision_time_s + cfg.reaction_time_s and abs(vz) > VERTICAL_SPEED_THRESHOLD_M_S:
-        # the peer moves vertically before the own push could show: a twin that decided earlier
-        # (its noisy range crossed first) or a peer of its own design. Either way its climb goes
-        # on, so the own UAV takes the other sense at once (judging by the peer's constant climb
-        # rate instead climbed into twins that had only begun their push)
-        return _resolved(sense=-1 if vz > 0.0 else 1, strategy="unexplained", **kw)[0]
-    # the report's time since the peer's push began (at the latest)
-    dt = max(t - latency_s - (decision_time_s + cfg.reaction_time_s) - HEDGE_LAG_S, 0.0)
-    cands = [(r * g * dt, action) for r, action in _resolution_candidates(levels, own, agreed_roles)]
-    cuts = [(a[0], b[0]) for a, b in zip(cands[:-1], cands[1:], strict=True) if a[1] != b[1]]
-    if any(hi - lo < HEDGE_CONFIDENCE_M_S for lo, hi in cuts):
-        return None
-    action = cands[-1][1]
-    for (rate, act), nxt in zip(cands[:-1], cands[1:], strict=True):
-        if act != nxt[1] and vz < 0.5 * (rate + nxt[0]):
-            action = act
-            break
-        if act == nxt[1] and vz < nxt[0]:  # inside a run of one action: it is that action
-            action = act
-            break
-    if action == "tie":  # both in the same level: the reference rule's winner climbs
-        action = "climb" if sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]) else "descend"
-    if own == "top" and action == "climb":  # the top keeps its climb: its peer is below, or level
-        return Action(replace(mon, hedge_pending=0, escapes_off=True))
-    return _resolved(sense=1 if action == "climb" else -1, **kw)[0]
-
-
-def _resolved(*, mon: MonitorState, sense: int, t: float, p_line, v_line, config: VerticalEncounterConfig,
-              t_cpa: float, altitude_m: float, climb_band_m: float, separation_m: float,
-              strategy: str = "resolve") -> tuple:
-    """``(Action, Escape, z at t_cpa)`` of the resolution to ``sense`` at ``t``: the family's full
-    push that way (a reaction time on), held, then back to the cruise altitude."""
-    cfg = config
-    g = cfg.vehicle.gravity_m_s2
-    push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
-    breaks, coeffs = mon.breaks_s, mon.coefficients
-    z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
-    esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                      brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
-                      hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
-                      band_m=band_of(sense, cfg, climb_band_m), reverse_fully=True)
-    c = escape_coefficients(esc, p_line, v_line, t)
-    record = dict(time_s=t, active=True, strategy=strategy, magnitude=push / g, role=sense, is_reference=sense > 0,
-                  inputs=(), separation_m=separation_m, breaks_s=tuple(esc.breaks_s.tolist()))
-    action = Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0, escapes_off=True),
-                    esc, c, record)
-    return action, esc, float(evaluate(esc.breaks_s, c, [t_cpa], 0)[0, 2])
-
-
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:
     """``confirm_role``: add this report's velocity to the mean; whether the confirmation is due
     (the last report before the push: the peer flies straight until someone pushes)."""
@@ -350,5 +254,5 @@ def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]
     return mon, not t < mon.confirm_s - CONFIRM_BEFORE_PUSH_S
 
 
-__all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "check", "confirm_due",
-           "initial_state", "resolve_hedge"]
+__all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "band_of", "check",
+           "confirm_due", "initial_state"]
