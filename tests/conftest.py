@@ -1,7 +1,7 @@
 """Fixtures shared by the layers' tests: the committed model, a small encounter, a tiny campaign.
 
 Markers: ``slow`` marks a test that takes more than a few seconds on 2 cores; the fast lane is
-``pytest -m "not slow"`` (README, "Development"), CI runs everything.
+``pytest -m "not slow"`` (README, "Development and layout"), CI runs everything.
 """
 
 from __future__ import annotations

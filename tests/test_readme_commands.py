@@ -40,6 +40,7 @@ RUN = {
     "drake-ca demo": 900,
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
+    "drake-ca vehicles --json": 300,
 }
 """Commands run as written, with their timeout (s). All but :data:`FAST` take more than 3 s
 (each imports pydrake), so they are marked slow; a new command is slow until listed in FAST."""
@@ -48,7 +49,7 @@ FAST = {"lint-imports"}
 """RUN commands of at most 3 s (the import-linter contract: about 1.5 s)."""
 
 TEMPLATES = {
-    "drake-ca required-range [--policy F] [--write]",
+    "drake-ca required-range [--policy F] [--protocol split|hedge] [--write]",
     "drake-ca range --angle 180 --strategy dc --magnitude 30 [--json]",
     "drake-ca simulate --angle 90 --range 60 --strategy dc --magnitude 30 "
     "[--controller flatness|pd] [--html F] [--log F.csv] [--json]",
