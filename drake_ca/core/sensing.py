@@ -205,6 +205,13 @@ class ProtocolConfig:
     """The UAV's broadcast identity (``broadcast_id``: the larger is the upper)."""
     id_phase_s: float = 0.0
     """When the UAV's first Basic ID message goes out (s of simulation time); then every period."""
+    levels: bool = False
+    """False: two roles per pair, decided once. True: a cluster of three or more UAVs in mutual
+    predicted conflict takes ordered altitude levels, a pair keeps the two roles, and a new
+    threat that the current plan does not separate is decided again (docs/traffic.md)."""
+    level_climb_band_m: float = 20.0
+    """The levels' band above the cruise altitude (the band below is the config's
+    ``altitude_band_m``, the ground side)."""
 
     def __post_init__(self) -> None:
         check_setting("hedge_push_g", self.hedge_push_g)
@@ -218,6 +225,11 @@ class ProtocolConfig:
             raise InputError(f"coordination={self.coordination!r} is not allowed; use one of {', '.join(COORDINATION)}")
         check_range("identity", self.identity, 0, 2**63 - 1)
         check_range("id_phase_s", self.id_phase_s, 0.0, 3600.0)
+        _check_bool("levels", self.levels)
+        check_range("level_climb_band_m", self.level_climb_band_m, 0.0, 1000.0, low_open=True)
+        if self.levels and self.hedges:
+            raise InputError(f"levels=True with hedge_push_g={self.hedge_push_g:g} is not allowed; the levels "
+                             "fly the split (hedge_push_g = 0)")
 
     @property
     def hedges(self) -> bool:
@@ -248,6 +260,8 @@ class ObservationModel:
             raise InputError(f"monitor={self.monitor!r} must be a MonitorConfig or None")
         if not isinstance(self.protocol, ProtocolConfig):
             raise InputError(f"protocol={self.protocol!r} must be a ProtocolConfig")
+        if self.protocol.levels and self.monitor is not None:
+            raise InputError("levels=True is flown without the monitor (it watches one threat); give monitor = None")
         if self.protocol.hedges and self.monitor is None:
             raise InputError(f"hedge_push_g={self.protocol.hedge_push_g:g} needs the monitor (it resolves the hedge); "
                              "give monitor = MonitorConfig() or hedge_push_g = 0")

@@ -1,0 +1,122 @@
+"""Who takes which altitude level: the conflict cluster and its total order (docs/traffic.md).
+
+With the levels protocol (:attr:`drake_ca.core.sensing.ProtocolConfig.levels`) a UAV that
+decides looks at every UAV it senses, not only at its threat:
+
+* **Trigger graph** (:func:`conflict_edges` with a range): two UAVs are linked when the
+  decision's trigger holds between them: within the detection range, and their horizontal
+  straight lines predict a conflict within the horizon
+  (:func:`drake_ca.core.encounter.predict_collision` with the conflict distance d_col + the
+  conflict margin and the vertical family's horizon time).
+* **Cluster** (:func:`cluster_of`): the UAVs linked to the own one by a chain of such links.
+  Every member's trigger holds, so with perfect sensing every member decides now: the levels
+  are planned by UAVs that decide together (a UAV whose conflict is still out of range is not a
+  member; it is a new threat when it comes in, docs/traffic.md). A cluster of two is the two-UAV
+  encounter and keeps its two-level decision; three or more take one level each, held from the
+  first to the last predicted conflict among the members (:func:`cluster_times`, any range).
+* **Total order** (:func:`order_keys`, :func:`ranks`): by world course angle in [0, 2 pi), as the
+  course rule orders two UAVs (the larger course is the upper), rank 0 the lowest level. The
+  course is quantised to :data:`COURSE_QUANTUM_RAD` before it is compared, so that a velocity
+  that rounding leaves a few 1e-27 m/s off an axis (a UAV flying course 0 whose descent has
+  begun) does not wrap to 2 pi; equal courses are ordered by the position along the course, then
+  across it.
+
+Every UAV computes the same graph, cluster and ranks from what it senses: each pair's prediction
+is the same arithmetic on exactly negated relative states whichever UAV computes it, and the keys
+are per UAV. With perfect sensing they are bitwise equal on every UAV; under noise two observers
+can disagree where two courses lie within the noise of each other or one lies near the 0 / 2 pi
+wrap (docs/traffic.md gives the rates). No order computed from the geometry alone can be
+invariant when the world is rotated: in the symmetric circle the rotation by 2 pi / n maps every
+UAV onto its neighbour, so an invariant rule would give them all one level. The course order
+turns with the world as far as no course crosses the wrap, and mirroring the world reverses it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.encounter import Encounter, predict_collision
+from drake_ca.core.portable import arctan2
+
+COURSE_QUANTUM_RAD = 1e-9
+"""Courses are compared as integer multiples of this (rad)."""
+_TURN = round(2.0 * math.pi / COURSE_QUANTUM_RAD)
+RANGE_TOLERANCE_M = 1e-6
+"""Slack of the range test, the decision's (integrated states differ from exact lines by ~1e-12 m)."""
+
+
+def course_key(v_xy) -> int:
+    """The world course atan2(v_y, v_x) in [0, 2 pi) as an integer count of
+    :data:`COURSE_QUANTUM_RAD` (a course a hair below 0 is 0, not 2 pi)."""
+    v = np.asarray(v_xy, dtype=float)
+    return round(float(arctan2(v[1], v[0])) / COURSE_QUANTUM_RAD) % _TURN
+
+
+def order_keys(positions, velocities) -> list:
+    """Each UAV's key of the total order: ``(course key, position along the course, across it)``
+    (positions ``(n, 2)`` and velocities ``(n, 2)``, world x-y, at one instant)."""
+    keys = []
+    for p, v in zip(np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float), strict=True):
+        speed = math.hypot(float(v[0]), float(v[1]))
+        u = (float(v[0]) / speed, float(v[1]) / speed) if speed > 0.0 else (1.0, 0.0)
+        keys.append((course_key(v), float(p[0]) * u[0] + float(p[1]) * u[1],
+                     float(p[1]) * u[0] - float(p[0]) * u[1]))
+    return keys
+
+
+def conflict_edges(positions, velocities, *, config: EncounterConfig, range_m: float | None = None) -> list:
+    """``[(i, j, t_min), ...]`` (i < j): the pairs whose straight lines predict a conflict within
+    ``config.horizon_s`` and, with ``range_m``, that are within ``range_m`` (+
+    :data:`RANGE_TOLERANCE_M`) of each other: the decision's trigger (module docstring);
+    ``t_min`` the time to their horizontal closest approach (s from now)."""
+    p = np.asarray(positions, dtype=float)
+    v = np.asarray(velocities, dtype=float)
+    i, j = np.triu_indices(p.shape[0], k=1)
+    if i.size == 0:
+        return []
+    pred = predict_collision(Encounter(p[i], v[i], p[j], v[j]), horizon_s=config.horizon_s,
+                             collision_distance_m=config.conflict_distance_m, config=config)
+    hit = np.asarray(pred.predicted, dtype=bool)
+    if range_m is not None:
+        d = p[j] - p[i]
+        hit &= np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) <= range_m + RANGE_TOLERANCE_M
+    t = np.asarray(pred.t_min_s, dtype=float)
+    return [(int(a), int(b), float(s)) for a, b, s, h in zip(i, j, t, hit, strict=True) if h]
+
+
+def cluster_of(own: int, edges, n: int) -> tuple:
+    """The members (sorted indices in [0, n)) of the connected component of ``edges`` that
+    holds ``own``."""
+    links = {k: set() for k in range(n)}
+    for a, b, *_ in edges:
+        links[a].add(b)
+        links[b].add(a)
+    seen, todo = {own}, [own]
+    while todo:
+        for k in links[todo.pop()]:
+            if k not in seen:
+                seen.add(k)
+                todo.append(k)
+    return tuple(sorted(seen))
+
+
+def ranks(members, keys) -> dict:
+    """``{member: rank}``: 0 for the smallest key (the lowest level), ``len(members) - 1`` for
+    the largest (the top)."""
+    order = sorted(members, key=lambda k: keys[k])
+    return {k: r for r, k in enumerate(order)}
+
+
+def cluster_times(members, edges) -> tuple:
+    """``(first, last)``: the earliest and the latest closest approach (s from now) of the
+    conflicts among ``members`` (NaN, NaN without any)."""
+    inside = set(members)
+    times = [t for a, b, t in edges if a in inside and b in inside]
+    return (min(times), max(times)) if times else (math.nan, math.nan)
+
+
+__all__ = ["COURSE_QUANTUM_RAD", "RANGE_TOLERANCE_M", "cluster_of", "cluster_times", "conflict_edges", "course_key", "order_keys",
+           "ranks"]
