@@ -32,6 +32,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import InputError
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.sampled_separation import hermite_min_separation
+from drake_ca.core.sensing import ObservationModel, ProtocolConfig
 from drake_ca.core.traffic import (
     SCENARIOS,
     Scenario,
@@ -180,14 +181,18 @@ def _progress_monitor(bar, t_end: float):
     return monitor
 
 
-def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar):
+def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
+              protocol=None):
     diagram, handles = _build(scenario, driver=driver, policy=policy, config=config, controller=controller,
                               orca=orca, meshcat=meshcat)
     simulator = Simulator(diagram)
     if bar is not None:
         simulator.set_monitor(_progress_monitor(bar, scenario.t_end_s))
+    observations = None
+    if protocol is not None and driver == "decision":
+        observations = {k: ObservationModel(protocol=protocol) for k in scenario.names}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
-                                detection_range_m=detection_range_m)
+                                detection_range_m=detection_range_m, observations=observations)
     flight = fly(simulator, handles, headings_rad=headings, t_end_s=scenario.t_end_s, accuracy=accuracy,
                  context_accuracy=min(accuracy, WITNESS_ACCURACY), max_step_s=DEFAULT_LOG_PERIOD_S,
                  record=meshcat is not None, detection_range_m=detection_range_m)
@@ -196,7 +201,8 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
 
 def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, config: EncounterConfig,
                 detection_range_m: float, controller: str | None = None, orca: OrcaConfig | None = None,
-                accuracy: float | None = None, html=None, progress: bool = False) -> TrafficResult:
+                accuracy: float | None = None, html=None, progress: bool = False,
+                protocol: ProtocolConfig | None = None) -> TrafficResult:
     """Fly ``scenario`` in Drake and measure it (module docstring).
 
     Args:
@@ -209,6 +215,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
         html: Write a replay of all UAVs here (a second, recorded flight: the numbers are the
             first's, as :func:`drake_ca.sim.simulation.simulate`).
         progress: A tqdm bar over the simulated time on stderr.
+        protocol: Every decision pipeline's protocol (None: the default, two roles decided once;
+            ``ProtocolConfig(levels=True)``: the altitude levels and re-deciding, docs/traffic.md).
     """
     if driver not in ("decision", "orca"):
         raise InputError(f"driver={driver!r}; use 'decision' or 'orca'")
@@ -216,7 +224,7 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     accuracy = accuracy or (ORCA_ACCURACY if driver == "orca" else DEFAULT_ACCURACY)
     orca = orca or OrcaConfig()
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
-              detection_range_m=float(detection_range_m), accuracy=accuracy)
+              detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol)
     bar = None
     if progress:
         from tqdm import tqdm

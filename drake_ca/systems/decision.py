@@ -25,6 +25,13 @@ against (no re-decision; docs/traffic.md measures what that costs). With one pee
 two-UAV decision, bit for bit. A lateral plan has 2 rows (x, y; the trajectory source adds the
 cruise altitude); a vertical plan 3, z being ``altitude_m`` plus the vertical offset.
 
+With the protocol's ``levels`` (vertical family; :mod:`drake_ca.systems.level_decision`) the
+decision at the trigger accounts for the threat's whole conflict cluster: a cluster of two is
+the decision above, unchanged; three or more take ordered altitude levels. After it the system
+keeps watching the peers outside the cluster (a second witness with perfect sensing) and decides
+again, from the current state, when one of them becomes a threat that the current plan does not
+separate (a new plan version; the records in :attr:`DecisionOutput.redecisions`).
+
 When it checks (docs/simulation.md, :mod:`drake_ca.systems.events`): with perfect sensing, by
 a *witness function* ``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)``, the smallest over
 the peers (positive until the trigger holds; Drake isolates its zero crossing) plus an
@@ -43,7 +50,7 @@ plan it outputs into the UAV's frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -58,32 +65,18 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
-from drake_ca.core.maneuvers import canonical_inputs
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import ProtocolConfig
+from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events, resolve_trigger
+from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
 
 RANGE_TOLERANCE_M = 1e-6
 """Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
-
-
-@dataclass(frozen=True)
-class DecisionOutput:
-    """What a decision system has decided: its record (None before) and, when active, its plan
-    in the world frame (normalised coefficients ``(S, 8, d)`` with absolute z for 3 rows)."""
-
-    record: DecisionRecord | None = None
-    breaks_s: np.ndarray | None = None
-    coefficients: np.ndarray | None = None
-    peer: int = 0
-    """The index (in the UAV's sensed peers) of the threat it decided against."""
-
-    def __deepcopy__(self, memo) -> DecisionOutput:
-        return self  # immutable by convention
 
 
 class DecisionSystem(LeafSystem):
@@ -125,11 +118,15 @@ class DecisionSystem(LeafSystem):
         self.DeclareAbstractOutputPort(
             "decision", lambda: AbstractValue.Make(DecisionOutput()), self._calc_decision,
             prerequisites_of_calc={self.abstract_state_ticket(self._decision_index)})
-        self._witness = None
+        self._witness = self._new_witness = None
+        self._levels = LevelDecider(config, altitude_m) if self._family.dimensions == 3 else None
         declare_check_events(self, self._trigger, self._update, period_s)
         if self._trigger == "witness":
             self._witness = self.MakeWitnessFunction(
                 "detection", WitnessFunctionDirection.kPositiveThenNonPositive, self._margin,
+                UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))
+            self._new_witness = self.MakeWitnessFunction(
+                "new threat", WitnessFunctionDirection.kPositiveThenNonPositive, self._new_margin,
                 UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))
 
     @staticmethod
@@ -166,6 +163,8 @@ class DecisionSystem(LeafSystem):
         """Write one encounter's settings into ``context`` and reset the state (no decision, the
         nominal plan as output). ``policy`` None keeps the current one; ``protocol`` None: the split."""
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        if protocol is not None and protocol.levels and self._levels is None:
+            raise ValueError(f"levels=True needs the vertical family, not {self._config.maneuver_family!r}")
         old = self.get_setup(context)
         setup = DecisionSetup(
             nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -177,10 +176,34 @@ class DecisionSystem(LeafSystem):
 
     def DoGetWitnessFunctions(self, context):
         # Once decided the witness is retired: the Simulator re-asks for the active witnesses
-        # after every unrestricted update (the decision is one).
-        if self._witness is None or self.get_record(context) is not None:
+        # after every unrestricted update (the decision is one). With levels the witness of the
+        # cluster's growth takes over while some peer is outside the cluster.
+        if self._witness is None:
             return []
-        return [self._witness]
+        if self.get_record(context) is None:
+            return [self._witness]
+        return [self._new_witness] if self._watching(context) else []
+
+    def _watching(self, context) -> bool:
+        """``levels``, decided, and some sensed peer outside the cluster."""
+        if not self.get_setup(context).protocol.levels:
+            return False
+        out = context.get_abstract_state(self._decision_index).get_value()
+        return len(out.cluster) < len(self._tracks.Eval(context))
+
+    def _new_margin(self, context) -> float:
+        """Witness of the cluster's growth: > 0 until the trigger holds between the own UAV or a
+        cluster member and a peer outside the cluster (1 without any)."""
+        cluster = context.get_abstract_state(self._decision_index).get_value().cluster
+        own, r, g = self._own.Eval(context), self.get_setup(context).detection_range_m, 1.0
+        tracks = self._tracks.Eval(context)
+        inside = [own] + [(t[0][0], t[0][1], 0.0, 0.0, 0.0, 0.0, t[1][0], t[1][1])
+                          for k, t in enumerate(tracks) if t is not None and k in cluster]
+        for k, track in enumerate(tracks):
+            if track is not None and k not in cluster:
+                for state in inside:
+                    g = min(g, self._peer_margin(state, track, r))
+        return g
 
     def _margin(self, context) -> float:
         """Witness: > 0 until the trigger holds for some peer (1 once decided, or no track)."""
@@ -224,14 +247,19 @@ class DecisionSystem(LeafSystem):
         """The decision stored in ``context`` (None before the decision)."""
         return context.get_abstract_state(self._decision_index).get_value().record
 
+    def get_redecisions(self, context) -> tuple:
+        """The records of the decisions taken again (the levels protocol; () without)."""
+        return context.get_abstract_state(self._decision_index).get_value().redecisions
+
     def get_threat(self, context) -> int | None:
         """The index, in the sensed peers, of the peer decided against (None before the decision)."""
         out = context.get_abstract_state(self._decision_index).get_value()
         return None if out.record is None else out.peer
 
     def needs_reports(self, context) -> bool:
-        """Whether the system still uses reports: until it has decided."""
-        return self.get_record(context) is None
+        """Whether the system still uses reports: until it has decided (with ``levels``, while
+        some sensed peer is outside the cluster)."""
+        return self.get_record(context) is None or self._watching(context)
 
     def _calc_plan(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._plan_index).get_value())
@@ -241,6 +269,8 @@ class DecisionSystem(LeafSystem):
 
     def _update(self, context, state):
         if self.get_record(context) is not None:
+            if self.get_setup(context).protocol.levels:
+                return self._redecide(context, state)
             return EventStatus.DidNothing()
         threat = self._threat(context)
         if threat is None:
@@ -250,15 +280,72 @@ class DecisionSystem(LeafSystem):
         setup = self.get_setup(context)
         own = self._own.Eval(context)
         p_own, v_own = own[0:2], own[6:8]
+        cluster = (peer,)
+        if setup.protocol.levels:
+            nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
+            res = self._levels.decide(t, make_view(own, self._tracks.Eval(context)), threat=peer,
+                                      p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
+                                      climb_band_m=setup.protocol.level_climb_band_m,
+                                      detection_range_m=setup.detection_range_m)
+            if res is not None:
+                self._adopt(state, setup, res, DecisionOutput(record_of(res, t, sep), peer=peer), version=1)
+                return EventStatus.Succeeded()
         rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
                             **self.protocol_roles(context, setup.protocol, peer))
         plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
                                    altitude_m=self._altitude_m, version=1, peer=peer)
+        if setup.protocol.levels:
+            out = replace(out, cluster=cluster)
         if plan is not None:
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._decision_index).set_value(out)
         return EventStatus.Succeeded()
 
+    def _adopt(self, state, setup: DecisionSetup, res: dict, out: DecisionOutput, *, version: int) -> None:
+        """Adopt a levels decision ``res`` (:class:`drake_ca.systems.level_decision.LevelDecider`'s:
+        world breaks and coefficients, its cluster) with ``out``'s records."""
+        breaks, world = np.asarray(res["breaks"], dtype=float), np.asarray(res["coefficients"], dtype=float)
+        coeffs = world.copy()
+        if setup.frame_heading_rad:
+            coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
+        state.get_mutable_abstract_state(self._plan_index).set_value(Plan(version, plan_trajectory(breaks, coeffs)))
+        state.get_mutable_abstract_state(self._decision_index).set_value(
+            replace(out, breaks_s=breaks, coefficients=world, cluster=tuple(res["cluster"])))
+
+    def _redecide(self, context, state):
+        """``levels``, after the decision: the cluster's growth (module docstring)."""
+        setup, out = self.get_setup(context), context.get_abstract_state(self._decision_index).get_value()
+        own, tracks = self._own.Eval(context), self._tracks.Eval(context)
+        t = context.get_time()
+        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
+        res = self._levels.redecide(t, make_view(own, tracks), cluster=out.cluster, breaks_s=out.breaks_s,
+                                    coefficients=out.coefficients, p_line=np.array(nom[0:2]),
+                                    v_line=np.array(nom[3:5]), climb_band_m=setup.protocol.level_climb_band_m,
+                                    detection_range_m=setup.detection_range_m)
+        if res is None:
+            return EventStatus.DidNothing()
+        if "strategy" not in res:  # the newcomers join; the current plan keeps them clear
+            state.get_mutable_abstract_state(self._decision_index).set_value(replace(out, cluster=res["cluster"]))
+            return EventStatus.Succeeded()
+        threat = res["threat"]
+        p_own, v_own = own[0:2], own[6:8]
+        p_oth, v_oth = tracks[threat][0][0:2], tracks[threat][1][0:2]
+        sep = float(math.hypot(*(p_oth - p_own)))
+        version = context.get_abstract_state(self._plan_index).get_value().version + 1
+        if res["strategy"] is not None:
+            self._adopt(state, setup, res, replace(out, redecisions=out.redecisions + (record_of(res, t, sep),)),
+                        version=version)
+            return EventStatus.Succeeded()
+        rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
+                            **self.protocol_roles(context, setup.protocol, threat))
+        plan, again = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
+                                     altitude_m=self._altitude_m, version=version, peer=threat)
+        new_out = replace(out, cluster=res["cluster"], redecisions=out.redecisions + (again.record,))
+        if plan is not None:
+            state.get_mutable_abstract_state(self._plan_index).set_value(plan)
+            new_out = replace(new_out, breaks_s=again.breaks_s, coefficients=again.coefficients)
+        state.get_mutable_abstract_state(self._decision_index).set_value(new_out)
+        return EventStatus.Succeeded()
 
     def _threat(self, context):
         """``(peer index, separation, position, velocity)`` of the threat now (module docstring:
@@ -279,43 +366,6 @@ class DecisionSystem(LeafSystem):
             if bool(pred.predicted) and (best is None or float(pred.t_min_s) < best[0]):
                 best = (float(pred.t_min_s), (i, sep, p_oth, v_oth))
         return None if best is None else best[1]
-
-
-def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol) -> dict:
-    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted);
-    ``protocol``: the family's ``upper`` and ``hedge_push_g`` (:meth:`DecisionSystem.protocol_roles`)."""
-    inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=config)
-    outputs = np.asarray(policy(inputs[None, None, :]), dtype=float)[0, 0]
-    return family.plan_own(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config, **protocol)
-
-
-def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: DecisionSetup, evaluators,
-                   altitude_m: float | None, version: int, peer: int = 0):
-    """``(plan or None, DecisionOutput)`` of a decision record against sensed peer ``peer``: its
-    plan anchored on the nominal reference (continuity, docs/simulation.md), with absolute z for 3
-    rows, in the own frame."""
-    breaks, plan, world = (), None, (None, None)
-    if rec["active"]:
-        nom = evaluators(setup.nominal_plan).reference(t, 0.0)
-        dp = np.array(nom[0:2]) - p_own
-        dv = np.array(nom[3:5]) - v_own
-        b = np.asarray(rec["breaks"], dtype=float)
-        coeffs = np.array(rec["coefficients"], dtype=float)
-        coeffs[:, 0, :2] += dp + dv * (b[:-1, None] - t)
-        coeffs[:, 1, :2] += dv * np.diff(b)[:, None]
-        if coeffs.shape[-1] == 3:  # a vertical plan: z relative to the cruise altitude
-            coeffs[:, 0, 2] += altitude_m
-            world = (b.copy(), coeffs.copy())
-        if setup.frame_heading_rad:
-            # rotate x-y only (z is the same in every frame about the vertical)
-            coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
-        plan = Plan(version, plan_trajectory(b, coeffs))
-        breaks = tuple(b.tolist())
-    record = DecisionRecord(
-        time_s=t, active=rec["active"], strategy=rec["strategy"], magnitude=rec["magnitude"],
-        role=rec["role"], is_reference=rec["is_reference"], inputs=tuple(rec["inputs"]),
-        separation_m=sep, breaks_s=breaks)
-    return plan, DecisionOutput(record, *world, peer=peer)
 
 
 __all__ = ["RANGE_TOLERANCE_M", "DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]

@@ -30,7 +30,7 @@ from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state, resolve_hedge
-from drake_ca.systems.decision import DecisionOutput, adopt_decision, plan_decision
+from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events
 from drake_ca.systems.plant import STATE_SIZE

@@ -80,12 +80,14 @@ class PipelineHandles:
         return first
 
     def records(self, root_context) -> tuple:
-        """Every record in order: the decision, then the monitor's escapes and holds (() before)."""
+        """Every record in order: the decision, its re-decisions (the levels protocol), then the
+        monitor's escapes and holds (() before)."""
         first = self.record(root_context)
         if first is None:
             return ()
+        again = self.decision.get_redecisions(self._ctx(self.decision, root_context))
         extra = () if self.monitor is None else self.monitor.get_records(self._ctx(self.monitor, root_context))
-        return (first,) + extra
+        return (first,) + again + extra
 
     def needs_reports(self, root_context) -> bool:
         """Undecided, or its monitor still watching."""
@@ -95,7 +97,7 @@ class PipelineHandles:
 
     def undecided(self, root_context) -> bool:
         """Its decision system has not decided."""
-        return self.decision.needs_reports(self._ctx(self.decision, root_context))
+        return self.decision.get_record(self._ctx(self.decision, root_context)) is None
 
     def report_stride(self, root_context, period_s: float) -> int:
         """Sensor periods to the next report the pipeline uses (1 until it decides)."""

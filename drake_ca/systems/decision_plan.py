@@ -1,0 +1,81 @@
+"""The decision's output and how a policy's answer becomes a plan (:class:`DecisionOutput`,
+:func:`plan_decision`, :func:`adopt_decision`), shared by the decision system and the monitor.
+
+:func:`plan_decision` asks the policy once from the horizontal own and peer states (the canonical
+inputs) and has the config's family plan it; :func:`adopt_decision` anchors that plan on the
+nominal reference (continuity, docs/simulation.md), makes z absolute for a vertical plan and
+rotates it into the own frame. :class:`DecisionOutput` is what a
+:class:`drake_ca.systems.decision.DecisionSystem` has decided (its abstract state and output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.maneuvers import canonical_inputs
+from drake_ca.core.rotations import world_to_frame_xy
+from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
+from drake_ca.systems.trajectory import Plan
+
+
+@dataclass(frozen=True)
+class DecisionOutput:
+    """What a decision system has decided: its record (None before) and, when active, its plan
+    in the world frame (normalised coefficients ``(S, 8, d)`` with absolute z for 3 rows)."""
+
+    record: DecisionRecord | None = None
+    breaks_s: np.ndarray | None = None
+    coefficients: np.ndarray | None = None
+    peer: int = 0
+    """The index (in the UAV's sensed peers) of the threat it decided against."""
+    cluster: tuple = ()
+    """``levels``: the sensed peers the current plan accounts for (the threat's cluster, and the
+    peers found clear or decided against since)."""
+    redecisions: tuple = ()
+    """``levels``: the records of the decisions taken again, in order."""
+
+    def __deepcopy__(self, memo) -> DecisionOutput:
+        return self  # immutable by convention
+
+
+def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol) -> dict:
+    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted);
+    ``protocol``: the family's ``upper`` and ``hedge_push_g`` (:meth:`DecisionSystem.protocol_roles`)."""
+    inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=config)
+    outputs = np.asarray(policy(inputs[None, None, :]), dtype=float)[0, 0]
+    return family.plan_own(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config, **protocol)
+
+
+def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: DecisionSetup, evaluators,
+                   altitude_m: float | None, version: int, peer: int = 0):
+    """``(plan or None, DecisionOutput)`` of a decision record against sensed peer ``peer``: its
+    plan anchored on the nominal reference (continuity, docs/simulation.md), with absolute z for 3
+    rows, in the own frame."""
+    breaks, plan, world = (), None, (None, None)
+    if rec["active"]:
+        nom = evaluators(setup.nominal_plan).reference(t, 0.0)
+        dp = np.array(nom[0:2]) - p_own
+        dv = np.array(nom[3:5]) - v_own
+        b = np.asarray(rec["breaks"], dtype=float)
+        coeffs = np.array(rec["coefficients"], dtype=float)
+        coeffs[:, 0, :2] += dp + dv * (b[:-1, None] - t)
+        coeffs[:, 1, :2] += dv * np.diff(b)[:, None]
+        if coeffs.shape[-1] == 3:  # a vertical plan: z relative to the cruise altitude
+            coeffs[:, 0, 2] += altitude_m
+            world = (b.copy(), coeffs.copy())
+        if setup.frame_heading_rad:
+            # rotate x-y only (z is the same in every frame about the vertical)
+            coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
+        plan = Plan(version, plan_trajectory(b, coeffs))
+        breaks = tuple(b.tolist())
+    record = DecisionRecord(
+        time_s=t, active=rec["active"], strategy=rec["strategy"], magnitude=rec["magnitude"],
+        role=rec["role"], is_reference=rec["is_reference"], inputs=tuple(rec["inputs"]),
+        separation_m=sep, breaks_s=breaks)
+    return plan, DecisionOutput(record, *world, peer=peer)
+
+
+__all__ = ["DecisionOutput", "adopt_decision", "plan_decision"]

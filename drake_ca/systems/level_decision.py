@@ -1,0 +1,220 @@
+"""The levels protocol's decisions in a UAV's pipeline: levels for a cluster, and re-deciding.
+
+:class:`LevelDecider` is what a :class:`drake_ca.systems.decision.DecisionSystem` asks when its
+protocol has ``levels`` (:class:`drake_ca.core.sensing.ProtocolConfig`; docs/traffic.md). It
+works on the own world state and every sensed peer's 3-D track, in plain values:
+
+* **At the trigger** (:meth:`LevelDecider.decide`): the cluster of the own UAV in the trigger
+  graph of everything it senses (:mod:`drake_ca.core.vertical.levels`). Two members, both at
+  their cruise altitude: None, and the system takes its two-UAV decision unchanged. Three or
+  more, all at cruise: the own rank's level plan (:mod:`drake_ca.core.vertical.level_plan`),
+  from the cluster's first to its last conflict. A member already off its cruise altitude (it
+  decided earlier): the levels cannot be shared, and the own UAV escapes from its threat
+  (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
+  lower down (:func:`escape_sense`: both agree, as both see the same two altitudes).
+* **After it** (:meth:`LevelDecider.redecide`): the own cluster *grows* when a UAV outside it
+  comes into a trigger with a member. If the own plan has not moved yet (still in its reaction
+  time, or back on the line at rest), the UAV decides again as at the trigger, with the grown
+  cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
+  millimetre) still ends with one level each, planned at its last trigger. Otherwise only a
+  newcomer in a trigger with the own UAV (a *new threat*) matters: if the current plan keeps it
+  at least d_col + the monitor's margin away (the monitor's prediction: the own plan exactly, the
+  peer at its constant 3-D velocity) nothing changes; else the UAV escapes from it, from its
+  current state. Either way the newcomers join the cluster.
+
+A member is *at cruise* when its altitude is within :data:`AT_CRUISE_M` of the cruise altitude and
+its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.sensing import MonitorConfig
+from drake_ca.core.vertical.escape import (
+    PREDICTION_AFTER_S,
+    VERTICAL_SPEED_THRESHOLD_M_S,
+    closest_approach_time,
+    evaluate,
+    predicted_min_separation,
+)
+from drake_ca.core.vertical.level_plan import escape_from, level_plan, level_shapes
+from drake_ca.core.vertical.levels import (
+    cluster_of,
+    cluster_times,
+    conflict_edges,
+    order_keys,
+    ranks,
+)
+from drake_ca.systems.decision_state import DecisionRecord
+
+AT_CRUISE_M = 0.1
+"""A UAV within this of its cruise altitude (and climbing slower than 0.5 m/s) is at cruise."""
+REST_M = 1e-6
+REST_M_S = 1e-6
+"""The own plan has not moved yet (still in its reaction time, or back on the line at rest) when
+it is within these of the cruise altitude and of rest: it can take a shared level again."""
+
+
+@dataclass(frozen=True)
+class View:
+    """What the own UAV senses at one instant: index 0 is itself, 1 + k the sensed peer k (a
+    peer without a track is left out; ``peer_of`` maps the view's indices back)."""
+
+    positions: np.ndarray
+    """(n, 3) world positions."""
+    velocities: np.ndarray
+    """(n, 3) world velocities."""
+    peer_of: tuple
+    """``peer_of[i]``: the sensed peer of view index i (None for the own UAV)."""
+
+    def index_of(self, peer: int) -> int:
+        return self.peer_of.index(peer)
+
+
+def make_view(own, tracks) -> View:
+    """The :class:`View` of the own 12-state and the estimator's tracks."""
+    p, v, peers = [np.asarray(own[0:3], dtype=float)], [np.asarray(own[6:9], dtype=float)], [None]
+    for k, track in enumerate(tracks):
+        if track is not None:
+            p.append(np.asarray(track[0], dtype=float)[:3])
+            v.append(np.asarray(track[1], dtype=float)[:3])
+            peers.append(k)
+    return View(np.array(p), np.array(v), tuple(peers))
+
+
+class LevelDecider:
+    """The levels protocol's decisions of one UAV (module docstring)."""
+
+    def __init__(self, config: EncounterConfig, altitude_m: float) -> None:
+        self._config, self._cfg, self._altitude_m = config, as_vertical_config(config), float(altitude_m)
+        self._clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
+
+    def _at_cruise(self, z: float, vz: float) -> bool:
+        return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
+
+    def cluster(self, view: View, detection_range_m: float) -> tuple:
+        """``(members, (first, last))``: the own cluster in the trigger graph of the view (indices
+        of the view), and the times from now of the first and the last predicted conflict among
+        its members (at any range)."""
+        p, v = view.positions[:, :2], view.velocities[:, :2]
+        members = cluster_of(0, conflict_edges(p, v, config=self._config, range_m=detection_range_m),
+                             len(view.peer_of))
+        return members, cluster_times(members, conflict_edges(p, v, config=self._config))
+
+    def decide(self, t: float, view: View, *, threat: int, p_line, v_line, climb_band_m: float,
+               detection_range_m: float, current=None) -> dict | None:
+        """The decision at ``t`` against sensed peer ``threat`` (module docstring): None (the
+        two-UAV decision), or ``{"breaks", "coefficients" (world, absolute z), "record" fields,
+        "cluster" (sensed peers)}``. ``current``: the own world plan ``(breaks, coefficients)``
+        (None: the nominal line at cruise)."""
+        members, (first, last) = self.cluster(view, detection_range_m)
+        peers = tuple(view.peer_of[i] for i in members if i)
+        cruising = all(self._at_cruise(view.positions[i, 2], view.velocities[i, 2]) for i in members)
+        if cruising and len(members) <= 2:
+            return None
+        if cruising:
+            shapes = level_shapes(t_decision_s=t, t_cpa_s=t + first, t_last_s=t + last, config=self._config,
+                                  climb_band_m=climb_band_m)
+            rank = ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]))[0]
+            breaks, z, role, push = level_plan(rank, len(members), shapes)
+            coeffs = _line_coefficients(breaks, p_line, v_line, t)
+            coeffs[:, :, 2] = z
+            coeffs[:, 0, 2] += self._altitude_m
+            return {"breaks": breaks, "coefficients": coeffs, "cluster": peers, "strategy": "level", "role": role,
+                    "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
+                    "inputs": (float(rank), float(len(members)))}
+        return self._escape(t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers)
+
+    def _escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict:
+        breaks, coeffs = current if current is not None else _cruise_line(t, p_line, v_line, self._altitude_m)
+        sense = escape_sense(view, q)
+        esc, c = escape_from(t=t, breaks_s=breaks, coefficients=coeffs, p_line=p_line, v_line=v_line,
+                             p_oth=view.positions[q], v_oth=view.velocities[q], sense=sense, config=self._config,
+                             altitude_m=self._altitude_m, climb_band_m=climb_band_m)
+        return {"breaks": esc.breaks_s, "coefficients": c, "cluster": peers, "strategy": "escape", "role": sense,
+                "magnitude": esc.push_m_s2 / self._cfg.vehicle.gravity_m_s2, "inputs": ()}
+
+    def redecide(self, t: float, view: View, *, cluster: tuple, breaks_s, coefficients, p_line, v_line,
+                 climb_band_m: float, detection_range_m: float) -> dict | None:
+        """After the decision (module docstring): None if the own cluster in the trigger graph has
+        not grown beyond ``cluster`` (sensed peers); else ``{"cluster"}`` alone when nothing changes,
+        or a decision as :meth:`decide`'s (``"strategy"`` None: the two-UAV decision against
+        ``"threat"``). ``breaks_s``, ``coefficients``: the own current world plan (None: the line)."""
+        members, _ = self.cluster(view, detection_range_m)
+        grown = {view.peer_of[i] for i in members if i}
+        new = grown - set(cluster)
+        if not new:
+            return None
+        joined = tuple(sorted(set(cluster) | grown))
+        current = (breaks_s, coefficients) if breaks_s is not None else _cruise_line(t, p_line, v_line,
+                                                                                    self._altitude_m)
+        z, vz = (float(evaluate(*current, [t], k)[0, 2]) for k in (0, 1))
+        direct = self._direct(view, new, detection_range_m)
+        if abs(z - self._altitude_m) <= REST_M and abs(vz) <= REST_M_S:  # not moved yet: decide again
+            threat = direct[0] if direct else min(new)
+            out = self.decide(t, view, threat=threat, p_line=p_line, v_line=v_line, climb_band_m=climb_band_m,
+                              detection_range_m=detection_range_m, current=current)
+            if out is None:
+                return {"cluster": joined, "strategy": None, "threat": threat}
+            return {**out, "cluster": joined, "threat": threat}
+        for peer in direct:
+            i = view.index_of(peer)
+            t_c = closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t)
+            d, _ = predicted_min_separation(*current, view.positions[i], view.velocities[i], t,
+                                            max(t_c, t) + PREDICTION_AFTER_S)
+            if d < self._clear_m:
+                out = self._escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
+                return {**out, "cluster": joined, "threat": peer}
+        return {"cluster": joined}
+
+    def _direct(self, view: View, peers, detection_range_m: float) -> list:
+        """Those of ``peers`` whose trigger with the own UAV holds, soonest closest approach first."""
+        p, v = view.positions[:, :2], view.velocities[:, :2]
+        edges = conflict_edges(p, v, config=self._config, range_m=detection_range_m)
+        own = {view.peer_of[b]: t for a, b, t in edges if a == 0}
+        return sorted((k for k in peers if k in own), key=lambda k: (own[k], k))
+
+
+def escape_sense(view: View, q: int) -> int:
+    """The sense of the own escape from view member ``q``, agreed between the two: the higher
+    one now climbs and the lower descends; at equal altitudes (within :data:`AT_CRUISE_M`) the
+    levels' order (the larger course climbs, :func:`drake_ca.core.vertical.levels.order_keys`).
+    Both compute it from the same two states (exact with perfect sensing)."""
+    dz = float(view.positions[0, 2] - view.positions[q, 2])
+    if abs(dz) > AT_CRUISE_M:
+        return 1 if dz > 0.0 else -1
+    keys = order_keys(view.positions[[0, q], :2], view.velocities[[0, q], :2])
+    return 1 if keys[0] > keys[1] else -1
+
+
+def _line_coefficients(breaks, p_line, v_line, t_ref: float) -> np.ndarray:
+    """``(S, 8, 3)`` normalised coefficients of the line ``p_line + v_line (t - t_ref)`` in x-y, 0 in z."""
+    b = np.asarray(breaks, dtype=float)
+    h = np.diff(b)
+    c = np.zeros((len(h), 8, 3))
+    c[:, 0, :2] = np.asarray(p_line, float) + np.asarray(v_line, float) * (b[:-1, None] - t_ref)
+    c[:, 1, :2] = np.asarray(v_line, float) * h[:, None]
+    return c
+
+
+def _cruise_line(t: float, p_line, v_line, altitude_m: float):
+    """The nominal line at the cruise altitude as a one-segment world plan from ``t``."""
+    breaks = np.array([t, t + 1.0])
+    c = _line_coefficients(breaks, p_line, v_line, t)
+    c[0, 0, 2] = altitude_m
+    return breaks, c
+
+
+def record_of(out: dict, t: float, separation_m: float) -> DecisionRecord:
+    """The :class:`DecisionRecord` of a level decision, escape or re-decision (``inputs``: the
+    rank and the cluster size for a level plan, else empty)."""
+    return DecisionRecord(time_s=t, active=True, strategy=out["strategy"], magnitude=float(out["magnitude"]),
+                          role=int(out["role"]), is_reference=False, inputs=tuple(out["inputs"]),
+                          separation_m=float(separation_m), breaks_s=tuple(np.asarray(out["breaks"]).tolist()))
+
+
+__all__ = ["AT_CRUISE_M", "LevelDecider", "View", "escape_sense", "make_view", "record_of"]
