@@ -75,7 +75,11 @@ def test_bench_traffic_prints_the_circle_table_beside_the_two_uav_encounter():
     assert proc.returncode == 0, proc.stderr
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| ")]
     assert rows[1].startswith("| two-UAV encounter (simulate) | 2 | 13.671 | 0 |")
-    assert rows[2].startswith("| circle model | 2 | 13.671 | 0 |") and rows[3].startswith("| circle model | 3 |")
+    assert rows[2].startswith("| circle model | 2 | 13.671 | 0 |") and rows[3].startswith("| circle levels | 2 | 13.671 | 0 |")
+    # three UAVs: deciding once two share a role and meet; the levels separate them at the model's
+    # range and at the design's
+    assert rows[5].startswith("| circle model | 3 | 13.671 | 1 |")
+    assert rows[6].startswith("| circle levels | 3 | 13.671 | 0 |") and rows[7].startswith("| circle levels | 3 | 12.536 | 0 |")
 
 
 def test_kinematic_orca_keeps_a_head_on_pair_at_the_combined_radius():

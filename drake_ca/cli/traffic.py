@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from drake_ca.cli.util import check_input_file, check_output_file, check_seed, emit
 from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.family import family_of
+from drake_ca.core.sensing import ProtocolConfig
 from drake_ca.core.traffic import MAX_UAVS, SCENARIOS
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range
@@ -26,11 +28,13 @@ def format_traffic(summary: dict) -> str:
     lines = [f"{s['scenario']} with {s['uavs']} UAVs, {s['driver']} at {s['detection_range_m']:.2f} m "
              f"({s['controller']}): {s['collision_count']} collisions of {s['conflict_pairs']} conflict pairs, "
              f"min separation {s['min_separation_m']:.3f} m",
-             f"maneuvers {s['maneuvers']}, max altitude excursion {s['max_altitude_excursion_m']:.2f} m, "
+             f"maneuvers {s['maneuvers']}, highest climb {s['max_climb_m']:.2f} m, deepest descent "
+             f"{s['max_descent_m']:.2f} m, "
              f"mean extra path {s['extra_path_m']:.2f} m, {s['realtime_factor']:.1f}x real time"]
     if s["driver"] == "decision":
         r, c, k = s["roles"], s["conflict_pairs_by_decision"], s["collisions_by_decision"]
-        lines.append(f"roles: {r['climb']} climb, {r['descend']} descend, {r['level']} level; conflict pairs "
+        lines.append(f"protocol {s['protocol']} ({s['redecisions']} decisions taken again); "
+                     f"roles: {r['climb']} climb, {r['descend']} descend, {r['level']} level; conflict pairs "
                      f"(collisions) decided mutually {c['mutual']} ({k['mutual']}), one-sided {c['one-sided']} "
                      f"({k['one-sided']}), by neither {c['unaddressed']} ({k['unaddressed']})")
     for pair in s["collisions"][:10]:
@@ -49,7 +53,11 @@ def _cmd_traffic(args) -> None:
         raise InputError(f"--driver={args.driver!r} is not allowed; use model or orca")
     if args.policy is not None:
         check_input_file("--policy", args.policy, "network JSON file")
+    if args.levels and args.driver != "model":
+        raise InputError(f"--levels is allowed with --driver model only, not --driver {args.driver}")
     batch, _, _, config, path = load_policy(args.policy)
+    if args.levels and family_of(config).dimensions != 3:
+        raise InputError(f"--levels needs a vertical model; the model file's family is {config.maneuver_family!r}")
     if args.range is not None:
         check_range("--range (detection range, m)", args.range, 0.0, config.r_max_m, low_open=True)
         detection_range = float(args.range)
@@ -63,8 +71,10 @@ def _cmd_traffic(args) -> None:
                              flight_time_s=args.flight_time)
     if args.html is not None:
         check_output_file("--html", args.html)
+    protocol = ProtocolConfig(levels=True) if args.levels else None
     result = fly_traffic(scenario, driver=DRIVERS[args.driver], policy=batch, config=config,
-                         detection_range_m=detection_range, html=args.html, progress=not args.no_progress)
+                         detection_range_m=detection_range, html=args.html, progress=not args.no_progress,
+                         protocol=protocol)
     summary = result.summary() | ({"html": str(args.html)} if args.html else {})
     emit(args, summary, format_traffic(summary))
 
@@ -83,6 +93,8 @@ def add_traffic_subcommands(sub) -> None:
     p.add_argument("--angle", type=float, default=90.0, help="streams: crossing angle, deg, (0, 180]")
     p.add_argument("--density", type=float, default=DEFAULT_DENSITY_PER_KM2, help="random: UAVs per km^2")
     p.add_argument("--flight-time", type=float, default=DEFAULT_FLIGHT_TIME_S, help="random: each flight, s")
+    p.add_argument("--levels", action="store_true",
+                   help="model: ordered altitude levels for 3+ UAVs in conflict, and re-deciding (docs/traffic.md)")
     p.add_argument("--html", default=None, help="write a meshcat replay of all UAVs here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

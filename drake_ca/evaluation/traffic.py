@@ -16,7 +16,10 @@ conflict pairs (straight lines closer than d_col), the UAVs that maneuvered (lef
 line by more than :data:`MANEUVER_THRESHOLD_M`), the largest altitude excursion, the mean extra
 path over the nominal ``V t_end``, and, for the decisions, the threat each UAV decided against,
 its role, and the conflict pairs that neither UAV of the pair decided against (*unaddressed*:
-decide-once has no re-decision).
+decide-once has no re-decision). With ``protocol=ProtocolConfig(levels=True)`` every pipeline flies
+the altitude levels and decides again when its cluster grows (:mod:`drake_ca.systems.level_decision`);
+the highest climb and the deepest descent below the cruise altitude are measured apart (the band
+is 20 m above and 8 m below for the levels).
 """
 
 from __future__ import annotations
@@ -95,6 +98,10 @@ class TrafficResult:
     conflict_pairs: tuple
     maneuvered: tuple
     max_altitude_excursion_m: float
+    max_climb_m: float
+    """The highest any UAV flew above the cruise altitude (m; 0 if none climbed)."""
+    max_descent_m: float
+    """The deepest any UAV flew below the cruise altitude (m, >= 0)."""
     extra_path_m: float
     max_tracking_error_m: float
     """The largest |p - p_ref| (3-D) of any UAV: how well the plans were flown."""
@@ -104,6 +111,11 @@ class TrafficResult:
     roles: dict
     """Per decision UAV: its record's role (+1 climbs, -1 descends, 0 level; None: no decision)."""
     decision_times_s: dict
+    redecisions: dict
+    """Per decision UAV: how many times it decided again (the levels protocol; 0 without)."""
+    protocol: str
+    """``"levels"`` (ordered altitude levels, re-deciding) or ``"decide-once"`` (the default;
+    ``"none"`` for ORCA)."""
     sim_time_s: float
     wall_time_s: float
     flight: object = field(repr=False, default=None)
@@ -151,12 +163,13 @@ class TrafficResult:
             "collisions": [list(p) for p in collisions], "collision_count": len(collisions),
             "min_separation_m": self.min_separation_m,
             "conflict_pairs": len(self.conflict_pairs), "maneuvers": len(self.maneuvered),
-            "max_altitude_excursion_m": self.max_altitude_excursion_m, "extra_path_m": self.extra_path_m,
+            "max_altitude_excursion_m": self.max_altitude_excursion_m, "max_climb_m": self.max_climb_m,
+            "max_descent_m": self.max_descent_m, "extra_path_m": self.extra_path_m, "protocol": self.protocol,
             "max_tracking_error_m": self.max_tracking_error_m,
             "diverged": self.diverged,
             "threats": dict(self.threats), "decision_times_s": dict(self.decision_times_s),
             "roles": {"climb": roles.count(1), "descend": roles.count(-1), "level": roles.count(0)},
-            **decided,
+            "redecisions": sum(self.redecisions.values()), **decided,
             "sim_time_s": self.sim_time_s, "wall_time_s": self.wall_time_s,
             "realtime_factor": self.realtime_factor,
         }
@@ -237,7 +250,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     finally:
         if bar is not None:
             bar.close()
-    result = measure(scenario, flight, handles, simulator.get_context(), driver=driver)
+    result = measure(scenario, flight, handles, simulator.get_context(), driver=driver,
+                     protocol="none" if driver == "orca" else "levels" if protocol and protocol.levels else "decide-once")
     if html is not None:
         with replay_meshcat() as meshcat:
             _, h, _ = _fly_once(scenario, meshcat=meshcat, bar=None, **kw)
@@ -247,8 +261,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     return result
 
 
-def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> TrafficResult:
-    """The :class:`TrafficResult` of a flown scenario (module docstring)."""
+def measure(scenario: Scenario, flight, handles, context, *, driver: str, protocol: str = "decide-once") -> TrafficResult:
+    """The :class:`TrafficResult` of a flown scenario (module docstring; ``protocol`` is recorded)."""
     names, t = scenario.names, flight.times_s
     pairs = {}
     for i, a in enumerate(names):
@@ -263,9 +277,10 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> Tra
             maneuvered.append(k)
         length = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
         extra.append(length - float(np.hypot(*v)) * (t[-1] - t[0]))
-    threats, roles, times = {}, {}, {}
+    threats, roles, times, again = {}, {}, {}, {}
     for k, pipeline in handles.pipelines().items():
         decision = pipeline.decision.GetMyContextFromRoot(context)
+        again[k] = len(pipeline.decision.get_redecisions(decision))
         index = pipeline.decision.get_threat(decision)
         record = pipeline.record(context)
         threats[k] = None if index is None else handles.peers[k][index]
@@ -278,6 +293,9 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> Tra
         pair_separation_m=pairs,
         conflict_pairs=tuple((names[i], names[j]) for i, j in conflict_pairs(scenario, d_col)),
         maneuvered=tuple(maneuvered), max_altitude_excursion_m=float(max(flight.max_altitude_excursion_m.values())),
+        max_climb_m=max(0.0, max(float(np.max(x[:, 2])) for x in flight.states.values()) - handles.altitude_m),
+        max_descent_m=max(0.0, handles.altitude_m - min(float(np.min(x[:, 2])) for x in flight.states.values())),
+        redecisions=again, protocol=protocol,
         extra_path_m=float(np.mean(extra)), max_tracking_error_m=float(max(flight.max_tracking_error_m.values())),
         diverged=flight.diverged, threats=threats, roles=roles,
         decision_times_s=times, sim_time_s=flight.sim_time_s, wall_time_s=flight.wall_time_s, flight=flight)

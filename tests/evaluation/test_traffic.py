@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_ca.core.paths import MODELS_DIR
 from drake_ca.core.traffic import Scenario, circle
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.traffic import fly_traffic, make_scenario, measure
@@ -106,6 +107,10 @@ def test_the_cli_flies_a_circle_and_prints_one_json_object():
     (("--scenario", "circle", "--uavs", "12", "--radius", "2"), "closer than d_col = 1.42 m"),
     (("--scenario", "random", "--uavs", "4", "--density", "1000"), "shorter than one flight"),
     (("--scenario", "square", "--uavs", "4"), "--scenario='square' is not a scenario"),
+    (("--scenario", "circle", "--uavs", "4", "--levels", "--driver", "orca"),
+     "--levels is allowed with --driver model only, not --driver orca"),
+    (("--scenario", "circle", "--uavs", "4", "--levels", "--range", "10", "--policy",
+      str(MODELS_DIR / "lateral" / "agent_best.json")), "--levels needs a vertical model"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, message):
     proc = _cli(*args)

@@ -52,7 +52,10 @@ def course_key(v_xy) -> int:
     """The world course atan2(v_y, v_x) in [0, 2 pi) as an integer count of
     :data:`COURSE_QUANTUM_RAD` (a course a hair below 0 is 0, not 2 pi)."""
     v = np.asarray(v_xy, dtype=float)
-    return round(float(arctan2(v[1], v[0])) / COURSE_QUANTUM_RAD) % _TURN
+    c = float(arctan2(v[1], v[0]))
+    if c < 0.0:  # into [0, 2 pi] first: -pi and +pi (a -0.0 or +0.0 across) are one course
+        c += 2.0 * math.pi
+    return round(c / COURSE_QUANTUM_RAD) % _TURN
 
 
 def order_keys(positions, velocities) -> list:

@@ -1,0 +1,144 @@
+"""The levels protocol flown in Drake (systems/level_decision via evaluation/traffic; docs/traffic.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import InputError
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig
+from drake_ca.core.traffic import Scenario, circle
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.traffic import fly_traffic
+from drake_ca.systems.decision import DecisionSystem
+from drake_ca.systems.trajectory import straight_plan
+
+R_REQ = 13.6707  # the committed model's head-on R_req (its largest)
+LEVELS = ProtocolConfig(levels=True)
+DESIGN_M = {3: 12.5355, 4: 12.1121, 16: 9.9935}
+"""The design's detection range (docs/traffic.md's design table, :mod:`drake_ca.evaluation.level_design`)."""
+
+
+@pytest.fixture(scope="module")
+def model():
+    batch, _, _, config, _ = load_policy(None)
+    return batch, config
+
+
+def _fly(model, scenario, r, protocol=LEVELS):
+    batch, config = model
+    return fly_traffic(scenario, policy=batch, config=config, detection_range_m=r, protocol=protocol)
+
+
+def _check_circle(res, n):
+    # UAV k flies course 360 k / n: rank k (the larger course the higher); the bottom level descends
+    # and, with the climb six times the descent's push, every other climbs (n = 3, 4)
+    records = {k: r[0] for k, r in res.flight.decision_records.items()}
+    assert [int(records[k].inputs[0]) for k in sorted(records)] == list(range(n))
+    assert {int(r.inputs[1]) for r in records.values()} == {n}
+    assert [res.roles[k] for k in sorted(res.roles)] == [-1] + [1] * (n - 1)
+    assert len(set(res.decision_times_s.values())) == 1  # the circle decides together
+    assert res.collisions == [] and not res.diverged
+    assert res.max_climb_m <= 20.0 + 0.01 and res.max_descent_m <= 8.0 + 0.01  # the band (1 cm of tracking)
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_three_and_four_uav_circles_take_one_level_each_and_separate(model, n):
+    _, config = model
+    s = circle(n, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=config.collision_distance_m)
+    at_model = _fly(model, s, R_REQ)
+    _check_circle(at_model, n)
+    at_design = _fly(model, s, DESIGN_M[n])
+    _check_circle(at_design, n)
+    # at the design range the closed form keeps exactly 1.52 m; Drake flies it to a few mm
+    assert at_design.min_separation_m == pytest.approx(1.52, abs=0.01)
+    assert at_model.min_separation_m > at_design.min_separation_m
+    # without the levels two of them share a role and meet (docs/traffic.md)
+    assert _fly(model, s, R_REQ, protocol=None).collisions
+
+
+def test_two_uavs_fly_bit_for_bit_as_without_the_levels(model):
+    _, config = model
+    s = circle(2, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=config.collision_distance_m)
+    a, b = _fly(model, s, R_REQ, protocol=None), _fly(model, s, R_REQ)
+    assert np.array_equal(a.flight.times_s, b.flight.times_s)
+    for k in s.names:
+        assert np.array_equal(a.flight.states[k], b.flight.states[k])
+        assert a.flight.decision_records[k] == b.flight.decision_records[k]
+    assert b.protocol == "levels" and a.protocol == "decide-once" and sum(b.redecisions.values()) == 0
+
+
+def test_a_circle_moved_by_a_millimetre_decides_again_as_its_triggers_arrive(model):
+    # the triggers now come a few ms apart: the first pair decides as a pair, then each UAV takes
+    # its level again while it has not moved, at the last trigger
+    _, config = model
+    base = circle(8, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=config.collision_distance_m)
+    p = base.positions + np.random.default_rng(0).normal(0.0, 1e-3, base.positions.shape)
+    res = _fly(model, Scenario("circle", p, base.velocities, base.flight_time_s, {}), R_REQ)
+    assert res.collisions == [] and sum(res.redecisions.values()) > 0
+    last = {k: r[-1] for k, r in res.flight.decision_records.items()}
+    assert {r.strategy for r in last.values()} == {"level"}
+    assert sorted(int(r.inputs[0]) for r in last.values()) == list(range(8))
+    assert len({r.time_s for r in last.values()}) == 1
+
+
+def test_a_third_uav_after_a_pair_decision_is_escaped_from(model):
+    # docs/traffic.md's late third UAV in the world at 0 deg, where decide-once collides (0.80 m):
+    # A and B decide as a pair at 2.59 s (C is out of range); at 3.62 s C comes within range of
+    # A, which holds 1.4 m below the cruise altitude: A (the lower) escapes down, C (the higher) up
+    _, config = model
+    v = config.speed_m_s
+    p = np.array([[-50.0, 0.0], [50.0, 0.0], [20.0, -70.0]])
+    w = np.array([[v, 0.0], [-v, 0.0], [0.0, v]])
+    res = _fly(model, Scenario("late", p, w, 6.0, {}), R_REQ)
+    recs = res.flight.decision_records
+    a, b, c = "u00", "u01", "u02"
+    assert [r.strategy for r in recs[a]] == ["vc", "escape"] and [r.strategy for r in recs[c]] == ["escape"]
+    assert recs[a][1].role == -1 and recs[c][0].role == 1
+    assert recs[a][1].time_s == recs[c][0].time_s == pytest.approx((70.0 - R_REQ / math.sqrt(2)) / v, abs=1e-3)
+    assert [r.strategy for r in recs[b]] == ["vc"]
+    assert res.collisions == [] and res.pair_separation_m[(a, c)] > 3.0
+
+
+@pytest.mark.slow
+def test_the_sixteen_uav_circle_separates_at_the_model_and_the_design_range(model):
+    _, config = model
+    s = circle(16, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=config.collision_distance_m)
+    for r in (R_REQ, DESIGN_M[16]):
+        res = _fly(model, s, r)
+        records = {k: x[0] for k, x in res.flight.decision_records.items()}
+        assert [int(records[k].inputs[0]) for k in sorted(records)] == list(range(16))
+        assert res.collisions == [] and res.min_separation_m >= 1.51
+        assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+
+
+def test_bad_protocol_settings_are_one_line():
+    with pytest.raises(InputError, match="levels=True is flown without the monitor"):
+        ObservationModel(monitor=MonitorConfig(), protocol=LEVELS)
+    with pytest.raises(InputError, match="levels=1 is not allowed; use true or false"):
+        ProtocolConfig(levels=1)
+    with pytest.raises(InputError, match="levels=True with hedge_push_g=2.5"):
+        ProtocolConfig(levels=True, hedge_push_g=2.5)
+    with pytest.raises(ValueError, match=r"level_climb_band_m=0 is outside the allowed range \(0, 1000\]"):
+        ProtocolConfig(levels=True, level_climb_band_m=0.0)
+    lateral = EncounterConfig()
+    system = DecisionSystem(nominal_plan=straight_plan(np.zeros(2), np.array([lateral.speed_m_s, 0.0])),
+                            detection_range_m=10.0, policy=lambda x: x, config=lateral, trigger="periodic")
+    with pytest.raises(ValueError, match="levels=True needs the vertical family"):
+        system.SetEncounter(system.CreateDefaultContext(), nominal_plan=straight_plan(np.zeros(2), np.ones(2)),
+                            detection_range_m=10.0, protocol=LEVELS)
+
+
+def test_the_cli_flies_the_levels():
+    proc = subprocess.run([sys.executable, "-m", "drake_ca.cli.main", "traffic", "--scenario", "circle", "--uavs", "4",
+                           "--levels", "--json", "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["protocol"] == "levels" and out["collision_count"] == 0 and out["uavs"] == 4
+    assert out["roles"] == {"climb": 3, "descend": 1, "level": 0} and out["max_climb_m"] <= 20.01
