@@ -42,9 +42,17 @@ T_MAX_S = 6.0
 
 
 def level_commands(breaks_s, z_coefficients) -> list:
-    """``[(t, a), ...]``: the vertical accelerations (m/s^2) of a level plan's quadratic pieces,
-    each from its start time (relative to the plan's first break), up to the first piece of
-    higher degree (the return); the acceleration is 0 from then on."""
+    """A level plan as its piecewise-constant vertical accelerations.
+
+    Args:
+        breaks_s: The plan's breaks (s).
+        z_coefficients: Its normalised z coefficients ``(S, 8)``.
+
+    Returns:
+        ``[(t, a), ...]``: each quadratic piece's acceleration ``a`` (m/s^2) from its start ``t``
+        (s after the first break), up to the first piece of higher degree (the return), which is
+        listed with ``a`` = 0.
+    """
     b = np.asarray(breaks_s, dtype=float)
     out = []
     for k, c in enumerate(np.asarray(z_coefficients, dtype=float)):
@@ -57,17 +65,37 @@ def level_commands(breaks_s, z_coefficients) -> list:
 
 
 def _plans(n: int, t_go_s: float, config: EncounterConfig, climb_band_m: float):
-    shapes = level_shapes(t_decision_s=0.0, t_cpa_s=t_go_s, t_last_s=t_go_s, config=config,
-                          climb_band_m=climb_band_m)
+    shapes = level_shapes(
+        t_decision_s=0.0, t_cpa_s=t_go_s, t_last_s=t_go_s, config=config, climb_band_m=climb_band_m
+    )
     return shapes, [level_plan(k, n, shapes) for k in range(n)]
 
 
-def circle_margin(n: int, t_go_s: float, *, config: EncounterConfig, climb_band_m: float = 20.0,
-                  strict: bool = True) -> float:
-    """The smallest 3-D separation (m) of the n-circle deciding ``t_go_s`` before the meeting
-    (module docstring). A plan whose return starts while its pair is closer horizontally than
-    3 x d_col (the commands stop there) raises ValueError, or with ``strict=False`` counts as no
-    separation (0: so short a time to go is not designed for)."""
+def circle_margin(
+    n: int,
+    t_go_s: float,
+    *,
+    config: EncounterConfig,
+    climb_band_m: float = 20.0,
+    strict: bool = True,
+) -> float:
+    """The smallest 3-D separation of the n-circle deciding ``t_go_s`` before the meeting.
+
+    Args:
+        n: The number of UAVs.
+        t_go_s: The time from the decision to the meeting (s).
+        config: The encounter's settings (vertical family).
+        climb_band_m: The levels' band above the cruise altitude (m).
+        strict: What a plan whose return starts while its pair is closer horizontally than
+            3 x d_col (the commands stop there) does: raise (True) or count as no separation.
+
+    Returns:
+        The smallest separation over all pairs and all time (m; 0 for the case above with
+        ``strict=False``: so short a time to go is not designed for).
+
+    Raises:
+        ValueError: That case, with ``strict=True``.
+    """
     cfg = as_vertical_config(config)
     v = cfg.speed_m_s
     _, plans = _plans(n, t_go_s, cfg, climb_band_m)
@@ -77,20 +105,42 @@ def circle_margin(n: int, t_go_s: float, *, config: EncounterConfig, climb_band_
         for j in range(i + 1, n):
             closing = 2.0 * v * abs(math.sin(math.pi * (j - i) / n))
             for c in (cmds[i], cmds[j]):
-                if c and c[-1][1] == 0.0 and closing * abs(c[-1][0] - t_go_s) < 3.0 * cfg.collision_distance_m:
+                if (
+                    c
+                    and c[-1][1] == 0.0
+                    and closing * abs(c[-1][0] - t_go_s) < 3.0 * cfg.collision_distance_m
+                ):
                     if not strict:
                         return 0.0
-                    raise ValueError(f"n={n}, t_go_s={t_go_s}: a return starts {c[-1][0]:.3f} s in, near the meeting")
-            worst = min(worst, min_separation(cmds[i], cmds[j], t_cpa_s=t_go_s, closing_m_s=closing))
+                    raise ValueError(
+                        f"n={n}, t_go_s={t_go_s}: a return starts {c[-1][0]:.3f} s in, near the meeting"
+                    )
+            worst = min(
+                worst, min_separation(cmds[i], cmds[j], t_cpa_s=t_go_s, closing_m_s=closing)
+            )
     return worst
 
 
-def circle_time_needed(n: int, *, config: EncounterConfig, climb_band_m: float = 20.0,
-                       required_m: float | None = None) -> float:
-    """The smallest time to go (s, decision to meeting) at which :func:`circle_margin` keeps
-    ``required_m`` (default d_col + separation margin): the first safe point of a
-    :data:`SCAN_STEP_S` grid, bisected from the last unsafe one to 1e-6 s (inf: none up to
-    :data:`T_MAX_S`)."""
+def circle_time_needed(
+    n: int, *, config: EncounterConfig, climb_band_m: float = 20.0, required_m: float | None = None
+) -> float:
+    """The smallest time to go at which the n-circle keeps the required separation.
+
+    The first safe point of a :data:`SCAN_STEP_S` grid, bisected from the last unsafe one to
+    1e-6 s.
+
+    Args:
+        n: The number of UAVs, 2 ... 64.
+        config: The encounter's settings (vertical family).
+        climb_band_m: The levels' band above the cruise altitude (m).
+        required_m: The separation to keep (m); None: d_col + the separation margin.
+
+    Returns:
+        The time from decision to meeting (s); inf if none up to :data:`T_MAX_S` is safe.
+
+    Raises:
+        InputError: ``n`` outside [2, 64].
+    """
     check_int("n", n, 2, 64)
     cfg = as_vertical_config(config)
     need = cfg.required_separation_m if required_m is None else float(required_m)
@@ -128,23 +178,54 @@ class CircleDesign:
     """The bottom level's deepest offset (the band below bounds it)."""
 
 
-def circle_design(ns=(3, 4, 6, 8, 12, 16), *, config: EncounterConfig, climb_band_m: float = 20.0,
-                  latency_s: float = 0.06) -> list:
-    """:class:`CircleDesign` per n (module docstring); ``latency_s`` is R_req's latency plus sensor
-    period (50 + 10 ms)."""
+def circle_design(
+    ns=(3, 4, 6, 8, 12, 16),
+    *,
+    config: EncounterConfig,
+    climb_band_m: float = 20.0,
+    latency_s: float = 0.06,
+) -> list:
+    """The design table of docs/traffic.md (module docstring).
+
+    Args:
+        ns: The circle sizes.
+        config: The encounter's settings (vertical family).
+        climb_band_m: The levels' band above the cruise altitude (m).
+        latency_s: R_req's latency plus sensor period (s; 50 + 10 ms), for the second range.
+
+    Returns:
+        One :class:`CircleDesign` per n, in the order of ``ns``.
+    """
     check_range("latency_s", latency_s, 0.0, 1.0)
     cfg = as_vertical_config(config)
     rows = []
     for n in ns:
         t = circle_time_needed(n, config=cfg, climb_band_m=climb_band_m)
-        circle_margin(n, t, config=cfg, climb_band_m=climb_band_m)  # every return is after the meeting
+        circle_margin(
+            n, t, config=cfg, climb_band_m=climb_band_m
+        )  # every return is after the meeting
         shapes, plans = _plans(n, t, cfg, climb_band_m)
         chord = 2.0 * cfg.speed_m_s * math.sin(math.pi / n)
-        rows.append(CircleDesign(n, t, chord * t, chord * (t + latency_s), level_spacing_m(n, shapes),
-                                 float(shapes.climb.z_coefficients[:, 0].max()),
-                                 float(-shapes.descent.z_coefficients[:, 0].min())))
+        rows.append(
+            CircleDesign(
+                n,
+                t,
+                chord * t,
+                chord * (t + latency_s),
+                level_spacing_m(n, shapes),
+                float(shapes.climb.z_coefficients[:, 0].max()),
+                float(-shapes.descent.z_coefficients[:, 0].min()),
+            )
+        )
     return rows
 
 
-__all__ = ["SCAN_STEP_S", "T_MAX_S", "CircleDesign", "circle_design", "circle_margin", "circle_time_needed",
-           "level_commands"]
+__all__ = [
+    "SCAN_STEP_S",
+    "T_MAX_S",
+    "CircleDesign",
+    "circle_design",
+    "circle_margin",
+    "circle_time_needed",
+    "level_commands",
+]

@@ -41,19 +41,65 @@ class DecisionOutput:
         return self  # immutable by convention
 
 
-def plan_decision(family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol) -> dict:
-    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted);
-    ``protocol``: the family's ``upper`` and ``hedge_push_g`` (:meth:`DecisionSystem.protocol_roles`)."""
+def plan_decision(
+    family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol
+) -> dict:
+    """The policy's decision from horizontal own and peer states at ``t`` (not yet adopted).
+
+    Args:
+        family: The config's maneuver family (:func:`drake_ca.core.family.family_of`).
+        config: The encounter's settings.
+        policy: A batch policy (canonical inputs ``(1, 1, k)`` to outputs).
+        t: Now (s).
+        p_own: The own horizontal position (m).
+        v_own: The own horizontal velocity (m/s).
+        p_oth: The threat's horizontal position (m).
+        v_oth: The threat's horizontal velocity (m/s).
+        **protocol: The family's ``upper`` and ``hedge_push_g``
+            (:meth:`drake_ca.systems.decision.DecisionSystem.protocol_roles`).
+
+    Returns:
+        The family's decision record (``active``, ``strategy``, ``breaks``, ``coefficients``, ...).
+    """
     inputs = canonical_inputs(p_own, v_own, p_oth, v_oth, config=config)
     outputs = np.asarray(policy(inputs[None, None, :]), dtype=float)[0, 0]
-    return family.plan_own(p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config, **protocol)
+    return family.plan_own(
+        p_own, v_own, p_oth, v_oth, t_now_s=t, outputs=outputs, config=config, **protocol
+    )
 
 
-def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: DecisionSetup, evaluators,
-                   altitude_m: float | None, version: int, peer: int = 0):
-    """``(plan or None, DecisionOutput)`` of a decision record against sensed peer ``peer``: its
-    plan anchored on the nominal reference (continuity, docs/simulation.md), with absolute z for 3
-    rows, in the own frame."""
+def adopt_decision(
+    rec: dict,
+    t: float,
+    sep: float,
+    p_own,
+    v_own,
+    *,
+    setup: DecisionSetup,
+    evaluators,
+    altitude_m: float | None,
+    version: int,
+    peer: int = 0,
+):
+    """A decision record made into the plan a UAV flies.
+
+    Args:
+        rec: The record of :func:`plan_decision`.
+        t: Its time (s).
+        sep: The horizontal distance to the threat then (m).
+        p_own: The own horizontal position (m).
+        v_own: The own horizontal velocity (m/s).
+        setup: The decision system's settings (the nominal plan, the own frame's heading).
+        evaluators: The decision system's plan evaluators (the nominal reference).
+        altitude_m: The cruise altitude (m; a vertical plan's z is made absolute with it).
+        version: The new plan's version.
+        peer: The sensed peer decided against.
+
+    Returns:
+        ``(plan or None, DecisionOutput)``: the plan anchored on the nominal reference
+        (continuity, docs/simulation.md) in the own frame (None if the record is inactive), and
+        the output with the record and, for a vertical plan, the world plan.
+    """
     breaks, plan, world = (), None, (None, None)
     if rec["active"]:
         nom = evaluators(setup.nominal_plan).reference(t, 0.0)
@@ -72,9 +118,16 @@ def adopt_decision(rec: dict, t: float, sep: float, p_own, v_own, *, setup: Deci
         plan = Plan(version, plan_trajectory(b, coeffs))
         breaks = tuple(b.tolist())
     record = DecisionRecord(
-        time_s=t, active=rec["active"], strategy=rec["strategy"], magnitude=rec["magnitude"],
-        role=rec["role"], is_reference=rec["is_reference"], inputs=tuple(rec["inputs"]),
-        separation_m=sep, breaks_s=breaks)
+        time_s=t,
+        active=rec["active"],
+        strategy=rec["strategy"],
+        magnitude=rec["magnitude"],
+        role=rec["role"],
+        is_reference=rec["is_reference"],
+        inputs=tuple(rec["inputs"]),
+        separation_m=sep,
+        breaks_s=breaks,
+    )
     return plan, DecisionOutput(record, *world, peer=peer)
 
 

@@ -72,11 +72,20 @@ class View:
     """``peer_of[i]``: the sensed peer of view index i (None for the own UAV)."""
 
     def index_of(self, peer: int) -> int:
+        """The view index of sensed peer ``peer`` (ValueError if it has no track)."""
         return self.peer_of.index(peer)
 
 
 def make_view(own, tracks) -> View:
-    """The :class:`View` of the own 12-state and the estimator's tracks."""
+    """What the own UAV senses now, as a :class:`View`.
+
+    Args:
+        own: The own 12-state (position at 0:3, velocity at 6:9, world).
+        tracks: The estimator's tracks, one per sensed peer: ``(position, velocity)`` or None.
+
+    Returns:
+        The :class:`View`: the own UAV first, then every peer with a track.
+    """
     p, v, peers = [np.asarray(own[0:3], dtype=float)], [np.asarray(own[6:9], dtype=float)], [None]
     for k, track in enumerate(tracks):
         if track is not None:
@@ -90,7 +99,11 @@ class LevelDecider:
     """The levels protocol's decisions of one UAV (module docstring)."""
 
     def __init__(self, config: EncounterConfig, altitude_m: float) -> None:
-        self._config, self._cfg, self._altitude_m = config, as_vertical_config(config), float(altitude_m)
+        self._config, self._cfg, self._altitude_m = (
+            config,
+            as_vertical_config(config),
+            float(altitude_m),
+        )
         self._clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
 
     def _at_cruise(self, z: float, vz: float) -> bool:
@@ -101,71 +114,173 @@ class LevelDecider:
         of the view), and the times from now of the first and the last predicted conflict among
         its members (at any range)."""
         p, v = view.positions[:, :2], view.velocities[:, :2]
-        members = cluster_of(0, conflict_edges(p, v, config=self._config, range_m=detection_range_m),
-                             len(view.peer_of))
+        members = cluster_of(
+            0,
+            conflict_edges(p, v, config=self._config, range_m=detection_range_m),
+            len(view.peer_of),
+        )
         return members, cluster_times(members, conflict_edges(p, v, config=self._config))
 
-    def decide(self, t: float, view: View, *, threat: int, p_line, v_line, climb_band_m: float,
-               detection_range_m: float, current=None) -> dict | None:
-        """The decision at ``t`` against sensed peer ``threat`` (module docstring): None (the
-        two-UAV decision), or ``{"breaks", "coefficients" (world, absolute z), "record" fields,
-        "cluster" (sensed peers)}``. ``current``: the own world plan ``(breaks, coefficients)``
-        (None: the nominal line at cruise)."""
+    def decide(
+        self,
+        t: float,
+        view: View,
+        *,
+        threat: int,
+        p_line,
+        v_line,
+        climb_band_m: float,
+        detection_range_m: float,
+        current=None,
+    ) -> dict | None:
+        """The decision at the trigger (module docstring).
+
+        Args:
+            t: Now (s).
+            view: What the own UAV senses (:func:`make_view`).
+            threat: The sensed peer the trigger picked.
+            p_line: The own nominal line's horizontal position at ``t`` (m).
+            v_line: Its horizontal velocity (m/s).
+            climb_band_m: The levels' band above the cruise altitude (m).
+            detection_range_m: The detection range (m), the trigger graph's.
+            current: The own world plan ``(breaks, coefficients)``; None: the nominal line at
+                cruise.
+
+        Returns:
+            None: the cluster is a pair at cruise, and the caller takes the two-UAV decision.
+            Else ``{"breaks", "coefficients"`` (world, absolute z), ``"cluster"`` (sensed
+            peers), ``"strategy"`` (``"level"`` or ``"escape"``), ``"role"``, ``"magnitude"``,
+            ``"inputs"}``: a level plan, or an escape when a member is off its cruise altitude.
+        """
         members, (first, last) = self.cluster(view, detection_range_m)
         peers = tuple(view.peer_of[i] for i in members if i)
-        cruising = all(self._at_cruise(view.positions[i, 2], view.velocities[i, 2]) for i in members)
+        cruising = all(
+            self._at_cruise(view.positions[i, 2], view.velocities[i, 2]) for i in members
+        )
         if cruising and len(members) <= 2:
             return None
         if cruising:
-            shapes = level_shapes(t_decision_s=t, t_cpa_s=t + first, t_last_s=t + last, config=self._config,
-                                  climb_band_m=climb_band_m)
+            shapes = level_shapes(
+                t_decision_s=t,
+                t_cpa_s=t + first,
+                t_last_s=t + last,
+                config=self._config,
+                climb_band_m=climb_band_m,
+            )
             rank = ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]))[0]
             breaks, z, role, push = level_plan(rank, len(members), shapes)
             coeffs = _line_coefficients(breaks, p_line, v_line, t)
             coeffs[:, :, 2] = z
             coeffs[:, 0, 2] += self._altitude_m
-            return {"breaks": breaks, "coefficients": coeffs, "cluster": peers, "strategy": "level", "role": role,
-                    "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
-                    "inputs": (float(rank), float(len(members)))}
-        return self._escape(t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers)
+            return {
+                "breaks": breaks,
+                "coefficients": coeffs,
+                "cluster": peers,
+                "strategy": "level",
+                "role": role,
+                "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
+                "inputs": (float(rank), float(len(members))),
+            }
+        return self._escape(
+            t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers
+        )
 
     def _escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict:
-        breaks, coeffs = current if current is not None else _cruise_line(t, p_line, v_line, self._altitude_m)
+        breaks, coeffs = (
+            current if current is not None else _cruise_line(t, p_line, v_line, self._altitude_m)
+        )
         sense = escape_sense(view, q)
-        esc, c = escape_from(t=t, breaks_s=breaks, coefficients=coeffs, p_line=p_line, v_line=v_line,
-                             p_oth=view.positions[q], v_oth=view.velocities[q], sense=sense, config=self._config,
-                             altitude_m=self._altitude_m, climb_band_m=climb_band_m)
-        return {"breaks": esc.breaks_s, "coefficients": c, "cluster": peers, "strategy": "escape", "role": sense,
-                "magnitude": esc.push_m_s2 / self._cfg.vehicle.gravity_m_s2, "inputs": ()}
+        esc, c = escape_from(
+            t=t,
+            breaks_s=breaks,
+            coefficients=coeffs,
+            p_line=p_line,
+            v_line=v_line,
+            p_oth=view.positions[q],
+            v_oth=view.velocities[q],
+            sense=sense,
+            config=self._config,
+            altitude_m=self._altitude_m,
+            climb_band_m=climb_band_m,
+        )
+        return {
+            "breaks": esc.breaks_s,
+            "coefficients": c,
+            "cluster": peers,
+            "strategy": "escape",
+            "role": sense,
+            "magnitude": esc.push_m_s2 / self._cfg.vehicle.gravity_m_s2,
+            "inputs": (),
+        }
 
-    def redecide(self, t: float, view: View, *, cluster: tuple, breaks_s, coefficients, p_line, v_line,
-                 climb_band_m: float, detection_range_m: float) -> dict | None:
-        """After the decision (module docstring): None if the own cluster in the trigger graph has
-        not grown beyond ``cluster`` (sensed peers); else ``{"cluster"}`` alone when nothing changes,
-        or a decision as :meth:`decide`'s (``"strategy"`` None: the two-UAV decision against
-        ``"threat"``). ``breaks_s``, ``coefficients``: the own current world plan (None: the line)."""
+    def redecide(
+        self,
+        t: float,
+        view: View,
+        *,
+        cluster: tuple,
+        breaks_s,
+        coefficients,
+        p_line,
+        v_line,
+        climb_band_m: float,
+        detection_range_m: float,
+    ) -> dict | None:
+        """After the decision: the cluster's growth (module docstring).
+
+        Args:
+            t: Now (s).
+            view: What the own UAV senses (:func:`make_view`).
+            cluster: The sensed peers of the own cluster so far.
+            breaks_s: The own current world plan's breaks; None: the nominal line.
+            coefficients: Its normalised world coefficients (absolute z); None with ``breaks_s``.
+            p_line: The own nominal line's horizontal position at ``t`` (m).
+            v_line: Its horizontal velocity (m/s).
+            climb_band_m: The levels' band above the cruise altitude (m).
+            detection_range_m: The detection range (m).
+
+        Returns:
+            None if the cluster has not grown beyond ``cluster``; ``{"cluster"}`` alone when the
+            newcomers join and the plan stays; else a decision as :meth:`decide`'s with
+            ``"cluster"`` and ``"threat"`` (``"strategy"`` None: the two-UAV decision against
+            ``"threat"``).
+        """
         members, _ = self.cluster(view, detection_range_m)
         grown = {view.peer_of[i] for i in members if i}
         new = grown - set(cluster)
         if not new:
             return None
         joined = tuple(sorted(set(cluster) | grown))
-        current = (breaks_s, coefficients) if breaks_s is not None else _cruise_line(t, p_line, v_line,
-                                                                                    self._altitude_m)
+        current = (
+            (breaks_s, coefficients)
+            if breaks_s is not None
+            else _cruise_line(t, p_line, v_line, self._altitude_m)
+        )
         z, vz = (float(evaluate(*current, [t], k)[0, 2]) for k in (0, 1))
         direct = self._direct(view, new, detection_range_m)
-        if abs(z - self._altitude_m) <= REST_M and abs(vz) <= REST_M_S:  # not moved yet: decide again
+        if (
+            abs(z - self._altitude_m) <= REST_M and abs(vz) <= REST_M_S
+        ):  # not moved yet: decide again
             threat = direct[0] if direct else min(new)
-            out = self.decide(t, view, threat=threat, p_line=p_line, v_line=v_line, climb_band_m=climb_band_m,
-                              detection_range_m=detection_range_m, current=current)
+            out = self.decide(
+                t,
+                view,
+                threat=threat,
+                p_line=p_line,
+                v_line=v_line,
+                climb_band_m=climb_band_m,
+                detection_range_m=detection_range_m,
+                current=current,
+            )
             if out is None:
                 return {"cluster": joined, "strategy": None, "threat": threat}
             return {**out, "cluster": joined, "threat": threat}
         for peer in direct:
             i = view.index_of(peer)
             t_c = closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t)
-            d, _ = predicted_min_separation(*current, view.positions[i], view.velocities[i], t,
-                                            max(t_c, t) + PREDICTION_AFTER_S)
+            d, _ = predicted_min_separation(
+                *current, view.positions[i], view.velocities[i], t, max(t_c, t) + PREDICTION_AFTER_S
+            )
             if d < self._clear_m:
                 out = self._escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
                 return {**out, "cluster": joined, "threat": peer}
@@ -180,10 +295,20 @@ class LevelDecider:
 
 
 def escape_sense(view: View, q: int) -> int:
-    """The sense of the own escape from view member ``q``, agreed between the two: the higher
-    one now climbs and the lower descends; at equal altitudes (within :data:`AT_CRUISE_M`) the
-    levels' order (the larger course climbs, :func:`drake_ca.core.vertical.levels.order_keys`).
-    Both compute it from the same two states (exact with perfect sensing)."""
+    """The sense of the own escape from view member ``q``, agreed between the two.
+
+    The higher one now climbs and the lower descends; at equal altitudes (within
+    :data:`AT_CRUISE_M`) the levels' order decides (the larger course climbs,
+    :func:`drake_ca.core.vertical.levels.order_keys`). Both compute it from the same two states
+    (exact with perfect sensing).
+
+    Args:
+        view: What the own UAV senses (index 0 itself).
+        q: The view index of the other UAV.
+
+    Returns:
+        +1 (climb) or -1 (descend).
+    """
     dz = float(view.positions[0, 2] - view.positions[q, 2])
     if abs(dz) > AT_CRUISE_M:
         return 1 if dz > 0.0 else -1
@@ -210,11 +335,27 @@ def _cruise_line(t: float, p_line, v_line, altitude_m: float):
 
 
 def record_of(out: dict, t: float, separation_m: float) -> DecisionRecord:
-    """The :class:`DecisionRecord` of a level decision, escape or re-decision (``inputs``: the
-    rank and the cluster size for a level plan, else empty)."""
-    return DecisionRecord(time_s=t, active=True, strategy=out["strategy"], magnitude=float(out["magnitude"]),
-                          role=int(out["role"]), is_reference=False, inputs=tuple(out["inputs"]),
-                          separation_m=float(separation_m), breaks_s=tuple(np.asarray(out["breaks"]).tolist()))
+    """The :class:`DecisionRecord` of a level decision, escape or re-decision.
+
+    Args:
+        out: A decision of :meth:`LevelDecider.decide` or :meth:`LevelDecider.redecide`.
+        t: Its time (s).
+        separation_m: The horizontal distance to the threat then (m).
+
+    Returns:
+        The record (``inputs``: the rank and the cluster size for a level plan, else empty).
+    """
+    return DecisionRecord(
+        time_s=t,
+        active=True,
+        strategy=out["strategy"],
+        magnitude=float(out["magnitude"]),
+        role=int(out["role"]),
+        is_reference=False,
+        inputs=tuple(out["inputs"]),
+        separation_m=float(separation_m),
+        breaks_s=tuple(np.asarray(out["breaks"]).tolist()),
+    )
 
 
 __all__ = ["AT_CRUISE_M", "LevelDecider", "View", "escape_sense", "make_view", "record_of"]

@@ -65,27 +65,65 @@ def _offset(escape: Escape, t: float) -> float:
     return float(evaluate(escape.breaks_s, escape.z_coefficients[:, :, None], [t])[0, 0])
 
 
-def level_shapes(*, t_decision_s: float, t_cpa_s: float, t_last_s: float, config: EncounterConfig,
-                 climb_band_m: float) -> LevelShapes:
-    """The climb and descent shapes of a cluster deciding at ``t_decision_s`` whose conflicts
-    are between ``t_cpa_s`` and ``t_last_s`` (absolute times; module docstring); ``climb_band_m``
-    the band above the cruise altitude."""
+def level_shapes(
+    *,
+    t_decision_s: float,
+    t_cpa_s: float,
+    t_last_s: float,
+    config: EncounterConfig,
+    climb_band_m: float,
+) -> LevelShapes:
+    """The climb and descent shapes of one cluster's decision (module docstring).
+
+    Args:
+        t_decision_s: The cluster's decision instant (s, absolute).
+        t_cpa_s: Its first predicted conflict (s, absolute).
+        t_last_s: Its last predicted conflict (s, absolute); the hold lasts past it.
+        config: The encounter's settings (vertical family: pushes, brake ratio, band below).
+        climb_band_m: The band above the cruise altitude (m).
+
+    Returns:
+        The :class:`LevelShapes`, offsets from the cruise altitude.
+    """
     cfg = as_vertical_config(config)
     g = cfg.vehicle.gravity_m_s2
     tau = max(t_cpa_s - t_decision_s - cfg.reaction_time_s, 0.0)
     hold = max(t_last_s - t_cpa_s, 0.0) + cfg.hold_factor * max(tau, cfg.reaction_time_s)
-    common = dict(t0_s=t_decision_s, z0_m=0.0, vz0_m_s=0.0, az0_m_s2=0.0, t_cpa_s=t_cpa_s,
-                  reaction_s=cfg.reaction_time_s, hold_s=hold, cruise_altitude_m=0.0)
+    common = dict(
+        t0_s=t_decision_s,
+        z0_m=0.0,
+        vz0_m_s=0.0,
+        az0_m_s2=0.0,
+        t_cpa_s=t_cpa_s,
+        reaction_s=cfg.reaction_time_s,
+        hold_s=hold,
+        cruise_altitude_m=0.0,
+    )
     up = cfg.max_push_g * g
     cut = up / cfg.brake_ratio
     climb = plan_escape(sense=1, push_m_s2=up, brake_m_s2=cut, band_m=climb_band_m, **common)
-    descent = plan_escape(sense=-1, push_m_s2=cut, brake_m_s2=cut, band_m=cfg.altitude_band_m, **common)
-    return LevelShapes(climb, descent, max(_offset(climb, t_cpa_s), 0.0), max(-_offset(descent, t_cpa_s), 0.0))
+    descent = plan_escape(
+        sense=-1, push_m_s2=cut, brake_m_s2=cut, band_m=cfg.altitude_band_m, **common
+    )
+    return LevelShapes(
+        climb, descent, max(_offset(climb, t_cpa_s), 0.0), max(-_offset(descent, t_cpa_s), 0.0)
+    )
 
 
 def level_altitudes(m: int, shapes: LevelShapes) -> np.ndarray:
-    """The m levels' offsets at the first conflict (m), lowest first, evenly spaced from
-    -D(t_c) to C(t_c)."""
+    """The m levels' offsets at the first conflict.
+
+    Args:
+        m: The cluster's size (>= 2).
+        shapes: Its :class:`LevelShapes`.
+
+    Returns:
+        ``(m,)`` offsets from the cruise altitude (m), lowest first, evenly spaced from -D(t_c)
+        to C(t_c).
+
+    Raises:
+        ValueError: ``m`` < 2.
+    """
     if m < 2:
         raise ValueError(f"m={m!r}: levels need at least 2 UAVs")
     lo, hi = -shapes.descent_at_cpa_m, shapes.climb_at_cpa_m
@@ -93,15 +131,34 @@ def level_altitudes(m: int, shapes: LevelShapes) -> np.ndarray:
 
 
 def level_spacing_m(m: int, shapes: LevelShapes) -> float:
-    """The spacing of the m levels at the first conflict (m)."""
+    """The spacing of the m levels at the first conflict (m): (C(t_c) + D(t_c)) / (m - 1).
+
+    Args:
+        m: The cluster's size (>= 2).
+        shapes: Its :class:`LevelShapes`.
+
+    Returns:
+        The vertical distance between neighbouring levels at t_c (m).
+    """
     return (shapes.climb_at_cpa_m + shapes.descent_at_cpa_m) / (m - 1)
 
 
 def level_plan(rank: int, m: int, shapes: LevelShapes) -> tuple:
-    """``(breaks (S + 1,), z offsets (S, 8) normalised, role, push in g)`` of the UAV of ``rank``
-    (0 the lowest) among ``m``: its shape scaled (module docstring). ``role`` +1 climbs, -1
-    descends, 0 stays at the cruise altitude (a level at exactly 0); the push is signed in units
-    of g (the scale times the shape's push)."""
+    """The plan of the UAV of one rank: its shape scaled to its level (module docstring).
+
+    Args:
+        rank: The UAV's rank, 0 the lowest level.
+        m: The cluster's size.
+        shapes: The cluster's :class:`LevelShapes`.
+
+    Returns:
+        ``(breaks (S + 1,), z offsets (S, 8) normalised, role, push)``: ``role`` +1 climbs, -1
+        descends, 0 stays at the cruise altitude (a level at exactly 0); ``push`` is the signed
+        push (m/s^2, the scale times the shape's push).
+
+    Raises:
+        ValueError: ``rank`` outside ``[0, m - 1]``.
+    """
     if not 0 <= rank < m:
         raise ValueError(f"rank={rank!r} is outside [0, {m - 1}]")
     x = float(level_altitudes(m, shapes)[rank])
@@ -114,13 +171,46 @@ def level_plan(rank: int, m: int, shapes: LevelShapes) -> tuple:
     return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
 
 
-def escape_from(*, t: float, breaks_s, coefficients, p_line, v_line, p_oth, v_oth, sense: int,
-                config: EncounterConfig, altitude_m: float, climb_band_m: float) -> tuple:
-    """``(escape, world coefficients (S, 8, 3))``: a new own plan from the state of the current
-    one (``breaks_s``, ``coefficients``, world, absolute z) at ``t`` against a threat at ``p_oth``,
-    ``v_oth`` (horizontal closest approach from constant velocity): the monitor's escape in
-    ``sense`` (full push, held through the threat's closest approach, cut by the band of that
-    side, braking at push / ``brake_ratio``, a hold of ``hold_factor`` x the time to go, return)."""
+def escape_from(
+    *,
+    t: float,
+    breaks_s,
+    coefficients,
+    p_line,
+    v_line,
+    p_oth,
+    v_oth,
+    sense: int,
+    config: EncounterConfig,
+    altitude_m: float,
+    climb_band_m: float,
+) -> tuple:
+    """A new own plan from the current one's state: the monitor's escape in ``sense``.
+
+    Full push, held through the threat's horizontal closest approach (from constant velocity),
+    cut by the band of that side, braking at push / ``brake_ratio``, a hold of ``hold_factor`` x
+    the time to go, and the return.
+
+    Args:
+        t: Now (s, absolute).
+        breaks_s: The current own plan's breaks (s).
+        coefficients: Its normalised world coefficients ``(S, 8, 3)``, absolute z.
+        p_line: The own nominal line's horizontal position at ``t`` (m).
+        v_line: Its horizontal velocity (m/s).
+        p_oth: The threat's position (m; its x-y is used).
+        v_oth: The threat's velocity (m/s; its x-y is used).
+        sense: +1 climbs, -1 descends.
+        config: The encounter's settings (vertical family).
+        altitude_m: The cruise altitude (m).
+        climb_band_m: The band above the cruise altitude (m).
+
+    Returns:
+        ``(escape, world coefficients (S, 8, 3))``: the :class:`Escape` and its plan in world
+        coordinates.
+
+    Raises:
+        ValueError: ``sense`` not +1 or -1.
+    """
     if sense not in (1, -1):
         raise ValueError(f"sense={sense!r} must be +1 or -1")
     cfg = as_vertical_config(config)
@@ -128,11 +218,29 @@ def escape_from(*, t: float, breaks_s, coefficients, p_line, v_line, p_oth, v_ot
     z0, vz0, az0 = (float(evaluate(breaks_s, coefficients, [t], k)[0, 2]) for k in (0, 1, 2))
     t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
     push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
-    esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                      brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
-                      hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
-                      band_m=climb_band_m if sense > 0 else cfg.altitude_band_m, reverse_fully=True)
+    esc = plan_escape(
+        t0_s=t,
+        z0_m=z0,
+        vz0_m_s=vz0,
+        az0_m_s2=az0,
+        sense=sense,
+        push_m_s2=push,
+        brake_m_s2=push / cfg.brake_ratio,
+        t_cpa_s=t_cpa,
+        reaction_s=cfg.reaction_time_s,
+        hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
+        cruise_altitude_m=altitude_m,
+        band_m=climb_band_m if sense > 0 else cfg.altitude_band_m,
+        reverse_fully=True,
+    )
     return esc, escape_coefficients(esc, p_line, v_line, t)
 
 
-__all__ = ["LevelShapes", "escape_from", "level_altitudes", "level_plan", "level_shapes", "level_spacing_m"]
+__all__ = [
+    "LevelShapes",
+    "escape_from",
+    "level_altitudes",
+    "level_plan",
+    "level_shapes",
+    "level_spacing_m",
+]

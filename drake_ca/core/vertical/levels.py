@@ -49,8 +49,15 @@ RANGE_TOLERANCE_M = 1e-6
 
 
 def course_key(v_xy) -> int:
-    """The world course atan2(v_y, v_x) in [0, 2 pi) as an integer count of
-    :data:`COURSE_QUANTUM_RAD` (a course a hair below 0 is 0, not 2 pi)."""
+    """The world course atan2(v_y, v_x) in [0, 2 pi) as an integer count of quanta.
+
+    Args:
+        v_xy: The horizontal velocity ``(v_x, v_y)`` (m/s, world frame).
+
+    Returns:
+        The course in units of :data:`COURSE_QUANTUM_RAD`, in ``[0, 2 pi / quantum)``; a course a
+        hair below 0 is 0, not 2 pi, and -pi and +pi are one course.
+    """
     v = np.asarray(v_xy, dtype=float)
     c = float(arctan2(v[1], v[0]))
     if c < 0.0:  # into [0, 2 pi] first: -pi and +pi (a -0.0 or +0.0 across) are one course
@@ -59,29 +66,59 @@ def course_key(v_xy) -> int:
 
 
 def order_keys(positions, velocities) -> list:
-    """Each UAV's key of the total order: ``(course key, position along the course, across it)``
-    (positions ``(n, 2)`` and velocities ``(n, 2)``, world x-y, at one instant)."""
+    """Each UAV's key of the total order (module docstring).
+
+    Args:
+        positions: ``(n, 2)`` world x-y positions (m), at one instant.
+        velocities: ``(n, 2)`` world x-y velocities (m/s), at the same instant.
+
+    Returns:
+        One key per UAV, ``(course key, position along the course, position across it)``: the
+        keys compare as the order does (the smallest is the lowest level).
+    """
     keys = []
-    for p, v in zip(np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float), strict=True):
+    for p, v in zip(
+        np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float), strict=True
+    ):
         speed = math.hypot(float(v[0]), float(v[1]))
         u = (float(v[0]) / speed, float(v[1]) / speed) if speed > 0.0 else (1.0, 0.0)
-        keys.append((course_key(v), float(p[0]) * u[0] + float(p[1]) * u[1],
-                     float(p[1]) * u[0] - float(p[0]) * u[1]))
+        keys.append(
+            (
+                course_key(v),
+                float(p[0]) * u[0] + float(p[1]) * u[1],
+                float(p[1]) * u[0] - float(p[0]) * u[1],
+            )
+        )
     return keys
 
 
-def conflict_edges(positions, velocities, *, config: EncounterConfig, range_m: float | None = None) -> list:
-    """``[(i, j, t_min), ...]`` (i < j): the pairs whose straight lines predict a conflict within
-    ``config.horizon_s`` and, with ``range_m``, that are within ``range_m`` (+
-    :data:`RANGE_TOLERANCE_M`) of each other: the decision's trigger (module docstring);
-    ``t_min`` the time to their horizontal closest approach (s from now)."""
+def conflict_edges(
+    positions, velocities, *, config: EncounterConfig, range_m: float | None = None
+) -> list:
+    """The links of the trigger graph: the pairs for which the decision's trigger holds.
+
+    Args:
+        positions: ``(n, 2)`` world x-y positions (m).
+        velocities: ``(n, 2)`` world x-y velocities (m/s).
+        config: The encounter's settings (its horizon and conflict distance).
+        range_m: The detection range (m; :data:`RANGE_TOLERANCE_M` of slack); None: any range.
+
+    Returns:
+        ``[(i, j, t_min), ...]`` with i < j for every pair whose straight lines predict a conflict
+        within ``config.horizon_s`` (and, with ``range_m``, that is within range); ``t_min`` is the
+        time to their horizontal closest approach (s from now).
+    """
     p = np.asarray(positions, dtype=float)
     v = np.asarray(velocities, dtype=float)
     i, j = np.triu_indices(p.shape[0], k=1)
     if i.size == 0:
         return []
-    pred = predict_collision(Encounter(p[i], v[i], p[j], v[j]), horizon_s=config.horizon_s,
-                             collision_distance_m=config.conflict_distance_m, config=config)
+    pred = predict_collision(
+        Encounter(p[i], v[i], p[j], v[j]),
+        horizon_s=config.horizon_s,
+        collision_distance_m=config.conflict_distance_m,
+        config=config,
+    )
     hit = np.asarray(pred.predicted, dtype=bool)
     if range_m is not None:
         d = p[j] - p[i]
@@ -91,8 +128,16 @@ def conflict_edges(positions, velocities, *, config: EncounterConfig, range_m: f
 
 
 def cluster_of(own: int, edges, n: int) -> tuple:
-    """The members (sorted indices in [0, n)) of the connected component of ``edges`` that
-    holds ``own``."""
+    """The own UAV's cluster: its connected component in the trigger graph.
+
+    Args:
+        own: The own UAV's index.
+        edges: Links ``(i, j, ...)``, as :func:`conflict_edges` gives them.
+        n: The number of UAVs (indices ``0 ... n - 1``).
+
+    Returns:
+        The members' indices, sorted (``own`` among them).
+    """
     links = {k: set() for k in range(n)}
     for a, b, *_ in edges:
         links[a].add(b)
@@ -107,19 +152,43 @@ def cluster_of(own: int, edges, n: int) -> tuple:
 
 
 def ranks(members, keys) -> dict:
-    """``{member: rank}``: 0 for the smallest key (the lowest level), ``len(members) - 1`` for
-    the largest (the top)."""
+    """The members' levels by the total order.
+
+    Args:
+        members: The cluster's indices.
+        keys: Every UAV's key (:func:`order_keys`), indexed as ``members``.
+
+    Returns:
+        ``{member: rank}``: 0 for the smallest key (the lowest level), ``len(members) - 1`` for
+        the largest (the top).
+    """
     order = sorted(members, key=lambda k: keys[k])
     return {k: r for r, k in enumerate(order)}
 
 
 def cluster_times(members, edges) -> tuple:
-    """``(first, last)``: the earliest and the latest closest approach (s from now) of the
-    conflicts among ``members`` (NaN, NaN without any)."""
+    """When the cluster's conflicts are.
+
+    Args:
+        members: The cluster's indices.
+        edges: Links ``(i, j, t_min)`` (:func:`conflict_edges`, at any range).
+
+    Returns:
+        ``(first, last)``: the earliest and the latest closest approach (s from now) of the
+        conflicts among ``members``; ``(nan, nan)`` without any.
+    """
     inside = set(members)
     times = [t for a, b, t in edges if a in inside and b in inside]
     return (min(times), max(times)) if times else (math.nan, math.nan)
 
 
-__all__ = ["COURSE_QUANTUM_RAD", "RANGE_TOLERANCE_M", "cluster_of", "cluster_times", "conflict_edges", "course_key", "order_keys",
-           "ranks"]
+__all__ = [
+    "COURSE_QUANTUM_RAD",
+    "RANGE_TOLERANCE_M",
+    "cluster_of",
+    "cluster_times",
+    "conflict_edges",
+    "course_key",
+    "order_keys",
+    "ranks",
+]
