@@ -16,7 +16,10 @@ conflict pairs (straight lines closer than d_col), the UAVs that maneuvered (lef
 line by more than :data:`MANEUVER_THRESHOLD_M`), the largest altitude excursion, the mean extra
 path over the nominal ``V t_end``, and, for the decisions, the threat each UAV decided against,
 its role, and the conflict pairs that neither UAV of the pair decided against (*unaddressed*:
-decide-once has no re-decision).
+decide-once has no re-decision). With ``protocol=ProtocolConfig(levels=True)`` every pipeline flies
+the altitude levels and decides again when its cluster grows (:mod:`drake_ca.systems.level_decision`);
+the highest climb and the deepest descent below the cruise altitude are measured apart (the band
+is 20 m above and 8 m below for the levels).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import InputError
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.sampled_separation import hermite_min_separation
+from drake_ca.core.sensing import ObservationModel, ProtocolConfig
 from drake_ca.core.traffic import (
     SCENARIOS,
     Scenario,
@@ -94,6 +98,10 @@ class TrafficResult:
     conflict_pairs: tuple
     maneuvered: tuple
     max_altitude_excursion_m: float
+    max_climb_m: float
+    """The highest any UAV flew above the cruise altitude (m; 0 if none climbed)."""
+    max_descent_m: float
+    """The deepest any UAV flew below the cruise altitude (m, >= 0)."""
     extra_path_m: float
     max_tracking_error_m: float
     """The largest |p - p_ref| (3-D) of any UAV: how well the plans were flown."""
@@ -103,6 +111,11 @@ class TrafficResult:
     roles: dict
     """Per decision UAV: its record's role (+1 climbs, -1 descends, 0 level; None: no decision)."""
     decision_times_s: dict
+    redecisions: dict
+    """Per decision UAV: how many times it decided again (the levels protocol; 0 without)."""
+    protocol: str
+    """``"levels"`` (ordered altitude levels, re-deciding) or ``"decide-once"`` (the default;
+    ``"none"`` for ORCA)."""
     sim_time_s: float
     wall_time_s: float
     flight: object = field(repr=False, default=None)
@@ -150,12 +163,13 @@ class TrafficResult:
             "collisions": [list(p) for p in collisions], "collision_count": len(collisions),
             "min_separation_m": self.min_separation_m,
             "conflict_pairs": len(self.conflict_pairs), "maneuvers": len(self.maneuvered),
-            "max_altitude_excursion_m": self.max_altitude_excursion_m, "extra_path_m": self.extra_path_m,
+            "max_altitude_excursion_m": self.max_altitude_excursion_m, "max_climb_m": self.max_climb_m,
+            "max_descent_m": self.max_descent_m, "extra_path_m": self.extra_path_m, "protocol": self.protocol,
             "max_tracking_error_m": self.max_tracking_error_m,
             "diverged": self.diverged,
             "threats": dict(self.threats), "decision_times_s": dict(self.decision_times_s),
             "roles": {"climb": roles.count(1), "descend": roles.count(-1), "level": roles.count(0)},
-            **decided,
+            "redecisions": sum(self.redecisions.values()), **decided,
             "sim_time_s": self.sim_time_s, "wall_time_s": self.wall_time_s,
             "realtime_factor": self.realtime_factor,
         }
@@ -180,14 +194,18 @@ def _progress_monitor(bar, t_end: float):
     return monitor
 
 
-def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar):
+def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
+              protocol=None):
     diagram, handles = _build(scenario, driver=driver, policy=policy, config=config, controller=controller,
                               orca=orca, meshcat=meshcat)
     simulator = Simulator(diagram)
     if bar is not None:
         simulator.set_monitor(_progress_monitor(bar, scenario.t_end_s))
+    observations = None
+    if protocol is not None and driver == "decision":
+        observations = {k: ObservationModel(protocol=protocol) for k in scenario.names}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
-                                detection_range_m=detection_range_m)
+                                detection_range_m=detection_range_m, observations=observations)
     flight = fly(simulator, handles, headings_rad=headings, t_end_s=scenario.t_end_s, accuracy=accuracy,
                  context_accuracy=min(accuracy, WITNESS_ACCURACY), max_step_s=DEFAULT_LOG_PERIOD_S,
                  record=meshcat is not None, detection_range_m=detection_range_m)
@@ -196,7 +214,8 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
 
 def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, config: EncounterConfig,
                 detection_range_m: float, controller: str | None = None, orca: OrcaConfig | None = None,
-                accuracy: float | None = None, html=None, progress: bool = False) -> TrafficResult:
+                accuracy: float | None = None, html=None, progress: bool = False,
+                protocol: ProtocolConfig | None = None) -> TrafficResult:
     """Fly ``scenario`` in Drake and measure it (module docstring).
 
     Args:
@@ -209,6 +228,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
         html: Write a replay of all UAVs here (a second, recorded flight: the numbers are the
             first's, as :func:`drake_ca.sim.simulation.simulate`).
         progress: A tqdm bar over the simulated time on stderr.
+        protocol: Every decision pipeline's protocol (None: the default, two roles decided once;
+            ``ProtocolConfig(levels=True)``: the altitude levels and re-deciding, docs/traffic.md).
     """
     if driver not in ("decision", "orca"):
         raise InputError(f"driver={driver!r}; use 'decision' or 'orca'")
@@ -216,7 +237,7 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     accuracy = accuracy or (ORCA_ACCURACY if driver == "orca" else DEFAULT_ACCURACY)
     orca = orca or OrcaConfig()
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
-              detection_range_m=float(detection_range_m), accuracy=accuracy)
+              detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -229,7 +250,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     finally:
         if bar is not None:
             bar.close()
-    result = measure(scenario, flight, handles, simulator.get_context(), driver=driver)
+    result = measure(scenario, flight, handles, simulator.get_context(), driver=driver,
+                     protocol="none" if driver == "orca" else "levels" if protocol and protocol.levels else "decide-once")
     if html is not None:
         with replay_meshcat() as meshcat:
             _, h, _ = _fly_once(scenario, meshcat=meshcat, bar=None, **kw)
@@ -239,8 +261,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     return result
 
 
-def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> TrafficResult:
-    """The :class:`TrafficResult` of a flown scenario (module docstring)."""
+def measure(scenario: Scenario, flight, handles, context, *, driver: str, protocol: str = "decide-once") -> TrafficResult:
+    """The :class:`TrafficResult` of a flown scenario (module docstring; ``protocol`` is recorded)."""
     names, t = scenario.names, flight.times_s
     pairs = {}
     for i, a in enumerate(names):
@@ -255,9 +277,10 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> Tra
             maneuvered.append(k)
         length = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
         extra.append(length - float(np.hypot(*v)) * (t[-1] - t[0]))
-    threats, roles, times = {}, {}, {}
+    threats, roles, times, again = {}, {}, {}, {}
     for k, pipeline in handles.pipelines().items():
         decision = pipeline.decision.GetMyContextFromRoot(context)
+        again[k] = len(pipeline.decision.get_redecisions(decision))
         index = pipeline.decision.get_threat(decision)
         record = pipeline.record(context)
         threats[k] = None if index is None else handles.peers[k][index]
@@ -270,6 +293,9 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str) -> Tra
         pair_separation_m=pairs,
         conflict_pairs=tuple((names[i], names[j]) for i, j in conflict_pairs(scenario, d_col)),
         maneuvered=tuple(maneuvered), max_altitude_excursion_m=float(max(flight.max_altitude_excursion_m.values())),
+        max_climb_m=max(0.0, max(float(np.max(x[:, 2])) for x in flight.states.values()) - handles.altitude_m),
+        max_descent_m=max(0.0, handles.altitude_m - min(float(np.min(x[:, 2])) for x in flight.states.values())),
+        redecisions=again, protocol=protocol,
         extra_path_m=float(np.mean(extra)), max_tracking_error_m=float(max(flight.max_tracking_error_m.values())),
         diverged=flight.diverged, threats=threats, roles=roles,
         decision_times_s=times, sim_time_s=flight.sim_time_s, wall_time_s=flight.wall_time_s, flight=flight)
