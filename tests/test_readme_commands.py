@@ -41,6 +41,7 @@ RUN = {
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
     "drake-ca vehicles --json": 300,
+    "drake-ca traffic --scenario circle --uavs 8 --levels --json": 600,
 }
 """Commands run as written, with their timeout (s). All but :data:`FAST` take more than 3 s
 (each imports pydrake), so they are marked slow; a new command is slow until listed in FAST."""
@@ -59,7 +60,8 @@ TEMPLATES = {
     "drake-ca evaluate [--policy F] [--angles 1:180] [--fidelity geometric|drake|both] [--out DIR]",
     "drake-ca offline --angle DEG [--method nlopt|pso|grid]",
     "drake-ca orca [--angles ...]",
-    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--html F] [--json]",
+    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--levels] [--html F] "
+    "[--json]",
     "drake-ca limit --angle DEG [--angles SPEC] [--max-tilt-deg DEG] [--json]",
     "drake-ca campaign --config F [--samples N] [--workers K | --dask-local K | "
     "--dask-scheduler ADDR] --out DIR [--resume]",

@@ -131,57 +131,22 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     fx = m * ((r[6] + kp * (r[0] - s0)) + kd * (r[3] - s6))
     fy = m * ((r[7] + kp * (r[1] - s1)) + kd * (r[4] - s7))
     fz = m * (((r[8] + kpz * (r[2] - s2)) + kdz * (r[5] - s8)) + g)
-    fz = fz_lo if fz_lo > fz else fz
-    fz = f_hi if f_hi < fz else fz
-    fh2 = fx * fx + fy * fy
-    rest2 = f_hi2 - fz * fz
-    if fh2 > rest2:
-        k = math.sqrt(rest2 / fh2) if rest2 > 0.0 else 0.0
-        fx, fy = fx * k, fy * k
-        fh2 = fx * fx + fy * fy
-    fn = math.sqrt(fh2 + fz * fz)
-    # 2. desired frame at the yaw reference: R_d = Rz(psi) Ry(theta) Rx(phi)
-    bx, by = cy * fx + sy * fy, -sy * fx + cy * fy
-    hxz = math.sqrt(bx * bx + fz * fz)
-    sf, cf = -by / fn, hxz / fn          # sin, cos of the desired roll
-    st, ct = bx / hxz, fz / hxz          # sin, cos of the desired pitch
-    # columns of Ry Rx, then rotated by Rz(psi)
-    x0, x1, x2 = cy * ct, sy * ct, -st
-    ly0, ly1 = st * sf, cf
-    y0, y1, y2 = cy * ly0 - sy * ly1, sy * ly0 + cy * ly1, ct * sf
-    z0, z1, z2 = fx / fn, fy / fn, fz / fn
-    # 3. feedforward from jerk and snap on the desired frame
-    inv_t = m / fn
-    j0, j1, j2 = r[9], r[10], r[11]
-    zj = z0 * j0 + z1 * j1 + z2 * j2
-    h0, h1, h2 = inv_t * (j0 - zj * z0), inv_t * (j1 - zj * z1), inv_t * (j2 - zj * z2)
-    wdx = -(h0 * y0 + h1 * y1 + h2 * y2)
-    wdy = h0 * x0 + h1 * x1 + h2 * x2
-    wdz = -sf * wdy / cf if euler_yaw else 0.0
-    two_tdot = 2.0 * m * zj
-    sx_, sy_ = (r[12] * x0 + r[13] * x1 + r[14] * x2), (r[12] * y0 + r[13] * y1 + r[14] * y2)
-    adx = wdy * wdz - (m * sy_ + two_tdot * wdx) / fn
-    ady = (m * sx_ - two_tdot * wdy) / fn - wdx * wdz
-    adz = (-cf * wdx * wdy - sf * ady + sf * wdx * wdz) / cf if euler_yaw else 0.0
+    fx, fy, fz, fn = clamp_force(fx, fy, fz, fz_lo, f_hi, f_hi2)
+    # 2. desired frame at the yaw reference, R_d = Rz(psi) Ry(theta) Rx(phi), and 3. the
+    # feedforward rate and angular acceleration from jerk and snap on it
+    desired, (wdx, wdy, wdz), (adx, ady, adz) = desired_frame(fx, fy, fz, fn, cy, sy, m, r[9:12], r[12:15],
+                                                              euler_yaw)
+    x0, x1, x2, y0, y1, y2, z0, z1, z2 = desired
     # current frame R = Rz(yaw) Ry(pitch) Rx(roll)
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    sw, cw = math.sin(yaw), math.cos(yaw)
-    bx0, bx1, bx2 = cw * cp, sw * cp, -sp
-    by0, by1, by2 = cw * sp * sr - sw * cr, sw * sp * sr + cw * cr, cp * sr
-    bz0, bz1, bz2 = cw * sp * cr + sw * sr, sw * sp * cr - cw * sr, cp * cr
+    body = body_axes(roll, pitch, yaw)
+    bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
+    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
     # 4. collective thrust along the current body z
     thrust = fx * bz0 + fy * bz1 + fz * bz2
     thrust = 0.0 if 0.0 > thrust else thrust
     thrust = t_hi if t_hi < thrust else thrust
-    # 5. SO(3) errors and moment; A_ij = d_i . b_j
-    a01 = x0 * by0 + x1 * by1 + x2 * by2
-    a02 = x0 * bz0 + x1 * bz1 + x2 * bz2
-    a10 = y0 * bx0 + y1 * bx1 + y2 * bx2
-    a12 = y0 * bz0 + y1 * bz1 + y2 * bz2
-    a20 = z0 * bx0 + z1 * bx1 + z2 * bx2
-    a21 = z0 * by0 + z1 * by1 + z2 * by2
-    er0, er1, er2 = 0.5 * (a21 - a12), 0.5 * (a02 - a20), 0.5 * (a10 - a01)
+    # 5. SO(3) errors and moment
+    er0, er1, er2 = attitude_error((x0, x1, x2, y0, y1, y2, z0, z1, z2), body)
     # desired angular velocity / acceleration in world, then in the current body frame
     W0 = wdx * x0 + wdy * y0 + wdz * z0
     W1 = wdx * x1 + wdy * y1 + wdz * z1
@@ -192,17 +157,106 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     v0, v1, v2 = bx0 * W0 + bx1 * W1 + bx2 * W2, by0 * W0 + by1 * W1 + by2 * W2, bz0 * W0 + bz1 * W1 + bz2 * W2
     p0, p1, p2 = bx0 * A0 + bx1 * A1 + bx2 * A2, by0 * A0 + by1 * A1 + by2 * A2, bz0 * A0 + bz1 * A1 + bz2 * A2
     w0, w1, w2 = rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd
-    # rate correction k_R / k_w e_R, clipped to +-max_rate (the same law below the clip)
-    e0, e1, e2 = q0 * er0, q1 * er1, q2 * er2
+    return (thrust, *rate_moment(c.fast_t, (w0, w1, w2), (er0, er1, er2), (v0, v1, v2), (v0, v1, v2),
+                                 (p0, p1, p2)))
+
+
+def clamp_force(fx, fy, fz, fz_lo, f_hi, f_hi2):
+    """The force clamps (N): vertical to [fz_lo, f_hi] first, then the horizontal part to
+    |f| <= f_hi; returns ``(fx, fy, fz, |f|)``."""
+    fz = fz_lo if fz_lo > fz else fz
+    fz = f_hi if f_hi < fz else fz
+    fh2 = fx * fx + fy * fy
+    rest2 = f_hi2 - fz * fz
+    if fh2 > rest2:
+        k = math.sqrt(rest2 / fh2) if rest2 > 0.0 else 0.0
+        fx, fy = fx * k, fy * k
+        fh2 = fx * fx + fy * fy
+    return fx, fy, fz, math.sqrt(fh2 + fz * fz)
+
+
+def desired_frame(fx, fy, fz, fn, cy, sy, m, j, sn, euler_yaw):
+    """The desired frame's columns (x, y, z) at the yaw reference (``cy``, ``sy``: its cosine and
+    sine), and its rate and angular acceleration (world frame) from the plan's jerk ``j`` and snap
+    ``sn`` (differential flatness)."""
+    bx, by = cy * fx + sy * fy, -sy * fx + cy * fy
+    hxz = math.sqrt(bx * bx + fz * fz)
+    sf, cf = -by / fn, hxz / fn
+    st, ct = bx / hxz, fz / hxz
+    x0, x1, x2 = cy * ct, sy * ct, -st
+    ly0, ly1 = st * sf, cf
+    y0, y1, y2 = cy * ly0 - sy * ly1, sy * ly0 + cy * ly1, ct * sf
+    z0, z1, z2 = fx / fn, fy / fn, fz / fn
+    inv_t = m / fn
+    j0, j1, j2 = j
+    zj = z0 * j0 + z1 * j1 + z2 * j2
+    h0, h1, h2 = inv_t * (j0 - zj * z0), inv_t * (j1 - zj * z1), inv_t * (j2 - zj * z2)
+    wdx = -(h0 * y0 + h1 * y1 + h2 * y2)
+    wdy = h0 * x0 + h1 * x1 + h2 * x2
+    wdz = -sf * wdy / cf if euler_yaw else 0.0
+    two_tdot = 2.0 * m * zj
+    sx_, sy_ = (sn[0] * x0 + sn[1] * x1 + sn[2] * x2), (sn[0] * y0 + sn[1] * y1 + sn[2] * y2)
+    adx = wdy * wdz - (m * sy_ + two_tdot * wdx) / fn
+    ady = (m * sx_ - two_tdot * wdy) / fn - wdx * wdz
+    adz = (-cf * wdx * wdy - sf * ady + sf * wdx * wdz) / cf if euler_yaw else 0.0
+    return (x0, x1, x2, y0, y1, y2, z0, z1, z2), (wdx, wdy, wdz), (adx, ady, adz)
+
+
+def body_axes(roll: float, pitch: float, yaw: float) -> tuple:
+    """The columns of R = Rz(yaw) Ry(pitch) Rx(roll): ``(bx0, bx1, bx2, by0, ..., bz2)``."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sw, cw = math.sin(yaw), math.cos(yaw)
+    return (cw * cp, sw * cp, -sp,
+            cw * sp * sr - sw * cr, sw * sp * sr + cw * cr, cp * sr,
+            cw * sp * cr + sw * sr, sw * sp * cr - cw * sr, cp * cr)
+
+
+def attitude_error(desired: tuple, body: tuple) -> tuple:
+    """The SO(3) attitude error e_R = vee(R_d^T R - R^T R_d) / 2 of the desired frame's columns
+    ``desired`` and the current one's ``body`` (each nine values, as :func:`body_axes`), from
+    A_ij = d_i . b_j."""
+    x0, x1, x2, y0, y1, y2, z0, z1, z2 = desired
+    bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
+    a01 = x0 * by0 + x1 * by1 + x2 * by2
+    a02 = x0 * bz0 + x1 * bz1 + x2 * bz2
+    a10 = y0 * bx0 + y1 * bx1 + y2 * bx2
+    a12 = y0 * bz0 + y1 * bz1 + y2 * bz2
+    a20 = z0 * bx0 + z1 * bx1 + z2 * bx2
+    a21 = z0 * by0 + z1 * by1 + z2 * by2
+    return 0.5 * (a21 - a12), 0.5 * (a02 - a20), 0.5 * (a10 - a01)
+
+
+def rate_moment(fast_t: tuple, w: tuple, er: tuple, v: tuple, u: tuple, p: tuple) -> tuple:
+    """The body moment (N m) of the rate loop: the rate correction k_R / k_w e_R clipped to
+    +-max_rate (the same law below the clip), the rate error against ``v``, the gyroscopic
+    feedforward of the desired rate ``u`` and the desired angular acceleration ``p`` (body frame).
+
+    Args:
+        fast_t: :attr:`FlatnessConstants.fast_t`.
+        w: the body rates (rad/s).
+        er: the attitude error e_R.
+        v: the desired rate of now, in the body frame (rad/s).
+        u: the desired rate the feedforward uses (``v``, or a led one; rad/s).
+        p: the desired angular acceleration (rad/s^2).
+
+    Returns:
+        ``(M_x, M_y, M_z)``.
+    """
+    q0, q1, q2, kw0, kw1, kw2, ia, ib, ic, rmax = fast_t[10:20]
+    w0, w1, w2 = w
+    v0, v1, v2 = v
+    u0, u1, u2 = u
+    e0, e1, e2 = q0 * er[0], q1 * er[1], q2 * er[2]
     e0 = -rmax if -rmax > e0 else (rmax if rmax < e0 else e0)
     e1 = -rmax if -rmax > e1 else (rmax if rmax < e1 else e1)
     e2 = -rmax if -rmax > e2 else (rmax if rmax < e2 else e2)
-    d0 = -kw0 * ((w0 - v0) + e0) - (w1 * v2 - w2 * v1) + p0
-    d1 = -kw1 * ((w1 - v1) + e1) - (w2 * v0 - w0 * v2) + p1
-    d2 = -kw2 * ((w2 - v2) + e2) - (w0 * v1 - w1 * v0) + p2
+    d0 = -kw0 * ((w0 - v0) + e0) - (w1 * u2 - w2 * u1) + p[0]
+    d1 = -kw1 * ((w1 - v1) + e1) - (w2 * u0 - w0 * u2) + p[1]
+    d2 = -kw2 * ((w2 - v2) + e2) - (w0 * u1 - w1 * u0) + p[2]
     iw0, iw1, iw2 = ia * w0, ib * w1, ic * w2
-    return (thrust, ia * d0 + (w1 * iw2 - w2 * iw1), ib * d1 + (w2 * iw0 - w0 * iw2),
-            ic * d2 + (w0 * iw1 - w1 * iw0))
+    return (ia * d0 + (w1 * iw2 - w2 * iw1), ib * d1 + (w2 * iw0 - w0 * iw2), ic * d2 + (w0 * iw1 - w1 * iw0))
 
 
-__all__ = ["FLAT_REFERENCE_SIZE", "FlatnessConstants", "FlatnessGains", "flatness_control_floats"]
+__all__ = ["FLAT_REFERENCE_SIZE", "FlatnessConstants", "FlatnessGains", "attitude_error", "body_axes", "clamp_force",
+           "desired_frame", "flatness_control_floats", "rate_moment"]

@@ -118,6 +118,18 @@ def test_the_sixteen_uav_circle_separates_at_the_model_and_the_design_range(mode
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [6, 8, 12])
+def test_the_readme_circles_separate_with_the_levels(model, n):
+    """README, "Traffic": 0 colliding pairs at 13.67 m, every UAV inside the 20 m / 8 m band, and
+    every pair apart by more than d_col (1.42 m) at its closest."""
+    _, config = model
+    s = circle(n, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=config.collision_distance_m)
+    res = _fly(model, s, R_REQ)
+    assert res.collisions == [] and res.min_separation_m > config.collision_distance_m
+    assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+
+
 def test_bad_protocol_settings_are_one_line():
     with pytest.raises(InputError, match="levels=True is flown without the monitor"):
         ObservationModel(monitor=MonitorConfig(), protocol=LEVELS)

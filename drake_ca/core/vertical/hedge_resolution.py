@@ -28,10 +28,9 @@ from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.vertical.escape import (
     VERTICAL_SPEED_THRESHOLD_M_S,
     closest_approach_time,
-    escape_coefficients,
     evaluate,
-    plan_escape,
 )
+from drake_ca.core.vertical.level_plan import escape_from
 from drake_ca.core.vertical.monitor_rule import Action, MonitorState, band_of
 
 HEDGE_LAG_S = 0.01
@@ -102,7 +101,7 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     onset = _onset(mon, t_report, vz)
     changed = not (onset == mon.peer_onset_s or (math.isnan(onset) and math.isnan(mon.peer_onset_s)))
     mon = replace(mon, peer_onset_s=onset)
-    kw = dict(t=t, p_line=p_line, v_line=v_line, config=cfg, t_cpa=t_cpa, altitude_m=altitude_m,
+    kw = dict(t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth, config=cfg, altitude_m=altitude_m,
               climb_band_m=climb_band_m, separation_m=float(math.hypot(*(p_oth[0:2] - own_p))))
     watching = not math.isnan(mon.watch_until_s)
     if watching and t > mon.watch_until_s:
@@ -136,10 +135,10 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
                                    ceiling_m=altitude_m + band_of(1, cfg, climb_band_m))
         if z_own - z_peer > cfg.vehicle.collision_distance_m:  # the own climb keeps above it
             return Action(replace(mon, hedge_pending=0, watch_until_s=math.nan, escapes_off=True))
-        return _resolved(mon=mon, sense=-1, **kw)[0]
+        return _resolved(mon=mon, sense=-1, **kw)
     if own == "top" and action == "climb":  # the top keeps its climb: its peer is below, or level
         return Action(replace(mon, hedge_pending=0, escapes_off=True))
-    resolved = _resolved(mon=mon, sense=1 if action == "climb" else -1, **kw)[0]
+    resolved = _resolved(mon=mon, sense=1 if action == "climb" else -1, **kw)
     if action == "climb" and math.isnan(onset):  # read as level before any push showed: watch
         return replace(resolved, state=replace(resolved.state, hedge_pending=mon.hedge_pending,
                                                watch_until_s=t_cpa))
@@ -173,26 +172,20 @@ def _peer_altitude_at(p_oth, vz: float, accel_m_s2: float, t_report: float, t_cp
     return min(float(p_oth[2]) + vz * h + 0.5 * max(accel_m_s2, 0.0) * h * h, max(ceiling_m, float(p_oth[2])))
 
 
-def _resolved(*, mon: MonitorState, sense: int, t: float, p_line, v_line, config: VerticalEncounterConfig,
-              t_cpa: float, altitude_m: float, climb_band_m: float, separation_m: float,
-              strategy: str = "resolve") -> tuple:
-    """``(Action, Escape, z at t_cpa)`` of the resolution to ``sense`` at ``t``: the family's full
-    push that way (a reaction time on), held, then back to the cruise altitude."""
-    cfg = config
-    g = cfg.vehicle.gravity_m_s2
-    push = (cfg.max_push_g if sense > 0 else cfg.descent_push_g) * g
-    breaks, coeffs = mon.breaks_s, mon.coefficients
-    z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
-    esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                      brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_cpa, reaction_s=cfg.reaction_time_s,
-                      hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), cruise_altitude_m=altitude_m,
-                      band_m=band_of(sense, cfg, climb_band_m), reverse_fully=True)
-    c = escape_coefficients(esc, p_line, v_line, t)
-    record = dict(time_s=t, active=True, strategy=strategy, magnitude=push / g, role=sense, is_reference=sense > 0,
-                  inputs=(), separation_m=separation_m, breaks_s=tuple(esc.breaks_s.tolist()))
-    action = Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0, escapes_off=True),
-                    esc, c, record)
-    return action, esc, float(evaluate(esc.breaks_s, c, [t_cpa], 0)[0, 2])
+def _resolved(*, mon: MonitorState, sense: int, t: float, p_line, v_line, p_oth, v_oth,
+              config: VerticalEncounterConfig, altitude_m: float, climb_band_m: float, separation_m: float,
+              strategy: str = "resolve") -> Action:
+    """The resolution to ``sense`` at ``t``: the family's full push that way (a reaction time on),
+    held through the closest approach, then back to the cruise altitude (the monitor's escape)."""
+    esc, c = escape_from(t=t, breaks_s=mon.breaks_s, coefficients=mon.coefficients, p_line=p_line,
+                         v_line=v_line, p_oth=p_oth, v_oth=v_oth, sense=sense, config=config,
+                         altitude_m=altitude_m, climb_band_m=climb_band_m)
+    g = config.vehicle.gravity_m_s2
+    record = dict(time_s=t, active=True, strategy=strategy, magnitude=esc.push_m_s2 / g, role=sense,
+                  is_reference=sense > 0, inputs=(), separation_m=separation_m,
+                  breaks_s=tuple(esc.breaks_s.tolist()))
+    return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, hedge_pending=0, escapes_off=True),
+                  esc, c, record)
 
 
 __all__ = ["HEDGE_CONFIDENCE_M_S", "HEDGE_LAG_S", "LEVEL_NAMES", "ONSET_ORDER_S", "resolve_hedge"]

@@ -44,6 +44,7 @@ from drake_ca.core.vertical.escape import (
     evaluate,
     plan_escape,
 )
+from drake_ca.core.vertical.monitor_rule import band_of
 
 
 @dataclass(frozen=True)
@@ -202,7 +203,7 @@ def escape_from(
         sense: +1 climbs, -1 descends.
         config: The encounter's settings (vertical family).
         altitude_m: The cruise altitude (m).
-        climb_band_m: The band above the cruise altitude (m).
+        climb_band_m: The band above the cruise altitude (m; 0: the config's band).
 
     Returns:
         ``(escape, world coefficients (S, 8, 3))``: the :class:`Escape` and its plan in world
@@ -230,7 +231,7 @@ def escape_from(
         reaction_s=cfg.reaction_time_s,
         hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
         cruise_altitude_m=altitude_m,
-        band_m=climb_band_m if sense > 0 else cfg.altitude_band_m,
+        band_m=band_of(sense, cfg, climb_band_m),
         reverse_fully=True,
     )
     return esc, escape_coefficients(esc, p_line, v_line, t)
