@@ -177,7 +177,8 @@ class Monitor(LeafSystem):
                       **({"middle": protocol.middle_push_g} if protocol.three_levels else {})}
             action = resolve_hedge(mon, first[0].time_s, levels=levels,
                                    agreed_roles=protocol.coordination == "broadcast_id",
-                                   latency_s=setup.latency_s, **line)
+                                   latency_s=setup.latency_s,
+                                   wrap_deg=protocol.wrap_deg if protocol.three_levels else None, **line)
             if action is None:  # not yet told apart: nothing else happens before the resolution
                 out.set_value((mon, records, plan, confirmed))
                 return EventStatus.Succeeded()

@@ -35,17 +35,19 @@ def _push(start_s: float, g: float):
     return lambda tr: max(tr - start_s, 0.0) * g * G
 
 
-def _run(vz_of_report, hedge: int, levels=OBSERVED, t_end: float = 2.0):
+def _run(vz_of_report, hedge: int, levels=OBSERVED, t_end: float = 2.0, wrap_deg=None,
+         peer_course_deg: float = 180.0):
     """Every check from the decision on: the records made, and the memory at the end."""
+    c, s_ = math.cos(math.radians(peer_course_deg)), math.sin(math.radians(peer_course_deg))
     mon, records = _state(hedge), []
     for k in range(int(round((t_end - 1.0) / 0.01)) + 1):
         t = 1.0 + 0.01 * k
         own_p = np.array([V * t, 0.0])
         action = resolve_hedge(mon, 1.0, t=t, p_line=own_p, v_line=np.array([V, 0.0]),
                                p_oth=np.array([own_p[0] + 20.0, 0.0, 10.0]),
-                               v_oth=np.array([-V, 0.0, vz_of_report(t - LATENCY)]), own_p=own_p,
+                               v_oth=np.array([V * c, V * s_, vz_of_report(t - LATENCY)]), own_p=own_p,
                                own_v=np.array([V, 0.0]), config=CFG, levels=levels, agreed_roles=False,
-                               latency_s=LATENCY, altitude_m=10.0, climb_band_m=20.0)
+                               latency_s=LATENCY, altitude_m=10.0, climb_band_m=20.0, wrap_deg=wrap_deg)
         if action is not None:
             mon = action.state
             if action.record is not None:
@@ -102,3 +104,23 @@ def test_a_noise_spike_is_not_an_onset():
     spike = lambda tr: 0.6 if abs(tr - 1.06) < 0.004 else 0.0  # noqa: E731
     records, mon = _run(spike, hedge=-1, t_end=1.3)
     assert math.isnan(mon.peer_onset_s) and [r for _, r in records] == [1]
+
+
+THREE = {"top": 5.0, "middle": 3.4, "bottom": 1.8}  # the observed levels
+
+
+@pytest.mark.parametrize(("course_deg", "expected"), [(90.0, [1]), (1.0, [-1]), (358.0, [-1])])
+def test_a_peer_away_from_the_wrap_is_no_middle_to_the_bottom(course_deg, expected):
+    """Three levels: a peer of its own climbing at 2 g from 1.05 s. Near the 0/360 deg wrap it may
+    be the middle (3.4 g): 2 g is above the midpoint 1.7 g between level and middle, so the bottom
+    descends. Elsewhere the candidates are level and the top (5 g): 2 g is below the midpoint 2.5 g,
+    so it climbs at the upper's push."""
+    records, _ = _run(_push(1.05, 2.0), hedge=-1, levels=THREE, wrap_deg=2.9, peer_course_deg=course_deg)
+    assert [r for _, r in records] == expected
+
+
+def test_a_middle_twin_at_the_wrap_still_sends_the_bottom_down():
+    """The middle (course 1 deg, within 2.9 deg of the wrap) pushing 3.4 g in step with the own
+    bottom: the bottom descends."""
+    records, _ = _run(_push(1.1, 3.4), hedge=-1, levels=THREE, wrap_deg=2.9, peer_course_deg=1.0)
+    assert [r for _, r in records] == [-1]

@@ -15,7 +15,8 @@ the closing speed is small), so it may push well before or after the own UAV. Wh
 not pushed, the candidates are timed from the own push; a lower level that so reads the peer as
 level climbs at once, and watches until the predicted closest approach for a twin that decided
 later: if that one's push then shows, the lower level descends where its climb would not keep
-clear of it.
+clear of it. With three levels, a peer whose course is not near the wrap cannot be the middle,
+so the bottom does not read a peer of its own that climbs at about half a level's push as one.
 """
 
 from __future__ import annotations
@@ -43,19 +44,26 @@ ONSET_ORDER_S = 0.04
 """Two pushes of one level that began closer together than this are a tie for the SC reference
 rule; farther apart, the later one descends (each UAV's estimate of the other's push start is off
 by at most about a sensor tick, so beyond this the two agree on the order)."""
+MIDDLE_COURSE_MARGIN_DEG = 3.0
+"""With three levels, a peer whose reported course is farther than ``wrap_deg`` plus this from the
+0/360 deg wrap cannot be the middle (the middle is the UAV whose own course is within
+``wrap_deg`` of it): about 9 sigma of the nominal course noise at 16.67 m/s, 5 sigma at 10 m/s."""
 LEVEL_NAMES = {1: "top", 2: "middle", -1: "bottom"}
 """A decision record's role -> its level (:data:`drake_ca.core.vertical.family.MIDDLE` is 2)."""
 
 
-def _resolution_candidates(levels: dict, own: str, agreed_roles: bool) -> list:
+def _resolution_candidates(levels: dict, own: str, agreed_roles: bool, peer_levels=None) -> list:
     """``[(rate factor in g, action)]`` of every peer the own UAV may face, sorted by rate: a level
-    peer (0 g) and each level's push. The own level is a tie where two UAVs can share it: the top
-    (two unheard identities, or the course rule's order misread), and the bottom of two observed
-    levels (the course rule's roles disagree); with three levels or identities the lower levels
-    are never shared, so their resolution waits only for the candidates it acts on."""
+    peer (0 g) and each level's push (of ``peer_levels`` only, when given). The own level is a tie
+    where two UAVs can share it: the top (two unheard identities, or the course rule's order
+    misread), and the bottom of two observed levels (the course rule's roles disagree); with three
+    levels or identities the lower levels are never shared, so their resolution waits only for
+    the candidates it acts on."""
     shared = own == "top" or (own == "bottom" and not agreed_roles and "middle" not in levels)
     out = [(0.0, "climb")]
     for name, g in levels.items():
+        if peer_levels is not None and name not in peer_levels:
+            continue
         if name == own:
             if shared:
                 out.append((g, "tie"))
@@ -85,12 +93,17 @@ def _onset(mon: MonitorState, t_report: float, vz: float) -> float:
 
 def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line, v_line, p_oth, v_oth, own_p,
                   own_v, config: VerticalEncounterConfig, levels: dict, agreed_roles: bool,
-                  latency_s: float, altitude_m: float, climb_band_m: float = 0.0) -> Action | None:
+                  latency_s: float, altitude_m: float, climb_band_m: float = 0.0,
+                  wrap_deg: float | None = None) -> Action | None:
     """The hedge's resolution at this check (module docstring), or None: nothing changes yet.
     ``levels``: each level's first push in g (``top``, ``bottom`` and, with three levels,
     ``middle``); the own level is ``mon.hedge_pending``'s; ``agreed_roles`` (a broadcast
-    identity): no lower level is shared. An :class:`Action` without an escape only updates the
-    memory (the peer's onset, or the end of a watch)."""
+    identity): no lower level is shared; ``wrap_deg`` (three levels): the peer is no middle
+    candidate when its reported course is farther than ``wrap_deg`` +
+    :data:`MIDDLE_COURSE_MARGIN_DEG` from the wrap (a peer of its own climbing at about half a
+    level's push is then a level peer to the bottom, not a middle twin to descend from). An
+    :class:`Action` without an escape only updates the memory (the peer's onset, or the end of a
+    watch)."""
     cfg = config
     g = cfg.vehicle.gravity_m_s2
     own = LEVEL_NAMES[mon.hedge_pending]
@@ -107,7 +120,12 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     if watching and t > mon.watch_until_s:
         return Action(replace(mon, hedge_pending=0, watch_until_s=math.nan, escapes_off=True))
     pending = Action(mon) if changed else None
-    cands_g = _resolution_candidates(levels, own, agreed_roles)
+    peer_levels = None
+    if wrap_deg is not None and "middle" in levels:
+        course = math.degrees(math.atan2(float(v_oth[1]), float(v_oth[0]))) % 360.0
+        if min(course, 360.0 - course) > wrap_deg + MIDDLE_COURSE_MARGIN_DEG:
+            peer_levels = tuple(name for name in levels if name != "middle")
+    cands_g = _resolution_candidates(levels, own, agreed_roles, peer_levels)
     if math.isnan(onset):
         if watching:
             return pending
@@ -188,4 +206,5 @@ def _resolved(*, mon: MonitorState, sense: int, t: float, p_line, v_line, p_oth,
                   esc, c, record)
 
 
-__all__ = ["HEDGE_CONFIDENCE_M_S", "HEDGE_LAG_S", "LEVEL_NAMES", "ONSET_ORDER_S", "resolve_hedge"]
+__all__ = ["HEDGE_CONFIDENCE_M_S", "HEDGE_LAG_S", "LEVEL_NAMES", "MIDDLE_COURSE_MARGIN_DEG", "ONSET_ORDER_S",
+           "resolve_hedge"]
