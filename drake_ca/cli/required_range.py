@@ -76,7 +76,7 @@ def add_required_range_subcommands(sub) -> None:
                    help="split: the table against a cooperating twin (Monte Carlo draws); hedge: the hedge "
                         "protocol's any-peer tables, one per coordination source (closed form, docs/protocol.md)")
     p.add_argument("--write", action="store_true",
-                   help="record the result in the network file (temp file, rename; the paper's vehicle only)")
+                   help="record the result in the network file (temp file, rename; the vehicle the file records only)")
     add_vehicle_option(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -37,11 +37,11 @@ decides from its own perturbed view and the separation is measured on the true m
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.config import EncounterConfig, VehicleConfig, as_vertical_config
 from drake_ca.core.encounter import Encounter, general_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
@@ -77,6 +77,33 @@ class SensorModel:
         check_range("miss_fraction", self.miss_fraction, 0.0, 1.0)
         check_range("draws", self.draws, 1, 100_000)
         check_range("seed", self.seed, 0, 2**63 - 1)
+
+
+def vehicle_sensor(sensor: SensorModel, config: EncounterConfig) -> SensorModel:
+    """``sensor`` with its speed range fitted to the vehicle ``config`` flies.
+
+    The default range, 10 ... 16.67 m/s, is the paper's: its cruise speed and 0.6 of it. For
+    another vehicle (``config.vehicle`` is not ``VehicleConfig()``) a sensor model with that
+    default range gets the same range scaled to the vehicle's cruise speed, ``[0.6 V, V]``; a
+    range set to anything else, and the paper's vehicle, are left as they are. The scaling
+    matters for a slow vehicle: the pair is within d_req horizontally for d_req / v_c before the
+    closest approach, so the vertical split must be reached earlier at a low closing speed, and
+    a time to go found at the paper's speeds (a Crazyflie's d_req / v_c is 10 ms there, 0.26 s
+    at its own 0.5 m/s) is too short for the vehicle's own encounter.
+
+    Args:
+        sensor: the distribution R_req holds on.
+        config: the encounter (its ``vehicle`` and cruise ``speed_m_s``).
+
+    Returns:
+        The sensor model R_req of that vehicle holds on.
+    """
+    default = SensorModel()
+    paper_range = (default.speed_min_m_s, default.speed_max_m_s)
+    if config.vehicle == VehicleConfig() or (sensor.speed_min_m_s, sensor.speed_max_m_s) != paper_range:
+        return sensor
+    scale = config.speed_m_s / default.speed_max_m_s
+    return replace(sensor, speed_min_m_s=default.speed_min_m_s * scale, speed_max_m_s=config.speed_m_s)
 
 
 @dataclass(frozen=True)
@@ -305,6 +332,11 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
     draws = draw_ranges(policy, angles, config=config, sensor=sensor, tolerance_m=tolerance_m, r_max_m=r_max_m)
     valid = draws.coherent & draws.saved
     t_go = np.where(valid, draws.time_to_go_s, -np.inf).max(axis=-1)
+    if not np.all(np.isfinite(t_go)):
+        bad = ", ".join(f"{a:g}" for a in angles[~np.isfinite(t_go)])
+        raise ValueError(f"R_req is undefined at {bad} deg for this sensor model: every one of the {sensor.draws} "
+                         f"draws is excluded there (roles not complementary or no range up to {r_max_m:g} m saves "
+                         f"it); a sensor with less noise for this vehicle's size and speed is needed")
     t_go = t_go + sensor.latency_s + sensor.sensor_period_s
     floor = cfg.required_separation_m + cfg.separation_margin_m
     return RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, cfg), floor),
@@ -319,4 +351,4 @@ DEFAULT_ANGLES_DEG = np.concatenate([[1.0, 2.0, 3.0], np.arange(5.0, 180.0 + 1e-
 """The angles a model file's R_req table has (1, 2, 3, then every 5 deg)."""
 
 __all__ = ["DEFAULT_ANGLES_DEG", "RESOLUTION_M", "RESOLUTION_S", "DrawRanges", "RequiredRange", "SensorModel", "draw_ranges",
-           "nominal_closing_speed_m_s", "required_ranges", "true_min_separation"]
+           "nominal_closing_speed_m_s", "required_ranges", "true_min_separation", "vehicle_sensor"]

@@ -32,6 +32,7 @@ from drake_ca.core.required_range import (
     SensorModel,
     nominal_closing_speed_m_s,
     required_ranges,
+    vehicle_sensor,
 )
 from drake_ca.core.sensing import COORDINATION, ProtocolConfig
 from drake_ca.core.vehicle_choice import VehicleChoice
@@ -52,7 +53,8 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
 
     The model's encounter distribution is flown by the vehicle the network file records (the
     paper's when it records none), or by ``vehicle`` when that is another one; ``write`` records
-    only the table of the file's own vehicle. A model whose pushes the vehicle cannot fly
+    only the table of the file's own vehicle. The draws' speeds are fitted to the vehicle flown
+    (:func:`~drake_ca.core.required_range.vehicle_sensor`). A model whose pushes the vehicle cannot fly
     (``max_push_g`` above ``thrust_to_weight - 1``) is refused: R_req does not veto unflyable
     plans."""
     path = Path(path)
@@ -70,7 +72,7 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     if not family_of(config).has_required_range:
         raise ValueError(f"policy {str(path)!r}: R_req is defined for the vertical family (vc) only; "
                          f"this network is {config.maneuver_family}")
-    sensor = SensorModel() if sensor is None else sensor
+    sensor = vehicle_sensor(SensorModel() if sensor is None else sensor, config)
     angles = DEFAULT_ANGLES_DEG if angles_deg is None else np.atleast_1d(np.asarray(angles_deg, dtype=float))
     policy = NetworkBatch([genome])
     parts = []
