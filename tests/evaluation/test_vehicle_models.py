@@ -1,0 +1,136 @@
+"""The per-preset models (issue 25, item 3; docs/vehicles.md, "A model per vehicle (measured)").
+
+Each committed ``training/models/<preset>/agent_best.json`` loads, records its own vehicle, and
+advertises a head-on R_req that is at least the model's own r* there and at least an
+independent closed-form lower bound: the range at which a vertical split of d_col is reached at
+all, with the sensor's latency, the rotors' lag and every bit of thrust the vehicle has.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig
+from drake_ca.core.detection import SearchConfig, detection_ranges
+from drake_ca.core.network import NetworkBatch, load_network
+from drake_ca.core.network_io import encounter_config_from_document
+from drake_ca.core.required_range import (
+    RequiredRange,
+    SensorModel,
+    nominal_closing_speed_m_s,
+    vehicle_sensor,
+)
+from drake_ca.core.vehicle_choice import vehicle_choice
+from drake_ca.core.vehicles import PRESETS
+from drake_ca.flyability.spec import load_flyability
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS = ROOT / "training" / "models"
+VEHICLE_MODELS = ("x500",)
+"""The presets with a committed model (the paper's is ``training/models/agent_best.json``)."""
+G = 9.81
+
+
+def lagged_climb_m(t_s: float, accel_m_s2: float, tau_s: float) -> float:
+    """Height gained t_s after a step command of ``accel_m_s2`` through a first-order lag tau_s.
+
+    The acceleration is a (1 - exp(-t / tau)); integrated twice from rest,
+    a (t^2 / 2 - tau t + tau^2 (1 - exp(-t / tau))); tau = 0 is a t^2 / 2.
+
+    Args:
+        t_s: time since the command (s, >= 0).
+        accel_m_s2: the commanded acceleration (m/s^2).
+        tau_s: the lag's time constant (s, >= 0).
+
+    Returns:
+        The height gained (m).
+    """
+    if tau_s == 0.0:
+        return 0.5 * accel_m_s2 * t_s**2
+    return accel_m_s2 * (0.5 * t_s**2 - tau_s * t_s + tau_s**2 * (1.0 - math.exp(-t_s / tau_s)))
+
+
+def head_on_lower_bound_m(name: str, latency_s: float) -> float:
+    """The smallest head-on detection range from which any vertical maneuver of the preset splits a
+    pair by d_col at the closest approach.
+
+    Both UAVs fly the preset's cruise speed V head-on (closing 2 V) with zero miss; neither can act
+    before the report is ``latency_s`` old; then the upper one climbs at its whole thrust
+    ((T/W - 1) g) and the lower one falls freely (1 g), both through the rotors' lag. So the
+    relative acceleration is at most (T/W) g after the latency, and the split reaches d_col no
+    sooner than the t with ``lagged_climb_m(t, T/W g, tau) = d_col``; the range is 2 V (latency + t).
+    Any model of the vertical family needs at least this (it also pays a reaction time, a planning
+    margin and a smaller push).
+
+    Args:
+        name: the preset.
+        latency_s: the sensor latency (s).
+
+    Returns:
+        The lower bound (m).
+    """
+    p = PRESETS[name]
+    accel = p.thrust_to_weight * G
+    lo, hi = 0.0, 10.0
+    for _ in range(100):  # bisection on a monotone function
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if lagged_climb_m(mid, accel, p.motor_time_constant_s) < p.collision_distance_m else (lo, mid)
+    return 2.0 * p.cruise_speed_m_s * (latency_s + hi)
+
+
+def test_lower_bound_is_the_free_split_without_lag():
+    # tau = 0, zero latency: d_col = (T/W) g t^2 / 2 exactly
+    p = PRESETS["paper"]
+    t = math.sqrt(2.0 * p.collision_distance_m / (p.thrust_to_weight * G))
+    assert head_on_lower_bound_m("paper", 0.0) == pytest.approx(2.0 * p.cruise_speed_m_s * t, rel=1e-9)
+    assert lagged_climb_m(0.3, 10.0, 0.05) < lagged_climb_m(0.3, 10.0, 0.0)
+
+
+def test_vehicle_sensor_scales_only_the_paper_range_of_another_vehicle():
+    assert vehicle_sensor(SensorModel(), EncounterConfig()) == SensorModel()
+    crazyflie = vehicle_choice("crazyflie").encounter_config(VerticalEncounterConfig(max_push_g=0.9))
+    scaled = vehicle_sensor(SensorModel(), crazyflie)
+    assert scaled.speed_max_m_s == crazyflie.speed_m_s == 0.5
+    assert scaled.speed_min_m_s == pytest.approx(0.5 * 10.0 / 16.67)
+    assert scaled.position_noise_std_m == SensorModel().position_noise_std_m  # only the speeds
+    custom = SensorModel(speed_min_m_s=0.2, speed_max_m_s=0.4)
+    assert vehicle_sensor(custom, crazyflie) == custom
+
+
+def _model(name: str):
+    path = MODELS / name / "agent_best.json"
+    genome, doc = load_network(path)
+    return genome, doc, encounter_config_from_document(doc)
+
+
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_vehicle_model_records_its_vehicle(name):
+    _, doc, config = _model(name)
+    assert "vehicle" in doc
+    assert config.vehicle == PRESETS[name].vehicle_config()
+    assert config.maneuver_family == "vc"
+    assert 0.0 < config.max_push_g <= PRESETS[name].thrust_to_weight - 1.0
+    table = RequiredRange.from_dict(doc["required_range"])
+    assert table.angles_deg[-1] == 180.0
+    # R_req's draws fly the vehicle's own speeds: [0.6 V, V]
+    assert table.sensor.speed_max_m_s == pytest.approx(config.speed_m_s)
+    assert table.sensor.speed_min_m_s == pytest.approx(0.6 * config.speed_m_s, rel=1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_vehicle_model_r_req_covers_r_star_and_the_bound(name):
+    genome, doc, config = _model(name)
+    table = RequiredRange.from_dict(doc["required_range"])
+    fly = load_flyability("default", encounter=config)
+    r_star = float(detection_ranges(NetworkBatch([genome]), np.array([180.0]), config=config,
+                                    search=SearchConfig(), flyability=fly).r_star_m[0, 0])
+    r_req = float(table.r_req_m(180.0, nominal_closing_speed_m_s([180.0], config))[0])
+    bound = head_on_lower_bound_m(name, table.sensor.latency_s)
+    assert r_star >= bound
+    assert r_req >= r_star
+    assert r_req >= bound
