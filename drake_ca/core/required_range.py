@@ -323,20 +323,29 @@ def nominal_closing_speed_m_s(angles_deg, config: EncounterConfig) -> np.ndarray
     return np.linalg.norm(e.v_b - e.v_a, axis=-1)
 
 
+def undefined_angles_check(angles_deg, time_to_go_s, sensor: SensorModel, r_max_m: float = 60.0) -> None:
+    """ValueError naming every angle whose time to go is not finite (every draw excluded there)."""
+    bad = ~np.isfinite(np.asarray(time_to_go_s, dtype=float))
+    if np.any(bad):
+        listed = ", ".join(f"{a:g}" for a in np.asarray(angles_deg, dtype=float)[bad])
+        raise ValueError(f"R_req is undefined at {listed} deg for this sensor model: every one of the {sensor.draws} "
+                         f"draws is excluded there (roles not complementary or no range up to {r_max_m:g} m saves "
+                         f"it); a sensor with less noise for this vehicle's size and speed is needed")
+
+
 def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorModel | None = None,
-                    tolerance_m: float = 0.01, r_max_m: float = 60.0) -> RequiredRange:
-    """R_req of ``policy`` (a vertical-family batch of one) at ``angles_deg`` (module docstring)."""
+                    tolerance_m: float = 0.01, r_max_m: float = 60.0, strict: bool = True) -> RequiredRange:
+    """R_req of ``policy`` (a vertical-family batch of one) at ``angles_deg`` (module docstring);
+    with ``strict`` (the default) an angle where every draw is excluded is a ValueError
+    (:func:`undefined_angles_check`), else its time to go is -inf."""
     cfg = as_vertical_config(config)
     sensor = SensorModel() if sensor is None else sensor
     angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))
     draws = draw_ranges(policy, angles, config=config, sensor=sensor, tolerance_m=tolerance_m, r_max_m=r_max_m)
     valid = draws.coherent & draws.saved
     t_go = np.where(valid, draws.time_to_go_s, -np.inf).max(axis=-1)
-    if not np.all(np.isfinite(t_go)):
-        bad = ", ".join(f"{a:g}" for a in angles[~np.isfinite(t_go)])
-        raise ValueError(f"R_req is undefined at {bad} deg for this sensor model: every one of the {sensor.draws} "
-                         f"draws is excluded there (roles not complementary or no range up to {r_max_m:g} m saves "
-                         f"it); a sensor with less noise for this vehicle's size and speed is needed")
+    if strict:
+        undefined_angles_check(angles, t_go, sensor, r_max_m)
     t_go = t_go + sensor.latency_s + sensor.sensor_period_s
     floor = cfg.required_separation_m + cfg.separation_margin_m
     return RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, cfg), floor),
@@ -351,4 +360,5 @@ DEFAULT_ANGLES_DEG = np.concatenate([[1.0, 2.0, 3.0], np.arange(5.0, 180.0 + 1e-
 """The angles a model file's R_req table has (1, 2, 3, then every 5 deg)."""
 
 __all__ = ["DEFAULT_ANGLES_DEG", "RESOLUTION_M", "RESOLUTION_S", "DrawRanges", "RequiredRange", "SensorModel", "draw_ranges",
-           "nominal_closing_speed_m_s", "required_ranges", "true_min_separation", "vehicle_sensor"]
+           "nominal_closing_speed_m_s", "required_ranges", "true_min_separation", "undefined_angles_check",
+           "vehicle_sensor"]

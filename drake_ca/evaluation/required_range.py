@@ -32,6 +32,7 @@ from drake_ca.core.required_range import (
     SensorModel,
     nominal_closing_speed_m_s,
     required_ranges,
+    undefined_angles_check,
     vehicle_sensor,
 )
 from drake_ca.core.sensing import COORDINATION, ProtocolConfig
@@ -78,10 +79,11 @@ def model_required_range(path, *, sensor: SensorModel | None = None, angles_deg=
     parts = []
     chunks = [angles[i:i + CHUNK_ANGLES] for i in range(0, angles.size, CHUNK_ANGLES)]
     for chunk in tqdm(chunks, desc="R_req", unit="step", disable=not progress):
-        parts.append(required_ranges(policy, chunk, config=config, sensor=sensor))
+        parts.append(required_ranges(policy, chunk, config=config, sensor=sensor, strict=False))
     result = RequiredRange(angles, *(np.concatenate([getattr(p, k) for p in parts])
                                      for k in ("time_to_go_s", "r_req_nominal_m", "excluded")), sensor,
                            parts[0].floor_m)
+    undefined_angles_check(result.angles_deg, result.time_to_go_s, sensor)  # every such angle, not one chunk's
     if write:
         doc = dict(doc)
         doc["required_range"] = result.as_dict()

@@ -22,6 +22,7 @@ from drake_ca.core.required_range import (
     RequiredRange,
     SensorModel,
     nominal_closing_speed_m_s,
+    undefined_angles_check,
     vehicle_sensor,
 )
 from drake_ca.core.vehicle_choice import vehicle_choice
@@ -99,6 +100,12 @@ def test_vehicle_sensor_scales_only_the_paper_range_of_another_vehicle():
     assert scaled.position_noise_std_m == SensorModel().position_noise_std_m  # only the speeds
     custom = SensorModel(speed_min_m_s=0.2, speed_max_m_s=0.4)
     assert vehicle_sensor(custom, crazyflie) == custom
+
+
+def test_undefined_angles_are_all_named():
+    undefined_angles_check([1.0, 2.0], [0.3, 0.4], SensorModel())
+    with pytest.raises(ValueError, match=r"undefined at 5, 15 deg .* every one of the 200 draws"):
+        undefined_angles_check([5.0, 10.0, 15.0], [-np.inf, 0.3, -np.inf], SensorModel())
 
 
 def _model(name: str):
