@@ -31,7 +31,7 @@ from drake_ca.flyability.spec import load_flyability
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "training" / "models"
-VEHICLE_MODELS = ("crazyflie", "x500", "px4_sih_quadx", "racing")
+VEHICLE_MODELS = ("crazyflie", "x500", "px4_sih_quadx", "crazyflie_brushless", "racing")
 """The presets with a committed model (the paper's is ``training/models/agent_best.json``)."""
 G = 9.81
 
