@@ -141,3 +141,18 @@ def test_vehicle_model_r_req_covers_r_star_and_the_bound(name):
     assert r_star >= bound
     assert r_req >= r_star
     assert r_req >= bound
+
+
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_the_readme_row_is_the_files_r_req(name):
+    """README, "Other vehicles": the R_req cell at 90 / 180 deg is what the committed file advertises
+    at the vehicle's nominal closing speed (3 decimals), and R_req / limit is that over the limit cell."""
+    _, doc, config = _model(name)
+    table = RequiredRange.from_dict(doc["required_range"])
+    angles = [90.0, 180.0]
+    r_req = table.r_req_m(angles, nominal_closing_speed_m_s(angles, config))
+    row = next(line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith(f"| `{name}` "))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2] == " / ".join(f"{r:.3f}" for r in r_req)
+    limit = [float(x) for x in cells[3].split(" / ")]
+    assert cells[4] == " / ".join(f"{r / lim:.2f}" for r, lim in zip(r_req, limit, strict=True))
