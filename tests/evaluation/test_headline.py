@@ -153,10 +153,38 @@ def test_readme_safety_numbers_are_the_committed_campaigns():
     from scipy.stats import binomtest
 
     root = Path(__file__).resolve().parents[2]
-    for folder, page, n_min in (("campaign_vertical", "README.md", 10_000), ("campaign", "docs/results.md", 10_000)):
+    for folder, page, n_min in (("campaign_vertical", "docs/safety.md", 10_000),
+                                ("campaign", "docs/results.md", 10_000)):
         report = json.loads((root / "training" / folder / "report.json").read_text())
         by = {(g["case"], g["policy"]): g for g in report["groups"]}
         model = by[("nominal", "model")]["p_collision"]
         assert model["n"] >= n_min
         ci = binomtest(model["k"], model["n"]).proportion_ci(confidence_level=0.95, method="exact")
         assert f"{model['k'] / model['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]" in (root / page).read_text(), folder
+
+
+PROTOCOL_CELLS = {"cooperating twin (nominal)": "nominal", "straight, non-cooperating peer": "straight",
+                  "ORCA peer": "orca", "200 ms latency, cooperating twin": "latency_200ms"}
+"""The README's safety table: its rows and the protocol campaign's case of each, per source."""
+
+
+def test_readme_safety_table_is_the_protocol_campaigns():
+    """Every cell of the README's safety table (the hedge protocol at its any-peer R_req, both
+    coordination sources) is recomputed with scipy from the committed report's counts (an
+    independent Clopper-Pearson) and must be the one printed, in its row."""
+    import json
+    from pathlib import Path
+
+    from scipy.stats import binomtest
+
+    root = Path(__file__).resolve().parents[2]
+    report = json.loads((root / "training" / "campaign_protocol" / "report.json").read_text())
+    by = {(g["case"], g["policy"]): g["p_collision"] for g in report["groups"]}
+    lines = (root / "README.md").read_text().splitlines()
+    for label, case in PROTOCOL_CELLS.items():
+        row = next(line for line in lines if line.startswith(f"| {label} |"))
+        cells = [c.strip() for c in row.strip("|").split("|")][1:]
+        for cell, source in zip(cells, ("observed", "broadcast_id"), strict=True):
+            pc = by[(f"{case}_{source}", "model")]
+            ci = binomtest(pc["k"], pc["n"]).proportion_ci(confidence_level=0.95, method="exact")
+            assert cell == f"{pc['k']} in {pc['n']:,}: {pc['k'] / pc['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]", label
