@@ -138,9 +138,8 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
                                                               euler_yaw)
     x0, x1, x2, y0, y1, y2, z0, z1, z2 = desired
     # current frame R = Rz(yaw) Ry(pitch) Rx(roll)
-    body = body_axes(roll, pitch, yaw)
+    body, w = body_frame(roll, pitch, yaw, rd, pd, yd)
     bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
-    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
     # 4. collective thrust along the current body z
     thrust = fx * bz0 + fy * bz1 + fz * bz2
     thrust = 0.0 if 0.0 > thrust else thrust
@@ -156,8 +155,7 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     A2 = adx * x2 + ady * y2 + adz * z2
     v0, v1, v2 = bx0 * W0 + bx1 * W1 + bx2 * W2, by0 * W0 + by1 * W1 + by2 * W2, bz0 * W0 + bz1 * W1 + bz2 * W2
     p0, p1, p2 = bx0 * A0 + bx1 * A1 + bx2 * A2, by0 * A0 + by1 * A1 + by2 * A2, bz0 * A0 + bz1 * A1 + bz2 * A2
-    w0, w1, w2 = rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd
-    return (thrust, *rate_moment(c.fast_t, (w0, w1, w2), (er0, er1, er2), (v0, v1, v2), (v0, v1, v2),
+    return (thrust, *rate_moment(c.fast_t, w, (er0, er1, er2), (v0, v1, v2), (v0, v1, v2),
                                  (p0, p1, p2)))
 
 
@@ -202,19 +200,27 @@ def desired_frame(fx, fy, fz, fn, cy, sy, m, j, sn, euler_yaw):
     return (x0, x1, x2, y0, y1, y2, z0, z1, z2), (wdx, wdy, wdz), (adx, ady, adz)
 
 
-def body_axes(roll: float, pitch: float, yaw: float) -> tuple:
-    """The columns of R = Rz(yaw) Ry(pitch) Rx(roll): ``(bx0, bx1, bx2, by0, ..., bz2)``."""
+def body_frame(roll: float, pitch: float, yaw: float, roll_rate: float, pitch_rate: float,
+               yaw_rate: float) -> tuple:
+    """The current frame from the Euler state, each sine and cosine taken once.
+
+    Returns:
+        ``(body, w)``: the columns of R = Rz(yaw) Ry(pitch) Rx(roll), ``(bx0, bx1, bx2, by0, ...,
+        bz2)``, and the body rates (rad/s) of the Euler rates.
+    """
     sr, cr = math.sin(roll), math.cos(roll)
     sp, cp = math.sin(pitch), math.cos(pitch)
     sw, cw = math.sin(yaw), math.cos(yaw)
-    return (cw * cp, sw * cp, -sp,
+    body = (cw * cp, sw * cp, -sp,
             cw * sp * sr - sw * cr, sw * sp * sr + cw * cr, cp * sr,
             cw * sp * cr + sw * sr, sw * sp * cr - cw * sr, cp * cr)
+    w = (roll_rate - sp * yaw_rate, cr * pitch_rate + sr * cp * yaw_rate, -sr * pitch_rate + cr * cp * yaw_rate)
+    return body, w
 
 
 def attitude_error(desired: tuple, body: tuple) -> tuple:
     """The SO(3) attitude error e_R = vee(R_d^T R - R^T R_d) / 2 of the desired frame's columns
-    ``desired`` and the current one's ``body`` (each nine values, as :func:`body_axes`), from
+    ``desired`` and the current one's ``body`` (each nine values, as :func:`body_frame`), from
     A_ij = d_i . b_j."""
     x0, x1, x2, y0, y1, y2, z0, z1, z2 = desired
     bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
@@ -258,5 +264,5 @@ def rate_moment(fast_t: tuple, w: tuple, er: tuple, v: tuple, u: tuple, p: tuple
     return (ia * d0 + (w1 * iw2 - w2 * iw1), ib * d1 + (w2 * iw0 - w0 * iw2), ic * d2 + (w0 * iw1 - w1 * iw0))
 
 
-__all__ = ["FLAT_REFERENCE_SIZE", "FlatnessConstants", "FlatnessGains", "attitude_error", "body_axes", "clamp_force",
+__all__ = ["FLAT_REFERENCE_SIZE", "FlatnessConstants", "FlatnessGains", "attitude_error", "body_frame", "clamp_force",
            "desired_frame", "flatness_control_floats", "rate_moment"]

@@ -36,7 +36,7 @@ import math
 from drake_ca.core.flatness_law import (
     FlatnessConstants,
     attitude_error,
-    body_axes,
+    body_frame,
     clamp_force,
     desired_frame,
     rate_moment,
@@ -77,9 +77,8 @@ def flatness_lead_floats(s, r, ff, c: FlatnessConstants) -> tuple:
     ax, ay, az, an = clamp_force(m * (ff[0] + bx_), m * (ff[1] + by_), m * (ff[2] + bz_ + g), fz_lo, f_hi, f_hi2)
     now, wd, _ = desired_frame(fx, fy, fz, fn, cy, sy, m, r[9:12], r[12:15], euler_yaw)
     ahead, wd_a, ad_a = desired_frame(ax, ay, az, an, cy, sy, m, ff[3:6], ff[6:9], euler_yaw)
-    body = body_axes(roll, pitch, yaw)
+    body, w = body_frame(roll, pitch, yaw, rd, pd, yd)
     bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
-    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
     thrust = ax * bz0 + ay * bz1 + az * bz2  # the collective of t + tau, along the current body z
     thrust = 0.0 if 0.0 > thrust else thrust
     thrust = t_hi if t_hi < thrust else thrust
@@ -92,7 +91,6 @@ def flatness_lead_floats(s, r, ff, c: FlatnessConstants) -> tuple:
     v0, v1, v2 = body(_to_world(now, wd))          # desired rate of t (the rate error)
     u0, u1, u2 = body(_to_world(ahead, wd_a))      # desired rate of t + tau (feedforward)
     p0, p1, p2 = body(_to_world(ahead, ad_a))      # desired angular acceleration of t + tau
-    w = (rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd)
     return (thrust, *rate_moment(c.fast_t, w, (er0, er1, er2), (v0, v1, v2), (u0, u1, u2), (p0, p1, p2)))
 
 
