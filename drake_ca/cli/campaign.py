@@ -1,5 +1,8 @@
 """The ``campaign`` subcommand: Monte Carlo encounter campaigns on Dask, and their report.
 
+A config with a ``[traffic_campaign]`` table is a traffic campaign (random traffic flights,
+:mod:`drake_ca.evaluation.campaign.traffic`), run and reported by the same two commands.
+
 ``drake-ca campaign [run] --config FILE [--samples N] [--workers K | --dask-local K |
 --dask-scheduler ADDR] --out DIR [--resume] [--json]`` and ``drake-ca campaign report DIR
 [--report-dir DIR] [--json]`` (docs/campaign.md).
@@ -13,9 +16,12 @@ from drake_ca.cli.util import emit
 def _cmd_run(args) -> None:
     from drake_ca.evaluation.campaign.config import load_campaign_config
     from drake_ca.evaluation.campaign.runner import run_campaign
+    from drake_ca.evaluation.campaign.traffic_config import is_traffic_config
 
     if args.config is None or args.out is None:
         raise ValueError("campaign needs --config FILE and --out DIR (or: campaign report DIR)")
+    if is_traffic_config(args.config):
+        return _cmd_run_traffic(args)
     config = load_campaign_config(args.config)  # validated before any work
     summary = run_campaign(config, args.out, samples=args.samples, workers=args.workers,
                            dask_local=args.dask_local, dask_scheduler=args.dask_scheduler,
@@ -25,10 +31,39 @@ def _cmd_run(args) -> None:
     emit(args, summary, text)
 
 
+def _cmd_run_traffic(args) -> None:
+    from drake_ca.core.errors import check_int
+    from drake_ca.evaluation.campaign.traffic import run_traffic_campaign
+    from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
+
+    config = load_traffic_config(args.config)  # validated before any flight
+    if args.samples is not None:
+        check_int("--samples", args.samples, 1, 10_000_000)
+    summary = run_traffic_campaign(config, args.out, samples=args.samples, workers=args.workers,
+                                   dask_local=args.dask_local, dask_scheduler=args.dask_scheduler,
+                                   resume=args.resume, progress=not args.json)
+    text = (f"{summary['flights']} traffic flights in {summary['wall_time_s']:.1f} s "
+            f"({summary['flights_per_s'] or 0:.2f}/s) -> {summary['out']}")
+    emit(args, summary, text)
+
+
+def _is_traffic_folder(folder) -> bool:
+    import json
+    from pathlib import Path
+
+    meta = Path(folder) / "campaign.json"
+    try:
+        return meta.is_file() and json.loads(meta.read_text()).get("kind") == "traffic"
+    except (OSError, ValueError):
+        return False
+
+
 def _cmd_report(args) -> None:
     from drake_ca.evaluation.campaign.report import write_report
+    from drake_ca.evaluation.campaign.traffic_report import write_traffic_report
 
-    summary = write_report(args.dir, report_dir=args.report_dir)
+    writer = write_traffic_report if _is_traffic_folder(args.dir) else write_report
+    summary = writer(args.dir, report_dir=args.report_dir)
     emit(args, summary, f"report: {summary['markdown']} ({len(summary['figures'])} figures)")
 
 

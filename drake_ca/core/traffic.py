@@ -177,6 +177,18 @@ def closest_approaches(scenario: Scenario, t_end_s: float | None = None) -> tupl
     return np.stack([i, j], axis=-1), t, d
 
 
+def conflict_rate_per_uav_hz(density_per_km2: float, *, collision_distance_m: float, speed_m_s: float) -> float:
+    """How often one UAV meets a conflict in unbounded random traffic (per second): UAVs at
+    ``density`` per km^2, every one at ``speed`` on a uniformly random course.
+
+    A peer is a conflict when its relative track passes within d_col: the UAV sweeps a strip
+    2 d_col wide at the relative speed, whose mean over uniform course differences is
+    E|v_a - v_b| = E[2 V |sin(dpsi / 2)|] = 4 V / pi. So the rate is rho 2 d_col 4 V / pi (a bounded box
+    with its destinations inside holds its UAVs nearer the centre, and differs from this).
+    """
+    return float(density_per_km2) * 1e-6 * 2.0 * float(collision_distance_m) * 4.0 * float(speed_m_s) / math.pi
+
+
 def conflict_pairs(scenario: Scenario, distance_m: float) -> list:
     """The pairs ``(i, j)`` whose straight lines come closer than ``distance_m`` in the flown time."""
     pairs, _, d = closest_approaches(scenario)
@@ -184,4 +196,4 @@ def conflict_pairs(scenario: Scenario, distance_m: float) -> list:
 
 
 __all__ = ["MAX_UAVS", "SCENARIOS", "SETTLE_S", "Scenario", "check_uavs", "circle", "closest_approaches",
-           "conflict_pairs", "random_traffic", "streams"]
+           "conflict_pairs", "conflict_rate_per_uav_hz", "random_traffic", "streams"]

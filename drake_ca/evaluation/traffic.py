@@ -175,9 +175,13 @@ class TrafficResult:
         }
 
 
-def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, orca, meshcat):
-    names = scenario.names
-    uavs = [UavSpec(k, driver, tuple(p for p in names if p != k)) for k in names]
+def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None):
+    names, equipage = scenario.names, equipage or {}
+    # a UAV of another equipage flies its own way: an ORCA UAV on ORCA's controller
+    own = {k: equipage.get(k, driver) for k in names}
+    uavs = [UavSpec(k, own[k], tuple(p for p in names if p != k),
+                    controller=ORCA_CONTROLLER if own[k] == "orca" and driver != "orca" else "")
+            for k in names]
     headings = {k: heading_of_plan(straight_plan(p, v)) for k, (p, v) in scenario.placements().items()}
     return MakeWorldDiagram(uavs, policy=policy if driver == "decision" else None, vehicle=config.vehicle,
                             encounter_config=config, controller=controller, decision_trigger="witness",
@@ -195,15 +199,16 @@ def _progress_monitor(bar, t_end: float):
 
 
 def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
-              protocol=None):
+              protocol=None, equipage=None):
     diagram, handles = _build(scenario, driver=driver, policy=policy, config=config, controller=controller,
-                              orca=orca, meshcat=meshcat)
+                              orca=orca, meshcat=meshcat, equipage=equipage)
     simulator = Simulator(diagram)
     if bar is not None:
         simulator.set_monitor(_progress_monitor(bar, scenario.t_end_s))
     observations = None
     if protocol is not None and driver == "decision":
-        observations = {k: ObservationModel(protocol=protocol) for k in scenario.names}
+        observations = {k: ObservationModel(protocol=protocol) for k in scenario.names
+                        if handles.drivers[k] == "decision"}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
                                 detection_range_m=detection_range_m, observations=observations)
     flight = fly(simulator, handles, headings_rad=headings, t_end_s=scenario.t_end_s, accuracy=accuracy,
@@ -215,7 +220,7 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
 def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, config: EncounterConfig,
                 detection_range_m: float, controller: str | None = None, orca: OrcaConfig | None = None,
                 accuracy: float | None = None, html=None, progress: bool = False,
-                protocol: ProtocolConfig | None = None) -> TrafficResult:
+                protocol: ProtocolConfig | None = None, equipage: dict | None = None) -> TrafficResult:
     """Fly ``scenario`` in Drake and measure it (module docstring).
 
     Args:
@@ -230,14 +235,22 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
         progress: A tqdm bar over the simulated time on stderr.
         protocol: Every decision pipeline's protocol (None: the default, two roles decided once;
             ``ProtocolConfig(levels=True)``: the altitude levels and re-deciding, docs/traffic.md).
+        equipage: UAVs that do not fly ``driver`` (mixed equipage): ``{name: "straight" | "orca"}``,
+            a straight UAV flying its line, an ORCA UAV flying n-body ORCA on ``pd``.
     """
     if driver not in ("decision", "orca"):
         raise InputError(f"driver={driver!r}; use 'decision' or 'orca'")
+    bad = {k: v for k, v in (equipage or {}).items() if k not in scenario.names or v not in ("straight", "orca")}
+    if bad:
+        k = next(iter(bad))
+        raise InputError(f"equipage[{k!r}]={bad[k]!r}; use a UAV of the scenario ({scenario.names[0]} ...) "
+                         "and 'straight' or 'orca'")
     controller = controller or (ORCA_CONTROLLER if driver == "orca" else DEFAULT_CONTROLLER)
     accuracy = accuracy or (ORCA_ACCURACY if driver == "orca" else DEFAULT_ACCURACY)
     orca = orca or OrcaConfig()
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
-              detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol)
+              detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol,
+              equipage=dict(equipage or {}))
     bar = None
     if progress:
         from tqdm import tqdm

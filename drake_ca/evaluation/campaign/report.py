@@ -41,38 +41,13 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import binomtest
 
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 from drake_ca.evaluation.campaign.runner import code_version, read_results
+from drake_ca.evaluation.campaign.stats import clopper_pearson, json_safe, proportion
 
 TARGET_P = 1e-3
 BOOTSTRAP = 2000
-
-
-def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Exact binomial interval of k successes in n trials (scipy)."""
-    if n <= 0:
-        return (math.nan, math.nan)
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
-    return (float(ci.low), float(ci.high))
-
-
-def proportion(hits: np.ndarray, weights: np.ndarray | None = None) -> dict:
-    """Point estimate and 95 % Clopper-Pearson interval (Kish effective n with weights)."""
-    hits = np.asarray(hits, dtype=bool)
-    n = int(hits.size)
-    if n == 0:
-        return {"n": 0, "k": 0, "p": None, "ci95": [None, None]}
-    if weights is None or np.all(weights == 1.0):
-        k = int(hits.sum())
-        lo, hi = clopper_pearson(k, n)
-        return {"n": n, "k": k, "p": k / n, "ci95": [lo, hi]}
-    w = np.asarray(weights, dtype=float)
-    p = float(np.sum(w * hits) / np.sum(w))
-    n_eff = float(np.sum(w) ** 2 / np.sum(w * w))
-    lo, hi = clopper_pearson(round(p * n_eff), max(1, round(n_eff)))
-    return {"n": n, "k": int(hits.sum()), "p": p, "n_eff": n_eff, "ci95": [lo, hi], "weighted": True}
 
 
 def _columns(table) -> dict:
@@ -391,19 +366,6 @@ def r_req_section(groups: list[dict]) -> list[str]:
     return lines
 
 
-def _clean(obj):
-    """JSON-safe copy: NaN and infinities -> None, numpy scalars -> Python."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_report(out, *, report_dir=None) -> dict:
     """Compute the metrics, write ``report.json``, ``report.md`` and the figures into
     ``report_dir`` (default: the campaign folder); returns the summary."""
@@ -411,7 +373,7 @@ def write_report(out, *, report_dir=None) -> dict:
     if not (out / "campaign.json").is_file():
         raise ValueError(f"campaign folder {str(out)!r} has no campaign.json")
     dest = Path(report_dir) if report_dir is not None else out
-    metrics = _clean(campaign_metrics(out))
+    metrics = json_safe(campaign_metrics(out))
     files = figures(metrics, dest)
     metrics["figures"] = files
     write_json_atomic(dest / "report.json", metrics)
@@ -420,4 +382,4 @@ def write_report(out, *, report_dir=None) -> dict:
             "groups": len(metrics["groups"]), "range_needed": metrics["range_needed"]}
 
 
-__all__ = ["campaign_metrics", "clopper_pearson", "proportion", "risk_ratio", "write_report"]
+__all__ = ["campaign_metrics", "clopper_pearson", "proportion", "risk_ratio", "write_report"]  # the intervals re-exported from stats

@@ -138,44 +138,46 @@ def offline_table(config: CampaignConfig, out: Path) -> dict:
     return doc
 
 
-def _table(rows: list[dict], meta: dict):
+def _table(rows: list[dict], meta: dict, columns: dict, check):
     import pyarrow as pa
 
     types = {"string": pa.string(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
-    schema = pa.schema([pa.field(k, types[t]) for k, t in RESULT_COLUMNS.items()],
+    schema = pa.schema([pa.field(k, types[t]) for k, t in columns.items()],
                        metadata={"drake_ca": json.dumps(meta)})
     cols = {}
     for r in rows:
-        check_row(r)
-    for k in RESULT_COLUMNS:
+        check(r)
+    for k in columns:
         vals = [r[k] for r in rows]
-        if RESULT_COLUMNS[k] == "float64":
+        if columns[k] == "float64":
             vals = [math.nan if v is None else float(v) for v in vals]
         cols[k] = vals
     return pa.Table.from_pydict(cols, schema=schema)
 
 
-def write_part(directory: Path, rows: list[dict], meta: dict) -> Path:
-    """Write one chunk's rows (temporary file, then rename)."""
+def write_part(directory: Path, rows: list[dict], meta: dict, *, columns: dict = RESULT_COLUMNS,
+               check=check_row) -> Path:
+    """Write one chunk's rows (temporary file, then rename): ``columns`` maps each column to its
+    type (the pair campaign's :data:`RESULT_COLUMNS` by default), ``check`` validates a row."""
     import pyarrow.parquet as pq
 
     rows = sorted(rows, key=lambda r: r["sample"])
     path = directory / f"part-{rows[0]['sample']:07d}-{rows[-1]['sample']:07d}.parquet"
     directory.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
-        pq.write_table(_table(rows, meta), tmp)
+        pq.write_table(_table(rows, meta, columns, check), tmp)
     return path
 
 
-def read_results(out):
-    """All result rows of a campaign folder, as one ``pyarrow.Table`` (columns
+def read_results(out, *, columns: dict = RESULT_COLUMNS):
+    """All result rows of a campaign folder, as one ``pyarrow.Table`` (``columns``, by default
     :data:`drake_ca.sim.campaign_rows.RESULT_COLUMNS`; an empty table when none is written)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     files = sorted(Path(out, "results").rglob("part-*.parquet"))
     if not files:
-        return pa.table({k: [] for k in RESULT_COLUMNS})
+        return pa.table({k: [] for k in columns})
     return pa.concat_tables([pq.read_table(f) for f in files])
 
 
@@ -189,6 +191,52 @@ def _executor(workers, dask_local, dask_scheduler):
     cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=40)
     return Client(cluster), cluster
+
+
+def run_chunks(chunks: list[tuple], *, task_of, run, finish, key_prefix: str, workers: int | None = None,
+               dask_local: int | None = None, dask_scheduler: str | None = None, in_process: bool = False) -> None:
+    """Fly ``chunks`` (``(case, policy, [indices])``, :func:`plan_chunks`) and hand each chunk's rows
+    to ``finish(case, policy, rows)`` as it completes: ``run(task_of(case, policy, indices))`` on
+    Dask workers (or in this process), a bounded window of tasks in flight, each with
+    :data:`TASK_RETRIES` retries. Every campaign kind (pairs, traffic) runs through this."""
+    if in_process:
+        for case, policy, idx in chunks:
+            finish(case, policy, run(task_of(case, policy, idx)))
+        return
+    if not chunks:
+        return
+    from distributed import as_completed
+
+    client, cluster = _executor(workers, dask_local, dask_scheduler)
+    try:
+        # a bounded window of tasks in flight: the driver builds the next chunks' specs (r*
+        # blocks) while the workers fly the current ones
+        client.wait_for_workers(1)
+        slots = 2 * max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())) + 2
+        pending = iter(chunks)
+        futures: dict = {}
+        queue = as_completed()
+
+        def submit_next() -> None:
+            item = next(pending, None)
+            if item is None:
+                return
+            case, policy, idx = item
+            key = f"{key_prefix}-{policy}-{case_key(case.name):08x}-{idx[0]}-{idx[-1]}"
+            fut = client.submit(run, task_of(case, policy, idx), key=key, pure=False, retries=TASK_RETRIES)
+            futures[fut] = (case, policy)
+            queue.add(fut)
+
+        for _ in range(slots):
+            submit_next()
+        for fut in queue:
+            case, policy = futures.pop(fut)
+            finish(case, policy, fut.result())
+            submit_next()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, workers: int | None = None,
@@ -259,45 +307,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
             bar.update(len(rows))
 
     try:
-        if in_process:
-            for case, policy, idx in chunks:
-                finish(case, policy, run_task(task_of(case, policy, idx)))
-        elif chunks:
-            from distributed import as_completed
-
-            client, cluster = _executor(workers, dask_local, dask_scheduler)
-            try:
-                # a bounded window of tasks in flight: the driver builds the next chunks'
-                # specs (r* blocks) while the workers fly the current ones
-                client.wait_for_workers(1)
-                slots = 2 * max(1, sum(w.get("nthreads", 1) for w in
-                                       client.scheduler_info()["workers"].values())) + 2
-                pending = iter(chunks)
-                futures: dict = {}
-                queue = as_completed()
-
-                def submit_next() -> None:
-                    item = next(pending, None)
-                    if item is None:
-                        return
-                    case, policy, idx = item
-                    key = (f"campaign-{prov['config_sha256'][:10]}-{policy}-"
-                           f"{case_key(case.name):08x}-{idx[0]}-{idx[-1]}")
-                    fut = client.submit(run_task, task_of(case, policy, idx), key=key, pure=False,
-                                        retries=TASK_RETRIES)
-                    futures[fut] = (case, policy)
-                    queue.add(fut)
-
-                for _ in range(slots):
-                    submit_next()
-                for fut in queue:
-                    case, policy = futures.pop(fut)
-                    finish(case, policy, fut.result())
-                    submit_next()
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+        run_chunks(chunks, task_of=task_of, run=run_task, finish=finish, key_prefix=f"campaign-{prov['config_sha256'][:10]}",
+                   workers=workers, dask_local=dask_local, dask_scheduler=dask_scheduler, in_process=in_process)
     finally:
         if bar is not None:
             bar.close()
@@ -312,4 +323,4 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
 
 
 __all__ = ["RESULT_COLUMNS", "RUN_DEPENDENT", "code_version", "offline_table", "plan_chunks",
-           "provenance", "read_results", "run_campaign", "write_part", "written_samples"]
+           "provenance", "read_results", "run_campaign", "run_chunks", "write_part", "written_samples"]

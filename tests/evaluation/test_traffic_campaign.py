@@ -1,0 +1,122 @@
+"""The traffic campaign (issue 26): settings checked before any flight, rows that count the conflict
+pairs an independent recomputation finds, the same draws in every case, resume, and the report's
+intervals and closed-form conflict rate."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from drake_ca.cli.main import main
+from drake_ca.core.errors import InputError
+from drake_ca.core.traffic import closest_approaches, conflict_rate_per_uav_hz, random_traffic
+from drake_ca.evaluation.campaign.runner import read_results
+from drake_ca.evaluation.campaign.stats import poisson_rate
+from drake_ca.evaluation.campaign.traffic import TRAFFIC_COLUMNS, run_traffic_campaign
+from drake_ca.evaluation.campaign.traffic_config import traffic_config_from_dict
+from drake_ca.evaluation.campaign.traffic_report import write_traffic_report
+
+SMALL = {"name": "small", "seed": 12,  # a seed whose flights hold a counted conflict pair at each density
+         "uavs": 5, "flight_time_s": 5.0, "densities_per_km2": [200.0, 400.0],
+         "chunk_size": 1,
+         "case": [{"name": "model", "driver": "model", "samples": 1},
+                  {"name": "mixed", "driver": "model", "samples": 1, "straight_share": 0.2}]}
+
+
+def _config(**over):
+    raw = json.loads(json.dumps(SMALL))
+    raw.update(over)
+    return traffic_config_from_dict(raw)
+
+
+@pytest.mark.parametrize(("change", "needle"), [
+    ({"densities_per_km2": [5000.0]}, "traffic_campaign.densities_per_km2=5000"),
+    ({"densities_per_km2": []}, "traffic_campaign.densities_per_km2=[]"),
+    ({"densities_per_km2": [-1.0]}, "traffic_campaign.densities_per_km2"),
+    ({"uavs": 1}, "traffic_campaign.uavs=1"),
+    ({"uavs": 65}, "traffic_campaign.uavs=65"),
+    ({"flight_time_s": 0.0}, "traffic_campaign.flight_time_s=0"),
+    ({"bogus": 1}, "traffic_campaign.bogus is not a setting"),
+    ({"case": [{"name": "a", "driver": "ufo"}]}, "traffic_campaign.case[0].driver='ufo'"),
+    ({"case": [{"name": "a", "straight_share": 1.0}]}, "straight_share=1 leaves no equipped UAV"),
+    ({"case": [{"name": "a", "samples": [1, 2, 3]}]}, "samples has 3 entries"),
+    ({"case": [{"name": "a"}, {"name": "a"}]}, "case names repeat"),
+    ({"model": "no/such/file.json"}, "traffic_campaign.model='no/such/file.json' is not a file"),
+])
+def test_bad_settings_name_the_setting(change, needle):
+    with pytest.raises(InputError, match=None) as err:
+        _config(**change)
+    assert needle in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_bad_config_exits_2_with_one_line_before_any_flight(tmp_path, capsys):
+    bad = tmp_path / "t.toml"
+    bad.write_text('[traffic_campaign]\nuavs = 8\nflight_time_s = 12.0\ndensities_per_km2 = [900.0]\n'
+                   '[[traffic_campaign.case]]\nname = "m"\n')
+    assert main(["campaign", "--config", str(bad), "--out", str(tmp_path / "out"), "--json"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "densities_per_km2=900" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_conflict_rate_closed_form_matches_a_monte_carlo_of_straight_lines():
+    # independent: one ownship at the origin among peers uniform in a disc, every course uniform;
+    # a peer is a conflict when its straight relative track comes within d in [0, T]
+    rng = np.random.default_rng(0)
+    d, v, t, radius, m = 1.42, 16.67, 2.0, 80.0, 4_000_000
+    r = radius * np.sqrt(rng.uniform(size=m))
+    a = rng.uniform(0, 2 * math.pi, m)
+    p = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    c = rng.uniform(0, 2 * math.pi, m)
+    w = v * np.stack([np.cos(c), np.sin(c)], axis=1) - np.array([v, 0.0])
+    tc = np.clip(-np.einsum("ij,ij->i", p, w) / np.einsum("ij,ij->i", w, w), 0.0, t)
+    miss = np.linalg.norm(p + w * tc[:, None], axis=1)
+    hits = int(np.sum((miss < d) & (r > d)))  # about 24,000: a 0.7 % standard error
+    density_per_m2 = m / (math.pi * radius**2)
+    measured = hits / (density_per_m2 * t)  # conflicts per second at 1 UAV per m^2
+    expected = conflict_rate_per_uav_hz(1e6, collision_distance_m=d, speed_m_s=v)
+    assert measured == pytest.approx(expected, rel=0.03)
+
+
+def test_poisson_interval_is_garwoods():
+    # independent: Garwood's interval from the chi-square quantiles, and 0 events -> -ln(0.025)
+    r = poisson_rate(0, 2.0)
+    assert r["ci95"][0] == 0.0 and r["ci95"][1] == pytest.approx(-math.log(0.025) / 2.0, rel=1e-12)
+    r = poisson_rate(4, 10.0)
+    assert r["ci95"] == pytest.approx([chi2.ppf(0.025, 8) / 20.0, chi2.ppf(0.975, 10) / 20.0])
+
+
+def test_rows_count_the_conflict_pairs_of_the_draw_in_every_case_and_resume_adds_nothing(tmp_path):
+    config = _config()
+    out = tmp_path / "run"
+    summary = run_traffic_campaign(config, out, in_process=True, progress=False)
+    assert summary["flights"] == 4
+    rows = read_results(out, columns=TRAFFIC_COLUMNS).to_pylist()
+    by = {(r["family"], r["density_per_km2"]): r for r in rows}
+    for density in config.densities_per_km2:
+        model, mixed = by[("model", density)], by[("mixed", density)]
+        assert model["scenario_seed"] == mixed["scenario_seed"]  # the same draw in both cases
+        assert (model["straight_uavs"], mixed["straight_uavs"]) == (0, 1)
+        # the conflict pairs, recomputed from the draw's straight lines
+        sc = random_traffic(5, density_per_km2=density, flight_time_s=5.0, seed=model["scenario_seed"],
+                            speed_m_s=16.67, collision_distance_m=1.42)
+        pairs, _, miss = closest_approaches(sc)
+        start = np.linalg.norm(sc.positions[pairs[:, 0]] - sc.positions[pairs[:, 1]], axis=1)
+        conflict = miss < 1.42
+        counted = int(np.sum(conflict & (start > model["detection_range_m"])))
+        assert model["conflict_pairs"] == counted >= 1
+        assert model["conflict_pairs"] + model["inside_range_conflict_pairs"] == int(np.sum(conflict))
+        assert len(json.loads(model["conflict_separations_m"])) == model["conflict_pairs"]
+    again = run_traffic_campaign(config, out, resume=True, in_process=True, progress=False)
+    assert again["flights"] == 0
+    assert json.dumps(read_results(out, columns=TRAFFIC_COLUMNS).to_pylist()) == json.dumps(rows)
+    report = write_traffic_report(out)
+    doc = json.loads(open(report["report"]).read())
+    assert [c["case"] for c in doc["cases"]] == ["model@200", "model@400", "mixed@200", "mixed@400"]
+    with pytest.raises(ValueError, match="already holds a campaign"):
+        run_traffic_campaign(config, out, in_process=True, progress=False)
