@@ -41,7 +41,7 @@ RUN = {
     "drake-ca diagram --out diagrams/": 600,
     "lint-imports": 600,
     "drake-ca vehicles --json": 300,
-    "drake-ca traffic --scenario circle --uavs 8 --levels --json": 600,
+    "drake-ca traffic --scenario circle --uavs 16 --levels --png circle.png --json": 600,
 }
 """Commands run as written, with their timeout (s). All but :data:`FAST` take more than 3 s
 (each imports pydrake), so they are marked slow; a new command is slow until listed in FAST."""

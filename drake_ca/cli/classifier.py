@@ -15,8 +15,8 @@ from drake_ca.cli.util import (
     check_seed,
     check_workers,
 )
-from drake_ca.core.config import MAX_SAMPLES
 from drake_ca.core.errors import InputError, check_finite, check_int, check_range
+from drake_ca.core.input_bounds import MAX_SAMPLES
 from drake_ca.flyability.classifier import DEFAULT_FIGURE, plot_boundary
 from drake_ca.flyability.fit import (
     DEFAULT_FIT_DIR,

@@ -14,8 +14,9 @@ from drake_ca.cli.util import (
     emit,
     parse_angles,
 )
-from drake_ca.core.config import MAX_GRID_POINTS, VehicleConfig
+from drake_ca.core.config import VehicleConfig
 from drake_ca.core.errors import InputError, check_int
+from drake_ca.core.input_bounds import MAX_GRID_POINTS
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.evaluation.generalisation import (
     DEFAULT_POLICY,

@@ -13,10 +13,10 @@ from drake_ca.cli.util import (
     check_vehicle,
     emit,
 )
-from drake_ca.core.config import MAX_GRID_POINTS, MAX_OPTIMIZER_EVALS
 from drake_ca.core.detection import SearchConfig
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_int
+from drake_ca.core.input_bounds import MAX_GRID_POINTS, MAX_OPTIMIZER_EVALS
 from drake_ca.evaluation.offline import METHODS, OfflineResult, format_offline, offline_optimum
 
 DEFAULT_POINTS = 501

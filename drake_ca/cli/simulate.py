@@ -15,8 +15,6 @@ from drake_ca.cli.util import (
 )
 from drake_ca.core.config import (
     MANEUVER_FAMILIES,
-    MAX_DIAGRAM_DEPTH,
-    MAX_EXTRA_SIM_TIME_S,
     VERTICAL_PROFILES,
     VERTICAL_ROLES,
     EncounterConfig,
@@ -25,6 +23,7 @@ from drake_ca.core.config import (
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_int, check_range
 from drake_ca.core.family import family_named, family_of
+from drake_ca.core.input_bounds import MAX_DIAGRAM_DEPTH, MAX_EXTRA_SIM_TIME_S
 from drake_ca.core.network_io import encounter_config_from_document, load_network
 from drake_ca.core.policy import FixedManeuver, check_magnitude, strategy_code
 from drake_ca.core.vertical.family import check_altitude_band

@@ -71,11 +71,17 @@ def _cmd_traffic(args) -> None:
                              flight_time_s=args.flight_time)
     if args.html is not None:
         check_output_file("--html", args.html)
+    if args.png is not None:
+        check_output_file("--png", args.png)
     protocol = ProtocolConfig(levels=True) if args.levels else None
     result = fly_traffic(scenario, driver=DRIVERS[args.driver], policy=batch, config=config,
                          detection_range_m=detection_range, html=args.html, progress=not args.no_progress,
                          protocol=protocol)
     summary = result.summary() | ({"html": str(args.html)} if args.html else {})
+    if args.png is not None:
+        from drake_ca.evaluation.traffic_figure import plot_traffic
+
+        summary["png"] = plot_traffic(result, args.png)
     emit(args, summary, format_traffic(summary))
 
 
@@ -96,6 +102,7 @@ def add_traffic_subcommands(sub) -> None:
     p.add_argument("--levels", action="store_true",
                    help="model: ordered altitude levels for 3+ UAVs in conflict, and re-deciding (docs/traffic.md)")
     p.add_argument("--html", default=None, help="write a meshcat replay of all UAVs here")
+    p.add_argument("--png", default=None, help="write a picture of the flight here (top view and altitudes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_traffic)

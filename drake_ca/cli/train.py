@@ -16,8 +16,8 @@ from drake_ca.cli.util import (
     check_workers,
     emit,
 )
-from drake_ca.core.config import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.core.errors import InputError, check_int
+from drake_ca.core.input_bounds import MAX_GENERATIONS, MAX_POPULATION
 from drake_ca.learning.agent_config import (
     load_agent_config,
     load_sensor_model,

@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_ca.core.config import (
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import InputError, check_int, check_range
+from drake_ca.core.input_bounds import (
     MAX_ANGLES,
     MAX_SEED,
     MAX_WORKERS,
     MIN_TOLERANCE_M,
-    EncounterConfig,
     max_tolerance_m,
 )
-from drake_ca.core.errors import InputError, check_int, check_range
 from drake_ca.core.vehicle_choice import VehicleChoice, vehicle_choice
 from drake_ca.core.vehicles import PRESETS
 from drake_ca.flyability.spec import FlyabilitySpec
@@ -32,7 +32,7 @@ from drake_ca.flyability.spec import FlyabilitySpec
 def parse_angles(spec: str, *, name: str = "angles") -> np.ndarray:
     """``"5:180:5"`` (start:stop:step, inclusive), ``"1:180"`` (step 1) or ``"10,20,30"``.
 
-    At most :data:`~drake_ca.core.config.MAX_ANGLES` angles, each in (0, 180] deg; the count
+    At most :data:`~drake_ca.core.input_bounds.MAX_ANGLES` angles, each in (0, 180] deg; the count
     is checked before any array is made.
     """
     text = str(spec).strip()

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ca.core.config import MAX_NETWORK_EDGES, MAX_NETWORK_HIDDEN_NODES
+from drake_ca.core.input_bounds import MAX_NETWORK_EDGES, MAX_NETWORK_HIDDEN_NODES
 
 N_INPUTS = 4
 N_OUTPUTS = 3

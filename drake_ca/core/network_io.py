@@ -20,14 +20,10 @@ from dataclasses import fields
 from pathlib import Path
 
 from drake_ca.core.atomic import write_json_atomic
-from drake_ca.core.config import (
-    MAX_INPUT_FILE_BYTES,
-    EncounterConfig,
-    VehicleConfig,
-    VerticalEncounterConfig,
-)
+from drake_ca.core.config import EncounterConfig, VehicleConfig, VerticalEncounterConfig
 from drake_ca.core.errors import check_range, interval
 from drake_ca.core.family import family_named
+from drake_ca.core.input_bounds import MAX_INPUT_FILE_BYTES
 from drake_ca.core.network_genome import (
     ACTIVATION_FORMULAS,
     ACTIVATIONS,

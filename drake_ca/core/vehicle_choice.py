@@ -29,8 +29,9 @@ from pathlib import Path
 
 import tomllib
 
-from drake_ca.core.config import MAX_INPUT_FILE_BYTES, EncounterConfig, VehicleConfig
+from drake_ca.core.config import EncounterConfig, VehicleConfig
 from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.input_bounds import MAX_INPUT_FILE_BYTES
 from drake_ca.core.vehicles import DEFAULT_VEHICLE, preset
 
 FILE_KEYS = ("mass_kg", "diameter_m", "cruise_speed_m_s", "thrust_to_weight", "yaw_moment_coefficient_m",

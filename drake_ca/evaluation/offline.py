@@ -35,16 +35,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drake_ca.core.config import (
-    MIN_TOLERANCE_M,
-    EncounterConfig,
-    VerticalEncounterConfig,
-    as_vertical_config,
-    max_tolerance_m,
-)
+from drake_ca.core.config import EncounterConfig, VerticalEncounterConfig, as_vertical_config
 from drake_ca.core.detection import SearchConfig, detection_ranges
 from drake_ca.core.encounter import check_angle
 from drake_ca.core.errors import check_range
+from drake_ca.core.input_bounds import MIN_TOLERANCE_M, max_tolerance_m
 from drake_ca.core.policy import DC, SC, ManeuverBatch
 from drake_ca.core.vertical.flyability import VerticalFlyability
 from drake_ca.core.vertical.plan import VerticalManeuverBatch

@@ -13,16 +13,16 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from drake_ca.core.config import (
+from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import InputError, check_choice, check_int, check_number, check_range
+from drake_ca.core.family import FAMILIES
+from drake_ca.core.input_bounds import (
     MAX_GENERATIONS,
     MAX_INPUT_FILE_BYTES,
     MAX_NETWORK_HIDDEN_NODES,
     MAX_POPULATION,
     MAX_SEED,
-    EncounterConfig,
 )
-from drake_ca.core.errors import InputError, check_choice, check_int, check_number, check_range
-from drake_ca.core.family import FAMILIES
 from drake_ca.core.required_range import SensorModel
 
 try:  # Python >= 3.11

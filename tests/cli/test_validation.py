@@ -18,8 +18,8 @@ import pytest
 from drake_ca.cli import main as cli_main_module
 from drake_ca.cli.main import main
 from drake_ca.cli.util import describe_error, parse_angles, real_name
-from drake_ca.core.config import MAX_ANGLES, max_tolerance_m
 from drake_ca.core.errors import check_finite, check_int, check_number
+from drake_ca.core.input_bounds import MAX_ANGLES, max_tolerance_m
 from drake_ca.core.network_genome import topological_order
 from drake_ca.core.network_io import load_network, network_from_document
 from drake_ca.evaluation.generalisation import DEFAULT_POLICY

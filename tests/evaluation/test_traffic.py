@@ -130,3 +130,14 @@ def test_the_replay_draws_every_uav(tmp_path):
     proc = _cli("--scenario", "circle", "--uavs", "4", "--html", str(html), "--json", "--no-progress")
     assert proc.returncode == 0, proc.stderr
     assert html.stat().st_size > 1_000_000 and json.loads(proc.stdout)["html"] == str(html)
+
+
+def test_the_picture_is_the_flight_it_reports(tmp_path):
+    png = tmp_path / "circle.png"
+    proc = _cli("--scenario", "circle", "--uavs", "3", "--levels", "--png", str(png), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["png"] == str(png) and out["collision_count"] == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    bad = _cli("--scenario", "circle", "--uavs", "3", "--png", str(tmp_path), "--no-progress")
+    assert bad.returncode == 2 and "--png=" in bad.stderr and "is a directory" in bad.stderr
