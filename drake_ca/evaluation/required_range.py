@@ -12,17 +12,22 @@ straight one). It is the worst case over those peers of the protocol's closed-fo
 (:mod:`drake_ca.evaluation.hedge_design`, R_req's convention: both UAVs at R_req's slowest speed,
 zero miss, the monitor's period as lag), one table per coordination source and its protocol
 (:data:`PROTOCOLS`), recorded under ``required_range_any_peer`` with the protocol's settings and
-the peers it claims (:data:`ANY_PEER`).
+the peers it claims (:data:`ANY_PEER`). :func:`any_peer_at_latency` is that table for a
+sensor of another latency: the closed form's own latency sensitivity, which is larger than the
+latency itself (the lower levels learn their peer's level a latency late as well).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from drake_ca.core.atomic import write_json_atomic
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
@@ -37,7 +42,7 @@ from drake_ca.core.required_range import (
 )
 from drake_ca.core.sensing import COORDINATION, ProtocolConfig
 from drake_ca.core.vehicle_choice import VehicleChoice
-from drake_ca.evaluation.hedge_design import Protocol, design_table
+from drake_ca.evaluation.hedge_design import Protocol, Timing, design_table
 
 CHUNK_ANGLES = 3
 """Angles per computation step (the progress bar's unit); the draws are the same in each."""
@@ -131,10 +136,8 @@ def protocol_required_range(path, *, protocols: dict | None = None, angles_deg=N
         protocol = protocols[source]
         if not protocol.hedges or protocol.coordination != source:
             raise ValueError(f"protocols[{source!r}]: a hedge protocol of coordination {source!r} is required")
-        band = (config.altitude_band_m, protocol.climb_band_m or config.altitude_band_m)
-        worst = design_table(_design(protocol), angles, config=config, limit_m=np.ones(angles.size),
-                             band_m=band)["worst"]
-        t_go = np.asarray(worst["time_to_go_s"], dtype=float)
+        t_go = closed_form_time_to_go(config, protocol, tuple(angles.tolist()), sensor.latency_s,
+                                      sensor.sensor_period_s)
         tables[source] = RequiredRange(angles, t_go, np.maximum(t_go * nominal_closing_speed_m_s(angles, config), floor),
                                        np.zeros(angles.size, dtype=int), sensor, floor)
         settings[source] = {k: float(getattr(protocol, k)) for k in PROTOCOL_FIELDS}
@@ -144,6 +147,66 @@ def protocol_required_range(path, *, protocols: dict | None = None, angles_deg=N
         doc[SECTION_ANY_PEER] = {**result, "tables": {k: v.as_dict() for k, v in tables.items()}}
         write_json_atomic(path, doc)
     return result
+
+
+@lru_cache(maxsize=16)
+def closed_form_time_to_go(config: EncounterConfig, protocol: ProtocolConfig, angles_deg: tuple, latency_s: float,
+                           sensor_period_s: float) -> np.ndarray:
+    """The hedge ``protocol``'s any-peer time to go (s) at ``angles_deg``: the worst common case of
+    its closed-form timelines (:func:`~drake_ca.evaluation.hedge_design.design_table`, R_req's
+    convention and the monitor's period as lag) for a sensor of ``latency_s`` and
+    ``sensor_period_s``, in the band 8 m below (the config's) and ``climb_band_m`` above. Cached:
+    a campaign asks for the same table once per check and once per run."""
+    angles = np.asarray(angles_deg, dtype=float)
+    band = (config.altitude_band_m, protocol.climb_band_m or config.altitude_band_m)
+    timing = Timing(latency_s=float(latency_s), sensor_period_s=float(sensor_period_s))
+    worst = design_table(_design(protocol), angles, config=config, timing=timing, limit_m=np.ones(angles.size),
+                         band_m=band)["worst"]
+    t_go = np.asarray(worst["time_to_go_s"], dtype=float)
+    t_go.setflags(write=False)  # shared by the cache
+    return t_go
+
+
+def any_peer_at_latency(table: RequiredRange, config: EncounterConfig, protocol: ProtocolConfig,
+                              latency_s: float) -> RequiredRange:
+    """The hedge's any-peer ``table`` (of ``protocol``, recorded at the sensor latency ``L0 =
+    table.sensor.latency_s``) for a sensor of latency ``L = latency_s``.
+
+    Latency costs the hedge twice. The first in-range report arrives ``L`` late, so the decision
+    comes ``L`` later on the approach (what :meth:`RequiredRange.r_req_m` adds, the whole of it
+    for the split, which learns nothing). And each lower level learns its peer's level ``L`` late
+    too: its switch comes at ``reaction + threshold / da + L + lag + reaction`` after the
+    decision (:func:`~drake_ca.evaluation.hedge_design.learn_time`), ``L - L0`` later, so the
+    decision-to-closest-approach time t_req it needs grows as well. With three levels ``da`` is
+    small (3.2 g for the middle, against 5 g for the two-level lower) and the pair climbs only
+    1.6 g apart until the switch, so t_req grows by about 0.6 (L - L0) at 60-180 deg (92 ms at
+    200 ms of latency, 180 deg); with two levels by about 0.15 (L - L0). The time to go here is
+    therefore ``table + T(L) - T(L0)``, ``T`` the protocol's closed-form time to go
+    (:func:`closed_form_time_to_go`): ``L - L0`` for the decision plus the closed form's growth
+    of t_req; for a table that is that closed form (as ``protocol_required_range`` writes it),
+    ``T(L)`` itself up to the table's rounding. ``L == L0`` returns ``table`` itself.
+
+    Args:
+        table: the any-peer table of ``protocol``'s coordination source
+            (:func:`any_peer_table`).
+        config: the network file's encounter configuration (the vehicle and its pushes).
+        protocol: the hedge protocol the table holds on.
+        latency_s: the sensor latency to hold on (s, 0-1).
+
+    Returns:
+        A table whose ``sensor.latency_s`` is ``latency_s`` (so ``r_req_m(..., latency_s)`` adds
+        nothing more), its nominal ranges and floor as the table's.
+    """
+    if float(latency_s) == table.sensor.latency_s:
+        return table
+    angles = tuple(np.asarray(table.angles_deg, dtype=float).tolist())
+    period = table.sensor.sensor_period_s
+    growth = (closed_form_time_to_go(config, protocol, angles, float(latency_s), period)
+              - closed_form_time_to_go(config, protocol, angles, table.sensor.latency_s, period))
+    t_go = table.time_to_go_s + growth
+    nominal = np.maximum(t_go * nominal_closing_speed_m_s(table.angles_deg, config), table.floor_m)
+    return RequiredRange(table.angles_deg, t_go, nominal, table.excluded,
+                         replace(table.sensor, latency_s=float(latency_s)), table.floor_m)
 
 
 def load_required_range(path, *, peers: str = "cooperative", coordination: str = "observed") -> RequiredRange | None:
@@ -185,4 +248,5 @@ def any_peer_table(section: dict, coordination: str, protocol: ProtocolConfig | 
 
 
 __all__ = ["ANY_PEER", "CHUNK_ANGLES", "PROTOCOLS", "PROTOCOL_FIELDS", "SECTION_ANY_PEER", "any_peer_table",
-           "load_required_range", "model_required_range", "protocol_required_range"]
+           "any_peer_at_latency", "closed_form_time_to_go", "load_required_range", "model_required_range",
+           "protocol_required_range"]

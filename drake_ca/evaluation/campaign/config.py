@@ -45,6 +45,7 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_int, check_number
 from drake_ca.core.family import family_of
+from drake_ca.core.network_io import encounter_config_from_document
 from drake_ca.core.paths import DEFAULT_POLICY, REPO_ROOT
 from drake_ca.core.required_range import RequiredRange
 from drake_ca.evaluation.campaign import schema_v1
@@ -55,7 +56,7 @@ from drake_ca.evaluation.campaign.factors import (
     factors_from_flat,
 )
 from drake_ca.evaluation.campaign.model import CampaignModel, load_campaign_model
-from drake_ca.evaluation.required_range import SECTION_ANY_PEER, any_peer_table
+from drake_ca.evaluation.required_range import SECTION_ANY_PEER, any_peer_at_latency, any_peer_table
 from drake_ca.flyability.spec import FlyabilitySpec
 from drake_ca.sim.campaign_rows import PEERS as PEER_MODES
 from drake_ca.sim.campaign_rows import POLICIES, check_flight_setting
@@ -315,15 +316,21 @@ def required_range_of(config: CampaignConfig, factors: Factors | None = None) ->
     """The model file's ``required_range`` table, for ``detection = "r_req"``; a file without it
     is a one-line ValueError naming ``detection``. For factors that hedge, the file's any-peer
     table of their coordination source (:func:`drake_ca.evaluation.required_range.any_peer_table`),
-    whose hedge level must be theirs."""
+    whose hedge level must be theirs, and with ``r_req_latency_s`` held at that latency
+    (:func:`~drake_ca.evaluation.required_range.any_peer_at_latency`: the levels learn late too)."""
     where = f"campaign.model {config.model or str(config.model_path)!r}"
     if factors is not None and factors.hedge_push_g > 0.0:
         section = config.model_file.document.get(SECTION_ANY_PEER)
         if section is None:
             _fail(f"hedge_push_g > 0 with detection='r_req' needs the model file's {SECTION_ANY_PEER} section; "
                   f"{where} has none (drake-ca required-range --protocol hedge --write)")
+        protocol = factors.protocol(identity=0, id_phase_s=0.0)
         try:
-            return any_peer_table(section, factors.coordination, factors.protocol(identity=0, id_phase_s=0.0))
+            table = any_peer_table(section, factors.coordination, protocol)
+            if factors.r_req_latency_s is None:
+                return table
+            return any_peer_at_latency(table, encounter_config_from_document(config.model_file.document),
+                                       protocol, factors.r_req_latency_s)
         except ValueError as exc:
             _fail(f"{where}: {str(exc).splitlines()[0]}")
     table = config.model_file.required_range
