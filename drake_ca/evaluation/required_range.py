@@ -168,19 +168,19 @@ def closed_form_time_to_go(config: EncounterConfig, protocol: ProtocolConfig, an
 
 
 def any_peer_at_latency(table: RequiredRange, config: EncounterConfig, protocol: ProtocolConfig,
-                              latency_s: float) -> RequiredRange:
+                        latency_s: float) -> RequiredRange:
     """The hedge's any-peer ``table`` (of ``protocol``, recorded at the sensor latency ``L0 =
     table.sensor.latency_s``) for a sensor of latency ``L = latency_s``.
 
     Latency costs the hedge twice. The first in-range report arrives ``L`` late, so the decision
-    comes ``L`` later on the approach (what :meth:`RequiredRange.r_req_m` adds, the whole of it
-    for the split, which learns nothing). And each lower level learns its peer's level ``L`` late
+    comes ``L`` later on the approach (what :meth:`RequiredRange.r_req_m` adds: all of it for a
+    table with no switch to learn, as the split's). And each lower level learns its peer's level ``L`` late
     too: its switch comes at ``reaction + threshold / da + L + lag + reaction`` after the
     decision (:func:`~drake_ca.evaluation.hedge_design.learn_time`), ``L - L0`` later, so the
     decision-to-closest-approach time t_req it needs grows as well. With three levels ``da`` is
     small (3.2 g for the middle, against 5 g for the two-level lower) and the pair climbs only
-    1.6 g apart until the switch, so t_req grows by about 0.6 (L - L0) at 60-180 deg (92 ms at
-    200 ms of latency, 180 deg); with two levels by about 0.15 (L - L0). The time to go here is
+    1.6 g apart until the switch, so t_req grows by 0.5-0.6 (L - L0) at 60-180 deg (92 ms at
+    200 ms of latency, 180 deg); with two levels by 0.1-0.15 (L - L0). The time to go here is
     therefore ``table + T(L) - T(L0)``, ``T`` the protocol's closed-form time to go
     (:func:`closed_form_time_to_go`): ``L - L0`` for the decision plus the closed form's growth
     of t_req; for a table that is that closed form (as ``protocol_required_range`` writes it),
@@ -195,7 +195,8 @@ def any_peer_at_latency(table: RequiredRange, config: EncounterConfig, protocol:
 
     Returns:
         A table whose ``sensor.latency_s`` is ``latency_s`` (so ``r_req_m(..., latency_s)`` adds
-        nothing more), its nominal ranges and floor as the table's.
+        nothing more) and whose nominal ranges are its time to go x the nominal closing speed;
+        angles, excluded counts and floor are the table's.
     """
     if float(latency_s) == table.sensor.latency_s:
         return table
