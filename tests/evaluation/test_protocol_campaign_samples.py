@@ -6,6 +6,11 @@ crosses R_req at instants far apart): the later one saw the earlier one's push b
 could show, and climbed after it. In the last three, an ORCA peer climbed as it turned, and the
 top reversed its push for it. These fail if a lower level climbs into an early climber again, or
 if the top gives up its push for one.
+
+At 200 ms of latency the middle of three levels learned its peer's level 0.35 s after the decision
+and switched 0.1 s later, 30-80 ms before the closest approach, at a range that added only the
+decision's latency (1.22-1.36 m in closed form, 1.29-1.41 m flown); the range held at that latency
+(``any_peer_at_latency``) gives it 80 ms more.
 """
 
 from __future__ import annotations
@@ -53,3 +58,13 @@ def test_a_pair_that_decided_ticks_apart_separates(case_name, index):
     assert row["decided_a"] and row["conflict"]
     assert not row["collided"]
     assert row["min_separation_m"] > 1.42  # d_col of the paper's vehicle, the campaign's
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("index", "pair"), [(862, ("top", "middle")), (466, ("bottom", "middle"))])
+def test_the_middle_level_at_200_ms_separates_at_the_range_for_that_latency(index, pair):
+    row = _fly("latency_200ms_observed", index)
+    levels = {1: "top", 2: "middle", -1: "bottom"}
+    assert (levels[row["role_a"]], levels[row["role_b"]]) == pair
+    assert not row["collided"]
+    assert row["min_separation_m"] > 1.52  # d_col + the margin R_req keeps (1.29 / 1.32 m before)
