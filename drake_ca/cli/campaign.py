@@ -16,34 +16,19 @@ from drake_ca.cli.util import emit
 def _cmd_run(args) -> None:
     from drake_ca.evaluation.campaign.config import load_campaign_config
     from drake_ca.evaluation.campaign.runner import run_campaign
-    from drake_ca.evaluation.campaign.traffic_config import is_traffic_config
+    from drake_ca.evaluation.campaign.traffic import run_traffic_campaign
+    from drake_ca.evaluation.campaign.traffic_config import is_traffic_config, load_traffic_config
 
     if args.config is None or args.out is None:
         raise ValueError("campaign needs --config FILE and --out DIR (or: campaign report DIR)")
-    if is_traffic_config(args.config):
-        return _cmd_run_traffic(args)
-    config = load_campaign_config(args.config)  # validated before any work
-    summary = run_campaign(config, args.out, samples=args.samples, workers=args.workers,
-                           dask_local=args.dask_local, dask_scheduler=args.dask_scheduler,
-                           resume=args.resume, progress=not args.json)
-    text = (f"{summary['encounters']} encounters in {summary['wall_time_s']:.1f} s "
-            f"({summary['encounters_per_s'] or 0:.1f}/s) -> {summary['out']}")
-    emit(args, summary, text)
-
-
-def _cmd_run_traffic(args) -> None:
-    from drake_ca.core.errors import check_int
-    from drake_ca.evaluation.campaign.traffic import run_traffic_campaign
-    from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
-
-    config = load_traffic_config(args.config)  # validated before any flight
-    if args.samples is not None:
-        check_int("--samples", args.samples, 1, 10_000_000)
-    summary = run_traffic_campaign(config, args.out, samples=args.samples, workers=args.workers,
-                                   dask_local=args.dask_local, dask_scheduler=args.dask_scheduler,
-                                   resume=args.resume, progress=not args.json)
-    text = (f"{summary['flights']} traffic flights in {summary['wall_time_s']:.1f} s "
-            f"({summary['flights_per_s'] or 0:.2f}/s) -> {summary['out']}")
+    traffic = is_traffic_config(args.config)
+    load, run, unit = ((load_traffic_config, run_traffic_campaign, "flights") if traffic
+                       else (load_campaign_config, run_campaign, "encounters"))
+    config = load(args.config)  # validated before any work
+    summary = run(config, args.out, samples=args.samples, workers=args.workers, dask_local=args.dask_local,
+                  dask_scheduler=args.dask_scheduler, resume=args.resume, progress=not args.json)
+    text = (f"{summary[unit]} {unit} in {summary['wall_time_s']:.1f} s "
+            f"({summary[unit + '_per_s'] or 0:.2f}/s) -> {summary['out']}")
     emit(args, summary, text)
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from drake_ca.core.atomic import write_json_atomic
 from drake_ca.core.config import EncounterConfig
+from drake_ca.core.errors import check_range
 from drake_ca.core.sensing import ProtocolConfig
 from drake_ca.core.traffic import random_traffic
 from drake_ca.evaluation.campaign.runner import (
@@ -150,6 +151,8 @@ def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | N
     from drake_ca.evaluation.generalisation import load_policy
 
     out = Path(out)
+    if samples is not None:
+        check_range("samples", samples, 1, 10_000_000)
     cases = config.cases(samples)
     meta_path = out / "campaign.json"
     prov = {"config_sha256": config.digest(), "config_file": config.source, "model": config.model,
