@@ -18,6 +18,8 @@ path over the nominal ``V t_end``, and, for the decisions, the threat each UAV d
 its role, and the conflict pairs that neither UAV of the pair decided against (*unaddressed*:
 decide-once has no re-decision). With ``protocol=ProtocolConfig(levels=True)`` every pipeline flies
 the altitude levels and decides again when its cluster grows (:mod:`drake_ca.systems.level_decision`);
+with a hedge protocol and a ``monitor`` each flies the pair protocol against its threat
+(docs/protocol.md), which separates from a peer that does not cooperate;
 the highest climb and the deepest descent below the cruise altitude are measured apart (the band
 is 20 m above and 8 m below for the levels).
 """
@@ -35,7 +37,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import InputError
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.sampled_separation import hermite_min_separation
-from drake_ca.core.sensing import ObservationModel, ProtocolConfig
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig
 from drake_ca.core.traffic import (
     SCENARIOS,
     Scenario,
@@ -175,7 +177,8 @@ class TrafficResult:
         }
 
 
-def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None):
+def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None,
+           monitors: bool = False):
     names, equipage = scenario.names, equipage or {}
     # a UAV of another equipage flies its own way: an ORCA UAV on ORCA's controller
     own = {k: equipage.get(k, driver) for k in names}
@@ -184,8 +187,10 @@ def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, 
             for k in names]
     headings = {k: heading_of_plan(straight_plan(p, v)) for k, (p, v) in scenario.placements().items()}
     return MakeWorldDiagram(uavs, policy=policy if driver == "decision" else None, vehicle=config.vehicle,
-                            encounter_config=config, controller=controller, decision_trigger="witness",
-                            orca=orca, fixed_headings_rad=headings, meshcat=meshcat)
+                            encounter_config=config, controller=controller,
+                            # the monitor takes every report after the decision; the witness none
+                            decision_trigger="periodic" if monitors else "witness",
+                            orca=orca, fixed_headings_rad=headings, meshcat=meshcat, monitors=monitors)
 
 
 def _progress_monitor(bar, t_end: float):
@@ -199,15 +204,15 @@ def _progress_monitor(bar, t_end: float):
 
 
 def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
-              protocol=None, equipage=None):
+              protocol=None, equipage=None, monitor=None):
     diagram, handles = _build(scenario, driver=driver, policy=policy, config=config, controller=controller,
-                              orca=orca, meshcat=meshcat, equipage=equipage)
+                              orca=orca, meshcat=meshcat, equipage=equipage, monitors=monitor is not None)
     simulator = Simulator(diagram)
     if bar is not None:
         simulator.set_monitor(_progress_monitor(bar, scenario.t_end_s))
     observations = None
     if protocol is not None and driver == "decision":
-        observations = {k: ObservationModel(protocol=protocol) for k in scenario.names
+        observations = {k: ObservationModel(protocol=protocol, monitor=monitor) for k in scenario.names
                         if handles.drivers[k] == "decision"}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
                                 detection_range_m=detection_range_m, observations=observations)
@@ -220,7 +225,8 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
 def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, config: EncounterConfig,
                 detection_range_m: float, controller: str | None = None, orca: OrcaConfig | None = None,
                 accuracy: float | None = None, html=None, progress: bool = False,
-                protocol: ProtocolConfig | None = None, equipage: dict | None = None) -> TrafficResult:
+                protocol: ProtocolConfig | None = None, equipage: dict | None = None,
+                monitor: MonitorConfig | None = None) -> TrafficResult:
     """Fly ``scenario`` in Drake and measure it (module docstring).
 
     Args:
@@ -237,9 +243,15 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
             ``ProtocolConfig(levels=True)``: the altitude levels and re-deciding, docs/traffic.md).
         equipage: UAVs that do not fly ``driver`` (mixed equipage): ``{name: "straight" | "orca"}``,
             a straight UAV flying its line, an ORCA UAV flying n-body ORCA on ``pd``.
+        monitor: Every decision pipeline's monitor (None: none). A hedge protocol
+            (``protocol.hedge_push_g > 0``, docs/protocol.md) needs one: each UAV flies the pair
+            protocol against its threat, and its monitor resolves the hedge from that peer's climb
+            (the sensor reports every period, the decision trigger ``periodic``).
     """
     if driver not in ("decision", "orca"):
         raise InputError(f"driver={driver!r}; use 'decision' or 'orca'")
+    if protocol is not None and protocol.hedges and monitor is None:
+        raise InputError(f"hedge_push_g={protocol.hedge_push_g:g} needs a monitor (it resolves the hedge)")
     bad = {k: v for k, v in (equipage or {}).items() if k not in scenario.names or v not in ("straight", "orca")}
     if bad:
         k = next(iter(bad))
@@ -250,7 +262,7 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     orca = orca or OrcaConfig()
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
               detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol,
-              equipage=dict(equipage or {}))
+              equipage=dict(equipage or {}), monitor=monitor)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -264,7 +276,7 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
         if bar is not None:
             bar.close()
     result = measure(scenario, flight, handles, simulator.get_context(), driver=driver,
-                     protocol="none" if driver == "orca" else "levels" if protocol and protocol.levels else "decide-once")
+                     protocol=protocol_name(driver, protocol))
     if html is not None:
         with replay_meshcat() as meshcat:
             _, h, _ = _fly_once(scenario, meshcat=meshcat, bar=None, **kw)
@@ -272,6 +284,16 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
             finish_replay(meshcat, h, flight, html, pair=closest)
             del h
     return result
+
+
+def protocol_name(driver: str, protocol: ProtocolConfig | None) -> str:
+    """How a flight's UAVs agree: ``none`` (ORCA), ``levels``, ``hedge`` (the pair protocol against
+    each UAV's threat, its monitor resolving) or ``decide-once`` (two roles, decided once)."""
+    if driver == "orca":
+        return "none"
+    if protocol is not None and protocol.levels:
+        return "levels"
+    return "hedge" if protocol is not None and protocol.hedges else "decide-once"
 
 
 def measure(scenario: Scenario, flight, handles, context, *, driver: str, protocol: str = "decide-once") -> TrafficResult:
@@ -315,4 +337,5 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str, protoc
 
 
 __all__ = ["DEFAULT_DENSITY_PER_KM2", "DEFAULT_FLIGHT_TIME_S", "DEFAULT_RADIUS_M", "DEFAULT_SPACING_M",
-           "MANEUVER_THRESHOLD_M", "ORCA_CONTROLLER", "TrafficResult", "fly_traffic", "make_scenario", "measure"]
+           "MANEUVER_THRESHOLD_M", "ORCA_CONTROLLER", "TrafficResult", "fly_traffic", "make_scenario", "measure",
+           "protocol_name"]

@@ -141,3 +141,27 @@ def test_the_picture_is_the_flight_it_reports(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     bad = _cli("--scenario", "circle", "--uavs", "3", "--png", str(tmp_path), "--no-progress")
     assert bad.returncode == 2 and "--png=" in bad.stderr and "is a directory" in bad.stderr
+
+
+@pytest.mark.slow
+def test_the_hedge_separates_from_a_straight_peer_in_the_world_where_the_levels_do_not(model):
+    # independent: the levels give a pair the committed split, and the UAV whose role is to descend
+    # cannot separate alone at 0.9 g (docs/protocol.md: 24.3 m needed head-on, 13.67 m given); the
+    # hedge climbs first and separates either way at the any-peer R_req
+    from drake_ca.core.sensing import MonitorConfig, ProtocolConfig
+    from drake_ca.evaluation.required_range import PROTOCOLS
+
+    batch, config = model
+    pair = circle(2, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=1.42)
+    lone_descents = 0
+    for straight, own in (("u00", "u01"), ("u01", "u00")):
+        levels = fly_traffic(pair, policy=batch, config=config, detection_range_m=R_REQ,
+                             protocol=ProtocolConfig(levels=True), equipage={straight: "straight"})
+        hedge = fly_traffic(pair, policy=batch, config=config, detection_range_m=17.8529,
+                            protocol=PROTOCOLS["observed"], equipage={straight: "straight"},
+                            monitor=MonitorConfig(margin_m=0.3, hold_clear_m=1.0, early_vz_m_s=0.5))
+        assert hedge.protocol == "hedge" and hedge.min_separation_m > 1.52
+        descends = levels.roles[own] == -1
+        assert descends == (levels.min_separation_m < 1.42)  # the lone descender collides, the climber not
+        lone_descents += descends
+    assert lone_descents == 1  # the split gives one of the two head-on UAVs the descent

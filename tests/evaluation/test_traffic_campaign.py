@@ -46,6 +46,8 @@ def _config(**over):
     ({"case": [{"name": "a", "samples": [1, 2, 3]}]}, "samples has 3 entries"),
     ({"case": [{"name": "a"}, {"name": "a"}]}, "case names repeat"),
     ({"model": "no/such/file.json"}, "traffic_campaign.model='no/such/file.json' is not a file"),
+    ({"case": [{"name": "a", "protocol": "tcas"}]}, "traffic_campaign.case[0].protocol='tcas'"),
+    ({"case": [{"name": "a", "driver": "orca", "protocol": "hedge"}]}, "allowed with driver = \"model\" only"),
 ])
 def test_bad_settings_name_the_setting(change, needle):
     with pytest.raises(InputError, match=None) as err:
@@ -120,3 +122,15 @@ def test_rows_count_the_conflict_pairs_of_the_draw_in_every_case_and_resume_adds
     assert [c["case"] for c in doc["cases"]] == ["model@200", "model@400", "mixed@200", "mixed@400"]
     with pytest.raises(ValueError, match="already holds a campaign"):
         run_traffic_campaign(config, out, in_process=True, progress=False)
+
+
+def test_a_case_protocol_sets_its_range_and_leaves_other_digests_alone():
+    from drake_ca.evaluation.campaign.traffic import detection_range_of
+    from drake_ca.evaluation.required_range import load_required_range
+
+    config = _config(case=[{"name": "h", "protocol": "hedge"}, {"name": "l"}, {"name": "o", "driver": "orca"}])
+    assert [c.protocol for c in config.cases()][::2] == ["hedge", "levels", "none"]
+    any_peer = load_required_range(config.model_path, peers="any")
+    assert detection_range_of(config, "hedge") == max(any_peer.r_req_nominal_m) > detection_range_of(config, "levels")
+    # a file without the key keeps its digest (a running campaign of it resumes)
+    assert "protocol" not in _config().to_dict()["cases_in_file"][0]

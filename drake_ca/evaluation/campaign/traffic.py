@@ -32,7 +32,7 @@ import numpy as np
 from drake_ca.core.atomic import write_json_atomic
 from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import check_range
-from drake_ca.core.sensing import ProtocolConfig
+from drake_ca.core.sensing import MonitorConfig, ProtocolConfig
 from drake_ca.core.traffic import random_traffic
 from drake_ca.evaluation.campaign.runner import (
     code_version,
@@ -42,10 +42,11 @@ from drake_ca.evaluation.campaign.runner import (
     write_part,
 )
 from drake_ca.evaluation.campaign.traffic_config import TrafficCampaignConfig, TrafficCase
+from drake_ca.evaluation.required_range import PROTOCOLS
 from drake_ca.evaluation.traffic import fly_traffic
 
 TRAFFIC_COLUMNS = {
-    "case": "string", "family": "string", "driver": "string", "sample": "int64", "scenario_seed": "int64",
+    "case": "string", "family": "string", "driver": "string", "protocol": "string", "sample": "int64", "scenario_seed": "int64",
     "density_per_km2": "float64", "box_side_m": "float64", "uavs": "int64", "straight_uavs": "int64",
     "flight_time_s": "float64", "speed_m_s": "float64", "detection_range_m": "float64", "collision_distance_m": "float64",
     "conflict_pairs": "int64", "conflict_collisions": "int64", "induced_collisions": "int64",
@@ -72,7 +73,6 @@ class TrafficTask:
     policy: object
     config: EncounterConfig
     detection_range_m: float
-    levels: bool
     uavs: int
     flight_time_s: float
     straight_uavs: int
@@ -89,10 +89,11 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
                               seed=scenario_seed, speed_m_s=enc.speed_m_s, collision_distance_m=enc.collision_distance_m)
     straight = set(scenario.names[:task.straight_uavs])
     driver = "decision" if case.driver == "model" else "orca"
+    protocol = {"levels": ProtocolConfig(levels=True), "hedge": PROTOCOLS["observed"]}.get(case.protocol)
     t0 = time.perf_counter()
     result = fly_traffic(scenario, driver=driver, policy=task.policy if driver == "decision" else None, config=enc,
-                         detection_range_m=task.detection_range_m,
-                         protocol=ProtocolConfig(levels=True) if task.levels and driver == "decision" else None,
+                         detection_range_m=task.detection_range_m, protocol=protocol,
+                         monitor=HEDGE_MONITOR if case.protocol == "hedge" else None,
                          equipage={k: "straight" for k in straight})
     wall = time.perf_counter() - t0
     d_col = result.collision_distance_m
@@ -116,7 +117,8 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
             counts["induced_collisions"] += 1
     worst = min(result.pair_separation_m, key=result.pair_separation_m.get)
     return {
-        "case": case.name, "family": case.family, "driver": case.driver, "sample": int(index),
+        "case": case.name, "family": case.family, "driver": case.driver, "protocol": result.protocol,
+        "sample": int(index),
         "scenario_seed": int(scenario_seed), "density_per_km2": case.density_per_km2,
         "box_side_m": float(scenario.parameters["box_side_m"]), "uavs": scenario.n, "straight_uavs": len(straight),
         "flight_time_s": task.flight_time_s, "speed_m_s": enc.speed_m_s, "detection_range_m": task.detection_range_m, "collision_distance_m": d_col,
@@ -134,13 +136,20 @@ def run_traffic_task(task: TrafficTask) -> list[dict]:
     return [flight_row(task, i, seed) for i, seed in task.samples]
 
 
-def detection_range_of(config: TrafficCampaignConfig) -> float:
-    """The campaign's detection range: its own, else the model file's largest R_req (as ``drake-ca traffic``)."""
+HEDGE_MONITOR = MonitorConfig(margin_m=0.3, hold_clear_m=1.0, early_vz_m_s=0.5)
+"""The hedge's monitor in traffic: training/campaign_protocol's nominal one (its offset margin, its
+hold until 1 m clear, its early trigger)."""
+
+
+def detection_range_of(config: TrafficCampaignConfig, protocol: str = "levels") -> float:
+    """A case's detection range: the campaign's own, else the model file's largest R_req (as
+    ``drake-ca traffic``), the largest of its any-peer (observed) table for the hedge."""
     if config.detection_range_m is not None:
         return float(config.detection_range_m)
     from drake_ca.evaluation.required_range import load_required_range
 
-    return float(max(load_required_range(config.model_path).r_req_nominal_m))
+    peers = "any" if protocol == "hedge" else "cooperative"
+    return float(max(load_required_range(config.model_path, peers=peers).r_req_nominal_m))
 
 
 def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | None = None,
@@ -170,7 +179,7 @@ def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | N
         stale.unlink(missing_ok=True)
     write_json_atomic(meta_path, doc)
     batch, _, _, enc, _ = load_policy(config.model_path)
-    r_det = detection_range_of(config)
+    ranges = {p: detection_range_of(config, p) for p in {c.protocol for c in cases}}
     chunks = plan_chunks(config, cases, out)
     total = sum(len(ix) for _, _, ix in chunks)
     bar = None
@@ -180,7 +189,7 @@ def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | N
         bar = tqdm(total=total, unit="flight", desc=config.name, smoothing=0.05)
 
     def task_of(case, policy, idx) -> TrafficTask:
-        return TrafficTask(policy=batch, config=enc, detection_range_m=r_det, levels=config.levels, uavs=config.uavs,
+        return TrafficTask(policy=batch, config=enc, detection_range_m=ranges[case.protocol], uavs=config.uavs,
                            flight_time_s=config.flight_time_s, straight_uavs=config.straight_uavs(case), case=case,
                            samples=tuple((i, config.scenario_seed(case.density_per_km2, i)) for i in idx),
                            campaign_seed=config.seed)
@@ -210,8 +219,8 @@ def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | N
     doc["runs"].append(run)
     write_json_atomic(meta_path, doc)
     return {"out": str(out), "kind": "traffic", "cases": len(cases), "chunks": len(chunks),
-            "detection_range_m": r_det, **run, "provenance": prov}
+            "detection_range_m": ranges, **run, "provenance": prov}
 
 
-__all__ = ["TRAFFIC_COLUMNS", "TrafficTask", "check_traffic_row", "detection_range_of", "flight_row",
+__all__ = ["HEDGE_MONITOR", "TRAFFIC_COLUMNS", "TrafficTask", "check_traffic_row", "detection_range_of", "flight_row",
            "run_traffic_task", "run_traffic_campaign"]

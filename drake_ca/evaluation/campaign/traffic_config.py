@@ -19,8 +19,14 @@ A TOML file with one ``[traffic_campaign]`` table and its ``[[traffic_campaign.c
     driver = "model"                # or "orca": n-body ORCA on every equipped UAV, on pd
     samples = 100                   # flights per density (or a list, one per density)
     straight_share = 0.0            # the share of UAVs that fly straight (not cooperating)
+    # protocol = "hedge"            # model only: "levels" / "decide-once" (default: levels = true / false)
+    #                               # or "hedge": the pair protocol against each UAV's threat (below)
 
-Every case is flown at every density, as the case ``<name>@<density>``. Flight i at a density is
+A model case flies the altitude levels or decides once (``levels``), or, with ``protocol =
+"hedge"``, the observed source's hedge protocol (docs/protocol.md) against its threat with the
+monitor resolving, detecting at the model file's any-peer R_req (its largest entry), the
+protocol that separates from a peer that does not cooperate. Every case is flown at every
+density, as the case ``<name>@<density>``. Flight i at a density is
 the same draw in every case (its seed depends on the campaign seed, the density and i only), so
 the model, ORCA and mixed equipage meet the same traffic. Every check runs before any flight; a
 bad value raises :class:`~drake_ca.core.errors.InputError` naming the setting and its range.
@@ -44,10 +50,12 @@ from drake_ca.core.traffic import MAX_UAVS
 
 SCHEMA_VERSION = 1
 DRIVERS = ("model", "orca")
+PROTOCOLS = ("levels", "decide-once", "hedge")
+"""A model case's protocol (docs/traffic.md)."""
 TABLE = "traffic_campaign"
 _TOP = {"schema_version", "name", "seed", "model", "uavs", "flight_time_s", "densities_per_km2", "levels",
         "chunk_size", "detection_range_m", "case"}
-_CASE = {"name", "driver", "samples", "straight_share"}
+_CASE = {"name", "driver", "samples", "straight_share", "protocol"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,6 +69,8 @@ class TrafficCase:
     driver: str
     samples: int
     straight_share: float = 0.0
+    protocol: str = "levels"
+    """``levels``, ``decide-once`` or ``hedge`` (a model case), ``none`` (ORCA)."""
 
     @property
     def policies(self) -> tuple:
@@ -98,8 +108,14 @@ class TrafficCampaignConfig:
             for d, n in zip(self.densities_per_km2, c["samples"], strict=True):
                 out.append(TrafficCase(name=f"{c['name']}@{d:g}", family=c["name"], density_per_km2=d,
                                        driver=c["driver"], samples=int(samples or n),
-                                       straight_share=c["straight_share"]))
+                                       straight_share=c["straight_share"], protocol=self.protocol_of(c)))
         return out
+
+    def protocol_of(self, case: dict) -> str:
+        """A file case's protocol: its own, else ``levels`` / ``decide-once`` by :attr:`levels` (``none``: ORCA)."""
+        if case["driver"] == "orca":
+            return "none"
+        return case.get("protocol") or ("levels" if self.levels else "decide-once")
 
     def straight_uavs(self, case: TrafficCase) -> int:
         """How many UAVs of a flight fly straight: the share of ``uavs``, rounded."""
@@ -145,7 +161,13 @@ def _case(raw, k: int, densities: tuple, uavs: int) -> dict:
     share = check_number(f"{where}.straight_share", raw.get("straight_share", 0.0), 0.0, 1.0)
     if round(share * uavs) >= uavs:
         raise InputError(f"{where}.straight_share={share:g} leaves no equipped UAV of {uavs}; use < {(uavs - 0.5) / uavs:.3g}")
-    return {"name": name, "driver": driver, "samples": samples, "straight_share": float(share)}
+    out = {"name": name, "driver": driver, "samples": samples, "straight_share": float(share)}
+    if "protocol" in raw:  # recorded only when given: the digest of a file without it is unchanged
+        check_choice(f"{where}.protocol", raw["protocol"], PROTOCOLS)
+        if driver != "model":
+            raise InputError(f"{where}.protocol={raw['protocol']!r} is allowed with driver = \"model\" only")
+        out["protocol"] = raw["protocol"]
+    return out
 
 
 def traffic_config_from_dict(raw: dict, *, source: str = "") -> TrafficCampaignConfig:
@@ -218,10 +240,14 @@ def _check_model(config: TrafficCampaignConfig):
     if not config.model_path.is_file():
         raise InputError(f"{TABLE}.model={config.model!r} is not a file")
     _, _, _, enc, path = load_policy(config.model_path)
-    if config.levels and family_of(enc).dimensions != 3:
-        raise InputError(f"{TABLE}.levels=true needs a vertical model; {config.model!r} is {enc.maneuver_family!r}")
+    protocols = {config.protocol_of(c) for c in config.cases_in_file}
+    if protocols & {"levels", "hedge"} and family_of(enc).dimensions != 3:
+        raise InputError(f"{TABLE}: the levels and the hedge need a vertical model; {config.model!r} is "
+                         f"{enc.maneuver_family!r}")
     if config.detection_range_m is None and load_required_range(path) is None:
         raise InputError(f"{TABLE}.detection_range_m is required: {config.model!r} records no R_req table")
+    if "hedge" in protocols and load_required_range(path, peers="any") is None:
+        raise InputError(f"{TABLE}.case.protocol='hedge' needs the model file's any-peer R_req; {config.model!r} has none")
     return enc
 
 
@@ -249,5 +275,5 @@ def load_traffic_config(path) -> TrafficCampaignConfig:
     return traffic_config_from_dict(doc.get(TABLE), source=str(path))
 
 
-__all__ = ["DRIVERS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "is_traffic_config",
+__all__ = ["DRIVERS", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "is_traffic_config",
            "load_traffic_config", "traffic_config_from_dict"]

@@ -36,8 +36,8 @@ TARGET_PER_PAIR = 1e-3
 TARGET_MIXED_PER_PAIR = 1e-2
 
 
-def case_metrics(rows: list[dict]) -> dict:
-    """The metrics of one case's flight rows (module docstring)."""
+def case_metrics(rows: list[dict], protocol: str = "") -> dict:
+    """The metrics of one case's flight rows (module docstring); ``protocol`` is recorded."""
     r0 = rows[0]
     hours = sum(r["uavs"] * r["flight_time_s"] for r in rows) / 3600.0
     n = sum(r["conflict_pairs"] for r in rows)
@@ -51,7 +51,8 @@ def case_metrics(rows: list[dict]) -> dict:
     failures = sorted((r for r in rows if r["conflict_collisions"] + r["induced_collisions"] > 0),
                       key=lambda r: r["min_conflict_separation_m"] if r["min_conflict_separation_m"] is not None else 0.0)
     return {
-        "case": r0["case"], "family": r0["family"], "driver": r0["driver"], "density_per_km2": r0["density_per_km2"],
+        "case": r0["case"], "family": r0["family"], "driver": r0["driver"], "protocol": protocol,
+        "density_per_km2": r0["density_per_km2"],
         "uavs": r0["uavs"], "straight_uavs": r0["straight_uavs"], "flights": len(rows), "uav_flight_hours": hours,
         "box_side_m": r0["box_side_m"], "detection_range_m": r0["detection_range_m"],
         "conflict_pairs": n, "conflict_collisions": k,
@@ -90,8 +91,12 @@ def traffic_metrics(out) -> dict:
     by_case: dict = {}
     for r in rows:
         by_case.setdefault(r["case"], []).append(r)
-    order = [f"{c['name']}@{d:g}" for c in doc["config"]["cases_in_file"] for d in doc["config"]["densities_per_km2"]]
-    cases = [case_metrics(sorted(by_case[name], key=lambda r: r["sample"])) for name in order if name in by_case]
+    cfg = doc["config"]
+    protocol = {c["name"]: "none" if c["driver"] == "orca" else c.get("protocol") or
+                ("levels" if cfg["levels"] else "decide-once") for c in cfg["cases_in_file"]}
+    order = [(c["name"], f"{c['name']}@{d:g}") for c in cfg["cases_in_file"] for d in cfg["densities_per_km2"]]
+    cases = [case_metrics(sorted(by_case[name], key=lambda r: r["sample"]), protocol[family])
+             for family, name in order if name in by_case]
     return {"kind": "traffic", "config": doc["config"], "provenance": doc["provenance"], "runs": doc["runs"],
             "flights": len(rows), "cases": cases}
 
@@ -114,19 +119,20 @@ def markdown(metrics: dict) -> str:
     lines = [f"# Traffic campaign `{c['name']}`", "",
              f"Random traffic (`drake_ca.core.traffic.random_traffic`): {c['uavs']} UAVs per flight, each flying "
              f"{c['flight_time_s']:g} s at the cruise speed, origins and destinations in a box of uavs / density; "
-             f"the model {'with the altitude levels' if c['levels'] else 'deciding once'}, perfect sensing of every peer, "
-             f"ORCA n-body on pd; detection range {metrics['cases'][0]['detection_range_m']:.4g} m for both. "
+             "the model's protocol and detection range per case (levels and decide-once at the model's largest R_req, "
+             "the hedge at its any-peer R_req), perfect sensing of every peer; ORCA n-body on pd, its neighbour "
+             "distance the levels' range. "
              f"Flights: {metrics['flights']:,}; code {metrics['provenance']['code_version']}. "
              "A conflict pair (straight lines closer than d_col) is counted when it starts outside the detection range "
              "and one of its UAVs is equipped. Intervals: 95 % Clopper-Pearson per conflict pair (the pairs of one "
              "flight taken as independent), Garwood per UAV flight hour.", "",
-             "| case | density (UAVs/km²) | straight UAVs | flights | UAV h | conflicts per UAV-min (closed form) | "
+             "| case | protocol (range, m) | density (UAVs/km²) | straight UAVs | flights | UAV h | conflicts per UAV-min (closed form) | "
              "P(collision) per conflict pair | collisions per UAV flight hour | induced | alerts per UAV h | "
              "extra path (m) | climb / descent (m) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in metrics["cases"]:
         lines.append(
-            f"| {m['family']} ({m['driver']}) | {m['density_per_km2']:g} | {m['straight_uavs']} | {m['flights']} | "
+            f"| {m['family']} ({m['driver']}) | {m['protocol']} ({m['detection_range_m']:.4g}) | {m['density_per_km2']:g} | {m['straight_uavs']} | {m['flights']} | "
             f"{m['uav_flight_hours']:.2f} | {m['conflicts_per_uav_minute']:.2f} ({m['conflicts_per_uav_minute_closed_form']:.2f}) | "
             f"{_ci(m)} | {_rate(m)} | {m['induced_collisions']} | {m['alerts_per_uav_hour']:.0f} | "
             f"{m['extra_path_m']:.2f} | {m['max_climb_m']:.1f} / {m['max_descent_m']:.1f} |")
