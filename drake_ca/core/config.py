@@ -130,6 +130,18 @@ class VehicleConfig:
         return 2.0 * self.diameter_m
 
 
+def pair_collision_distance_m(a: VehicleConfig, b: VehicleConfig) -> float:
+    """d_col of an encounter between vehicles ``a`` and ``b``: the sum of their diameters.
+
+    The paper's d_col = 2 x diameter is a twin pair's. Read as each UAV keeping a sphere of one
+    diameter about itself (its half of the twin d_col: half a diameter of airframe and as much
+    again of margin), two spheres touch at d_col_a / 2 + d_col_b / 2 = D_a + D_b. For twins it is
+    the vehicle's own d_col, bit for bit (halving a doubled float is exact); a small UAV meeting
+    a large one needs more than its own d_col and less than the large one's.
+    """
+    return 0.5 * (a.collision_distance_m + b.collision_distance_m)
+
+
 def checked_principal_inertia(value, name: str = "principal_inertia_kg_m2") -> tuple[float, float, float]:
     """Three principal moments in (0, inf), each at most the sum of the other two (a rigid body's;
     Drake's ``RotationalInertia`` refuses others), as a tuple of floats; else one-line InputError."""
