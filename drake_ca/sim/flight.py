@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from drake_ca.core.config import pair_collision_distance_m
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
@@ -95,7 +96,8 @@ class Flight:
     headings_rad: dict
     """Each UAV's frame heading (0: it flew in the world frame)."""
     collision_distance_m: float
-    """d_col of the diagram's encounter configuration."""
+    """d_col of the pair :attr:`min_separation_m` is of (the closest to its own d_col; with one
+    vehicle, the vehicle's d_col)."""
     controller: str
     """The tracking controller that flew."""
     times_s: np.ndarray = field(repr=False)
@@ -257,19 +259,22 @@ def fly(simulator, handles, *, headings_rad: dict, t_end_s: float | Callable[[di
         excursion[key] = float(np.max(np.abs(x[:, 2] - handles.altitude_m))) if len(x) else 0.0
         source = handles.uav[key].source
         plans[key] = source.get_plan(source.GetMyContextFromRoot(context)).trajectory
-    d_min, t_closest = math.inf, math.nan
-    for i, a in enumerate(handles.names):  # the closest pair (for two UAVs, the pair)
+    # The pair closest to its own d_col (for two UAVs, the pair; with one vehicle, the closest
+    # pair: the key's second entry breaks rounding ties of d - d_col as d alone would).
+    best, d_min, t_closest, d_col = (math.inf, math.inf), math.inf, math.nan, math.nan
+    for i, a in enumerate(handles.names):
         for b in handles.names[i + 1:]:
             d, t_c = hermite_min_separation(times, states[a][:, 0:3], states[a][:, 6:9],
                                             states[b][:, 0:3], states[b][:, 6:9])
-            if d < d_min:
-                d_min, t_closest = d, t_c
+            c = pair_collision_distance_m(handles.configs[a].vehicle, handles.configs[b].vehicle)
+            if (d - c, d) < best:
+                best, d_min, t_closest, d_col = (d - c, d), d, t_c, c
     config = handles.config
     band = family_of(config).altitude_band_m(config)
     return Flight(min_separation_m=float(d_min), t_closest_s=float(t_closest),
                   max_tracking_error_m=errors, diverged=diverged, decisions=decisions,
                   sim_time_s=float(context.get_time()), wall_time_s=wall,
-                  headings_rad=dict(headings_rad), collision_distance_m=config.collision_distance_m,
+                  headings_rad=dict(headings_rad), collision_distance_m=d_col,
                   controller=handles.controller, times_s=times, states=states, plans=plans,
                   max_altitude_excursion_m=excursion, altitude_band_m=band,
                   monitor_actions={k: sum(r.strategy == "escape" for r in every[k]) for k in pipelines},

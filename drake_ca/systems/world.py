@@ -12,6 +12,12 @@ in the world) and a *driver* that chooses its plan from what it sees (:data:`DRI
   linear program for more);
 * ``"straight"``: no driver; the UAV flies its nominal line (a peer that does not cooperate).
 
+Vehicles. Every UAV is the world's ``vehicle`` and flies the world's ``encounter_config`` unless
+its :class:`UavSpec` gives its own (``vehicle``, ``encounter_config``, ``policy``): then its plant,
+controller, airframe, placeholder plan and decision pipeline (or ORCA radius) are its own
+(:meth:`UavSpec.resolved`), so different UAVs meet in one world. Without an override the diagram
+is the one the world's settings alone build.
+
 The two-UAV encounter is the case n = 2 (:func:`MakeEncounterDiagram`: UAVs ``"a"`` and ``"b"``,
 each sensing the other). Drivers see world states (the frames' outputs; a fixed-heading diagram
 has no frames, its UAVs fly the world frame) and drive their own UAV's ``plan`` input. Nothing
@@ -37,18 +43,11 @@ from __future__ import annotations
 
 import colorsys
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
-from pydrake.systems.framework import (
-    BasicVector,
-    Diagram,
-    DiagramBuilder,
-    LeafSystem,
-    NumericParameterIndex,
-    TriggerType,
-)
+from pydrake.systems.framework import Diagram, DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from drake_ca.core.airframe import yaw_reference_for_heading
@@ -62,7 +61,6 @@ from drake_ca.systems.events import check_trigger
 from drake_ca.systems.geometry import AirframeGeometry, AirframeStyle
 from drake_ca.systems.orca_reference import OrcaReference
 from drake_ca.systems.pipeline import AddUavPipelineToBuilder
-from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import straight_plan
 from drake_ca.systems.uav import (
     DEFAULT_ALTITUDE_M,
@@ -70,6 +68,7 @@ from drake_ca.systems.uav import (
     MakeUavDiagram,
     check_controller,
 )
+from drake_ca.systems.world_frame import FrameToWorld
 
 DEFAULT_LOG_PERIOD_S = 0.05
 """Largest integrator step (and so the largest gap between logged samples) when flying."""
@@ -84,40 +83,6 @@ STYLES = {
     "a": AirframeStyle(body_rgba=(0.1, 0.3, 0.9, 1.0)),
     "b": AirframeStyle(body_rgba=(0.9, 0.15, 0.1, 1.0)),
 }
-
-
-class FrameToWorld(LeafSystem):
-    """A UAV's 12-state in its own frame (the world rotated by ``heading``) -> world frame.
-
-    Rotation about z by the numeric parameter ``heading`` (rad): x-y position and velocity
-    rotate (:func:`drake_ca.core.rotations.frame_to_world_xy`, written out in plain floats for
-    the hot path), z and the roll, pitch and Euler-rate components are unchanged, and the yaw
-    gains the heading (Drake's R = Rz(yaw) Ry(pitch) Rx(roll), so Rz(h) R has yaw + h). A zero
-    heading copies the state unchanged.
-    """
-
-    def __init__(self) -> None:
-        super().__init__()
-        self._heading_index = self.DeclareNumericParameter(BasicVector([0.0]))
-        self._in = self.DeclareVectorInputPort("local_state", STATE_SIZE)
-        self.DeclareVectorOutputPort(
-            "state", STATE_SIZE, self._calc,
-            prerequisites_of_calc={self.input_port_ticket(self._in.get_index()),
-                                   self.numeric_parameter_ticket(NumericParameterIndex(self._heading_index))})
-
-    def SetHeading(self, context, heading_rad: float) -> None:
-        """Set the frame's heading in this system's ``context``."""
-        context.get_mutable_numeric_parameter(self._heading_index).SetAtIndex(0, float(heading_rad))
-
-    def _calc(self, context, output) -> None:
-        x = self._in.Eval(context).copy()
-        h = context.get_numeric_parameter(self._heading_index).GetAtIndex(0)
-        if h:
-            c, s = math.cos(h), math.sin(h)
-            for i in (0, 6):
-                x[i], x[i + 1] = c * x[i] - s * x[i + 1], s * x[i] + c * x[i + 1]
-            x[5] += h
-        output.SetFromVector(x)
 
 
 def encounter_headings(encounter: Encounter) -> dict:
@@ -137,6 +102,28 @@ class UavSpec:
     peers: tuple = ()
     controller: str = ""
     """Its tracking controller (``"pd"`` or ``"flatness"``); empty: the world's."""
+    vehicle: VehicleConfig | None = None
+    """Its vehicle (plant, controller, airframe); None: its ``encounter_config``'s, else the world's."""
+    encounter_config: EncounterConfig | None = None
+    """Its decision pipeline's configuration (the model file's of its vehicle); None: the world's
+    with its ``vehicle``, if given."""
+    policy: object = None
+    """Its decision pipeline's policy; None: the world's."""
+
+    def resolved(self, vehicle: VehicleConfig, config: EncounterConfig) -> tuple:
+        """``(vehicle, encounter config)`` this UAV flies in a world of ``vehicle`` and ``config``.
+
+        Raises:
+            ValueError: a ``vehicle`` other than its ``encounter_config``'s.
+        """
+        own = self.encounter_config
+        if own is not None and self.vehicle is not None and self.vehicle != own.vehicle:
+            raise ValueError(f"{self.name}: vehicle differs from encounter_config.vehicle; give it in one of them")
+        if own is not None:
+            return own.vehicle, own
+        if self.vehicle is not None:
+            return self.vehicle, replace(config, vehicle=self.vehicle)
+        return vehicle, config
 
 
 @dataclass(frozen=True)
@@ -158,6 +145,7 @@ class WorldHandles:
     logger: dict
     reference_logger: dict
     config: EncounterConfig
+    """The world's configuration (every UAV's whose :class:`UavSpec` overrides none)."""
     altitude_m: float
     controller: str
     """The world's tracking controller: every UAV's whose :class:`UavSpec` names none (the one
@@ -166,6 +154,11 @@ class WorldHandles:
     fixed_headings_rad: dict | None
     scene_graph: SceneGraph | None
     visualizer: MeshcatVisualizer | None
+    configs: dict
+    """Each UAV's encounter configuration (:meth:`UavSpec.resolved`), by name; a pair's d_col is
+    of both its vehicles (:func:`drake_ca.core.config.pair_collision_distance_m`)."""
+    vehicles: dict
+    """Each UAV's vehicle (its plant), by name."""
 
     def pipelines(self) -> dict:
         """The decision pipelines of the world, by UAV name."""
@@ -179,7 +172,8 @@ class WorldHandles:
         logs. ``placements`` maps every UAV's name to ``(p0, v)`` (world x-y at time 0);
         ``detection_range_m`` is the decision pipelines' range and ORCA's neighbour distance;
         ``observations`` maps names to a :class:`drake_ca.core.sensing.ObservationModel` (default
-        perfect, decide-once); ``policy`` replaces the decision pipelines' policy (None keeps it).
+        perfect, decide-once); ``policy`` replaces the decision pipelines' policy (None keeps
+        each one's; a dict replaces those of the UAVs it names).
 
         Raises:
             ValueError: a missing placement, or a fixed-heading diagram given other headings.
@@ -208,8 +202,9 @@ class WorldHandles:
             source.SetPlan(source.GetMyMutableContextFromRoot(root_context), straight_plan(p0, v, heading_rad=h))
             driver = self.driver.get(key)
             if self.drivers[key] == "decision":
+                own_policy = policy.get(key) if isinstance(policy, dict) else policy
                 driver.SetEncounter(root_context, nominal_plan=world, detection_range_m=detection_range_m,
-                                    observation=observations.get(key), policy=policy, frame_heading_rad=h,
+                                    observation=observations.get(key), policy=own_policy, frame_heading_rad=h,
                                     broadcasts=[_broadcast(self, p, observations) for p in self.peers[key]])
             elif self.drivers[key] == "orca":
                 driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
@@ -254,9 +249,10 @@ def MakeWorldDiagram(
         uavs: :class:`UavSpec` of every UAV (at least 2, unique names; each senses >= 1 peer
             unless it flies ``"straight"``).
         policy: Batch policy or single-policy callable of the decision pipelines (replaceable
-            per encounter); required when a driver is ``"decision"``.
-        vehicle: Vehicle parameters of every UAV.
-        encounter_config: Timing, thresholds and network input bounds (default from ``vehicle``).
+            per encounter); required when a decision UAV's :class:`UavSpec` gives none.
+        vehicle: Vehicle parameters of every UAV whose :class:`UavSpec` gives none.
+        encounter_config: Timing, thresholds and network input bounds (default from ``vehicle``),
+            of every UAV whose :class:`UavSpec` gives none (:meth:`UavSpec.resolved`).
         gains: Gains of the ``pd`` controller.
         controller: ``"pd"`` or ``"flatness"``: the tracking controller of every UAV.
         altitude_m: Cruise altitude of every UAV.
@@ -271,7 +267,8 @@ def MakeWorldDiagram(
 
     Raises:
         ValueError: fewer than 2 UAVs, a repeated name, an unknown driver, trigger, peer or
-            controller, no callable policy, or a ``vc`` band not in (0, altitude_m).
+            controller, no callable policy, a UAV's vehicle other than its encounter
+            config's, or a ``vc`` band not in (0, altitude_m).
     """
     uavs = [u if isinstance(u, UavSpec) else UavSpec(*u) for u in uavs]
     names = tuple(u.name for u in uavs)
@@ -292,23 +289,30 @@ def MakeWorldDiagram(
     check_trigger(decision_trigger, name="decision_trigger")
     check_controller(controller)
     drivers = {u.name: u.driver for u in uavs}
-    if "decision" in drivers.values() and (policy is None or not callable(policy)):
-        raise ValueError(f"policy={policy!r} is not callable")
+    policies = {u.name: u.policy if u.policy is not None else policy for u in uavs}
+    for u in uavs:
+        if u.driver == "decision" and (policies[u.name] is None or not callable(policies[u.name])):
+            raise ValueError(f"policy={policies[u.name]!r} is not callable")
     if fixed_headings_rad is not None:
         fixed_headings_rad = {k: float(fixed_headings_rad[k]) for k in names}
     config = encounter_config or EncounterConfig(vehicle=vehicle)
     family_of(config).check_altitude(config, altitude_m)
+    vehicles, configs = {}, {}
+    for u in uavs:
+        vehicles[u.name], configs[u.name] = u.resolved(vehicle, config)
+        if configs[u.name] is not config:
+            family_of(configs[u.name]).check_altitude(configs[u.name], altitude_m)
     orca = orca or OrcaConfig()
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph()) if meshcat is not None else None
-    start = straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]))
     uav, uav_diagram, frame, driver, logger, ref_logger, world = {}, {}, {}, {}, {}, {}, {}
     per_step = {TriggerType.kForced, TriggerType.kPerStep}
     for i, u in enumerate(uavs):
-        key, mode = u.name, u.driver
+        key, mode, own = u.name, u.driver, configs[u.name]
+        start = straight_plan(np.zeros(2), np.array([own.speed_m_s, 0.0]))  # a placeholder
         heading = 0.0 if fixed_headings_rad is None else fixed_headings_rad[key]
         diagram, handles = MakeUavDiagram(
-            name=f"uav_{key}", plan_input=mode != "straight", vehicle=vehicle, gains=gains,
+            name=f"uav_{key}", plan_input=mode != "straight", vehicle=vehicles[key], gains=gains,
             initial_plan=start, altitude_m=altitude_m, controller=u.controller or controller,
             yaw_reference_rad=yaw_reference_for_heading(heading))
         uav_diagram[key] = builder.AddSystem(diagram)
@@ -322,20 +326,20 @@ def MakeWorldDiagram(
             world[key] = uav_diagram[key].GetOutputPort("state")
         if mode == "decision":
             driver[key] = AddUavPipelineToBuilder(
-                builder, name=f"uav_{key}", config=config, policy=policy, altitude_m=altitude_m,
+                builder, name=f"uav_{key}", config=own, policy=policies[key], altitude_m=altitude_m,
                 nominal_plan=start, num_peers=len(u.peers), period_s=decision_period_s,
                 trigger=decision_trigger, monitor=monitors, perfect=perfect)
         elif mode == "orca":
             driver[key] = builder.AddNamedSystem(f"uav_{key}_orca", OrcaReference(
-                nominal=start, neighbor_distance_m=config.r_max_m, orca=orca,
-                radius_m=orca.radius_scale * config.collision_distance_m, num_peers=len(u.peers)))
+                nominal=start, neighbor_distance_m=own.r_max_m, orca=orca,
+                radius_m=orca.radius_scale * own.collision_distance_m, num_peers=len(u.peers)))
         logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("state"), builder, per_step)
         logger[key].set_name(f"uav_{key}_log")
         ref_logger[key] = LogVectorOutput(uav_diagram[key].GetOutputPort("reference"), builder, per_step)
         ref_logger[key].set_name(f"uav_{key}_reference_log")
         if scene_graph is not None:
             AirframeGeometry.AddToBuilder(builder, scene_graph=scene_graph, state_port=world[key],
-                                          name=f"uav_{key}", vehicle=vehicle, style=uav_style(key, i))
+                                          name=f"uav_{key}", vehicle=vehicles[key], style=uav_style(key, i))
     for u in uavs:
         key = u.name
         if drivers[key] == "decision":
@@ -361,17 +365,22 @@ def MakeWorldDiagram(
         names=names, peers={u.name: tuple(u.peers) for u in uavs}, drivers=drivers, uav=uav,
         uav_diagram=uav_diagram, frame=frame, driver=driver, logger=logger, reference_logger=ref_logger,
         config=config, altitude_m=float(altitude_m), controller=controller,
-        controllers={u.name: u.controller or controller for u in uavs}, fixed_headings_rad=fixed_headings_rad, scene_graph=scene_graph, visualizer=visualizer)
+        controllers={u.name: u.controller or controller for u in uavs}, fixed_headings_rad=fixed_headings_rad,
+        scene_graph=scene_graph, visualizer=visualizer, configs=configs, vehicles=vehicles)
 
 
 def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad: dict | None = None,
-                         controllers=("", ""), **kwargs) -> tuple[Diagram, WorldHandles]:
+                         controllers=("", ""), overrides=({}, {}), **kwargs) -> tuple[Diagram, WorldHandles]:
     """:func:`MakeWorldDiagram` of the two-UAV encounter: ``"a"`` and ``"b"``, each sensing the
     other, driven by ``drivers``, each flying its entry of ``controllers`` (empty: the world's
-    ``controller``; other keyword arguments as :func:`MakeWorldDiagram`'s)."""
-    if len(drivers) != 2 or len(controllers) != 2:
-        raise ValueError(f"drivers={drivers!r}, controllers={controllers!r}; an encounter has 2 UAVs")
-    uavs = [UavSpec(k, d, (p,), c) for k, d, p, c in zip(KEYS, drivers, ("b", "a"), controllers, strict=True)]
+    ``controller``) and of ``overrides`` (its own :class:`UavSpec` ``vehicle``,
+    ``encounter_config`` and ``policy``, a dict; other keyword arguments as
+    :func:`MakeWorldDiagram`'s)."""
+    if len(drivers) != 2 or len(controllers) != 2 or len(overrides) != 2:
+        raise ValueError(f"drivers={drivers!r}, controllers={controllers!r}, {len(overrides)} overrides; "
+                         "an encounter has 2 UAVs")
+    uavs = [UavSpec(k, d, (p,), c, **o)
+            for k, d, p, c, o in zip(KEYS, drivers, ("b", "a"), controllers, overrides, strict=True)]
     return MakeWorldDiagram(uavs, fixed_headings_rad=fixed_headings_rad, **kwargs)
 
 
