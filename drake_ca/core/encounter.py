@@ -60,21 +60,32 @@ class Encounter:
         return Encounter(*(rotate_xy_each(x, heading_rad) for x in (self.p_a, self.v_a, self.p_b, self.v_b)))
 
 
-def standard_encounter(angle_deg, range_m, *, speed_m_s: float) -> Encounter:
+def standard_encounter(angle_deg, range_m, *, speed_m_s: float, speed_b_m_s: float | None = None) -> Encounter:
     """docs/model.md's scenario: both UAVs at speed V reach the origin at the same instant.
 
     UAV A flies along +x; B's velocity is A's turned counter-clockwise by the approach angle
     (180 deg is head-on). At t = 0 their separation is ``range_m``, so each is
-    ``L = r / (2 sin(theta / 2))`` from the crossing point.
+    ``L = r / (2 sin(theta / 2))`` from the crossing point. With ``speed_b_m_s`` (B's own speed,
+    a pair of different UAVs) A flies at ``speed_m_s`` and B at ``speed_b_m_s``, still reaching
+    the origin together: each is ``V_i r / |v_a - v_b|`` from it, the time to go being
+    ``r / |v_a - v_b|`` (None: today's formula, bit for bit).
     """
     theta = np.radians(check_angle(angle_deg))
     check_range("range_m", range_m, 0.0, np.inf, low_open=True)
     check_range("speed_m_s", speed_m_s, 0.0, np.inf, low_open=True)
     theta, r = np.broadcast_arrays(theta, np.asarray(range_m, dtype=float))
-    dist = r / (2.0 * np.sin(theta / 2.0))
     u_a = np.stack([np.ones_like(theta), np.zeros_like(theta)], axis=-1)
     u_b = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    return Encounter(-dist[..., None] * u_a, speed_m_s * u_a, -dist[..., None] * u_b, speed_m_s * u_b)
+    if speed_b_m_s is None:
+        dist = r / (2.0 * np.sin(theta / 2.0))
+        return Encounter(-dist[..., None] * u_a, speed_m_s * u_a, -dist[..., None] * u_b, speed_m_s * u_b)
+    check_range("speed_b_m_s", speed_b_m_s, 0.0, np.inf, low_open=True)
+    # |v_a - v_b| by the law of cosines, as a square root of a sum (no cancellation at 180 deg)
+    half, dv = np.sin(theta / 2.0), speed_m_s - speed_b_m_s
+    closing = np.sqrt(dv * dv + 4.0 * speed_m_s * speed_b_m_s * half * half)
+    t_go = r / closing
+    return Encounter(-(speed_m_s * t_go)[..., None] * u_a, speed_m_s * u_a,
+                     -(speed_b_m_s * t_go)[..., None] * u_b, speed_b_m_s * u_b)
 
 
 @dataclass(frozen=True)

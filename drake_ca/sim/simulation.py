@@ -124,6 +124,12 @@ def default_end_time(angle_deg, range_m, config: EncounterConfig, lead_time_s: f
     longest plan: the push fraction is then 1).
     """
     enc = standard_encounter(angle_deg, range_m, speed_m_s=config.speed_m_s)
+    return encounter_end_time(enc, range_m, config, lead_time_s, policy=policy)
+
+
+def encounter_end_time(enc, range_m, config: EncounterConfig, lead_time_s: float, policy=None) -> float:
+    """:func:`default_end_time` of an encounter ``enc`` at its time 0 (the UAVs at ``range_m``):
+    what it computes, on any placement (e.g. two UAVs at different speeds)."""
     ctx = decision_context(enc, detection_range_m=range_m, config=config)
     if bool(ctx.active):
         family = family_of(config)

@@ -1,0 +1,196 @@
+"""Encounters between different UAVs, flown in Drake (issue 25, item 4; docs/vehicles.md).
+
+UAV a is preset A flying its own committed model (:func:`model_path`), UAV b preset B flying
+its own; each flies at its preset's cruise speed, on the standard encounter's collision course
+(both reach the crossing point together, :func:`drake_ca.core.encounter.standard_encounter` with
+B's own speed), with perfect sensing and the flatness controller, as :func:`drake_ca.sim.simulation.simulate`
+flies a twin. Each UAV's plant, controller and decision pipeline are its own
+(:class:`drake_ca.systems.world.UavSpec` overrides); the pair collides below the d_col of both
+airframes (:func:`drake_ca.core.config.pair_collision_distance_m`).
+
+**The pair's detection range** (:func:`pair_required_range_m`). Each model's R_req table holds,
+per approach angle, the time to go its twin pair needs (``RequiredRange.time_to_go_s``: R_req =
+time to go x closing speed). A pair of different UAVs is given the larger of the two UAVs' own
+tables at the pair's closing speed |v_a - v_b| (each table with its own floor): the time to go
+of the UAV that needs longer. With the peer's class broadcast each UAV can take that maximum;
+a UAV that does not know its peer's class assumes the least capable preset, the largest of
+every preset's table at that angle (``known_class=False``). A twin pair's range is its own
+table's, so twins fly exactly what ``simulate`` flies at that preset's R_req.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from drake_ca.core.config import EncounterConfig, pair_collision_distance_m
+from drake_ca.core.encounter import check_angle, standard_encounter
+from drake_ca.core.errors import check_range
+from drake_ca.core.paths import DEFAULT_POLICY
+from drake_ca.core.required_range import RequiredRange
+from drake_ca.core.sensing import ObservationModel
+from drake_ca.core.vehicles import PRESETS, preset
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.required_range import load_required_range
+from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, Flight, build_and_fly
+from drake_ca.sim.simulation import encounter_end_time
+from drake_ca.systems.trajectory import straight_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.world import DEFAULT_LEAD_TIME_S, DEFAULT_LOG_PERIOD_S
+
+PAIR_PRESETS = tuple(PRESETS)
+"""The presets that meet (every one has a committed model)."""
+
+
+def model_path(name: str) -> Path:
+    """The committed model of preset ``name``: the paper's vehicle flies ``agent_best.json``,
+    every other preset ``<name>/agent_best.json`` beside it."""
+    preset(name)  # an unknown name is one line listing the presets
+    return DEFAULT_POLICY if name == "paper" else DEFAULT_POLICY.parent / name / DEFAULT_POLICY.name
+
+
+@dataclass(frozen=True)
+class PairModel:
+    """One preset as it meets others: its model's policy, its encounter configuration (the file's:
+    vehicle, family settings, input scaling) and its R_req table against a twin."""
+
+    name: str
+    policy: object
+    config: EncounterConfig
+    table: RequiredRange
+
+    @property
+    def speed_m_s(self) -> float:
+        """Its cruise speed (the model file's vehicle)."""
+        return self.config.speed_m_s
+
+
+@cache
+def pair_model(name: str) -> PairModel:
+    """The :class:`PairModel` of preset ``name`` (each file read once per process).
+
+    Raises:
+        ValueError: an unknown preset, or a model file without an R_req table or of a vehicle
+            other than the preset's.
+    """
+    path = model_path(name)
+    batch, _genome, _doc, config, _ = load_policy(path)
+    if config.vehicle != preset(name).vehicle_config():
+        raise ValueError(f"{path}: its vehicle is not preset {name!r}'s")
+    table = load_required_range(path)
+    if table is None:
+        raise ValueError(f"{path} records no R_req table; run drake-ca required-range --write")
+    return PairModel(name=name, policy=batch, config=config, table=table)
+
+
+def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) -> float:
+    """|v_a - v_b| of two UAVs at these speeds whose courses differ by ``angle_deg``."""
+    half = math.sin(math.radians(float(check_angle(angle_deg))) / 2.0)
+    dv = speed_a_m_s - speed_b_m_s
+    return math.sqrt(dv * dv + 4.0 * speed_a_m_s * speed_b_m_s * half * half)
+
+
+def pair_required_range_m(angle_deg: float, a: str, b: str, *, known_class: bool = True) -> float:
+    """The detection range of presets ``a`` and ``b`` meeting at ``angle_deg`` (module docstring):
+    the largest of both UAVs' R_req tables at the pair's closing speed, or (``known_class=False``)
+    of every preset's."""
+    ma, mb = pair_model(a), pair_model(b)
+    v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
+    names = (a, b) if known_class else PAIR_PRESETS
+    return max(float(pair_model(n).table.r_req_m(angle_deg, v_c)) for n in names)
+
+
+@dataclass(frozen=True)
+class MixedFlight:
+    """One flown encounter of UAV a (preset ``a``) and UAV b (preset ``b``)."""
+
+    a: str
+    b: str
+    angle_deg: float
+    range_m: float
+    closing_speed_m_s: float
+    flight: Flight
+
+    @property
+    def min_separation_m(self) -> float:
+        """The flown closest pass (m)."""
+        return self.flight.min_separation_m
+
+    @property
+    def collision_distance_m(self) -> float:
+        """The pair's d_col (both airframes)."""
+        return self.flight.collision_distance_m
+
+    @property
+    def collided(self) -> bool:
+        """Diverged, or closer than the pair's d_col."""
+        return self.flight.collided
+
+    def vertical_separation_at_closest_m(self) -> float:
+        """|z_a - z_b| at the logged sample nearest the closest pass."""
+        i = int(np.argmin(np.abs(self.flight.times_s - self.flight.t_closest_s)))
+        return abs(float(self.flight.states["a"][i, 2] - self.flight.states["b"][i, 2]))
+
+
+def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
+              known_class: bool = True, controller: str = DEFAULT_CONTROLLER,
+              lead_time_s: float = DEFAULT_LEAD_TIME_S, accuracy: float = DEFAULT_ACCURACY,
+              log_period_s: float = DEFAULT_LOG_PERIOD_S) -> MixedFlight:
+    """Fly preset ``a`` (UAV a, along +x) against preset ``b`` (UAV b, turned by ``angle_deg``).
+
+    Args:
+        a, b: Preset names (:data:`PAIR_PRESETS`); each flies its own model at its cruise speed.
+        angle_deg: Approach angle in (0, 180].
+        range_m: Detection range of both UAVs; None: :func:`pair_required_range_m`.
+        known_class: With ``range_m`` None, the range when each knows the other's class.
+        controller: Both UAVs' tracking controller.
+        lead_time_s: Straight flight before the UAVs are ``range_m`` apart.
+        accuracy, log_period_s: As :func:`drake_ca.sim.simulation.simulate`'s.
+
+    Raises:
+        ValueError: an unknown preset, a bad angle or range.
+    """
+    ma, mb = pair_model(a), pair_model(b)
+    angle_deg = float(check_angle(angle_deg))
+    if range_m is None:
+        range_m = pair_required_range_m(angle_deg, a, b, known_class=known_class)
+    check_range("range_m", range_m, 0.0, math.inf, low_open=True)
+    # equal speeds: the twins' formula, so a twin is simulate's encounter bit for bit
+    speed_b = None if mb.speed_m_s == ma.speed_m_s else mb.speed_m_s
+    enc = standard_encounter(angle_deg, range_m, speed_m_s=ma.speed_m_s, speed_b_m_s=speed_b)
+    # each model's own plan end at the geometric decision (a twin's is simulate's)
+    t_end = max(encounter_end_time(enc, range_m, m.config, lead_time_s, policy=m.policy) for m in (ma, mb))
+    enc = enc.at(-lead_time_s)
+    headings = {key: heading_of_plan(straight_plan(p, v))
+                for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
+    obs = ObservationModel()
+    build = dict(policy=ma.policy, vehicle=ma.config.vehicle, encounter_config=ma.config,
+                 controller=controller, fixed_headings_rad=headings, decision_trigger="witness",
+                 monitors=False, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
+                                                 for m in (ma, mb)))
+    flight, _ = build_and_fly(build, encounter=enc, detection_range_m=float(range_m),
+                              observations={"a": obs, "b": obs}, t_end_s=t_end, accuracy=accuracy,
+                              context_accuracy=min(accuracy, WITNESS_ACCURACY), max_step_s=log_period_s,
+                              angle_deg=angle_deg)
+    return MixedFlight(a=a, b=b, angle_deg=angle_deg, range_m=float(range_m),
+                       closing_speed_m_s=closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s),
+                       flight=flight)
+
+
+def pairings(names=PAIR_PRESETS) -> list[tuple[str, str]]:
+    """Every unordered pairing of ``names``, twins included (21 for the six presets)."""
+    names = tuple(names)
+    return [(x, y) for i, x in enumerate(names) for y in names[i:]]
+
+
+def pair_collision_distance_of(a: str, b: str) -> float:
+    """The d_col of presets ``a`` and ``b`` (:func:`pair_collision_distance_m` of their vehicles)."""
+    return pair_collision_distance_m(preset(a).vehicle_config(), preset(b).vehicle_config())
+
+
+__all__ = ["PAIR_PRESETS", "MixedFlight", "PairModel", "closing_speed_m_s", "fly_mixed", "model_path",
+           "pair_collision_distance_of", "pair_model", "pair_required_range_m", "pairings"]
