@@ -14,8 +14,13 @@ time to go x closing speed). A pair of different UAVs is given the larger of the
 tables at the pair's closing speed |v_a - v_b| (each table with its own floor): the time to go
 of the UAV that needs longer. With the peer's class broadcast each UAV can take that maximum;
 a UAV that does not know its peer's class assumes the least capable preset, the largest of
-every preset's table at that angle (``known_class=False``). A twin pair's range is its own
-table's, so twins fly exactly what ``simulate`` flies at that preset's R_req.
+every preset's table at that angle. A twin pair's range is its own table's, so twins fly
+exactly what ``simulate`` flies at that preset's R_req. The rules (:data:`RANGE_RULES`):
+
+* ``"pair"``: both UAVs at the larger of the two tables (the peer's class known, broadcast);
+* ``"any"``: both at the largest of every preset's table (the class unknown: the least capable);
+* ``"own"``: each UAV at its own table, as if its peer were its twin (what a UAV that ignores
+  the peer's class would do; the contrast that shows why the pair needs the larger).
 """
 
 from __future__ import annotations
@@ -44,6 +49,8 @@ from drake_ca.systems.world import DEFAULT_LEAD_TIME_S, DEFAULT_LOG_PERIOD_S
 
 PAIR_PRESETS = tuple(PRESETS)
 """The presets that meet (every one has a committed model)."""
+RANGE_RULES = ("pair", "any", "own")
+"""How the two UAVs' detection ranges are chosen (module docstring)."""
 
 
 def model_path(name: str) -> Path:
@@ -104,6 +111,22 @@ def pair_required_range_m(angle_deg: float, a: str, b: str, *, known_class: bool
     return max(float(pair_model(n).table.r_req_m(angle_deg, v_c)) for n in names)
 
 
+def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> dict:
+    """Each UAV's detection range (``{"a": m, "b": m}``) under ``rule`` (:data:`RANGE_RULES`).
+
+    Raises:
+        ValueError: an unknown rule or preset.
+    """
+    if rule not in RANGE_RULES:
+        raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(RANGE_RULES)}")
+    if rule != "own":
+        r = pair_required_range_m(angle_deg, a, b, known_class=rule == "pair")
+        return {"a": r, "b": r}
+    ma, mb = pair_model(a), pair_model(b)
+    v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
+    return {key: float(m.table.r_req_m(angle_deg, v_c)) for key, m in (("a", ma), ("b", mb))}
+
+
 @dataclass(frozen=True)
 class MixedFlight:
     """One flown encounter of UAV a (preset ``a``) and UAV b (preset ``b``)."""
@@ -111,9 +134,15 @@ class MixedFlight:
     a: str
     b: str
     angle_deg: float
-    range_m: float
+    ranges_m: dict
+    """Each UAV's detection range, by key (``"a"``, ``"b"``)."""
     closing_speed_m_s: float
     flight: Flight
+
+    @property
+    def range_m(self) -> float:
+        """The larger of the two detection ranges (the UAVs start this far apart)."""
+        return max(self.ranges_m.values())
 
     @property
     def min_separation_m(self) -> float:
@@ -130,14 +159,15 @@ class MixedFlight:
         """Diverged, or closer than the pair's d_col."""
         return self.flight.collided
 
-    def vertical_separation_at_closest_m(self) -> float:
-        """|z_a - z_b| at the logged sample nearest the closest pass."""
-        i = int(np.argmin(np.abs(self.flight.times_s - self.flight.t_closest_s)))
-        return abs(float(self.flight.states["a"][i, 2] - self.flight.states["b"][i, 2]))
+    def vertical_separation_m(self, t_s: float | None = None) -> float:
+        """|z_a - z_b| flown at ``t_s`` (None: the closest pass), linear between logged samples."""
+        t = self.flight.t_closest_s if t_s is None else float(t_s)
+        z = [float(np.interp(t, self.flight.times_s, self.flight.states[k][:, 2])) for k in ("a", "b")]
+        return abs(z[0] - z[1])
 
 
 def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
-              known_class: bool = True, controller: str = DEFAULT_CONTROLLER,
+              rule: str = "pair", world_heading_deg: float = 0.0, controller: str = DEFAULT_CONTROLLER,
               lead_time_s: float = DEFAULT_LEAD_TIME_S, accuracy: float = DEFAULT_ACCURACY,
               log_period_s: float = DEFAULT_LOG_PERIOD_S) -> MixedFlight:
     """Fly preset ``a`` (UAV a, along +x) against preset ``b`` (UAV b, turned by ``angle_deg``).
@@ -145,26 +175,35 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
     Args:
         a, b: Preset names (:data:`PAIR_PRESETS`); each flies its own model at its cruise speed.
         angle_deg: Approach angle in (0, 180].
-        range_m: Detection range of both UAVs; None: :func:`pair_required_range_m`.
-        known_class: With ``range_m`` None, the range when each knows the other's class.
+        range_m: Detection range of both UAVs; None: ``rule``'s (:func:`detection_ranges_m`).
+        rule: With ``range_m`` None, how the ranges are chosen (:data:`RANGE_RULES`).
+        world_heading_deg: The whole encounter turned by this (0: A flies along +x, the world
+            course 0, at the course rule's 0/360 wrap).
         controller: Both UAVs' tracking controller.
         lead_time_s: Straight flight before the UAVs are ``range_m`` apart.
         accuracy, log_period_s: As :func:`drake_ca.sim.simulation.simulate`'s.
 
     Raises:
-        ValueError: an unknown preset, a bad angle or range.
+        ValueError: an unknown preset or rule, a bad angle or range.
     """
     ma, mb = pair_model(a), pair_model(b)
     angle_deg = float(check_angle(angle_deg))
     if range_m is None:
-        range_m = pair_required_range_m(angle_deg, a, b, known_class=known_class)
-    check_range("range_m", range_m, 0.0, math.inf, low_open=True)
+        ranges = detection_ranges_m(angle_deg, a, b, rule)
+    else:
+        check_range("range_m", range_m, 0.0, math.inf, low_open=True)
+        ranges = {"a": float(range_m), "b": float(range_m)}
+    # the pair starts at the larger range: the other UAV detects later, on its own range
+    range_m = max(ranges.values())
     # equal speeds: the twins' formula, so a twin is simulate's encounter bit for bit
     speed_b = None if mb.speed_m_s == ma.speed_m_s else mb.speed_m_s
     enc = standard_encounter(angle_deg, range_m, speed_m_s=ma.speed_m_s, speed_b_m_s=speed_b)
-    # each model's own plan end at the geometric decision (a twin's is simulate's)
-    t_end = max(encounter_end_time(enc, range_m, m.config, lead_time_s, policy=m.policy) for m in (ma, mb))
+    # each model's own plan end at its geometric decision (a twin's is simulate's)
+    t_end = max(encounter_end_time(enc, ranges[k], m.config, lead_time_s, policy=m.policy)
+                for k, m in (("a", ma), ("b", mb)))
     enc = enc.at(-lead_time_s)
+    if world_heading_deg:
+        enc = enc.turned(math.radians(float(world_heading_deg)))
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     obs = ObservationModel()
@@ -172,11 +211,12 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
                  controller=controller, fixed_headings_rad=headings, decision_trigger="witness",
                  monitors=False, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
                                                  for m in (ma, mb)))
-    flight, _ = build_and_fly(build, encounter=enc, detection_range_m=float(range_m),
+    one = ranges["a"] == ranges["b"]  # one range: the world's scalar, as simulate sets it
+    flight, _ = build_and_fly(build, encounter=enc, detection_range_m=range_m if one else ranges,
                               observations={"a": obs, "b": obs}, t_end_s=t_end, accuracy=accuracy,
                               context_accuracy=min(accuracy, WITNESS_ACCURACY), max_step_s=log_period_s,
                               angle_deg=angle_deg)
-    return MixedFlight(a=a, b=b, angle_deg=angle_deg, range_m=float(range_m),
+    return MixedFlight(a=a, b=b, angle_deg=angle_deg, ranges_m=ranges,
                        closing_speed_m_s=closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s),
                        flight=flight)
 
@@ -192,5 +232,6 @@ def pair_collision_distance_of(a: str, b: str) -> float:
     return pair_collision_distance_m(preset(a).vehicle_config(), preset(b).vehicle_config())
 
 
-__all__ = ["PAIR_PRESETS", "MixedFlight", "PairModel", "closing_speed_m_s", "fly_mixed", "model_path",
+__all__ = ["PAIR_PRESETS", "RANGE_RULES", "MixedFlight", "PairModel", "closing_speed_m_s", "detection_ranges_m",
+           "fly_mixed", "model_path",
            "pair_collision_distance_of", "pair_model", "pair_required_range_m", "pairings"]

@@ -164,13 +164,14 @@ class WorldHandles:
         """The decision pipelines of the world, by UAV name."""
         return {k: self.driver[k] for k in self.names if self.drivers[k] == "decision"}
 
-    def SetWorld(self, root_context, *, placements: dict, detection_range_m: float,
+    def SetWorld(self, root_context, *, placements: dict, detection_range_m: float | dict,
                  observations: dict | None = None, policy=None) -> dict:
         """Put one world into ``root_context`` and return each UAV's frame heading.
 
         Sets time 0, every plant on its nominal line ``p0 + v t`` in trim, no decisions, empty
         logs. ``placements`` maps every UAV's name to ``(p0, v)`` (world x-y at time 0);
-        ``detection_range_m`` is the decision pipelines' range and ORCA's neighbour distance;
+        ``detection_range_m`` is the decision pipelines' range and ORCA's neighbour distance (a
+        dict: each UAV's own, by name);
         ``observations`` maps names to a :class:`drake_ca.core.sensing.ObservationModel` (default
         perfect, decide-once); ``policy`` replaces the decision pipelines' policy (None keeps
         each one's; a dict replaces those of the UAVs it names).
@@ -178,7 +179,11 @@ class WorldHandles:
         Raises:
             ValueError: a missing placement, or a fixed-heading diagram given other headings.
         """
-        check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
+        own = isinstance(detection_range_m, dict)
+        ranges = detection_range_m if own else dict.fromkeys(self.names, detection_range_m)
+        for key in self.names:
+            check_range(f"detection_range_m_{key}" if own else "detection_range_m", ranges.get(key, math.nan),
+                        0.0, math.inf, low_open=True)
         missing = [k for k in self.names if k not in placements]
         if missing:
             raise ValueError(f"placements: no placement for UAV {missing[0]!r}")
@@ -203,19 +208,19 @@ class WorldHandles:
             driver = self.driver.get(key)
             if self.drivers[key] == "decision":
                 own_policy = policy.get(key) if isinstance(policy, dict) else policy
-                driver.SetEncounter(root_context, nominal_plan=world, detection_range_m=detection_range_m,
+                driver.SetEncounter(root_context, nominal_plan=world, detection_range_m=ranges[key],
                                     observation=observations.get(key), policy=own_policy, frame_heading_rad=h,
                                     broadcasts=[_broadcast(self, p, observations) for p in self.peers[key]])
             elif self.drivers[key] == "orca":
                 driver.SetEncounter(driver.GetMyMutableContextFromRoot(root_context),
-                                    nominal_plan=world, neighbor_distance_m=detection_range_m,
+                                    nominal_plan=world, neighbor_distance_m=ranges[key],
                                     frame_heading_rad=h)
             self.uav[key].SetStateOnReference(root_context)
             for log in (self.logger[key], self.reference_logger[key]):
                 log.FindMutableLog(root_context).Clear()
         return headings
 
-    def SetEncounter(self, root_context, *, encounter: Encounter, detection_range_m: float,
+    def SetEncounter(self, root_context, *, encounter: Encounter, detection_range_m: float | dict,
                      observations: dict | None = None, policy=None) -> dict:
         """:meth:`SetWorld` for the two UAVs ``"a"`` and ``"b"`` of ``encounter`` (time-0 placement)."""
         return self.SetWorld(root_context, placements={"a": (encounter.p_a, encounter.v_a),

@@ -1,0 +1,118 @@
+"""Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
+
+Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
+[--world-heading DEG] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
+at its own cruise speed, on the flatness controller, with perfect sensing
+(:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
+(:data:`drake_ca.evaluation.mixed_pairs.RANGE_RULES`: ``pair`` the larger of both R_req tables at
+the pair's closing speed, ``any`` every preset's, ``own`` each UAV its own table).
+
+UAV b (course = the approach angle) climbs under the course rule; a pairing of two presets is
+flown both ways round, so each preset is once the climber. Per pairing and angle the table prints
+the two ranges, the pair's d_col (the sum of both diameters), the smaller closest pass of the two
+flights, who climbed in it and when the pass was (from t3, the straight-line closest approach,
+when both reach the crossing), the vertical split at t3 that the two plans give in closed form
+beside the one Drake flew, and whether it collided.
+
+The closed form (:func:`planned_split_m`), from each UAV's decision record and its own model's
+settings: UAV i decides at t1_i, pushes from t2_i = t1_i + t_r (0.1 s) at a_i (the climber its
+magnitude x g, the descender min(magnitude, descent_push_g) x g) for the push fraction
+f_i = min(1, sqrt(2 band / ((1 + kappa) a_c,i tau_i^2))) of tau_i = t3 - t2_i (t3 the straight-line
+closest approach), then brakes at a_i / kappa; its offset at t3 is a_i tau_i^2 p_i with
+p_i = f^2 / 2 + f b - b^2 / (2 kappa), b = min(1 - f, kappa f). A lagging rotor costs the plan
+nothing to first order: the controller leads the feedforward by tau (docs/simulation.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from drake_ca.evaluation.mixed_pairs import (
+    RANGE_RULES,
+    detection_ranges_m,
+    fly_mixed,
+    pair_model,
+    pair_required_range_m,
+    pairings,
+)
+from drake_ca.systems.world import DEFAULT_LEAD_TIME_S
+
+
+def planned_split_m(flight, t3_s: float) -> float:
+    """|z_a - z_b| at ``t3_s`` of the two UAVs' step plans in closed form (module docstring)."""
+    z = {}
+    for key, name in (("a", flight.a), ("b", flight.b)):
+        record, cfg = flight.flight.decisions[key], pair_model(name).config
+        g, kappa = cfg.vehicle.gravity_m_s2, cfg.brake_ratio
+        a_c = record.magnitude * g
+        a_i = a_c if record.role > 0 else min(record.magnitude, cfg.descent_push_g) * g
+        tau = t3_s - (record.time_s + cfg.reaction_time_s)
+        f = min(1.0, math.sqrt(2.0 * cfg.altitude_band_m / ((1.0 + kappa) * a_c * tau * tau)))
+        b = min(1.0 - f, kappa * f)
+        z[key] = record.role * a_i * tau * tau * (0.5 * f * f + f * b - b * b / (2.0 * kappa))
+    return abs(z["a"] - z["b"])
+
+
+def measure(a: str, b: str, angle: float, rule: str, heading: float) -> dict:
+    """One flight of ``a`` (UAV a) against ``b`` and what the table prints of it."""
+    m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading)
+    t3 = DEFAULT_LEAD_TIME_S + m.range_m / m.closing_speed_m_s  # both reach the crossing then
+    d = m.flight.decisions
+    climber = next((name for key, name in (("a", a), ("b", b)) if d[key] is not None and d[key].role > 0), "-")
+    return {"a": a, "b": b, "angle_deg": angle, "ranges_m": m.ranges_m, "closing_speed_m_s": m.closing_speed_m_s,
+            "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m,
+            "collided": m.collided, "climber": climber, "roles": {k: d[k].role for k in d},
+            "t3_s": t3, "t_closest_s": m.flight.t_closest_s,
+            "split_planned_m": planned_split_m(m, t3), "split_flown_m": m.vertical_separation_m(t3),
+            "max_tracking_error_m": m.flight.max_tracking_error_m}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--angles", type=float, nargs="+", default=[30.0, 90.0, 180.0])
+    parser.add_argument("--rule", choices=RANGE_RULES, default="pair")
+    parser.add_argument("--world-heading", type=float, default=0.0, help="turn the whole encounter (deg)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    start, rows = time.perf_counter(), []
+    for x, y in pairings():
+        for angle in args.angles:
+            flights = [measure(x, y, angle, args.rule, args.world_heading)]
+            if x != y:
+                flights.append(measure(y, x, angle, args.rule, args.world_heading))
+            worst = min(flights, key=lambda f: f["min_separation_m"] - f["collision_distance_m"])
+            rows.append({"pairing": f"{x} + {y}", "angle_deg": angle,
+                         "r_req_m": pair_required_range_m(angle, x, y),
+                         "r_req_any_class_m": pair_required_range_m(angle, x, y, known_class=False),
+                         "own_ranges_m": detection_ranges_m(angle, x, y, "own"),
+                         "worst": worst, "flights": flights,
+                         "collisions": sum(f["collided"] for f in flights)})
+    wall = time.perf_counter() - start
+    if args.json:
+        json.dump({"rule": args.rule, "world_heading_deg": args.world_heading, "rows": rows, "wall_s": wall},
+                  sys.stdout, indent=1)
+        print()
+        return 0
+    print(f"rule {args.rule}, world heading {args.world_heading:g} deg; m")
+    print("| pairing | angle | R_req | R_req, class unknown | d_col | min sep (climber) | pass - t3 (s) "
+          "| split at t3, plan / Drake | collided |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        w = r["worst"]
+        print(f"| {r['pairing']} | {r['angle_deg']:g} | {r['r_req_m']:.3f} | {r['r_req_any_class_m']:.3f} | "
+              f"{w['collision_distance_m']:.3f} | {w['min_separation_m']:.3f} ({w['climber']}) | "
+              f"{w['t_closest_s'] - w['t3_s']:+.2f} | "
+              f"{w['split_planned_m']:.3f} / {w['split_flown_m']:.3f} | "
+              f"{'yes' if r['collisions'] else 'no'} ({r['collisions']} of {len(r['flights'])}) |")
+    n = sum(len(r["flights"]) for r in rows)
+    print(f"\n{sum(r['collisions'] for r in rows)} collisions in {n} flights; {wall:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
