@@ -1,7 +1,7 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
 Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
-[--world-heading DEG] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+[--world-heading DEG] [--range-scale K] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
 (:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
@@ -58,9 +58,11 @@ def planned_split_m(flight, t3_s: float) -> float:
     return abs(z["a"] - z["b"])
 
 
-def measure(a: str, b: str, angle: float, rule: str, heading: float) -> dict:
-    """One flight of ``a`` (UAV a) against ``b`` and what the table prints of it."""
-    m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading)
+def measure(a: str, b: str, angle: float, rule: str, heading: float, scale: float = 1.0) -> dict:
+    """One flight of ``a`` (UAV a) against ``b`` and what the table prints of it (``scale``: at
+    that fraction of the rule's range, one range for both)."""
+    r = None if scale == 1.0 else scale * max(detection_ranges_m(angle, a, b, rule).values())
+    m = fly_mixed(a, b, angle, r, rule=rule, world_heading_deg=heading)
     t3 = DEFAULT_LEAD_TIME_S + m.range_m / m.closing_speed_m_s  # both reach the crossing then
     d = m.flight.decisions
     climber = next((name for key, name in (("a", a), ("b", b)) if d[key] is not None and d[key].role > 0), "-")
@@ -77,14 +79,16 @@ def main(argv=None) -> int:
     parser.add_argument("--angles", type=float, nargs="+", default=[30.0, 90.0, 180.0])
     parser.add_argument("--rule", choices=RANGE_RULES, default="pair")
     parser.add_argument("--world-heading", type=float, default=0.0, help="turn the whole encounter (deg)")
+    parser.add_argument("--range-scale", type=float, default=1.0,
+                        help="fly at this fraction of the rule's range (both UAVs at the larger)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     start, rows = time.perf_counter(), []
     for x, y in pairings():
         for angle in args.angles:
-            flights = [measure(x, y, angle, args.rule, args.world_heading)]
+            flights = [measure(x, y, angle, args.rule, args.world_heading, args.range_scale)]
             if x != y:
-                flights.append(measure(y, x, angle, args.rule, args.world_heading))
+                flights.append(measure(y, x, angle, args.rule, args.world_heading, args.range_scale))
             worst = min(flights, key=lambda f: f["min_separation_m"] - f["collision_distance_m"])
             rows.append({"pairing": f"{x} + {y}", "angle_deg": angle,
                          "r_req_m": pair_required_range_m(angle, x, y),
@@ -98,7 +102,7 @@ def main(argv=None) -> int:
                   sys.stdout, indent=1)
         print()
         return 0
-    print(f"rule {args.rule}, world heading {args.world_heading:g} deg; m")
+    print(f"rule {args.rule}, world heading {args.world_heading:g} deg, range x {args.range_scale:g}; m")
     print("| pairing | angle | R_req | R_req, class unknown | d_col | min sep (climber) | pass - t3 (s) "
           "| split at t3, plan / Drake | collided |")
     print("|---|---|---|---|---|---|---|---|---|")
