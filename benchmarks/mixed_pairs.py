@@ -1,7 +1,7 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
 Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
-[--world-heading DEG] [--range-scale K] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+[--world-heading DEG] [--range-scale K] [--boundary] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
 (:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
@@ -14,6 +14,11 @@ the two ranges, the pair's d_col (the sum of both diameters), the smaller closes
 flights, who climbed in it and when the pass was (from t3, the straight-line closest approach,
 when both reach the crossing), the vertical split at t3 that the two plans give in closed form
 beside the one Drake flew, and whether it collided.
+
+``--range-scale K`` flies both UAVs at K times the larger of the rule's ranges; ``--boundary``
+adds, per pairing and angle, the smallest such K found collision-free (both ways round) by a
+7-step bisection in [0.25, 1] (0.26: it holds at the bisection's floor). ``--world-heading 45``
+keeps every course away from the course rule's 0/360 wrap (A's course is 0 at heading 0).
 
 The closed form (:func:`planned_split_m`), from each UAV's decision record and its own model's
 settings: UAV i decides at t1_i, pushes from t2_i = t1_i + t_r (0.1 s) at a_i (the climber its
@@ -74,6 +79,19 @@ def measure(a: str, b: str, angle: float, rule: str, heading: float, scale: floa
             "max_tracking_error_m": m.flight.max_tracking_error_m}
 
 
+def boundary_scale(a: str, b: str, angle: float, rule: str, heading: float, steps: int = 7) -> float:
+    """The smallest fraction of the rule's range (both UAVs at it) found collision-free by bisection
+    in [0.25, 1], both ways round (1: R_req itself collides or only just holds)."""
+    lo, hi = 0.25, 1.0  # lo collides (assumed), hi holds (checked by the table)
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if any(measure(x, y, angle, rule, heading, mid)["collided"] for x, y in {(a, b), (b, a)}):
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--angles", type=float, nargs="+", default=[30.0, 90.0, 180.0])
@@ -81,6 +99,8 @@ def main(argv=None) -> int:
     parser.add_argument("--world-heading", type=float, default=0.0, help="turn the whole encounter (deg)")
     parser.add_argument("--range-scale", type=float, default=1.0,
                         help="fly at this fraction of the rule's range (both UAVs at the larger)")
+    parser.add_argument("--boundary", action="store_true",
+                        help="also bisect the smallest collision-free fraction of the range (7 steps)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     start, rows = time.perf_counter(), []
@@ -96,6 +116,8 @@ def main(argv=None) -> int:
                          "own_ranges_m": detection_ranges_m(angle, x, y, "own"),
                          "worst": worst, "flights": flights,
                          "collisions": sum(f["collided"] for f in flights)})
+            if args.boundary:
+                rows[-1]["boundary_scale"] = boundary_scale(x, y, angle, args.rule, args.world_heading)
     wall = time.perf_counter() - start
     if args.json:
         json.dump({"rule": args.rule, "world_heading_deg": args.world_heading, "rows": rows, "wall_s": wall},
@@ -104,15 +126,16 @@ def main(argv=None) -> int:
         return 0
     print(f"rule {args.rule}, world heading {args.world_heading:g} deg, range x {args.range_scale:g}; m")
     print("| pairing | angle | R_req | R_req, class unknown | d_col | min sep (climber) | pass - t3 (s) "
-          "| split at t3, plan / Drake | collided |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| split at t3, plan / Drake | collided |" + (" holds down to |" if args.boundary else ""))
+    print("|---|---|---|---|---|---|---|---|---|" + ("---|" if args.boundary else ""))
     for r in rows:
         w = r["worst"]
         print(f"| {r['pairing']} | {r['angle_deg']:g} | {r['r_req_m']:.3f} | {r['r_req_any_class_m']:.3f} | "
               f"{w['collision_distance_m']:.3f} | {w['min_separation_m']:.3f} ({w['climber']}) | "
               f"{w['t_closest_s'] - w['t3_s']:+.2f} | "
               f"{w['split_planned_m']:.3f} / {w['split_flown_m']:.3f} | "
-              f"{'yes' if r['collisions'] else 'no'} ({r['collisions']} of {len(r['flights'])}) |")
+              f"{'yes' if r['collisions'] else 'no'} ({r['collisions']} of {len(r['flights'])}) |"
+              + (f" {r['boundary_scale']:.2f} R_req |" if args.boundary else ""))
     n = sum(len(r["flights"]) for r in rows)
     print(f"\n{sum(r['collisions'] for r in rows)} collisions in {n} flights; {wall:.0f} s")
     return 0
