@@ -177,7 +177,8 @@ class WorldHandles:
         each one's; a dict replaces those of the UAVs it names).
 
         Raises:
-            ValueError: a missing placement, or a fixed-heading diagram given other headings.
+            ValueError: a missing placement or detection range, a range not in (0, inf), or a
+                fixed-heading diagram given other headings.
         """
         own = isinstance(detection_range_m, dict)
         ranges = detection_range_m if own else dict.fromkeys(self.names, detection_range_m)
