@@ -57,17 +57,25 @@ class DecisionRecord:
         return self  # immutable (Drake deep-copies abstract state at every state copy)
 
 
-class Reports(tuple):
+class Shared(tuple):
+    """A tuple of immutable values held as abstract state: Drake deep-copies every abstract
+    state value several times per event (the state clone, each leaf's copy, the apply), and a
+    plain tuple is copied element by element; this one shares itself (same values, no walk)."""
+
+    __slots__ = ()
+
+    def __copy__(self) -> Shared:
+        return self
+
+    def __deepcopy__(self, memo) -> Shared:
+        return self
+
+
+class Reports(Shared):
     """The buffered sensor reports ``((time, peer state), ...)``: immutable, so the state
     copies Drake makes at every event share it instead of deep-copying 12 floats per report."""
 
     __slots__ = ()
-
-    def __copy__(self) -> Reports:
-        return self
-
-    def __deepcopy__(self, memo) -> Reports:
-        return self
 
 
 MIN_SEGMENT_S = 1e-9
@@ -94,4 +102,4 @@ def plan_trajectory(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolynomi
     return PiecewisePolynomial(segments, list(breaks))
 
 
-__all__ = ["MIN_SEGMENT_S", "DecisionRecord", "DecisionSetup", "Reports", "plan_trajectory"]
+__all__ = ["MIN_SEGMENT_S", "DecisionRecord", "DecisionSetup", "Reports", "Shared", "plan_trajectory"]

@@ -32,7 +32,7 @@ from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.hedge_resolution import resolve_hedge
 from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
 from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
-from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
+from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, Shared, plan_trajectory
 from drake_ca.systems.events import declare_check_events
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
@@ -74,7 +74,7 @@ class Monitor(LeafSystem):
         self._decision_plan = self.DeclareAbstractInputPort("decision_plan", AbstractValue.Make(nominal))
         # (memory or None before the first check after the decision, own records, own plan or
         # None, the confirmed decision or None)
-        self._state_index = self.DeclareAbstractState(AbstractValue.Make((None, (), None, None)))
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(Shared((None, (), None, None))))
         self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(nominal), self._calc_plan,
             prerequisites_of_calc={self.abstract_state_ticket(self._state_index),
@@ -90,7 +90,7 @@ class Monitor(LeafSystem):
             raise ValueError(f"monitor={monitor!r} must be a MonitorConfig or None")
         context.get_mutable_abstract_parameter(self._setup_index).set_value(
             MonitorSetup(monitor, decision, float(latency_s)))
-        context.get_mutable_abstract_state(self._state_index).set_value((None, (), None, None))
+        context.get_mutable_abstract_state(self._state_index).set_value(Shared((None, (), None, None)))
 
     def _state(self, context) -> tuple:
         return context.get_abstract_state(self._state_index).get_value()
@@ -150,7 +150,7 @@ class Monitor(LeafSystem):
         out = state.get_mutable_abstract_state(self._state_index)
         track = self._tracks.Eval(context)[decision.peer]  # the threat decided against
         if track is None:
-            out.set_value((mon, records, plan, confirmed))
+            out.set_value(Shared((mon, records, plan, confirmed)))
             return EventStatus.Succeeded()
         p_oth, v_oth = track
         t = context.get_time()
@@ -162,10 +162,10 @@ class Monitor(LeafSystem):
                                         own, p_oth, np.array(mon.velocity_sum) / mon.reports)
                 if adopted is not None:
                     new_plan, new_mon, confirmed = adopted
-                    out.set_value((new_mon, records, new_plan, confirmed))
+                    out.set_value(Shared((new_mon, records, new_plan, confirmed)))
                     return EventStatus.Succeeded()
                 mon = replace(mon, confirm_s=math.nan)
-            out.set_value((mon, records, plan, confirmed))
+            out.set_value(Shared((mon, records, plan, confirmed)))
             return EventStatus.Succeeded()
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         first = (decision.record if confirmed is None else confirmed,)
@@ -180,7 +180,7 @@ class Monitor(LeafSystem):
                                    latency_s=setup.latency_s,
                                    wrap_deg=protocol.wrap_deg if protocol.three_levels else None, **line)
             if action is None:  # not yet told apart: nothing else happens before the resolution
-                out.set_value((mon, records, plan, confirmed))
+                out.set_value(Shared((mon, records, plan, confirmed)))
                 return EventStatus.Succeeded()
         else:
             action = check(mon, first + records, monitor=setup.monitor, **line)
@@ -190,7 +190,7 @@ class Monitor(LeafSystem):
                 c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
             plan = Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
             records = records + (DecisionRecord(**action.record),)
-        out.set_value((action.state, records, plan, confirmed))
+        out.set_value(Shared((action.state, records, plan, confirmed)))
         return EventStatus.Succeeded()
 
     def _confirm(self, context, t, setup: MonitorSetup, first: DecisionRecord, own, p_oth, v_mean):

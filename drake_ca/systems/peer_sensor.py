@@ -35,11 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import AbstractParameterIndex, EventStatus, LeafSystem, ValueProducer
 
 from drake_ca.core.errors import check_range
 from drake_ca.core.sensing import SensorConfig
-from drake_ca.systems.decision_state import Reports
+from drake_ca.systems.decision_state import Reports, Shared
 from drake_ca.systems.events import declare_check_events
 from drake_ca.systems.plant import STATE_SIZE
 
@@ -102,11 +102,18 @@ class PeerSensor(LeafSystem):
         self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(SensorConfig()))
         self._own = self.DeclareVectorInputPort("own_state", STATE_SIZE)
         self._peers = [self.DeclareVectorInputPort(f"peer_state_{i}", STATE_SIZE) for i in range(self._n)]
-        self._history_index = self.DeclareAbstractState(AbstractValue.Make(tuple(Reports() for _ in range(self._n))))
+        self._history_index = self.DeclareAbstractState(AbstractValue.Make(Shared(Reports() for _ in range(self._n))))
         self._broadcast_index = self.DeclareAbstractParameter(AbstractValue.Make((None,) * self._n))
         # per peer: (heard identity or None, index of the last message considered; None: not
         # even those sent before the flight)
-        self._heard_index = self.DeclareAbstractState(AbstractValue.Make(((None, None),) * self._n))
+        self._heard_index = self.DeclareAbstractState(AbstractValue.Make(Shared(((None, None),) * self._n)))
+        # The buffers after this tick's sample are read twice per tick (the reports and the
+        # update): one cache entry computes them once.
+        self._buffers_entry = self.DeclareCacheEntry(
+            "buffers", ValueProducer(allocate=lambda: AbstractValue.Make(Shared()), calc=self._calc_buffers),
+            prerequisites_of_calc={self.time_ticket(), self.abstract_state_ticket(self._history_index),
+                                   self.abstract_parameter_ticket(AbstractParameterIndex(self._setup_index)),
+                                   *(self.input_port_ticket(p.get_index()) for p in [self._own, *self._peers])})
         self.DeclareAbstractOutputPort("reports", lambda: AbstractValue.Make((None,) * self._n), self._calc)
         self.DeclareAbstractOutputPort("identities", lambda: AbstractValue.Make((None,) * self._n),
                                        lambda context, out: out.set_value(tuple(h[0] for h in self._heard(context))))
@@ -130,8 +137,8 @@ class PeerSensor(LeafSystem):
             raise ValueError(f"broadcasts: {len(broadcasts)} given for {self._n} peers")
         context.get_mutable_abstract_parameter(self._setup_index).set_value(sensor)
         context.get_mutable_abstract_parameter(self._broadcast_index).set_value(broadcasts)
-        context.get_mutable_abstract_state(self._history_index).set_value(tuple(Reports() for _ in range(self._n)))
-        context.get_mutable_abstract_state(self._heard_index).set_value(((None, None),) * self._n)
+        context.get_mutable_abstract_state(self._history_index).set_value(Shared(Reports() for _ in range(self._n)))
+        context.get_mutable_abstract_state(self._heard_index).set_value(Shared(((None, None),) * self._n))
 
     def _heard(self, context) -> tuple:
         """Each peer's ``(identity or None, last message index)`` after this tick's messages."""
@@ -177,6 +184,9 @@ class PeerSensor(LeafSystem):
                                + ((t, tuple(peer.tolist()), in_range),)))
         return out
 
+    def _calc_buffers(self, context, value) -> None:
+        value.set_value(Shared(self._buffers(context, self.get_sensor(context), context.get_time())))
+
     def _calc(self, context, output) -> None:
         output.set_value(self.reports(context))
 
@@ -185,7 +195,7 @@ class PeerSensor(LeafSystem):
         t = context.get_time()
         sensor = self.get_sensor(context)
         if sensor.latency_s > 0.0:
-            samples = [self._aged(buf, t, sensor) for buf in self._buffers(context, sensor, t)]
+            samples = [self._aged(buf, t, sensor) for buf in self._buffers_entry.EvalAbstract(context).get_value()]
         else:
             own = self._own.Eval(context)
             samples = []
@@ -229,10 +239,10 @@ class PeerSensor(LeafSystem):
     def _update(self, context, state):
         sensor = self.get_sensor(context)
         if any(b is not None for b in context.get_abstract_parameter(self._broadcast_index).get_value()):
-            state.get_mutable_abstract_state(self._heard_index).set_value(self._heard(context))
+            state.get_mutable_abstract_state(self._heard_index).set_value(Shared(self._heard(context)))
         if sensor.latency_s > 0.0:
-            buffers = self._buffers(context, sensor, context.get_time())
-            state.get_mutable_abstract_state(self._history_index).set_value(tuple(buffers))
+            state.get_mutable_abstract_state(self._history_index).set_value(
+                self._buffers_entry.EvalAbstract(context).get_value())
         return EventStatus.Succeeded()
 
 

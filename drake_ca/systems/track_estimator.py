@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import AbstractParameterIndex, EventStatus, LeafSystem, ValueProducer
 
 from drake_ca.core.estimation import LatestReport
+from drake_ca.systems.decision_state import Shared
 from drake_ca.systems.events import declare_check_events
 
 
@@ -33,7 +34,15 @@ class TrackEstimator(LeafSystem):
         self._reports = self.DeclareAbstractInputPort("reports", AbstractValue.Make((None,) * self._n))
         # per peer: (horizontal, vertical) PeerEstimates (None before the first report; the
         # vertical channel only for the vertical family)
-        self._estimate_index = self.DeclareAbstractState(AbstractValue.Make(((None, None),) * self._n))
+        self._estimate_index = self.DeclareAbstractState(AbstractValue.Make(Shared(((None, None),) * self._n)))
+        # The estimates after this tick's report are read twice per tick (the tracks and the
+        # update): one cache entry computes them once.
+        self._estimates_entry = self.DeclareCacheEntry(
+            "estimates", ValueProducer(allocate=lambda: AbstractValue.Make(Shared(((None, None),) * self._n)),
+                                       calc=lambda context, value: value.set_value(Shared(self._estimates(context)))),
+            prerequisites_of_calc={self.input_port_ticket(self._reports.get_index()),
+                                   self.abstract_state_ticket(self._estimate_index),
+                                   self.abstract_parameter_ticket(AbstractParameterIndex(self._estimator_index))})
         self.DeclareAbstractOutputPort("tracks", lambda: AbstractValue.Make((None,) * self._n), self._calc)
         declare_check_events(self, trigger, self._update, period_s)
 
@@ -44,7 +53,7 @@ class TrackEstimator(LeafSystem):
     def SetEstimator(self, context, estimator) -> None:
         """Write one encounter's estimator into ``context`` and forget every estimate."""
         context.get_mutable_abstract_parameter(self._estimator_index).set_value(estimator)
-        context.get_mutable_abstract_state(self._estimate_index).set_value(((None, None),) * self._n)
+        context.get_mutable_abstract_state(self._estimate_index).set_value(Shared(((None, None),) * self._n))
 
     def _estimates(self, context) -> tuple:
         """Each peer's (horizontal, vertical) estimates after this tick's report."""
@@ -68,7 +77,7 @@ class TrackEstimator(LeafSystem):
         if not estimator.bridges:  # the latest report itself, only on a tick that has one
             return tuple(None if r is None else (r.position, r.velocity) for r in self._reports.Eval(context))
         out = []
-        for horizontal, vertical in self._estimates(context):
+        for horizontal, vertical in self._estimates_entry.EvalAbstract(context).get_value():
             if horizontal is None:
                 out.append(None)
                 continue
@@ -84,7 +93,8 @@ class TrackEstimator(LeafSystem):
 
     def _update(self, context, state):
         if self.get_estimator(context).bridges:
-            state.get_mutable_abstract_state(self._estimate_index).set_value(self._estimates(context))
+            state.get_mutable_abstract_state(self._estimate_index).set_value(
+                self._estimates_entry.EvalAbstract(context).get_value())
         return EventStatus.Succeeded()
 
 
