@@ -47,6 +47,7 @@ from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
 from drake_ca.core.sensing import check_setting
+from drake_ca.systems.events import run_checks
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, MakeEncounterDiagram, logged_states
 
 DEFAULT_ACCURACY = 1e-2
@@ -166,9 +167,16 @@ def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
 
 
 def _sense(simulator, handles, sensing: Sensing) -> None:
-    """Run the reports of undecided decision systems, tick by tick (module docstring)."""
-    diagram, context = simulator.get_system(), simulator.get_mutable_context()
+    """Run the reports of undecided decision systems, tick by tick (module docstring).
+
+    A tick runs every pipeline's checks (:func:`drake_ca.systems.events.run_checks`): the
+    world's only forced events (ORCA updates periodically; the loggers' and the visualizer's
+    forced events are publishes), so this is ``ExecuteForcedEvents(context, publish=False)``
+    of the diagram, bit for bit, without its copies of the whole state.
+    """
+    context = simulator.get_mutable_context()
     deciders = list(handles.pipelines().values())
+    checks = [s for d in deciders for s in d.checks]
     period = sensing.period_s
     k = max(0, math.floor(sensing.start_s / period) - 2)
     if k:
@@ -176,7 +184,7 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
     while deciders:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
-        diagram.ExecuteForcedEvents(context, publish=False)
+        run_checks(checks, context)
         late = k * period >= sensing.decide_stop_s
         deciders = [d for d in deciders if d.needs_reports(context) and not (late and d.undecided(context))]
         if k * period >= sensing.stop_s:

@@ -7,9 +7,16 @@ every ``period_s`` (a sampled sensor); ``"witness"`` only the initialization upd
 decision adds a witness function that isolates its trigger instant, for perfect sensing).
 ``"auto"`` is resolved by the pipeline's builder before any system is made
 (:func:`resolve_trigger`).
+
+:func:`run_checks` runs the external checks of given systems at one tick as
+``diagram.ExecuteForcedEvents(context, publish=False)`` does when theirs are the diagram's only
+forced events, without Drake's state copies (the flight's sensing loop, where a tick is
+otherwise mostly that overhead).
 """
 
 from __future__ import annotations
+
+from pydrake.systems.framework import EventStatus
 
 TRIGGERS = ("auto", "witness", "periodic", "external")
 """Values of ``trigger`` (module docstring)."""
@@ -41,10 +48,62 @@ def declare_check_events(system, trigger: str, update, period_s: float) -> None:
         raise ValueError("resolve trigger 'auto' first (resolve_trigger)")
     if trigger == "external":
         system.DeclareForcedUnrestrictedUpdateEvent(update)
+        system._external_check = update  # for run_checks
         return
     system.DeclareInitializationUnrestrictedUpdateEvent(update)
     if trigger == "periodic":
         system.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, update)
 
 
-__all__ = ["TRIGGERS", "check_trigger", "declare_check_events", "resolve_trigger"]
+class _Write:
+    __slots__ = ("_index", "_writes")
+
+    def __init__(self, writes: list, index) -> None:
+        self._writes, self._index = writes, index
+
+    def set_value(self, value) -> None:
+        self._writes.append((self._index, value))
+
+
+class _StateWrites:
+    """The ``state`` an update handler is given: records each abstract state it sets (the
+    handlers of :func:`declare_check_events` only set abstract states)."""
+
+    __slots__ = ("writes",)
+
+    def __init__(self) -> None:
+        self.writes: list = []
+
+    def get_mutable_abstract_state(self, index) -> _Write:
+        return _Write(self.writes, index)
+
+
+def run_checks(systems, root_context) -> None:
+    """One tick of the external checks of ``systems`` (each declared by
+    :func:`declare_check_events` with ``trigger="external"``) in ``root_context``.
+
+    As Drake's simultaneous unrestricted update: every handler reads the context as it was
+    before the tick, then the abstract states they set are written (a state no handler sets
+    keeps its value). This is ``diagram.ExecuteForcedEvents(root_context, publish=False)`` when
+    these are the diagram's only forced events, bit for bit, without its copies of the whole
+    state (each abstract value deep-copied three times) and its invalidation of everything
+    that depends on the continuous state.
+
+    Raises:
+        RuntimeError: a handler's status is a failure (as Drake's dispatch raises).
+    """
+    pending = []
+    for system in systems:
+        writes = _StateWrites()
+        status = system._external_check(system.GetMyContextFromRoot(root_context), writes)
+        if status.severity() == EventStatus.Severity.kFailed:
+            raise RuntimeError(f"{system.get_name()}: {status.message()}")
+        if writes.writes:
+            pending.append((system, writes.writes))
+    for system, writes in pending:
+        context = system.GetMyMutableContextFromRoot(root_context)
+        for index, value in writes:
+            context.get_mutable_abstract_state(index).set_value(value)
+
+
+__all__ = ["TRIGGERS", "check_trigger", "declare_check_events", "resolve_trigger", "run_checks"]

@@ -45,6 +45,9 @@ class PipelineHandles:
     """Inputs: each sensed peer's world-frame state."""
     plan_port: object
     """Output: the plan the UAV flies (the monitor's, else the decision's)."""
+    checks: tuple = ()
+    """Its systems with external checks, in order (``trigger="external"``; else none):
+    :func:`drake_ca.systems.events.run_checks` runs a tick of them."""
 
     def _ctx(self, system, root_context):
         return system.GetMyContextFromRoot(root_context)
@@ -152,7 +155,8 @@ def AddUavPipelineToBuilder(builder: DiagramBuilder, *, name: str, config: Encou
         name=name, sensor=sensor, estimator=estimator, decision=decision, monitor=mon,
         own_state_ports=tuple(own_inputs),
         peer_state_ports=tuple(sensor.GetInputPort(f"peer_state_{i}") for i in range(num_peers)),
-        plan_port=plan_port)
+        plan_port=plan_port,
+        checks=tuple(s for s in (sensor, estimator, decision, mon) if s is not None) if trigger == "external" else ())
 
 
 def MakeUavPipelineDiagram(*, name: str = "uav", **kwargs):
