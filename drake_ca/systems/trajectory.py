@@ -111,6 +111,8 @@ class TrajectoryEvaluator:
     operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
     about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us. With
     ``derivative_order=4`` the jerk ``(c_i i (i-1) (i-2)) x**(i-3)`` and snap are appended.
+    A segment is compiled when first evaluated (a compile costs about 0.4 ms, and a plan
+    replaced early, as a monitor's escape replaces a decision's, never reaches its last ones).
     """
 
     def __init__(self, trajectory: PiecewisePolynomial, derivative_order: int = 2) -> None:
@@ -134,8 +136,7 @@ class TrajectoryEvaluator:
             self.segments.append(axes)
         self.n_powers = max(len(axis[0]) for axes in self.segments for axis in axes)
         self._last = len(self.segments) - 1
-        self._compiled = [(self.breaks[seg], _compile_segment(axes, self.rows, derivative_order))
-                          for seg, axes in enumerate(self.segments)]
+        self._compiled = [None] * len(self.segments)
 
     def _segment(self, t: float) -> int:
         return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
@@ -145,8 +146,10 @@ class TrajectoryEvaluator:
         t = self.t0 if time_s < self.t0 else (self.t1 if time_s > self.t1 else time_s)
         seg = bisect_right(self.breaks, t) - 1
         seg = 0 if seg < 0 else (self._last if seg > self._last else seg)
-        start, fn = self._compiled[seg]
-        return fn(t - start, time_s - t, t == time_s, altitude_m)
+        fn = self._compiled[seg]
+        if fn is None:
+            fn = self._compiled[seg] = _compile_segment(self.segments[seg], self.rows, self.derivative_order)
+        return fn(t - self.breaks[seg], time_s - t, t == time_s, altitude_m)
 
     def reference_loop(self, time_s: float, altitude_m: float) -> list:
         """:meth:`reference` written as loops over the coefficients (the specification)."""
