@@ -32,6 +32,7 @@ plan (normalised coefficients of :mod:`drake_ca.core.minsnap`). The flatness tra
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -159,10 +160,20 @@ def plan_derivatives(breaks, coeffs, times, orders) -> list:
     table = powers(x, n_coef)  # (N, powers)
     out = []
     for k in orders:
-        fall = np.array([math.perm(i, k) for i in range(n_coef)], dtype=float)
-        rows = fall * table[:, np.maximum(np.arange(n_coef) - k, 0)]
+        fall, columns = _falling(n_coef, k)
+        rows = fall * table[:, columns]
         out.append(np.einsum("nc,ncd->nd", rows, c) / ipow(h, k)[:, None])
     return out
+
+
+@functools.cache
+def _falling(n_coef: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k-th derivative's factors i (i-1) ... (i-k+1) of each power and the power column
+    each multiplies (the same arrays every call: built once)."""
+    fall = np.array([math.perm(i, k) for i in range(n_coef)], dtype=float)
+    columns = np.maximum(np.arange(n_coef) - k, 0)
+    fall.flags.writeable = columns.flags.writeable = False
+    return fall, columns
 
 
 def plan_rotor_thrusts(breaks, coeffs, *, vehicle: VehicleConfig, yaw_rad: float,

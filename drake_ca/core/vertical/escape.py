@@ -195,6 +195,17 @@ def evaluate(breaks, coeffs, t, derivative: int = 0) -> np.ndarray:
     return out
 
 
+def evaluate_with_velocity(breaks, coeffs, t) -> tuple[np.ndarray, np.ndarray]:
+    """``(evaluate(breaks, coeffs, t), evaluate(breaks, coeffs, t, 1))`` from one
+    :func:`~drake_ca.core.flat_inverse.plan_derivatives` call: the value's own velocity is the
+    velocity's (each order is summed alone), so both are the two calls' bits."""
+    breaks = np.asarray(breaks, float)
+    t = np.atleast_1d(np.asarray(t, float))
+    tc = np.clip(t, breaks[0], breaks[-1])
+    p, v = plan_derivatives(breaks, coeffs, tc, (0, 1))
+    return p + v * (t - tc)[:, None], v
+
+
 def predicted_min_separation(breaks, coeffs, peer_p, peer_v, t0_s: float, t1_s: float):
     """``(d_min, t_min)`` over [t0_s, t1_s] between the 3-D plan ``(breaks, coeffs)`` and a
     peer at ``peer_p + peer_v (t - t0_s)``: sampled every :data:`PREDICTION_STEP_S`, then
@@ -258,5 +269,6 @@ def choose_sense(*, own_vz_m_s, peer_vz_m_s, own_is_reference: bool, separation_
 
 
 __all__ = ["MAX_ESCAPES", "MAX_HOLD_S", "MIN_GAIN_M", "PREDICTION_AFTER_S", "PREDICTION_STEP_S", "VERTICAL_SPEED_THRESHOLD_M_S", "Escape",
-           "choose_sense", "clearing_time", "closest_approach_time", "escape_coefficients", "evaluate", "plan_escape",
+           "choose_sense", "clearing_time", "closest_approach_time", "escape_coefficients", "evaluate",
+           "evaluate_with_velocity", "plan_escape",
            "predicted_min_separation"]

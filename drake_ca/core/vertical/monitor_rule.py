@@ -41,6 +41,7 @@ from drake_ca.core.vertical.escape import (
     closest_approach_time,
     escape_coefficients,
     evaluate,
+    evaluate_with_velocity,
     plan_escape,
     predicted_min_separation,
 )
@@ -142,7 +143,8 @@ def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m, climb_band_m=
     if mon.breaks_s is None:
         return None
     breaks, coeffs = mon.breaks_s, mon.coefficients
-    z, vz = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1))
+    p, v = evaluate_with_velocity(breaks, coeffs, [t])
+    z, vz = float(p[0, 2]), float(v[0, 2])
     offset = z - altitude_m
     if abs(vz) > HOLD_REST_M_S or abs(offset) < HOLD_MIN_OFFSET_M:
         return None
