@@ -47,7 +47,7 @@ from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
 from drake_ca.core.sensing import check_setting
-from drake_ca.systems.events import run_checks
+from drake_ca.systems.events import bind_checks, run_checks
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, MakeEncounterDiagram, logged_states
 
 DEFAULT_ACCURACY = 1e-2
@@ -176,7 +176,7 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
     """
     context = simulator.get_mutable_context()
     deciders = list(handles.pipelines().values())
-    checks = [s for d in deciders for s in d.checks]
+    checks = bind_checks([s for d in deciders for s in d.checks], context)
     period = sensing.period_s
     k = max(0, math.floor(sensing.start_s / period) - 2)
     if k:
@@ -184,7 +184,7 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
     while deciders:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
-        run_checks(checks, context)
+        run_checks(checks)
         late = k * period >= sensing.decide_stop_s
         deciders = [d for d in deciders if d.needs_reports(context) and not (late and d.undecided(context))]
         if k * period >= sensing.stop_s:

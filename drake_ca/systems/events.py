@@ -78,9 +78,15 @@ class _StateWrites:
         return _Write(self.writes, index)
 
 
-def run_checks(systems, root_context) -> None:
-    """One tick of the external checks of ``systems`` (each declared by
-    :func:`declare_check_events` with ``trigger="external"``) in ``root_context``.
+def bind_checks(systems, root_context) -> tuple:
+    """``(system, its context)`` for each of ``systems`` in ``root_context``, for :func:`run_checks`
+    (a flight's ticks share one root context: the subcontexts are looked up once)."""
+    return tuple((system, system.GetMyMutableContextFromRoot(root_context)) for system in systems)
+
+
+def run_checks(checks) -> None:
+    """One tick of the external checks of ``checks`` (:func:`bind_checks` pairs of systems, each
+    declared by :func:`declare_check_events` with ``trigger="external"``, and their contexts).
 
     As Drake's simultaneous unrestricted update: every handler reads the context as it was
     before the tick, then the abstract states they set are written (a state no handler sets
@@ -93,17 +99,16 @@ def run_checks(systems, root_context) -> None:
         RuntimeError: a handler's status is a failure (as Drake's dispatch raises).
     """
     pending = []
-    for system in systems:
+    for system, context in checks:
         writes = _StateWrites()
-        status = system._external_check(system.GetMyContextFromRoot(root_context), writes)
+        status = system._external_check(context, writes)
         if status.severity() == EventStatus.Severity.kFailed:
             raise RuntimeError(f"{system.get_name()}: {status.message()}")
         if writes.writes:
-            pending.append((system, writes.writes))
-    for system, writes in pending:
-        context = system.GetMyMutableContextFromRoot(root_context)
+            pending.append((context, writes.writes))
+    for context, writes in pending:
         for index, value in writes:
             context.get_mutable_abstract_state(index).set_value(value)
 
 
-__all__ = ["TRIGGERS", "check_trigger", "declare_check_events", "resolve_trigger", "run_checks"]
+__all__ = ["TRIGGERS", "bind_checks", "check_trigger", "declare_check_events", "resolve_trigger", "run_checks"]

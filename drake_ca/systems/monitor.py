@@ -131,14 +131,21 @@ class Monitor(LeafSystem):
         own = self._state(context)[2]
         return (own if own is not None else self._decision_plan.Eval(context)).version
 
+    def _store(self, state, old: tuple, *value) -> None:
+        """Write the memory ``value`` unless every part is the one ``old`` holds: a write
+        invalidates the plan output and all that depends on it, for nothing when unchanged."""
+        if any(a is not b for a, b in zip(old, value, strict=True)):
+            state.get_mutable_abstract_state(self._state_index).set_value(Shared(value))
+
     def _update(self, context, state):
-        if self.get_setup(context).monitor is None:
+        setup = self.get_setup(context)
+        if setup.monitor is None:
             return EventStatus.DidNothing()
         decision = self._decision.Eval(context)
         if decision.record is None:
             return EventStatus.DidNothing()
-        mon, records, plan, confirmed = self._state(context)
-        setup = self.get_setup(context)
+        old = self._state(context)
+        mon, records, plan, confirmed = old
         protocol = setup.decision.protocol
         if mon is None:  # the first check after the decision
             rec = decision.record
@@ -147,10 +154,9 @@ class Monitor(LeafSystem):
                                 period_s=self._period, hedge=int(rec.role) if protocol.hedges and rec.active else 0)
         elif mon.done:
             return EventStatus.DidNothing()
-        out = state.get_mutable_abstract_state(self._state_index)
         track = self._tracks.Eval(context)[decision.peer]  # the threat decided against
         if track is None:
-            out.set_value(Shared((mon, records, plan, confirmed)))
+            self._store(state, old, mon, records, plan, confirmed)
             return EventStatus.Succeeded()
         p_oth, v_oth = track
         t = context.get_time()
@@ -162,10 +168,10 @@ class Monitor(LeafSystem):
                                         own, p_oth, np.array(mon.velocity_sum) / mon.reports)
                 if adopted is not None:
                     new_plan, new_mon, confirmed = adopted
-                    out.set_value(Shared((new_mon, records, new_plan, confirmed)))
+                    self._store(state, old, new_mon, records, new_plan, confirmed)
                     return EventStatus.Succeeded()
                 mon = replace(mon, confirm_s=math.nan)
-            out.set_value(Shared((mon, records, plan, confirmed)))
+            self._store(state, old, mon, records, plan, confirmed)
             return EventStatus.Succeeded()
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         first = (decision.record if confirmed is None else confirmed,)
@@ -180,7 +186,7 @@ class Monitor(LeafSystem):
                                    latency_s=setup.latency_s,
                                    wrap_deg=protocol.wrap_deg if protocol.three_levels else None, **line)
             if action is None:  # not yet told apart: nothing else happens before the resolution
-                out.set_value(Shared((mon, records, plan, confirmed)))
+                self._store(state, old, mon, records, plan, confirmed)
                 return EventStatus.Succeeded()
         else:
             action = check(mon, first + records, monitor=setup.monitor, **line)
@@ -190,7 +196,7 @@ class Monitor(LeafSystem):
                 c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
             plan = Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
             records = records + (DecisionRecord(**action.record),)
-        out.set_value(Shared((action.state, records, plan, confirmed)))
+        self._store(state, old, action.state, records, plan, confirmed)
         return EventStatus.Succeeded()
 
     def _confirm(self, context, t, setup: MonitorSetup, first: DecisionRecord, own, p_oth, v_mean):

@@ -60,11 +60,11 @@ def test_every_tick_of_a_protocol_flight_is_drakes_forced_update(monkeypatch, ca
     ticks = []
     run_checks = flight.run_checks
 
-    def checked(systems, context):
-        handles = checked.handles
+    def checked(checks):
+        handles, context = checked.handles, checked.simulator.get_mutable_context()
         drake = context.Clone()
-        checked.diagram.ExecuteForcedEvents(drake, publish=False)
-        run_checks(systems, context)
+        checked.simulator.get_system().ExecuteForcedEvents(drake, publish=False)
+        run_checks(checks)
         assert _states(handles, context) == _states(handles, drake)
         assert np.array_equal(context.get_continuous_state_vector().CopyToVector(),
                               drake.get_continuous_state_vector().CopyToVector())
@@ -73,7 +73,7 @@ def test_every_tick_of_a_protocol_flight_is_drakes_forced_update(monkeypatch, ca
     sense = flight._sense
 
     def spy(simulator, handles, sensing):
-        checked.handles, checked.diagram = handles, simulator.get_system()
+        checked.handles, checked.simulator = handles, simulator
         return sense(simulator, handles, sensing)
 
     monkeypatch.setattr(flight, "run_checks", checked)
