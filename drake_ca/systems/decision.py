@@ -150,6 +150,11 @@ class DecisionSystem(LeafSystem):
         return self._config
 
     @property
+    def evaluators(self) -> EvaluatorCache:
+        """Its compiled plans (its monitor shares them: both evaluate the nominal plan)."""
+        return self._evaluators
+
+    @property
     def altitude_m(self) -> float | None:
         """The cruise altitude of 3-D plans (None for the lateral families)."""
         return self._altitude_m

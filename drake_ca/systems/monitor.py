@@ -54,16 +54,17 @@ class MonitorSetup:
 
 
 class Monitor(LeafSystem):
-    """See the module docstring (``config`` a vertical config; ``period_s`` the sensor period)."""
+    """See the module docstring (``config`` a vertical config; ``period_s`` the sensor period;
+    ``evaluators`` the compiled plans to share, its decision's: None, its own)."""
 
     def __init__(self, *, config: EncounterConfig, altitude_m: float, period_s: float = 0.01,
-                 trigger: str = "external") -> None:
+                 trigger: str = "external", evaluators: EvaluatorCache | None = None) -> None:
         super().__init__()
         if not family_of(config).monitors:
             raise ValueError(f"maneuver_family={config.maneuver_family!r} has no monitor")
         self._config, self._cfg = config, as_vertical_config(config)
         self._family, self._altitude_m, self._period = family_of(config), float(altitude_m), float(period_s)
-        self._evaluators = EvaluatorCache()
+        self._evaluators = EvaluatorCache() if evaluators is None else evaluators
         nominal = straight_plan(np.zeros(2), np.array([config.speed_m_s, 0.0]))
         setup = MonitorSetup(MonitorConfig(), DecisionSetup(nominal_plan=nominal, detection_range_m=1.0,
                                                             policy=None))

@@ -145,7 +145,8 @@ def AddUavPipelineToBuilder(builder: DiagramBuilder, *, name: str, config: Encou
     plan_port, mon = decision.GetOutputPort("plan"), None
     own_inputs = [sensor.GetInputPort("own_state"), decision.GetInputPort("own_state")]
     if with_monitor:
-        mon = builder.AddNamedSystem(f"{name}_monitor", Monitor(config=config, altitude_m=altitude_m, **kw))
+        mon = builder.AddNamedSystem(f"{name}_monitor", Monitor(config=config, altitude_m=altitude_m,
+                                                                evaluators=decision.evaluators, **kw))
         builder.Connect(estimator.GetOutputPort("tracks"), mon.GetInputPort("tracks"))
         builder.Connect(decision.GetOutputPort("decision"), mon.GetInputPort("decision"))
         builder.Connect(decision.GetOutputPort("plan"), mon.GetInputPort("decision_plan"))

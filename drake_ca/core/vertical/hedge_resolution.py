@@ -113,7 +113,8 @@ def resolve_hedge(mon: MonitorState, decision_time_s: float, *, t: float, p_line
     t_cpa = max(closest_approach_time(p_line, v_line, p_oth, v_oth, t), t)
     onset = _onset(mon, t_report, vz)
     changed = not (onset == mon.peer_onset_s or (math.isnan(onset) and math.isnan(mon.peer_onset_s)))
-    mon = replace(mon, peer_onset_s=onset)
+    if changed:
+        mon = replace(mon, peer_onset_s=onset)
     kw = dict(t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth, config=cfg, altitude_m=altitude_m,
               climb_band_m=climb_band_m, separation_m=float(math.hypot(*(p_oth[0:2] - own_p))))
     watching = not math.isnan(mon.watch_until_s)
