@@ -21,7 +21,15 @@ training/agent_vertical.toml with an R_req of 20 draws at 5-180 deg (about a min
 ``--family protocol`` measures the committed model with the hedge protocol (observed, three
 levels, at its any-peer R_req, the monitor watching with an 80 m sensor until it is done:
 training/campaign_protocol's nominal case) beside decide-once at its cooperative R_req (no
-estimator, no monitor), and prints the ratio (issue 24's target: at least 0.5).
+estimator, no monitor), and prints the ratio (issue 24's target: at least 0.5). Its flights are
+bit for bit those of decide-once's own code paths, so the protocol's extra cost is structural:
+about 1.44 x the simulated time (1.46 x the integrator steps, its 10-30 ms ticks cutting them)
+and 50 sensing ticks per encounter against 19. In instructions (callgrind, 6 of the 40
+encounters) the protocol took 562 M per encounter against decide-once's 294 M (0.52) before the
+ticks ran without Drake's state copies (``drake_ca.systems.events.run_checks``), 480 M against
+285 M (0.59) after; about 66 % of it is then the integration (mostly the Python flatness law),
+20 % the pipelines' ticks, 7 % compiling plan segments, the rest setting up and measuring. The
+wall-clock ratio on a shared 2-core host swings by +-0.15 between runs; take the median of several.
 """
 
 from __future__ import annotations
