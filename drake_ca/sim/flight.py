@@ -22,7 +22,8 @@ Measurements (docs/simulation.md):
   errors, measured on what was flown until then.
 
 Sensing (``sensing``): decision systems with ``trigger="external"`` report only when the
-flight runs their forced events. :func:`fly` ticks every ``period_s`` from just before
+flight runs their forced events' handlers (:func:`drake_ca.systems.events.run_checks`, Drake's
+update without its state copies). :func:`fly` ticks every ``period_s`` from just before
 ``start_s`` (no report can exist before the true range crossing) until every decision system
 has decided or ``stop_s`` has passed, and drops a pipeline still undecided at ``decide_stop_s``
 (a later decision has tau <= 0), then flies the rest in

@@ -30,8 +30,6 @@ def _canon(x):
         return (type(x).__name__,) + tuple(_canon(getattr(x, f.name)) for f in dataclasses.fields(x))
     if isinstance(x, (tuple, list)):
         return (type(x).__name__,) + tuple(_canon(v) for v in x)
-    if hasattr(x, "trajectory") and hasattr(x, "version"):  # a Plan
-        return ("plan", x.version, _canon(x.trajectory))
     return x
 
 
