@@ -22,7 +22,8 @@ Measurements (docs/simulation.md):
   errors, measured on what was flown until then.
 
 Sensing (``sensing``): decision systems with ``trigger="external"`` report only when the
-flight runs their forced events. :func:`fly` ticks every ``period_s`` from just before
+flight runs their forced events' handlers (:func:`drake_ca.systems.events.run_checks`, Drake's
+update without its state copies). :func:`fly` ticks every ``period_s`` from just before
 ``start_s`` (no report can exist before the true range crossing) until every decision system
 has decided or ``stop_s`` has passed, and drops a pipeline still undecided at ``decide_stop_s``
 (a later decision has tau <= 0), then flies the rest in
@@ -48,6 +49,7 @@ from drake_ca.core.family import family_of
 from drake_ca.core.rotations import frame_to_world_xy
 from drake_ca.core.sampled_separation import hermite_min_separation
 from drake_ca.core.sensing import check_setting
+from drake_ca.systems.events import bind_checks, run_checks
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, MakeEncounterDiagram, logged_states
 
 DEFAULT_ACCURACY = 1e-2
@@ -168,9 +170,16 @@ def _world(x: np.ndarray, heading_rad: float) -> np.ndarray:
 
 
 def _sense(simulator, handles, sensing: Sensing) -> None:
-    """Run the reports of undecided decision systems, tick by tick (module docstring)."""
-    diagram, context = simulator.get_system(), simulator.get_mutable_context()
+    """Run the reports of undecided decision systems, tick by tick (module docstring).
+
+    A tick runs every pipeline's checks (:func:`drake_ca.systems.events.run_checks`): the
+    world's only forced events (ORCA updates periodically; the loggers' and the visualizer's
+    forced events are publishes), so this is ``ExecuteForcedEvents(context, publish=False)``
+    of the diagram, bit for bit, without its copies of the whole state.
+    """
+    context = simulator.get_mutable_context()
     deciders = list(handles.pipelines().values())
+    checks = bind_checks([s for d in deciders for s in d.checks], context)
     period = sensing.period_s
     k = max(0, math.floor(sensing.start_s / period) - 2)
     if k:
@@ -178,7 +187,7 @@ def _sense(simulator, handles, sensing: Sensing) -> None:
     while deciders:
         if context.get_time() < k * period:
             simulator.AdvanceTo(k * period)
-        diagram.ExecuteForcedEvents(context, publish=False)
+        run_checks(checks)
         late = k * period >= sensing.decide_stop_s
         deciders = [d for d in deciders if d.needs_reports(context) and not (late and d.undecided(context))]
         if k * period >= sensing.stop_s:
