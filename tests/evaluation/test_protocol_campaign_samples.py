@@ -11,6 +11,9 @@ At 200 ms of latency the middle of three levels learned its peer's level 0.35 s 
 and switched 0.1 s later, 30-80 ms before the closest approach, at a range that added only the
 decision's latency (1.22-1.36 m in closed form, 1.29-1.41 m flown); the range held at that latency
 (``any_peer_at_latency``) gives it 80 ms more.
+
+Two nominal samples still collide, and are held as they are: two courses 1.6-1.9 deg apart, both
+within ``wrap_deg`` of the 0/360 wrap, so both UAVs take the middle level.
 """
 
 from __future__ import annotations
@@ -68,3 +71,15 @@ def test_the_middle_level_at_200_ms_separates_at_the_range_for_that_latency(inde
     assert (levels[row["role_a"]], levels[row["role_b"]]) == pair
     assert not row["collided"]
     assert row["min_separation_m"] > 1.52  # d_col + the margin R_req keeps (1.29 / 1.32 m before)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [4933, 5765])
+def test_two_near_parallel_courses_at_the_wrap_still_share_the_middle(index):
+    """The residual the campaign found (docs/safety.md, "Failures left"), held as it is: 1.6 and
+    1.9 deg apart, both courses within wrap_deg (2.9 deg) of 0/360, so each UAV takes the middle
+    level, both climb alike, and the pair keeps its miss distance (0.83 / 0.93 m). This fails the
+    day a rule gives the two different levels; then it must become a test that they separate."""
+    row = _fly("nominal_observed", index)
+    assert (row["role_a"], row["role_b"]) == (2, 2) and row["angle_deg"] < 2 * 2.9
+    assert row["collided"] and abs(row["min_separation_m"] - row["miss_distance_m"]) < 0.01
