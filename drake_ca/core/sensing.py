@@ -193,7 +193,8 @@ class ProtocolConfig:
     middle_push_g: float = 0.0
     """0: two levels. > 0 (``observed`` only): three, the middle level's first climb (g), taken by
     a UAV whose own course lies within ``wrap_deg`` of the 0/360 deg wrap, where the peer may
-    misread the course order: two cooperating UAVs then never share a level (docs/protocol.md)."""
+    misread the course order: two cooperating UAVs then share a level only when both courses lie at
+    the wrap (docs/protocol.md)."""
     wrap_deg: float = 2.9
     """The middle level's half-width around the wrap (5 sigma of the course noise at 10 m/s)."""
     climb_band_m: float = 0.0

@@ -31,7 +31,7 @@ Protocols (:class:`Protocol`): ``committed`` (upper 5 g, lower descends, the mon
 reversals: :mod:`drake_ca.evaluation.late_recovery`'s cases), ``two_level`` (upper ``upper_g``,
 lower hedges at ``lower_g``) and ``three_level`` (levels ``upper_g`` > ``middle_g`` > ``lower_g``:
 the course rule's roles, with the UAV whose own course lies near the 0/360 deg wrap at the
-middle level, so that two cooperating UAVs never share a level). Coordination sources: roles
+middle level, so that two cooperating UAVs share a level only when both courses lie at the wrap). Coordination sources: roles
 from the course rule (``observed``: they may disagree) or from a broadcast identity
 (``broadcast_id``: they agree; an unheard peer is treated as non-cooperating).
 """
