@@ -69,6 +69,7 @@ def test_default_baseline_runs_on_its_snapshot():
 TRAFFIC = ROOT / "benchmarks" / "bench_traffic.py"
 
 
+@pytest.mark.slow  # about 2 s
 def test_bench_traffic_prints_the_circle_table_beside_the_two_uav_encounter():
     proc = subprocess.run([sys.executable, str(TRAFFIC), "--uavs", "2,3", "--no-orca"], capture_output=True,
                           text=True, timeout=600)

@@ -62,6 +62,7 @@ def test_true_separation_of_identical_views_matches_the_head_on_formula():
     assert d[0] == pytest.approx(expected, abs=2e-3)
 
 
+@pytest.mark.slow  # about 2 s
 def test_noise_and_speeds_raise_r_req_above_r_star():
     res = required_ranges(PUSH, [90.0, 180.0], config=CFG, sensor=SensorModel(draws=40))
     r_star = detection_ranges(PUSH, [90.0, 180.0], config=CFG, flyability=VerticalFlyability(CFG)).r_star_m[0]

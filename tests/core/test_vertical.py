@@ -91,6 +91,7 @@ def _random_encounters(n, seed):
     return Encounter(pa, va, pb, vb)
 
 
+@pytest.mark.slow  # dense sampling of every profile: about 3 s
 @pytest.mark.parametrize("config", [PAPER, EARLY, LEVEL], ids=["paper", "early", "level"])
 def test_vertical_exact_dmin_matches_dense_sampling(config):
     """The exact 3-D d_min is never above, and within 1e-6 m of, dense sampling of the two

@@ -66,6 +66,7 @@ def test_the_mirror_evens_the_course_rules_climber_share():
     assert plain.mean() == 60 / 360 and mirror.mean() == 300 / 360
 
 
+@pytest.mark.slow  # about 5 s
 def test_world_mirror_is_a_fifth_child_and_leaves_every_other_draw(vc_model):
     n = 400
     flips = []

@@ -112,6 +112,7 @@ def test_r_req_latency_override_adds_latency_times_closing_speed(vc_model):
             assert s.detection_range_m == pytest.approx(want * closing, rel=1e-12)
 
 
+@pytest.mark.slow  # about 1.6 s
 def test_world_heading_is_a_fourth_child_and_leaves_every_other_draw(vc_model):
     plain = _config(vc_model)
     turned = _config(vc_model, {"world_heading": True})

@@ -184,6 +184,7 @@ def test_safety_only_grows_with_the_time_to_go():
     assert sep(t_req - 1e-3) < 1.52
 
 
+@pytest.mark.slow  # about 2 s
 def test_a_straight_peer_bounds_every_protocol_and_the_hedge_beats_the_committed_lower_role():
     """Climbing alone from the reaction time is what any vertical protocol needs against a straight
     peer (in R_req's convention 1.66 / 1.64 x the limit at 5 / 30 deg: the 1.6 target is out of reach
@@ -201,6 +202,7 @@ def test_a_straight_peer_bounds_every_protocol_and_the_hedge_beats_the_committed
     assert np.all(hedge["worst"]["ratio"] == pytest.approx([1.70, 1.83, 1.76, 1.73, 1.69, 1.66, 1.67], abs=0.005))
 
 
+@pytest.mark.slow  # a sweep of hedge levels: about 6 s
 def test_the_best_hedge_level_is_one_constant_unless_the_band_binds():
     """With a climber's band that does not bind (20 m above) the best level is 2.5-2.6 g at every
     angle and a per-angle level gains under 0.01 x; with the committed +-8 m band it falls to about

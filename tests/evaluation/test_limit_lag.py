@@ -61,6 +61,7 @@ def test_lagged_split_flown_in_drake_is_the_closed_form(angle):
     assert flight.separation_growing_at_end and flight.max_tilt_deg < 1e-9
 
 
+@pytest.mark.slow  # a collocation solve: about 4 s
 def test_lagged_collocation_has_rotor_states_within_the_limits():
     u_max, hover = LAGGED.vehicle.max_rotor_thrust_n, hover_thrust_n(LAGGED.vehicle)
     start = solve_once(math.pi, LAGGED, family="perpendicular", side=1.0, mirror=False, num_knots=14,

@@ -74,6 +74,7 @@ def tables():
 
 # three levels: the middle (3.4 g) tells the top (5 g) from the bottom (1.8 g) or a level peer, 3.2 g
 # apart; two levels: the lower (2.5 g) tells the upper (5 g) from a level peer, 5 g apart
+@pytest.mark.slow  # a 1e-4 s integrator per angle: about 8 s
 @pytest.mark.parametrize(("source", "level_g", "da_g"), [("observed", 3.4, 3.2), ("broadcast_id", 2.5, 5.0)])
 def test_the_table_at_200_ms_is_the_twin_flown_by_hand(tables, source, level_g, da_g):
     table, config = tables[source]

@@ -65,6 +65,7 @@ def test_a_third_uav_after_the_decision_is_not_decided_against(model):
     assert res.pair_kind(a, c) == "one-sided" and res.pair_kind(b, c) == "unaddressed"
 
 
+@pytest.mark.slow  # n-body ORCA at 1e-3: about 3 s
 def test_orca_avoids_every_neighbour_of_a_three_circle(model):
     # n-body ORCA (a half-plane per neighbour) separates the 3-circle at a 40 m neighbour
     # distance; ORCA against only the next UAV on the circle does not
@@ -90,6 +91,7 @@ def _cli(*args):
                           text=True, timeout=600)
 
 
+@pytest.mark.slow  # a process: about 1.5 s
 def test_the_cli_flies_a_circle_and_prints_one_json_object():
     proc = _cli("--scenario", "circle", "--uavs", "3", "--json", "--no-progress")
     assert proc.returncode == 0, proc.stderr
@@ -112,10 +114,12 @@ def test_the_cli_flies_a_circle_and_prints_one_json_object():
     (("--scenario", "circle", "--uavs", "4", "--levels", "--range", "10", "--policy",
       str(MODELS_DIR / "lateral" / "agent_best.json")), "--levels needs a vertical model"),
 ])
-def test_bad_input_is_one_line_and_exit_2(args, message):
-    proc = _cli(*args)
-    assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.count("\n") == 1 and message in proc.stderr
+def test_bad_input_is_one_line_and_exit_2(capsys, args, message):
+    from drake_ca.cli.main import main
+
+    assert main(["traffic", *args]) == 2  # in process: the same entry point as the console script
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and message in err
 
 
 def test_make_scenario_dispatches_by_name(model):
@@ -125,6 +129,7 @@ def test_make_scenario_dispatches_by_name(model):
     assert make_scenario("circle", 4, config=config, radius_m=30.0).parameters["radius_m"] == 30.0
 
 
+@pytest.mark.slow  # a recorded replay in a process: about 3 s
 def test_the_replay_draws_every_uav(tmp_path):
     html = tmp_path / "traffic.html"
     proc = _cli("--scenario", "circle", "--uavs", "4", "--html", str(html), "--json", "--no-progress")
@@ -132,6 +137,7 @@ def test_the_replay_draws_every_uav(tmp_path):
     assert html.stat().st_size > 1_000_000 and json.loads(proc.stdout)["html"] == str(html)
 
 
+@pytest.mark.slow  # two processes and a 3-UAV flight: about 5 s
 def test_the_picture_is_the_flight_it_reports(tmp_path):
     png = tmp_path / "circle.png"
     proc = _cli("--scenario", "circle", "--uavs", "3", "--levels", "--png", str(png), "--json", "--no-progress")

@@ -70,7 +70,7 @@ def test_conflict_rate_closed_form_matches_a_monte_carlo_of_straight_lines():
     # independent: one ownship at the origin among peers uniform in a disc, every course uniform;
     # a peer is a conflict when its straight relative track comes within d in [0, T]
     rng = np.random.default_rng(0)
-    d, v, t, radius, m = 1.42, 16.67, 2.0, 80.0, 4_000_000
+    d, v, t, radius, m = 1.42, 16.67, 2.0, 80.0, 2_000_000
     r = radius * np.sqrt(rng.uniform(size=m))
     a = rng.uniform(0, 2 * math.pi, m)
     p = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
@@ -78,7 +78,7 @@ def test_conflict_rate_closed_form_matches_a_monte_carlo_of_straight_lines():
     w = v * np.stack([np.cos(c), np.sin(c)], axis=1) - np.array([v, 0.0])
     tc = np.clip(-np.einsum("ij,ij->i", p, w) / np.einsum("ij,ij->i", w, w), 0.0, t)
     miss = np.linalg.norm(p + w * tc[:, None], axis=1)
-    hits = int(np.sum((miss < d) & (r > d)))  # about 24,000: a 0.7 % standard error
+    hits = int(np.sum((miss < d) & (r > d)))  # about 12,000: a 0.9 % standard error
     density_per_m2 = m / (math.pi * radius**2)
     measured = hits / (density_per_m2 * t)  # conflicts per second at 1 UAV per m^2
     expected = conflict_rate_per_uav_hz(1e6, collision_distance_m=d, speed_m_s=v)
@@ -93,6 +93,7 @@ def test_poisson_interval_is_garwoods():
     assert r["ci95"] == pytest.approx([chi2.ppf(0.025, 8) / 20.0, chi2.ppf(0.975, 10) / 20.0])
 
 
+@pytest.mark.slow  # four Drake flights: about 2 s
 def test_rows_count_the_conflict_pairs_of_the_draw_in_every_case_and_resume_adds_nothing(tmp_path):
     config = _config()
     out = tmp_path / "run"

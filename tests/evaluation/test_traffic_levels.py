@@ -48,6 +48,7 @@ def _check_circle(res, n):
     assert res.max_climb_m <= 20.0 + 0.01 and res.max_descent_m <= 8.0 + 0.01  # the band (1 cm of tracking)
 
 
+@pytest.mark.slow  # two circles in Drake: about 2 s
 @pytest.mark.parametrize("n", [3, 4])
 def test_three_and_four_uav_circles_take_one_level_each_and_separate(model, n):
     _, config = model
@@ -74,6 +75,7 @@ def test_two_uavs_fly_bit_for_bit_as_without_the_levels(model):
     assert b.protocol == "levels" and a.protocol == "decide-once" and sum(b.redecisions.values()) == 0
 
 
+@pytest.mark.slow  # about 2 s
 def test_a_circle_moved_by_a_millimetre_decides_again_as_its_triggers_arrive(model):
     # the triggers now come a few ms apart: the first pair decides as a pair, then each UAV takes
     # its level again while it has not moved, at the last trigger
@@ -147,6 +149,7 @@ def test_bad_protocol_settings_are_one_line():
                             detection_range_m=10.0, protocol=LEVELS)
 
 
+@pytest.mark.slow  # a process: about 2 s
 def test_the_cli_flies_the_levels():
     proc = subprocess.run([sys.executable, "-m", "drake_ca.cli.main", "traffic", "--scenario", "circle", "--uavs", "4",
                            "--levels", "--json", "--no-progress"], capture_output=True, text=True, timeout=600)

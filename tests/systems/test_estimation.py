@@ -135,6 +135,7 @@ def test_kalman_on_noise_free_reports_is_the_report():
     assert np.allclose(v, [5.0, 0.0], atol=1e-12)
 
 
+@pytest.mark.slow  # about 2 s
 def test_kalman_converges_on_a_noisy_straight_track():
     # sigma_p = sigma_v = 0.1, 100 Hz reports for 1 s of straight flight, 80 seeded tracks.
     # Velocity bound, independently: a velocity alone as a random walk of variance q dt per

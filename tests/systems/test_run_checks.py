@@ -42,6 +42,7 @@ def _states(handles, context) -> list:
     return out
 
 
+@pytest.mark.slow  # three protocol flights tick by tick: about 9 s
 @pytest.mark.parametrize(("case_name", "sample"), [("nominal_observed", 5), ("nominal_broadcast_id", 3), ("orca_observed", 2)])
 def test_every_tick_of_a_protocol_flight_is_drakes_forced_update(monkeypatch, case_name, sample):
     cfg = load_campaign_config(REPO_ROOT / "training/campaign_protocol/config.toml")
