@@ -107,11 +107,12 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
         inside = float(np.hypot(*(start[a] - start[b]))) <= task.detection_range_m
         equipped = not (a in straight and b in straight)
         if (a, b) in conflicts:
-            group = "inside_range" if inside else "unequipped" if not equipped else ""
-            prefix = f"{group}_" if group else ""
-            counts[f"{prefix}conflict_pairs"] += 1
-            counts[f"{prefix}{'collisions' if group else 'conflict_collisions'}"] += int(hit)
-            if not group:
+            pairs, hits = (("inside_range_conflict_pairs", "inside_range_collisions") if inside else
+                           ("unequipped_conflict_pairs", "unequipped_collisions") if not equipped else
+                           ("conflict_pairs", "conflict_collisions"))  # the counted ones
+            counts[pairs] += 1
+            counts[hits] += int(hit)
+            if pairs == "conflict_pairs":
                 separations.append(round(float(sep), 6))
         elif hit and equipped and not inside:
             counts["induced_collisions"] += 1

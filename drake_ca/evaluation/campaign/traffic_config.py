@@ -112,10 +112,8 @@ class TrafficCampaignConfig:
         return out
 
     def protocol_of(self, case: dict) -> str:
-        """A file case's protocol: its own, else ``levels`` / ``decide-once`` by :attr:`levels` (``none``: ORCA)."""
-        if case["driver"] == "orca":
-            return "none"
-        return case.get("protocol") or ("levels" if self.levels else "decide-once")
+        """A file case's protocol (:func:`case_protocol` with this campaign's :attr:`levels`)."""
+        return case_protocol(case, levels=self.levels)
 
     def straight_uavs(self, case: TrafficCase) -> int:
         """How many UAVs of a flight fly straight: the share of ``uavs``, rounded."""
@@ -135,6 +133,14 @@ class TrafficCampaignConfig:
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
+
+
+def case_protocol(case: dict, *, levels: bool) -> str:
+    """A file case's protocol: its own, else ``levels`` / ``decide-once`` by the campaign's
+    ``levels`` (``none``: ORCA). The report reads it from ``campaign.json`` the same way."""
+    if case["driver"] == "orca":
+        return "none"
+    return case.get("protocol") or ("levels" if levels else "decide-once")
 
 
 def _unknown(where: str, raw: dict, allowed: set) -> None:
@@ -275,5 +281,5 @@ def load_traffic_config(path) -> TrafficCampaignConfig:
     return traffic_config_from_dict(doc.get(TABLE), source=str(path))
 
 
-__all__ = ["DRIVERS", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "is_traffic_config",
+__all__ = ["DRIVERS", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "case_protocol", "is_traffic_config",
            "load_traffic_config", "traffic_config_from_dict"]

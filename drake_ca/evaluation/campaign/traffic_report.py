@@ -30,6 +30,7 @@ from drake_ca.core.traffic import conflict_rate_per_uav_hz
 from drake_ca.evaluation.campaign.runner import read_results
 from drake_ca.evaluation.campaign.stats import clopper_pearson, json_safe, poisson_rate
 from drake_ca.evaluation.campaign.traffic import TRAFFIC_COLUMNS
+from drake_ca.evaluation.campaign.traffic_config import case_protocol
 
 NEAR_MISS_M = (2.0, 3.0, 5.0)
 TARGET_PER_PAIR = 1e-3
@@ -92,8 +93,7 @@ def traffic_metrics(out) -> dict:
     for r in rows:
         by_case.setdefault(r["case"], []).append(r)
     cfg = doc["config"]
-    protocol = {c["name"]: "none" if c["driver"] == "orca" else c.get("protocol") or
-                ("levels" if cfg["levels"] else "decide-once") for c in cfg["cases_in_file"]}
+    protocol = {c["name"]: case_protocol(c, levels=cfg["levels"]) for c in cfg["cases_in_file"]}
     order = [(c["name"], f"{c['name']}@{d:g}") for c in cfg["cases_in_file"] for d in cfg["densities_per_km2"]]
     cases = [case_metrics(sorted(by_case[name], key=lambda r: r["sample"]), protocol[family])
              for family, name in order if name in by_case]
