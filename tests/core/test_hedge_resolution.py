@@ -124,3 +124,23 @@ def test_a_middle_twin_at_the_wrap_still_sends_the_bottom_down():
     bottom: the bottom descends."""
     records, _ = _run(_push(1.1, 3.4), hedge=-1, levels=THREE, wrap_deg=2.9, peer_course_deg=1.0)
     assert [r for _, r in records] == [-1]
+
+
+@pytest.mark.parametrize(("start_s", "expected"), [(1.1 - 2.5 * ONSET_ORDER_S, [-1]),
+                                                   (1.1 + 2.5 * ONSET_ORDER_S, [1])])
+def test_two_middles_at_the_wrap_are_a_tie_ordered_by_who_pushed_first(start_s, expected):
+    """Both courses within 2.9 deg of the wrap: each UAV is the middle, pushing 3.4 g. A middle
+    twin's rate lies at the midpoint (3.4 g) between the bottom's 1.8 g and the top's 5 g, so
+    without a tie candidate both UAVs read it alike and took one sense. As a tie, the one that
+    pushed later descends and the earlier climbs at the upper's push."""
+    records, mon = _run(_push(start_s, 3.4), hedge=2, levels=THREE, wrap_deg=2.9, peer_course_deg=359.0)
+    assert [r for _, r in records] == expected and mon.hedge_pending == 0
+
+
+@pytest.mark.parametrize(("g", "expected"), [(5.0, [-1]), (1.8, [1])])
+def test_the_middle_still_reads_a_top_or_a_bottom_at_the_wrap(g, expected):
+    """With the tie candidate, a peer at the wrap pushing the top's 5 g still sends the middle down,
+    and one at the bottom's 1.8 g still up."""
+    records, _ = _run(_push(1.1, g), hedge=2, levels=THREE, wrap_deg=2.9, peer_course_deg=1.0)
+    assert [r for _, r in records] == expected
+

@@ -12,8 +12,11 @@ and switched 0.1 s later, 30-80 ms before the closest approach, at a range that 
 decision's latency (1.22-1.36 m in closed form, 1.29-1.41 m flown); the range held at that latency
 (``any_peer_at_latency``) gives it 80 ms more.
 
-Two nominal samples still collide, and are held as they are: two courses 1.6-1.9 deg apart, both
-within ``wrap_deg`` of the 0/360 wrap, so both UAVs take the middle level.
+Two nominal samples collided at the code the committed campaign first flew: two courses 1.6-1.9
+deg apart, both within ``wrap_deg`` of the 0/360 wrap, so both UAVs took the middle level and each
+read the other's 3.4 g push at the midpoint between the bottom's 1.8 g and the top's 5 g, so both
+climbed on. The middle is now a shared level when the peer's course is near the wrap too: a middle
+twin is a tie, which the push order or the SC reference rule breaks.
 """
 
 from __future__ import annotations
@@ -75,11 +78,13 @@ def test_the_middle_level_at_200_ms_separates_at_the_range_for_that_latency(inde
 
 @pytest.mark.slow
 @pytest.mark.parametrize("index", [4933, 5765])
-def test_two_near_parallel_courses_at_the_wrap_still_share_the_middle(index):
-    """The residual the campaign found (docs/safety.md, "Failures left"), held as it is: 1.6 and
-    1.9 deg apart, both courses within wrap_deg (2.9 deg) of 0/360, so each UAV takes the middle
-    level, both climb alike, and the pair keeps its miss distance (0.83 / 0.93 m). This fails the
-    day a rule gives the two different levels; then it must become a test that they separate."""
+def test_two_middles_at_the_wrap_break_their_tie_and_separate(index):
+    """The residual the campaign found (docs/safety.md, "Failures left"): 1.6 and 1.9 deg apart,
+    both courses within wrap_deg (2.9 deg) of 0/360, so each UAV takes the middle level. Both
+    decided on one sensor tick, so the tie goes to the SC reference rule: one climbs, one descends,
+    and they pass more than d_col apart (the flights at the earlier code kept the miss distance,
+    0.83 / 0.93 m)."""
     row = _fly("nominal_observed", index)
     assert (row["role_a"], row["role_b"]) == (2, 2) and row["angle_deg"] < 2 * 2.9
-    assert row["collided"] and abs(row["min_separation_m"] - row["miss_distance_m"]) < 0.01
+    assert row["miss_distance_m"] < 1.0
+    assert not row["collided"] and row["min_separation_m"] > 1.42 + 0.3  # d_col + the monitor's margin

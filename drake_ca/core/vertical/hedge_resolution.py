@@ -5,8 +5,9 @@ candidates that call for different actions (by :data:`HEDGE_CONFIDENCE_M_S`): a 
 (straight, ORCA, a peer that has not decided) and each level's push. A peer climbing at a higher
 level's push sends the own UAV down; a level peer, or one at a lower level's push, sends it up at
 the upper's push (the top keeps its push); a peer at the own level (a tie: two identities not
-heard, or the course rule's roles disagree) is ordered by who pushed first, the later one
-descending, or by the SC reference rule where the two pushes began too close together to tell.
+heard, the course rule's roles disagree, or two middles whose courses both lie at the wrap) is
+ordered by who pushed first, the later one descending, or by the SC reference rule where the two
+pushes began too close together to tell.
 
 The peer's level is read from its climb since its own onset (the first report of its current run
 of |vz| above :data:`VERTICAL_SPEED_THRESHOLD_M_S`), not from the own decision time: a twin's
@@ -56,10 +57,12 @@ def _resolution_candidates(levels: dict, own: str, agreed_roles: bool, peer_leve
     """``[(rate factor in g, action)]`` of every peer the own UAV may face, sorted by rate: a level
     peer (0 g) and each level's push (of ``peer_levels`` only, when given). The own level is a tie
     where two UAVs can share it: the top (two unheard identities, or the course rule's order
-    misread), and the bottom of two observed levels (the course rule's roles disagree); with three
-    levels or identities the lower levels are never shared, so their resolution waits only for
+    misread), the bottom of two observed levels (the course rule's roles disagree), and the middle
+    of three when the peer may be a middle too (both courses near the wrap: ``peer_levels`` holds
+    it); with identities the lower levels are never shared, so their resolution waits only for
     the candidates it acts on."""
-    shared = own == "top" or (own == "bottom" and not agreed_roles and "middle" not in levels)
+    shared = (own == "top" or (own == "bottom" and not agreed_roles and "middle" not in levels)
+              or (own == "middle" and (peer_levels is None or own in peer_levels)))
     out = [(0.0, "climb")]
     for name, g in levels.items():
         if peer_levels is not None and name not in peer_levels:
