@@ -207,7 +207,7 @@ class DecisionSystem(LeafSystem):
         for k, track in enumerate(tracks):
             if track is not None and k not in cluster:
                 for state in inside:
-                    g = min(g, self._peer_margin(state, track, r))
+                    g = self._min_margin(g, state, track, r)
         return g
 
     def _margin(self, context) -> float:
@@ -221,9 +221,17 @@ class DecisionSystem(LeafSystem):
                 continue
             if own is None:
                 own = self._own.Eval(context)
-            g_peer = self._peer_margin(own, track, r)
-            g = g_peer if g is None else min(g, g_peer)
+            g = self._peer_margin(own, track, r) if g is None else self._min_margin(g, own, track, r)
         return 1.0 if g is None else g
+
+    def _min_margin(self, g: float, own, track, detection_range_m: float) -> float:
+        """``min(g, the peer's witness)``, bit for bit, without the witness of a peer whose range
+        term alone reaches ``g`` (its witness, a max over that term, cannot be smaller): with many
+        peers most are far, and this is most of a traffic flight's decision time."""
+        p = track[0]
+        if math.hypot(p[0] - own[0], p[1] - own[1]) - detection_range_m >= g:
+            return g
+        return min(g, self._peer_margin(own, track, detection_range_m))
 
     def _peer_margin(self, own, track, detection_range_m: float) -> float:
         """The witness of one peer's track (module docstring)."""
