@@ -188,3 +188,29 @@ def test_readme_safety_table_is_the_protocol_campaigns():
             pc = by[(f"{case}_{source}", "model")]
             ci = binomtest(pc["k"], pc["n"]).proportion_ci(confidence_level=0.95, method="exact")
             assert cell == f"{pc['k']} in {pc['n']:,}: {pc['k'] / pc['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]", label
+
+
+PROTOCOL_TARGETS = {("nominal", "observed"): 1e-3, ("nominal", "broadcast_id"): 3e-4,
+                    ("straight", "observed"): 1e-2, ("straight", "broadcast_id"): 1e-2,
+                    ("orca", "observed"): 1e-2, ("orca", "broadcast_id"): 1e-2,
+                    ("latency_200ms", "observed"): 1e-2, ("latency_200ms", "broadcast_id"): 1e-2}
+"""The README's "all met": each safety cell's target on the upper end of its 95 % interval
+(docs/safety.md, "The hedge protocol at its any-peer R_req")."""
+
+
+def test_readme_safety_targets_are_met_by_the_committed_counts():
+    """The upper bound of every cell, recomputed with scipy from the committed counts, is within its
+    target, as the README says; a campaign that adds a collision past a target fails here."""
+    import json
+    from pathlib import Path
+
+    from scipy.stats import binomtest
+
+    root = Path(__file__).resolve().parents[2]
+    assert "all met:" in (root / "README.md").read_text()
+    report = json.loads((root / "training" / "campaign_protocol" / "report.json").read_text())
+    by = {(g["case"], g["policy"]): g["p_collision"] for g in report["groups"]}
+    for (case, source), target in PROTOCOL_TARGETS.items():
+        pc = by[(f"{case}_{source}", "model")]
+        high = binomtest(pc["k"], pc["n"]).proportion_ci(confidence_level=0.95, method="exact").high
+        assert high <= target, (case, source, pc["k"], pc["n"], high)
