@@ -1,7 +1,7 @@
 """Two courses at the course rule's 0/360 deg wrap: the three-level protocol's middle against a middle.
 
 Run: ``python benchmarks/wrap_middles.py [--encounters 120] [--window-deg 5.9] [--json]`` (near
-parallel flights are long: about 10 s each on one core of this host, 20 min for 120).
+parallel flights are long: about 3.5 s each on one core of this host, 7 min for 120).
 
 The protocol campaign (training/campaign_protocol/config.toml) draws a uniform world heading, so
 both courses lie within ``wrap_deg`` (2.9 deg) of the wrap in only about 3 of 10,000 nominal

@@ -65,3 +65,16 @@ def test_one_peer_decides_as_before():
     assert one.get_threat(c1) == 0 and many.get_threat(c2) == 1
     r1, r2 = one.get_record(c1), many.get_record(c2)
     assert r1.inputs == r2.inputs and r1.breaks_s == r2.breaks_s and r1.separation_m == r2.separation_m
+
+
+def test_the_witness_skips_no_peer_that_could_lower_it():
+    """The witness over many peers skips the full witness of a peer whose range term alone reaches
+    the smallest so far; the result is the plain minimum over every peer's own witness, bit for bit,
+    over random traffic around the own UAV (far and near peers, any course, any order)."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        n = int(rng.integers(2, 12))
+        tracks = [(rng.uniform(-80.0, 80.0, 2), rng.uniform(-V, V, 2)) for _ in range(n)]
+        r = float(rng.uniform(5.0, 60.0))
+        alone = [_decide([t], r=r)[2] for t in tracks]
+        assert _decide(tracks, r=r)[2] == min(alone)
