@@ -1,7 +1,7 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
 Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
-[--world-heading DEG] [--range-scale K] [--boundary] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+[--world-heading DEG] [--range-scale K] [--boundary] [--draws N [--seed S]] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
 (:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
@@ -92,6 +92,42 @@ def boundary_scale(a: str, b: str, angle: float, rule: str, heading: float, step
     return hi
 
 
+def monte_carlo(draws: int, seed: int, rule: str, as_json: bool) -> int:
+    """``draws`` flights, each of an ordered pairing of the presets (uniform: each preset once UAV a,
+    once b), an approach angle uniform over (0, 180] deg and a world heading uniform over [0, 360)
+    deg, on a collision course (miss 0) with perfect sensing, at ``rule``'s ranges; the collisions
+    with a 95 % Clopper-Pearson interval, and the flights that collided."""
+    import numpy as np
+
+    from drake_ca.evaluation.campaign.stats import clopper_pearson
+    from drake_ca.evaluation.mixed_pairs import PAIR_PRESETS
+
+    rng = np.random.default_rng(seed)
+    names = list(PAIR_PRESETS)
+    start, hits, closest = time.perf_counter(), [], math.inf
+    for i in range(draws):
+        a, b = names[int(rng.integers(len(names)))], names[int(rng.integers(len(names)))]
+        angle = float(180.0 - 180.0 * rng.random())  # (0, 180]
+        heading = float(360.0 * rng.random())
+        m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading)
+        closest = min(closest, m.min_separation_m / m.collision_distance_m)
+        if m.collided:
+            hits.append({"draw": i, "a": a, "b": b, "angle_deg": angle, "world_heading_deg": heading,
+                         "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m})
+    lo, hi = clopper_pearson(len(hits), draws)
+    out = {"draws": draws, "seed": seed, "rule": rule, "collisions": len(hits), "p_ci95": [lo, hi],
+           "closest_over_d_col": closest, "collided": hits, "wall_s": time.perf_counter() - start}
+    if as_json:
+        print(json.dumps(out))
+    else:
+        print(f"{len(hits)} collisions in {draws} flights (seed {seed}, rule {rule}): P in [{lo:.5f}, {hi:.5f}]; "
+              f"closest pass {closest:.3f} x d_col; {out['wall_s']:.0f} s")
+        for h in hits:
+            print(f"  draw {h['draw']}: {h['a']} + {h['b']}, {h['angle_deg']:.2f} deg, heading "
+                  f"{h['world_heading_deg']:.2f} deg, {h['min_separation_m']:.3f} of {h['collision_distance_m']:.3f} m")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--angles", type=float, nargs="+", default=[30.0, 90.0, 180.0])
@@ -101,8 +137,16 @@ def main(argv=None) -> int:
                         help="fly at this fraction of the rule's range (both UAVs at the larger)")
     parser.add_argument("--boundary", action="store_true",
                         help="also bisect the smallest collision-free fraction of the range (7 steps)")
+    parser.add_argument("--draws", type=int, default=0,
+                        help="instead of the table: this many flights, each of a pairing, angle and heading drawn")
+    parser.add_argument("--seed", type=int, default=20261224, help="the draws' seed")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
+    if args.draws:
+        if not 1 <= args.draws <= 1_000_000:
+            print(f"draws={args.draws} must be in [1, 1000000]", file=sys.stderr)
+            return 2
+        return monte_carlo(args.draws, args.seed, args.rule, args.json)
     start, rows = time.perf_counter(), []
     for x, y in pairings():
         for angle in args.angles:
