@@ -1,7 +1,7 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
 Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
-[--world-heading DEG] [--range-scale K] [--boundary] [--draws N [--seed S]] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+[--world-heading DEG] [--range-scale K] [--boundary] [--draws N [--seed S] [--monitor]] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
 (:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
@@ -92,30 +92,36 @@ def boundary_scale(a: str, b: str, angle: float, rule: str, heading: float, step
     return hi
 
 
-def monte_carlo(draws: int, seed: int, rule: str, as_json: bool) -> int:
+def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool = False, first: int = 0) -> int:
     """``draws`` flights, each of an ordered pairing of the presets (uniform: each preset once UAV a,
     once b), an approach angle uniform over (0, 180] deg and a world heading uniform over [0, 360)
     deg, on a collision course (miss 0) with perfect sensing, at ``rule``'s ranges; the collisions
-    with a 95 % Clopper-Pearson interval, and the flights that collided."""
+    with a 95 % Clopper-Pearson interval, and the flights that collided. ``monitor``: each UAV runs
+    the protocol campaign's nominal monitor (:data:`drake_ca.evaluation.campaign.traffic.HEDGE_MONITOR`:
+    0.3 m margin, held until 1 m clear, the early trigger at 0.5 m/s). ``first``: fly draws
+    ``first`` .. ``first + draws - 1`` of the seed's sequence (the earlier ones drawn, not flown)."""
     import numpy as np
 
     from drake_ca.evaluation.campaign.stats import clopper_pearson
+    from drake_ca.evaluation.campaign.traffic import HEDGE_MONITOR
     from drake_ca.evaluation.mixed_pairs import PAIR_PRESETS
 
     rng = np.random.default_rng(seed)
     names = list(PAIR_PRESETS)
     start, hits, closest = time.perf_counter(), [], math.inf
-    for i in range(draws):
+    for i in range(first + draws):
         a, b = names[int(rng.integers(len(names)))], names[int(rng.integers(len(names)))]
         angle = float(180.0 - 180.0 * rng.random())  # (0, 180]
         heading = float(360.0 * rng.random())
-        m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading)
+        if i < first:
+            continue
+        m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading, monitor=HEDGE_MONITOR if monitor else None)
         closest = min(closest, m.min_separation_m / m.collision_distance_m)
         if m.collided:
             hits.append({"draw": i, "a": a, "b": b, "angle_deg": angle, "world_heading_deg": heading,
                          "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m})
     lo, hi = clopper_pearson(len(hits), draws)
-    out = {"draws": draws, "seed": seed, "rule": rule, "collisions": len(hits), "p_ci95": [lo, hi],
+    out = {"draws": draws, "from_draw": first, "seed": seed, "rule": rule, "monitor": monitor, "collisions": len(hits), "p_ci95": [lo, hi],
            "closest_over_d_col": closest, "collided": hits, "wall_s": time.perf_counter() - start}
     if as_json:
         print(json.dumps(out))
@@ -140,13 +146,20 @@ def main(argv=None) -> int:
     parser.add_argument("--draws", type=int, default=0,
                         help="instead of the table: this many flights, each of a pairing, angle and heading drawn")
     parser.add_argument("--seed", type=int, default=20261224, help="the draws' seed")
+    parser.add_argument("--from-draw", type=int, default=0,
+                        help="with --draws: fly draws K .. K + N - 1 of the seed's sequence (a share of a longer run)")
+    parser.add_argument("--monitor", action="store_true",
+                        help="with --draws: each UAV runs the protocol campaign's nominal monitor")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.draws:
         if not 1 <= args.draws <= 1_000_000:
             print(f"draws={args.draws} must be in [1, 1000000]", file=sys.stderr)
             return 2
-        return monte_carlo(args.draws, args.seed, args.rule, args.json)
+        if not 0 <= args.from_draw <= 1_000_000:
+            print(f"from_draw={args.from_draw} must be in [0, 1000000]", file=sys.stderr)
+            return 2
+        return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw)
     start, rows = time.perf_counter(), []
     for x, y in pairings():
         for angle in args.angles:

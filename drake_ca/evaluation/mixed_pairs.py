@@ -37,7 +37,7 @@ from drake_ca.core.encounter import check_angle, standard_encounter
 from drake_ca.core.errors import check_range
 from drake_ca.core.paths import DEFAULT_POLICY
 from drake_ca.core.required_range import RequiredRange
-from drake_ca.core.sensing import ObservationModel
+from drake_ca.core.sensing import MonitorConfig, ObservationModel
 from drake_ca.core.vehicles import PRESETS, preset
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range
@@ -169,7 +169,7 @@ class MixedFlight:
 def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
               rule: str = "pair", world_heading_deg: float = 0.0, controller: str = DEFAULT_CONTROLLER,
               lead_time_s: float = DEFAULT_LEAD_TIME_S, accuracy: float = DEFAULT_ACCURACY,
-              log_period_s: float = DEFAULT_LOG_PERIOD_S) -> MixedFlight:
+              log_period_s: float = DEFAULT_LOG_PERIOD_S, monitor: MonitorConfig | None = None) -> MixedFlight:
     """Fly preset ``a`` (UAV a, along +x) against preset ``b`` (UAV b, turned by ``angle_deg``).
 
     Args:
@@ -182,6 +182,8 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
         controller: Both UAVs' tracking controller.
         lead_time_s: Straight flight before the UAVs are ``range_m`` apart.
         accuracy, log_period_s: As :func:`drake_ca.sim.simulation.simulate`'s.
+        monitor: Both UAVs' monitor (None: none). With one, decisions are taken at the sensor's
+            ticks, as :func:`drake_ca.sim.simulation.simulate` takes them with a monitor.
 
     Raises:
         ValueError: an unknown preset or rule, a bad angle or range.
@@ -206,10 +208,10 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
         enc = enc.turned(math.radians(float(world_heading_deg)))
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
-    obs = ObservationModel()
+    obs = ObservationModel(monitor=monitor)
     build = dict(policy=ma.policy, vehicle=ma.config.vehicle, encounter_config=ma.config,
-                 controller=controller, fixed_headings_rad=headings, decision_trigger="witness",
-                 monitors=False, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
+                 controller=controller, fixed_headings_rad=headings,
+                 decision_trigger="witness" if monitor is None else "periodic", monitors=monitor is not None, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
                                                  for m in (ma, mb)))
     one = ranges["a"] == ranges["b"]  # one range: the world's scalar, as simulate sets it
     flight, _ = build_and_fly(build, encounter=enc, detection_range_m=range_m if one else ranges,

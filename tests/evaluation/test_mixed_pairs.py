@@ -170,3 +170,18 @@ def test_staggered_decisions_at_the_course_wrap_disagree_on_roles():
     turned = fly_mixed("crazyflie_brushless", "px4_sih_quadx", 180.0, rule="own", world_heading_deg=45.0)
     assert turned.flight.decisions["a"].role == -turned.flight.decisions["b"].role
     assert not turned.collided
+
+
+@pytest.mark.slow
+def test_the_monitor_holds_a_near_parallel_twin_apart_that_the_split_alone_does_not():
+    """Draw 867 of ``benchmarks/mixed_pairs.py --draws`` (seed 20261224): the paper's twin 0.91 deg
+    apart on a collision course, decided at the 1.62 m floor. The split alone passes at 1.401 m, inside
+    d_col (1.42 m); with the protocol campaign's nominal monitor on both UAVs (0.3 m margin, held
+    until 1 m clear) the pair passes clear of it."""
+    from drake_ca.evaluation.campaign.traffic import HEDGE_MONITOR
+
+    angle, heading = 0.9062092729676863, 345.0607018968796
+    alone = fly_mixed("paper", "paper", angle, world_heading_deg=heading)
+    watched = fly_mixed("paper", "paper", angle, world_heading_deg=heading, monitor=HEDGE_MONITOR)
+    assert alone.collided and alone.min_separation_m < 1.42
+    assert not watched.collided and watched.min_separation_m > 1.42 + 0.1
