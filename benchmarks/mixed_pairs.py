@@ -37,6 +37,7 @@ import math
 import sys
 import time
 
+from drake_ca.core.errors import InputError, check_range
 from drake_ca.evaluation.mixed_pairs import (
     RANGE_RULES,
     detection_ranges_m,
@@ -153,11 +154,11 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.draws:
-        if not 1 <= args.draws <= 1_000_000:
-            print(f"draws={args.draws} must be in [1, 1000000]", file=sys.stderr)
-            return 2
-        if not 0 <= args.from_draw <= 1_000_000:
-            print(f"from_draw={args.from_draw} must be in [0, 1000000]", file=sys.stderr)
+        try:
+            check_range("draws", args.draws, 1, 1_000_000)
+            check_range("from_draw", args.from_draw, 0, 1_000_000)
+        except InputError as err:
+            print(err, file=sys.stderr)
             return 2
         return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw)
     start, rows = time.perf_counter(), []

@@ -28,13 +28,14 @@ import sys
 import numpy as np
 
 from drake_ca.core.encounter import general_encounter
-from drake_ca.core.orca_rule import OrcaConfig
+from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import load_campaign_config, required_range_of
+from drake_ca.evaluation.campaign.runner import campaign_settings
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.evaluation.campaign.stats import clopper_pearson, json_safe
 from drake_ca.sim.campaign import fly_encounter
-from drake_ca.sim.campaign_rows import CampaignSettings, ModelPolicy, result_row
+from drake_ca.sim.campaign_rows import result_row
 
 CONFIG = REPO_ROOT / "training" / "campaign_protocol" / "config.toml"
 WRAP_DEG = 2.9
@@ -57,12 +58,7 @@ def run(encounters: int, window_deg: float, progress: bool = True) -> dict:
     enc = cfg.model_file.encounter
     case = next(c for c in cfg.cases() if c.name == "nominal_observed")
     table = required_range_of(cfg, case.factors)
-    settings = CampaignSettings(
-        policy="model", config=enc, controller=cfg.controller, model_path=str(cfg.model_path),
-        monitor_watch_s=cfg.monitor_watch_s, orca=OrcaConfig(),
-        model=ModelPolicy(policy=cfg.model_file.policy, config=cfg.model_file.policy_config),
-        sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s, accuracy=cfg.accuracy,
-        max_time_to_closest_s=cfg.max_time_to_closest_s)
+    settings = campaign_settings(cfg, "model", cfg.controller)
     rng = np.random.default_rng(20261224)
     rows, i = [], 1_000_000
     while len(rows) < encounters:
@@ -99,11 +95,11 @@ def main(argv=None) -> int:
     ap.add_argument("--window-deg", type=float, default=5.9)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    if not 1 <= args.encounters <= 100_000:
-        print(f"encounters={args.encounters} must be in [1, 100000]", file=sys.stderr)
-        return 2
-    if not 0.0 <= args.window_deg <= 180.0:
-        print(f"window_deg={args.window_deg:g} must be in [0, 180]", file=sys.stderr)
+    try:
+        check_range("encounters", args.encounters, 1, 100_000)
+        check_range("window_deg", args.window_deg, 0.0, 180.0)
+    except InputError as err:
+        print(err, file=sys.stderr)
         return 2
     out = run(args.encounters, args.window_deg)
     if args.json:

@@ -23,29 +23,22 @@ from __future__ import annotations
 
 import pytest
 
-from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import load_campaign_config, required_range_of
+from drake_ca.evaluation.campaign.runner import campaign_settings
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign import fly_encounter
-from drake_ca.sim.campaign_rows import CampaignSettings, ModelPolicy, result_row
+from drake_ca.sim.campaign_rows import result_row
 
 CONFIG = REPO_ROOT / "training" / "campaign_protocol" / "config.toml"
 
 
 def _fly(case_name: str, index: int) -> dict:
     cfg = load_campaign_config(CONFIG)
-    enc = cfg.model_file.encounter
     case = next(c for c in cfg.cases() if c.name == case_name)
-    spec = encounter_spec(cfg, case, index, enc, None, None, policy="model",
+    spec = encounter_spec(cfg, case, index, cfg.model_file.encounter, None, None, policy="model",
                           required_range=required_range_of(cfg, case.factors))
-    settings = CampaignSettings(
-        policy="model", config=enc, controller=case.factors.controller or cfg.controller,
-        model_path=str(cfg.model_path), monitor_watch_s=cfg.monitor_watch_s,
-        model=ModelPolicy(policy=cfg.model_file.policy, config=cfg.model_file.policy_config),
-        orca=OrcaConfig(), sensor_period_s=cfg.sensor_period_s, lead_time_s=cfg.lead_time_s,
-        accuracy=cfg.accuracy, max_time_to_closest_s=cfg.max_time_to_closest_s)
-    return result_row(spec, fly_encounter(spec, settings))
+    return result_row(spec, fly_encounter(spec, campaign_settings(cfg, "model", case.factors.controller or cfg.controller)))
 
 
 @pytest.mark.slow

@@ -239,6 +239,21 @@ def run_chunks(chunks: list[tuple], *, task_of, run, finish, key_prefix: str, wo
             cluster.close()
 
 
+def campaign_settings(config: CampaignConfig, policy: str, controller: str, *,
+                      network: ModelPolicy | None = None) -> CampaignSettings:
+    """What every flight of ``policy`` on ``controller`` shares in this campaign: the driver's, and
+    what a test or a script that flies one sample as the campaign flies it calls (``network``: the
+    model file's policy, read once; None reads it from the config's model file)."""
+    model = config.model_file
+    if network is None:
+        network = ModelPolicy(policy=model.policy, config=model.policy_config)
+    return CampaignSettings(
+        policy=policy, config=model.encounter, controller=controller, model_path=str(config.model_path),
+        model=network, orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
+        accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s,
+        monitor_watch_s=config.monitor_watch_s)
+
+
 def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, workers: int | None = None,
                  dask_local: int | None = None, dask_scheduler: str | None = None,
                  resume: bool = False, progress: bool = True, in_process: bool = False) -> dict:
@@ -277,12 +292,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     # per (policy, controller): a case's controller factor, else the campaign's; the workers fly
     # the policy the driver read (they read no file)
     network = ModelPolicy(policy=model.policy, config=model.policy_config)
-    settings = {(policy, ctrl): CampaignSettings(
-        policy=policy, config=enc, controller=ctrl, model_path=str(config.model_path), model=network,
-        orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
-        accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s,
-        monitor_watch_s=config.monitor_watch_s)
-        for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
+    settings = {(policy, ctrl): campaign_settings(config, policy, ctrl, network=network)
+                for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
     meta = dict(prov)
     total = sum(len(ix) for _, _, ix in chunks)
     t0 = time.perf_counter()
