@@ -177,7 +177,6 @@ class MonitorConfig:
     """Take the decision again at the last report before its push starts (the plan is still
     level), with the peer's mean reported velocity since the decision, and adopt it if its role
     differs. Off: the decision's role stands."""
-
     def __post_init__(self) -> None:
         for name in ("margin_m", "period_s", "until_clear_m", "hold_clear_m", "early_vz_m_s"):
             check_setting(name, getattr(self, name), where="monitor_")
@@ -213,6 +212,16 @@ class ProtocolConfig:
     level_climb_band_m: float = 20.0
     """The levels' band above the cruise altitude (the band below is the config's
     ``altitude_band_m``, the ground side)."""
+    displaced_m: float = 0.0
+    """0: the pair protocol against one threat. > 0, the hedge in traffic (:attr:`other_threats`;
+    docs/traffic.md, "A second threat"): after the decision the monitor also watches every other
+    sensed peer inside the detection range, for the rest of the flight, and escapes from its current
+    plan when one comes closer than d_col + its margin
+    (:func:`drake_ca.core.vertical.other_threats.check_other`); and a threat more than this above or
+    below the own altitude, or climbing or descending faster than 0.5 m/s (a UAV still in another
+    pair's maneuver), is not met with the pair protocol: the decision is an ``"away"`` escape from
+    it by the order of predicted altitudes (:func:`drake_ca.core.vertical.other_threats.escape_away`),
+    and the monitor treats it as one of the other threats."""
 
     def __post_init__(self) -> None:
         check_setting("hedge_push_g", self.hedge_push_g)
@@ -228,6 +237,9 @@ class ProtocolConfig:
         check_range("id_phase_s", self.id_phase_s, 0.0, 3600.0)
         _check_bool("levels", self.levels)
         check_range("level_climb_band_m", self.level_climb_band_m, 0.0, 1000.0, low_open=True)
+        check_range("displaced_m", self.displaced_m, 0.0, 1000.0)
+        if self.displaced_m and not self.hedges:
+            raise InputError(f"displaced_m={self.displaced_m:g} is not allowed without the hedge (hedge_push_g > 0)")
         if self.levels and self.hedges:
             raise InputError(f"levels=True with hedge_push_g={self.hedge_push_g:g} is not allowed; the levels "
                              "fly the split (hedge_push_g = 0)")
@@ -236,6 +248,11 @@ class ProtocolConfig:
     def hedges(self) -> bool:
         """The lower role hedges (climbs first)."""
         return self.hedge_push_g > 0.0
+
+    @property
+    def other_threats(self) -> bool:
+        """The threats after the first are watched (``displaced_m`` > 0)."""
+        return self.displaced_m > 0.0
 
     @property
     def three_levels(self) -> bool:

@@ -288,12 +288,15 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
 
 def protocol_name(driver: str, protocol: ProtocolConfig | None) -> str:
     """How a flight's UAVs agree: ``none`` (ORCA), ``levels``, ``hedge`` (the pair protocol against
-    each UAV's threat, its monitor resolving) or ``decide-once`` (two roles, decided once)."""
+    each UAV's threat, its monitor resolving), ``hedge_traffic`` (the hedge escaping displaced
+    threats, ``displaced_m``) or ``decide-once`` (two roles, decided once)."""
     if driver == "orca":
         return "none"
     if protocol is not None and protocol.levels:
         return "levels"
-    return "hedge" if protocol is not None and protocol.hedges else "decide-once"
+    if protocol is not None and protocol.hedges:
+        return "hedge_traffic" if protocol.displaced_m else "hedge"
+    return "decide-once"
 
 
 def measure(scenario: Scenario, flight, handles, context, *, driver: str, protocol: str = "decide-once") -> TrafficResult:

@@ -12,7 +12,10 @@ trajectory source directly: that is the paper's decide-once.
 
 It starts at its first check after the decision. With ``confirm_role`` it may take the
 decision again before the push (the policy's answer to the mean reported peer velocity) and
-replace it (:meth:`Monitor.get_confirmed`).
+replace it (:meth:`Monitor.get_confirmed`). With the protocol's ``other_threats`` (the hedge in
+traffic) it also checks every other sensed peer inside the detection range, for the rest of the
+flight (:func:`drake_ca.core.vertical.other_threats.check_other`), and an ``"away"`` decision's
+threat is checked as one of those.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.hedge_resolution import resolve_hedge
 from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
+from drake_ca.core.vertical.other_threats import check_other
 from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, Shared, plan_trajectory
 from drake_ca.systems.events import declare_check_events
@@ -111,7 +115,7 @@ class Monitor(LeafSystem):
             return False
         if mon is None:
             return self._decision.Eval(context).record is not None
-        return not mon.done
+        return not mon.done or self.get_setup(context).decision.protocol.other_threats
 
     def report_stride(self, context, period_s: float) -> int:
         """Sensor periods to the next report the monitor uses: 1 while a role confirmation or the
@@ -152,10 +156,16 @@ class Monitor(LeafSystem):
             rec = decision.record
             mon = initial_state(rec.time_s, decision.breaks_s, decision.coefficients,
                                 config=self._cfg, monitor=setup.monitor, latency_s=setup.latency_s,
-                                period_s=self._period, hedge=int(rec.role) if protocol.hedges and rec.active else 0)
-        elif mon.done:
+                                period_s=self._period,
+                                hedge=int(rec.role) if protocol.hedges and rec.active and rec.strategy != "away" else 0)
+        elif mon.done and not protocol.other_threats:
             return EventStatus.DidNothing()
-        track = self._tracks.Eval(context)[decision.peer]  # the threat decided against
+        tracks = self._tracks.Eval(context)
+        if decision.record.strategy == "away":  # a displaced threat is one of the others (displaced_m)
+            return self._others(context, state, setup, old, decision, tracks, mon, with_threat=True)
+        if mon.done:  # done with the threat decided against: only the other peers are watched
+            return self._others(context, state, setup, old, decision, tracks)
+        track = tracks[decision.peer]  # the threat decided against
         if track is None:
             self._store(state, old, mon, records, plan, confirmed)
             return EventStatus.Succeeded()
@@ -191,13 +201,47 @@ class Monitor(LeafSystem):
                 return EventStatus.Succeeded()
         else:
             action = check(mon, first + records, monitor=setup.monitor, **line)
+        if action.escape is None and protocol.other_threats:
+            return self._others(context, state, setup, old, decision, tracks, action.state)
         if action.escape is not None:
-            c = action.coefficients.copy()
-            if setup.decision.frame_heading_rad:
-                c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
-            plan = Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
+            plan = self._own_plan(context, setup, action)
             records = records + (DecisionRecord(**action.record),)
         self._store(state, old, action.state, records, plan, confirmed)
+        return EventStatus.Succeeded()
+
+    def _own_plan(self, context, setup: MonitorSetup, action) -> Plan:
+        """An action's escape (or hold) as the next plan version, in the own frame."""
+        c = action.coefficients.copy()
+        if setup.decision.frame_heading_rad:
+            c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
+        return Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
+
+    def _others(self, context, state, setup: MonitorSetup, old: tuple, decision, tracks, mon=None,
+                with_threat: bool = False):
+        """``ProtocolConfig.other_threats``: the check against every other sensed peer inside the detection range
+        (``with_threat``: and the threat decided against), nearest first; the first escape is adopted
+        (``mon``: the memory after this tick's check against the threat decided against, else the
+        stored one)."""
+        mon, records, plan, confirmed = (old[0] if mon is None else mon), *old[1:]
+        t, own = context.get_time(), self._own.Eval(context)
+        nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
+        p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
+        near = []
+        for k, track in enumerate(tracks):
+            if (with_threat or k != decision.peer) and track is not None:
+                d = float(math.hypot(track[0][0] - own[0], track[0][1] - own[1]))
+                if d <= setup.decision.detection_range_m:
+                    near.append((d, k))
+        for _, k in sorted(near):
+            p_oth, v_oth = tracks[k]
+            action = check_other(mon, t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth,
+                                 own_state=own, config=self._cfg, monitor=setup.monitor,
+                                 altitude_m=self._altitude_m, climb_band_m=setup.decision.protocol.climb_band_m)
+            if action is not None:
+                self._store(state, old, action.state, records + (DecisionRecord(**action.record),),
+                            self._own_plan(context, setup, action), confirmed)
+                return EventStatus.Succeeded()
+        self._store(state, old, mon, records, plan, confirmed)
         return EventStatus.Succeeded()
 
     def _confirm(self, context, t, setup: MonitorSetup, first: DecisionRecord, own, p_oth, v_mean):

@@ -95,6 +95,9 @@ class MonitorState:
     escapes_off: bool = False
     """No more escapes (the hedge's upper once resolved: its climb is the best it can do against any
     peer but another upper); holds go on."""
+    other_escapes: int = 0
+    """``ProtocolConfig.other_threats``: the escapes made against peers other than the one decided
+    against (:mod:`drake_ca.core.vertical.other_threats`)."""
 
     def __deepcopy__(self, memo) -> MonitorState:
         return self  # immutable by convention
@@ -167,6 +170,46 @@ def _hold(mon, cfg, altitude_m, t, t_clear, p_line, v_line, sep_m, climb_band_m=
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=False), esc, c, record)
 
 
+def line_plan(t: float, p_line, v_line, altitude_m: float):
+    """``(breaks, world coefficients)`` of the nominal line from ``t`` at the cruise altitude."""
+    breaks, coeffs = np.array([t, t + 1.0]), np.zeros((1, 8, 3))
+    coeffs[0, 0, :2], coeffs[0, 1, :2], coeffs[0, 0, 2] = p_line, v_line, altitude_m
+    return breaks, coeffs
+
+
+def current_plan(mon: MonitorState, t: float, p_line, v_line, altitude_m: float):
+    """``(breaks, world coefficients)`` of the own current plan: the memory's, or without a
+    maneuver the nominal line."""
+    if mon.breaks_s is not None:
+        return mon.breaks_s, mon.coefficients
+    return line_plan(t, p_line, v_line, altitude_m)
+
+
+def escape_candidates(t, z_state, t_push, hold_s, t_end, p_line, v_line, p_oth, v_oth, cfg, reverse_fully,
+                       altitude_m, climb_band_m) -> dict:
+    """``{sense: (escape, world coefficients, predicted separation from the peer)}`` of an escape
+    each way from the own vertical state ``z_state`` = (z, vz, az) at ``t``."""
+    g = cfg.vehicle.gravity_m_s2
+    z0, vz0, az0 = z_state
+    candidates = {}
+    for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
+        esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
+                          brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_push, reaction_s=cfg.reaction_time_s,
+                          hold_s=hold_s, cruise_altitude_m=altitude_m, band_m=band_of(sense, cfg, climb_band_m),
+                          reverse_fully=reverse_fully)
+        c = escape_coefficients(esc, p_line, v_line, t)
+        candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
+    return candidates
+
+
+def tie_break_reference(cfg, own_p, own_v, p_oth, v_oth) -> bool:
+    """Whether the own UAV is the reference of the role rule the decision did not use."""
+    if cfg.role_rule == "reference":
+        return bool(course_order(own_v, v_oth[0:2], min_deg=cfg.course_rule_min_deg,
+                                 fallback=sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2])))
+    return bool(sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]))
+
+
 def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth, v_oth, own_p, own_v,
           config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float,
           climb_band_m: float = 0.0) -> Action:
@@ -199,11 +242,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
              and own_sense * float(v_oth[2]) > obs.early_vz_m_s)
     if t < mon.grace_s and not early:
         return keep
-    if mon.breaks_s is None:  # no maneuver: the own plan is the nominal line at cruise altitude
-        breaks, coeffs = np.array([t, t + 1.0]), np.zeros((1, 8, 3))
-        coeffs[0, 0, :2], coeffs[0, 1, :2], coeffs[0, 0, 2] = p_line, v_line, altitude_m
-    else:
-        breaks, coeffs = mon.breaks_s, mon.coefficients
+    breaks, coeffs = current_plan(mon, t, p_line, v_line, altitude_m)
     # Near parallel t_cpa is noise and the peer's vz noise grows without bound over a long
     # prediction: while holding, look only HOLD_PREDICTION_S ahead (the checks go on).
     t_end = (min(t_cpa, t_clear, t + HOLD_PREDICTION_S) if holding else t_cpa) + PREDICTION_AFTER_S
@@ -213,11 +252,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
     # The tie-break is the role rule the decision did not use: where the decision's rule
     # failed (it is why both move the same way), the other one is robust (docs/safety.md).
-    if cfg.role_rule == "reference":
-        is_ref = bool(course_order(own_v, v_oth[0:2], min_deg=cfg.course_rule_min_deg,
-                                   fallback=sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2])))
-    else:
-        is_ref = bool(sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2]))
+    is_ref = tie_break_reference(cfg, own_p, own_v, p_oth, v_oth)
     if early and is_ref:  # the tie-break's winner keeps its sense: the peer reverses
         return keep
     g = cfg.vehicle.gravity_m_s2
@@ -226,14 +261,8 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     else:
         t_push = t_cpa
         hold_s = max(cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s), 1.0 if near else 0.0)
-    candidates = {}
-    for sense, push in ((1, cfg.max_push_g * g), (-1, cfg.descent_push_g * g)):
-        esc = plan_escape(t0_s=t, z0_m=z0, vz0_m_s=vz0, az0_m_s2=az0, sense=sense, push_m_s2=push,
-                          brake_m_s2=push / cfg.brake_ratio, t_cpa_s=t_push, reaction_s=cfg.reaction_time_s,
-                          hold_s=hold_s, cruise_altitude_m=altitude_m, band_m=band_of(sense, cfg, climb_band_m),
-                          reverse_fully=obs.early_vz_m_s > 0.0)
-        c = escape_coefficients(esc, p_line, v_line, t)
-        candidates[sense] = (esc, c, predicted_min_separation(esc.breaks_s, c, p_oth, v_oth, t, t_end)[0])
+    candidates = escape_candidates(t, (z0, vz0, az0), t_push, hold_s, t_end, p_line, v_line, p_oth, v_oth,
+                                    cfg, obs.early_vz_m_s > 0.0, altitude_m, climb_band_m)
     if early:  # the loser reverses, even where the constant-velocity prediction looks safe
         sense = -own_sense
     else:
@@ -248,6 +277,8 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, done=done), esc, c, record)
 
 
+
+
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:
     """``confirm_role``: add this report's velocity to the mean; whether the confirmation is due
     (the last report before the push: the peer flies straight until someone pushes)."""
@@ -257,4 +288,4 @@ def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]
 
 
 __all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "band_of", "check",
-           "confirm_due", "initial_state"]
+           "confirm_due", "current_plan", "escape_candidates", "initial_state", "line_plan", "tie_break_reference"]

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -89,11 +89,10 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
                               seed=scenario_seed, speed_m_s=enc.speed_m_s, collision_distance_m=enc.collision_distance_m)
     straight = set(scenario.names[:task.straight_uavs])
     driver = "decision" if case.driver == "model" else "orca"
-    protocol = {"levels": ProtocolConfig(levels=True), "hedge": PROTOCOLS["observed"]}.get(case.protocol)
+    protocol, monitor = case_pipeline(case.protocol)
     t0 = time.perf_counter()
     result = fly_traffic(scenario, driver=driver, policy=task.policy if driver == "decision" else None, config=enc,
-                         detection_range_m=task.detection_range_m, protocol=protocol,
-                         monitor=HEDGE_MONITOR if case.protocol == "hedge" else None,
+                         detection_range_m=task.detection_range_m, protocol=protocol, monitor=monitor,
                          equipage={k: "straight" for k in straight})
     wall = time.perf_counter() - t0
     d_col = result.collision_distance_m
@@ -140,6 +139,25 @@ def run_traffic_task(task: TrafficTask) -> list[dict]:
 HEDGE_MONITOR = MonitorConfig(margin_m=0.3, hold_clear_m=1.0, early_vz_m_s=0.5)
 """The hedge's monitor in traffic: training/campaign_protocol's nominal one (its offset margin, its
 hold until 1 m clear, its early trigger)."""
+TRAFFIC_DISPLACED_M = 1.0
+"""``hedge_traffic``: the threats after the first are watched, and a threat this far above or below
+(or moving vertically) is escaped from, not met with the pair protocol (``ProtocolConfig.displaced_m``;
+with perfect sensing a UAV at its cruise altitude is exactly there, so only a UAV in a maneuver is
+displaced)."""
+
+
+def case_pipeline(protocol: str) -> tuple[ProtocolConfig | None, MonitorConfig | None]:
+    """A model case's ``(protocol, monitor)`` by the case's protocol name (``decide-once``: none):
+    ``hedge`` the pair campaign's hedge and monitor, ``hedge_traffic`` the same with the threats
+    after the first (its monitor watches every peer in range, a displaced threat is escaped from;
+    docs/traffic.md, "A second threat")."""
+    if protocol == "levels":
+        return ProtocolConfig(levels=True), None
+    if protocol == "hedge":
+        return PROTOCOLS["observed"], HEDGE_MONITOR
+    if protocol == "hedge_traffic":
+        return replace(PROTOCOLS["observed"], displaced_m=TRAFFIC_DISPLACED_M), HEDGE_MONITOR
+    return None, None
 
 
 def detection_range_of(config: TrafficCampaignConfig, protocol: str = "levels") -> float:
@@ -149,7 +167,7 @@ def detection_range_of(config: TrafficCampaignConfig, protocol: str = "levels") 
         return float(config.detection_range_m)
     from drake_ca.evaluation.required_range import load_required_range
 
-    peers = "any" if protocol == "hedge" else "cooperative"
+    peers = "any" if protocol in ("hedge", "hedge_traffic") else "cooperative"
     return float(max(load_required_range(config.model_path, peers=peers).r_req_nominal_m))
 
 
@@ -223,5 +241,5 @@ def run_traffic_campaign(config: TrafficCampaignConfig, out, *, samples: int | N
             "detection_range_m": ranges, **run, "provenance": prov}
 
 
-__all__ = ["HEDGE_MONITOR", "TRAFFIC_COLUMNS", "TrafficTask", "check_traffic_row", "detection_range_of", "flight_row",
+__all__ = ["HEDGE_MONITOR", "TRAFFIC_DISPLACED_M", "case_pipeline", "TRAFFIC_COLUMNS", "TrafficTask", "check_traffic_row", "detection_range_of", "flight_row",
            "run_traffic_task", "run_traffic_campaign"]

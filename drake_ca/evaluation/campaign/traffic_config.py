@@ -20,12 +20,14 @@ A TOML file with one ``[traffic_campaign]`` table and its ``[[traffic_campaign.c
     samples = 100                   # flights per density (or a list, one per density)
     straight_share = 0.0            # the share of UAVs that fly straight (not cooperating)
     # protocol = "hedge"            # model only: "levels" / "decide-once" (default: levels = true / false)
-    #                               # or "hedge": the pair protocol against each UAV's threat (below)
+    #                               # or "hedge": the pair protocol against each UAV's threat (below),
+    #                               # or "hedge_traffic": the hedge with the threats after the first
 
 A model case flies the altitude levels or decides once (``levels``), or, with ``protocol =
 "hedge"``, the observed source's hedge protocol (docs/protocol.md) against its threat with the
 monitor resolving, detecting at the model file's any-peer R_req (its largest entry), the
-protocol that separates from a peer that does not cooperate. Every case is flown at every
+protocol that separates from a peer that does not cooperate; ``"hedge_traffic"`` adds the threats
+after the first (:func:`drake_ca.evaluation.campaign.traffic.case_pipeline`). Every case is flown at every
 density, as the case ``<name>@<density>``. Flight i at a density is
 the same draw in every case (its seed depends on the campaign seed, the density and i only), so
 the model, ORCA and mixed equipage meet the same traffic. Every check runs before any flight; a
@@ -50,7 +52,7 @@ from drake_ca.core.traffic import MAX_UAVS
 
 SCHEMA_VERSION = 1
 DRIVERS = ("model", "orca")
-PROTOCOLS = ("levels", "decide-once", "hedge")
+PROTOCOLS = ("levels", "decide-once", "hedge", "hedge_traffic")
 """A model case's protocol (docs/traffic.md)."""
 TABLE = "traffic_campaign"
 _TOP = {"schema_version", "name", "seed", "model", "uavs", "flight_time_s", "densities_per_km2", "levels",
@@ -247,13 +249,14 @@ def _check_model(config: TrafficCampaignConfig):
         raise InputError(f"{TABLE}.model={config.model!r} is not a file")
     _, _, _, enc, path = load_policy(config.model_path)
     protocols = {config.protocol_of(c) for c in config.cases_in_file}
-    if protocols & {"levels", "hedge"} and family_of(enc).dimensions != 3:
+    if protocols & {"levels", "hedge", "hedge_traffic"} and family_of(enc).dimensions != 3:
         raise InputError(f"{TABLE}: the levels and the hedge need a vertical model; {config.model!r} is "
                          f"{enc.maneuver_family!r}")
     if config.detection_range_m is None and load_required_range(path) is None:
         raise InputError(f"{TABLE}.detection_range_m is required: {config.model!r} records no R_req table")
-    if "hedge" in protocols and load_required_range(path, peers="any") is None:
-        raise InputError(f"{TABLE}.case.protocol='hedge' needs the model file's any-peer R_req; {config.model!r} has none")
+    hedged = sorted(protocols & {"hedge", "hedge_traffic"})
+    if hedged and load_required_range(path, peers="any") is None:
+        raise InputError(f"{TABLE}.case.protocol={hedged[0]!r} needs the model file's any-peer R_req; {config.model!r} has none")
     return enc
 
 

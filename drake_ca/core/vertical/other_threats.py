@@ -1,0 +1,136 @@
+"""The threats after the first, for the hedge in traffic (``ProtocolConfig.displaced_m``;
+docs/traffic.md, "A second threat"), in plain values.
+
+The pair protocol assumes that both UAVs meet at their cruise altitude, level, each deciding against
+the other. In traffic a UAV still in one pair's maneuver meets a third, and that is met in two places:
+
+- a UAV's monitor watches, besides the threat it decided against, every other sensed peer inside the
+  detection range (:func:`check_other`), and
+- a UAV that decides against a *displaced* threat (:func:`displaced`: off its altitude, or moving
+  vertically) does not take the pair's roles but an ``"away"`` escape (:func:`escape_away`).
+
+Both escape from the own current plan when the peer, at its estimated constant 3-D velocity, comes
+closer than a clear distance before its predicted closest approach (plus
+:data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`). The sense is an **order by predicted
+altitude**: each UAV extrapolates both its own state and the peer's at their current vertical rates
+to the closest approach, and the one predicted higher climbs (within :data:`ORDER_TIE_M`, the
+reference rule's reference climbs). With the same reports both UAVs of a pair compute the same order
+from swapped states, so two UAVs that act on each other at once go opposite ways; a peer that does
+not act (straight) is left by the sense it will not cross. An escape that would leave the altitude
+band is not taken (from a fast climb the braking cannot stop inside it); then the plan is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from drake_ca.core.config import VerticalEncounterConfig
+from drake_ca.core.sensing import MonitorConfig
+from drake_ca.core.vertical.escape import (
+    MAX_ESCAPES,
+    MIN_GAIN_M,
+    PREDICTION_AFTER_S,
+    PREDICTION_STEP_S,
+    VERTICAL_SPEED_THRESHOLD_M_S,
+    Escape,
+    closest_approach_time,
+    evaluate,
+    predicted_min_separation,
+)
+from drake_ca.core.vertical.monitor_rule import (
+    Action,
+    MonitorState,
+    band_of,
+    current_plan,
+    escape_candidates,
+    tie_break_reference,
+)
+
+BAND_TOLERANCE_M = 1e-3
+"""An escape counts as inside the altitude band to this."""
+ORDER_TIE_M = 0.1
+"""Predicted altitudes closer than this are a tie of the order (the reference rule breaks it)."""
+
+
+def displaced(own_state, track, displaced_m: float) -> bool:
+    """Whether a peer's 3-D track (position, velocity) is more than ``displaced_m`` above or below
+    the own state (12, world frame) or moves vertically faster than
+    :data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`."""
+    return (abs(float(track[0][2]) - float(own_state[2])) > displaced_m
+            or abs(float(track[1][2])) > VERTICAL_SPEED_THRESHOLD_M_S)
+
+
+def order_sense(t: float, t_cpa: float, own_state, p_oth, v_oth, config: VerticalEncounterConfig) -> int:
+    """+1 (climb) if the own UAV is predicted higher than the peer at ``t_cpa`` (both at their
+    current vertical rates), -1 if lower; within :data:`ORDER_TIE_M` the reference climbs."""
+    tau = t_cpa - t
+    dz = (float(own_state[2]) + float(own_state[8]) * tau) - (float(p_oth[2]) + float(v_oth[2]) * tau)
+    if abs(dz) > ORDER_TIE_M:
+        return 1 if dz > 0.0 else -1
+    return 1 if tie_break_reference(config, own_state[0:2], own_state[6:8], p_oth, v_oth) else -1
+
+
+def _within(escape: Escape, coefficients, top_m: float, bottom_m: float) -> bool:
+    """Whether an escape's z (world ``coefficients``) stays inside [bottom_m, top_m] (sampled every
+    10 ms, to :data:`BAND_TOLERANCE_M`)."""
+    b = escape.breaks_s
+    z = evaluate(b, coefficients, np.append(np.arange(b[0], b[-1], 2 * PREDICTION_STEP_S), b[-1]))[:, 2]
+    return bool(z.max() <= top_m + BAND_TOLERANCE_M and z.min() >= bottom_m - BAND_TOLERANCE_M)
+
+
+def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, p_oth, v_oth,
+                config: VerticalEncounterConfig, altitude_m: float, clear_m: float, climb_band_m: float = 0.0,
+                reverse_fully: bool = False):
+    """An escape from the own plan (``breaks_s``, world ``coefficients``; ``own_state`` the own 12-state)
+    away from a peer (``p_oth``, ``v_oth`` its 3-D estimate) by the order of the module docstring:
+    ``(escape, world coefficients, record fields)``, or None (the peer passes ``clear_m`` clear of the
+    plan, the closest approach has passed, the ordered escape leaves the band, or it gains less
+    than :data:`~drake_ca.core.vertical.escape.MIN_GAIN_M`)."""
+    cfg = config
+    t_cpa = closest_approach_time(p_line, v_line, p_oth, v_oth, t)
+    if t_cpa <= t:
+        return None
+    t_end = t_cpa + PREDICTION_AFTER_S
+    d_pred, _ = predicted_min_separation(breaks_s, coefficients, p_oth, v_oth, t, t_end)
+    if d_pred >= clear_m:
+        return None
+    sense = order_sense(t, t_cpa, own_state, p_oth, v_oth, cfg)
+    z_state = tuple(float(evaluate(breaks_s, coefficients, [t], k)[0, 2]) for k in (0, 1, 2))
+    hold_s = cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s)
+    esc, c, d_escape = escape_candidates(t, z_state, t_cpa, hold_s, t_end, p_line, v_line, p_oth, v_oth, cfg,
+                                         reverse_fully, altitude_m, climb_band_m)[sense]
+    top, bottom = altitude_m + band_of(1, cfg, climb_band_m), altitude_m - band_of(-1, cfg, climb_band_m)
+    if not _within(esc, c, top, bottom) or d_escape < d_pred + MIN_GAIN_M:
+        return None
+    record = dict(time_s=t, active=True, strategy="escape", magnitude=esc.push_m_s2 / cfg.vehicle.gravity_m_s2,
+                  role=sense, is_reference=False, inputs=(), breaks_s=tuple(esc.breaks_s.tolist()))
+    return esc, c, record
+
+
+def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, own_state,
+                config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float,
+                climb_band_m: float = 0.0) -> Action | None:
+    """One monitor check against a sensed peer other than the one decided against (the caller gates
+    it by the detection range): the :func:`escape_away` from the own current plan below d_col +
+    ``margin_m``, as an action, else None. No grace (this peer's push is not the decision's to wait
+    for) and no ``escapes_off`` (that is about the decided peer), but at most
+    :data:`~drake_ca.core.vertical.escape.MAX_ESCAPES` such escapes (``other_escapes``)."""
+    if mon.other_escapes >= MAX_ESCAPES:
+        return None
+    breaks, coeffs = current_plan(mon, t, p_line, v_line, altitude_m)
+    away = escape_away(t, breaks, coeffs, own_state=own_state, p_line=p_line, v_line=v_line, p_oth=p_oth,
+                       v_oth=v_oth, config=config, altitude_m=altitude_m,
+                       clear_m=config.collision_distance_m + monitor.margin_m, climb_band_m=climb_band_m,
+                       reverse_fully=monitor.early_vz_m_s > 0.0)
+    if away is None:
+        return None
+    esc, c, record = away
+    record["separation_m"] = float(math.hypot(*(np.asarray(p_oth[0:2]) - own_state[0:2])))
+    return Action(replace(mon, breaks_s=esc.breaks_s, coefficients=c, other_escapes=mon.other_escapes + 1),
+                  esc, c, record)
+
+
+__all__ = ["BAND_TOLERANCE_M", "ORDER_TIE_M", "check_other", "displaced", "escape_away", "order_sense"]

@@ -1,0 +1,43 @@
+"""The hedge in traffic with the threats after the first (``hedge_traffic``; docs/traffic.md,
+"A second threat"): the random-traffic draws the pair hedge lost to a second threat separate."""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.traffic import random_traffic
+from drake_ca.evaluation.campaign.traffic import case_pipeline, detection_range_of
+from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.traffic import fly_traffic
+
+CONFIG = REPO_ROOT / "training/campaign_traffic_hedge/config.toml"
+
+
+def _fly(index: int, protocol: str, straight: bool):
+    config = load_traffic_config(CONFIG)
+    batch, _, _, enc, _ = load_policy(config.model_path)
+    scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
+                              seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
+                              collision_distance_m=enc.collision_distance_m)
+    pipeline, monitor = case_pipeline(protocol)
+    return fly_traffic(scenario, policy=batch, config=enc, detection_range_m=detection_range_of(config, protocol),
+                       protocol=pipeline, monitor=monitor, equipage={"u00": "straight"} if straight else {})
+
+
+@pytest.mark.slow  # four 10-UAV flights of 10 s: about a minute
+def test_the_second_threats_that_the_pair_hedge_lost_separate():
+    # The committed hedge campaign's failures (training/campaign_traffic_hedge/report.md): 300:34
+    # (u02-u05) and 300:39 (u00-u05) without the straight UAV, 300:55 (u00-u06) with it. In each, the
+    # UAV that collides had decided earlier against another peer. The pair hedge collides in 34 here
+    # (the test's power); with the threats after the first, no pair of the three flights comes
+    # within d_col.
+    lost = _fly(34, "hedge", straight=False)
+    assert lost.protocol == "hedge" and lost.pair_separation_m[("u02", "u05")] < lost.collision_distance_m
+    for index, straight in ((34, False), (39, False), (55, True)):
+        res = _fly(index, "hedge_traffic", straight)
+        assert res.protocol == "hedge_traffic"
+        closest = min(res.pair_separation_m.values())
+        assert closest > res.collision_distance_m, (index, closest)
+        assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01  # inside the band (to 1 cm of tracking)
