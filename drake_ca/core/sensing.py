@@ -219,9 +219,10 @@ class ProtocolConfig:
     plan when one comes closer than d_col + its margin
     (:func:`drake_ca.core.vertical.other_threats.check_other`); and a threat more than this above or
     below the own altitude, or climbing or descending faster than 0.5 m/s (a UAV still in another
-    pair's maneuver), is not met with the pair protocol: the decision is an ``"away"`` escape from
-    it by the order of predicted altitudes (:func:`drake_ca.core.vertical.other_threats.escape_away`),
-    and the monitor treats it as one of the other threats."""
+    pair's maneuver; or the own UAV so moving), is not met with the pair protocol: the decision is an
+    ``"away"`` escape from it by the order of predicted altitudes
+    (:func:`drake_ca.core.vertical.other_threats.escape_away`), and the monitor treats it as one of
+    the other threats."""
 
     def __post_init__(self) -> None:
         check_setting("hedge_push_g", self.hedge_push_g)

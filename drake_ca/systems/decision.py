@@ -332,7 +332,8 @@ class DecisionSystem(LeafSystem):
         cfg = as_vertical_config(self._config)
         away = escape_away(t, *line_plan(t, p_line, v_line, self._altitude_m), own_state=own, p_line=p_line,
                            v_line=v_line, p_oth=track[0], v_oth=track[1], config=cfg, altitude_m=self._altitude_m,
-                           clear_m=cfg.conflict_distance_m, climb_band_m=setup.protocol.climb_band_m)
+                           clear_m=cfg.conflict_distance_m, displaced_m=setup.protocol.displaced_m,
+                           climb_band_m=setup.protocol.climb_band_m)
         if away is None:
             out = DecisionOutput(DecisionRecord(time_s=t, active=False, strategy="away", magnitude=0.0, role=0,
                                                 is_reference=False, inputs=(), separation_m=sep), peer=peer)

@@ -235,8 +235,9 @@ class Monitor(LeafSystem):
         for _, k in sorted(near):
             p_oth, v_oth = tracks[k]
             action = check_other(mon, t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth,
-                                 own_state=own, config=self._cfg, monitor=setup.monitor,
-                                 altitude_m=self._altitude_m, climb_band_m=setup.decision.protocol.climb_band_m)
+                                 own_state=own, config=self._cfg, monitor=setup.monitor, altitude_m=self._altitude_m,
+                                 displaced_m=setup.decision.protocol.displaced_m,
+                                 climb_band_m=setup.decision.protocol.climb_band_m)
             if action is not None:
                 self._store(state, old, action.state, records + (DecisionRecord(**action.record),),
                             self._own_plan(context, setup, action), confirmed)

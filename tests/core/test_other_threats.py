@@ -26,6 +26,7 @@ ALT = 10.0
 T_CPA = 20.0 / (2 * V)
 P_LINE, V_LINE = np.zeros(2), np.array([V, 0.0])
 CLEAR = CFG.collision_distance_m + 0.3  # d_col + the traffic monitor's margin
+DISP = 1.0  # the traffic campaign's displaced_m
 
 
 def _own(z: float = ALT, vz: float = 0.0, t: float = 0.0) -> np.ndarray:
@@ -43,7 +44,7 @@ def _away(z_peer: float, vz_peer: float, t: float = 0.0, plan=None, own=None):
     plan = line_plan(t, p_line, V_LINE, ALT) if plan is None else plan
     p_oth, v_oth = _peer(z_peer, vz_peer, t)
     return escape_away(t, *plan, own_state=_own(t=t) if own is None else own, p_line=p_line, v_line=V_LINE,
-                       p_oth=p_oth, v_oth=v_oth, config=CFG, altitude_m=ALT, clear_m=CLEAR)
+                       p_oth=p_oth, v_oth=v_oth, config=CFG, altitude_m=ALT, clear_m=CLEAR, displaced_m=DISP)
 
 
 def _z_at_cpa(away) -> float:
@@ -51,11 +52,17 @@ def _z_at_cpa(away) -> float:
     return float(evaluate(esc.breaks_s, c, [T_CPA])[0, 2])
 
 
-def test_a_level_peer_at_the_own_altitude_is_a_tie_and_the_reference_climbs():
-    # head-on with no offset, the reference rule's lexical tie-break: the UAV flying +x is the reference
+def test_a_level_peer_at_the_own_altitude_is_a_tie_and_the_pair_role_rule_decides():
+    # the course rule: the own course 0 deg, the peer's 180 deg, so the peer is the upper and the own
+    # UAV descends (to 8.9 m); turned round (the own course 180 deg, the peer's 0 deg) it climbs
     away = _away(ALT, 0.0)
-    assert away is not None and away[2]["role"] == 1 and away[2]["strategy"] == "escape"
-    assert _z_at_cpa(away) == pytest.approx(13.8, abs=0.05)
+    assert away is not None and away[2]["role"] == -1 and away[2]["strategy"] == "escape"
+    assert _z_at_cpa(away) == pytest.approx(ALT - 1.10, abs=0.01)
+    p_oth, v_oth = _peer(ALT, 0.0)
+    own = _own()
+    own[6], v_oth[0] = -V, V  # the own UAV flying -x from the origin, the peer +x from 20 m
+    assert order_sense(0.0, T_CPA, own, p_oth, v_oth, CFG, DISP) == 1
+    assert order_sense(0.0, T_CPA, _own(), *_peer(ALT, 0.0), CFG, DISP) == -1
 
 
 def test_a_peer_predicted_below_is_climbed_over():
@@ -66,7 +73,8 @@ def test_a_peer_predicted_below_is_climbed_over():
 
 
 def test_a_peer_predicted_above_is_descended_from():
-    # 1 m below at +4 m/s: 11.4 m at the closest approach (a conflict at 1.4 m). The order descends,
+    # 1 m below at +4 m/s (displaced: it climbs): 11.4 m at the closest approach (a conflict at 1.4 m).
+    # The order descends,
     # to 8.9 m (2.5 m), though a climb would have given about as much (13.8 m: 2.4 m)
     away = _away(ALT - 1.0, 4.0)
     assert away is not None and away[2]["role"] == -1
@@ -79,10 +87,10 @@ def test_the_order_is_the_same_from_both_sides():
         a, b = _own(), _own()
         a[0:3], b[0:3] = rng.normal(0, 10, 3), rng.normal(0, 10, 3)
         a[6:9], b[6:9] = rng.normal(0, 10, 3), rng.normal(0, 10, 3)
-        if rng.random() < 0.3:  # level at one altitude: the reference rule decides
-            b[2], a[8], b[8] = a[2], 0.0, 0.0
-        sa = order_sense(0.0, 0.7, a, b[0:3], b[6:9], CFG)
-        sb = order_sense(0.0, 0.7, b, a[0:3], a[6:9], CFG)
+        if rng.random() < 0.3:  # level and near one altitude: the role rule decides
+            b[2], a[8], b[8] = a[2] + rng.uniform(-DISP, DISP), 0.0, 0.0
+        sa = order_sense(0.0, 0.7, a, b[0:3], b[6:9], CFG, DISP)
+        sb = order_sense(0.0, 0.7, b, a[0:3], a[6:9], CFG, DISP)
         assert sa == -sb
 
 
@@ -103,15 +111,16 @@ def test_check_other_makes_at_most_max_escapes():
     mon = MonitorState(None, None, grace_s=1e9, escapes_off=True)  # no grace and no escapes_off here
     p_oth, v_oth = _peer(ALT, 0.0)
     kw = dict(t=0.0, p_line=P_LINE, v_line=V_LINE, p_oth=p_oth, v_oth=v_oth, own_state=_own(), config=CFG,
-              monitor=MonitorConfig(margin_m=0.3), altitude_m=ALT)
+              monitor=MonitorConfig(margin_m=0.3), altitude_m=ALT, displaced_m=DISP)
     action = check_other(mon, **kw)
     assert action is not None and action.state.other_escapes == 1 and action.record["separation_m"] == 20.0
     assert action.state.breaks_s is not None and not action.state.done
     assert check_other(MonitorState(None, None, grace_s=0.0, other_escapes=MAX_ESCAPES), **kw) is None
 
 
-def test_displaced_reads_altitude_and_climb_rate():
+def test_displaced_reads_altitude_and_climb_rates_alike_from_both_sides():
     own = _own()
+    assert displaced(_own(vz=0.6), (np.array([5.0, 0.0, ALT]), np.zeros(3)), 1.0)
     assert not displaced(own, (np.array([5.0, 0.0, ALT + 0.9]), np.zeros(3)), 1.0)
     assert displaced(own, (np.array([5.0, 0.0, ALT - 1.1]), np.zeros(3)), 1.0)
     assert displaced(own, (np.array([5.0, 0.0, ALT]), np.array([0.0, 0.0, 0.6])), 1.0)

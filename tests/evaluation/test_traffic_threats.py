@@ -3,10 +3,13 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from drake_ca.core.paths import REPO_ROOT
-from drake_ca.core.traffic import random_traffic
+from drake_ca.core.traffic import Scenario, random_traffic
 from drake_ca.evaluation.campaign.traffic import case_pipeline, detection_range_of
 from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
 from drake_ca.evaluation.generalisation import load_policy
@@ -41,3 +44,36 @@ def test_the_second_threats_that_the_pair_hedge_lost_separate():
         closest = min(res.pair_separation_m.values())
         assert closest > res.collision_distance_m, (index, closest)
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01  # inside the band (to 1 cm of tracking)
+
+
+@pytest.mark.slow  # seven 3-UAV flights of 6 s: about 30 s
+def test_a_third_uav_after_the_decision_is_escaped_from_cooperating_or_not():
+    # docs/traffic.md "A third UAV after the decision": A and B head-on meet at 3 s, C crosses A's line
+    # 20 m on at 4.2 s and comes within the hedge's 17.85 m of A at 3.45 s, after A and B decided
+    # (2.47 s). With the pair hedge a straight C meets A at 0.17 m (the world turned by 30 deg); with
+    # the threats after the first, A's monitor escapes from C, or C (cooperating) escapes from A
+    batch, config = _model()
+    pipeline, monitor = case_pipeline("hedge_traffic")
+    for heading in (0.0, 30.0, 200.0):
+        for equipage in ({}, {"u02": "straight"}):
+            res = fly_traffic(_third(heading, config.speed_m_s), policy=batch, config=config,
+                              detection_range_m=17.8529, protocol=pipeline, monitor=monitor, equipage=equipage)
+            assert min(res.pair_separation_m.values()) > 1.42 + 1.0, (heading, equipage)  # 2.42 m and more
+            assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+    pair, monitor = case_pipeline("hedge")
+    lost = fly_traffic(_third(30.0, config.speed_m_s), policy=batch, config=config, detection_range_m=17.8529,
+                       protocol=pair, monitor=monitor, equipage={"u02": "straight"})
+    assert lost.pair_separation_m[("u00", "u02")] < 1.42
+
+
+def _model():
+    batch, _, _, enc, _ = load_policy(None)
+    return batch, enc
+
+
+def _third(heading_deg: float, v: float) -> Scenario:
+    h = math.radians(heading_deg)
+    rot = np.array([[math.cos(h), -math.sin(h)], [math.sin(h), math.cos(h)]])
+    p = np.array([[-50.0, 0.0], [50.0, 0.0], [20.0, -70.0]]) @ rot.T
+    w = np.array([[v, 0.0], [-v, 0.0], [0.0, v]]) @ rot.T
+    return Scenario("late", p, w, 6.0, {})

@@ -11,13 +11,14 @@ the other. In traffic a UAV still in one pair's maneuver meets a third, and that
 
 Both escape from the own current plan when the peer, at its estimated constant 3-D velocity, comes
 closer than a clear distance before its predicted closest approach (plus
-:data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`). The sense is an **order by predicted
-altitude**: each UAV extrapolates both its own state and the peer's at their current vertical rates
-to the closest approach, and the one predicted higher climbs (within :data:`ORDER_TIE_M`, the
-reference rule's reference climbs). With the same reports both UAVs of a pair compute the same order
-from swapped states, so two UAVs that act on each other at once go opposite ways; a peer that does
-not act (straight) is left by the sense it will not cross. An escape that would leave the altitude
-band is not taken (from a fast climb the braking cannot stop inside it); then the plan is kept.
+:data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`). The sense (:func:`order_sense`) is the
+one both UAVs of a pair compute alike from swapped states, so that two that act on each other go
+opposite ways: for a pair neither of which is displaced from the other, the pair protocol's role rule
+(a free peer meets such a UAV with the pair protocol and takes the other role); otherwise an **order
+by predicted altitude**: each extrapolates its own state and the peer's at their current vertical
+rates to the closest approach, and the one predicted higher climbs. A peer that does not act
+(straight) is left by the sense it will not cross. An escape that would leave the altitude band is
+not taken (from a fast climb the braking cannot stop inside it); then the plan is kept.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_ca.core.config import VerticalEncounterConfig
+from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import (
     MAX_ESCAPES,
@@ -46,8 +48,8 @@ from drake_ca.core.vertical.monitor_rule import (
     band_of,
     current_plan,
     escape_candidates,
-    tie_break_reference,
 )
+from drake_ca.core.vertical.plan import course_order
 
 BAND_TOLERANCE_M = 1e-3
 """An escape counts as inside the altitude band to this."""
@@ -57,20 +59,35 @@ ORDER_TIE_M = 0.1
 
 def displaced(own_state, track, displaced_m: float) -> bool:
     """Whether a peer's 3-D track (position, velocity) is more than ``displaced_m`` above or below
-    the own state (12, world frame) or moves vertically faster than
-    :data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`."""
+    the own state (12, world frame), or either moves vertically faster than
+    :data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`: the same from both sides."""
     return (abs(float(track[0][2]) - float(own_state[2])) > displaced_m
-            or abs(float(track[1][2])) > VERTICAL_SPEED_THRESHOLD_M_S)
+            or abs(float(track[1][2])) > VERTICAL_SPEED_THRESHOLD_M_S
+            or abs(float(own_state[8])) > VERTICAL_SPEED_THRESHOLD_M_S)
 
 
-def order_sense(t: float, t_cpa: float, own_state, p_oth, v_oth, config: VerticalEncounterConfig) -> int:
-    """+1 (climb) if the own UAV is predicted higher than the peer at ``t_cpa`` (both at their
-    current vertical rates), -1 if lower; within :data:`ORDER_TIE_M` the reference climbs."""
-    tau = t_cpa - t
-    dz = (float(own_state[2]) + float(own_state[8]) * tau) - (float(p_oth[2]) + float(v_oth[2]) * tau)
-    if abs(dz) > ORDER_TIE_M:
-        return 1 if dz > 0.0 else -1
-    return 1 if tie_break_reference(config, own_state[0:2], own_state[6:8], p_oth, v_oth) else -1
+def _upper(own_state, p_oth, v_oth, config: VerticalEncounterConfig) -> bool:
+    """The pair protocol's role rule (the config's ``role_rule``): whether the own UAV is the upper."""
+    own_p, own_v = own_state[0:2], own_state[6:8]
+    upper = sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2])
+    if config.role_rule == "course":
+        upper = course_order(own_v, v_oth[0:2], min_deg=config.course_rule_min_deg, fallback=upper)
+    return bool(upper)
+
+
+def order_sense(t: float, t_cpa: float, own_state, p_oth, v_oth, config: VerticalEncounterConfig,
+                displaced_m: float) -> int:
+    """The escape's sense against a peer (module docstring): for a pair neither of which is
+    :func:`displaced` from the other, the pair protocol's role rule (+1 for the upper: the peer, if
+    it decides against the own UAV, takes the other role); else +1 (climb) if the own UAV is
+    predicted higher than the peer at ``t_cpa`` (both at their current vertical rates), -1 if lower,
+    and within :data:`ORDER_TIE_M` the role rule again."""
+    if displaced(own_state, (p_oth, v_oth), displaced_m):
+        tau = t_cpa - t
+        dz = (float(own_state[2]) + float(own_state[8]) * tau) - (float(p_oth[2]) + float(v_oth[2]) * tau)
+        if abs(dz) > ORDER_TIE_M:
+            return 1 if dz > 0.0 else -1
+    return 1 if _upper(own_state, p_oth, v_oth, config) else -1
 
 
 def _within(escape: Escape, coefficients, top_m: float, bottom_m: float) -> bool:
@@ -82,8 +99,8 @@ def _within(escape: Escape, coefficients, top_m: float, bottom_m: float) -> bool
 
 
 def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, p_oth, v_oth,
-                config: VerticalEncounterConfig, altitude_m: float, clear_m: float, climb_band_m: float = 0.0,
-                reverse_fully: bool = False):
+                config: VerticalEncounterConfig, altitude_m: float, clear_m: float, displaced_m: float,
+                climb_band_m: float = 0.0, reverse_fully: bool = False):
     """An escape from the own plan (``breaks_s``, world ``coefficients``; ``own_state`` the own 12-state)
     away from a peer (``p_oth``, ``v_oth`` its 3-D estimate) by the order of the module docstring:
     ``(escape, world coefficients, record fields)``, or None (the peer passes ``clear_m`` clear of the
@@ -97,7 +114,7 @@ def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, 
     d_pred, _ = predicted_min_separation(breaks_s, coefficients, p_oth, v_oth, t, t_end)
     if d_pred >= clear_m:
         return None
-    sense = order_sense(t, t_cpa, own_state, p_oth, v_oth, cfg)
+    sense = order_sense(t, t_cpa, own_state, p_oth, v_oth, cfg, displaced_m)
     z_state = tuple(float(evaluate(breaks_s, coefficients, [t], k)[0, 2]) for k in (0, 1, 2))
     hold_s = cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s)
     esc, c, d_escape = escape_candidates(t, z_state, t_cpa, hold_s, t_end, p_line, v_line, p_oth, v_oth, cfg,
@@ -111,7 +128,7 @@ def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, 
 
 
 def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, own_state,
-                config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float,
+                config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float, displaced_m: float,
                 climb_band_m: float = 0.0) -> Action | None:
     """One monitor check against a sensed peer other than the one decided against (the caller gates
     it by the detection range): the :func:`escape_away` from the own current plan below d_col +
@@ -123,7 +140,8 @@ def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, ow
     breaks, coeffs = current_plan(mon, t, p_line, v_line, altitude_m)
     away = escape_away(t, breaks, coeffs, own_state=own_state, p_line=p_line, v_line=v_line, p_oth=p_oth,
                        v_oth=v_oth, config=config, altitude_m=altitude_m,
-                       clear_m=config.collision_distance_m + monitor.margin_m, climb_band_m=climb_band_m,
+                       clear_m=config.collision_distance_m + monitor.margin_m, displaced_m=displaced_m,
+                       climb_band_m=climb_band_m,
                        reverse_fully=monitor.early_vz_m_s > 0.0)
     if away is None:
         return None
