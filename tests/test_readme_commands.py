@@ -60,7 +60,7 @@ TEMPLATES = {
     "drake-ca evaluate [--policy F] [--angles 1:180] [--fidelity geometric|drake|both] [--out DIR]",
     "drake-ca offline --angle DEG [--method nlopt|pso|grid]",
     "drake-ca orca [--angles ...]",
-    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--levels] [--html F] "
+    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--levels|--hedge] [--html F] "
     "[--json]",
     "drake-ca limit --angle DEG [--angles SPEC] [--max-tilt-deg DEG] [--json]",
     "drake-ca campaign --config F [--samples N] [--workers K | --dask-local K | "

@@ -5,8 +5,8 @@ from __future__ import annotations
 from drake_ca.cli.util import check_input_file, check_output_file, check_seed, emit
 from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.family import family_of
-from drake_ca.core.sensing import ProtocolConfig
 from drake_ca.core.traffic import MAX_UAVS, SCENARIOS
+from drake_ca.evaluation.campaign.traffic import case_pipeline
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range
 from drake_ca.evaluation.traffic import (
@@ -53,18 +53,23 @@ def _cmd_traffic(args) -> None:
         raise InputError(f"--driver={args.driver!r} is not allowed; use model or orca")
     if args.policy is not None:
         check_input_file("--policy", args.policy, "network JSON file")
-    if args.levels and args.driver != "model":
-        raise InputError(f"--levels is allowed with --driver model only, not --driver {args.driver}")
+    protocol_flag = "--levels" if args.levels else "--hedge" if args.hedge else None
+    if args.levels and args.hedge:
+        raise InputError("--levels and --hedge are not allowed together; give one protocol")
+    if protocol_flag and args.driver != "model":
+        raise InputError(f"{protocol_flag} is allowed with --driver model only, not --driver {args.driver}")
     batch, _, _, config, path = load_policy(args.policy)
-    if args.levels and family_of(config).dimensions != 3:
-        raise InputError(f"--levels needs a vertical model; the model file's family is {config.maneuver_family!r}")
+    if protocol_flag and family_of(config).dimensions != 3:
+        raise InputError(f"{protocol_flag} needs a vertical model; the model file's family is {config.maneuver_family!r}")
     if args.range is not None:
         check_range("--range (detection range, m)", args.range, 0.0, config.r_max_m, low_open=True)
         detection_range = float(args.range)
     else:
-        table = load_required_range(path)
+        peers = "any" if args.hedge else "cooperative"
+        table = load_required_range(path, peers=peers)
         if table is None:
-            raise InputError(f"--range is required: the model file {str(path)!r} records no R_req table")
+            what = "any-peer R_req table (the hedge's)" if args.hedge else "R_req table"
+            raise InputError(f"--range is required: the model file {str(path)!r} records no {what}")
         detection_range = float(max(table.r_req_nominal_m))
     scenario = make_scenario(args.scenario, args.uavs, config=config, seed=seed, radius_m=args.radius,
                              spacing_m=args.spacing, angle_deg=args.angle, density_per_km2=args.density,
@@ -73,10 +78,10 @@ def _cmd_traffic(args) -> None:
         check_output_file("--html", args.html)
     if args.png is not None:
         check_output_file("--png", args.png)
-    protocol = ProtocolConfig(levels=True) if args.levels else None
+    protocol, monitor = case_pipeline("levels" if args.levels else "hedge_traffic" if args.hedge else "decide-once")
     result = fly_traffic(scenario, driver=DRIVERS[args.driver], policy=batch, config=config,
                          detection_range_m=detection_range, html=args.html, progress=not args.no_progress,
-                         protocol=protocol)
+                         protocol=protocol, monitor=monitor)
     summary = result.summary() | ({"html": str(args.html)} if args.html else {})
     if args.png is not None:
         from drake_ca.evaluation.traffic_figure import plot_traffic
@@ -101,6 +106,9 @@ def add_traffic_subcommands(sub) -> None:
     p.add_argument("--flight-time", type=float, default=DEFAULT_FLIGHT_TIME_S, help="random: each flight, s")
     p.add_argument("--levels", action="store_true",
                    help="model: ordered altitude levels for 3+ UAVs in conflict, and re-deciding (docs/traffic.md)")
+    p.add_argument("--hedge", action="store_true",
+                   help="model: the hedge protocol with the threats after the first, at the any-peer R_req "
+                        "(docs/traffic.md, 'A second threat')")
     p.add_argument("--html", default=None, help="write a meshcat replay of all UAVs here")
     p.add_argument("--png", default=None, help="write a picture of the flight here (top view and altitudes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

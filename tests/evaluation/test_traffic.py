@@ -14,6 +14,7 @@ from pydrake.systems.analysis import Simulator
 from drake_ca.core.paths import MODELS_DIR
 from drake_ca.core.traffic import Scenario, circle
 from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.required_range import load_required_range
 from drake_ca.evaluation.traffic import fly_traffic, make_scenario, measure
 from drake_ca.sim.flight import fly
 from drake_ca.sim.simulation import simulate
@@ -104,6 +105,18 @@ def test_the_cli_flies_a_circle_and_prints_one_json_object():
     assert out["collision_count"] >= 1 and out["roles"]["climb"] + out["roles"]["descend"] == 3
 
 
+@pytest.mark.slow  # a process: about 3 s
+def test_the_cli_flies_the_hedge_with_the_threats_after_the_first_at_the_any_peer_range():
+    # a head-on pair: the pair hedge, one climbing at 5 g and one at its hedge level, then resolving
+    # (the exact circle of 3 or more is the levels' case: docs/traffic.md, "A second threat")
+    proc = _cli("--scenario", "circle", "--uavs", "2", "--hedge", "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    any_peer = max(load_required_range(MODELS_DIR / "agent_best.json", peers="any").r_req_nominal_m)
+    assert out["protocol"] == "hedge_traffic" and out["detection_range_m"] == any_peer
+    assert out["collision_count"] == 0 and out["min_separation_m"] > 1.42
+
+
 @pytest.mark.parametrize("args,message", [
     (("--scenario", "circle", "--uavs", "1"), "--uavs=1 is outside the allowed range [2, 64]"),
     (("--scenario", "circle", "--uavs", "12", "--radius", "2"), "closer than d_col = 1.42 m"),
@@ -113,6 +126,11 @@ def test_the_cli_flies_a_circle_and_prints_one_json_object():
      "--levels is allowed with --driver model only, not --driver orca"),
     (("--scenario", "circle", "--uavs", "4", "--levels", "--range", "10", "--policy",
       str(MODELS_DIR / "lateral" / "agent_best.json")), "--levels needs a vertical model"),
+    (("--scenario", "circle", "--uavs", "4", "--levels", "--hedge"), "--levels and --hedge are not allowed together"),
+    (("--scenario", "circle", "--uavs", "4", "--hedge", "--driver", "orca"),
+     "--hedge is allowed with --driver model only, not --driver orca"),
+    (("--scenario", "circle", "--uavs", "4", "--hedge", "--policy", str(MODELS_DIR / "lateral" / "agent_best.json")),
+     "--hedge needs a vertical model"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, args, message):
     from drake_ca.cli.main import main
