@@ -23,7 +23,7 @@ threat's index is kept (:meth:`DecisionSystem.get_threat`; a monitor watches tha
 system never decides again: a peer that comes into conflict after the decision is not decided
 against (no re-decision; docs/traffic.md measures what that costs); with the hedge's
 ``displaced_m`` its monitor watches such peers, and a threat off the own altitude or moving
-vertically is escaped from rather than met with the pair's roles (:meth:`_decide_away`). With one peer this is the
+vertically is escaped from rather than met with the pair's roles (:func:`drake_ca.systems.decision_plan.away_decision`). With one peer this is the
 two-UAV decision, bit for bit. A lateral plan has 2 rows (x, y; the trajectory source adds the
 cruise altitude); a vertical plan 3, z being ``altitude_m`` plus the vertical offset.
 
@@ -63,16 +63,20 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
-from drake_ca.core.config import EncounterConfig, as_vertical_config
+from drake_ca.core.config import EncounterConfig
 from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
 from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import ProtocolConfig
-from drake_ca.core.vertical.monitor_rule import line_plan
-from drake_ca.core.vertical.other_threats import displaced, escape_away
-from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
+from drake_ca.core.vertical.other_threats import displaced
+from drake_ca.systems.decision_plan import (
+    DecisionOutput,
+    adopt_decision,
+    away_decision,
+    plan_decision,
+)
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
@@ -310,7 +314,11 @@ class DecisionSystem(LeafSystem):
         if setup.protocol.displaced_m:
             track = self._tracks.Eval(context)[peer]
             if displaced(own, track, setup.protocol.displaced_m):
-                self._decide_away(state, setup, t, sep, own, track, peer)
+                plan, out = away_decision(t, sep, own, track, peer, setup=setup, evaluators=self._evaluators,
+                                          config=self._config, altitude_m=self._altitude_m)
+                if plan is not None:
+                    state.get_mutable_abstract_state(self._plan_index).set_value(plan)
+                state.get_mutable_abstract_state(self._decision_index).set_value(out)
                 return EventStatus.Succeeded()
         rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
                             **self.protocol_roles(context, setup.protocol, peer))
@@ -322,30 +330,6 @@ class DecisionSystem(LeafSystem):
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._decision_index).set_value(out)
         return EventStatus.Succeeded()
-
-    def _decide_away(self, state, setup: DecisionSetup, t: float, sep: float, own, track, peer: int) -> None:
-        """``displaced_m``: the decision against a displaced threat, an ``"away"`` escape from the
-        nominal line (:func:`drake_ca.core.vertical.other_threats.escape_away`, clear above the
-        conflict distance), or an inactive ``"away"`` record when the threat passes clear as it flies."""
-        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-        p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
-        cfg = as_vertical_config(self._config)
-        away = escape_away(t, *line_plan(t, p_line, v_line, self._altitude_m), own_state=own, p_line=p_line,
-                           v_line=v_line, p_oth=track[0], v_oth=track[1], config=cfg, altitude_m=self._altitude_m,
-                           clear_m=cfg.conflict_distance_m, displaced_m=setup.protocol.displaced_m,
-                           climb_band_m=setup.protocol.climb_band_m)
-        if away is None:
-            out = DecisionOutput(DecisionRecord(time_s=t, active=False, strategy="away", magnitude=0.0, role=0,
-                                                is_reference=False, inputs=(), separation_m=sep), peer=peer)
-        else:
-            esc, world, fields = away
-            out = DecisionOutput(DecisionRecord(**{**fields, "strategy": "away"}, separation_m=sep),
-                                 esc.breaks_s, world, peer=peer)
-            coeffs = world.copy()
-            if setup.frame_heading_rad:
-                coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
-            state.get_mutable_abstract_state(self._plan_index).set_value(Plan(1, plan_trajectory(esc.breaks_s, coeffs)))
-        state.get_mutable_abstract_state(self._decision_index).set_value(out)
 
     def _adopt(self, state, setup: DecisionSetup, res: dict, out: DecisionOutput, *, version: int) -> None:
         """Adopt a levels decision ``res`` (:class:`drake_ca.systems.level_decision.LevelDecider`'s:

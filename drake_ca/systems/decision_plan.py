@@ -1,5 +1,6 @@
 """The decision's output and how a policy's answer becomes a plan (:class:`DecisionOutput`,
-:func:`plan_decision`, :func:`adopt_decision`), shared by the decision system and the monitor.
+:func:`plan_decision`, :func:`adopt_decision`), shared by the decision system and the monitor;
+:func:`away_decision`, the decision against a displaced threat (the hedge in traffic).
 
 :func:`plan_decision` asks the policy once from the horizontal own and peer states (the canonical
 inputs) and has the config's family plan it; :func:`adopt_decision` anchors that plan on the
@@ -14,9 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.maneuvers import canonical_inputs
 from drake_ca.core.rotations import world_to_frame_xy
+from drake_ca.core.vertical.monitor_rule import line_plan
+from drake_ca.core.vertical.other_threats import escape_away
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.trajectory import Plan
 
@@ -131,4 +134,44 @@ def adopt_decision(
     return plan, DecisionOutput(record, *world, peer=peer)
 
 
-__all__ = ["DecisionOutput", "adopt_decision", "plan_decision"]
+def away_decision(t: float, sep: float, own, track, peer: int, *, setup: DecisionSetup, evaluators,
+                  config: EncounterConfig, altitude_m: float):
+    """The decision against a displaced threat (``ProtocolConfig.displaced_m``): an ``"away"``
+    escape from the nominal line (:func:`drake_ca.core.vertical.other_threats.escape_away`, clear
+    above the conflict distance), or an inactive ``"away"`` record when the threat passes clear as
+    it flies.
+
+    Args:
+        t: Now (s).
+        sep: The horizontal distance to the threat (m).
+        own: The own state (12, world frame).
+        track: The threat's 3-D ``(position, velocity)`` estimate.
+        peer: The sensed peer decided against.
+        setup: The decision system's settings (the nominal plan, the frame heading, the protocol).
+        evaluators: The decision system's plan evaluators (the nominal reference).
+        config: The encounter's (vertical) settings.
+        altitude_m: The cruise altitude (m).
+
+    Returns:
+        ``(plan or None, DecisionOutput)`` as :func:`adopt_decision`'s (version 1).
+    """
+    nom = evaluators(setup.nominal_plan).reference(t, 0.0)
+    p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
+    cfg, protocol = as_vertical_config(config), setup.protocol
+    away = escape_away(t, *line_plan(t, p_line, v_line, altitude_m), own_state=own, p_line=p_line, v_line=v_line,
+                       p_oth=track[0], v_oth=track[1], config=cfg, altitude_m=altitude_m,
+                       clear_m=cfg.conflict_distance_m, displaced_m=protocol.displaced_m,
+                       climb_band_m=protocol.climb_band_m)
+    if away is None:
+        record = DecisionRecord(time_s=t, active=False, strategy="away", magnitude=0.0, role=0, is_reference=False,
+                                inputs=(), separation_m=sep)
+        return None, DecisionOutput(record, peer=peer)
+    esc, world, fields = away
+    coeffs = world.copy()
+    if setup.frame_heading_rad:
+        coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
+    record = DecisionRecord(**{**fields, "strategy": "away"}, separation_m=sep)
+    return Plan(1, plan_trajectory(esc.breaks_s, coeffs)), DecisionOutput(record, esc.breaks_s, world, peer=peer)
+
+
+__all__ = ["DecisionOutput", "adopt_decision", "away_decision", "plan_decision"]
