@@ -34,7 +34,7 @@ from drake_ca.core.rotations import world_to_frame_xy
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.hedge_resolution import resolve_hedge
 from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
-from drake_ca.core.vertical.other_threats import check_other
+from drake_ca.core.vertical.other_threats import check_other, first_sight
 from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, Shared, plan_trajectory
 from drake_ca.systems.events import declare_check_events
@@ -161,10 +161,14 @@ class Monitor(LeafSystem):
         elif mon.done and not protocol.other_threats:
             return EventStatus.DidNothing()
         tracks = self._tracks.Eval(context)
+        if protocol.other_threats:
+            mon = first_sight(mon, self._own.Eval(context), tracks, decided=decision.peer,
+                              range_m=setup.decision.detection_range_m, config=self._cfg,
+                              displaced_m=protocol.displaced_m)
         if decision.record.strategy == "away":  # a displaced threat is one of the others (displaced_m)
             return self._others(context, state, setup, old, decision, tracks, mon, with_threat=True)
         if mon.done:  # done with the threat decided against: only the other peers are watched
-            return self._others(context, state, setup, old, decision, tracks)
+            return self._others(context, state, setup, old, decision, tracks, mon)
         track = tracks[decision.peer]  # the threat decided against
         if track is None:
             self._store(state, old, mon, records, plan, confirmed)
@@ -232,12 +236,14 @@ class Monitor(LeafSystem):
                 d = float(math.hypot(track[0][0] - own[0], track[0][1] - own[1]))
                 if d <= setup.decision.detection_range_m:
                     near.append((d, k))
+        modes = dict(mon.first_modes)
         for _, k in sorted(near):
             p_oth, v_oth = tracks[k]
+            mode = True if k == decision.peer else modes.get(k)  # an away decision's threat is displaced
             action = check_other(mon, t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth,
                                  own_state=own, config=self._cfg, monitor=setup.monitor, altitude_m=self._altitude_m,
                                  displaced_m=setup.decision.protocol.displaced_m,
-                                 climb_band_m=setup.decision.protocol.climb_band_m)
+                                 climb_band_m=setup.decision.protocol.climb_band_m, mode=mode)
             if action is not None:
                 self._store(state, old, action.state, records + (DecisionRecord(**action.record),),
                             self._own_plan(context, setup, action), confirmed)

@@ -18,7 +18,13 @@ from drake_ca.core.errors import InputError
 from drake_ca.core.sensing import MonitorConfig, ProtocolConfig
 from drake_ca.core.vertical.escape import MAX_ESCAPES, N_COEF, evaluate
 from drake_ca.core.vertical.monitor_rule import MonitorState, line_plan
-from drake_ca.core.vertical.other_threats import check_other, displaced, escape_away, order_sense
+from drake_ca.core.vertical.other_threats import (
+    check_other,
+    displaced,
+    escape_away,
+    first_sight,
+    order_sense,
+)
 
 CFG = VerticalEncounterConfig()
 V = 16.67
@@ -135,3 +141,18 @@ def test_the_settings_are_checked():
     for bad in (-1.0, float("nan")):
         with pytest.raises(InputError, match="displaced_m"):
             ProtocolConfig(**hedge, displaced_m=bad)
+
+
+def test_the_mode_is_the_one_at_first_sight():
+    # a peer first seen level at the own altitude keeps the pair's role rule, though the own UAV has
+    # begun a climb since (the tick the peer's own decision read the pair): traffic draw 300:87
+    mon = MonitorState(None, None, grace_s=0.0)
+    far, near = _peer(ALT, 0.0), _peer(ALT, 0.0)
+    far = (far[0] + np.array([30.0, 0.0, 0.0]), far[1])  # 50 m: outside a 25 m range, the near one 20 m inside
+    mon = first_sight(mon, _own(), (None, far, near), decided=0, range_m=25.0, config=CFG, displaced_m=DISP)
+    assert mon.first_modes == ((2, False),)
+    again = first_sight(mon, _own(vz=3.0), (None, far, near), decided=0, range_m=25.0, config=CFG, displaced_m=DISP)
+    assert again.first_modes == ((2, False),)  # recorded once
+    climbing = _own(z=ALT + 0.1, vz=3.0)  # displaced now by its own rate, predicted 1.9 m higher
+    assert order_sense(0.0, T_CPA, climbing, *near, CFG, DISP) == 1
+    assert order_sense(0.0, T_CPA, climbing, *near, CFG, DISP, mode=False) == -1  # the course rule: the peer is upper

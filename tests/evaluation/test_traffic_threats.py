@@ -29,16 +29,17 @@ def _fly(index: int, protocol: str, straight: bool):
                        protocol=pipeline, monitor=monitor, equipage={"u00": "straight"} if straight else {})
 
 
-@pytest.mark.slow  # four 10-UAV flights of 10 s: about a minute
+@pytest.mark.slow  # five 10-UAV flights of 10 s: about a minute
 def test_the_second_threats_that_the_pair_hedge_lost_separate():
     # The committed hedge campaign's failures (training/campaign_traffic_hedge/report.md): 300:34
     # (u02-u05) and 300:39 (u00-u05) without the straight UAV, 300:55 (u00-u06) with it. In each, the
     # UAV that collides had decided earlier against another peer. The pair hedge collides in 34 here
     # (the test's power); with the threats after the first, no pair of the three flights comes
-    # within d_col.
+    # within d_col. 300:87 (u06-u08, 0.77 m) is the one the threats campaign lost before each monitor
+    # kept the mode a newcomer was first seen in (docs/traffic.md).
     lost = _fly(34, "hedge", straight=False)
     assert lost.protocol == "hedge" and lost.pair_separation_m[("u02", "u05")] < lost.collision_distance_m
-    for index, straight in ((34, False), (39, False), (55, True)):
+    for index, straight in ((34, False), (39, False), (55, True), (87, True)):
         res = _fly(index, "hedge_traffic", straight)
         assert res.protocol == "hedge_traffic"
         closest = min(res.pair_separation_m.values())

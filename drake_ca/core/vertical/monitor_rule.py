@@ -95,6 +95,10 @@ class MonitorState:
     escapes_off: bool = False
     """No more escapes (the hedge's upper once resolved: its climb is the best it can do against any
     peer but another upper); holds go on."""
+    first_modes: tuple = ()
+    """``ProtocolConfig.other_threats``: ``((peer index, displaced), ...)``, whether the pair was
+    displaced at the tick each other peer first came into range and conflict (the tick at which that
+    peer's own decision read it)."""
     other_escapes: int = 0
     """``ProtocolConfig.other_threats``: the escapes made against peers other than the one decided
     against (:mod:`drake_ca.core.vertical.other_threats`)."""

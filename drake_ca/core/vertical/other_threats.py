@@ -29,6 +29,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_ca.core.config import VerticalEncounterConfig
+from drake_ca.core.encounter import Encounter, predict_collision
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import (
@@ -75,14 +76,34 @@ def _upper(own_state, p_oth, v_oth, config: VerticalEncounterConfig) -> bool:
     return bool(upper)
 
 
+def first_sight(mon: MonitorState, own_state, tracks, *, decided: int, range_m: float,
+                config: VerticalEncounterConfig, displaced_m: float) -> MonitorState:
+    """``mon`` with :attr:`MonitorState.first_modes` extended by every other peer that is now, for
+    the first time, inside ``range_m`` and in predicted horizontal conflict (the decision's
+    trigger), with whether the pair is :func:`displaced` now."""
+    seen = {k for k, _ in mon.first_modes}
+    new = []
+    for k, track in enumerate(tracks):
+        if k == decided or k in seen or track is None:
+            continue
+        p, v = np.asarray(track[0]), np.asarray(track[1])
+        if math.hypot(p[0] - own_state[0], p[1] - own_state[1]) > range_m + 1e-6:
+            continue
+        pred = predict_collision(Encounter(own_state[0:2], own_state[6:8], p[0:2], v[0:2]), horizon_s=config.horizon_s,
+                                 collision_distance_m=config.conflict_distance_m, config=config)
+        if bool(pred.predicted):
+            new.append((k, displaced(own_state, (p, v), displaced_m)))
+    return replace(mon, first_modes=mon.first_modes + tuple(new)) if new else mon
+
+
 def order_sense(t: float, t_cpa: float, own_state, p_oth, v_oth, config: VerticalEncounterConfig,
-                displaced_m: float) -> int:
+                displaced_m: float, mode: bool | None = None) -> int:
     """The escape's sense against a peer (module docstring): for a pair neither of which is
     :func:`displaced` from the other, the pair protocol's role rule (+1 for the upper: the peer, if
     it decides against the own UAV, takes the other role); else +1 (climb) if the own UAV is
     predicted higher than the peer at ``t_cpa`` (both at their current vertical rates), -1 if lower,
     and within :data:`ORDER_TIE_M` the role rule again."""
-    if displaced(own_state, (p_oth, v_oth), displaced_m):
+    if (displaced(own_state, (p_oth, v_oth), displaced_m) if mode is None else mode):
         tau = t_cpa - t
         dz = (float(own_state[2]) + float(own_state[8]) * tau) - (float(p_oth[2]) + float(v_oth[2]) * tau)
         if abs(dz) > ORDER_TIE_M:
@@ -100,7 +121,7 @@ def _within(escape: Escape, coefficients, top_m: float, bottom_m: float) -> bool
 
 def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, p_oth, v_oth,
                 config: VerticalEncounterConfig, altitude_m: float, clear_m: float, displaced_m: float,
-                climb_band_m: float = 0.0, reverse_fully: bool = False):
+                climb_band_m: float = 0.0, reverse_fully: bool = False, mode: bool | None = None):
     """An escape from the own plan (``breaks_s``, world ``coefficients``; ``own_state`` the own 12-state)
     away from a peer (``p_oth``, ``v_oth`` its 3-D estimate) by the order of the module docstring:
     ``(escape, world coefficients, record fields)``, or None (the peer passes ``clear_m`` clear of the
@@ -114,7 +135,7 @@ def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, 
     d_pred, _ = predicted_min_separation(breaks_s, coefficients, p_oth, v_oth, t, t_end)
     if d_pred >= clear_m:
         return None
-    sense = order_sense(t, t_cpa, own_state, p_oth, v_oth, cfg, displaced_m)
+    sense = order_sense(t, t_cpa, own_state, p_oth, v_oth, cfg, displaced_m, mode)
     z_state = tuple(float(evaluate(breaks_s, coefficients, [t], k)[0, 2]) for k in (0, 1, 2))
     hold_s = cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s)
     esc, c, d_escape = escape_candidates(t, z_state, t_cpa, hold_s, t_end, p_line, v_line, p_oth, v_oth, cfg,
@@ -129,7 +150,7 @@ def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, 
 
 def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, own_state,
                 config: VerticalEncounterConfig, monitor: MonitorConfig, altitude_m: float, displaced_m: float,
-                climb_band_m: float = 0.0) -> Action | None:
+                climb_band_m: float = 0.0, mode: bool | None = None) -> Action | None:
     """One monitor check against a sensed peer other than the one decided against (the caller gates
     it by the detection range): the :func:`escape_away` from the own current plan below d_col +
     ``margin_m``, as an action, else None. No grace (this peer's push is not the decision's to wait
@@ -141,8 +162,7 @@ def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, ow
     away = escape_away(t, breaks, coeffs, own_state=own_state, p_line=p_line, v_line=v_line, p_oth=p_oth,
                        v_oth=v_oth, config=config, altitude_m=altitude_m,
                        clear_m=config.collision_distance_m + monitor.margin_m, displaced_m=displaced_m,
-                       climb_band_m=climb_band_m,
-                       reverse_fully=monitor.early_vz_m_s > 0.0)
+                       climb_band_m=climb_band_m, reverse_fully=monitor.early_vz_m_s > 0.0, mode=mode)
     if away is None:
         return None
     esc, c, record = away
