@@ -16,8 +16,10 @@ one both UAVs of a pair compute alike from swapped states, so that two that act 
 opposite ways: for a pair neither of which is displaced from the other, the pair protocol's role rule
 (a free peer meets such a UAV with the pair protocol and takes the other role); otherwise an **order
 by predicted altitude**: each extrapolates its own state and the peer's at their current vertical
-rates to the closest approach, and the one predicted higher climbs. A peer that does not act
-(straight) is left by the sense it will not cross. An escape that would leave the altitude band is
+rates to the closest approach, and the one predicted higher climbs. Whether the pair is displaced
+is read once per peer, at the tick it first comes into range and conflict (:func:`first_sight`: the
+tick at which that peer's own decision read it), and kept. A peer that does not act (straight) is
+left by the sense it will not cross. An escape that would leave the altitude band is
 not taken (from a fast climb the braking cannot stop inside it); then the plan is kept.
 """
 
@@ -171,4 +173,4 @@ def check_other(mon: MonitorState, *, t: float, p_line, v_line, p_oth, v_oth, ow
                   esc, c, record)
 
 
-__all__ = ["BAND_TOLERANCE_M", "ORDER_TIE_M", "check_other", "displaced", "escape_away", "order_sense"]
+__all__ = ["BAND_TOLERANCE_M", "ORDER_TIE_M", "check_other", "displaced", "escape_away", "first_sight", "order_sense"]
