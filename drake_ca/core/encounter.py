@@ -5,6 +5,7 @@ States are horizontal: positions and velocities are arrays ``(..., 2)`` in a wor
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,6 +161,21 @@ def decision_time(enc: Encounter, *, detection_range_m, config: EncounterConfig)
     ok = (pred.d_min_m < config.conflict_distance_m) & (t1 < pred.t_min_s)
     return np.where(ok, t1, np.nan)
 
+
+RANGE_TOLERANCE_M = 1e-6
+"""Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
+
+
+def trigger_prediction(p_own, v_own, p_oth, v_oth, *, range_m: float, config: EncounterConfig):
+    """A UAV's decision trigger on one peer's horizontal track (docs/model.md): ``(separation,
+    prediction)`` when the peer is within ``range_m`` (plus :data:`RANGE_TOLERANCE_M`) and a
+    conflict below ``config.conflict_distance_m`` is predicted within ``config.horizon_s``, else None."""
+    sep = float(math.hypot(*(np.asarray(p_oth) - np.asarray(p_own))))
+    if sep > range_m + RANGE_TOLERANCE_M:
+        return None
+    pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=config.horizon_s,
+                             collision_distance_m=config.conflict_distance_m, config=config)
+    return (sep, pred) if bool(pred.predicted) else None
 
 def general_encounter(angle_deg, range_m, *, speed_a_m_s, speed_b_m_s, miss_distance_m=0.0,
                       miss_side=1.0) -> Encounter:

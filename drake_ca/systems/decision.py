@@ -64,7 +64,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import Encounter, predict_collision
+from drake_ca.core.encounter import RANGE_TOLERANCE_M, trigger_prediction
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -82,9 +82,6 @@ from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
-
-RANGE_TOLERANCE_M = 1e-6
-"""Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
 
 
 class DecisionSystem(LeafSystem):
@@ -311,21 +308,17 @@ class DecisionSystem(LeafSystem):
             if res is not None:
                 self._adopt(state, setup, res, DecisionOutput(record_of(res, t, sep), peer=peer), version=1)
                 return EventStatus.Succeeded()
-        if setup.protocol.displaced_m:
-            track = self._tracks.Eval(context)[peer]
-            if displaced(own, track, setup.protocol.displaced_m):
-                plan, out = away_decision(t, sep, own, track, peer, setup=setup, evaluators=self._evaluators,
-                                          config=self._config, altitude_m=self._altitude_m)
-                if plan is not None:
-                    state.get_mutable_abstract_state(self._plan_index).set_value(plan)
-                state.get_mutable_abstract_state(self._decision_index).set_value(out)
-                return EventStatus.Succeeded()
-        rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
-                            **self.protocol_roles(context, setup.protocol, peer))
-        plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
-                                   altitude_m=self._altitude_m, version=1, peer=peer)
-        if setup.protocol.levels:
-            out = replace(out, cluster=cluster)
+        track = self._tracks.Eval(context)[peer] if setup.protocol.displaced_m else None
+        if track is not None and displaced(own, track, setup.protocol.displaced_m):
+            plan, out = away_decision(t, sep, own, track, peer, setup=setup, evaluators=self._evaluators,
+                                      config=self._config, altitude_m=self._altitude_m)
+        else:
+            rec = plan_decision(self._family, self._config, setup.policy, t, p_own, v_own, p_oth, v_oth,
+                                **self.protocol_roles(context, setup.protocol, peer))
+            plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
+                                       altitude_m=self._altitude_m, version=1, peer=peer)
+            if setup.protocol.levels:
+                out = replace(out, cluster=cluster)
         if plan is not None:
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._decision_index).set_value(out)
@@ -388,13 +381,9 @@ class DecisionSystem(LeafSystem):
             if track is None:
                 continue
             p_oth, v_oth = track[0][0:2], track[1][0:2]
-            sep = float(math.hypot(*(p_oth - p_own)))
-            if sep > setup.detection_range_m + RANGE_TOLERANCE_M:
-                continue
-            pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=cfg.horizon_s,
-                                     collision_distance_m=cfg.conflict_distance_m, config=cfg)
-            if bool(pred.predicted) and (best is None or float(pred.t_min_s) < best[0]):
-                best = (float(pred.t_min_s), (i, sep, p_oth, v_oth))
+            hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=setup.detection_range_m, config=cfg)
+            if hit is not None and (best is None or float(hit[1].t_min_s) < best[0]):
+                best = (float(hit[1].t_min_s), (i, hit[0], p_oth, v_oth))
         return None if best is None else best[1]
 
 

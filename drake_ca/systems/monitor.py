@@ -220,13 +220,12 @@ class Monitor(LeafSystem):
             c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
         return Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
 
-    def _others(self, context, state, setup: MonitorSetup, old: tuple, decision, tracks, mon=None,
+    def _others(self, context, state, setup: MonitorSetup, old: tuple, decision, tracks, mon,
                 with_threat: bool = False):
-        """``ProtocolConfig.other_threats``: the check against every other sensed peer inside the detection range
-        (``with_threat``: and the threat decided against), nearest first; the first escape is adopted
-        (``mon``: the memory after this tick's check against the threat decided against, else the
-        stored one)."""
-        mon, records, plan, confirmed = (old[0] if mon is None else mon), *old[1:]
+        """``ProtocolConfig.other_threats``: the check against every other sensed peer inside the
+        detection range (``with_threat``: and the threat decided against), nearest first; the first
+        escape is adopted (``mon``: the memory after this tick's other checks)."""
+        records, plan, confirmed = old[1:]
         t, own = context.get_time(), self._own.Eval(context)
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])

@@ -38,14 +38,12 @@ import math
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import Encounter, predict_collision
+from drake_ca.core.encounter import RANGE_TOLERANCE_M, Encounter, predict_collision
 from drake_ca.core.portable import arctan2
 
 COURSE_QUANTUM_RAD = 1e-9
 """Courses are compared as integer multiples of this (rad)."""
 _TURN = round(2.0 * math.pi / COURSE_QUANTUM_RAD)
-RANGE_TOLERANCE_M = 1e-6
-"""Slack of the range test, the decision's (integrated states differ from exact lines by ~1e-12 m)."""
 
 
 def course_key(v_xy) -> int:

@@ -206,7 +206,7 @@ def escape_candidates(t, z_state, t_push, hold_s, t_end, p_line, v_line, p_oth, 
     return candidates
 
 
-def tie_break_reference(cfg, own_p, own_v, p_oth, v_oth) -> bool:
+def _tie_break_reference(cfg, own_p, own_v, p_oth, v_oth) -> bool:
     """Whether the own UAV is the reference of the role rule the decision did not use."""
     if cfg.role_rule == "reference":
         return bool(course_order(own_v, v_oth[0:2], min_deg=cfg.course_rule_min_deg,
@@ -256,7 +256,7 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
     z0, vz0, az0 = (float(evaluate(breaks, coeffs, [t], k)[0, 2]) for k in (0, 1, 2))
     # The tie-break is the role rule the decision did not use: where the decision's rule
     # failed (it is why both move the same way), the other one is robust (docs/safety.md).
-    is_ref = tie_break_reference(cfg, own_p, own_v, p_oth, v_oth)
+    is_ref = _tie_break_reference(cfg, own_p, own_v, p_oth, v_oth)
     if early and is_ref:  # the tie-break's winner keeps its sense: the peer reverses
         return keep
     g = cfg.vehicle.gravity_m_s2
@@ -282,7 +282,6 @@ def check(mon: MonitorState, records: tuple, *, t: float, p_line, v_line, p_oth,
 
 
 
-
 def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]:
     """``confirm_role``: add this report's velocity to the mean; whether the confirmation is due
     (the last report before the push: the peer flies straight until someone pushes)."""
@@ -292,4 +291,4 @@ def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]
 
 
 __all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "band_of", "check",
-           "confirm_due", "current_plan", "escape_candidates", "initial_state", "line_plan", "tie_break_reference"]
+           "confirm_due", "current_plan", "escape_candidates", "initial_state", "line_plan"]

@@ -31,7 +31,7 @@ from dataclasses import replace
 import numpy as np
 
 from drake_ca.core.config import VerticalEncounterConfig
-from drake_ca.core.encounter import Encounter, predict_collision
+from drake_ca.core.encounter import trigger_prediction
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import (
@@ -52,7 +52,7 @@ from drake_ca.core.vertical.monitor_rule import (
     current_plan,
     escape_candidates,
 )
-from drake_ca.core.vertical.plan import course_order
+from drake_ca.core.vertical.plan import upper_by_role_rule
 
 BAND_TOLERANCE_M = 1e-3
 """An escape counts as inside the altitude band to this."""
@@ -70,12 +70,11 @@ def displaced(own_state, track, displaced_m: float) -> bool:
 
 
 def _upper(own_state, p_oth, v_oth, config: VerticalEncounterConfig) -> bool:
-    """The pair protocol's role rule (the config's ``role_rule``): whether the own UAV is the upper."""
+    """The pair protocol's role rule (:func:`~drake_ca.core.vertical.plan.upper_by_role_rule`):
+    whether the own UAV is the upper."""
     own_p, own_v = own_state[0:2], own_state[6:8]
-    upper = sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2])
-    if config.role_rule == "course":
-        upper = course_order(own_v, v_oth[0:2], min_deg=config.course_rule_min_deg, fallback=upper)
-    return bool(upper)
+    reference = sees_other_on_left(own_p, own_v, p_oth[0:2], v_oth[0:2])
+    return bool(upper_by_role_rule(own_v, v_oth[0:2], reference, config))
 
 
 def first_sight(mon: MonitorState, own_state, tracks, *, decided: int, range_m: float,
@@ -89,11 +88,7 @@ def first_sight(mon: MonitorState, own_state, tracks, *, decided: int, range_m: 
         if k == decided or k in seen or track is None:
             continue
         p, v = np.asarray(track[0]), np.asarray(track[1])
-        if math.hypot(p[0] - own_state[0], p[1] - own_state[1]) > range_m + 1e-6:
-            continue
-        pred = predict_collision(Encounter(own_state[0:2], own_state[6:8], p[0:2], v[0:2]), horizon_s=config.horizon_s,
-                                 collision_distance_m=config.conflict_distance_m, config=config)
-        if bool(pred.predicted):
+        if trigger_prediction(own_state[0:2], own_state[6:8], p[0:2], v[0:2], range_m=range_m, config=config):
             new.append((k, displaced(own_state, (p, v), displaced_m)))
     return replace(mon, first_modes=mon.first_modes + tuple(new)) if new else mon
 

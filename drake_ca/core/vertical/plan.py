@@ -144,12 +144,17 @@ def a_takes_reference_role(ctx: DecisionContext, config: EncounterConfig) -> np.
     reference rule decides instead (below ``course_rule_min_deg``). Head-on, where the
     reference rule's side is near zero and noise flips it, the courses differ by 180 deg.
     """
+    return upper_by_role_rule(ctx.encounter.v_a, ctx.encounter.v_b, ctx.a_is_reference, config)
+
+
+def upper_by_role_rule(v_a, v_b, a_is_reference, config: EncounterConfig) -> np.ndarray:
+    """:func:`a_takes_reference_role` from the states: ``a_is_reference`` the reference rule's
+    answer (:func:`drake_ca.core.maneuvers.sees_other_on_left`), ``v_a``, ``v_b`` the courses."""
     cfg = as_vertical_config(config)
-    ref = np.asarray(ctx.a_is_reference, dtype=bool)
+    ref = np.asarray(a_is_reference, dtype=bool)
     if cfg.role_rule == "reference":
         return ref
-    enc = ctx.encounter
-    return course_order(enc.v_a, enc.v_b, min_deg=cfg.course_rule_min_deg, fallback=ref)
+    return course_order(v_a, v_b, min_deg=cfg.course_rule_min_deg, fallback=ref)
 
 
 def course_order(v_a, v_b, *, min_deg: float, fallback) -> np.ndarray:

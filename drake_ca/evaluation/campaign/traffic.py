@@ -41,7 +41,7 @@ from drake_ca.evaluation.campaign.runner import (
     run_chunks,
     write_part,
 )
-from drake_ca.evaluation.campaign.traffic_config import TrafficCampaignConfig, TrafficCase
+from drake_ca.evaluation.campaign.traffic_config import HEDGED, TrafficCampaignConfig, TrafficCase
 from drake_ca.evaluation.required_range import PROTOCOLS
 from drake_ca.evaluation.traffic import fly_traffic
 
@@ -167,7 +167,7 @@ def detection_range_of(config: TrafficCampaignConfig, protocol: str = "levels") 
         return float(config.detection_range_m)
     from drake_ca.evaluation.required_range import load_required_range
 
-    peers = "any" if protocol in ("hedge", "hedge_traffic") else "cooperative"
+    peers = "any" if protocol in HEDGED else "cooperative"
     return float(max(load_required_range(config.model_path, peers=peers).r_req_nominal_m))
 
 

@@ -54,6 +54,8 @@ SCHEMA_VERSION = 1
 DRIVERS = ("model", "orca")
 PROTOCOLS = ("levels", "decide-once", "hedge", "hedge_traffic")
 """A model case's protocol (docs/traffic.md)."""
+HEDGED = ("hedge", "hedge_traffic")
+"""The protocols that fly the hedge, at the model file's any-peer R_req."""
 TABLE = "traffic_campaign"
 _TOP = {"schema_version", "name", "seed", "model", "uavs", "flight_time_s", "densities_per_km2", "levels",
         "chunk_size", "detection_range_m", "case"}
@@ -249,12 +251,12 @@ def _check_model(config: TrafficCampaignConfig):
         raise InputError(f"{TABLE}.model={config.model!r} is not a file")
     _, _, _, enc, path = load_policy(config.model_path)
     protocols = {config.protocol_of(c) for c in config.cases_in_file}
-    if protocols & {"levels", "hedge", "hedge_traffic"} and family_of(enc).dimensions != 3:
+    if protocols & {"levels", *HEDGED} and family_of(enc).dimensions != 3:
         raise InputError(f"{TABLE}: the levels and the hedge need a vertical model; {config.model!r} is "
                          f"{enc.maneuver_family!r}")
     if config.detection_range_m is None and load_required_range(path) is None:
         raise InputError(f"{TABLE}.detection_range_m is required: {config.model!r} records no R_req table")
-    hedged = sorted(protocols & {"hedge", "hedge_traffic"})
+    hedged = sorted(protocols & set(HEDGED))
     if hedged and load_required_range(path, peers="any") is None:
         raise InputError(f"{TABLE}.case.protocol={hedged[0]!r} needs the model file's any-peer R_req; {config.model!r} has none")
     return enc
@@ -284,5 +286,5 @@ def load_traffic_config(path) -> TrafficCampaignConfig:
     return traffic_config_from_dict(doc.get(TABLE), source=str(path))
 
 
-__all__ = ["DRIVERS", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "case_protocol", "is_traffic_config",
+__all__ = ["DRIVERS", "HEDGED", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "case_protocol", "is_traffic_config",
            "load_traffic_config", "traffic_config_from_dict"]
