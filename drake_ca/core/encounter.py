@@ -166,12 +166,27 @@ RANGE_TOLERANCE_M = 1e-6
 """Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
 
 
+def _clear_in_floats(p_own, v_own, p_oth, v_oth, conflict_m: float) -> bool:
+    """Whether plain floats show the pair predicts no conflict: moving apart, or a closest approach
+    beyond ``conflict_m``, each by a margin far above the ~1e-15 by which these sums and numpy's
+    differ. Only then is :func:`predict_collision`'s array work (most of a tick's cost, with every
+    peer in range checked every tick) skipped; its answer would be the same."""
+    px, py = float(p_oth[0]) - float(p_own[0]), float(p_oth[1]) - float(p_own[1])
+    wx, wy = float(v_oth[0]) - float(v_own[0]), float(v_oth[1]) - float(v_own[1])
+    ww = wx * wx + wy * wy
+    t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
+    if t_min < -1e-9:
+        return True
+    t_min = max(t_min, 0.0)
+    return math.hypot(px + wx * t_min, py + wy * t_min) > conflict_m + RANGE_TOLERANCE_M
+
+
 def trigger_prediction(p_own, v_own, p_oth, v_oth, *, range_m: float, config: EncounterConfig):
     """A UAV's decision trigger on one peer's horizontal track (docs/model.md): ``(separation,
     prediction)`` when the peer is within ``range_m`` (plus :data:`RANGE_TOLERANCE_M`) and a
     conflict below ``config.conflict_distance_m`` is predicted within ``config.horizon_s``, else None."""
     sep = float(math.hypot(*(np.asarray(p_oth) - np.asarray(p_own))))
-    if sep > range_m + RANGE_TOLERANCE_M:
+    if sep > range_m + RANGE_TOLERANCE_M or _clear_in_floats(p_own, v_own, p_oth, v_oth, config.conflict_distance_m):
         return None
     pred = predict_collision(Encounter(p_own, v_own, p_oth, v_oth), horizon_s=config.horizon_s,
                              collision_distance_m=config.conflict_distance_m, config=config)

@@ -225,6 +225,39 @@ def predicted_min_separation(breaks, coeffs, peer_p, peer_v, t0_s: float, t1_s: 
     return (float(df[j]), float(fine[j])) if df[j] < d[i] else (float(d[i]), float(t[i]))
 
 
+FLOOR_SLACK_M = 1e-6
+"""What :func:`horizontal_floor_m` gives away to rounding: the plan's evaluation differs from its
+lines by ~1e-13 m, so a floor this far above a threshold proves the sampled minimum above it."""
+
+
+def horizontal_floor_m(breaks, coeffs, peer_p, peer_v, t0_s: float, t1_s: float) -> float:
+    """A lower bound on :func:`predicted_min_separation` over [t0_s, t1_s], in closed form: the
+    least horizontal distance between the plan and the peer when the plan's x-y is piecewise linear
+    (every x-y power above the first is zero, as on the own line), else 0 (no bound). The 3-D
+    distance is at least the horizontal one, and the sampled minimum at least the true one, so a
+    check whose threshold is below this floor (less :data:`FLOOR_SLACK_M`) can skip the sampling
+    and get its answer."""
+    c = np.asarray(coeffs, float)
+    if c.shape[2] < 2 or np.any(c[:, 2:, :2]):
+        return 0.0
+    b = np.asarray(breaks, float)
+    h = np.diff(b)
+    # each segment's line over its span, the first extended back and the last on (the straight
+    # extrapolation of evaluate), cut to the sampled window (predicted_min_separation's)
+    lo = np.maximum(np.concatenate(([-np.inf], b[1:-1])), t0_s)
+    hi = np.minimum(np.concatenate((b[1:-1], [np.inf])), max(t1_s, t0_s + PREDICTION_STEP_S))
+    v = c[:, 1, :2] / h[:, None]
+    rel_p = c[:, 0, :2] + v * (t0_s - b[:-1])[:, None] - np.asarray(peer_p, float)[:2]
+    rel_v = v - np.asarray(peer_v, float)[:2]
+    ww = np.sum(rel_v * rel_v, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = np.where(ww > 0.0, -np.sum(rel_p * rel_v, axis=1) / ww, 0.0)
+    keep = lo <= hi
+    tau = np.clip(tau, lo - t0_s, hi - t0_s)
+    d = np.hypot(*(rel_p + rel_v * tau[:, None]).T)
+    return float(d[keep].min()) if keep.any() else 0.0
+
+
 def closest_approach_time(p_own, v_own, p_peer, v_peer, t_s: float) -> float:
     """Time of the horizontal closest approach of two straight lines seen at ``t_s``."""
     dp = np.asarray(p_peer, float)[:2] - np.asarray(p_own, float)[:2]
@@ -268,7 +301,7 @@ def choose_sense(*, own_vz_m_s, peer_vz_m_s, own_is_reference: bool, separation_
     return 1 if separation_by_sense[1] >= separation_by_sense[-1] else -1
 
 
-__all__ = ["MAX_ESCAPES", "MAX_HOLD_S", "MIN_GAIN_M", "PREDICTION_AFTER_S", "PREDICTION_STEP_S", "VERTICAL_SPEED_THRESHOLD_M_S", "Escape",
+__all__ = ["FLOOR_SLACK_M", "MAX_ESCAPES", "MAX_HOLD_S", "MIN_GAIN_M", "PREDICTION_AFTER_S", "PREDICTION_STEP_S", "VERTICAL_SPEED_THRESHOLD_M_S", "Escape",
            "choose_sense", "clearing_time", "closest_approach_time", "escape_coefficients", "evaluate",
-           "evaluate_with_velocity", "plan_escape",
+           "evaluate_with_velocity", "horizontal_floor_m", "plan_escape",
            "predicted_min_separation"]

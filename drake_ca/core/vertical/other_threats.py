@@ -35,6 +35,7 @@ from drake_ca.core.encounter import trigger_prediction
 from drake_ca.core.maneuvers import sees_other_on_left
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import (
+    FLOOR_SLACK_M,
     MAX_ESCAPES,
     MIN_GAIN_M,
     PREDICTION_AFTER_S,
@@ -43,6 +44,7 @@ from drake_ca.core.vertical.escape import (
     Escape,
     closest_approach_time,
     evaluate,
+    horizontal_floor_m,
     predicted_min_separation,
 )
 from drake_ca.core.vertical.monitor_rule import (
@@ -129,6 +131,8 @@ def escape_away(t: float, breaks_s, coefficients, *, own_state, p_line, v_line, 
     if t_cpa <= t:
         return None
     t_end = t_cpa + PREDICTION_AFTER_S
+    if horizontal_floor_m(breaks_s, coefficients, p_oth, v_oth, t, t_end) >= clear_m + FLOOR_SLACK_M:
+        return None  # passes clear on the horizontal alone: the sampled prediction would say so
     d_pred, _ = predicted_min_separation(breaks_s, coefficients, p_oth, v_oth, t, t_end)
     if d_pred >= clear_m:
         return None
