@@ -15,7 +15,8 @@ decision again before the push (the policy's answer to the mean reported peer ve
 replace it (:meth:`Monitor.get_confirmed`). With the protocol's ``other_threats`` (the hedge in
 traffic) it also checks every other sensed peer inside the detection range, for the rest of the
 flight (:func:`drake_ca.core.vertical.other_threats.check_other`), and an ``"away"`` decision's
-threat is checked as one of those.
+threat is checked as one of those; done with its pair, it meets a newcomer first seen level with it
+with a pair decision of its own (:meth:`Monitor._decide_again`), which it then watches as its pair.
 """
 
 from __future__ import annotations
