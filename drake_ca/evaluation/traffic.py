@@ -114,8 +114,7 @@ class TrafficResult:
     """Per decision UAV: its record's role (+1 climbs, -1 descends, 0 level; None: no decision)."""
     decision_times_s: dict
     redecisions: dict
-    """Per decision UAV: how many times it decided again (the levels protocol's growth of its cluster,
-    or ``hedge_traffic``'s pair decision against a newcomer met level; 0 without)."""
+    """Per decision UAV: how many times it decided again (the levels protocol; 0 without)."""
     protocol: str
     """``"levels"`` (ordered altitude levels, re-deciding) or ``"decide-once"`` (the default;
     ``"none"`` for ORCA)."""
@@ -319,8 +318,7 @@ def measure(scenario: Scenario, flight, handles, context, *, driver: str, protoc
     threats, roles, times, again = {}, {}, {}, {}
     for k, pipeline in handles.pipelines().items():
         decision = pipeline.decision.GetMyContextFromRoot(context)
-        again[k] = len(pipeline.decision.get_redecisions(decision)) + (
-            0 if pipeline.monitor is None else pipeline.monitor.get_decided_again(pipeline.monitor.GetMyContextFromRoot(context)))
+        again[k] = len(pipeline.decision.get_redecisions(decision))
         index = pipeline.decision.get_threat(decision)
         record = pipeline.record(context)
         threats[k] = None if index is None else handles.peers[k][index]

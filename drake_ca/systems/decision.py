@@ -76,7 +76,6 @@ from drake_ca.systems.decision_plan import (
     adopt_decision,
     away_decision,
     plan_decision,
-    protocol_arguments,
 )
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
 from drake_ca.systems.events import declare_check_events, resolve_trigger
@@ -258,7 +257,9 @@ class DecisionSystem(LeafSystem):
         if protocol.coordination == "broadcast_id":
             heard = self._identities.Eval(context)[peer]
             upper = True if heard is None else protocol.identity > heard
-        return protocol_arguments(protocol, upper)
+        three = {"middle_push_g": protocol.middle_push_g, "wrap_deg": protocol.wrap_deg} if protocol.three_levels else {}
+        band = {"climb_band_m": protocol.climb_band_m} if protocol.climb_band_m else {}
+        return {"upper": upper, "hedge_push_g": protocol.hedge_push_g, **three, **band}
 
     def get_record(self, context) -> DecisionRecord | None:
         """The decision stored in ``context`` (None before the decision)."""

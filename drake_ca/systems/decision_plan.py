@@ -44,15 +44,6 @@ class DecisionOutput:
         return self  # immutable by convention
 
 
-def protocol_arguments(protocol, upper: bool | None = None) -> dict:
-    """The family's protocol arguments of ``protocol`` (a :class:`~drake_ca.core.sensing.ProtocolConfig`):
-    the hedge level, the three levels' middle and wrap, the climb band, and ``upper``, the role a
-    broadcast identity orders (None: the role rule's)."""
-    three = {"middle_push_g": protocol.middle_push_g, "wrap_deg": protocol.wrap_deg} if protocol.three_levels else {}
-    band = {"climb_band_m": protocol.climb_band_m} if protocol.climb_band_m else {}
-    return {"upper": upper, "hedge_push_g": protocol.hedge_push_g, **three, **band}
-
-
 def plan_decision(
     family, config: EncounterConfig, policy, t, p_own, v_own, p_oth, v_oth, **protocol
 ) -> dict:
@@ -183,4 +174,4 @@ def away_decision(t: float, sep: float, own, track, peer: int, *, setup: Decisio
     return Plan(1, plan_trajectory(esc.breaks_s, coeffs)), DecisionOutput(record, esc.breaks_s, world, peer=peer)
 
 
-__all__ = ["DecisionOutput", "adopt_decision", "away_decision", "plan_decision", "protocol_arguments"]
+__all__ = ["DecisionOutput", "adopt_decision", "away_decision", "plan_decision"]

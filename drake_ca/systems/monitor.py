@@ -15,8 +15,7 @@ decision again before the push (the policy's answer to the mean reported peer ve
 replace it (:meth:`Monitor.get_confirmed`). With the protocol's ``other_threats`` (the hedge in
 traffic) it also checks every other sensed peer inside the detection range, for the rest of the
 flight (:func:`drake_ca.core.vertical.other_threats.check_other`), and an ``"away"`` decision's
-threat is checked as one of those; done with its pair, it meets a newcomer first seen level with it
-with a pair decision of its own (:meth:`Monitor._decide_again`), which it then watches as its pair.
+threat is checked as one of those.
 """
 
 from __future__ import annotations
@@ -36,12 +35,7 @@ from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.hedge_resolution import resolve_hedge
 from drake_ca.core.vertical.monitor_rule import check, confirm_due, initial_state
 from drake_ca.core.vertical.other_threats import check_other, first_sight
-from drake_ca.systems.decision_plan import (
-    DecisionOutput,
-    adopt_decision,
-    plan_decision,
-    protocol_arguments,
-)
+from drake_ca.systems.decision_plan import DecisionOutput, adopt_decision, plan_decision
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, Shared, plan_trajectory
 from drake_ca.systems.events import declare_check_events
 from drake_ca.systems.plant import STATE_SIZE
@@ -110,12 +104,6 @@ class Monitor(LeafSystem):
         """The monitor's own records (escapes and holds), in order."""
         return self._state(context)[1]
 
-    def get_decided_again(self, context) -> int:
-        """``ProtocolConfig.other_threats``: how many pair decisions the monitor took against a
-        newcomer met level once done with its pair."""
-        mon = self._state(context)[0]
-        return 0 if mon is None else mon.decided_again
-
     def get_confirmed(self, context) -> DecisionRecord | None:
         """``confirm_role``: the decision taken again that replaced the decision's (None: none)."""
         return self._state(context)[3]
@@ -173,19 +161,15 @@ class Monitor(LeafSystem):
         elif mon.done and not protocol.other_threats:
             return EventStatus.DidNothing()
         tracks = self._tracks.Eval(context)
-        peer = decision.peer if mon.peer is None else mon.peer  # the threat of the current pair decision
-        sighted = ()
         if protocol.other_threats:
-            seen = len(mon.first_modes)
-            mon = first_sight(mon, self._own.Eval(context), tracks, decided=peer,
+            mon = first_sight(mon, self._own.Eval(context), tracks, decided=decision.peer,
                               range_m=setup.decision.detection_range_m, config=self._cfg,
                               displaced_m=protocol.displaced_m)
-            sighted = mon.first_modes[seen:]
         if decision.record.strategy == "away":  # a displaced threat is one of the others (displaced_m)
-            return self._others(context, state, setup, old, peer, tracks, mon, with_threat=True)
+            return self._others(context, state, setup, old, decision, tracks, mon, with_threat=True)
         if mon.done:  # done with the threat decided against: only the other peers are watched
-            return self._others(context, state, setup, old, peer, tracks, mon, sighted=sighted)
-        track = tracks[peer]  # the threat decided against
+            return self._others(context, state, setup, old, decision, tracks, mon)
+        track = tracks[decision.peer]  # the threat decided against
         if track is None:
             self._store(state, old, mon, records, plan, confirmed)
             return EventStatus.Succeeded()
@@ -205,10 +189,7 @@ class Monitor(LeafSystem):
             self._store(state, old, mon, records, plan, confirmed)
             return EventStatus.Succeeded()
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
-        if mon.first_record is None:
-            first, since = (decision.record if confirmed is None else confirmed,), records
-        else:  # a decision taken again against a newcomer: its own record and what followed it
-            first, since = (records[mon.first_record],), records[mon.first_record + 1:]
+        first = (decision.record if confirmed is None else confirmed,)
         line = dict(t=t, p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]), p_oth=p_oth, v_oth=v_oth,
                     own_p=own[0:2], own_v=own[6:8], config=self._cfg, altitude_m=self._altitude_m,
                     climb_band_m=protocol.climb_band_m)
@@ -223,9 +204,9 @@ class Monitor(LeafSystem):
                 self._store(state, old, mon, records, plan, confirmed)
                 return EventStatus.Succeeded()
         else:
-            action = check(mon, first + since, monitor=setup.monitor, **line)
+            action = check(mon, first + records, monitor=setup.monitor, **line)
         if action.escape is None and protocol.other_threats:
-            return self._others(context, state, setup, old, peer, tracks, action.state)
+            return self._others(context, state, setup, old, decision, tracks, action.state)
         if action.escape is not None:
             plan = self._own_plan(context, setup, action)
             records = records + (DecisionRecord(**action.record),)
@@ -239,32 +220,25 @@ class Monitor(LeafSystem):
             c[..., :2] = world_to_frame_xy(c[..., :2], setup.decision.frame_heading_rad)
         return Plan(self._plan_version(context) + 1, plan_trajectory(action.escape.breaks_s, c))
 
-    def _others(self, context, state, setup: MonitorSetup, old: tuple, peer: int, tracks, mon,
-                with_threat: bool = False, sighted: tuple = ()):
+    def _others(self, context, state, setup: MonitorSetup, old: tuple, decision, tracks, mon,
+                with_threat: bool = False):
         """``ProtocolConfig.other_threats``: the check against every other sensed peer inside the
-        detection range (``with_threat``: and the threat ``peer`` decided against), nearest first;
-        the first escape is adopted (``mon``: the memory after this tick's other checks). Done with
-        its pair, a monitor meets a peer ``sighted`` level this tick with a pair decision against it
-        (:meth:`_decide_again`), as that peer's own decision meets it."""
+        detection range (``with_threat``: and the threat decided against), nearest first; the first
+        escape is adopted (``mon``: the memory after this tick's other checks)."""
         records, plan, confirmed = old[1:]
         t, own = context.get_time(), self._own.Eval(context)
         nom = self._evaluators(setup.decision.nominal_plan).reference(t, 0.0)
         p_line, v_line = np.array(nom[0:2]), np.array(nom[3:5])
         near = []
         for k, track in enumerate(tracks):
-            if (with_threat or k != peer) and track is not None:
+            if (with_threat or k != decision.peer) and track is not None:
                 d = float(math.hypot(track[0][0] - own[0], track[0][1] - own[1]))
                 if d <= setup.decision.detection_range_m:
                     near.append((d, k))
-        modes, level = dict(mon.first_modes), {k for k, moved in sighted if not moved}
+        modes = dict(mon.first_modes)
         for _, k in sorted(near):
-            if k in level and mon.done:
-                again = self._decide_again(context, t, setup, own, k, tracks[k], mon, records)
-                if again is not None:
-                    self._store(state, old, *again, confirmed)
-                    return EventStatus.Succeeded()
             p_oth, v_oth = tracks[k]
-            mode = True if k == peer and with_threat else modes.get(k)  # an away decision's threat is displaced
+            mode = True if k == decision.peer else modes.get(k)  # an away decision's threat is displaced
             action = check_other(mon, t=t, p_line=p_line, v_line=v_line, p_oth=p_oth, v_oth=v_oth,
                                  own_state=own, config=self._cfg, monitor=setup.monitor, altitude_m=self._altitude_m,
                                  displaced_m=setup.decision.protocol.displaced_m,
@@ -275,31 +249,6 @@ class Monitor(LeafSystem):
                 return EventStatus.Succeeded()
         self._store(state, old, mon, records, plan, confirmed)
         return EventStatus.Succeeded()
-
-    def _decide_again(self, context, t, setup: MonitorSetup, own, k: int, track, mon, records):
-        """A pair decision against peer ``k``, first seen level with the own UAV (so both are at
-        their cruise altitude, as the pair protocol assumes): the decision system's, with the
-        protocol's roles and hedge, adopted as the monitor's own (``(memory, records, plan)``), or
-        None (no maneuver). A UAV that met this newcomer with the role rule alone would descend
-        alone at the lower role, too slowly against a peer that does not cooperate; the hedge's
-        lower level climbs first and resolves by the peer's rate (docs/traffic.md)."""
-        protocol = setup.decision.protocol
-        if not protocol.hedges or protocol.coordination != "observed":
-            return None
-        p_oth, v_oth = track
-        rec = plan_decision(self._family, self._config, as_batch_policy(setup.decision.policy), t, own[0:2], own[6:8],
-                            p_oth[0:2], v_oth[0:2], **protocol_arguments(protocol))
-        if not rec["active"]:
-            return None
-        sep = float(math.hypot(*(p_oth[0:2] - own[0:2])))
-        plan, out = adopt_decision(rec, t, sep, own[0:2], own[6:8], setup=setup.decision, evaluators=self._evaluators,
-                                   altitude_m=self._altitude_m, version=self._plan_version(context) + 1, peer=k)
-        new = initial_state(t, out.breaks_s, out.coefficients, config=self._cfg, monitor=setup.monitor,
-                            latency_s=setup.latency_s, period_s=self._period, confirm=False,
-                            hedge=int(out.record.role))
-        new = replace(new, first_modes=mon.first_modes, other_escapes=mon.other_escapes, peer=k,
-                      first_record=len(records), decided_again=mon.decided_again + 1)
-        return new, records + (out.record,), plan
 
     def _confirm(self, context, t, setup: MonitorSetup, first: DecisionRecord, own, p_oth, v_mean):
         """The decision taken again with the mean reported velocity; ``(plan, memory, record)`` if

@@ -48,14 +48,14 @@ def test_the_second_threats_that_the_pair_hedge_lost_separate():
 
 
 @pytest.mark.slow  # seven 3-UAV flights of 6 s: about 30 s
-def test_a_third_uav_after_the_decision_is_escaped_from_or_decided_against():
+def test_a_third_uav_after_the_decision_is_escaped_from_but_one_lone_descent_is_left():
     # docs/traffic.md "A third UAV after the decision": A and B head-on meet at 3 s, C crosses A's line
     # 20 m on at 4.2 s and comes within the hedge's 17.85 m of A at 3.45 s, after A and B decided
     # (2.47 s). With the pair hedge a straight C meets A at 0.17 m (the world turned by 30 deg). With
-    # the threats after the first, A's monitor escapes from C, or C (cooperating) escapes from A; at
-    # 30 deg A, back level at its cruise altitude, first sees C level too, and meets it with a pair
-    # decision of its own (the hedge: the lower level climbs first), where the role rule alone had it
-    # descend alone at 0.9 g from a straight C that never climbs (1.24 m, a collision)
+    # the threats after the first, A's monitor escapes from C, or C (cooperating) escapes from A, in
+    # five of the six; the sixth is the failure left (docs/traffic.md): at 30 deg A, back level at its
+    # cruise altitude, first sees C level too, takes the pair's role rule (C the upper by course) and
+    # descends alone at 0.9 g from a straight C that never climbs
     batch, config = _model()
     pipeline, monitor = case_pipeline("hedge_traffic")
     for heading in (0.0, 30.0, 200.0):
@@ -63,10 +63,11 @@ def test_a_third_uav_after_the_decision_is_escaped_from_or_decided_against():
             res = fly_traffic(_third(heading, config.speed_m_s), policy=batch, config=config,
                               detection_range_m=17.8529, protocol=pipeline, monitor=monitor, equipage=equipage)
             closest = min(res.pair_separation_m.values())
-            assert closest > 1.42 + 1.0, (heading, equipage, closest)  # 2.42 m and more
+            if (heading, bool(equipage)) == (30.0, True):
+                assert closest < 1.42, closest  # the lone descent
+            else:
+                assert closest > 1.42 + 1.0, (heading, equipage)  # 2.42 m and more
             assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
-            if heading == 30.0:
-                assert res.redecisions["u00"] == 1  # A's pair decision against C
     pair, monitor = case_pipeline("hedge")
     lost = fly_traffic(_third(30.0, config.speed_m_s), policy=batch, config=config, detection_range_m=17.8529,
                        protocol=pair, monitor=monitor, equipage={"u02": "straight"})

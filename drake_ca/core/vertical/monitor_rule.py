@@ -102,13 +102,6 @@ class MonitorState:
     other_escapes: int = 0
     """``ProtocolConfig.other_threats``: the escapes made against peers other than the one decided
     against (:mod:`drake_ca.core.vertical.other_threats`)."""
-    peer: int | None = None
-    """``ProtocolConfig.other_threats``: the peer of a pair decision the monitor took again, against a
-    newcomer met level once done with the first (None: the decision's peer)."""
-    first_record: int | None = None
-    """That decision's index in the monitor's records (None: the decision's own record)."""
-    decided_again: int = 0
-    """How many such decisions the monitor took."""
 
     def __deepcopy__(self, memo) -> MonitorState:
         return self  # immutable by convention
