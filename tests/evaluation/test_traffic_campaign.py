@@ -138,9 +138,10 @@ def test_a_case_protocol_sets_its_range_and_leaves_other_digests_alone():
 
 
 def test_the_readme_random_traffic_line_is_the_committed_reports():
-    """The README's random-traffic figures at 300 UAVs per km^2 (the levels, ORCA on the same
-    draws, the levels, the hedge and the hedge with the threats after the first, with a straight
-    UAV) are the committed reports' counts, and
+    """The README's random-traffic figures at 300 UAVs per km^2 (with every UAV cooperating the
+    levels at scale, ORCA on the same draws and the hedge with the threats after the first; with a
+    straight UAV the levels and the hedge with the threats after the first) are the committed
+    reports' counts, and
     each printed interval is scipy's exact Clopper-Pearson of them (an independent recomputation)."""
     from pathlib import Path
 
@@ -149,10 +150,11 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
     root = Path(__file__).resolve().parents[2]
     readme = " ".join((root / "README.md").read_text().split())
     cases = {}
-    for folder in ("campaign_traffic", "campaign_traffic_hedge", "campaign_traffic_threats"):
+    for folder in ("campaign_traffic", "campaign_traffic_hedge", "campaign_traffic_threats",
+                   "campaign_traffic_nominal"):
         report = json.loads((root / "training" / folder / "report.json").read_text())
         cases.update({c["case"]: c["p_collision_per_conflict_pair"] for c in report["cases"]})
-    for case in ("model@300", "model_10pct_straight@300", "hedge_10pct_straight@300",
+    for case in ("levels@300", "model_10pct_straight@300", "hedge_traffic@300",
                  "hedge_traffic_10pct_straight@300"):
         p = cases[case]
         ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
