@@ -160,3 +160,7 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
         ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
         assert f"{p['k']} in {p['n']} [{ci.low:.3f}, {ci.high:.3f}]" in readme, case
     assert f"ORCA on the same draws {cases['orca@300']['k']} in {cases['orca@300']['n']}" in readme
+    # the README says the cooperating traffic's <= 1e-3 is not met: true while both upper bounds exceed it
+    highs = [binomtest(cases[c]["k"], cases[c]["n"]).proportion_ci(confidence_level=0.95, method="exact").high
+             for c in ("levels@300", "hedge_traffic@300")]
+    assert "the <= 1e-3 target is not met" in readme and min(highs) > 1e-3
