@@ -166,19 +166,28 @@ RANGE_TOLERANCE_M = 1e-6
 """Slack of the range test: integrated states differ from the exact lines by ~1e-12 m."""
 
 
+def closest_approach_floats(px: float, py: float, wx: float, wy: float) -> tuple[float, float, float]:
+    """``(|w|^2, t_min, d_min)`` of straight relative horizontal motion ``p + w t`` in plain floats
+    (paper eq. 1; ``t_min`` not clipped at 0, ``d_min`` at it): the scalar path of the per-tick
+    checks, where numpy's per-call cost would dominate."""
+    ww = wx * wx + wy * wy
+    t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
+    return ww, t_min, math.hypot(px + wx * t_min, py + wy * t_min)
+
+
 def _clear_in_floats(p_own, v_own, p_oth, v_oth, conflict_m: float) -> bool:
     """Whether plain floats show the pair predicts no conflict: moving apart, or a closest approach
     beyond ``conflict_m``, each by a margin far above the ~1e-15 by which these sums and numpy's
     differ. Only then is :func:`predict_collision`'s array work (most of a tick's cost, with every
     peer in range checked every tick) skipped; its answer would be the same."""
     px, py = float(p_oth[0]) - float(p_own[0]), float(p_oth[1]) - float(p_own[1])
-    wx, wy = float(v_oth[0]) - float(v_own[0]), float(v_oth[1]) - float(v_own[1])
-    ww = wx * wx + wy * wy
-    t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
+    _, t_min, d_min = closest_approach_floats(px, py, float(v_oth[0]) - float(v_own[0]),
+                                              float(v_oth[1]) - float(v_own[1]))
     if t_min < -1e-9:
         return True
-    t_min = max(t_min, 0.0)
-    return math.hypot(px + wx * t_min, py + wy * t_min) > conflict_m + RANGE_TOLERANCE_M
+    if t_min < 0.0:  # numpy clips the closest approach at now
+        d_min = math.hypot(px, py)
+    return d_min > conflict_m + RANGE_TOLERANCE_M
 
 
 def trigger_prediction(p_own, v_own, p_oth, v_oth, *, range_m: float, config: EncounterConfig):

@@ -64,7 +64,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import RANGE_TOLERANCE_M, trigger_prediction
+from drake_ca.core.encounter import RANGE_TOLERANCE_M, closest_approach_floats, trigger_prediction
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -243,9 +243,7 @@ class DecisionSystem(LeafSystem):
         (p, v) = track
         px, py = p[0] - own[0], p[1] - own[1]
         wx, wy = v[0] - own[6], v[1] - own[7]
-        ww = wx * wx + wy * wy
-        t_min = -(px * wx + py * wy) / ww if ww > 0.0 else 0.0
-        d_min = math.hypot(px + wx * t_min, py + wy * t_min)
+        ww, t_min, d_min = closest_approach_floats(px, py, wx, wy)
         t_h = self._family.horizon_time_s(t_min, d_min, ww, self._conflict_distance_m)
         return max(math.hypot(px, py) - detection_range_m,
                    t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
