@@ -64,7 +64,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import RANGE_TOLERANCE_M, closest_approach_floats, trigger_prediction
+from drake_ca.core.encounter import closest_approach_floats, trigger_prediction
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -385,4 +385,4 @@ class DecisionSystem(LeafSystem):
         return None if best is None else best[1]
 
 
-__all__ = ["RANGE_TOLERANCE_M", "DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]
+__all__ = ["DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]

@@ -182,7 +182,6 @@ def cluster_times(members, edges) -> tuple:
 
 __all__ = [
     "COURSE_QUANTUM_RAD",
-    "RANGE_TOLERANCE_M",
     "cluster_of",
     "cluster_times",
     "conflict_edges",
