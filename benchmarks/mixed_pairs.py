@@ -1,12 +1,15 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
-Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule pair|any|own]
-[--world-heading DEG] [--range-scale K] [--boundary] [--draws N [--seed S] [--monitor]] [--json]`` (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
+Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule RULE] [--world-heading DEG]
+[--range-scale K] [--boundary] [--draws N [--seed S] [--monitor] [--peer straight]] [--json]``
+(about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
 (:func:`drake_ca.evaluation.mixed_pairs.fly_mixed`); the detection range is ``--rule``'s
 (:data:`drake_ca.evaluation.mixed_pairs.RANGE_RULES`: ``pair`` the larger of both R_req tables at
-the pair's closing speed, ``any`` every preset's, ``own`` each UAV its own table).
+the pair's closing speed, ``any`` every preset's, ``own`` each UAV its own table, and the two on
+each preset's any-peer table, ``pair_any_peer`` and ``any_any_peer``). ``--peer straight``: UAV b
+flies straight (docs/vehicles.md, "A straight peer").
 
 UAV b (course = the approach angle) climbs under the course rule; a pairing of two presets is
 flown both ways round, so each preset is once the climber. Per pairing and angle the table prints
@@ -39,6 +42,7 @@ import time
 
 from drake_ca.core.errors import InputError, check_range
 from drake_ca.evaluation.mixed_pairs import (
+    PEERS,
     RANGE_RULES,
     detection_ranges_m,
     fly_mixed,
@@ -47,6 +51,9 @@ from drake_ca.evaluation.mixed_pairs import (
     pairings,
 )
 from drake_ca.systems.world import DEFAULT_LEAD_TIME_S
+
+NEAREST = 10
+"""``--draws`` reports this many flights with the smallest closest pass / d_col (``nearest``)."""
 
 
 def planned_split_m(flight, t3_s: float) -> float:
@@ -93,7 +100,8 @@ def boundary_scale(a: str, b: str, angle: float, rule: str, heading: float, step
     return hi
 
 
-def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool = False, first: int = 0) -> int:
+def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool = False, first: int = 0,
+                peer: str = "cooperative") -> int:
     """``draws`` flights, each of an ordered pairing of the presets (uniform: each preset once UAV a,
     once b), an approach angle uniform over (0, 180] deg and a world heading uniform over [0, 360)
     deg, on a collision course (miss 0) with perfect sensing, at ``rule``'s ranges; the collisions
@@ -109,25 +117,29 @@ def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool =
 
     rng = np.random.default_rng(seed)
     names = list(PAIR_PRESETS)
-    start, hits, closest = time.perf_counter(), [], math.inf
+    start, hits, closest, nearest = time.perf_counter(), [], math.inf, []
     for i in range(first + draws):
         a, b = names[int(rng.integers(len(names)))], names[int(rng.integers(len(names)))]
         angle = float(180.0 - 180.0 * rng.random())  # (0, 180]
         heading = float(360.0 * rng.random())
         if i < first:
             continue
-        m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading, monitor=HEDGE_MONITOR if monitor else None)
+        m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading, monitor=HEDGE_MONITOR if monitor else None,
+                      peer=peer)
         closest = min(closest, m.min_separation_m / m.collision_distance_m)
+        row = {"draw": i, "a": a, "b": b, "angle_deg": angle, "world_heading_deg": heading,
+               "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m}
+        nearest = sorted(nearest + [row], key=lambda r: r["min_separation_m"] / r["collision_distance_m"])[:NEAREST]
         if m.collided:
-            hits.append({"draw": i, "a": a, "b": b, "angle_deg": angle, "world_heading_deg": heading,
-                         "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m})
+            hits.append(row)
     lo, hi = clopper_pearson(len(hits), draws)
-    out = {"draws": draws, "from_draw": first, "seed": seed, "rule": rule, "monitor": monitor, "collisions": len(hits), "p_ci95": [lo, hi],
-           "closest_over_d_col": closest, "collided": hits, "wall_s": time.perf_counter() - start}
+    out = {"draws": draws, "from_draw": first, "seed": seed, "rule": rule, "monitor": monitor, "peer": peer,
+           "collisions": len(hits), "p_ci95": [lo, hi],
+           "closest_over_d_col": closest, "collided": hits, "nearest": nearest, "wall_s": time.perf_counter() - start}
     if as_json:
         print(json.dumps(out))
     else:
-        print(f"{len(hits)} collisions in {draws} flights (seed {seed}, rule {rule}): P in [{lo:.5f}, {hi:.5f}]; "
+        print(f"{len(hits)} collisions in {draws} flights (seed {seed}, rule {rule}, peer {peer}): P in [{lo:.5f}, {hi:.5f}]; "
               f"closest pass {closest:.3f} x d_col; {out['wall_s']:.0f} s")
         for h in hits:
             print(f"  draw {h['draw']}: {h['a']} + {h['b']}, {h['angle_deg']:.2f} deg, heading "
@@ -151,6 +163,8 @@ def main(argv=None) -> int:
                         help="with --draws: fly draws K .. K + N - 1 of the seed's sequence (a share of a longer run)")
     parser.add_argument("--monitor", action="store_true",
                         help="with --draws: each UAV runs the protocol campaign's nominal monitor")
+    parser.add_argument("--peer", choices=PEERS, default="cooperative",
+                        help="with --draws: UAV b flies its model (cooperative) or straight")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.draws:
@@ -160,7 +174,7 @@ def main(argv=None) -> int:
         except InputError as err:
             print(err, file=sys.stderr)
             return 2
-        return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw)
+        return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw, args.peer)
     start, rows = time.perf_counter(), []
     for x, y in pairings():
         for angle in args.angles:

@@ -28,7 +28,11 @@ accelerations (docs/protocol.md has the tables and the recommendation):
   with ``t_cpa``); the time to go adds the latency and the sensor period, as R_req does.
 
 Protocols (:class:`Protocol`): ``committed`` (upper 5 g, lower descends, the monitor's late
-reversals: :mod:`drake_ca.evaluation.late_recovery`'s cases), ``two_level`` (upper ``upper_g``,
+reversals: :mod:`drake_ca.evaluation.late_recovery`'s cases), ``split`` (the same roles with the
+monitor the model flies: against a level peer the lower role's first escape comes after the
+monitor's grace, :func:`drake_ca.core.vertical.monitor_rule.grace_end_s`, one monitor lag and
+the reaction time, in the sense it predicts best; the upper pushes ``upper_g``, the model's
+``max_push_g`` for a vehicle of its own), ``two_level`` (upper ``upper_g``,
 lower hedges at ``lower_g``) and ``three_level`` (levels ``upper_g`` > ``middle_g`` > ``lower_g``:
 the course rule's roles, with the UAV whose own course lies near the 0/360 deg wrap at the
 middle level, so that two cooperating UAVs share a level only when both courses lie at the wrap). Coordination sources: roles
@@ -49,18 +53,20 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.required_range import SensorModel
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
+from drake_ca.core.vertical.monitor_rule import grace_end_s
 
 ANGLES_DEG = (5.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 """The angles of the tables (docs/safety.md's R_req table)."""
 LIMIT_M = (1.737, 3.110, 5.208, 7.091, 8.705, 9.819, 10.096)
 """The physical limit at :data:`ANGLES_DEG`, at 16.67 m/s (docs/limit.md)."""
-KINDS = ("committed", "two_level", "three_level")
+KINDS = ("committed", "split", "two_level", "three_level")
 SOURCES = ("observed", "broadcast_id")
 ACTIONS = ("descend", "keep")
 """What the lower role does once its peer climbs above it: descend at the descent push, or keep
 its hedge climb (``two_level`` only)."""
 CASES = {
     ("committed", "observed"): ("twin", "straight_upper", "straight_lower", "twin_both_upper", "twin_both_lower"),
+    ("split", "observed"): ("twin", "straight_upper", "straight_lower"),
     ("two_level", "broadcast_id"): ("twin", "straight_upper", "straight_lower", "unheard_twin"),
     ("two_level", "observed"): ("twin", "straight_upper", "straight_lower", "twin_both_upper", "twin_both_lower"),
     ("three_level", "observed"): ("twin_top_bottom", "twin_top_middle", "twin_middle_bottom", "straight_top",
@@ -248,10 +254,15 @@ def case_commands(protocol: Protocol, config: EncounterConfig, *, timing: Timing
         return [(_switch(own, t_sw, climb), []), (_switch(own, t_sw, down), [])]
 
     top = [(r, up)]
-    if protocol.kind == "committed":  # the step profile: the descender's push ends with the climber's
+    if protocol.kind in ("committed", "split"):  # the step profile: the descender's push ends with the climber's
         above = band_m[1] if isinstance(band_m, tuple) else band_m
         cut = r + math.sqrt(2.0 * above / ((1.0 + kappa) * up)) if math.isfinite(above) else math.inf
         lower = [(r, down)] + ([(cut, -down / kappa), (cut + kappa * (cut - r), 0.0)] if math.isfinite(cut) else [])
+        if protocol.kind == "split":  # the monitor as flown: its first escape after its grace, then the reaction
+            sw = grace_end_s(0.0, cfg, latency_s=timing.latency_s, period_s=timing.sensor_period_s)
+            sw += timing.monitor_lag_s + r
+            return {"twin": [(top, lower)], "straight_upper": [(top, [])],
+                    "straight_lower": level_peer(lower, sw) + [(lower, [])]}
         sw_u, sw_d = switch_at(up), switch_at(-down)
         return {"twin": [(top, lower)], "straight_upper": [(top, [])],
                 "straight_lower": level_peer(lower, sw_u) + [(lower, [])],

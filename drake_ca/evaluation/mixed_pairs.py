@@ -20,7 +20,12 @@ exactly what ``simulate`` flies at that preset's R_req. The rules (:data:`RANGE_
 * ``"pair"``: both UAVs at the larger of the two tables (the peer's class known, broadcast);
 * ``"any"``: both at the largest of every preset's table (the class unknown: the least capable);
 * ``"own"``: each UAV at its own table, as if its peer were its twin (what a UAV that ignores
-  the peer's class would do; the contrast that shows why the pair needs the larger).
+  the peer's class would do; the contrast that shows why the pair needs the larger);
+* ``"pair_any_peer"`` and ``"any_any_peer"``: as ``"pair"`` and ``"any"``, on each preset's
+  **any-peer** table (:attr:`PairModel.any_peer`): its twin table plus the closed-form surcharge
+  of a peer that does not push (:func:`drake_ca.evaluation.required_range.split_any_peer_table`).
+  These are the ranges at which a UAV flying the split with its monitor separates alone from a
+  straight peer (docs/vehicles.md, "A straight peer").
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ from drake_ca.core.required_range import RequiredRange
 from drake_ca.core.sensing import MonitorConfig, ObservationModel
 from drake_ca.core.vehicles import PRESETS, preset
 from drake_ca.evaluation.generalisation import load_policy
-from drake_ca.evaluation.required_range import load_required_range
+from drake_ca.evaluation.required_range import load_required_range, split_any_peer_table
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, Flight, build_and_fly
 from drake_ca.sim.simulation import encounter_end_time
 from drake_ca.systems.trajectory import straight_plan
@@ -49,8 +54,10 @@ from drake_ca.systems.world import DEFAULT_LEAD_TIME_S, DEFAULT_LOG_PERIOD_S
 
 PAIR_PRESETS = tuple(PRESETS)
 """The presets that meet (every one has a committed model)."""
-RANGE_RULES = ("pair", "any", "own")
+RANGE_RULES = ("pair", "any", "own", "pair_any_peer", "any_any_peer")
 """How the two UAVs' detection ranges are chosen (module docstring)."""
+PEERS = ("cooperative", "straight")
+"""What UAV b does: fly its own model, or fly straight (a peer that does not cooperate)."""
 
 
 def model_path(name: str) -> Path:
@@ -69,6 +76,9 @@ class PairModel:
     policy: object
     config: EncounterConfig
     table: RequiredRange
+    any_peer: RequiredRange
+    """Its range against any peer (:func:`drake_ca.evaluation.required_range.split_any_peer_table`
+    of :attr:`table`): a cooperating twin, a straight peer, an ORCA peer."""
 
     @property
     def speed_m_s(self) -> float:
@@ -91,7 +101,8 @@ def pair_model(name: str) -> PairModel:
     table = load_required_range(path)
     if table is None:
         raise ValueError(f"{path} records no R_req table; run drake-ca required-range --write")
-    return PairModel(name=name, policy=batch, config=config, table=table)
+    return PairModel(name=name, policy=batch, config=config, table=table,
+                     any_peer=split_any_peer_table(table, config))
 
 
 def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) -> float:
@@ -101,14 +112,16 @@ def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) 
     return math.sqrt(dv * dv + 4.0 * speed_a_m_s * speed_b_m_s * half * half)
 
 
-def pair_required_range_m(angle_deg: float, a: str, b: str, *, known_class: bool = True) -> float:
+def pair_required_range_m(angle_deg: float, a: str, b: str, *, known_class: bool = True,
+                          any_peer: bool = False) -> float:
     """The detection range of presets ``a`` and ``b`` meeting at ``angle_deg`` (module docstring):
     the largest of both UAVs' R_req tables at the pair's closing speed, or (``known_class=False``)
-    of every preset's."""
+    of every preset's; ``any_peer``: of their any-peer tables."""
     ma, mb = pair_model(a), pair_model(b)
     v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
     names = (a, b) if known_class else PAIR_PRESETS
-    return max(float(pair_model(n).table.r_req_m(angle_deg, v_c)) for n in names)
+    tables = [pair_model(n).any_peer if any_peer else pair_model(n).table for n in names]
+    return max(float(t.r_req_m(angle_deg, v_c)) for t in tables)
 
 
 def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> dict:
@@ -120,7 +133,8 @@ def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> 
     if rule not in RANGE_RULES:
         raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(RANGE_RULES)}")
     if rule != "own":
-        r = pair_required_range_m(angle_deg, a, b, known_class=rule == "pair")
+        r = pair_required_range_m(angle_deg, a, b, known_class=rule.startswith("pair"),
+                                  any_peer=rule.endswith("any_peer"))
         return {"a": r, "b": r}
     ma, mb = pair_model(a), pair_model(b)
     v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
@@ -169,7 +183,8 @@ class MixedFlight:
 def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
               rule: str = "pair", world_heading_deg: float = 0.0, controller: str = DEFAULT_CONTROLLER,
               lead_time_s: float = DEFAULT_LEAD_TIME_S, accuracy: float = DEFAULT_ACCURACY,
-              log_period_s: float = DEFAULT_LOG_PERIOD_S, monitor: MonitorConfig | None = None) -> MixedFlight:
+              log_period_s: float = DEFAULT_LOG_PERIOD_S, monitor: MonitorConfig | None = None,
+              peer: str = "cooperative") -> MixedFlight:
     """Fly preset ``a`` (UAV a, along +x) against preset ``b`` (UAV b, turned by ``angle_deg``).
 
     Args:
@@ -184,12 +199,16 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
         accuracy, log_period_s: As :func:`drake_ca.sim.simulation.simulate`'s.
         monitor: Both UAVs' monitor (None: none). With one, decisions are taken at the sensor's
             ticks, as :func:`drake_ca.sim.simulation.simulate` takes them with a monitor.
+        peer: UAV b ``"cooperative"`` (its own model) or ``"straight"`` (it flies its line, preset
+            ``b``'s airframe; :data:`PEERS`).
 
     Raises:
         ValueError: an unknown preset or rule, a bad angle or range.
     """
     ma, mb = pair_model(a), pair_model(b)
     angle_deg = float(check_angle(angle_deg))
+    if peer not in PEERS:
+        raise ValueError(f"peer={peer!r} is not allowed; use one of {', '.join(PEERS)}")
     if range_m is None:
         ranges = detection_ranges_m(angle_deg, a, b, rule)
     else:
@@ -209,7 +228,7 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     obs = ObservationModel(monitor=monitor)
-    build = dict(policy=ma.policy, vehicle=ma.config.vehicle, encounter_config=ma.config,
+    build = dict(drivers=("decision", "decision" if peer == "cooperative" else "straight"), policy=ma.policy, vehicle=ma.config.vehicle, encounter_config=ma.config,
                  controller=controller, fixed_headings_rad=headings,
                  decision_trigger="witness" if monitor is None else "periodic", monitors=monitor is not None, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
                                                  for m in (ma, mb)))
@@ -234,6 +253,6 @@ def pair_collision_distance_of(a: str, b: str) -> float:
     return pair_collision_distance_m(preset(a).vehicle_config(), preset(b).vehicle_config())
 
 
-__all__ = ["PAIR_PRESETS", "RANGE_RULES", "MixedFlight", "PairModel", "closing_speed_m_s", "detection_ranges_m",
+__all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "MixedFlight", "PairModel", "closing_speed_m_s", "detection_ranges_m",
            "fly_mixed", "model_path",
            "pair_collision_distance_of", "pair_model", "pair_required_range_m", "pairings"]

@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_ca.core.atomic import write_json_atomic
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.family import family_of
 from drake_ca.core.network import NetworkBatch, load_network
 from drake_ca.core.network_io import encounter_config_from_document
@@ -210,6 +210,30 @@ def any_peer_at_latency(table: RequiredRange, config: EncounterConfig, protocol:
                          replace(table.sensor, latency_s=float(latency_s)), table.floor_m)
 
 
+def split_any_peer_table(table: RequiredRange, config: EncounterConfig) -> RequiredRange:
+    """The split's range against any peer: the cooperating-twin ``table`` of a vertical model of
+    ``config`` (its vehicle, pushes and band) plus, per angle, what a lone UAV needs beyond a twin
+    pair in the closed form of the split as the model flies it (``hedge_design``'s ``split``: the
+    worst of a straight peer with the own UAV upper or lower, less the twin case, when positive),
+    at the table's sensor latency and period and its slowest speed.
+
+    The twin table keeps what the closed form leaves out (the sensor's noise, the draws' misses);
+    the surcharge is what a peer that does not push costs: the lower role descends alone until its
+    monitor's first escape, then climbs or keeps descending, whichever it predicts best. ORCA is
+    bounded by a straight peer (it stays level; its turn only adds to the miss).
+    """
+    cfg = as_vertical_config(config)
+    angles = np.asarray(table.angles_deg, dtype=float)
+    timing = Timing(latency_s=table.sensor.latency_s, sensor_period_s=table.sensor.sensor_period_s)
+    rows = design_table(Protocol(kind="split", source="observed", upper_g=cfg.max_push_g, lower_g=0.0), angles,
+                        config=cfg, timing=timing, limit_m=np.ones(angles.size),
+                        speed_m_s=table.sensor.speed_min_m_s)
+    alone = np.maximum(rows["straight_upper"]["time_to_go_s"], rows["straight_lower"]["time_to_go_s"])
+    t_go = table.time_to_go_s + np.maximum(alone - rows["twin"]["time_to_go_s"], 0.0)
+    nominal = np.maximum(t_go * nominal_closing_speed_m_s(angles, cfg), table.floor_m)
+    return RequiredRange(table.angles_deg, t_go, nominal, table.excluded, table.sensor, table.floor_m)
+
+
 def load_required_range(path, *, peers: str = "cooperative", coordination: str = "observed") -> RequiredRange | None:
     """The R_req a network file records (None if it has none): ``peers="cooperative"`` the split's
     (a cooperating twin), ``"any"`` the hedge protocol's for ``coordination``."""
@@ -250,4 +274,4 @@ def any_peer_table(section: dict, coordination: str, protocol: ProtocolConfig | 
 
 __all__ = ["ANY_PEER", "CHUNK_ANGLES", "PROTOCOLS", "PROTOCOL_FIELDS", "SECTION_ANY_PEER", "any_peer_table",
            "any_peer_at_latency", "closed_form_time_to_go", "load_required_range", "model_required_range",
-           "protocol_required_range"]
+           "protocol_required_range", "split_any_peer_table"]

@@ -132,6 +132,31 @@ def test_the_committed_cases_are_late_recoverys_timelines():
         assert times[mine][0] == pytest.approx(rec[theirs].separated_s, abs=1e-6), mine
 
 
+def test_the_split_as_flown_escapes_after_the_monitors_grace_in_its_best_sense():
+    """``split``: the lower role against a straight peer descends at 0.9 g from the reaction time;
+    its monitor's first escape can come at its grace (0.1 s reaction + 2 x 0.5 m/s / 0.9 g + 50 ms
+    latency + 5 sensor periods), one 30 ms check later, and pushes after the 0.1 s reaction, either
+    way. Head-on at an infinite closing speed with no band, by hand: descending on reaches 1.52 m
+    at 0.1 + sqrt(2 x 1.52 / 0.9 g); for 4 m, the climb from the escape wins."""
+    split = Protocol(kind="split", source="observed", lower_g=0.0)
+    sw = 0.1 + 2.0 * 0.5 / DOWN + 0.05 + 5 * 0.01 + 0.03 + 0.1
+    alternatives = case_commands(split, CFG, timing=Timing(), band_m=math.inf)["straight_lower"]
+    assert sorted(alternatives) == sorted([([(0.1, -DOWN), (pytest.approx(sw, abs=1e-12), UP)], []),
+                                           ([(0.1, -DOWN), (pytest.approx(sw, abs=1e-12), -DOWN)], []),
+                                           ([(0.1, -DOWN)], [])])
+    head_on = dict(config=CFG, timing=Timing(), band_m=math.inf, speed_m_s=math.inf)
+    t = case_times(split, [180.0], required_m=1.52, **head_on)
+    assert t["straight_lower"][0] == pytest.approx(0.1 + math.sqrt(2 * 1.52 / DOWN), abs=1e-6)
+    assert t["straight_upper"][0] == pytest.approx(0.1 + math.sqrt(2 * 1.52 / UP), abs=1e-6)
+    # required 4 m: at the escape z = -DOWN (sw - 0.1)^2 / 2, vz = -DOWN (sw - 0.1); then 5 g up to +4 m
+    z_s, v_s = -0.5 * DOWN * (sw - 0.1) ** 2, -DOWN * (sw - 0.1)
+    h = (-v_s + math.sqrt(v_s * v_s + 2.0 * UP * (4.0 - z_s))) / UP
+    assert sw + h < 0.1 + math.sqrt(2 * 4.0 / DOWN)  # the climb is sooner than the descent
+    assert case_times(split, [180.0], required_m=4.0, **head_on)["straight_lower"][0] == pytest.approx(sw + h, abs=1e-6)
+    committed = case_times(Protocol(kind="committed", source="observed"), ANGLES_DEG, config=CFG)
+    assert case_times(split, ANGLES_DEG, config=CFG)["twin"] == pytest.approx(committed["twin"], abs=0.0)
+
+
 def test_the_committed_twin_reproduces_the_measured_r_req_table():
     """The closed form at R_req's slowest speeds (10 m/s each) against the committed model's table
     (200 noisy draws per angle): within 1 % at 60-180 deg and 4 % at 30 deg, and above it at 5 deg,

@@ -185,3 +185,39 @@ def test_the_monitor_holds_a_near_parallel_twin_apart_that_the_split_alone_does_
     watched = fly_mixed("paper", "paper", angle, world_heading_deg=heading, monitor=HEDGE_MONITOR)
     assert alone.collided and alone.min_separation_m < 1.42
     assert not watched.collided and watched.min_separation_m > 1.42 + 0.1
+
+
+def test_each_any_peer_table_is_its_twin_table_plus_a_lone_uavs_surcharge():
+    """The any-peer table (``split_any_peer_table``) never asks less than the twin table, and for the
+    paper's vehicle head-on at least what a lone descender needs at an infinite closing speed: 0.9 g
+    from the 0.1 s reaction to 1.52 m, plus the 50 ms latency and the 10 ms sensor period (a finite
+    closing speed only adds the horizontal approach)."""
+    for name in PAIR_PRESETS:
+        m = pair_model(name)
+        assert np.all(m.any_peer.time_to_go_s >= m.table.time_to_go_s), name
+        assert np.all(m.any_peer.angles_deg == m.table.angles_deg), name
+    paper = pair_model("paper").any_peer
+    lone = 0.1 + math.sqrt(2.0 * 1.52 / (0.9 * 9.81)) + 0.05 + 0.01
+    assert float(np.interp(180.0, paper.angles_deg, paper.time_to_go_s)) >= lone
+    assert float(np.interp(180.0, paper.angles_deg, paper.time_to_go_s)) > 1.5 * TIME_TO_GO_180["paper"]
+    assert detection_ranges_m(90.0, "paper", "x500", "pair_any_peer")["a"] >= pair_required_range_m(90.0, "paper", "x500")
+
+
+@pytest.mark.parametrize(("a", "b", "angle"), [("paper", "paper", 180.0), ("x500", "paper", 90.0)])
+def test_a_straight_peer_collides_at_the_twin_range_and_not_at_the_any_peer_range(a, b, angle):
+    """UAV a alone, with the protocol campaign's nominal monitor, against a straight UAV b: at the
+    pair's twin range the lower role's descent is too short (its monitor's escape comes after its
+    grace); at the any-peer range it separates."""
+    from drake_ca.evaluation.campaign.traffic import HEDGE_MONITOR
+
+    kw = dict(world_heading_deg=45.0, monitor=HEDGE_MONITOR, peer="straight")
+    twin = fly_mixed(a, b, angle, rule="pair", **kw)
+    anyp = fly_mixed(a, b, angle, rule="pair_any_peer", **kw)
+    assert "b" not in twin.flight.decisions and twin.flight.decisions["a"].role == -1
+    assert twin.collided
+    assert not anyp.collided and anyp.min_separation_m > anyp.collision_distance_m + 0.2
+
+
+def test_an_unknown_peer_is_one_line():
+    with pytest.raises(ValueError, match="peer='orca' is not allowed; use one of cooperative, straight"):
+        fly_mixed("paper", "paper", 90.0, peer="orca")

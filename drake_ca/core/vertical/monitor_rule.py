@@ -107,15 +107,25 @@ class MonitorState:
         return self  # immutable by convention
 
 
+def grace_end_s(decision_time_s: float, config: VerticalEncounterConfig, *, latency_s: float,
+                period_s: float) -> float:
+    """When the monitor of a decision taken at ``decision_time_s`` may first escape (module
+    docstring): the reaction time, then until a peer pushing at the descent push shows twice the
+    vertical-speed threshold, reported ``latency_s`` later, plus :data:`MONITOR_LAG_PERIODS` x
+    ``period_s``. (Summed from the decision time, in this order: the monitor's ticks compare
+    against it.)"""
+    return (decision_time_s + config.reaction_time_s
+            + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (config.descent_push_g * config.vehicle.gravity_m_s2)
+            + latency_s + MONITOR_LAG_PERIODS * period_s)
+
+
 def initial_state(decision_time_s: float, breaks_s, coefficients, *, config: VerticalEncounterConfig,
                   monitor: MonitorConfig, latency_s: float, period_s: float, confirm: bool = True,
                   hedge: int = 0) -> MonitorState:
     """The memory at a decision taken at ``decision_time_s`` (its world plan; module docstring);
     ``hedge``: the hedge level to resolve (the decision's role: +1 top, 2 middle, -1 bottom; 0 none)."""
     t = decision_time_s
-    grace = (t + config.reaction_time_s
-             + 2.0 * VERTICAL_SPEED_THRESHOLD_M_S / (config.descent_push_g * config.vehicle.gravity_m_s2)
-             + latency_s + MONITOR_LAG_PERIODS * period_s)
+    grace = grace_end_s(t, config, latency_s=latency_s, period_s=period_s)
     confirm_s = t + config.reaction_time_s if confirm and monitor.confirm_role else math.nan
     return MonitorState(breaks_s, coefficients, grace_s=grace, confirm_s=confirm_s, hedge_pending=int(hedge))
 
@@ -291,4 +301,4 @@ def confirm_due(mon: MonitorState, t: float, v_oth) -> tuple[MonitorState, bool]
 
 
 __all__ = ["CONFIRM_BEFORE_PUSH_S", "MONITOR_LAG_PERIODS", "Action", "MonitorState", "band_of", "check",
-           "confirm_due", "current_plan", "escape_candidates", "initial_state", "line_plan"]
+           "confirm_due", "current_plan", "escape_candidates", "grace_end_s", "initial_state", "line_plan"]
