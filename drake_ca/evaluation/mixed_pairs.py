@@ -117,11 +117,27 @@ def pair_required_range_m(angle_deg: float, a: str, b: str, *, known_class: bool
     """The detection range of presets ``a`` and ``b`` meeting at ``angle_deg`` (module docstring):
     the largest of both UAVs' R_req tables at the pair's closing speed, or (``known_class=False``)
     of every preset's; ``any_peer``: of their any-peer tables."""
-    ma, mb = pair_model(a), pair_model(b)
-    v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
+    v_c = closing_speed_m_s(angle_deg, pair_model(a).speed_m_s, pair_model(b).speed_m_s)
+    return pair_range_at_m(angle_deg, a, b, v_c, known_class=known_class, any_peer=any_peer)
+
+
+def pair_range_at_m(angle_deg: float, a: str, b: str, closing_speed_m_s: float, *, known_class: bool = True,
+                    any_peer: bool = False, latency_s: float | None = None) -> float:
+    """:func:`pair_required_range_m` at a given closing speed (the UAVs' speeds drawn apart from
+    their cruise speeds); ``latency_s`` replaces each table's latency
+    (:meth:`~drake_ca.core.required_range.RequiredRange.r_req_m`)."""
     names = (a, b) if known_class else PAIR_PRESETS
     tables = [pair_model(n).any_peer if any_peer else pair_model(n).table for n in names]
-    return max(float(t.r_req_m(angle_deg, v_c)) for t in tables)
+    return max(float(t.r_req_m(angle_deg, closing_speed_m_s, latency_s)) for t in tables)
+
+
+def rule_range_at_m(rule: str, angle_deg: float, a: str, b: str, closing_speed_m_s: float,
+                    latency_s: float | None = None) -> float:
+    """The one range of both UAVs under ``rule`` (:data:`RANGE_RULES` but ``"own"``) at a closing speed."""
+    if rule not in RANGE_RULES or rule == "own":
+        raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(r for r in RANGE_RULES if r != 'own')}")
+    return pair_range_at_m(angle_deg, a, b, closing_speed_m_s, known_class=rule.startswith("pair"),
+                           any_peer=rule.endswith("any_peer"), latency_s=latency_s)
 
 
 def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> dict:
@@ -132,12 +148,11 @@ def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> 
     """
     if rule not in RANGE_RULES:
         raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(RANGE_RULES)}")
-    if rule != "own":
-        r = pair_required_range_m(angle_deg, a, b, known_class=rule.startswith("pair"),
-                                  any_peer=rule.endswith("any_peer"))
-        return {"a": r, "b": r}
     ma, mb = pair_model(a), pair_model(b)
     v_c = closing_speed_m_s(angle_deg, ma.speed_m_s, mb.speed_m_s)
+    if rule != "own":
+        r = rule_range_at_m(rule, angle_deg, a, b, v_c)
+        return {"a": r, "b": r}
     return {key: float(m.table.r_req_m(angle_deg, v_c)) for key, m in (("a", ma), ("b", mb))}
 
 
@@ -255,4 +270,5 @@ def pair_collision_distance_of(a: str, b: str) -> float:
 
 __all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "MixedFlight", "PairModel", "closing_speed_m_s", "detection_ranges_m",
            "fly_mixed", "model_path",
-           "pair_collision_distance_of", "pair_model", "pair_required_range_m", "pairings"]
+           "pair_collision_distance_of", "pair_model", "pair_range_at_m", "pair_required_range_m", "pairings",
+           "rule_range_at_m"]

@@ -97,20 +97,27 @@ def modes_for(policy: str, peer: str) -> tuple[str, str]:
 
 def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controller: str,
                      config: EncounterConfig, orca: OrcaConfig, sensor_period_s: float, monitors: bool = False,
-                     model: ModelPolicy | None = None, peer_controller: str = ""):
+                     model: ModelPolicy | None = None, peer_controller: str = "", vehicles: tuple = ()):
     """The cached ``(diagram, handles, simulator, default context, config)`` of one kind
     (``monitors``: the decision pipelines have a monitor; ``model``: the ``"model"`` policy as
     the driver read it, else it is read from ``model_path``; ``peer_controller``: a straight or
-    ORCA peer's controller, empty: ``controller``)."""
+    ORCA peer's controller, empty: ``controller``; ``vehicles``: ``((name, ModelPolicy), (name,
+    ModelPolicy))`` of UAVs A and B, each a preset flying its own model, the world's
+    configuration A's; empty: both the campaign model's)."""
     modes = modes_for(policy, peer)
     peer_controller = "" if peer == "cooperative" else peer_controller
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
-           sensor_period_s, bool(monitors), peer_controller)
+           sensor_period_s, bool(monitors), peer_controller, tuple(name for name, _ in vehicles))
     hit = _DIAGRAMS.get(key)
     if hit is not None:
         return hit
-    cfg, batch = config, None
-    if "decision" in modes:
+    cfg, batch, overrides = config, None, ({}, {})
+    if vehicles:  # each UAV its preset's plant, controller and pipeline (world.UavSpec overrides)
+        (_, ma), (_, mb) = vehicles
+        batch, cfg = ma.policy, ma.config
+        overrides = tuple({"encounter_config": m.config, **({"policy": m.policy} if mode == "decision" else {})}
+                          for m, mode in ((ma, modes[0]), (mb, modes[1])))
+    elif "decision" in modes:
         if policy == "model":
             batch, cfg = (model.policy, model.config) if model is not None else load_policy(model_path, config)
         else:  # "offline": a fixed maneuver, replaced per encounter
@@ -118,7 +125,7 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     diagram, handles = MakeEncounterDiagram(
         drivers=modes, policy=batch, vehicle=cfg.vehicle, encounter_config=cfg,
         decision_period_s=sensor_period_s, decision_trigger="external", orca=orca,
-        controller=controller, controllers=("", peer_controller), monitors=monitors)
+        controller=controller, controllers=("", peer_controller), monitors=monitors, overrides=overrides)
     simulator = Simulator(diagram)
     default = diagram.CreateDefaultContext()
     hit = (diagram, handles, simulator, default, cfg)
@@ -151,7 +158,11 @@ def straight_tail(flight) -> tuple[float, float]:
 
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
-    config = settings.config
+    vehicles = ()
+    if spec.vehicle_a:  # two presets, each flying its own model (the world's configuration A's)
+        vehicles = tuple((name, settings.vehicle_model(name)) for name in (spec.vehicle_a, spec.vehicle_b))
+    config = vehicles[0][1].config if vehicles else settings.config
+    d_col = config.collision_distance_m if math.isnan(spec.collision_distance_m) else spec.collision_distance_m
     policy, peer = settings.policy, spec.peer
     wall0 = time.perf_counter()
     r_det = float(spec.detection_range_m)
@@ -169,7 +180,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
     start = enc.at(t_c - t_cpa)
     # no avoidance is not flown: straight flight's minimum separation is the miss distance
     measured = dict(min_separation_m=miss, t_closest_s=t_cpa,
-                    collided=miss < config.collision_distance_m, max_tracking_error_a_m=0.0,
+                    collided=miss < d_col, max_tracking_error_a_m=0.0,
                     max_tracking_error_b_m=0.0, sim_time_s=0.0, controller=settings.controller,
                     altitude_band_m=band, max_altitude_excursion_m=0.0)
     decisions = {"a": UavDecision(), "b": UavDecision()}
@@ -178,7 +189,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
             policy=policy, peer=peer, model_path=settings.model_path,
             controller=settings.controller, config=config, orca=settings.orca,
             sensor_period_s=settings.sensor_period_s, monitors=spec.monitor, model=settings.model,
-            peer_controller=spec.peer_controller)
+            peer_controller=spec.peer_controller, vehicles=vehicles)
         context = simulator.get_mutable_context()
         context.SetTimeStateAndParametersFrom(default)
         fixed = None
@@ -219,7 +230,7 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
                 d_min, t_min = d_tail, t_tail
         # a diverged run (gimbal lock) is a collision with infinite tracking errors
         measured = dict(min_separation_m=d_min, t_closest_s=t_min,
-                        collided=bool(flight.diverged or d_min < config.collision_distance_m),
+                        collided=bool(flight.diverged or d_min < d_col),
                         max_tracking_error_a_m=flight.max_tracking_error_m["a"],
                         max_tracking_error_b_m=flight.max_tracking_error_m["b"],
                         sim_time_s=flight.sim_time_s, controller=h.controller, altitude_band_m=band,

@@ -77,6 +77,9 @@ class CampaignSettings:
     monitor_watch_s: float = 1.0
     """With a monitor, reports go on at most this long past the nominal closest approach, and
     end sooner when every monitor is done (near parallel the UAVs stay close long after it)."""
+    vehicle_models: tuple = ()
+    """``((preset name, ModelPolicy), ...)``: each preset's own model, read by the driver, for the
+    specs that name their vehicles (``EncounterSpec.vehicle_a`` / ``vehicle_b``)."""
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -89,6 +92,16 @@ class CampaignSettings:
         for name in ("lead_time_s", "sensor_period_s", "accuracy", "max_time_to_closest_s", "monitor_watch_s"):
             if getattr(self, name) is not None:
                 check_flight_setting(name, getattr(self, name))
+        for entry in self.vehicle_models:
+            if not (isinstance(entry, tuple) and len(entry) == 2 and isinstance(entry[1], ModelPolicy)):
+                raise ValueError(f"vehicle_models entry {entry!r} must be (preset name, ModelPolicy)")
+
+    def vehicle_model(self, name: str) -> ModelPolicy:
+        """Preset ``name``'s model (ValueError if the driver did not read it)."""
+        for key, model in self.vehicle_models:
+            if key == name:
+                return model
+        raise ValueError(f"vehicle {name!r} has no model in this task's settings")
 
 
 MONITOR_COLUMNS = ("margin_m", "hold_clear_m", "early_vz_m_s", "confirm_role")
@@ -145,9 +158,17 @@ class EncounterSpec:
     """The hedge's band above the cruise altitude (0: the model's)."""
     peer_controller: str = ""
     """A straight or ORCA peer's tracking controller (empty: the case's)."""
+    vehicle_a: str = ""
+    """UAV A's preset, flying its own model (empty: the campaign model's vehicle, as every UAV)."""
+    vehicle_b: str = ""
+    """UAV B's preset (empty with ``vehicle_a`` only)."""
+    collision_distance_m: float = math.nan
+    """The pair's d_col (both airframes; NaN: the campaign configuration's)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
+        if bool(self.vehicle_a) != bool(self.vehicle_b):
+            raise ValueError(f"vehicle_a={self.vehicle_a!r}, vehicle_b={self.vehicle_b!r}: give both or neither")
         if self.policy not in POLICIES:
             raise ValueError(f"policy={self.policy!r} is not allowed; use one of {POLICIES}")
         if self.peer not in PEERS:
@@ -305,7 +326,7 @@ RESULT_COLUMNS = _schema("""
     altitude_band_m:float max_altitude_excursion_m:float monitor_hold_clear_m:float
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
-    peer_controller:str
+    peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

@@ -99,9 +99,10 @@ def test_the_spec_and_row_carry_the_mirror_in_the_last_column_of_its_generation(
                             required_range=required_range_of(config)) for i in range(20)]
     assert {s.world_mirror for s in specs} == {True, False}
     # the mirror is the last column of its generation (3); the protocol's and the peer's
-    # controller come after it (4)
-    assert list(RESULT_COLUMNS)[-7:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
-                                         "middle_push_g", "climb_band_m", "peer_controller"]
+    # controller come after it (4), then the vehicles and the pair's d_col (5)
+    assert list(RESULT_COLUMNS)[-10:] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
+                                          "middle_push_g", "climb_band_m", "peer_controller", "vehicle_a",
+                                          "vehicle_b", "collision_distance_m"]
     assert RESULT_COLUMNS["world_mirror"] == "bool"
 
 

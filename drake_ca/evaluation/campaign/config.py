@@ -264,9 +264,23 @@ def validate(config: CampaignConfig) -> CampaignConfig:
     except ValueError as exc:
         _fail(f"campaign.model's maneuver.{exc} (the cruise altitude is {DEFAULT_ALTITUDE_M:g} m)")
     for case in cases:
-        if case.factors.detection == "r_req":
+        if case.factors.vehicles:
+            _check_vehicle_case(case)
+        elif case.factors.detection == "r_req":
             _check_sensor_range(config, case, required_range_of(config, case.factors))
     return config
+
+
+def _check_vehicle_case(case) -> None:
+    """A case of two presets flies each preset's own model (or no avoidance), each UAV sensing at
+    the decision range (one-line errors)."""
+    bad = [p for p in case.policies if p not in ("model", "none")]
+    if bad:
+        _fail(f"sweep {case.sweep!r}.policies={list(case.policies)!r} is not allowed with vehicle_a/vehicle_b; "
+              "use model and none (each preset flies its own model)")
+    if case.factors.sensor_range_m:
+        _fail(f"sweep {case.sweep!r}.sensor_range_m={case.factors.sensor_range_m!r} is not allowed with "
+              "vehicle_a/vehicle_b; use 0 (each UAV senses at the decision range)")
 
 
 def _check_sensor_range(config: CampaignConfig, case, table: RequiredRange) -> None:

@@ -29,9 +29,15 @@ from drake_ca.core.sensing import (
     SensorDistribution,
     check_setting,
 )
+from drake_ca.core.vehicles import PRESETS
 from drake_ca.sim.campaign_rows import PEERS
 from drake_ca.systems.uav import CONTROLLERS
 
+VEHICLE_CHOICES = ("", "mixed", *PRESETS)
+"""A case's ``vehicle_a`` / ``vehicle_b``: none (the campaign model's), a draw over the presets,
+or a preset."""
+VEHICLE_RANGES = ("pair", "any", "pair_any_peer", "any_any_peer")
+"""The range rules a case with vehicles may detect at (one range for both UAVs)."""
 DETECTION_MODES = ("multiple", "fixed", "r_req")
 """Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's
 R_req (its ``required_range`` section: time to go x the sampled closing speed)."""
@@ -96,6 +102,17 @@ class Factors:
     """A straight or ORCA peer's tracking controller (``"pd"`` or ``"flatness"``); empty: the
     case's. An ORCA peer is a UAV of another design: it flies ORCA on the controller that flies it
     best (docs/safety.md, "The hedge protocol")."""
+    vehicle_a: str = ""
+    """UAV A's vehicle preset (:data:`drake_ca.core.vehicles.PRESETS`), flying that preset's own
+    committed model (:func:`drake_ca.evaluation.mixed_pairs.model_path`), or ``"mixed"``: a preset
+    drawn per encounter, each equally likely. Empty: the campaign model's vehicle (both UAVs)."""
+    vehicle_b: str = ""
+    """UAV B's, as ``vehicle_a`` (a straight peer is that preset's airframe flying its line)."""
+    vehicle_range: str = "pair_any_peer"
+    """With vehicles and ``detection = "r_req"``: which tables set the range
+    (:data:`VEHICLE_RANGES`, :data:`drake_ca.evaluation.mixed_pairs.RANGE_RULES`): ``pair`` the
+    larger of both twin tables, ``any`` every preset's, ``pair_any_peer`` / ``any_any_peer`` the
+    same on the any-peer tables (a straight peer's range)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorDistribution):
@@ -125,6 +142,32 @@ class Factors:
                              "(its monitor resolves it)")
         check_number("sensor_range_m", self.sensor_range_m, 0.0, 10_000.0)
         self.protocol(identity=0, id_phase_s=0.0)  # the protocol's own checks
+        self._check_vehicles()
+
+    def _check_vehicles(self) -> None:
+        for name in ("vehicle_a", "vehicle_b"):
+            if getattr(self, name) not in VEHICLE_CHOICES:
+                raise InputError(f"{name}={getattr(self, name)!r} is not allowed; use mixed or a preset: "
+                                 f"{', '.join(PRESETS)} (empty: the campaign model's vehicle)")
+        check_choice("vehicle_range", self.vehicle_range, VEHICLE_RANGES)
+        if bool(self.vehicle_a) != bool(self.vehicle_b):
+            raise InputError(f"vehicle_a={self.vehicle_a!r}, vehicle_b={self.vehicle_b!r} is not allowed; "
+                             "name both vehicles or neither")
+        if not self.vehicle_a:
+            return
+        if self.peer not in ("cooperative", "straight"):
+            raise InputError(f"peer={self.peer!r} is not allowed with vehicle_a/vehicle_b; use cooperative or straight")
+        if self.detection not in ("r_req", "fixed"):
+            raise InputError(f"detection={self.detection!r} is not allowed with vehicle_a/vehicle_b; use r_req "
+                             "(the pair's tables) or fixed")
+        if self.hedge_push_g:
+            raise InputError(f"hedge_push_g={self.hedge_push_g!r} is not allowed with vehicle_a/vehicle_b; the "
+                             "presets' models fly the split (0)")
+
+    @property
+    def vehicles(self) -> bool:
+        """The case names its two vehicles (:attr:`vehicle_a`, :attr:`vehicle_b`)."""
+        return bool(self.vehicle_a)
 
     def protocol(self, *, identity: int, id_phase_s: float) -> ProtocolConfig:
         """A UAV's protocol settings in this case (its identity and first Basic ID message drawn)."""
@@ -184,4 +227,4 @@ def factors_from_flat(values: dict, where: str, *, base: Factors | None = None) 
 
 
 __all__ = ["DEFAULT_SENSOR", "DETECTION_MODES", "FACTOR_NAMES", "MONITOR_NAMES", "MONITOR_PREFIX",
-           "OTHER_NAMES", "SENSOR_NAMES", "Factors", "factors_from_flat"]
+           "OTHER_NAMES", "SENSOR_NAMES", "VEHICLE_CHOICES", "VEHICLE_RANGES", "Factors", "factors_from_flat"]

@@ -33,6 +33,7 @@ from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.paths import REPO_ROOT
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case, required_range_of
 from drake_ca.evaluation.campaign.sampler import RStar, case_key, encounter_spec
+from drake_ca.evaluation.mixed_pairs import PAIR_PRESETS, pair_model
 from drake_ca.sim.campaign import run_task
 from drake_ca.sim.campaign_rows import (
     RESULT_COLUMNS,
@@ -239,11 +240,25 @@ def run_chunks(chunks: list[tuple], *, task_of, run, finish, key_prefix: str, wo
             cluster.close()
 
 
+def vehicle_models(cases) -> tuple:
+    """``((preset, ModelPolicy), ...)`` of every preset the ``cases`` may fly (all of
+    :data:`~drake_ca.evaluation.mixed_pairs.PAIR_PRESETS` for ``"mixed"``), each its own committed
+    model, read once."""
+    names = set()
+    for case in cases:
+        f = case.factors
+        for v in (f.vehicle_a, f.vehicle_b) if f.vehicles else ():
+            names.update(PAIR_PRESETS if v == "mixed" else (v,))
+    return tuple((n, ModelPolicy(policy=pair_model(n).policy, config=pair_model(n).config))
+                 for n in PAIR_PRESETS if n in names)
+
+
 def campaign_settings(config: CampaignConfig, policy: str, controller: str, *,
                       network: ModelPolicy | None = None) -> CampaignSettings:
     """What every flight of ``policy`` on ``controller`` shares in this campaign: the driver's, and
     what a test or a script that flies one sample as the campaign flies it calls (``network``: the
-    model file's policy, read once; None reads it from the config's model file)."""
+    model file's policy, read once; None reads it from the config's model file). The presets'
+    models of the cases with vehicles come with them (:func:`vehicle_models`)."""
     model = config.model_file
     if network is None:
         network = ModelPolicy(policy=model.policy, config=model.policy_config)
@@ -251,7 +266,7 @@ def campaign_settings(config: CampaignConfig, policy: str, controller: str, *,
         policy=policy, config=model.encounter, controller=controller, model_path=str(config.model_path),
         model=network, orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
         accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s,
-        monitor_watch_s=config.monitor_watch_s)
+        monitor_watch_s=config.monitor_watch_s, vehicle_models=vehicle_models(config.cases()))
 
 
 def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, workers: int | None = None,
@@ -288,7 +303,8 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     if any(c.factors.detection == "multiple" for c in cases) and chunks:
         cfg = model.policy_config
         r_star = RStar(model.policy, cfg, config.flyability_spec.load(cfg))
-    tables_r_req = {c.name: required_range_of(config, c.factors) for c in cases if c.factors.detection == "r_req"}
+    tables_r_req = {c.name: required_range_of(config, c.factors) for c in cases
+                    if c.factors.detection == "r_req" and not c.factors.vehicles}
     # per (policy, controller): a case's controller factor, else the campaign's; the workers fly
     # the policy the driver read (they read no file)
     network = ModelPolicy(policy=model.policy, config=model.policy_config)

@@ -7,7 +7,8 @@ the fourth the world heading, uniform over [0, 360) deg, by which the whole enco
 turned when the case has ``world_heading``, and the fifth whether the encounter is reflected
 about the world x-axis (probability 1/2, before the turn) when the case has ``world_mirror``.
 A child is keyed by its index (``spawn(6)`` has ``spawn(5)``'s five first; the sixth draws the
-broadcast identities and the phases of their Basic ID messages), and each draw
+broadcast identities and the phases of their Basic ID messages, the seventh the two vehicles of
+a case with ``vehicle_a = vehicle_b = "mixed"``), and each draw
 always comes from the same child whatever the settings, so a factor switched on or off does
 not shift the others. All policies of a case fly the same samples (paired comparisons).
 
@@ -16,13 +17,16 @@ not shift the others. All policies of a case fly the same samples (paired compar
 * conflict with probability 1 - ``near_miss_share``: unmitigated horizontal miss distance
   uniform over [0, d_col); otherwise (a near-miss non-conflict) uniform over
   (d_col, factor d_col]; the side of the miss uniform;
-* speeds: cruise for both, or each uniform over ``speed_m_s`` (``speed_mismatch``);
+* speeds: cruise for both, or each uniform over ``speed_m_s`` (``speed_mismatch``); with
+  vehicles each UAV's own preset's cruise speed, or uniform over the speed range its R_req table
+  holds for, and the miss distances in the pair's d_col (both airframes);
 * biases: per UAV, per encounter, Gaussian with the case's bias std per axis;
 * detection range: ``range_multiple`` x the model's geometric r*(theta) (the campaign's
   flyability veto, as in training), a fixed range, or R_req (``detection = "r_req"``): the
   model file's time to go at the sampled angle (``np.interp`` over its ``angles_deg``) times
   the sampled closing speed |v_b - v_a|; with ``r_req_latency_s`` the time to go is the
-  table's minus the table's latency plus that latency.
+  table's minus the table's latency plus that latency. With vehicles the tables are the pair's,
+  by the case's ``vehicle_range`` rule (:func:`drake_ca.evaluation.mixed_pairs.rule_range_at_m`).
 
 r*(theta) is computed for aligned blocks of :data:`R_STAR_BLOCK` sample indices at a time, so a
 sample's r* does not depend on how many samples are asked for (batch composition fixed).
@@ -42,6 +46,12 @@ from drake_ca.core.portable import norm
 from drake_ca.core.required_range import RequiredRange
 from drake_ca.core.sensing import ObservationModel
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
+from drake_ca.evaluation.mixed_pairs import (
+    PAIR_PRESETS,
+    pair_collision_distance_of,
+    pair_model,
+    rule_range_at_m,
+)
 from drake_ca.sim.campaign_rows import EncounterSpec
 
 R_STAR_BLOCK = 256
@@ -60,8 +70,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     """The sampled quantities of one encounter (no detection range yet)."""
     ss = seed_sequence(config.seed, case.name, index)
     s, f = config.sampler, case.factors
-    # always five children, each draw from its own index (module docstring)
-    geo, obs_a, obs_b, turn, flip, ident = ss.spawn(6)
+    # always seven children, each draw from its own index (module docstring)
+    geo, obs_a, obs_b, turn, flip, ident, veh = ss.spawn(7)
+    names = vehicles_of(f, veh)
     rng = np.random.default_rng(geo)
     u = rng.random(7)
     bias = rng.standard_normal(8)
@@ -75,14 +86,17 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     if s.head_on_share > 0.0:
         q = (1.0 - s.head_on_share) / (hi - lo) + (s.head_on_share / (b1 - b0) if b0 < angle <= b1 else 0.0)
         weight = (1.0 / (hi - lo)) / q
-    d_col = enc.collision_distance_m
+    d_col = pair_collision_distance_of(*names) if names else enc.collision_distance_m
     conflict = bool(u[2] >= s.near_miss_share)
     if conflict:
         miss = u[3] * d_col
     else:
         miss = d_col + (1.0 - u[3]) * (s.near_miss_max_factor - 1.0) * d_col
     side = 1.0 if u[4] < 0.5 else -1.0
-    if f.speed_mismatch:
+    if names:  # each UAV in its own preset's speeds: its cruise, or uniform over its R_req's range
+        (lo_a, hi_a, v_a), (lo_b, hi_b, v_b) = (preset_speeds_m_s(n) for n in names)
+        speed_a, speed_b = (lo_a + u[5] * (hi_a - lo_a), lo_b + u[6] * (hi_b - lo_b)) if f.speed_mismatch else (v_a, v_b)
+    elif f.speed_mismatch:
         v_lo, v_hi = s.speed_m_s
         speed_a, speed_b = v_lo + u[5] * (v_hi - v_lo), v_lo + u[6] * (v_hi - v_lo)
     else:
@@ -111,7 +125,27 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "coordination": f.coordination, "hedge_push_g": float(f.hedge_push_g),
         "sensor_range_m": float(f.sensor_range_m), "middle_push_g": float(f.middle_push_g),
         "climb_band_m": float(f.climb_band_m), "peer_controller": f.peer_controller,
+        "vehicle_a": names[0] if names else "", "vehicle_b": names[1] if names else "",
+        "collision_distance_m": float(d_col),
     }
+
+
+def vehicles_of(factors, child: np.random.SeedSequence) -> tuple:
+    """``(preset A, preset B)`` of one encounter (empty without vehicles): a named preset, or for
+    ``"mixed"`` one of :data:`~drake_ca.evaluation.mixed_pairs.PAIR_PRESETS` drawn uniformly from
+    the seventh child (A's from its first number, B's from its second)."""
+    if not factors.vehicles:
+        return ()
+    u = np.random.default_rng(child).random(2)
+    pick = [PAIR_PRESETS[min(int(x * len(PAIR_PRESETS)), len(PAIR_PRESETS) - 1)] for x in u]
+    return tuple(p if v == "mixed" else v for v, p in zip((factors.vehicle_a, factors.vehicle_b), pick, strict=True))
+
+
+def preset_speeds_m_s(name: str) -> tuple[float, float, float]:
+    """``(lowest, highest, cruise)`` speed of preset ``name``'s encounters: the speed range its
+    model's R_req table holds for, and its cruise speed."""
+    m = pair_model(name)
+    return m.table.sensor.speed_min_m_s, m.table.sensor.speed_max_m_s, m.speed_m_s
 
 
 def closing_speed_m_s(angle_deg: float, speed_a_m_s: float, speed_b_m_s: float) -> float:
@@ -158,7 +192,11 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
     f = case.factors
     rs = r_star(campaign, case, index, enc) if r_star is not None and f.detection != "r_req" else math.nan
     spec["r_star_m"] = rs
-    if f.detection == "r_req":
+    if f.detection == "r_req" and f.vehicles:
+        closing = closing_speed_m_s(spec["angle_deg"], spec["speed_a_m_s"], spec["speed_b_m_s"])
+        spec["detection_range_m"] = rule_range_at_m(f.vehicle_range, spec["angle_deg"], spec["vehicle_a"],
+                                                    spec["vehicle_b"], closing, f.r_req_latency_s)
+    elif f.detection == "r_req":
         if required_range is None:
             raise ValueError("detection='r_req' needs the model file's required_range table")
         spec["detection_range_m"] = r_req_m(required_range, spec, f.r_req_latency_s)
@@ -174,4 +212,4 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
 
 
 __all__ = ["R_STAR_BLOCK", "RStar", "case_key", "closing_speed_m_s", "draw_geometry", "encounter_spec",
-           "r_req_m", "seed_sequence"]
+           "preset_speeds_m_s", "r_req_m", "seed_sequence", "vehicles_of"]

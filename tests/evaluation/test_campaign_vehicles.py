@@ -1,0 +1,120 @@
+"""The campaign factors ``vehicle_a`` / ``vehicle_b`` (issue 25, item 4): validated in one line,
+drawn per encounter for ``"mixed"``, recorded in every row with the pair's d_col, and flown with
+each preset on its own model.
+
+Expected values are independent of the sampler: the pair's d_col is the mean of the two presets'
+own d_col (each UAV keeps a sphere of one diameter, docs/vehicles.md), each UAV flies its
+preset's cruise speed (``drake-ca vehicles``), and with six presets drawn uniformly 600 draws
+name every preset as each UAV (the chance that one is missing is below 6 x (5/6)^600)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import tomllib
+
+from drake_ca.cli.main import main
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.vehicles import PRESETS, preset
+from drake_ca.evaluation.campaign.config import config_from_dict, model_encounter_config
+from drake_ca.evaluation.campaign.sampler import closing_speed_m_s, encounter_spec
+from drake_ca.evaluation.mixed_pairs import rule_range_at_m
+
+CONFIG = REPO_ROOT / "training/campaign_vehicles/config.toml"
+
+
+def _raw(**nominal) -> dict:
+    raw = tomllib.loads(CONFIG.read_text())
+    raw["nominal"].update(nominal)
+    return raw
+
+
+def _specs(raw: dict, n: int, case: int = 0) -> list:
+    config = config_from_dict(raw, source=str(CONFIG))
+    c = config.cases()[case]
+    enc = model_encounter_config(config)
+    return [encounter_spec(config, c, i, enc, None, None, policy="model") for i in range(n)]
+
+
+def test_mixed_draws_every_preset_as_either_uav_at_its_cruise_speed_and_the_pairs_d_col():
+    specs = _specs(_raw(), 600)
+    assert {s.vehicle_a for s in specs} == {s.vehicle_b for s in specs} == set(PRESETS)
+    for s in specs:
+        a, b = preset(s.vehicle_a), preset(s.vehicle_b)
+        assert (s.speed_a_m_s, s.speed_b_m_s) == (a.cruise_speed_m_s, b.cruise_speed_m_s)
+        d_col = 0.5 * (a.vehicle_config().collision_distance_m + b.vehicle_config().collision_distance_m)
+        assert s.collision_distance_m == pytest.approx(d_col, rel=1e-15)
+        if s.conflict:
+            assert 0.0 <= s.miss_distance_m < s.collision_distance_m
+        closing = closing_speed_m_s(s.angle_deg, s.speed_a_m_s, s.speed_b_m_s)
+        assert s.detection_range_m == rule_range_at_m("pair_any_peer", s.angle_deg, s.vehicle_a, s.vehicle_b, closing)
+
+
+def test_a_named_pairing_is_every_draws_and_the_draws_do_not_move_the_geometry():
+    mixed = _specs(_raw(), 40)
+    named = _specs(_raw(vehicle_a="x500", vehicle_b="crazyflie"), 40)
+    assert {(s.vehicle_a, s.vehicle_b) for s in named} == {("x500", "crazyflie")}
+    # the vehicles come from a child of their own: the angle, heading and mirror are the same draws
+    assert [(s.angle_deg, s.world_heading_deg, s.world_mirror) for s in named] == \
+        [(s.angle_deg, s.world_heading_deg, s.world_mirror) for s in mixed]
+
+
+def test_a_case_without_vehicles_records_none_and_the_models_d_col():
+    raw = _raw(vehicle_a="", vehicle_b="", detection="fixed")
+    spec = _specs(raw, 1)[0]
+    assert (spec.vehicle_a, spec.vehicle_b) == ("", "")
+    assert spec.collision_distance_m == 1.42
+
+
+BAD = [
+    ({"vehicle_a": "phantom"}, "vehicle_a='phantom' is not allowed; use mixed or a preset: paper, crazyflie"),
+    ({"vehicle_b": ""}, "name both vehicles or neither"),
+    ({"peer": "orca"}, "peer='orca' is not allowed with vehicle_a/vehicle_b"),
+    ({"detection": "multiple"}, "detection='multiple' is not allowed with vehicle_a/vehicle_b"),
+    ({"vehicle_range": "own"}, "vehicle_range='own' is not allowed"),
+    ({"hedge_push_g": 1.8}, "hedge_push_g=1.8 is not allowed with vehicle_a/vehicle_b"),
+    ({"sensor_range_m": 80.0}, "sensor_range_m=80.0 is not allowed with vehicle_a/vehicle_b"),
+]
+
+
+@pytest.mark.parametrize(("nominal", "needle"), BAD)
+def test_a_bad_vehicle_setting_is_one_line_exit_2_before_any_work(tmp_path, capsys, nominal, needle):
+    lines = [line for line in CONFIG.read_text().splitlines()
+             if line.split("=")[0].strip() not in nominal]  # the committed file with these settings replaced
+    at = lines.index("[nominal]") + 1
+    lines[at:at] = [f"{k} = {v!r}".replace("'", '"') for k, v in nominal.items()]
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["campaign", "--config", str(cfg), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err.replace("'", "'"), err
+    assert not out.exists()
+
+
+def test_orca_is_not_a_policy_of_a_vehicle_case():
+    raw = _raw()
+    raw["sweep"][0]["policies"] = ["model", "orca"]
+    with pytest.raises(ValueError, match=r"policies=\['model', 'orca'\] is not allowed with vehicle_a/vehicle_b"):
+        config_from_dict(raw, source=str(CONFIG))
+
+
+def test_a_small_vehicle_campaign_flies_each_preset_and_records_the_pair(tmp_path):
+    from drake_ca.evaluation.campaign.runner import read_results, run_campaign
+
+    config = config_from_dict(_raw(), source=str(CONFIG))
+    run_campaign(config, tmp_path / "run", samples=2, in_process=True, progress=False)
+    rows = read_results(tmp_path / "run").to_pylist()
+    assert sorted((r["case"], r["policy"]) for r in rows) == sorted(
+        [("cooperative", "model")] * 2 + [("cooperative", "none")] * 2 + [("straight", "model")] * 2)
+    for r in rows:
+        a, b = preset(r["vehicle_a"]), preset(r["vehicle_b"])
+        d_col = 0.5 * (a.vehicle_config().collision_distance_m + b.vehicle_config().collision_distance_m)
+        assert r["collision_distance_m"] == pytest.approx(d_col, rel=1e-15)
+        assert r["collided"] == (r["min_separation_m"] < r["collision_distance_m"])
+        if r["policy"] == "none":
+            assert r["min_separation_m"] == r["miss_distance_m"]
+        else:
+            assert r["decided_a"] and math.isfinite(r["sim_time_s"]) and not r["collided"]
+            assert r["decided_b"] == (r["peer"] == "cooperative")
