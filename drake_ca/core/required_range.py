@@ -27,7 +27,10 @@ decides from its own perturbed view and the separation is measured on the true m
   upper end; with ``max_time_to_go_s`` a draw's upper end is at most that time of its closing.
 * **Excluded draws** (counted in ``excluded``, left out of t_req): a draw whose two UAVs take
   the same role at the range found (0.14 % of conflicts at nominal noise,
-  :mod:`drake_ca.evaluation.coherence`), which no range saves, and a draw that no range up to
+  :mod:`drake_ca.evaluation.coherence`), which no range saves; a draw whose roles are the same
+  just below the range found (the bisection's last failing range) and complementary at it: the
+  role rule flips there, so that range is where the noisy views happen to agree, not a time to
+  go (one such draw at 85 deg set the Crazyflie's table to 103.5 s, 180 times its neighbours); and a draw that no range up to
   ``r_max_m`` saves. The second happens near parallel (1-10 deg), where the view is taken
   once, at detection: 10 s of velocity noise before the closest approach moves the predicted
   miss by about 1 m, and the view reads no conflict. In Drake a UAV re-reads its sensor every
@@ -259,6 +262,10 @@ class DrawRanges:
     """The draw's closing speed."""
     upper_m: np.ndarray
     """The bisection's upper end."""
+    coherent_below: np.ndarray | None = None
+    """Just below ``range_m`` (the bisection's last failing range) the roles are complementary too
+    (None: not asked). A draw incoherent there and coherent at ``range_m`` is held by a flip of
+    its roles, not by its time to go (module docstring, "Excluded draws")."""
 
     @property
     def time_to_go_s(self) -> np.ndarray:
@@ -311,9 +318,10 @@ def draw_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: SensorMo
         good, _, _ = ok(mid)
         lo, hi = np.where(good, lo, mid), np.where(good, mid, hi)
     _, coherent, _ = ok(hi)  # at the range found: the reference rule's noise grows with range
+    _, coherent_below, _ = ok(lo)  # and just below it: a role flip there is not a time to go
     shape = (angles.size, n)
     return DrawRanges(hi.reshape(shape), top.reshape(shape), coherent.reshape(shape), active_top.reshape(shape),
-                      closing.reshape(shape), upper.reshape(shape))
+                      closing.reshape(shape), upper.reshape(shape), coherent_below.reshape(shape))
 
 
 def nominal_closing_speed_m_s(angles_deg, config: EncounterConfig) -> np.ndarray:
@@ -342,7 +350,7 @@ def required_ranges(policy, angles_deg, *, config: EncounterConfig, sensor: Sens
     sensor = SensorModel() if sensor is None else sensor
     angles = np.atleast_1d(np.asarray(angles_deg, dtype=float))
     draws = draw_ranges(policy, angles, config=config, sensor=sensor, tolerance_m=tolerance_m, r_max_m=r_max_m)
-    valid = draws.coherent & draws.saved
+    valid = draws.coherent & draws.coherent_below & draws.saved
     t_go = np.where(valid, draws.time_to_go_s, -np.inf).max(axis=-1)
     if strict:
         undefined_angles_check(angles, t_go, sensor, r_max_m)

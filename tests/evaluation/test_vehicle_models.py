@@ -156,3 +156,35 @@ def test_the_readme_row_is_the_files_r_req(name):
     assert cells[2] == " / ".join(f"{r:.3f}" for r in r_req)
     limit = [float(x) for x in cells[3].split(" / ")]
     assert cells[4] == " / ".join(f"{r / lim:.2f}" for r, lim in zip(r_req, limit, strict=True))
+
+
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_no_angle_of_a_committed_table_is_a_role_flip(name):
+    """Away from parallel a time to go changes smoothly with the angle: between neighbouring angles
+    of the table (5 deg apart from 10 deg) the closed-form twin's time to go changes by less than
+    15 % (docs/protocol.md's tables), so no entry may exceed 1.5 x the larger of its neighbours. A
+    draw whose roles flip at the range found once set single entries 7 to 180 x their neighbours
+    (the X500 at 35 deg: 21.0 s between 0.91 and 0.77 s; core/required_range, "Excluded draws")."""
+    doc = load_network(MODELS / name / "agent_best.json")[1]
+    table = RequiredRange.from_dict(doc["required_range"])
+    t, angles = table.time_to_go_s, table.angles_deg
+    for i in range(1, angles.size - 1):
+        if angles[i] >= 10.0:
+            assert t[i] <= 1.5 * max(t[i - 1], t[i + 1]), (name, angles[i], t[i - 1:i + 2])
+
+
+@pytest.mark.slow
+def test_a_role_flip_at_the_range_found_is_excluded():
+    """The Crazyflie at 85 deg: one of its 200 draws takes the same role as its peer at every range
+    below 59.4 m and the complementary one from there (the noisy views happen to agree); it is
+    excluded, so the time to go is the others' (0.86 s between 0.88 s at 80 and 0.82 s at 90 deg),
+    not that draw's 59.4 m / 0.574 m/s = 103.5 s."""
+    from drake_ca.core.required_range import required_ranges
+
+    doc = load_network(MODELS / "crazyflie" / "agent_best.json")[1]
+    config = encounter_config_from_document(doc)
+    table = RequiredRange.from_dict(doc["required_range"])
+    policy = NetworkBatch([load_network(MODELS / "crazyflie" / "agent_best.json")[0]])
+    rr = required_ranges(policy, [85.0], config=config, sensor=table.sensor)
+    assert 0.82 < rr.time_to_go_s[0] < 0.88
+    assert rr.excluded[0] == 2  # the draw incoherent at its range, and the flipped one
