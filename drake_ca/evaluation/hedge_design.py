@@ -191,17 +191,36 @@ def min_separation(own, peer, *, t_cpa_s: float, closing_m_s: float, miss_m: flo
     if math.isinf(closing_m_s):
         return math.hypot(miss_m, float(_state(ka, t_cpa_s)[0] - _state(kb, t_cpa_s)[0]))
     t_end = t_cpa_s + 10.0 * (1.0 + 1.0 / closing_m_s)  # the gap exceeds 10 m from here on
-    bounds = sorted({0.0, t_end, *(t for t in np.concatenate([ka[0], kb[0]]) if 0.0 < t < t_end)})
-    best = math.inf
-    for t0, t1 in zip(bounds[:-1], bounds[1:], strict=True):
-        za, va, aa = _state(ka, t0)
-        zb, vb, ab = _state(kb, t0)
-        z, v, a, x, h = float(za - zb), float(va - vb), float(aa - ab), closing_m_s * (t_cpa_s - t0), t1 - t0
-        # d/ds of (x - w s)^2 + (z + v s + a s^2 / 2)^2 vanishes at the roots of this cubic
-        roots = np.roots([0.5 * a * a, 1.5 * a * v, v * v + a * z + closing_m_s**2, z * v - closing_m_s * x])
-        s = np.array([0.0, h, *(r.real for r in roots if abs(r.imag) < 1e-9 and 0.0 < r.real < h)])
-        best = min(best, float(np.min((x - closing_m_s * s) ** 2 + (z + v * s + 0.5 * a * s * s) ** 2)))
-    return math.sqrt(best + miss_m * miss_m)
+    bounds = np.array(sorted({0.0, t_end, *(t for t in np.concatenate([ka[0], kb[0]]) if 0.0 < t < t_end)}))
+    t0, h, w = bounds[:-1], np.diff(bounds), closing_m_s
+    (za, va, aa), (zb, vb, ab) = _state(ka, t0), _state(kb, t0)  # every piece at once
+    z, v, a, x = za - zb, va - vb, aa - ab, w * (t_cpa_s - t0)
+    # d/ds of (x - w s)^2 + (z + v s + a s^2 / 2)^2 vanishes at the roots of this cubic
+    roots = _cubic_roots(0.5 * a * a, 1.5 * a * v, v * v + a * z + w**2, z * v - w * x)
+    inside = (np.abs(roots.imag) < 1e-9) & (roots.real > 0.0) & (roots.real < h[:, None])
+    s = np.concatenate([np.zeros((t0.size, 1)), h[:, None], np.where(inside, roots.real, 0.0)], axis=1)
+    d2 = (x[:, None] - w * s) ** 2 + (z[:, None] + v[:, None] * s + 0.5 * a[:, None] * s * s) ** 2
+    return math.sqrt(float(np.min(d2)) + miss_m * miss_m)
+
+
+def _cubic_roots(c3, c2, c1, c0) -> np.ndarray:
+    """``(pieces, 3)`` complex roots of c3 s^3 + c2 s^2 + c1 s + c0 per piece, as ``np.roots`` gives
+    them (padded with 0, which no open interval (0, h) holds): the companion matrices of all the
+    cubics in one eigenvalue call (``np.roots`` builds the same matrix), a line's one root
+    -c0 / c1 where c3 = c2 = 0, and ``np.roots`` itself for anything else."""
+    out = np.zeros((c3.size, 3), dtype=complex)
+    cubic = (c3 != 0.0) & (c0 != 0.0)
+    if np.any(cubic):
+        comp = np.zeros((int(cubic.sum()), 3, 3))
+        comp[:, 0, :] = -np.stack([c2[cubic], c1[cubic], c0[cubic]], axis=1) / c3[cubic][:, None]
+        comp[:, 1, 0] = comp[:, 2, 1] = 1.0
+        out[cubic] = np.linalg.eigvals(comp)
+    line = (c3 == 0.0) & (c2 == 0.0) & (c1 != 0.0)
+    out[line, 0] = -c0[line] / c1[line]
+    for i in np.flatnonzero(~cubic & ~line):
+        r = np.roots([c3[i], c2[i], c1[i], c0[i]])
+        out[i, :r.size] = r
+    return out
 
 
 def time_needed(alternatives, *, closing_m_s: float, required_m: float, band_m: float | tuple[float, float],
