@@ -162,8 +162,11 @@ def checked_principal_inertia(value, name: str = "principal_inertia_kg_m2") -> t
 
 def config_document(config) -> dict:
     """``dataclasses.asdict(config)`` of an encounter configuration, without the vehicle fields
-    of :data:`VEHICLE_FIELDS_OMITTED_AT_DEFAULT` that hold their defaults (training provenance)."""
+    of :data:`VEHICLE_FIELDS_OMITTED_AT_DEFAULT` that hold their defaults, nor ``peer_diameter_m``
+    at 0 (a twin: training plans against one; training provenance)."""
     doc = asdict(config)
+    if doc.get("peer_diameter_m") == 0.0:
+        del doc["peer_diameter_m"]
     vehicle = doc.get("vehicle")
     if isinstance(vehicle, dict):
         for name, default in VEHICLE_FIELDS_OMITTED_AT_DEFAULT.items():
@@ -221,8 +224,12 @@ class EncounterConfig:
     maneuver_family: str = "sc/dc"
     """``"sc/dc"``: the network output s picks SC (s <= 0.5) or DC; ``"sc+dc"``: both
     magnitudes act together and s picks the turn side (s > 0.5 left, else right)."""
+    peer_diameter_m: float = 0.0
+    """The peer's airframe diameter the UAV plans against (0: a twin, its own): d_col, and with it
+    the conflict and planned separations, is then the pair's (:func:`pair_collision_distance_m`)."""
 
     def __post_init__(self) -> None:
+        check_range("peer_diameter_m", self.peer_diameter_m, 0.0, 100.0)
         check_range("reaction_time_s", self.reaction_time_s, 0.0, math.inf, low_open=True)
         check_range("horizon_s", self.horizon_s, 0.0, math.inf, low_open=True)
         check_range("r_max_m", self.r_max_m, self.collision_distance_m, math.inf, low_open=True)
@@ -240,8 +247,11 @@ class EncounterConfig:
 
     @property
     def collision_distance_m(self) -> float:
-        """d_col of the vehicle."""
-        return self.vehicle.collision_distance_m
+        """d_col of the vehicle against a twin, or against a peer of ``peer_diameter_m`` the pair's
+        (the mean of the two airframes' d_col)."""
+        if not self.peer_diameter_m:
+            return self.vehicle.collision_distance_m
+        return 0.5 * (self.vehicle.collision_distance_m + 2.0 * self.peer_diameter_m)
 
     @property
     def conflict_distance_m(self) -> float:

@@ -31,7 +31,7 @@ exactly what ``simulate`` flies at that preset's R_req. The rules (:data:`RANGE_
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -140,6 +140,20 @@ def rule_range_at_m(rule: str, angle_deg: float, a: str, b: str, closing_speed_m
                            any_peer=rule.endswith("any_peer"), latency_s=latency_s)
 
 
+def assumed_peer_diameter_m(rule: str, peer: str) -> float:
+    """The peer airframe a UAV plans against (its config's ``peer_diameter_m``) under ``rule``: the
+    peer's own diameter where its class is known (``"pair"``, ``"pair_any_peer"``), the largest
+    preset's where it is not (``"any"``, ``"any_any_peer"``: the largest airframe is the least
+    favourable), 0 (a twin, its own) for ``"own"``."""
+    if rule not in RANGE_RULES:
+        raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(RANGE_RULES)}")
+    if rule == "own":
+        return 0.0
+    if rule.startswith("pair"):
+        return preset(peer).vehicle_config().diameter_m
+    return max(preset(n).vehicle_config().diameter_m for n in PAIR_PRESETS)
+
+
 def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> dict:
     """Each UAV's detection range (``{"a": m, "b": m}``) under ``rule`` (:data:`RANGE_RULES`).
 
@@ -199,7 +213,7 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
               rule: str = "pair", world_heading_deg: float = 0.0, controller: str = DEFAULT_CONTROLLER,
               lead_time_s: float = DEFAULT_LEAD_TIME_S, accuracy: float = DEFAULT_ACCURACY,
               log_period_s: float = DEFAULT_LOG_PERIOD_S, monitor: MonitorConfig | None = None,
-              peer: str = "cooperative") -> MixedFlight:
+              peer: str = "cooperative", plan_for_peer: bool = False) -> MixedFlight:
     """Fly preset ``a`` (UAV a, along +x) against preset ``b`` (UAV b, turned by ``angle_deg``).
 
     Args:
@@ -216,6 +230,9 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
             ticks, as :func:`drake_ca.sim.simulation.simulate` takes them with a monitor.
         peer: UAV b ``"cooperative"`` (its own model) or ``"straight"`` (it flies its line, preset
             ``b``'s airframe; :data:`PEERS`).
+        plan_for_peer: Each UAV plans against the peer airframe ``rule`` assumes
+            (:func:`assumed_peer_diameter_m`: its d_col, conflict and planned separations the
+            pair's); False: against a twin, as its model file's configuration does.
 
     Raises:
         ValueError: an unknown preset or rule, a bad angle or range.
@@ -243,10 +260,14 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
     headings = {key: heading_of_plan(straight_plan(p, v))
                 for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     obs = ObservationModel(monitor=monitor)
-    build = dict(drivers=("decision", "decision" if peer == "cooperative" else "straight"), policy=ma.policy, vehicle=ma.config.vehicle, encounter_config=ma.config,
-                 controller=controller, fixed_headings_rad=headings,
-                 decision_trigger="witness" if monitor is None else "periodic", monitors=monitor is not None, overrides=tuple({"encounter_config": m.config, "policy": m.policy}
-                                                 for m in (ma, mb)))
+    configs = {"a": ma.config, "b": mb.config}
+    if plan_for_peer:
+        configs = {k: replace(m.config, peer_diameter_m=assumed_peer_diameter_m(rule, other))
+                   for k, m, other in (("a", ma, b), ("b", mb, a))}
+    build = dict(drivers=("decision", "decision" if peer == "cooperative" else "straight"), policy=ma.policy,
+                 vehicle=ma.config.vehicle, encounter_config=ma.config, controller=controller, fixed_headings_rad=headings,
+                 decision_trigger="witness" if monitor is None else "periodic", monitors=monitor is not None,
+                 overrides=tuple({"encounter_config": configs[k], "policy": m.policy} for k, m in (("a", ma), ("b", mb))))
     one = ranges["a"] == ranges["b"]  # one range: the world's scalar, as simulate sets it
     flight, _ = build_and_fly(build, encounter=enc, detection_range_m=range_m if one else ranges,
                               observations={"a": obs, "b": obs}, t_end_s=t_end, accuracy=accuracy,
@@ -268,7 +289,7 @@ def pair_collision_distance_of(a: str, b: str) -> float:
     return pair_collision_distance_m(preset(a).vehicle_config(), preset(b).vehicle_config())
 
 
-__all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "MixedFlight", "PairModel", "closing_speed_m_s", "detection_ranges_m",
-           "fly_mixed", "model_path",
+__all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "MixedFlight", "PairModel", "assumed_peer_diameter_m",
+           "closing_speed_m_s", "detection_ranges_m", "fly_mixed", "model_path",
            "pair_collision_distance_of", "pair_model", "pair_range_at_m", "pair_required_range_m", "pairings",
            "rule_range_at_m"]

@@ -107,7 +107,8 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     modes = modes_for(policy, peer)
     peer_controller = "" if peer == "cooperative" else peer_controller
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
-           sensor_period_s, bool(monitors), peer_controller, tuple(name for name, _ in vehicles))
+           sensor_period_s, bool(monitors), peer_controller,
+           tuple((name, m.config.peer_diameter_m) for name, m in vehicles))
     hit = _DIAGRAMS.get(key)
     if hit is not None:
         return hit
@@ -156,11 +157,20 @@ def straight_tail(flight) -> tuple[float, float]:
     return float(norm(p + v * t)), float(flight.times_s[-1]) + t
 
 
+def _planning_for(model: ModelPolicy, peer_diameter_m: float) -> ModelPolicy:
+    """``model`` planning against a peer of that diameter (0: a twin, the model as read)."""
+    if not peer_diameter_m:
+        return model
+    return ModelPolicy(policy=model.policy, config=replace(model.config, peer_diameter_m=float(peer_diameter_m)))
+
+
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
     vehicles = ()
-    if spec.vehicle_a:  # two presets, each flying its own model (the world's configuration A's)
-        vehicles = tuple((name, settings.vehicle_model(name)) for name in (spec.vehicle_a, spec.vehicle_b))
+    if spec.vehicle_a:  # two presets, each its own model, planning against the peer it assumes
+        vehicles = tuple((name, _planning_for(settings.vehicle_model(name), peer_d))
+                         for name, peer_d in ((spec.vehicle_a, spec.peer_diameter_a_m),
+                                              (spec.vehicle_b, spec.peer_diameter_b_m)))
     config = vehicles[0][1].config if vehicles else settings.config
     d_col = config.collision_distance_m if math.isnan(spec.collision_distance_m) else spec.collision_distance_m
     policy, peer = settings.policy, spec.peer

@@ -164,6 +164,10 @@ class EncounterSpec:
     """UAV B's preset (empty with ``vehicle_a`` only)."""
     collision_distance_m: float = math.nan
     """The pair's d_col (both airframes; NaN: the campaign configuration's)."""
+    peer_diameter_a_m: float = 0.0
+    """The peer airframe UAV A plans against (its configuration's ``peer_diameter_m``; 0: a twin)."""
+    peer_diameter_b_m: float = 0.0
+    """The peer airframe UAV B plans against."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -326,7 +330,8 @@ RESULT_COLUMNS = _schema("""
     altitude_band_m:float max_altitude_excursion_m:float monitor_hold_clear_m:float
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
-    peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float
+    peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float peer_diameter_a_m:float
+    peer_diameter_b_m:float
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

@@ -45,6 +45,8 @@ def test_mixed_draws_every_preset_as_either_uav_at_its_cruise_speed_and_the_pair
         assert (s.speed_a_m_s, s.speed_b_m_s) == (a.cruise_speed_m_s, b.cruise_speed_m_s)
         d_col = 0.5 * (a.vehicle_config().collision_distance_m + b.vehicle_config().collision_distance_m)
         assert s.collision_distance_m == pytest.approx(d_col, rel=1e-15)
+        # the class known (pair_any_peer): each UAV plans against the other's own airframe
+        assert (s.peer_diameter_a_m, s.peer_diameter_b_m) == (b.diameter_m, a.diameter_m)
         if s.conflict:
             assert 0.0 <= s.miss_distance_m < s.collision_distance_m
         closing = closing_speed_m_s(s.angle_deg, s.speed_a_m_s, s.speed_b_m_s)
@@ -60,11 +62,18 @@ def test_a_named_pairing_is_every_draws_and_the_draws_do_not_move_the_geometry()
         [(s.angle_deg, s.world_heading_deg, s.world_mirror) for s in mixed]
 
 
+def test_a_uav_whose_peers_class_is_unknown_plans_against_the_largest_airframe():
+    largest = max(preset(n).diameter_m for n in PRESETS)
+    assert largest == preset("paper").diameter_m == 0.71
+    for s in _specs(_raw(vehicle_range="any_any_peer"), 20):
+        assert s.peer_diameter_a_m == s.peer_diameter_b_m == largest
+
+
 def test_a_case_without_vehicles_records_none_and_the_models_d_col():
     raw = _raw(vehicle_a="", vehicle_b="", detection="fixed")
     spec = _specs(raw, 1)[0]
     assert (spec.vehicle_a, spec.vehicle_b) == ("", "")
-    assert spec.collision_distance_m == 1.42
+    assert spec.collision_distance_m == 1.42 and spec.peer_diameter_a_m == spec.peer_diameter_b_m == 0.0
 
 
 BAD = [

@@ -48,6 +48,7 @@ from drake_ca.core.sensing import ObservationModel
 from drake_ca.evaluation.campaign.config import CampaignConfig, Case
 from drake_ca.evaluation.mixed_pairs import (
     PAIR_PRESETS,
+    assumed_peer_diameter_m,
     pair_collision_distance_of,
     pair_model,
     rule_range_at_m,
@@ -127,6 +128,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "climb_band_m": float(f.climb_band_m), "peer_controller": f.peer_controller,
         "vehicle_a": names[0] if names else "", "vehicle_b": names[1] if names else "",
         "collision_distance_m": float(d_col),
+        # each UAV plans against the peer airframe its range rule assumes (the class known or not)
+        "peer_diameter_a_m": assumed_peer_diameter_m(f.vehicle_range, names[1]) if names else 0.0,
+        "peer_diameter_b_m": assumed_peer_diameter_m(f.vehicle_range, names[0]) if names else 0.0,
     }
 
 
