@@ -127,3 +127,28 @@ def test_a_small_vehicle_campaign_flies_each_preset_and_records_the_pair(tmp_pat
         else:
             assert r["decided_a"] and math.isfinite(r["sim_time_s"]) and not r["collided"]
             assert r["decided_b"] == (r["peer"] == "cooperative")
+
+
+@pytest.mark.slow
+def test_a_small_uav_plans_against_a_large_peers_airframe():
+    """Sample 190 of the committed straight-peer case: a Crazyflie Brushless (d_col 0.172 m against
+    its twin) meets a straight paper UAV (0.71 m across) missing by 0.754 m, inside the pair's d_col
+    of 0.796 m. Planning for a twin it reads no conflict and never decides, and they collide;
+    planning against the peer's airframe (the class known) it decides and passes clear."""
+    import dataclasses
+
+    from drake_ca.evaluation.campaign.runner import campaign_settings
+    from drake_ca.sim.campaign import fly_encounter
+
+    config = config_from_dict(tomllib.loads(CONFIG.read_text()), source=str(CONFIG))
+    case = next(c for c in config.cases() if c.name == "straight")
+    spec = encounter_spec(config, case, 190, model_encounter_config(config), None, None, policy="model")
+    assert (spec.vehicle_a, spec.vehicle_b) == ("crazyflie_brushless", "paper")
+    assert spec.collision_distance_m == pytest.approx(0.796) and 0.75 < spec.miss_distance_m < 0.76
+    assert spec.peer_diameter_a_m == 0.71
+    settings = campaign_settings(config, "model", "flatness")
+    twin = fly_encounter(dataclasses.replace(spec, peer_diameter_a_m=0.0), settings)
+    assert not twin.a.decided and twin.collided
+    planned = fly_encounter(spec, settings)
+    assert planned.a.decided and planned.a.active and not planned.collided
+    assert planned.min_separation_m > spec.collision_distance_m + 0.1

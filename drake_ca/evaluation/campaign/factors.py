@@ -112,7 +112,9 @@ class Factors:
     """With vehicles and ``detection = "r_req"``: which tables set the range
     (:data:`VEHICLE_RANGES`, :data:`drake_ca.evaluation.mixed_pairs.RANGE_RULES`): ``pair`` the
     larger of both twin tables, ``any`` every preset's, ``pair_any_peer`` / ``any_any_peer`` the
-    same on the any-peer tables (a straight peer's range)."""
+    same on the any-peer tables (a straight peer's range). It also sets the peer airframe each UAV
+    plans against: the peer's own with ``pair*`` (its class known), the largest preset's with
+    ``any*`` (:func:`drake_ca.evaluation.mixed_pairs.assumed_peer_diameter_m`)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorDistribution):
