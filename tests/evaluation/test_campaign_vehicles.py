@@ -117,6 +117,7 @@ def test_a_small_vehicle_campaign_flies_each_preset_and_records_the_pair(tmp_pat
     rows = read_results(tmp_path / "run").to_pylist()
     assert sorted((r["case"], r["policy"]) for r in rows) == sorted(
         [("cooperative", "model")] * 2 + [("cooperative", "none")] * 2 + [("straight", "model")] * 2)
+    assert {r["vehicle_range"] for r in rows} == {"pair_any_peer"}
     for r in rows:
         a, b = preset(r["vehicle_a"]), preset(r["vehicle_b"])
         d_col = 0.5 * (a.vehicle_config().collision_distance_m + b.vehicle_config().collision_distance_m)
@@ -127,6 +128,12 @@ def test_a_small_vehicle_campaign_flies_each_preset_and_records_the_pair(tmp_pat
         else:
             assert r["decided_a"] and math.isfinite(r["sim_time_s"]) and not r["collided"]
             assert r["decided_b"] == (r["peer"] == "cooperative")
+    from drake_ca.evaluation.campaign.report import write_report
+
+    write_report(tmp_path / "run", report_dir=tmp_path / "report")
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Vehicles" in text and "ranges `pair_any_peer`" in text
+    assert "Cases cooperative, straight detect at their pair's R_req" in text
 
 
 @pytest.mark.slow

@@ -45,6 +45,7 @@ import numpy as np
 from drake_ca.core.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 from drake_ca.evaluation.campaign.runner import code_version, read_results
 from drake_ca.evaluation.campaign.stats import clopper_pearson, json_safe, proportion
+from drake_ca.evaluation.campaign.vehicle_report import pairing_metrics, vehicles_section
 
 TARGET_P = 1e-3
 BOOTSTRAP = 2000
@@ -176,12 +177,19 @@ def campaign_metrics(out) -> dict:
                 factors["world_heading"] = True
             if "world_mirror" in cols and _b(cols["world_mirror"][mask]).any():
                 factors["world_mirror"] = True
+            if "vehicle_a" in cols and cols["vehicle_a"][first]:  # two presets: the draw's names
+                factors.update({k: cols[k][first] for k in ("vehicle_range",) if k in cols})
+                factors.update({k: ("mixed" if len(set(cols[k][mask].tolist())) > 1 else cols[k][first])
+                                for k in ("vehicle_a", "vehicle_b")})
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
                    "factors": factors,
                    "controller": cols["controller"][first]}
             row.update(group_metrics(cols, mask, base if policy != "none" else None))
             if policy != "none":
                 row["collision_seeds"] = failing_seeds(cols, mask)
+            pairings = pairing_metrics(cols, mask)
+            if pairings is not None:
+                row["pairings"] = pairings
             groups.append(row)
     return {"groups": groups, "range_needed": range_needed(groups, meta),
             "campaign": meta, "report_code_version": code_version(), "encounter_rows": int(table.num_rows)}
@@ -327,6 +335,7 @@ def markdown(metrics: dict, files: list[str]) -> str:
     r_req = [g for g in metrics["groups"] if g["factors"].get("detection") == "r_req"]
     if r_req:
         lines += r_req_section(r_req)
+    lines += vehicles_section(metrics["groups"])
     if metrics["range_needed"]:
         lines += ["", "## Detection range needed for an upper bound of P(collision) <= 1e-3", "",
                   "| sweep | noise level | range multiple needed | tested (multiple: P, upper, n) |", "|---|---|---|---|"]
@@ -346,10 +355,14 @@ def markdown(metrics: dict, files: list[str]) -> str:
 
 def r_req_section(groups: list[dict]) -> list[str]:
     """The markdown section of the cases flown at the model file's R_req."""
-    cases = ", ".join(dict.fromkeys(g["case"] for g in groups))
-    lines = ["", "## Detection at R_req", "",
-             f"Cases {cases} detect at the model file's R_req (its `required_range` section: time to go "
-             "at the sampled angle x the sampled closing speed; the detection range column holds it).", "",
+    cases = ", ".join(dict.fromkeys(g["case"] for g in groups if "vehicle_a" not in g["factors"]))
+    pairs = ", ".join(dict.fromkeys(g["case"] for g in groups if "vehicle_a" in g["factors"]))
+    text = (f"Cases {cases} detect at the model file's R_req (its `required_range` section: time to go "
+            "at the sampled angle x the sampled closing speed; the detection range column holds it)." if cases else "")
+    if pairs:
+        text += (f"{' ' if text else ''}Cases {pairs} detect at their pair's R_req: the tables of the two presets "
+                 "their `vehicle_range` names, at the sampled angle x the sampled closing speed.")
+    lines = ["", "## Detection at R_req", "", text, "",
              "| case | policy | P(collision) [95% CP] | n_eff | incoherent | incoherent (conflicts) "
              "| of which one decided | roles disagree (both maneuver) | monitor actions (encounters, total) "
              "| unnecessary maneuvers (near misses) | no decision (conflicts) | mean R_req (m) |",

@@ -131,6 +131,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         # each UAV plans against the peer airframe its range rule assumes (the class known or not)
         "peer_diameter_a_m": assumed_peer_diameter_m(f.vehicle_range, names[1]) if names else 0.0,
         "peer_diameter_b_m": assumed_peer_diameter_m(f.vehicle_range, names[0]) if names else 0.0,
+        "vehicle_range": f.vehicle_range if names and f.detection == "r_req" else "",
     }
 
 
