@@ -221,3 +221,14 @@ def test_a_straight_peer_collides_at_the_twin_range_and_not_at_the_any_peer_rang
 def test_an_unknown_peer_is_one_line():
     with pytest.raises(ValueError, match="peer='orca' is not allowed; use one of cooperative, straight"):
         fly_mixed("paper", "paper", 90.0, peer="orca")
+
+
+def test_the_airframe_a_uav_plans_against_follows_the_rule():
+    from drake_ca.evaluation.mixed_pairs import assumed_peer_diameter_m
+
+    assert assumed_peer_diameter_m("pair", "crazyflie") == preset("crazyflie").diameter_m
+    assert assumed_peer_diameter_m("pair_any_peer", "x500") == preset("x500").diameter_m
+    assert assumed_peer_diameter_m("any", "crazyflie") == assumed_peer_diameter_m("any_any_peer", "racing") == 0.71
+    assert assumed_peer_diameter_m("own", "paper") == 0.0
+    with pytest.raises(ValueError, match="rule='twin' is not allowed"):
+        assumed_peer_diameter_m("twin", "paper")
