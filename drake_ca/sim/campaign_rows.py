@@ -170,6 +170,8 @@ class EncounterSpec:
     """The peer airframe UAV B plans against."""
     vehicle_range: str = ""
     """With vehicles and R_req detection, the tables the range came from (empty otherwise)."""
+    vehicle_sensor: bool = False
+    """Each UAV sensed with its own preset's noise (its observation's sensor), not the case's."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -333,7 +335,7 @@ RESULT_COLUMNS = _schema("""
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
     peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float peer_diameter_a_m:float
-    peer_diameter_b_m:float vehicle_range:str
+    peer_diameter_b_m:float vehicle_range:str vehicle_sensor:bool
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

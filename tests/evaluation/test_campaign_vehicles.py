@@ -69,6 +69,18 @@ def test_a_uav_whose_peers_class_is_unknown_plans_against_the_largest_airframe()
         assert s.peer_diameter_a_m == s.peer_diameter_b_m == largest
 
 
+def test_with_vehicle_sensor_each_uav_senses_with_its_own_presets_noise():
+    """The Crazyflies' tables hold for 0.0112 / 0.0121 m and 0.003 m/s (0.1 m and 0.1 m/s scaled
+    to their size), the others' for 0.1 m and 0.1 m/s (docs/vehicles.md)."""
+    own = {"crazyflie": (0.0112, 0.003), "crazyflie_brushless": (0.0121, 0.003)}
+    for s in _specs(_raw(vehicle_sensor=True, position_noise_std_m=0.5, latency_s=0.07), 60):
+        assert s.vehicle_sensor
+        for name, obs in ((s.vehicle_a, s.observation_a), (s.vehicle_b, s.observation_b)):
+            sigma = own.get(name, (0.1, 0.1))
+            assert (obs.sensor.position_noise_std_m, obs.sensor.velocity_noise_std_m_s) == pytest.approx(sigma)
+            assert obs.sensor.latency_s == 0.07
+
+
 def test_a_case_without_vehicles_records_none_and_the_models_d_col():
     raw = _raw(vehicle_a="", vehicle_b="", detection="fixed")
     spec = _specs(raw, 1)[0]
@@ -84,6 +96,7 @@ BAD = [
     ({"vehicle_range": "own"}, "vehicle_range='own' is not allowed"),
     ({"hedge_push_g": 1.8}, "hedge_push_g=1.8 is not allowed with vehicle_a/vehicle_b"),
     ({"sensor_range_m": 80.0}, "sensor_range_m=80.0 is not allowed with vehicle_a/vehicle_b"),
+    ({"vehicle_a": "", "vehicle_b": "", "vehicle_sensor": True}, "vehicle_sensor=True is not allowed without"),
 ]
 
 
@@ -92,7 +105,8 @@ def test_a_bad_vehicle_setting_is_one_line_exit_2_before_any_work(tmp_path, caps
     lines = [line for line in CONFIG.read_text().splitlines()
              if line.split("=")[0].strip() not in nominal]  # the committed file with these settings replaced
     at = lines.index("[nominal]") + 1
-    lines[at:at] = [f"{k} = {v!r}".replace("'", '"') for k, v in nominal.items()]
+    lines[at:at] = [f"{k} = {str(v).lower() if isinstance(v, bool) else repr(v)}".replace("'", '"')
+                    for k, v in nominal.items()]
     cfg = tmp_path / "bad.toml"
     cfg.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"

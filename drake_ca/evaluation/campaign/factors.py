@@ -115,6 +115,10 @@ class Factors:
     same on the any-peer tables (a straight peer's range). It also sets the peer airframe each UAV
     plans against: the peer's own with ``pair*`` (its class known), the largest preset's with
     ``any*`` (:func:`drake_ca.evaluation.mixed_pairs.assumed_peer_diameter_m`)."""
+    vehicle_sensor: bool = False
+    """With vehicles: each UAV senses with the noise its own preset's R_req table holds for (its
+    position and velocity noise std; the case's latency, biases and dropout), not the case's noise
+    (the Crazyflies' tables are for a sensor scaled to their size)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorDistribution):
@@ -122,7 +126,7 @@ class Factors:
         check_choice("estimator", self.estimator, ESTIMATORS)
         if self.monitor is not None and not isinstance(self.monitor, MonitorConfig):
             raise InputError(f"monitor={self.monitor!r} must be a MonitorConfig or None")
-        for name in ("speed_mismatch", "world_heading", "world_mirror"):
+        for name in ("speed_mismatch", "world_heading", "world_mirror", "vehicle_sensor"):
             _check_bool(name, getattr(self, name))
         check_choice("peer", self.peer, PEERS)
         check_choice("detection", self.detection, DETECTION_MODES)
@@ -156,6 +160,9 @@ class Factors:
             raise InputError(f"vehicle_a={self.vehicle_a!r}, vehicle_b={self.vehicle_b!r} is not allowed; "
                              "name both vehicles or neither")
         if not self.vehicle_a:
+            if self.vehicle_sensor:
+                raise InputError("vehicle_sensor=True is not allowed without vehicle_a/vehicle_b (it takes each "
+                                 "preset's own sensor noise)")
             return
         if self.peer not in ("cooperative", "straight"):
             raise InputError(f"peer={self.peer!r} is not allowed with vehicle_a/vehicle_b; use cooperative or straight")

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from dataclasses import replace
 
 import numpy as np
 
@@ -108,8 +109,9 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
     ids, phases = id_rng.integers(0, 2**62, 2), id_rng.uniform(0.0, 3.0, 2)
     for j, (key, child) in enumerate((("a", obs_a), ("b", obs_b))):
         seed = int(child.generate_state(1, np.uint32)[0])
-        sensor = f.sensor.draw(seed=seed, position_bias_unit=bias[4 * j:4 * j + 2],
-                               velocity_bias_unit=bias[4 * j + 2:4 * j + 4])
+        dist = vehicle_sensor_of(f.sensor, names[j]) if f.vehicle_sensor else f.sensor
+        sensor = dist.draw(seed=seed, position_bias_unit=bias[4 * j:4 * j + 2],
+                           velocity_bias_unit=bias[4 * j + 2:4 * j + 4])
         protocol = f.protocol(identity=int(ids[j]), id_phase_s=float(phases[j]))
         obs[key] = ObservationModel(sensor=sensor, estimator=f.estimator, monitor=f.monitor, protocol=protocol)
     return {
@@ -132,7 +134,16 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "peer_diameter_a_m": assumed_peer_diameter_m(f.vehicle_range, names[1]) if names else 0.0,
         "peer_diameter_b_m": assumed_peer_diameter_m(f.vehicle_range, names[0]) if names else 0.0,
         "vehicle_range": f.vehicle_range if names and f.detection == "r_req" else "",
+        "vehicle_sensor": bool(f.vehicle_sensor),
     }
+
+
+def vehicle_sensor_of(sensor, name: str):
+    """``sensor`` (a case's :class:`~drake_ca.core.sensing.SensorDistribution`) with the position
+    and velocity noise preset ``name``'s R_req table holds for."""
+    own = pair_model(name).table.sensor
+    return replace(sensor, position_noise_std_m=own.position_noise_std_m,
+                   velocity_noise_std_m_s=own.velocity_noise_std_m_s)
 
 
 def vehicles_of(factors, child: np.random.SeedSequence) -> tuple:
@@ -217,4 +228,4 @@ def encounter_spec(campaign: CampaignConfig, case: Case, index: int, enc: Encoun
 
 
 __all__ = ["R_STAR_BLOCK", "RStar", "case_key", "closing_speed_m_s", "draw_geometry", "encounter_spec",
-           "preset_speeds_m_s", "r_req_m", "seed_sequence", "vehicles_of"]
+           "preset_speeds_m_s", "r_req_m", "seed_sequence", "vehicle_sensor_of", "vehicles_of"]
