@@ -224,9 +224,11 @@ class EncounterConfig:
     maneuver_family: str = "sc/dc"
     """``"sc/dc"``: the network output s picks SC (s <= 0.5) or DC; ``"sc+dc"``: both
     magnitudes act together and s picks the turn side (s > 0.5 left, else right)."""
-    peer_diameter_m: float = 0.0
+    peer_diameter_m: float = field(default=0.0, repr=False)
     """The peer's airframe diameter the UAV plans against (0: a twin, its own): d_col, and with it
-    the conflict and planned separations, is then the pair's (:func:`pair_collision_distance_m`)."""
+    the conflict and planned separations, is then the pair's (:func:`pair_collision_distance_m`).
+    Left out of the repr: the committed flyability veto's hash is taken of its configuration's repr
+    (a twin's), and it is compared as any field."""
 
     def __post_init__(self) -> None:
         check_range("peer_diameter_m", self.peer_diameter_m, 0.0, 100.0)

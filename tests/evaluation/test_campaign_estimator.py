@@ -13,10 +13,10 @@ from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS
 
-COMMITTED_DIGEST = "4824f2d0e48af639d5c409dc807a98647dae5fe012866e164a63fc0b2af32705"
+COMMITTED_DIGEST = "c59f2c7a444d0d9e24f2264da21eefca63ed7dbb8dffda95337caf4e311fefc9"
 """training/campaign/campaign.toml's digest since it states ``schema_version = 2`` (every setting
 digested: the protocol's factors (coordination, its levels, climb band, sensor range), the peer's
-controller and the vehicles (vehicle_a, vehicle_b, vehicle_range), at their defaults, are in it
+controller and the vehicles (vehicle_a, vehicle_b, vehicle_range, vehicle_sensor), at their defaults, are in it
 too; version 1 below leaves them out)."""
 V1_DIGEST = "4a8f633291917b2be2e12607c41294a9d64cf27418f389d4402272d96d6bd2d3"
 """The same file without that line, read as version 1: its digest before the migration."""

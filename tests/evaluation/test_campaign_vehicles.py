@@ -173,3 +173,29 @@ def test_a_small_uav_plans_against_a_large_peers_airframe():
     planned = fly_encounter(spec, settings)
     assert planned.a.decided and planned.a.active and not planned.collided
     assert planned.min_separation_m > spec.collision_distance_m + 0.1
+
+
+def test_the_readme_mixed_pairs_line_is_the_committed_reports():
+    """The README's mixed-pair figures are the committed reports' collisions among conflicts, each
+    printed interval scipy's exact Clopper-Pearson of them (an independent recomputation); the
+    targets it says are met (straight <= 1e-2, noise-free cooperating <= 1e-3) and not met (noisy
+    cooperating <= 1e-3) follow from the upper bounds."""
+    import json
+
+    from scipy.stats import binomtest
+
+    readme = " ".join((REPO_ROOT / "README.md").read_text().split())
+    highs = {}
+    for folder, cases in (("campaign_vehicles", ("cooperative", "straight")),
+                          ("campaign_vehicles_noisy", ("cooperative", "cooperative_broadcast_id", "straight"))):
+        report = json.loads((REPO_ROOT / "training" / folder / "report.json").read_text())
+        groups = {g["case"]: g for g in report["groups"] if g["policy"] == "model"}
+        for case in cases:
+            p = groups[case]["p_collision_conflicts"]
+            ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
+            assert f"{p['k']} in {p['n']} [{ci.low:.4f}, {ci.high:.4f}]" in readme, (folder, case)
+            highs[folder, case] = ci.high
+    assert highs["campaign_vehicles", "cooperative"] <= 1e-3
+    assert highs["campaign_vehicles", "straight"] <= 1e-2 and highs["campaign_vehicles_noisy", "straight"] <= 1e-2
+    assert "(<= 1e-3 not met)" in readme
+    assert min(highs["campaign_vehicles_noisy", c] for c in ("cooperative", "cooperative_broadcast_id")) > 1e-3
