@@ -1,7 +1,7 @@
 """Different UAVs in one encounter: every pairing of the presets, flown in Drake at the pair's R_req.
 
 Run: ``python benchmarks/mixed_pairs.py [--angles 30 90 180] [--rule RULE] [--world-heading DEG]
-[--range-scale K] [--boundary] [--draws N [--seed S] [--monitor] [--peer straight]] [--json]``
+[--range-scale K] [--boundary] [--draws N [--seed S] [--monitor] [--peer straight] [--plan-for-peer]] [--json]``
 (about 0.3 s per flight; 21 pairings x 3 angles, both role assignments of a pairing of two
 presets, 108 flights, under a minute). Each UAV is its preset flying its own committed model
 at its own cruise speed, on the flatness controller, with perfect sensing
@@ -101,7 +101,7 @@ def boundary_scale(a: str, b: str, angle: float, rule: str, heading: float, step
 
 
 def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool = False, first: int = 0,
-                peer: str = "cooperative") -> int:
+                peer: str = "cooperative", plan_for_peer: bool = False) -> int:
     """``draws`` flights, each of an ordered pairing of the presets (uniform: each preset once UAV a,
     once b), an approach angle uniform over (0, 180] deg and a world heading uniform over [0, 360)
     deg, on a collision course (miss 0) with perfect sensing, at ``rule``'s ranges; the collisions
@@ -125,7 +125,7 @@ def monte_carlo(draws: int, seed: int, rule: str, as_json: bool, monitor: bool =
         if i < first:
             continue
         m = fly_mixed(a, b, angle, rule=rule, world_heading_deg=heading, monitor=HEDGE_MONITOR if monitor else None,
-                      peer=peer)
+                      peer=peer, plan_for_peer=plan_for_peer)
         closest = min(closest, m.min_separation_m / m.collision_distance_m)
         row = {"draw": i, "a": a, "b": b, "angle_deg": angle, "world_heading_deg": heading,
                "min_separation_m": m.min_separation_m, "collision_distance_m": m.collision_distance_m}
@@ -165,6 +165,8 @@ def main(argv=None) -> int:
                         help="with --draws: each UAV runs the protocol campaign's nominal monitor")
     parser.add_argument("--peer", choices=PEERS, default="cooperative",
                         help="with --draws: UAV b flies its model (cooperative) or straight")
+    parser.add_argument("--plan-for-peer", action="store_true",
+                        help="with --draws: each UAV plans against the peer airframe the rule assumes (the campaign's way)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.draws:
@@ -174,7 +176,8 @@ def main(argv=None) -> int:
         except InputError as err:
             print(err, file=sys.stderr)
             return 2
-        return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw, args.peer)
+        return monte_carlo(args.draws, args.seed, args.rule, args.json, args.monitor, args.from_draw, args.peer,
+                           args.plan_for_peer)
     start, rows = time.perf_counter(), []
     for x, y in pairings():
         for angle in args.angles:
