@@ -56,6 +56,8 @@ PAIR_PRESETS = tuple(PRESETS)
 """The presets that meet (every one has a committed model)."""
 RANGE_RULES = ("pair", "any", "own", "pair_any_peer", "any_any_peer")
 """How the two UAVs' detection ranges are chosen (module docstring)."""
+SHARED_RANGE_RULES = tuple(r for r in RANGE_RULES if r != "own")
+"""The rules that give both UAVs one range (every one but ``"own"``)."""
 PEERS = ("cooperative", "straight")
 """What UAV b does: fly its own model, or fly straight (a peer that does not cooperate)."""
 
@@ -133,9 +135,9 @@ def pair_range_at_m(angle_deg: float, a: str, b: str, closing_speed_m_s: float, 
 
 def rule_range_at_m(rule: str, angle_deg: float, a: str, b: str, closing_speed_m_s: float,
                     latency_s: float | None = None) -> float:
-    """The one range of both UAVs under ``rule`` (:data:`RANGE_RULES` but ``"own"``) at a closing speed."""
-    if rule not in RANGE_RULES or rule == "own":
-        raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(r for r in RANGE_RULES if r != 'own')}")
+    """The one range of both UAVs under ``rule`` (:data:`SHARED_RANGE_RULES`) at a closing speed."""
+    if rule not in SHARED_RANGE_RULES:
+        raise ValueError(f"rule={rule!r} is not allowed; use one of {', '.join(SHARED_RANGE_RULES)}")
     return pair_range_at_m(angle_deg, a, b, closing_speed_m_s, known_class=rule.startswith("pair"),
                            any_peer=rule.endswith("any_peer"), latency_s=latency_s)
 
@@ -150,8 +152,8 @@ def assumed_peer_diameter_m(rule: str, peer: str) -> float:
     if rule == "own":
         return 0.0
     if rule.startswith("pair"):
-        return preset(peer).vehicle_config().diameter_m
-    return max(preset(n).vehicle_config().diameter_m for n in PAIR_PRESETS)
+        return preset(peer).diameter_m
+    return max(preset(n).diameter_m for n in PAIR_PRESETS)
 
 
 def detection_ranges_m(angle_deg: float, a: str, b: str, rule: str = "pair") -> dict:
@@ -289,7 +291,7 @@ def pair_collision_distance_of(a: str, b: str) -> float:
     return pair_collision_distance_m(preset(a).vehicle_config(), preset(b).vehicle_config())
 
 
-__all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "MixedFlight", "PairModel", "assumed_peer_diameter_m",
+__all__ = ["PAIR_PRESETS", "PEERS", "RANGE_RULES", "SHARED_RANGE_RULES", "MixedFlight", "PairModel", "assumed_peer_diameter_m",
            "closing_speed_m_s", "detection_ranges_m", "fly_mixed", "model_path",
            "pair_collision_distance_of", "pair_model", "pair_range_at_m", "pair_required_range_m", "pairings",
            "rule_range_at_m"]

@@ -30,13 +30,14 @@ from drake_ca.core.sensing import (
     check_setting,
 )
 from drake_ca.core.vehicles import PRESETS
+from drake_ca.evaluation.mixed_pairs import SHARED_RANGE_RULES
 from drake_ca.sim.campaign_rows import PEERS
 from drake_ca.systems.uav import CONTROLLERS
 
 VEHICLE_CHOICES = ("", "mixed", *PRESETS)
 """A case's ``vehicle_a`` / ``vehicle_b``: none (the campaign model's), a draw over the presets,
 or a preset."""
-VEHICLE_RANGES = ("pair", "any", "pair_any_peer", "any_any_peer")
+VEHICLE_RANGES = SHARED_RANGE_RULES
 """The range rules a case with vehicles may detect at (one range for both UAVs)."""
 DETECTION_MODES = ("multiple", "fixed", "r_req")
 """Detection range: a multiple of the model's r*(theta), a fixed range, or the model file's

@@ -178,9 +178,10 @@ def campaign_metrics(out) -> dict:
             if "world_mirror" in cols and _b(cols["world_mirror"][mask]).any():
                 factors["world_mirror"] = True
             if "vehicle_a" in cols and cols["vehicle_a"][first]:  # two presets: the draw's names
-                factors.update({k: cols[k][first] for k in ("vehicle_range",) if k in cols})
                 factors.update({k: ("mixed" if len(set(cols[k][mask].tolist())) > 1 else cols[k][first])
                                 for k in ("vehicle_a", "vehicle_b")})
+                if "vehicle_range" in cols:
+                    factors["vehicle_range"] = cols["vehicle_range"][first]
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
                    "factors": factors,
                    "controller": cols["controller"][first]}

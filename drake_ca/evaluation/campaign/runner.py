@@ -254,11 +254,12 @@ def vehicle_models(cases) -> tuple:
 
 
 def campaign_settings(config: CampaignConfig, policy: str, controller: str, *,
-                      network: ModelPolicy | None = None) -> CampaignSettings:
+                      network: ModelPolicy | None = None, cases=None) -> CampaignSettings:
     """What every flight of ``policy`` on ``controller`` shares in this campaign: the driver's, and
     what a test or a script that flies one sample as the campaign flies it calls (``network``: the
     model file's policy, read once; None reads it from the config's model file). The presets'
-    models of the cases with vehicles come with them (:func:`vehicle_models`)."""
+    models of the cases with vehicles come with them (:func:`vehicle_models`; ``cases``: the
+    config's cases as the caller has them, None: expanded here)."""
     model = config.model_file
     if network is None:
         network = ModelPolicy(policy=model.policy, config=model.policy_config)
@@ -266,7 +267,8 @@ def campaign_settings(config: CampaignConfig, policy: str, controller: str, *,
         policy=policy, config=model.encounter, controller=controller, model_path=str(config.model_path),
         model=network, orca=OrcaConfig(), lead_time_s=config.lead_time_s, sensor_period_s=config.sensor_period_s,
         accuracy=config.accuracy, max_time_to_closest_s=config.max_time_to_closest_s,
-        monitor_watch_s=config.monitor_watch_s, vehicle_models=vehicle_models(config.cases()))
+        monitor_watch_s=config.monitor_watch_s,
+        vehicle_models=vehicle_models(config.cases() if cases is None else cases))
 
 
 def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, workers: int | None = None,
@@ -308,7 +310,7 @@ def run_campaign(config: CampaignConfig, out, *, samples: int | None = None, wor
     # per (policy, controller): a case's controller factor, else the campaign's; the workers fly
     # the policy the driver read (they read no file)
     network = ModelPolicy(policy=model.policy, config=model.policy_config)
-    settings = {(policy, ctrl): campaign_settings(config, policy, ctrl, network=network)
+    settings = {(policy, ctrl): campaign_settings(config, policy, ctrl, network=network, cases=cases)
                 for policy, ctrl in {(p, c.factors.controller or config.controller) for c in cases for p in c.policies}}
     meta = dict(prov)
     total = sum(len(ix) for _, _, ix in chunks)
