@@ -39,6 +39,14 @@ FILE_KEYS = ("mass_kg", "diameter_m", "cruise_speed_m_s", "thrust_to_weight", "y
 """The ``VehicleConfig`` fields a ``[vehicle]`` table may set (besides ``preset`` and
 ``max_speed_m_s``)."""
 TABLE = "vehicle"
+TRACKING_RESERVE_FRACTION = 0.05
+"""The share of the total rotor thrust a committed per-vehicle model leaves to the tracking loops
+(:attr:`VehicleChoice.tracking_push_g`). A plan that climbs at ``thrust_to_weight - 1`` g holds
+every rotor at its limit, so nothing is left to correct a lagging rotor's error: the Crazyflie
+climber then tracks 0.082 m off its plan, 2x its 0.040 m half-diameter; with 5 % kept the error
+is 0.024 m, with 3 % 0.042 m (docs/vehicles.md, "Tracking and the thrust reserve")."""
+MAX_VERTICAL_PUSH_G = 5.0
+"""The vertical family's push of the paper's model: no preset model pushes harder."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,15 @@ class VehicleChoice:
     def climb_g(self) -> float:
         """The largest climbing acceleration the vehicle has, in g: ``thrust_to_weight - 1``."""
         return self.vehicle.thrust_to_weight - 1.0
+
+    @property
+    def tracking_push_g(self) -> float:
+        """The push a committed model of this vehicle climbs at, in g: the thrust left after
+        :data:`TRACKING_RESERVE_FRACTION`, less its weight, ``thrust_to_weight (1 - reserve) - 1``,
+        at most :data:`MAX_VERTICAL_PUSH_G` and floored to 1e-6 g (0 when the reserve leaves no
+        climb)."""
+        push = self.vehicle.thrust_to_weight * (1.0 - TRACKING_RESERVE_FRACTION) - 1.0
+        return max(0.0, min(MAX_VERTICAL_PUSH_G, math.floor(push * 1e6) / 1e6))
 
     def flyable_encounter(self, config: EncounterConfig, *, source: str) -> EncounterConfig:
         """:meth:`encounter_config` of ``config``, refused (one-line InputError naming ``source``)

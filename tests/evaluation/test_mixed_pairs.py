@@ -122,7 +122,8 @@ def test_paper_against_a_crazyflie_head_on_splits_as_both_plans_say():
     assert m.collision_distance_m == pytest.approx(0.71 + 2 * 0.028 * math.sqrt(2), rel=1e-12)
     d = m.flight.decisions
     assert d["b"].role == 1 and d["a"].role == -1  # the larger course (225 deg) climbs
-    assert d["b"].magnitude == pytest.approx(0.966247, abs=1e-6)  # the Crazyflie's full push
+    # the Crazyflie's push: 95 % of its thrust (T/W 1.96625) less its weight
+    assert d["b"].magnitude == pytest.approx(1.9662475931589083 * 0.95 - 1.0, abs=1e-6)
     t3 = 1.0 + 0.659088  # lead time + time to go: both at the crossing
     by_hand = _split_at_t3(d["b"], t3) - _split_at_t3(d["a"], t3)
     assert m.vertical_separation_m(t3) == pytest.approx(by_hand, abs=0.1)

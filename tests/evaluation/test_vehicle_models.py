@@ -144,6 +144,38 @@ def test_vehicle_model_r_req_covers_r_star_and_the_bound(name):
 
 
 @pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_vehicle_model_keeps_the_thrust_reserve(name):
+    """A committed model climbs at 95 % of its rotors' thrust less its weight (5 g at most): the
+    rest is the tracking loops' (core/vehicle_choice, TRACKING_RESERVE_FRACTION)."""
+    push = PRESETS[name].thrust_to_weight * 0.95 - 1.0
+    assert _model(name)[2].max_push_g == pytest.approx(min(5.0, push), abs=1e-6)
+
+
+TRACKING_ANGLES_DEG = (21.0, 78.0, 180.0)
+"""Where the models that climbed at their whole thrust tracked worst over the 180 test angles (the
+Crazyflie 0.086 m at 78 deg, the Crazyflie Brushless 0.059 m at 21 deg), and head-on."""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
+def test_vehicle_model_tracks_within_half_its_diameter_at_r_star(name):
+    """Issue 25's "tracking within the preset's own bound", with the paper's bound (half the
+    diameter, tests/evaluation/test_headline.py) from each preset's cited diameter: flown in Drake
+    at its r* with its rotor lag, no UAV leaves its plan by more (and none collides)."""
+    import drake_ca as dc
+
+    genome, _, config = _model(name)
+    fly = load_flyability("default", encounter=config)
+    res = detection_ranges(NetworkBatch([genome]), np.array(TRACKING_ANGLES_DEG), config=config,
+                           search=SearchConfig(), flyability=fly)
+    for k, angle in enumerate(TRACKING_ANGLES_DEG):
+        enc = dc.simulate(angle_deg=angle, range_m=float(res.r_star_m[0, k]), policy=NetworkBatch([genome]),
+                          encounter_config=config)
+        assert not enc.collided, (name, angle)
+        assert max(enc.max_tracking_error_m.values()) <= PRESETS[name].diameter_m / 2, (name, angle)
+
+
+@pytest.mark.parametrize("name", VEHICLE_MODELS)
 def test_the_readme_row_is_the_files_r_req(name):
     """README, "Other vehicles": the R_req cell at 90 / 180 deg is what the committed file advertises
     at the vehicle's nominal closing speed (3 decimals), and R_req / limit is that over the limit cell."""
