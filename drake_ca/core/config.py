@@ -163,10 +163,11 @@ def checked_principal_inertia(value, name: str = "principal_inertia_kg_m2") -> t
 def config_document(config) -> dict:
     """``dataclasses.asdict(config)`` of an encounter configuration, without the vehicle fields
     of :data:`VEHICLE_FIELDS_OMITTED_AT_DEFAULT` that hold their defaults, nor ``peer_diameter_m``
-    at 0 (a twin: training plans against one; training provenance)."""
+    or ``speed_order_ratio`` at 0 (a twin: training plans against one; training provenance)."""
     doc = asdict(config)
-    if doc.get("peer_diameter_m") == 0.0:
-        del doc["peer_diameter_m"]
+    for name in ("peer_diameter_m", "speed_order_ratio"):  # off: a twin's training provenance
+        if doc.get(name) == 0.0:
+            del doc[name]
     vehicle = doc.get("vehicle")
     if isinstance(vehicle, dict):
         for name, default in VEHICLE_FIELDS_OMITTED_AT_DEFAULT.items():
@@ -327,6 +328,10 @@ class VerticalEncounterConfig(EncounterConfig):
     course_rule_min_deg)."""
     course_rule_min_deg: float = 2.0
     """``course``: below this difference of the two courses (deg) the reference rule decides."""
+    speed_order_ratio: float = field(default=0.0, repr=False)
+    """0: off. Above 1: when one UAV's horizontal speed is at least this many times the other's,
+    the faster takes the reference role (climbs) before ``role_rule`` is asked; a slow peer's
+    course is the noisiest thing a UAV reads of it (docs/vehicles.md, "The speed order")."""
     conflict_margin_m: float = 0.5
     """A UAV decides when its predicted miss is below d_col + this: a noisy view of a miss just
     below d_col must not read as no conflict (docs/safety.md)."""
@@ -341,6 +346,8 @@ class VerticalEncounterConfig(EncounterConfig):
         check_range("brake_ratio", self.brake_ratio, 1.0, 20.0)
         check_range("hold_factor", self.hold_factor, 0.0, 10.0, low_open=True)
         check_range("course_rule_min_deg", self.course_rule_min_deg, 0.0, 90.0)
+        if self.speed_order_ratio != 0.0:
+            check_range("speed_order_ratio", self.speed_order_ratio, 1.0, 100.0, low_open=True)
         check_range("conflict_margin_m", self.conflict_margin_m, 0.0, 10.0)
         if self.role_rule not in VERTICAL_ROLE_RULES:
             raise ValueError(f"role_rule={self.role_rule!r} is not allowed; use one of "

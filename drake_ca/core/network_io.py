@@ -128,6 +128,8 @@ def maneuver_settings(encounter: EncounterConfig) -> dict:
     if isinstance(encounter, VerticalEncounterConfig):
         base = {f.name for f in fields(EncounterConfig)}
         out.update({f.name: getattr(encounter, f.name) for f in fields(VerticalEncounterConfig) if f.name not in base})
+        if not out["speed_order_ratio"]:  # off: the files written before it stay the same
+            del out["speed_order_ratio"]
     return out
 
 

@@ -108,7 +108,8 @@ def campaign_diagram(*, policy: str, peer: str, model_path: str | None, controll
     peer_controller = "" if peer == "cooperative" else peer_controller
     key = (modes, policy if "decision" in modes else None, model_path, controller, config, orca,
            sensor_period_s, bool(monitors), peer_controller,
-           tuple((name, m.config.peer_diameter_m) for name, m in vehicles))
+           tuple((name, m.config.peer_diameter_m, getattr(m.config, "speed_order_ratio", 0.0))
+                 for name, m in vehicles))
     hit = _DIAGRAMS.get(key)
     if hit is not None:
         return hit
@@ -157,18 +158,19 @@ def straight_tail(flight) -> tuple[float, float]:
     return float(norm(p + v * t)), float(flight.times_s[-1]) + t
 
 
-def _planning_for(model: ModelPolicy, peer_diameter_m: float) -> ModelPolicy:
-    """``model`` planning against a peer of that diameter (0: a twin, the model as read)."""
-    if not peer_diameter_m:
-        return model
-    return ModelPolicy(policy=model.policy, config=replace(model.config, peer_diameter_m=float(peer_diameter_m)))
+def _planning_for(model: ModelPolicy, peer_diameter_m: float, speed_order_ratio: float = 0.0) -> ModelPolicy:
+    """``model`` planning against a peer of that diameter (0: a twin) and ordering roles by speed
+    at that ratio (0: its own role rule alone); the model as read when both are 0."""
+    changes = {name: float(value) for name, value in (("peer_diameter_m", peer_diameter_m),
+                                                      ("speed_order_ratio", speed_order_ratio)) if value}
+    return ModelPolicy(policy=model.policy, config=replace(model.config, **changes)) if changes else model
 
 
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
     vehicles = ()
     if spec.vehicle_a:  # two presets, each its own model, planning against the peer it assumes
-        vehicles = tuple((name, _planning_for(settings.vehicle_model(name), peer_d))
+        vehicles = tuple((name, _planning_for(settings.vehicle_model(name), peer_d, spec.speed_order_ratio))
                          for name, peer_d in ((spec.vehicle_a, spec.peer_diameter_a_m),
                                               (spec.vehicle_b, spec.peer_diameter_b_m)))
     config = vehicles[0][1].config if vehicles else settings.config

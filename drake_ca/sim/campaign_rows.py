@@ -172,6 +172,8 @@ class EncounterSpec:
     """With vehicles and R_req detection, the tables the range came from (empty otherwise)."""
     vehicle_sensor: bool = False
     """Each UAV sensed with its own preset's noise (its observation's sensor), not the case's."""
+    speed_order_ratio: float = 0.0
+    """Both vehicles' models' ``speed_order_ratio`` (0: their own role rule alone)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -335,7 +337,7 @@ RESULT_COLUMNS = _schema("""
     monitor_early_vz_m_s:float monitor_confirm_role:bool world_mirror:bool
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
     peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float peer_diameter_a_m:float
-    peer_diameter_b_m:float vehicle_range:str vehicle_sensor:bool
+    peer_diameter_b_m:float vehicle_range:str vehicle_sensor:bool speed_order_ratio:float
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

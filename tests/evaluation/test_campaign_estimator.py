@@ -13,7 +13,7 @@ from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS
 
-COMMITTED_DIGEST = "c59f2c7a444d0d9e24f2264da21eefca63ed7dbb8dffda95337caf4e311fefc9"
+COMMITTED_DIGEST = "7700243275fc2546bf44480a91e4cc05c70a31b61c3530051117dada4f4a69b3"
 """training/campaign/campaign.toml's digest since it states ``schema_version = 2`` (every setting
 digested: the protocol's factors (coordination, its levels, climb band, sensor range), the peer's
 controller and the vehicles (vehicle_a, vehicle_b, vehicle_range, vehicle_sensor), at their defaults, are in it

@@ -82,7 +82,7 @@ def test_with_vehicle_sensor_each_uav_senses_with_its_own_presets_noise():
 
 
 def test_a_case_without_vehicles_records_none_and_the_models_d_col():
-    raw = _raw(vehicle_a="", vehicle_b="", detection="fixed")
+    raw = _raw(vehicle_a="", vehicle_b="", detection="fixed", speed_order_ratio=0.0)
     spec = _specs(raw, 1)[0]
     assert (spec.vehicle_a, spec.vehicle_b) == ("", "")
     assert spec.collision_distance_m == 1.42 and spec.peer_diameter_a_m == spec.peer_diameter_b_m == 0.0
@@ -96,7 +96,10 @@ BAD = [
     ({"vehicle_range": "own"}, "vehicle_range='own' is not allowed"),
     ({"hedge_push_g": 1.8}, "hedge_push_g=1.8 is not allowed with vehicle_a/vehicle_b"),
     ({"sensor_range_m": 80.0}, "sensor_range_m=80.0 is not allowed with vehicle_a/vehicle_b"),
-    ({"vehicle_a": "", "vehicle_b": "", "vehicle_sensor": True}, "vehicle_sensor=True is not allowed without"),
+    ({"vehicle_a": "", "vehicle_b": "", "vehicle_sensor": True, "speed_order_ratio": 0.0},
+     "vehicle_sensor=True is not allowed without"),
+    ({"vehicle_a": "", "vehicle_b": "", "speed_order_ratio": 2.5}, "speed_order_ratio=2.5 is not allowed without"),
+    ({"speed_order_ratio": 0.5}, "speed_order_ratio=0.5 is outside the allowed range (1, 100]"),
 ]
 
 

@@ -152,9 +152,19 @@ def upper_by_role_rule(v_a, v_b, a_is_reference, config: EncounterConfig) -> np.
     answer (:func:`drake_ca.core.maneuvers.sees_other_on_left`), ``v_a``, ``v_b`` the courses."""
     cfg = as_vertical_config(config)
     ref = np.asarray(a_is_reference, dtype=bool)
-    if cfg.role_rule == "reference":
-        return ref
-    return course_order(v_a, v_b, min_deg=cfg.course_rule_min_deg, fallback=ref)
+    upper = ref if cfg.role_rule == "reference" else course_order(v_a, v_b, min_deg=cfg.course_rule_min_deg,
+                                                                  fallback=ref)
+    if not cfg.speed_order_ratio:
+        return upper
+    return speed_order(v_a, v_b, ratio=cfg.speed_order_ratio, fallback=upper)
+
+
+def speed_order(v_a, v_b, *, ratio: float, fallback) -> np.ndarray:
+    """True where a's horizontal speed is at least ``ratio`` times b's, False where b's is at least
+    ``ratio`` times a's, ``fallback`` between (``ratio`` > 1, so at most one holds)."""
+    v_a, v_b = np.asarray(v_a, dtype=float), np.asarray(v_b, dtype=float)
+    s_a, s_b = np.hypot(v_a[..., 0], v_a[..., 1]), np.hypot(v_b[..., 0], v_b[..., 1])
+    return np.where(s_a >= ratio * s_b, True, np.where(s_b >= ratio * s_a, False, np.asarray(fallback, dtype=bool)))
 
 
 def course_order(v_a, v_b, *, min_deg: float, fallback) -> np.ndarray:
@@ -306,5 +316,5 @@ class VerticalManeuverBatch:
 
 
 __all__ = ["MAGNITUDE_NAME", "STEP_MAGNITUDE_NAME", "VerticalManeuverBatch", "VerticalShape", "a_takes_reference_role",
-           "check_vertical_magnitude", "course_order", "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "vertical_roles",
+           "check_vertical_magnitude", "course_order", "plan_vertical", "segment_units", "single_uav_vertical_maneuver", "speed_order", "vertical_roles",
            "vertical_shapes", "vertical_trajectory_coefficients"]

@@ -120,6 +120,10 @@ class Factors:
     """With vehicles: each UAV senses with the noise its own preset's R_req table holds for (its
     position and velocity noise std; the case's latency, biases and dropout), not the case's noise
     (the Crazyflies' tables are for a sensor scaled to their size)."""
+    speed_order_ratio: float = 0.0
+    """With vehicles: both UAVs' ``VerticalEncounterConfig.speed_order_ratio`` (0: their models'
+    own role rule alone; above 1: the faster climbs where one is that many times the other's speed,
+    docs/vehicles.md, "The speed order")."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.sensor, SensorDistribution):
@@ -160,7 +164,12 @@ class Factors:
         if bool(self.vehicle_a) != bool(self.vehicle_b):
             raise InputError(f"vehicle_a={self.vehicle_a!r}, vehicle_b={self.vehicle_b!r} is not allowed; "
                              "name both vehicles or neither")
+        if self.speed_order_ratio != 0.0:
+            check_number("speed_order_ratio", self.speed_order_ratio, 1.0, 100.0, low_open=True)
         if not self.vehicle_a:
+            if self.speed_order_ratio:
+                raise InputError(f"speed_order_ratio={self.speed_order_ratio!r} is not allowed without "
+                                 "vehicle_a/vehicle_b (it orders the presets' models)")
             if self.vehicle_sensor:
                 raise InputError("vehicle_sensor=True is not allowed without vehicle_a/vehicle_b (it takes each "
                                  "preset's own sensor noise)")

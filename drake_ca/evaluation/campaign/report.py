@@ -182,6 +182,8 @@ def campaign_metrics(out) -> dict:
                                 for k in ("vehicle_a", "vehicle_b")})
                 if "vehicle_range" in cols:
                     factors["vehicle_range"] = cols["vehicle_range"][first]
+                if "speed_order_ratio" in cols and float(cols["speed_order_ratio"][first]):
+                    factors["speed_order_ratio"] = float(cols["speed_order_ratio"][first])
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
                    "factors": factors,
                    "controller": cols["controller"][first]}

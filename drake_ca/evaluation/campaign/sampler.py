@@ -135,6 +135,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "peer_diameter_b_m": assumed_peer_diameter_m(f.vehicle_range, names[0]) if names else 0.0,
         "vehicle_range": f.vehicle_range if names and f.detection == "r_req" else "",
         "vehicle_sensor": bool(f.vehicle_sensor),
+        "speed_order_ratio": float(f.speed_order_ratio),
     }
 
 

@@ -45,7 +45,8 @@ def vehicles_section(groups: list[dict]) -> list[str]:
     for g in with_vehicles:
         f = g["factors"]
         lines += [f"**{g['case']}, {g['policy']}** (vehicle_a `{f.get('vehicle_a')}`, vehicle_b "
-                  f"`{f.get('vehicle_b')}`, ranges `{f.get('vehicle_range')}`, peer `{f.get('peer')}`):", "",
+                  f"`{f.get('vehicle_b')}`, ranges `{f.get('vehicle_range')}`, peer `{f.get('peer')}`"
+                  + (f", speed order {f['speed_order_ratio']:g}x" if f.get("speed_order_ratio") else "") + "):", "",
                   "| pairing | encounters | collisions in conflicts [95% CP] | closest pass / d_col |",
                   "|---|---|---|---|"]
         for p in sorted(g["pairings"], key=lambda p: -p["conflicts"]):
