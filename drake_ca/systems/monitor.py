@@ -10,9 +10,9 @@ records (``strategy="escape"`` or ``"hold"``) and its settings (a per-encounter 
 parameter, :class:`MonitorSetup`). A UAV without a monitor connects its decision's plan to its
 trajectory source directly: that is the paper's decide-once.
 
-It starts at its first check after the decision. With ``confirm_role`` it may take the
-decision again before the push (the policy's answer to the mean reported peer velocity) and
-replace it (:meth:`Monitor.get_confirmed`). With the protocol's ``other_threats`` (the hedge in
+It starts at its first check after the decision. With ``confirm_role`` and observed roles it may
+take the decision again before the push (the policy's answer to the mean reported peer velocity)
+and replace it (:meth:`Monitor.get_confirmed`). With the protocol's ``other_threats`` (the hedge in
 traffic) it also checks every other sensed peer inside the detection range, for the rest of the
 flight (:func:`drake_ca.core.vertical.other_threats.check_other`), and an ``"away"`` decision's
 threat is checked as one of those.
@@ -154,9 +154,11 @@ class Monitor(LeafSystem):
         protocol = setup.decision.protocol
         if mon is None:  # the first check after the decision
             rec = decision.record
+            # only an observed role is the role rule's to confirm: broadcast identities (or a peer
+            # not heard, resolved alone) set it without noise to average
             mon = initial_state(rec.time_s, decision.breaks_s, decision.coefficients,
                                 config=self._cfg, monitor=setup.monitor, latency_s=setup.latency_s,
-                                period_s=self._period,
+                                period_s=self._period, confirm=protocol.coordination == "observed",
                                 hedge=int(rec.role) if protocol.hedges and rec.active and rec.strategy != "away" else 0)
         elif mon.done and not protocol.other_threats:
             return EventStatus.DidNothing()

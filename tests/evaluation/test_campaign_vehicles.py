@@ -202,3 +202,23 @@ def test_the_readme_mixed_pairs_line_is_the_committed_reports():
     assert highs["campaign_vehicles", "straight"] <= 1e-2 and highs["campaign_vehicles_noisy", "straight"] <= 1e-2
     assert "(<= 1e-3 not met)" in readme
     assert min(highs["campaign_vehicles_noisy", c] for c in ("cooperative", "cooperative_broadcast_id")) > 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sample", [597, 613])
+def test_broadcast_roles_are_not_confirmed_by_the_role_rule(sample):
+    """The noisy campaign's broadcast-ID case with the role confirmation on: the identities order the
+    roles, so the confirmation must not take them again from the course rule. When it did, 26 of the
+    first 700 conflicts collided, each with one UAV's role turned against its identity's (sample
+    597, X500 + PX4 SIH at 42.8 deg, both descending; 613, Crazyflie Brushless + racing)."""
+    from drake_ca.evaluation.campaign.runner import campaign_settings
+    from drake_ca.sim.campaign import fly_encounter
+
+    path = REPO_ROOT / "training" / "campaign_vehicles_noisy" / "config.toml"
+    config = config_from_dict(tomllib.loads(path.read_text()), source=str(path))
+    assert config.nominal.monitor.confirm_role
+    case = next(c for c in config.cases() if c.name == "cooperative_broadcast_id")
+    spec = encounter_spec(config, case, sample, model_encounter_config(config), None, None, policy="model")
+    out = fly_encounter(spec, campaign_settings(config, "model", "flatness"))
+    assert out.a.role == -out.b.role != 0
+    assert not out.collided and out.min_separation_m > spec.collision_distance_m
