@@ -181,8 +181,8 @@ def test_a_small_uav_plans_against_a_large_peers_airframe():
 def test_the_readme_mixed_pairs_line_is_the_committed_reports():
     """The README's mixed-pair figures are the committed reports' collisions among conflicts, each
     printed interval scipy's exact Clopper-Pearson of them (an independent recomputation); the
-    targets it says are met (straight <= 1e-2, noise-free cooperating <= 1e-3) and not met (noisy
-    cooperating <= 1e-3) follow from the upper bounds."""
+    targets it says are met (straight <= 1e-2, cooperating <= 1e-3 with and without noise) and not
+    met (broadcast-ID cooperating <= 1e-3) follow from the upper bounds."""
     import json
 
     from scipy.stats import binomtest
@@ -200,8 +200,9 @@ def test_the_readme_mixed_pairs_line_is_the_committed_reports():
             highs[folder, case] = ci.high
     assert highs["campaign_vehicles", "cooperative"] <= 1e-3
     assert highs["campaign_vehicles", "straight"] <= 1e-2 and highs["campaign_vehicles_noisy", "straight"] <= 1e-2
-    assert "(<= 1e-3 not met)" in readme
-    assert min(highs["campaign_vehicles_noisy", c] for c in ("cooperative", "cooperative_broadcast_id")) > 1e-3
+    assert highs["campaign_vehicles_noisy", "cooperative"] <= 1e-3
+    assert "with broadcast IDs (<= 1e-3 not met)" in readme
+    assert highs["campaign_vehicles_noisy", "cooperative_broadcast_id"] > 1e-3
 
 
 @pytest.mark.slow
