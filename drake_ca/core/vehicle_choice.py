@@ -29,7 +29,7 @@ from pathlib import Path
 
 import tomllib
 
-from drake_ca.core.config import EncounterConfig, VehicleConfig
+from drake_ca.core.config import EncounterConfig, VehicleConfig, VerticalEncounterConfig
 from drake_ca.core.errors import InputError, check_range
 from drake_ca.core.input_bounds import MAX_INPUT_FILE_BYTES
 from drake_ca.core.vehicles import DEFAULT_VEHICLE, preset
@@ -44,9 +44,9 @@ TRACKING_RESERVE_FRACTION = 0.05
 (:attr:`VehicleChoice.tracking_push_g`). A plan that climbs at ``thrust_to_weight - 1`` g holds
 every rotor at its limit, so nothing is left to correct a lagging rotor's error: the Crazyflie
 climber then tracks 0.082 m off its plan, 2x its 0.040 m half-diameter; with 5 % kept the error
-is 0.024 m, with 3 % 0.042 m (docs/vehicles.md, "Tracking and the thrust reserve")."""
-MAX_VERTICAL_PUSH_G = 5.0
-"""The vertical family's push of the paper's model: no preset model pushes harder."""
+is 0.025 m, with 3 % 0.042 m (docs/vehicles.md, "Tracking and the thrust reserve")."""
+MAX_VERTICAL_PUSH_G = VerticalEncounterConfig().max_push_g
+"""The vertical family's push of the paper's model (5 g): no preset model pushes harder."""
 
 
 @dataclass(frozen=True)
