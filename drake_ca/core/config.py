@@ -191,6 +191,8 @@ VERTICAL_ROLE_RULES = ("reference", "course")
 """Who takes the reference role of a vertical plan: ``reference`` (the SC rule: the UAV that
 sees the other on its left), ``course`` (the UAV with the larger world course angle, except
 near-parallel; docs/vertical.md, "Roles under noise")."""
+SPEED_ORDER_RATIO_RANGE = (1.0, 100.0)
+"""``VerticalEncounterConfig.speed_order_ratio``'s range when set, (low, high] (0: off)."""
 VERTICAL_PROFILES = ("bump", "step")
 """Vertical plan shapes: ``bump`` (the min-snap bump of SC and DC), ``step`` (a collective-thrust
 step held through the closest approach, then braking and a slow min-snap return)."""
@@ -347,7 +349,7 @@ class VerticalEncounterConfig(EncounterConfig):
         check_range("hold_factor", self.hold_factor, 0.0, 10.0, low_open=True)
         check_range("course_rule_min_deg", self.course_rule_min_deg, 0.0, 90.0)
         if self.speed_order_ratio != 0.0:
-            check_range("speed_order_ratio", self.speed_order_ratio, 1.0, 100.0, low_open=True)
+            check_range("speed_order_ratio", self.speed_order_ratio, *SPEED_ORDER_RATIO_RANGE, low_open=True)
         check_range("conflict_margin_m", self.conflict_margin_m, 0.0, 10.0)
         if self.role_rule not in VERTICAL_ROLE_RULES:
             raise ValueError(f"role_rule={self.role_rule!r} is not allowed; use one of "

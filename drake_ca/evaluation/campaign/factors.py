@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+from drake_ca.core.config import SPEED_ORDER_RATIO_RANGE
 from drake_ca.core.errors import InputError, check_choice, check_number
 from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.sensing import (
@@ -165,7 +166,7 @@ class Factors:
             raise InputError(f"vehicle_a={self.vehicle_a!r}, vehicle_b={self.vehicle_b!r} is not allowed; "
                              "name both vehicles or neither")
         if self.speed_order_ratio != 0.0:
-            check_number("speed_order_ratio", self.speed_order_ratio, 1.0, 100.0, low_open=True)
+            check_number("speed_order_ratio", self.speed_order_ratio, *SPEED_ORDER_RATIO_RANGE, low_open=True)
         if not self.vehicle_a:
             if self.speed_order_ratio:
                 raise InputError(f"speed_order_ratio={self.speed_order_ratio!r} is not allowed without "
