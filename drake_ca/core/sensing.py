@@ -65,6 +65,8 @@ _LOW_OPEN = {"sensor_period_s", "period_s", "id_period_s", "id_range_m"}
 _HIGH_OPEN = {"dropout_probability"}
 COORDINATION = ("observed", "broadcast_id")
 """How the roles are agreed (module docstring)."""
+ALERT_REPORTS_MAX = 20
+"""The largest :attr:`ProtocolConfig.alert_reports` (20 checks: 0.2 s at the 10 ms sensor period)."""
 
 
 def check_setting(name: str, value, *, where: str = "", quantity: str | None = None) -> float:
@@ -140,6 +142,11 @@ class SensorDistribution:
         for f in fields(self):
             check_setting(f.name, getattr(self, f.name))
 
+    @property
+    def perfect(self) -> bool:
+        """Every encounter's sensor is perfect (:attr:`SensorConfig.perfect`)."""
+        return not any(getattr(self, f.name) for f in fields(self))
+
     def draw(self, *, seed: int, position_bias_unit, velocity_bias_unit) -> SensorConfig:
         """The sensor of one encounter: the biases are the stds times the standard normal
         2-vectors ``position_bias_unit`` and ``velocity_bias_unit``; the noise is drawn from
@@ -212,6 +219,13 @@ class ProtocolConfig:
     level_climb_band_m: float = 20.0
     """The levels' band above the cruise altitude (the band below is the config's
     ``altitude_band_m``, the ground side)."""
+    alert_reports: int = 1
+    """The decision's trigger holds only once a conflict has been predicted from this many
+    consecutive checks of the peer's track (one per sensor tick). 1: the first check in range, as
+    without it. Above 1 the checks before the range count too (the sensor sees beyond it), so a
+    conflict read on the reports before the range crossing is decided at the crossing, as with 1;
+    a near miss whose noisy prediction dips below the conflict distance on one report alone is not
+    (docs/safety.md, "Unnecessary maneuvers"). It needs a sampled trigger (noisy sensing)."""
     displaced_m: float = 0.0
     """0: the pair protocol against one threat. > 0, the hedge in traffic (:attr:`other_threats`;
     docs/traffic.md, "A second threat"): after the decision the monitor also watches every other
@@ -239,6 +253,9 @@ class ProtocolConfig:
         _check_bool("levels", self.levels)
         check_range("level_climb_band_m", self.level_climb_band_m, 0.0, 1000.0, low_open=True)
         check_range("displaced_m", self.displaced_m, 0.0, 1000.0)
+        if isinstance(self.alert_reports, bool) or not isinstance(self.alert_reports, int):
+            raise InputError(f"alert_reports={self.alert_reports!r} is not allowed; use an integer in [1, {ALERT_REPORTS_MAX}]")
+        check_range("alert_reports", self.alert_reports, 1, ALERT_REPORTS_MAX)
         if self.displaced_m and not self.hedges:
             raise InputError(f"displaced_m={self.displaced_m:g} is not allowed without the hedge (hedge_push_g > 0)")
         if self.levels and self.hedges:
@@ -281,6 +298,9 @@ class ObservationModel:
             raise InputError(f"protocol={self.protocol!r} must be a ProtocolConfig")
         if self.protocol.levels and self.monitor is not None:
             raise InputError("levels=True is flown without the monitor (it watches one threat); give monitor = None")
+        if self.protocol.alert_reports > 1 and self.monitor is None and self.perfect:
+            raise InputError(f"alert_reports={self.protocol.alert_reports} needs a noisy sensor or the monitor (a perfect "
+                             "sensor is checked by a witness function, which counts no reports); give alert_reports = 1")
         if self.protocol.hedges and self.monitor is None:
             raise InputError(f"hedge_push_g={self.protocol.hedge_push_g:g} needs the monitor (it resolves the hedge); "
                              "give monitor = MonitorConfig() or hedge_push_g = 0")
@@ -291,5 +311,5 @@ class ObservationModel:
         return self.sensor.perfect
 
 
-__all__ = ["BOUNDS", "COORDINATION", "MonitorConfig", "ObservationModel", "ProtocolConfig", "SensorConfig",
+__all__ = ["ALERT_REPORTS_MAX", "BOUNDS", "COORDINATION", "MonitorConfig", "ObservationModel", "ProtocolConfig", "SensorConfig",
            "SensorDistribution", "check_setting"]

@@ -174,6 +174,8 @@ class EncounterSpec:
     """Each UAV sensed with its own preset's noise (its observation's sensor), not the case's."""
     speed_order_ratio: float = 0.0
     """Both vehicles' models' ``speed_order_ratio`` (0: their own role rule alone)."""
+    alert_reports: int = 1
+    """Both UAVs' ``ProtocolConfig.alert_reports`` (their observations hold it; 1: the first check in range)."""
 
     def __post_init__(self) -> None:
         check_range("world_heading_deg", self.world_heading_deg, 0.0, 360.0, high_open=True)
@@ -338,6 +340,7 @@ RESULT_COLUMNS = _schema("""
     coordination:str hedge_push_g:float sensor_range_m:float middle_push_g:float climb_band_m:float
     peer_controller:str vehicle_a:str vehicle_b:str collision_distance_m:float peer_diameter_a_m:float
     peer_diameter_b_m:float vehicle_range:str vehicle_sensor:bool speed_order_ratio:float
+    alert_reports:int
 """)
 """Column name -> Arrow type of every result file, in the files' order (the module docstring:
 a new column goes at the end)."""

@@ -14,7 +14,8 @@ family-agnostic: what the policy's outputs mean and how they become a plan is th
 
 The trigger, on each peer's horizontal track: ``separation <= r`` AND a conflict predicted
 within ``horizon_s`` (``0 < t_min``, ``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col,
-plus the vertical family's ``conflict_margin_m``; t_h is the family's horizon time). The first
+plus the vertical family's ``conflict_margin_m``; t_h is the family's horizon time), with the
+protocol's ``alert_reports`` > 1 on that many consecutive checks of the peer's track. The first
 time it holds for some peer, the system decides against the *threat*: of the peers for which it
 holds, the one with the smallest predicted time to the closest approach ``t_min`` (ties: the
 first listed). The policy's outputs for that pair become the family's plan
@@ -64,7 +65,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import closest_approach_floats, trigger_prediction
+from drake_ca.core.encounter import RANGE_TOLERANCE_M, closest_approach_floats, trigger_prediction
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -117,6 +118,8 @@ class DecisionSystem(LeafSystem):
         initial = self._output_nominal(setup)
         self._plan_index = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._decision_index = self.DeclareAbstractState(AbstractValue.Make(DecisionOutput()))
+        # ProtocolConfig.alert_reports > 1: per sensed peer, the consecutive checks that predicted a conflict
+        self._alerts_index = self.DeclareAbstractState(AbstractValue.Make(()))
         self.DeclareAbstractOutputPort(
             "plan", lambda: AbstractValue.Make(initial), self._calc_plan,
             prerequisites_of_calc={self.abstract_state_ticket(self._plan_index)})
@@ -175,6 +178,9 @@ class DecisionSystem(LeafSystem):
         check_range("detection_range_m", detection_range_m, 0.0, math.inf, low_open=True)
         if protocol is not None and protocol.levels and self._levels is None:
             raise ValueError(f"levels=True needs the vertical family, not {self._config.maneuver_family!r}")
+        if protocol is not None and protocol.alert_reports > 1 and self._trigger == "witness":
+            raise ValueError(f"alert_reports={protocol.alert_reports} needs the decision trigger 'periodic' or "
+                             "'external' (it counts the sensor's checks; a witness has none)")
         old = self.get_setup(context)
         setup = DecisionSetup(
             nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
@@ -183,6 +189,7 @@ class DecisionSystem(LeafSystem):
         context.get_mutable_abstract_parameter(self._setup_index).set_value(setup)
         context.get_mutable_abstract_state(self._plan_index).set_value(self._output_nominal(setup))
         context.get_mutable_abstract_state(self._decision_index).set_value(DecisionOutput())
+        context.get_mutable_abstract_state(self._alerts_index).set_value(())
 
     def DoGetWitnessFunctions(self, context):
         # Once decided the witness is retired: the Simulator re-asks for the active witnesses
@@ -288,7 +295,9 @@ class DecisionSystem(LeafSystem):
             if self.get_setup(context).protocol.levels:
                 return self._redecide(context, state)
             return EventStatus.DidNothing()
-        threat = self._threat(context)
+        threat, alerts = self._threat(context)
+        if alerts is not None:
+            state.get_mutable_abstract_state(self._alerts_index).set_value(alerts)
         if threat is None:
             return EventStatus.Succeeded()
         peer, sep, p_oth, v_oth = threat
@@ -369,20 +378,36 @@ class DecisionSystem(LeafSystem):
         return EventStatus.Succeeded()
 
     def _threat(self, context):
-        """``(peer index, separation, position, velocity)`` of the threat now (module docstring:
-        in range and in predicted conflict, the smallest ``t_min``), or None."""
+        """``(threat, alerts)``: the threat now, ``(peer index, separation, position, velocity)`` (module
+        docstring: in range and in predicted conflict, the smallest ``t_min``) or None; and, with
+        ``alert_reports`` > 1, each sensed peer's count of consecutive checks that predicted a
+        conflict, this one included (None with 1: nothing is counted)."""
         setup, cfg = self.get_setup(context), self._config
+        need = setup.protocol.alert_reports
         own = self._own.Eval(context)
         p_own, v_own = own[0:2], own[6:8]
+        tracks = self._tracks.Eval(context)
+        alerts = None
+        if need > 1:
+            alerts = list(context.get_abstract_state(self._alerts_index).get_value())
+            alerts += [0] * (len(tracks) - len(alerts))
         best = None
-        for i, track in enumerate(self._tracks.Eval(context)):
+        for i, track in enumerate(tracks):
             if track is None:
+                if alerts is not None:
+                    alerts[i] = 0
                 continue
             p_oth, v_oth = track[0][0:2], track[1][0:2]
-            hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=setup.detection_range_m, config=cfg)
+            if alerts is None:
+                hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=setup.detection_range_m, config=cfg)
+            else:  # the conflict is counted on every check, in range or not; the range gates the decision
+                hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=math.inf, config=cfg)
+                alerts[i] = alerts[i] + 1 if hit is not None else 0
+                if hit is not None and (alerts[i] < need or hit[0] > setup.detection_range_m + RANGE_TOLERANCE_M):
+                    hit = None
             if hit is not None and (best is None or float(hit[1].t_min_s) < best[0]):
                 best = (float(hit[1].t_min_s), (i, hit[0], p_oth, v_oth))
-        return None if best is None else best[1]
+        return (None if best is None else best[1]), (None if alerts is None else tuple(alerts))
 
 
 __all__ = ["DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]

@@ -339,9 +339,10 @@ def test_the_result_schema_is_stated_once_and_every_row_has_it():
     # added after the first campaigns, each at the end: world heading, monitor, its margin,
     # monitor actions per UAV, the altitude band and the largest altitude excursion, the
     # monitor's hold distance, early-trigger speed and role confirmation, the world mirror
-    assert len(RESULT_COLUMNS) == 82  # 68, the protocol's coordination, levels, sensor range, climb band, peer
+    assert len(RESULT_COLUMNS) == 83  # 68, the protocol's coordination, levels, sensor range, climb band, peer
     # controller, then the two vehicles, the pair's d_col, the peer airframe each UAV plans against and
-    # the tables of the pair's range, whether each UAV sensed with its preset's noise, the speed order
+    # the tables of the pair's range, whether each UAV sensed with its preset's noise, the speed order,
+    # the alert confirmation's report count
     assert list(RESULT_COLUMNS)[57:] == ["world_heading_deg", "monitor", "monitor_margin_m",
                                          "monitor_actions_a", "monitor_actions_b", "altitude_band_m",
                                          "max_altitude_excursion_m", "monitor_hold_clear_m",
@@ -349,7 +350,8 @@ def test_the_result_schema_is_stated_once_and_every_row_has_it():
                                          "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g",
                                          "climb_band_m", "peer_controller", "vehicle_a", "vehicle_b",
                                          "collision_distance_m", "peer_diameter_a_m", "peer_diameter_b_m",
-                                         "vehicle_range", "vehicle_sensor", "speed_order_ratio"]
+                                         "vehicle_range", "vehicle_sensor", "speed_order_ratio",
+                                         "alert_reports"]
 
 
 def test_a_missing_or_unknown_column_is_an_error():

@@ -13,10 +13,11 @@ from drake_ca.evaluation.campaign.config import config_from_dict, load_campaign_
 from drake_ca.evaluation.campaign.sampler import encounter_spec
 from drake_ca.sim.campaign_rows import RESULT_COLUMNS
 
-COMMITTED_DIGEST = "7700243275fc2546bf44480a91e4cc05c70a31b61c3530051117dada4f4a69b3"
+COMMITTED_DIGEST = "e3673ce2f238917a9bb4d88938fcaf1676ac887f83c3139d7791a0ea264fd0bd"
 """training/campaign/campaign.toml's digest since it states ``schema_version = 2`` (every setting
 digested: the protocol's factors (coordination, its levels, climb band, sensor range), the peer's
-controller and the vehicles (vehicle_a, vehicle_b, vehicle_range, vehicle_sensor), at their defaults, are in it
+controller, the vehicles (vehicle_a, vehicle_b, vehicle_range, vehicle_sensor), the speed order and the
+alert confirmation's report count, at their defaults, are in it
 too; version 1 below leaves them out)."""
 V1_DIGEST = "4a8f633291917b2be2e12607c41294a9d64cf27418f389d4402272d96d6bd2d3"
 """The same file without that line, read as version 1: its digest before the migration."""

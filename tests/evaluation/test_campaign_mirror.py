@@ -100,7 +100,7 @@ def test_the_spec_and_row_carry_the_mirror_in_the_last_column_of_its_generation(
     assert {s.world_mirror for s in specs} == {True, False}
     # the mirror is the last column of its generation (3); the protocol's and the peer's
     # controller come after it (4), then the vehicles and the pair's d_col (5)
-    assert list(RESULT_COLUMNS)[-15:-1] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
+    assert list(RESULT_COLUMNS)[-16:-2] == ["world_mirror", "coordination", "hedge_push_g", "sensor_range_m",
                                           "middle_push_g", "climb_band_m", "peer_controller", "vehicle_a",
                                           "vehicle_b", "collision_distance_m", "peer_diameter_a_m",
                                           "peer_diameter_b_m", "vehicle_range", "vehicle_sensor"]

@@ -37,7 +37,9 @@ NEW_COLUMNS = ["world_heading_deg", "monitor", "monitor_margin_m", "monitor_acti
                "coordination", "hedge_push_g", "sensor_range_m", "middle_push_g", "climb_band_m", "peer_controller",
                # the vehicles (issue 25): none named in these rows, the campaign model's d_col
                "vehicle_a", "vehicle_b", "collision_distance_m", "peer_diameter_a_m", "peer_diameter_b_m",
-               "vehicle_range", "vehicle_sensor", "speed_order_ratio"]
+               "vehicle_range", "vehicle_sensor", "speed_order_ratio",
+               # the alert confirmation (issue 24), one report: the decision as before
+               "alert_reports"]
 
 
 def _lateral_model():
@@ -327,6 +329,7 @@ def test_the_committed_campaigns_rows_are_unchanged_bit_for_bit():
         assert new["hedge_push_g"] == new["middle_push_g"] == new["climb_band_m"] == new["sensor_range_m"] == 0.0
         assert new["vehicle_a"] == new["vehicle_b"] == new["vehicle_range"] == "" and new["vehicle_sensor"] is False
         assert new["peer_diameter_a_m"] == new["peer_diameter_b_m"] == new["speed_order_ratio"] == 0.0
+        assert new["alert_reports"] == 1
 
 
 def test_vc_coherence_is_different_vertical_roles():

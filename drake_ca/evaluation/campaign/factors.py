@@ -121,6 +121,9 @@ class Factors:
     """With vehicles: each UAV senses with the noise its own preset's R_req table holds for (its
     position and velocity noise std; the case's latency, biases and dropout), not the case's noise
     (the Crazyflies' tables are for a sensor scaled to their size)."""
+    alert_reports: int = 1
+    """Both UAVs' :attr:`drake_ca.core.sensing.ProtocolConfig.alert_reports`: the consecutive
+    checks that must predict a conflict before a UAV decides (1: the first in range)."""
     speed_order_ratio: float = 0.0
     """With vehicles: both UAVs' ``VerticalEncounterConfig.speed_order_ratio`` (0: their models'
     own role rule alone; above 1: the faster climbs where one is that many times the other's speed,
@@ -154,6 +157,9 @@ class Factors:
                              "(its monitor resolves it)")
         check_number("sensor_range_m", self.sensor_range_m, 0.0, 10_000.0)
         self.protocol(identity=0, id_phase_s=0.0)  # the protocol's own checks
+        if self.alert_reports > 1 and self.monitor is None and self.sensor.perfect:
+            raise InputError(f"alert_reports={self.alert_reports!r} is not allowed with a perfect sensor and no monitor "
+                             "(a witness function checks it, which counts no reports); give alert_reports = 1")
         self._check_vehicles()
 
     def _check_vehicles(self) -> None:
@@ -193,7 +199,7 @@ class Factors:
         """A UAV's protocol settings in this case (its identity and first Basic ID message drawn)."""
         return ProtocolConfig(hedge_push_g=self.hedge_push_g, middle_push_g=self.middle_push_g,
                               climb_band_m=self.climb_band_m, coordination=self.coordination,
-                              identity=identity, id_phase_s=id_phase_s)
+                              identity=identity, id_phase_s=id_phase_s, alert_reports=self.alert_reports)
 
     def flat(self) -> dict:
         """The factors by their flat names (module docstring), in :data:`FACTOR_NAMES` order."""

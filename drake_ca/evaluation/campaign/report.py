@@ -184,6 +184,8 @@ def campaign_metrics(out) -> dict:
                     factors["vehicle_range"] = cols["vehicle_range"][first]
                 if "speed_order_ratio" in cols and float(cols["speed_order_ratio"][first]):
                     factors["speed_order_ratio"] = float(cols["speed_order_ratio"][first])
+            if "alert_reports" in cols and int(cols["alert_reports"][first]) > 1:
+                factors["alert_reports"] = int(cols["alert_reports"][first])
             row = {"case": case, "sweep": cols["sweep"][first], "policy": policy,
                    "factors": factors,
                    "controller": cols["controller"][first]}

@@ -136,6 +136,7 @@ def draw_geometry(config: CampaignConfig, case: Case, index: int, enc: Encounter
         "vehicle_range": f.vehicle_range if names and f.detection == "r_req" else "",
         "vehicle_sensor": bool(f.vehicle_sensor),
         "speed_order_ratio": float(f.speed_order_ratio),
+        "alert_reports": int(f.alert_reports),
     }
 
 
