@@ -2,7 +2,7 @@
 
     python benchmarks/bench_campaign.py [--encounters 80] [--workers 1,2]
     python benchmarks/bench_campaign.py --family vc [--vc-model FILE] [--encounters 60] [--workers 1]
-    python benchmarks/bench_campaign.py --family protocol [--encounters 60] [--workers 1]
+    python benchmarks/bench_campaign.py --family protocol [--encounters 60] [--workers 1] [--alert-reports 3]
 
 Each configuration runs a fresh campaign (committed model, cooperative peer, conflicts and
 near misses, r = the model's r*(theta)) on a Dask LocalCluster and times the steady state: the
@@ -114,6 +114,8 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--family", choices=("sc/dc", "vc", "protocol"), default="sc/dc")
     ap.add_argument("--vc-model", default=None, help="vc network file with a required_range section")
+    ap.add_argument("--alert-reports", type=int, default=1,
+                    help="protocol: the alert confirmation's report count (training/campaign_alert: 3)")
     args = ap.parse_args()
     rows = []
     if args.family == "vc":
@@ -124,7 +126,8 @@ def main() -> None:
                     rows.append(measure(noise, w, args.encounters, model, window_s=600.0) | {"variant": name})
     elif args.family == "protocol":
         for w in (int(x) for x in args.workers.split(",")):
-            rows.append(measure(HEDGE, w, args.encounters, "", window_s=600.0, watch_s=300.0)
+            hedge = HEDGE | ({"alert_reports": args.alert_reports} if args.alert_reports > 1 else {})
+            rows.append(measure(hedge, w, args.encounters, "", window_s=600.0, watch_s=300.0)
                         | {"variant": "hedge protocol, observed"})
             rows.append(measure(VC_DECIDE_ONCE, w, args.encounters, "", window_s=600.0)
                         | {"variant": "vc decide-once, no estimator"})

@@ -220,12 +220,15 @@ class ProtocolConfig:
     """The levels' band above the cruise altitude (the band below is the config's
     ``altitude_band_m``, the ground side)."""
     alert_reports: int = 1
-    """The decision's trigger holds only once a conflict has been predicted from this many
-    consecutive checks of the peer's track (one per sensor tick). 1: the first check in range, as
+    """The decision's trigger holds only once a conflict (a miss below d_col + the conflict margin)
+    has been predicted from this many consecutive checks of the peer's track (one per sensor tick),
+    or a collision (below d_col itself) from the current one. 1: the first check in range, as
     without it. Above 1 the checks before the range count too (the sensor sees beyond it), so a
     conflict read on the reports before the range crossing is decided at the crossing, as with 1;
-    a near miss whose noisy prediction dips below the conflict distance on one report alone is not
-    (docs/safety.md, "Unnecessary maneuvers"). It needs a sampled trigger (noisy sensing)."""
+    a near miss whose noisy prediction dips into the margin on one report alone is not
+    (docs/safety.md, "Unnecessary maneuvers"). Without a conflict margin (the lateral families)
+    every conflict is a predicted collision, so the count changes nothing. It needs a sampled
+    trigger (noisy sensing)."""
     displaced_m: float = 0.0
     """0: the pair protocol against one threat. > 0, the hedge in traffic (:attr:`other_threats`;
     docs/traffic.md, "A second threat"): after the decision the monitor also watches every other

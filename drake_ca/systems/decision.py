@@ -15,7 +15,8 @@ family-agnostic: what the policy's outputs mean and how they become a plan is th
 The trigger, on each peer's horizontal track: ``separation <= r`` AND a conflict predicted
 within ``horizon_s`` (``0 < t_min``, ``t_h <= t_H`` and ``d_min < conflict_distance_m``: d_col,
 plus the vertical family's ``conflict_margin_m``; t_h is the family's horizon time), with the
-protocol's ``alert_reports`` > 1 on that many consecutive checks of the peer's track. The first
+protocol's ``alert_reports`` > 1 on that many consecutive checks of the peer's track, unless the
+miss predicted now is below d_col itself. The first
 time it holds for some peer, the system decides against the *threat*: of the peers for which it
 holds, the one with the smallest predicted time to the closest approach ``t_min`` (ties: the
 first listed). The policy's outputs for that pair become the family's plan
@@ -403,7 +404,9 @@ class DecisionSystem(LeafSystem):
             else:  # the conflict is counted on every check, in range or not; the range gates the decision
                 hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=math.inf, config=cfg)
                 alerts[i] = alerts[i] + 1 if hit is not None else 0
-                if hit is not None and (alerts[i] < need or hit[0] > setup.detection_range_m + RANGE_TOLERANCE_M):
+                # a predicted collision (below d_col itself) is decided at once: the count is for the margin
+                if hit is not None and (hit[0] > setup.detection_range_m + RANGE_TOLERANCE_M or (
+                        alerts[i] < need and not float(hit[1].d_min_m) < cfg.collision_distance_m)):
                     hit = None
             if hit is not None and (best is None or float(hit[1].t_min_s) < best[0]):
                 best = (float(hit[1].t_min_s), (i, hit[0], p_oth, v_oth))

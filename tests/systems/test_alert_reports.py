@@ -1,27 +1,30 @@
-"""The decision's alert confirmation: a conflict predicted on N consecutive checks (ProtocolConfig.alert_reports)."""
+"""The decision's alert confirmation: a conflict predicted on N consecutive checks, or a collision on
+one (ProtocolConfig.alert_reports)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from drake_ca.core.config import EncounterConfig
+from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.errors import InputError
-from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig, SensorConfig
+from drake_ca.core.vertical.plan import VerticalManeuverBatch
 from drake_ca.systems.decision import DecisionSystem
 from drake_ca.systems.trajectory import straight_plan
 
 V = 16.67
-IN_CONFLICT = (np.array([40.0, 0.0]), np.array([-V, 0.0]))  # head-on, 40 m away
-FAR_CONFLICT = (np.array([60.0, 0.0]), np.array([-V, 0.0]))  # the same line, beyond a 50 m range
+CONFIG = VerticalEncounterConfig(altitude_band_m=8.0)  # d_col 1.42 m, conflict distance 1.92 m
+IN_CONFLICT = (np.array([40.0, 1.7]), np.array([-V, 0.0]))  # misses by 1.7 m, in the margin: a conflict, 40 m away
+FAR_CONFLICT = (np.array([60.0, 1.7]), np.array([-V, 0.0]))  # the same line, beyond a 50 m range
+COLLISION = (np.array([40.0, 0.0]), np.array([-V, 0.0]))  # head-on: a predicted collision
 MISS = (np.array([40.0, 8.0]), np.array([-V, 0.0]))  # misses by 8 m: no conflict
 
 
 def _system(trigger: str = "external", reports: int = 3):
     plan = straight_plan(np.zeros(2), np.array([V, 0.0]))
-    system = DecisionSystem(nominal_plan=plan, detection_range_m=50.0, policy=FixedManeuver(DC, 20.0),
-                            config=EncounterConfig(), trigger=trigger)
+    system = DecisionSystem(nominal_plan=plan, detection_range_m=50.0, policy=VerticalManeuverBatch([1.0]),
+                            config=CONFIG, trigger=trigger, altitude_m=10.0)
     context = system.CreateDefaultContext()
     own = np.zeros(12)
     own[2], own[6] = 10.0, V
@@ -61,6 +64,14 @@ def test_a_check_without_a_conflict_or_without_a_track_starts_the_count_again():
     assert _checks(system, context, [IN_CONFLICT, IN_CONFLICT, MISS, IN_CONFLICT, IN_CONFLICT, IN_CONFLICT]) == 6
     system, context = _system(reports=3)
     assert _checks(system, context, [IN_CONFLICT, IN_CONFLICT, None, IN_CONFLICT, IN_CONFLICT]) is None
+
+
+def test_a_predicted_collision_is_decided_at_once():
+    system, context = _system(reports=3)
+    assert _checks(system, context, [COLLISION]) == 1
+    system, context = _system(reports=3)
+    assert _checks(system, context, [MISS, IN_CONFLICT, COLLISION]) == 3  # not counted: the collision itself
+    assert system.get_record(context).separation_m == pytest.approx(40.0)
 
 
 def test_a_new_encounter_starts_from_no_count():
