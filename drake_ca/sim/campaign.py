@@ -166,14 +166,6 @@ def _planning_for(model: ModelPolicy, peer_diameter_m: float, speed_order_ratio:
     return ModelPolicy(policy=model.policy, config=replace(model.config, **changes)) if changes else model
 
 
-def _alert_lead_s(observations: dict, period_s: float) -> float:
-    """How long before the range crossing the checks start for the alert confirmation: its N - 1
-    earlier checks, so that its N-th falls on the first check that could decide without it (the
-    reports are those of a sensor that sees beyond r). 0 with one report: bit for bit as without."""
-    reports = max(obs.protocol.alert_reports for obs in observations.values())
-    return (reports - 1) * period_s
-
-
 def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterOutcome:
     """Fly one sampled encounter and measure it."""
     vehicles = ()
@@ -224,10 +216,8 @@ def fly_encounter(spec: EncounterSpec, settings: CampaignSettings) -> EncounterO
         headings = h.SetEncounter(context, encounter=start, detection_range_m=r_det,
                                   observations=observations, policy=fixed)
         # no report can exist before the true range crossing (the sensor's range is r); with
-        # the monitor the reports go on after the decisions, to past the closest approach. The
-        # alert confirmation counts the checks before the crossing too (a sensor range beyond r)
-        sensing = Sensing(period_s=settings.sensor_period_s,
-                          start_s=max(0.0, t_cpa - t_c - _alert_lead_s(observations, settings.sensor_period_s)),
+        # the monitor the reports go on after the decisions, to past the closest approach
+        sensing = Sensing(period_s=settings.sensor_period_s, start_s=max(0.0, t_cpa - t_c),
                           stop_s=t_cpa + (settings.monitor_watch_s if spec.monitor else SENSING_AFTER_CPA_S),
                           decide_stop_s=t_cpa + SENSING_AFTER_CPA_S)
 
