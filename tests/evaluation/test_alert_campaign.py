@@ -1,0 +1,52 @@
+"""The alert confirmation on the committed protocol campaign's own draws (training/campaign_alert, issue 24).
+
+training/campaign_alert has the committed protocol campaign's seed, sampler and case names, so sample i of a
+case is the same draw in both: with 3 reports two near misses that maneuvered there no longer do, and two
+conflicts decided at the first check in range fly bit for bit as there.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.evaluation.campaign.config import (
+    load_campaign_config,
+    model_encounter_config,
+    required_range_of,
+)
+from drake_ca.evaluation.campaign.runner import campaign_settings
+from drake_ca.evaluation.campaign.sampler import encounter_spec
+from drake_ca.sim.campaign import fly_encounter
+
+NEAR_MISSES = (68, 253)  # nominal_observed: true misses 2.125 and 2.052 m, in the committed rows both maneuvered
+CONFLICTS = (0, 3)  # nominal_observed: misses 1.371 and 0.850 m, decided at the first check in range
+
+
+def _fly(config_path: str, samples) -> dict:
+    config = load_campaign_config(REPO_ROOT / config_path)
+    case = {c.name: c for c in config.cases()}["nominal_observed"]
+    settings = campaign_settings(config, "model", config.controller, cases=[case])
+    table, enc = required_range_of(config, case.factors), model_encounter_config(config)
+    out = {}
+    for i in samples:
+        spec = encounter_spec(config, case, i, enc, None, None, policy="model", required_range=table)
+        out[i] = (spec, fly_encounter(spec, settings))
+    return out
+
+
+@pytest.mark.slow
+def test_three_reports_drop_near_miss_maneuvers_and_keep_conflicts_bit_for_bit():
+    before = _fly("training/campaign_protocol/config.toml", NEAR_MISSES + CONFLICTS)
+    after = _fly("training/campaign_alert/config.toml", NEAR_MISSES + CONFLICTS)
+    for i in NEAR_MISSES:
+        (spec, old), (spec_new, new) = before[i], after[i]
+        assert not spec.conflict and spec.miss_distance_m == spec_new.miss_distance_m  # the same draw
+        assert spec.observation_a.protocol.alert_reports == 1 and spec_new.observation_a.protocol.alert_reports == 3
+        assert old.maneuvered and not new.maneuvered
+        assert new.min_separation_m == pytest.approx(spec.miss_distance_m, abs=0.01)  # flown straight
+    for i in CONFLICTS:
+        (spec, old), (_, new) = before[i], after[i]
+        assert spec.conflict and not old.collided
+        assert (new.a.time_s, new.b.time_s) == (old.a.time_s, old.b.time_s)
+        assert new.min_separation_m == old.min_separation_m  # the same flight, bit for bit
