@@ -106,13 +106,11 @@ class TrajectoryEvaluator:
     ``Polynomial::EvaluateUnivariate`` does (ascending powers from 0.0, ``c_i x**i``;
     ``(c_i i) x**(i - 1)`` for the first derivative and ``(c_i i (i - 1)) x**(i - 2)`` for the
     second), so the results equal ``value`` / ``EvalDerivative`` to the last bit (tested) at a
-    fraction of the cost. Each segment's sums are compiled once into a small Python function
-    with the coefficients as literals (``repr`` round-trips a float exactly) and the same
-    operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
+    fraction of the cost. Each segment's sums are a small generated Python function with the
+    same operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
     about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us. With
     ``derivative_order=4`` the jerk ``(c_i i (i-1) (i-2)) x**(i-3)`` and snap are appended.
-    A segment is compiled when first evaluated (a compile costs about 0.4 ms, and a plan
-    replaced early, as a monitor's escape replaces a decision's, never reaches its last ones).
+    A segment's function is made when the segment is first evaluated (:func:`_compile_segment`).
     """
 
     def __init__(self, trajectory: PiecewisePolynomial, derivative_order: int = 2) -> None:
@@ -184,49 +182,61 @@ class TrajectoryEvaluator:
         return out
 
 
+_SEGMENT_MAKERS: dict = {}
+"""Per segment shape (coefficient counts, rows, derivative order): the compiled ``make(k0, k1, ...)``
+that returns the segment's function for those coefficients (:func:`_compile_segment`)."""
+
+
 def _compile_segment(axes, rows: int, derivative_order: int = 2):
     """``f(x, dt, inside, altitude) -> [p, v, a(, j, s)]`` for one segment (TrajectoryEvaluator).
 
     ``x`` is the time since the segment's break, ``dt`` the time past the clamped end (the
-    straight extrapolation), ``inside`` whether the time is inside the span (else a = 0).
+    straight extrapolation), ``inside`` whether the time is inside the span (else a = 0). Each sum
+    is the loop's, ``0.0 + c_0 * 1.0 + c_1 * x + c_2 * x2 + ...``. The code is compiled once per
+    shape (a compile costs about 0.4 ms, and a traffic flight has about a hundred segments of three
+    shapes); the coefficients are its closure's values, the same floats in the same operations as
+    the literals of a compile per segment (whose constant first term ``0.0 + c_0 * 1.0`` the
+    compiler folds: it is added here, once).
     """
-    powers = max(len(axis[0]) for axis in axes)
+    shape = (tuple(len(axis[0]) for axis in axes), rows, derivative_order)
+    make = _SEGMENT_MAKERS.get(shape)
+    if make is None:
+        make = _SEGMENT_MAKERS[shape] = _segment_maker(*shape)
+    constants = []
+    for ax, d in _sum_order(len(axes), derivative_order):
+        terms = axes[ax][d]
+        if terms:
+            constants += [0.0 + float(terms[0][1]) * 1.0, *(float(ci) for _, ci in terms[1:])]
+    return make(*constants)
 
-    def term(ci: float, i: int) -> str:
-        # x**0 == 1.0 and x**1 == x exactly, as in the loop's pw list.
-        return f"{float(ci)!r} * " + ("1.0" if i == 0 else "x" if i == 1 else f"x{i}")
 
-    lines = ["def segment(x, dt, inside, altitude):"]
-    lines += [f"    x{i} = x**{i}" for i in range(2, powers)]
-    pos, vel, acc, jerk, snap = [], [], [], [], []
-    for ax, (c0, c1, *_) in enumerate(axes):
-        lines.append(f"    p{ax} = 0.0" + "".join(f" + {term(ci, i)}" for i, ci in c0))
-        lines.append(f"    v{ax} = 0.0" + "".join(f" + {term(ci, i - 1)}" for i, ci in c1))
-        pos.append(f"p{ax} + v{ax} * dt")
-        vel.append(f"v{ax}")
-        acc.append(f"a{ax}")
-        jerk.append(f"j{ax}")
-        snap.append(f"s{ax}")
-    high = derivative_order == 4
-    lines.append("    if inside:")
-    for ax, (_, _, c2, c3, c4) in enumerate(axes):
-        lines.append(f"        a{ax} = 0.0" + "".join(f" + {term(ci, i - 2)}" for i, ci in c2))
-        if high:
-            lines.append(f"        j{ax} = 0.0" + "".join(f" + {term(ci, i - 3)}" for i, ci in c3))
-            lines.append(f"        s{ax} = 0.0" + "".join(f" + {term(ci, i - 4)}" for i, ci in c4))
-    lines.append("    else:")
-    lines.append("        " + " = ".join(acc + (jerk + snap if high else [])) + " = 0.0")
-    if rows == 2:
-        pos.append("altitude")
-        vel.append("0.0")
-        acc.append("0.0")
-        jerk.append("0.0")
-        snap.append("0.0")
-    out = pos + vel + acc + (jerk + snap if high else [])
-    lines.append(f"    return [{', '.join(out)}]")
+def _sum_order(axes: int, derivative_order: int) -> list:
+    """``(axis, derivative)`` of each sum in the order of the generated code."""
+    inner = (2, 3, 4) if derivative_order == 4 else (2,)
+    return [(ax, d) for ax in range(axes) for d in (0, 1)] + [(ax, d) for ax in range(axes) for d in inner]
+
+
+def _segment_maker(lengths: tuple, rows: int, derivative_order: int):
+    """The compiled ``make`` of one shape (:data:`_SEGMENT_MAKERS`)."""
+    n, params, sums = len(lengths), [], {}
+    for ax, d in _sum_order(n, derivative_order):
+        k = [f"k{len(params) + j}" for j in range(max(lengths[ax] - d, 0))]
+        params += k
+        terms = k[:1] + [f"{c} * " + ("x" if j == 1 else f"x{j}") for j, c in enumerate(k) if j]
+        sums["pvajs"[d] + str(ax)] = " + ".join(terms) or "0.0"
+    inner = [v for v in sums if v[0] in "ajs"]
+    lines = [f"def make({', '.join(params)}):", "  def segment(x, dt, inside, altitude):",
+             *(f"    x{i} = x**{i}" for i in range(2, max(lengths))),
+             *(f"    {v} = {sums[v]}" for v in sums if v[0] in "pv"),
+             "    if inside:", *(f"        {v} = {sums[v]}" for v in inner),
+             "    else:", "        " + " = ".join(inner) + " = 0.0"]
+    pad = ["0.0"] if rows == 2 else []
+    out = [f"p{ax} + v{ax} * dt" for ax in range(n)] + (["altitude"] if rows == 2 else [])
+    for c in "vajs"[:derivative_order]:
+        out += [f"{c}{ax}" for ax in range(n)] + pad
     namespace: dict = {}
-    exec("\n".join(lines), namespace)  # noqa: S102 (generated from floats only)
-    return namespace["segment"]
+    exec("\n".join([*lines, f"    return [{', '.join(out)}]", "  return segment"]), namespace)  # noqa: S102 (no data)
+    return namespace["make"]
 
 
 def reference_from_trajectory(

@@ -257,11 +257,12 @@ def _min_snap() -> PiecewisePolynomial:
     PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
         [0.0, 1.0, 2.0], np.array([[0.0, 1.0, 4.0], [0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]),
         np.zeros(3), np.zeros(3)))])
-def test_compiled_evaluator_is_bitwise_the_loop_and_drake(make):
+@pytest.mark.parametrize("order", [2, 4])
+def test_compiled_evaluator_is_bitwise_the_loop_and_drake(make, order):
     from drake_ca.systems.trajectory import TrajectoryEvaluator
 
     traj = make()
-    ev = TrajectoryEvaluator(traj)
+    ev = TrajectoryEvaluator(traj, order)
     rng = np.random.default_rng(3)
     times = np.r_[rng.uniform(traj.start_time() - 1.0, traj.end_time() + 2.0, 2000),
                   traj.get_segment_times()]
