@@ -81,6 +81,12 @@ def _heard_before(sensor: SensorConfig, i: int, phase: float, t: float, own, pee
     return False
 
 
+def _exact(sensor: SensorConfig) -> bool:
+    """Whether ``sensor`` reports every sample as it is: no bias, no noise, no dropout."""
+    return not (any(sensor.position_bias_m) or any(sensor.velocity_bias_m_s) or sensor.position_noise_std_m > 0.0
+                or sensor.velocity_noise_std_m_s > 0.0 or sensor.dropout_probability > 0.0)
+
+
 class PeerSensor(LeafSystem):
     """See the module docstring.
 
@@ -196,13 +202,18 @@ class PeerSensor(LeafSystem):
         sensor = self.get_sensor(context)
         if sensor.latency_s > 0.0:
             samples = [self._aged(buf, t, sensor) for buf in self._buffers_entry.EvalAbstract(context).get_value()]
+        elif sensor.max_range_m == math.inf and _exact(sensor):
+            # Every peer in range and reported as it is: _report's values without its per-peer
+            # checks (a witness reads the reports at every step, of n - 1 peers each).
+            n, t = self._dims, float(t)
+            return tuple(PeerReport(t, peer[0:n].copy(), peer[6 : 6 + n].copy())
+                         for peer in [port.Eval(context) for port in self._peers])
         else:
-            own = self._own.Eval(context)
+            own = self._own.Eval(context) if sensor.max_range_m < math.inf else None
             samples = []
             for port in self._peers:
                 peer = port.Eval(context)
-                in_range = (sensor.max_range_m == math.inf
-                            or math.hypot(peer[0] - own[0], peer[1] - own[1]) <= sensor.max_range_m)
+                in_range = (own is None or math.hypot(peer[0] - own[0], peer[1] - own[1]) <= sensor.max_range_m)
                 samples.append((t, peer, in_range))
         return tuple(self._report(i, t, s, sensor) for i, s in enumerate(samples))
 

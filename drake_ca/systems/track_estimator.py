@@ -73,10 +73,9 @@ class TrackEstimator(LeafSystem):
     def tracks(self, context) -> tuple:
         """Each peer's ``(position, velocity)`` now, or None (module docstring)."""
         estimator = self.get_estimator(context)
-        t = context.get_time()
         if not estimator.bridges:  # the latest report itself, only on a tick that has one
             return tuple(None if r is None else (r.position, r.velocity) for r in self._reports.Eval(context))
-        out = []
+        t, out = context.get_time(), []
         for horizontal, vertical in self._estimates_entry.EvalAbstract(context).get_value():
             if horizontal is None:
                 out.append(None)
