@@ -125,20 +125,34 @@ class RotorMixer:
         base = 0.25 * thrust_n  # the collective's share per rotor (column 0 of the inverse)
         base = -lo if -lo > base else base
         base = umax - hi if umax - hi < base else base
-        u = (base + r0, base + r1, base + r2, base + r3)
+        u0, u1, u2, u3 = base + r0, base + r1, base + r2, base + r3
         y0, y1, y2, y3 = self.yaw_t
-        yaw = (y0 * mz, y1 * mz, y2 * mz, y3 * mz)
+        y0, y1, y2, y3 = y0 * mz, y1 * mz, y2 * mz, y3 * mz
+        # The yaw share's scale, rotor by rotor (a loop, unrolled: this runs at every stage). A
+        # rotor with no yaw share is skipped (a rounding-level u < 0 is the Saturation's).
         scale = 1.0
-        for ui, yi in zip(u, yaw, strict=True):
-            if yi == 0.0:
-                continue  # no yaw share on this rotor (a rounding-level u < 0 is the Saturation's)
-            if ui + scale * yi > umax:
-                scale = (umax - ui) / yi
-            elif ui + scale * yi < 0.0:
-                scale = -ui / yi
+        if y0 != 0.0:
+            if u0 + scale * y0 > umax:
+                scale = (umax - u0) / y0
+            elif u0 + scale * y0 < 0.0:
+                scale = -u0 / y0
+        if y1 != 0.0:
+            if u1 + scale * y1 > umax:
+                scale = (umax - u1) / y1
+            elif u1 + scale * y1 < 0.0:
+                scale = -u1 / y1
+        if y2 != 0.0:
+            if u2 + scale * y2 > umax:
+                scale = (umax - u2) / y2
+            elif u2 + scale * y2 < 0.0:
+                scale = -u2 / y2
+        if y3 != 0.0:
+            if u3 + scale * y3 > umax:
+                scale = (umax - u3) / y3
+            elif u3 + scale * y3 < 0.0:
+                scale = -u3 / y3
         scale = 0.0 if 0.0 > scale else scale
-        return (u[0] + scale * yaw[0], u[1] + scale * yaw[1], u[2] + scale * yaw[2],
-                u[3] + scale * yaw[3])
+        return (u0 + scale * y0, u1 + scale * y1, u2 + scale * y2, u3 + scale * y3)
 
     def mix(self, thrust_n: float, moment_n_m) -> np.ndarray:
         """:meth:`allocate` for a thrust and a moment 3-sequence; returns a (4,) array."""

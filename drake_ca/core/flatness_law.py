@@ -127,25 +127,64 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     (kp, kd, m, g, fz_lo, f_hi, f_hi2, t_hi, cy, sy, q0, q1, q2, kw0, kw1, kw2,
      ia, ib, ic, rmax, euler_yaw, kpz, kdz) = c.fast_t
     s0, s1, s2, roll, pitch, yaw, s6, s7, s8, rd, pd, yd = s
+    # The steps of clamp_force, desired_frame, body_frame, attitude_error and rate_moment (the
+    # led law's parts) written out in one body, the same operations in the same order: their
+    # calls were a third of this law's time, which runs for every UAV at every integrator stage.
     # 1. desired force, clamped (vertical first)
     fx = m * ((r[6] + kp * (r[0] - s0)) + kd * (r[3] - s6))
     fy = m * ((r[7] + kp * (r[1] - s1)) + kd * (r[4] - s7))
     fz = m * (((r[8] + kpz * (r[2] - s2)) + kdz * (r[5] - s8)) + g)
-    fx, fy, fz, fn = clamp_force(fx, fy, fz, fz_lo, f_hi, f_hi2)
-    # 2. desired frame at the yaw reference, R_d = Rz(psi) Ry(theta) Rx(phi), and 3. the
-    # feedforward rate and angular acceleration from jerk and snap on it
-    desired, (wdx, wdy, wdz), (adx, ady, adz) = desired_frame(fx, fy, fz, fn, cy, sy, m, r[9:12], r[12:15],
-                                                              euler_yaw)
-    x0, x1, x2, y0, y1, y2, z0, z1, z2 = desired
-    # current frame R = Rz(yaw) Ry(pitch) Rx(roll)
-    body, w = body_frame(roll, pitch, yaw, rd, pd, yd)
-    bx0, bx1, bx2, by0, by1, by2, bz0, bz1, bz2 = body
+    fz = fz_lo if fz_lo > fz else fz
+    fz = f_hi if f_hi < fz else fz
+    fh2 = fx * fx + fy * fy
+    rest2 = f_hi2 - fz * fz
+    if fh2 > rest2:
+        k = math.sqrt(rest2 / fh2) if rest2 > 0.0 else 0.0
+        fx, fy = fx * k, fy * k
+        fh2 = fx * fx + fy * fy
+    fn = math.sqrt(fh2 + fz * fz)
+    # 2. desired frame at the yaw reference, R_d = Rz(psi) Ry(theta) Rx(phi) (columns x, y, z),
+    # and 3. the feedforward rate and angular acceleration (world) from jerk and snap on it
+    bx, by = cy * fx + sy * fy, -sy * fx + cy * fy
+    hxz = math.sqrt(bx * bx + fz * fz)
+    sf, cf = -by / fn, hxz / fn
+    st, ct = bx / hxz, fz / hxz
+    x0, x1, x2 = cy * ct, sy * ct, -st
+    ly0, ly1 = st * sf, cf
+    y0, y1, y2 = cy * ly0 - sy * ly1, sy * ly0 + cy * ly1, ct * sf
+    z0, z1, z2 = fx / fn, fy / fn, fz / fn
+    inv_t = m / fn
+    j0, j1, j2, n0, n1, n2 = r[9], r[10], r[11], r[12], r[13], r[14]
+    zj = z0 * j0 + z1 * j1 + z2 * j2
+    h0, h1, h2 = inv_t * (j0 - zj * z0), inv_t * (j1 - zj * z1), inv_t * (j2 - zj * z2)
+    wdx = -(h0 * y0 + h1 * y1 + h2 * y2)
+    wdy = h0 * x0 + h1 * x1 + h2 * x2
+    wdz = -sf * wdy / cf if euler_yaw else 0.0
+    two_tdot = 2.0 * m * zj
+    sx_, sy_ = (n0 * x0 + n1 * x1 + n2 * x2), (n0 * y0 + n1 * y1 + n2 * y2)
+    adx = wdy * wdz - (m * sy_ + two_tdot * wdx) / fn
+    ady = (m * sx_ - two_tdot * wdy) / fn - wdx * wdz
+    adz = (-cf * wdx * wdy - sf * ady + sf * wdx * wdz) / cf if euler_yaw else 0.0
+    # current frame R = Rz(yaw) Ry(pitch) Rx(roll) (columns bx, by, bz) and the body rates
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sw, cw = math.sin(yaw), math.cos(yaw)
+    bx0, bx1, bx2 = cw * cp, sw * cp, -sp
+    by0, by1, by2 = cw * sp * sr - sw * cr, sw * sp * sr + cw * cr, cp * sr
+    bz0, bz1, bz2 = cw * sp * cr + sw * sr, sw * sp * cr - cw * sr, cp * cr
+    w0, w1, w2 = rd - sp * yd, cr * pd + sr * cp * yd, -sr * pd + cr * cp * yd
     # 4. collective thrust along the current body z
     thrust = fx * bz0 + fy * bz1 + fz * bz2
     thrust = 0.0 if 0.0 > thrust else thrust
     thrust = t_hi if t_hi < thrust else thrust
-    # 5. SO(3) errors and moment
-    er0, er1, er2 = attitude_error((x0, x1, x2, y0, y1, y2, z0, z1, z2), body)
+    # 5. SO(3) errors (A_ij = d_i . b_j) and moment
+    a01 = x0 * by0 + x1 * by1 + x2 * by2
+    a02 = x0 * bz0 + x1 * bz1 + x2 * bz2
+    a10 = y0 * bx0 + y1 * bx1 + y2 * bx2
+    a12 = y0 * bz0 + y1 * bz1 + y2 * bz2
+    a20 = z0 * bx0 + z1 * bx1 + z2 * bx2
+    a21 = z0 * by0 + z1 * by1 + z2 * by2
+    er0, er1, er2 = 0.5 * (a21 - a12), 0.5 * (a02 - a20), 0.5 * (a10 - a01)
     # desired angular velocity / acceleration in world, then in the current body frame
     W0 = wdx * x0 + wdy * y0 + wdz * z0
     W1 = wdx * x1 + wdy * y1 + wdz * z1
@@ -155,8 +194,17 @@ def flatness_control_floats(s, r, c: FlatnessConstants) -> tuple:
     A2 = adx * x2 + ady * y2 + adz * z2
     v0, v1, v2 = bx0 * W0 + bx1 * W1 + bx2 * W2, by0 * W0 + by1 * W1 + by2 * W2, bz0 * W0 + bz1 * W1 + bz2 * W2
     p0, p1, p2 = bx0 * A0 + bx1 * A1 + bx2 * A2, by0 * A0 + by1 * A1 + by2 * A2, bz0 * A0 + bz1 * A1 + bz2 * A2
-    return (thrust, *rate_moment(c.fast_t, w, (er0, er1, er2), (v0, v1, v2), (v0, v1, v2),
-                                 (p0, p1, p2)))
+    # the rate loop (rate_moment with u = v)
+    e0, e1, e2 = q0 * er0, q1 * er1, q2 * er2
+    e0 = -rmax if -rmax > e0 else (rmax if rmax < e0 else e0)
+    e1 = -rmax if -rmax > e1 else (rmax if rmax < e1 else e1)
+    e2 = -rmax if -rmax > e2 else (rmax if rmax < e2 else e2)
+    d0 = -kw0 * ((w0 - v0) + e0) - (w1 * v2 - w2 * v1) + p0
+    d1 = -kw1 * ((w1 - v1) + e1) - (w2 * v0 - w0 * v2) + p1
+    d2 = -kw2 * ((w2 - v2) + e2) - (w0 * v1 - w1 * v0) + p2
+    iw0, iw1, iw2 = ia * w0, ib * w1, ic * w2
+    return (thrust, ia * d0 + (w1 * iw2 - w2 * iw1), ib * d1 + (w2 * iw0 - w0 * iw2),
+            ic * d2 + (w0 * iw1 - w1 * iw0))
 
 
 def clamp_force(fx, fy, fz, fz_lo, f_hi, f_hi2):
