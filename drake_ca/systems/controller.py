@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from drake_ca.core.airframe import RotorMixer
@@ -235,27 +236,35 @@ class MemoizedController(LeafSystem):
 
     Input ports: ``"state"`` (12, QuadrotorPlant state), ``"reference"`` (``reference_size``)
     and, with ``feedforward_size``, ``"feedforward"`` (the lead of a lagged UAV, :meth:`_led_law`).
+    ``planned=True`` replaces the reference (and feedforward) inputs with one abstract ``"plan"``
+    input, a :class:`~drake_ca.systems.trajectory.PlanTrajectorySource`'s ``"current_plan"``: the
+    controller reads the same floats from it at the context's time, without the round trip
+    through the vector ports (a UAV diagram's wiring; the vector ports stay the source's outputs).
     Output port: ``"propeller_force"`` (4 rotor thrusts in newtons, before saturation),
     continuous with direct feedthrough; a subclass supplies the law as :meth:`_law` on lists of
     floats.
     """
 
-    def __init__(self, *, reference_size: int, feedforward_size: int = 0) -> None:
+    def __init__(self, *, reference_size: int, feedforward_size: int = 0, planned: bool = False) -> None:
         super().__init__()
         self._state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-        self._reference_port = self.DeclareVectorInputPort("reference", reference_size)
-        inputs = [self._state_port, self._reference_port]
-        self._feedforward_port = None
-        if feedforward_size:
-            self._feedforward_port = self.DeclareVectorInputPort("feedforward", feedforward_size)
-            inputs.append(self._feedforward_port)
-        # Exact prerequisites: the output depends on the inputs only (not on time).
-        self._output_port = self.DeclareVectorOutputPort(
-            "propeller_force", NUM_ROTORS,
-            self._calc_led_force if feedforward_size else self._calc_propeller_force,
-            prerequisites_of_calc={self.input_port_ticket(p.get_index()) for p in inputs},
-        )
-        self._last_state = self._last_reference = None
+        self._reference_port = self._feedforward_port = self._plan_port = None
+        self._reference_size, self._led = reference_size, bool(feedforward_size)
+        if planned:
+            self._plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(object()))
+            inputs, calc = [self._state_port, self._plan_port], self._calc_planned_force
+        else:
+            self._reference_port = self.DeclareVectorInputPort("reference", reference_size)
+            inputs = [self._state_port, self._reference_port]
+            if feedforward_size:
+                self._feedforward_port = self.DeclareVectorInputPort("feedforward", feedforward_size)
+                inputs.append(self._feedforward_port)
+            calc = self._calc_led_force if feedforward_size else self._calc_propeller_force
+        # Exact prerequisites: the inputs only (not time), and the time for the planned reference.
+        tickets = {self.input_port_ticket(p.get_index()) for p in inputs} | ({self.time_ticket()} if planned else set())
+        self._output_port = self.DeclareVectorOutputPort("propeller_force", NUM_ROTORS, calc,
+                                                         prerequisites_of_calc=tickets)
+        self._last_state = self._last_reference = self._last_feedforward = None
         self._last_u = None
 
     def _law(self, state: list, reference: list) -> tuple:
@@ -269,7 +278,7 @@ class MemoizedController(LeafSystem):
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist() + self._feedforward_port.Eval(context).tolist()
         if state != self._last_state or reference != self._last_reference:
-            n = self._reference_port.size()
+            n = self._reference_size
             self._last_u = np.array(self._led_law(state, reference[:n], reference[n:]))
             self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)
@@ -284,14 +293,25 @@ class MemoizedController(LeafSystem):
             self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)
 
+    def _calc_planned_force(self, context, output) -> None:
+        # As the two above, the reference (and feedforward) from the plan input at this time.
+        state = self._state_port.Eval(context).tolist()
+        plan, t = self._plan_port.Eval(context), context.get_time()
+        reference, feedforward = plan.reference(t), plan.feedforward(t) if self._led else None
+        if state != self._last_state or reference != self._last_reference or feedforward != self._last_feedforward:
+            u = self._led_law(state, reference, feedforward) if self._led else self._law(state, reference)
+            self._last_u = np.array(u)
+            self._last_state, self._last_reference, self._last_feedforward = state, reference, feedforward
+        output.SetFromVector(self._last_u)
+
 
 class PdController(MemoizedController):
     """Drake wrapper of :func:`pd_control_law` (reference: 9, p, v, a)."""
 
     def __init__(
-        self, *, vehicle: VehicleConfig, gains: ControllerGains, yaw_reference_rad: float
+        self, *, vehicle: VehicleConfig, gains: ControllerGains, yaw_reference_rad: float, planned: bool = False
     ) -> None:
-        super().__init__(reference_size=REFERENCE_SIZE)
+        super().__init__(reference_size=REFERENCE_SIZE, planned=planned)
         self._constants = ControlLawConstants.create(
             vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad
         )

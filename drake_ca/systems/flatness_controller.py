@@ -38,8 +38,9 @@ class FlatnessController(MemoizedController):
     """Drake wrapper of the flatness law (reference: 15, p, v, a, j, s)."""
 
     def __init__(self, *, vehicle: VehicleConfig, gains: FlatnessGains | None = None,
-                 yaw_reference_rad: float, lead: bool = False) -> None:
-        super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0)
+                 yaw_reference_rad: float, lead: bool = False, planned: bool = False) -> None:
+        super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0,
+                         planned=planned)
         self._constants = FlatnessConstants.create(
             vehicle=vehicle, gains=gains or FlatnessGains(), yaw_reference_rad=yaw_reference_rad)
         self._mixer = RotorMixer.from_vehicle(vehicle)

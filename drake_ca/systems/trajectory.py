@@ -128,8 +128,7 @@ class TrajectoryEvaluator:
                 d1 = [(i, ci * i) for i, ci in enumerate(c) if i >= 1]
                 d2 = [(i, ci * i * (i - 1)) for i, ci in enumerate(c) if i >= 2]
                 d3 = [(i, ci * i * (i - 1) * (i - 2)) for i, ci in enumerate(c) if i >= 3]
-                d4 = [(i, ci * i * (i - 1) * (i - 2) * (i - 3)) for i, ci in enumerate(c)
-                      if i >= 4]
+                d4 = [(i, ci * i * (i - 1) * (i - 2) * (i - 3)) for i, ci in enumerate(c) if i >= 4]
                 axes.append((list(enumerate(c)), d1, d2, d3, d4))
             self.segments.append(axes)
         self.n_powers = max(len(axis[0]) for axes in self.segments for axis in axes)
@@ -183,8 +182,7 @@ class TrajectoryEvaluator:
 
 
 _SEGMENT_MAKERS: dict = {}
-"""Per segment shape (coefficient counts, rows, derivative order): the compiled ``make(k0, k1, ...)``
-that returns the segment's function for those coefficients (:func:`_compile_segment`)."""
+"""Per segment shape (coefficient counts, rows, derivative order): its compiled ``make(k0, ...)``."""
 
 
 def _compile_segment(axes, rows: int, derivative_order: int = 2):
@@ -192,22 +190,19 @@ def _compile_segment(axes, rows: int, derivative_order: int = 2):
 
     ``x`` is the time since the segment's break, ``dt`` the time past the clamped end (the
     straight extrapolation), ``inside`` whether the time is inside the span (else a = 0). Each sum
-    is the loop's, ``0.0 + c_0 * 1.0 + c_1 * x + c_2 * x2 + ...``. The code is compiled once per
-    shape (a compile costs about 0.4 ms, and a traffic flight has about a hundred segments of three
-    shapes); the coefficients are its closure's values, the same floats in the same operations as
-    the literals of a compile per segment (whose constant first term ``0.0 + c_0 * 1.0`` the
-    compiler folds: it is added here, once).
+    is the loop's, ``0.0 + c_0 * 1.0 + c_1 * x + c_2 * x2 + ...``, its constant first term added
+    here (as a compiler folds literals). The code is compiled once per shape (about 0.4 ms; a
+    traffic flight has a hundred segments of three shapes), the coefficients are its closure's.
     """
     shape = (tuple(len(axis[0]) for axis in axes), rows, derivative_order)
-    make = _SEGMENT_MAKERS.get(shape)
-    if make is None:
-        make = _SEGMENT_MAKERS[shape] = _segment_maker(*shape)
+    if shape not in _SEGMENT_MAKERS:
+        _SEGMENT_MAKERS[shape] = _segment_maker(*shape)
     constants = []
     for ax, d in _sum_order(len(axes), derivative_order):
         terms = axes[ax][d]
         if terms:
             constants += [0.0 + float(terms[0][1]) * 1.0, *(float(ci) for _, ci in terms[1:])]
-    return make(*constants)
+    return _SEGMENT_MAKERS[shape](*constants)
 
 
 def _sum_order(axes: int, derivative_order: int) -> list:
@@ -246,7 +241,6 @@ def reference_from_trajectory(
     return np.array(TrajectoryEvaluator(trajectory).reference(time_s, altitude_m))
 
 
-
 class EvaluatorCache:
     """:class:`TrajectoryEvaluator` per plan, reused while the plan object lives.
 
@@ -268,6 +262,7 @@ class EvaluatorCache:
             self._hits[id(plan)] = hit
         return hit[1]
 
+
 class PlanTrajectorySource(LeafSystem):
     """Outputs ``"reference"`` (9: p, v, a; 15 with ``derivative_order=4``: + j, s) of the plan.
 
@@ -277,13 +272,12 @@ class PlanTrajectorySource(LeafSystem):
     step after the swap on, and this version swaps at the very instant the input changes),
     without a Python callback per step. :meth:`get_plan` returns the current plan.
 
-    The output declares its exact prerequisites (time, the plan state, the ``plan`` input),
-    so Drake recomputes it only when the time or the plan changes: once per new stage time
-    (RK3: twice per step, the next step's first stage reuses the last stage's value), not on
-    every state change. The current plan and its :class:`TrajectoryEvaluator` are a cache
-    entry of their own (prerequisites: the plan state and input), so the per-stage Calc reads
-    one cached value instead of the abstract state and the input port (~0.7 us instead of
-    ~2.7 us in pydrake).
+    The current plan, its :class:`TrajectoryEvaluator` and the floats they give at a time are a
+    cache entry (a :class:`CurrentPlan`; prerequisites: the plan state and input), also the
+    abstract output ``"current_plan"``, which a UAV's controller reads its reference from (no
+    vector round trip at every stage). ``"reference"`` declares its exact prerequisites (time and
+    that entry): Drake recomputes it only when the time or the plan changes, not on every state
+    change.
 
     Args:
         initial_plan: The plan at the start (normally the nominal straight flight).
@@ -306,8 +300,7 @@ class PlanTrajectorySource(LeafSystem):
         check_range("feedforward_preview_s", feedforward_preview_s, 0.0, 1.0)
         if feedforward_preview_s and (preview_s or derivative_order != 4):
             raise ValueError("feedforward_preview_s needs derivative_order=4 and no preview_s")
-        self._preview_s = float(preview_s)
-        self._feedforward_s = float(feedforward_preview_s)
+        self._preview_s, self._feedforward_s = float(preview_s), float(feedforward_preview_s)
         self._derivative_order = derivative_order
         size = reference_size(derivative_order)
         validate_trajectory(initial_plan.trajectory)
@@ -317,34 +310,26 @@ class PlanTrajectorySource(LeafSystem):
         self._plan_port = None
         plan_tickets = {self.abstract_state_ticket(self._plan_index)}
         if plan_input:
-            self._plan_port = self.DeclareAbstractInputPort(
-                "plan", AbstractValue.Make(initial_plan)
-            )
+            self._plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(initial_plan))
             plan_tickets.add(self.input_port_ticket(self._plan_port.get_index()))
         self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
-        initial = _CurrentPlan(initial_plan, self._evaluator(initial_plan))
+        initial = self._current(initial_plan)
         self._current_entry = self.DeclareCacheEntry(
             "current_plan", ValueProducer(allocate=lambda: AbstractValue.Make(initial),
                                           calc=self._calc_current),
             prerequisites_of_calc=plan_tickets)
-        self._reference_port = self.DeclareVectorOutputPort(
-            "reference", size, self._calc_reference,
-            prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
-        )
-        self._memo = (None, None, None)
-        self._ff_memo = (None, None, None)
+        timed = {self.time_ticket(), self._current_entry.ticket()}
+        self.DeclareVectorOutputPort("reference", size, self._calc_reference, prerequisites_of_calc=timed)
         if self._feedforward_s:
-            self.DeclareVectorOutputPort(
-                "feedforward", size - 6, self._calc_feedforward,
-                prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
-            )
-
-    def _stored_plan(self, context) -> Plan:
-        return context.get_abstract_state(self._plan_index).get_value()
+            self.DeclareVectorOutputPort("feedforward", size - 6, self._calc_feedforward, prerequisites_of_calc=timed)
+        self.DeclareAbstractOutputPort(
+            "current_plan", lambda: AbstractValue.Make(initial),
+            lambda context, value: value.set_value(self._current_entry.EvalAbstract(context).get_value()),
+            prerequisites_of_calc={self._current_entry.ticket()})
 
     def get_plan(self, context) -> Plan:
         """The current plan in ``context`` (the input's when it carries a new version)."""
-        stored = self._stored_plan(context)
+        stored = context.get_abstract_state(self._plan_index).get_value()
         if self._plan_port is not None and self._plan_port.HasValue(context):
             new = self._plan_port.Eval(context)
             if new.version != stored.version:
@@ -366,41 +351,61 @@ class PlanTrajectorySource(LeafSystem):
             self._evaluators[id(plan)] = hit
         return hit[1]
 
+    def _current(self, plan: Plan) -> CurrentPlan:
+        return CurrentPlan(plan, self._evaluator(plan), altitude_m=self._altitude_m, preview_s=self._preview_s,
+                           feedforward_s=self._feedforward_s)
+
     def _calc_current(self, context, value) -> None:
-        plan = self.get_plan(context)
-        value.set_value(_CurrentPlan(plan, self._evaluator(plan)))
+        value.set_value(self._current(self.get_plan(context)))
 
     def _calc_reference(self, context, output) -> None:
-        current = self._current_entry.EvalAbstract(context).get_value()
-        t = context.get_time()
-        last, last_t, last_out = self._memo
-        if current is not last or t != last_t:
-            last_out = np.array(current.evaluator.reference(t, self._altitude_m))
-            if self._preview_s:
-                last_out[6:] = current.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
-            self._memo = (current, t, last_out)
-        output.SetFromVector(last_out)
+        output.SetFromVector(self._current_entry.EvalAbstract(context).get_value().reference_array(context.get_time()))
 
     def _calc_feedforward(self, context, output) -> None:
-        current = self._current_entry.EvalAbstract(context).get_value()
-        t = context.get_time()
-        last, last_t, last_out = self._ff_memo
-        if current is not last or t != last_t:
-            last_out = np.array(current.evaluator.reference(t + self._feedforward_s, self._altitude_m)[6:])
-            self._ff_memo = (current, t, last_out)
-        output.SetFromVector(last_out)
+        output.SetFromVector(np.array(self._current_entry.EvalAbstract(context).get_value().feedforward(
+            context.get_time())))
 
 
-class _CurrentPlan:
-    """Cache value: the current plan and its evaluator (immutable, shared on copies)."""
+class CurrentPlan:
+    """A source's current plan, its evaluator, and the floats of its outputs at a time (the
+    ``"current_plan"`` output; shared on copies: what it gives at ``t`` is a function of ``t``
+    alone, so its memo of the last time holds in every context)."""
 
-    __slots__ = ("plan", "evaluator")
+    __slots__ = ("plan", "evaluator", "_altitude_m", "_preview_s", "_feedforward_s", "_memo", "_ff_memo")
 
-    def __init__(self, plan: Plan, evaluator: TrajectoryEvaluator) -> None:
+    def __init__(self, plan: Plan, evaluator: TrajectoryEvaluator, *, altitude_m: float, preview_s: float = 0.0,
+                 feedforward_s: float = 0.0) -> None:
         self.plan, self.evaluator = plan, evaluator
+        self._altitude_m, self._preview_s, self._feedforward_s = altitude_m, preview_s, feedforward_s
+        self._memo, self._ff_memo = (None, None, None), (None, None)
 
-    def __copy__(self) -> _CurrentPlan:
+    def reference(self, t: float) -> list:
+        """The ``"reference"`` output's floats at ``t`` (the caller does not change the list)."""
+        last_t, out, _ = self._memo
+        if t != last_t:
+            out = self.evaluator.reference(t, self._altitude_m)
+            if self._preview_s:
+                out[6:] = self.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
+            self._memo = (t, out, None)
+        return out
+
+    def reference_array(self, t: float) -> np.ndarray:
+        """:meth:`reference` as an array (made once per time)."""
+        out = self.reference(t)
+        if self._memo[2] is None:
+            self._memo = (t, out, np.array(out))
+        return self._memo[2]
+
+    def feedforward(self, t: float) -> list:
+        """The ``"feedforward"`` output's floats at ``t``: a, j, s at ``t + feedforward_s``."""
+        last_t, out = self._ff_memo
+        if t != last_t:
+            out = self.evaluator.reference(t + self._feedforward_s, self._altitude_m)[6:]
+            self._ff_memo = (t, out)
+        return out
+
+    def __copy__(self) -> CurrentPlan:
         return self
 
-    def __deepcopy__(self, memo) -> _CurrentPlan:
+    def __deepcopy__(self, memo) -> CurrentPlan:
         return self

@@ -3,11 +3,12 @@
 :func:`AddUavToBuilder` adds the systems (named ``{name}_plan``, ``{name}_controller``,
 ``{name}_rotor_limits``, ``{name}_plant``, with a rotor lag (``vehicle.motor_time_constant_s``
 > 0) ``{name}_rotor_lag`` and, with a SceneGraph, ``{name}_geometry``) to a builder and returns
-:class:`UavHandles`. With a lag the feedforward is led by tau, unless ``lag_preview=False``: the
-flatness controller gets the plan's acceleration, jerk and snap tau ahead on an input of its own
-(:class:`~drake_ca.systems.trajectory.PlanTrajectorySource`'s ``feedforward`` output,
-:mod:`drake_ca.core.flatness_lead`), the pd controller a reference whose acceleration is tau
-ahead (``preview_s``); the controller flies its gains scaled for the lag
+:class:`UavHandles`. The controller reads its reference from the source's ``current_plan``
+(:class:`~drake_ca.systems.trajectory.CurrentPlan`: the floats of the source's ``reference`` output,
+without the vector round trip at every stage). With a lag the feedforward is led by tau, unless
+``lag_preview=False``: the flatness controller gets the plan's acceleration, jerk and snap tau ahead
+beside its reference (those of the source's ``feedforward`` output, :mod:`drake_ca.core.flatness_lead`),
+the pd controller a reference whose acceleration is tau ahead (``preview_s``); the controller flies its gains scaled for the lag
 (:meth:`~drake_ca.core.gains.TrackingGains.for_rotor_lag`), unless ``lag_gains=False``, and
 :meth:`UavHandles.SetStateOnReference` starts the rotors at their trim thrusts. :func:`MakeUavDiagram` wraps them in a diagram of
 their own with exported ports ``"state"`` (12), ``"reference"`` (9 for ``pd``, 15 for
@@ -152,7 +153,6 @@ def AddUavToBuilder(
         The handles of the added systems and ports.
     """
     check_controller(controller)
-    controller_name = controller
     if yaw_reference_rad is None:
         yaw_reference_rad = yaw_reference_for_heading(heading_of_plan(initial_plan))
     plant, saturation, lag = AddRotorsAndPlantToBuilder(builder, name=name, vehicle=vehicle)
@@ -170,14 +170,14 @@ def AddUavToBuilder(
     tau = vehicle.motor_time_constant_s if lag_gains else 0.0
     if controller == "flatness":
         law = FlatnessController(vehicle=vehicle, gains=(flatness_gains or FlatnessGains()).for_rotor_lag(tau),
-                                 yaw_reference_rad=yaw_reference_rad, lead=led)
+                                 yaw_reference_rad=yaw_reference_rad, lead=led, planned=True)
     else:
-        law = PdController(vehicle=vehicle, gains=gains.for_rotor_lag(tau), yaw_reference_rad=yaw_reference_rad)
+        law = PdController(vehicle=vehicle, gains=gains.for_rotor_lag(tau), yaw_reference_rad=yaw_reference_rad,
+                           planned=True)
     controller = builder.AddNamedSystem(f"{name}_controller", law)
     builder.Connect(plant.get_output_port(0), controller.GetInputPort("state"))
-    builder.Connect(source.GetOutputPort("reference"), controller.GetInputPort("reference"))
-    if led and controller_name == "flatness":
-        builder.Connect(source.GetOutputPort("feedforward"), controller.GetInputPort("feedforward"))
+    # the source's current plan: the controller reads the reference (and lead) floats from it
+    builder.Connect(source.GetOutputPort("current_plan"), controller.GetInputPort("plan"))
     builder.Connect(controller.GetOutputPort("propeller_force"), saturation.get_input_port(0))
     geometry = None
     if scene_graph is not None:

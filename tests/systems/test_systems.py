@@ -326,3 +326,40 @@ def test_controller_output_depends_on_its_inputs_only(monkeypatch):
     controller.GetInputPort("state").FixValue(context, hover_state() + 0.01)
     controller.get_output_port(0).Eval(context)
     assert calls.n == 2
+
+
+@pytest.mark.parametrize("controller", ["pd", "flatness"])
+@pytest.mark.parametrize("lag_s", [0.0, 0.05])
+def test_planned_controller_is_the_law_on_the_sources_vector_outputs(controller, lag_s):
+    # A UAV's controller reads its reference from the source's current plan ("planned"); the same
+    # law fed the source's vector outputs gives the same rotor commands, bit for bit (with a rotor
+    # lag: pd's previewed reference, flatness's lead on its own input).
+    from dataclasses import replace
+
+    from drake_ca.core.flatness_law import FlatnessGains
+    from drake_ca.systems.flatness_controller import FlatnessController
+
+    vehicle = replace(VEHICLE, motor_time_constant_s=lag_s)
+    diagram, uav = MakeUavDiagram(name="solo", vehicle=vehicle, gains=GAINS, initial_plan=Plan(0, _min_snap()),
+                                  controller=controller, plan_input=False)
+    if controller == "pd":
+        twin = PdController(vehicle=vehicle, gains=GAINS.for_rotor_lag(lag_s), yaw_reference_rad=uav.yaw_reference_rad)
+    else:
+        twin = FlatnessController(vehicle=vehicle, gains=FlatnessGains().for_rotor_lag(lag_s),
+                                  yaw_reference_rad=uav.yaw_reference_rad, lead=lag_s > 0.0)
+    assert uav.controller.HasInputPort("plan") and not uav.controller.HasInputPort("reference")
+    context, twin_context = diagram.CreateDefaultContext(), twin.CreateDefaultContext()
+    source_context = uav.source.GetMyContextFromRoot(context)
+    rng = np.random.default_rng(4)
+    for t in rng.uniform(-0.5, 6.0, 60).tolist():
+        context.SetTime(t)
+        reference = uav.reference_port.Eval(source_context)
+        state = hover_state() + np.r_[reference[0:3] - [0.0, 0.0, 10.0], np.zeros(9)] + rng.normal(0.0, 0.05, 12)
+        uav.plant.GetMyMutableContextFromRoot(context).SetContinuousState(state)
+        twin.GetInputPort("state").FixValue(twin_context, state)
+        twin.GetInputPort("reference").FixValue(twin_context, reference)
+        if twin.HasInputPort("feedforward"):
+            twin.GetInputPort("feedforward").FixValue(twin_context, uav.source.GetOutputPort("feedforward").Eval(
+                source_context))
+        u = uav.propeller_force_port.Eval(uav.controller.GetMyContextFromRoot(context))
+        assert np.array_equal(u, twin.get_output_port(0).Eval(twin_context))
