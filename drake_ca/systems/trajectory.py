@@ -135,9 +135,6 @@ class TrajectoryEvaluator:
         self._last = len(self.segments) - 1
         self._compiled = [None] * len(self.segments)
 
-    def _segment(self, t: float) -> int:
-        return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
-
     def reference(self, time_s: float, altitude_m: float) -> list:
         """The floats [p, v, a(, j, s)] at ``time_s`` (see :func:`reference_from_trajectory`)."""
         t = self.t0 if time_s < self.t0 else (self.t1 if time_s > self.t1 else time_s)
@@ -151,7 +148,7 @@ class TrajectoryEvaluator:
     def reference_loop(self, time_s: float, altitude_m: float) -> list:
         """:meth:`reference` written as loops over the coefficients (the specification)."""
         t = min(max(time_s, self.t0), self.t1)
-        seg = self._segment(t)
+        seg = min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
         x = t - self.breaks[seg]
         out = [0.0] * self.size
         inside = t == time_s
@@ -234,9 +231,7 @@ def _segment_maker(lengths: tuple, rows: int, derivative_order: int):
     return namespace["make"]
 
 
-def reference_from_trajectory(
-    trajectory: PiecewisePolynomial, time_s: float, altitude_m: float
-) -> np.ndarray:
+def reference_from_trajectory(trajectory: PiecewisePolynomial, time_s: float, altitude_m: float) -> np.ndarray:
     """Return the 9-vector [p, v, a] of ``trajectory`` at ``time_s``, extrapolated straight."""
     return np.array(TrajectoryEvaluator(trajectory).reference(time_s, altitude_m))
 
