@@ -279,17 +279,19 @@ class MemoizedController(LeafSystem):
         reference = self._reference_port.Eval(context).tolist() + self._feedforward_port.Eval(context).tolist()
         if state != self._last_state or reference != self._last_reference:
             n = self._reference_size
-            self._last_u = np.array(self._led_law(state, reference[:n], reference[n:]))
+            self._last_u = self._led_law(state, reference[:n], reference[n:])
             self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)
 
     def _calc_propeller_force(self, context, output) -> None:
         # Memo of the last call: a Simulator monitor evaluating this port after a step asks
         # for exactly the inputs of the next step's first stage (same output, computed once).
+        # The law's 4-tuple goes to the port as it is (pybind takes a short tuple faster than
+        # an array made of it).
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist()
         if state != self._last_state or reference != self._last_reference:
-            self._last_u = np.array(self._law(state, reference))
+            self._last_u = self._law(state, reference)
             self._last_state, self._last_reference = state, reference
         output.SetFromVector(self._last_u)
 
@@ -299,8 +301,7 @@ class MemoizedController(LeafSystem):
         plan, t = self._plan_port.Eval(context), context.get_time()
         reference, feedforward = plan.reference(t), plan.feedforward(t) if self._led else None
         if state != self._last_state or reference != self._last_reference or feedforward != self._last_feedforward:
-            u = self._led_law(state, reference, feedforward) if self._led else self._law(state, reference)
-            self._last_u = np.array(u)
+            self._last_u = self._led_law(state, reference, feedforward) if self._led else self._law(state, reference)
             self._last_state, self._last_reference, self._last_feedforward = state, reference, feedforward
         output.SetFromVector(self._last_u)
 
