@@ -7,7 +7,9 @@ thrust and body moment from the plant state and the extended reference ``[p, v, 
 moment first, then collective, then yaw, all rotors in ``[0, u_max]``). Continuous, direct
 feedthrough, no state, same port names as :class:`drake_ca.systems.controller.PdController`.
 With ``lead=True`` (a UAV whose rotors lag) it has a third input, ``"feedforward"`` (9: the plan's
-acceleration, jerk and snap tau ahead), and flies :func:`drake_ca.core.flatness_lead.flatness_lead_floats`.
+acceleration, jerk and snap tau ahead), and flies :func:`drake_ca.core.flatness_lead.flatness_lead_floats`;
+built ``planned`` (in a UAV diagram) it reads both from its ``"plan"`` input instead
+(:class:`drake_ca.systems.controller.MemoizedController`).
 """
 
 from __future__ import annotations
