@@ -7,7 +7,9 @@ thrust and body moment from the plant state and the extended reference ``[p, v, 
 moment first, then collective, then yaw, all rotors in ``[0, u_max]``). Continuous, direct
 feedthrough, no state, same port names as :class:`drake_ca.systems.controller.PdController`.
 With ``lead=True`` (a UAV whose rotors lag) it has a third input, ``"feedforward"`` (9: the plan's
-acceleration, jerk and snap tau ahead), and flies :func:`drake_ca.core.flatness_lead.flatness_lead_floats`.
+acceleration, jerk and snap tau ahead), and flies :func:`drake_ca.core.flatness_lead.flatness_lead_floats`;
+built ``planned`` (in a UAV diagram) it reads both from its ``"plan"`` input instead
+(:class:`drake_ca.systems.controller.MemoizedController`).
 """
 
 from __future__ import annotations
@@ -38,8 +40,9 @@ class FlatnessController(MemoizedController):
     """Drake wrapper of the flatness law (reference: 15, p, v, a, j, s)."""
 
     def __init__(self, *, vehicle: VehicleConfig, gains: FlatnessGains | None = None,
-                 yaw_reference_rad: float, lead: bool = False) -> None:
-        super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0)
+                 yaw_reference_rad: float, lead: bool = False, planned: bool = False) -> None:
+        super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0,
+                         planned=planned)
         self._constants = FlatnessConstants.create(
             vehicle=vehicle, gains=gains or FlatnessGains(), yaw_reference_rad=yaw_reference_rad)
         self._mixer = RotorMixer.from_vehicle(vehicle)

@@ -106,13 +106,11 @@ class TrajectoryEvaluator:
     ``Polynomial::EvaluateUnivariate`` does (ascending powers from 0.0, ``c_i x**i``;
     ``(c_i i) x**(i - 1)`` for the first derivative and ``(c_i i (i - 1)) x**(i - 2)`` for the
     second), so the results equal ``value`` / ``EvalDerivative`` to the last bit (tested) at a
-    fraction of the cost. Each segment's sums are compiled once into a small Python function
-    with the coefficients as literals (``repr`` round-trips a float exactly) and the same
-    operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
+    fraction of the cost. Each segment's sums are a small generated Python function with the
+    same operations in the same order as the loop :meth:`reference_loop` (tested bitwise equal):
     about 1.4 us per evaluation of a 7th-degree 2-D segment instead of 5.5 us. With
     ``derivative_order=4`` the jerk ``(c_i i (i-1) (i-2)) x**(i-3)`` and snap are appended.
-    A segment is compiled when first evaluated (a compile costs about 0.4 ms, and a plan
-    replaced early, as a monitor's escape replaces a decision's, never reaches its last ones).
+    A segment's function is made when the segment is first evaluated (:func:`_compile_segment`).
     """
 
     def __init__(self, trajectory: PiecewisePolynomial, derivative_order: int = 2) -> None:
@@ -130,16 +128,12 @@ class TrajectoryEvaluator:
                 d1 = [(i, ci * i) for i, ci in enumerate(c) if i >= 1]
                 d2 = [(i, ci * i * (i - 1)) for i, ci in enumerate(c) if i >= 2]
                 d3 = [(i, ci * i * (i - 1) * (i - 2)) for i, ci in enumerate(c) if i >= 3]
-                d4 = [(i, ci * i * (i - 1) * (i - 2) * (i - 3)) for i, ci in enumerate(c)
-                      if i >= 4]
+                d4 = [(i, ci * i * (i - 1) * (i - 2) * (i - 3)) for i, ci in enumerate(c) if i >= 4]
                 axes.append((list(enumerate(c)), d1, d2, d3, d4))
             self.segments.append(axes)
         self.n_powers = max(len(axis[0]) for axes in self.segments for axis in axes)
         self._last = len(self.segments) - 1
         self._compiled = [None] * len(self.segments)
-
-    def _segment(self, t: float) -> int:
-        return min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
 
     def reference(self, time_s: float, altitude_m: float) -> list:
         """The floats [p, v, a(, j, s)] at ``time_s`` (see :func:`reference_from_trajectory`)."""
@@ -154,7 +148,7 @@ class TrajectoryEvaluator:
     def reference_loop(self, time_s: float, altitude_m: float) -> list:
         """:meth:`reference` written as loops over the coefficients (the specification)."""
         t = min(max(time_s, self.t0), self.t1)
-        seg = self._segment(t)
+        seg = min(max(bisect_right(self.breaks, t) - 1, 0), len(self.segments) - 1)
         x = t - self.breaks[seg]
         out = [0.0] * self.size
         inside = t == time_s
@@ -184,57 +178,62 @@ class TrajectoryEvaluator:
         return out
 
 
+_SEGMENT_MAKERS: dict = {}
+"""Per segment shape (coefficient counts, rows, derivative order): its compiled ``make(k0, ...)``."""
+
+
 def _compile_segment(axes, rows: int, derivative_order: int = 2):
     """``f(x, dt, inside, altitude) -> [p, v, a(, j, s)]`` for one segment (TrajectoryEvaluator).
 
     ``x`` is the time since the segment's break, ``dt`` the time past the clamped end (the
-    straight extrapolation), ``inside`` whether the time is inside the span (else a = 0).
+    straight extrapolation), ``inside`` whether the time is inside the span (else a = 0). Each sum
+    is the loop's, ``0.0 + c_0 * 1.0 + c_1 * x + c_2 * x2 + ...``, its constant first term added
+    here (as a compiler folds literals). The code is compiled once per shape (about 0.4 ms; a
+    traffic flight has a hundred segments of three shapes), the coefficients are its closure's.
     """
-    powers = max(len(axis[0]) for axis in axes)
+    shape = (tuple(len(axis[0]) for axis in axes), rows, derivative_order)
+    if shape not in _SEGMENT_MAKERS:
+        _SEGMENT_MAKERS[shape] = _segment_maker(*shape)
+    constants = []
+    for ax, d in _sum_order(len(axes), derivative_order):
+        terms = axes[ax][d]
+        if terms:
+            constants += [0.0 + float(terms[0][1]) * 1.0, *(float(ci) for _, ci in terms[1:])]
+    return _SEGMENT_MAKERS[shape](*constants)
 
-    def term(ci: float, i: int) -> str:
-        # x**0 == 1.0 and x**1 == x exactly, as in the loop's pw list.
-        return f"{float(ci)!r} * " + ("1.0" if i == 0 else "x" if i == 1 else f"x{i}")
 
-    lines = ["def segment(x, dt, inside, altitude):"]
-    lines += [f"    x{i} = x**{i}" for i in range(2, powers)]
-    pos, vel, acc, jerk, snap = [], [], [], [], []
-    for ax, (c0, c1, *_) in enumerate(axes):
-        lines.append(f"    p{ax} = 0.0" + "".join(f" + {term(ci, i)}" for i, ci in c0))
-        lines.append(f"    v{ax} = 0.0" + "".join(f" + {term(ci, i - 1)}" for i, ci in c1))
-        pos.append(f"p{ax} + v{ax} * dt")
-        vel.append(f"v{ax}")
-        acc.append(f"a{ax}")
-        jerk.append(f"j{ax}")
-        snap.append(f"s{ax}")
-    high = derivative_order == 4
-    lines.append("    if inside:")
-    for ax, (_, _, c2, c3, c4) in enumerate(axes):
-        lines.append(f"        a{ax} = 0.0" + "".join(f" + {term(ci, i - 2)}" for i, ci in c2))
-        if high:
-            lines.append(f"        j{ax} = 0.0" + "".join(f" + {term(ci, i - 3)}" for i, ci in c3))
-            lines.append(f"        s{ax} = 0.0" + "".join(f" + {term(ci, i - 4)}" for i, ci in c4))
-    lines.append("    else:")
-    lines.append("        " + " = ".join(acc + (jerk + snap if high else [])) + " = 0.0")
-    if rows == 2:
-        pos.append("altitude")
-        vel.append("0.0")
-        acc.append("0.0")
-        jerk.append("0.0")
-        snap.append("0.0")
-    out = pos + vel + acc + (jerk + snap if high else [])
-    lines.append(f"    return [{', '.join(out)}]")
+def _sum_order(axes: int, derivative_order: int) -> list:
+    """``(axis, derivative)`` of each sum in the order of the generated code."""
+    inner = (2, 3, 4) if derivative_order == 4 else (2,)
+    return [(ax, d) for ax in range(axes) for d in (0, 1)] + [(ax, d) for ax in range(axes) for d in inner]
+
+
+def _segment_maker(lengths: tuple, rows: int, derivative_order: int):
+    """The compiled ``make`` of one shape (:data:`_SEGMENT_MAKERS`)."""
+    n, params, sums = len(lengths), [], {}
+    for ax, d in _sum_order(n, derivative_order):
+        k = [f"k{len(params) + j}" for j in range(max(lengths[ax] - d, 0))]
+        params += k
+        terms = k[:1] + [f"{c} * " + ("x" if j == 1 else f"x{j}") for j, c in enumerate(k) if j]
+        sums["pvajs"[d] + str(ax)] = " + ".join(terms) or "0.0"
+    inner = [v for v in sums if v[0] in "ajs"]
+    lines = [f"def make({', '.join(params)}):", "  def segment(x, dt, inside, altitude):",
+             *(f"    x{i} = x**{i}" for i in range(2, max(lengths))),
+             *(f"    {v} = {sums[v]}" for v in sums if v[0] in "pv"),
+             "    if inside:", *(f"        {v} = {sums[v]}" for v in inner),
+             "    else:", "        " + " = ".join(inner) + " = 0.0"]
+    pad = ["0.0"] if rows == 2 else []
+    out = [f"p{ax} + v{ax} * dt" for ax in range(n)] + (["altitude"] if rows == 2 else [])
+    for c in "vajs"[:derivative_order]:
+        out += [f"{c}{ax}" for ax in range(n)] + pad
     namespace: dict = {}
-    exec("\n".join(lines), namespace)  # noqa: S102 (generated from floats only)
-    return namespace["segment"]
+    exec("\n".join([*lines, f"    return [{', '.join(out)}]", "  return segment"]), namespace)  # noqa: S102 (no data)
+    return namespace["make"]
 
 
-def reference_from_trajectory(
-    trajectory: PiecewisePolynomial, time_s: float, altitude_m: float
-) -> np.ndarray:
+def reference_from_trajectory(trajectory: PiecewisePolynomial, time_s: float, altitude_m: float) -> np.ndarray:
     """Return the 9-vector [p, v, a] of ``trajectory`` at ``time_s``, extrapolated straight."""
     return np.array(TrajectoryEvaluator(trajectory).reference(time_s, altitude_m))
-
 
 
 class EvaluatorCache:
@@ -258,6 +257,7 @@ class EvaluatorCache:
             self._hits[id(plan)] = hit
         return hit[1]
 
+
 class PlanTrajectorySource(LeafSystem):
     """Outputs ``"reference"`` (9: p, v, a; 15 with ``derivative_order=4``: + j, s) of the plan.
 
@@ -267,13 +267,12 @@ class PlanTrajectorySource(LeafSystem):
     step after the swap on, and this version swaps at the very instant the input changes),
     without a Python callback per step. :meth:`get_plan` returns the current plan.
 
-    The output declares its exact prerequisites (time, the plan state, the ``plan`` input),
-    so Drake recomputes it only when the time or the plan changes: once per new stage time
-    (RK3: twice per step, the next step's first stage reuses the last stage's value), not on
-    every state change. The current plan and its :class:`TrajectoryEvaluator` are a cache
-    entry of their own (prerequisites: the plan state and input), so the per-stage Calc reads
-    one cached value instead of the abstract state and the input port (~0.7 us instead of
-    ~2.7 us in pydrake).
+    The current plan, its :class:`TrajectoryEvaluator` and the floats they give at a time are a
+    cache entry (a :class:`CurrentPlan`; prerequisites: the plan state and input), also the
+    abstract output ``"current_plan"``, which a UAV's controller reads its reference from (no
+    vector round trip at every stage). ``"reference"`` declares its exact prerequisites (time and
+    that entry): Drake recomputes it only when the time or the plan changes, not on every state
+    change.
 
     Args:
         initial_plan: The plan at the start (normally the nominal straight flight).
@@ -296,8 +295,7 @@ class PlanTrajectorySource(LeafSystem):
         check_range("feedforward_preview_s", feedforward_preview_s, 0.0, 1.0)
         if feedforward_preview_s and (preview_s or derivative_order != 4):
             raise ValueError("feedforward_preview_s needs derivative_order=4 and no preview_s")
-        self._preview_s = float(preview_s)
-        self._feedforward_s = float(feedforward_preview_s)
+        self._preview_s, self._feedforward_s = float(preview_s), float(feedforward_preview_s)
         self._derivative_order = derivative_order
         size = reference_size(derivative_order)
         validate_trajectory(initial_plan.trajectory)
@@ -307,34 +305,26 @@ class PlanTrajectorySource(LeafSystem):
         self._plan_port = None
         plan_tickets = {self.abstract_state_ticket(self._plan_index)}
         if plan_input:
-            self._plan_port = self.DeclareAbstractInputPort(
-                "plan", AbstractValue.Make(initial_plan)
-            )
+            self._plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(initial_plan))
             plan_tickets.add(self.input_port_ticket(self._plan_port.get_index()))
         self._evaluators: dict[int, tuple[Plan, TrajectoryEvaluator]] = {}
-        initial = _CurrentPlan(initial_plan, self._evaluator(initial_plan))
+        initial = self._current(initial_plan)
         self._current_entry = self.DeclareCacheEntry(
             "current_plan", ValueProducer(allocate=lambda: AbstractValue.Make(initial),
                                           calc=self._calc_current),
             prerequisites_of_calc=plan_tickets)
-        self._reference_port = self.DeclareVectorOutputPort(
-            "reference", size, self._calc_reference,
-            prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
-        )
-        self._memo = (None, None, None)
-        self._ff_memo = (None, None, None)
+        timed = {self.time_ticket(), self._current_entry.ticket()}
+        self.DeclareVectorOutputPort("reference", size, self._calc_reference, prerequisites_of_calc=timed)
         if self._feedforward_s:
-            self.DeclareVectorOutputPort(
-                "feedforward", size - 6, self._calc_feedforward,
-                prerequisites_of_calc={self.time_ticket(), self._current_entry.ticket()},
-            )
-
-    def _stored_plan(self, context) -> Plan:
-        return context.get_abstract_state(self._plan_index).get_value()
+            self.DeclareVectorOutputPort("feedforward", size - 6, self._calc_feedforward, prerequisites_of_calc=timed)
+        self.DeclareAbstractOutputPort(
+            "current_plan", lambda: AbstractValue.Make(initial),
+            lambda context, value: value.set_value(self._current_entry.EvalAbstract(context).get_value()),
+            prerequisites_of_calc={self._current_entry.ticket()})
 
     def get_plan(self, context) -> Plan:
         """The current plan in ``context`` (the input's when it carries a new version)."""
-        stored = self._stored_plan(context)
+        stored = context.get_abstract_state(self._plan_index).get_value()
         if self._plan_port is not None and self._plan_port.HasValue(context):
             new = self._plan_port.Eval(context)
             if new.version != stored.version:
@@ -356,41 +346,61 @@ class PlanTrajectorySource(LeafSystem):
             self._evaluators[id(plan)] = hit
         return hit[1]
 
+    def _current(self, plan: Plan) -> CurrentPlan:
+        return CurrentPlan(plan, self._evaluator(plan), altitude_m=self._altitude_m, preview_s=self._preview_s,
+                           feedforward_s=self._feedforward_s)
+
     def _calc_current(self, context, value) -> None:
-        plan = self.get_plan(context)
-        value.set_value(_CurrentPlan(plan, self._evaluator(plan)))
+        value.set_value(self._current(self.get_plan(context)))
 
     def _calc_reference(self, context, output) -> None:
-        current = self._current_entry.EvalAbstract(context).get_value()
-        t = context.get_time()
-        last, last_t, last_out = self._memo
-        if current is not last or t != last_t:
-            last_out = np.array(current.evaluator.reference(t, self._altitude_m))
-            if self._preview_s:
-                last_out[6:] = current.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
-            self._memo = (current, t, last_out)
-        output.SetFromVector(last_out)
+        output.SetFromVector(self._current_entry.EvalAbstract(context).get_value().reference_array(context.get_time()))
 
     def _calc_feedforward(self, context, output) -> None:
-        current = self._current_entry.EvalAbstract(context).get_value()
-        t = context.get_time()
-        last, last_t, last_out = self._ff_memo
-        if current is not last or t != last_t:
-            last_out = np.array(current.evaluator.reference(t + self._feedforward_s, self._altitude_m)[6:])
-            self._ff_memo = (current, t, last_out)
-        output.SetFromVector(last_out)
+        output.SetFromVector(np.array(self._current_entry.EvalAbstract(context).get_value().feedforward(
+            context.get_time())))
 
 
-class _CurrentPlan:
-    """Cache value: the current plan and its evaluator (immutable, shared on copies)."""
+class CurrentPlan:
+    """A source's current plan, its evaluator, and the floats of its outputs at a time (the
+    ``"current_plan"`` output; shared on copies: what it gives at ``t`` is a function of ``t``
+    alone, so its memo of the last time holds in every context)."""
 
-    __slots__ = ("plan", "evaluator")
+    __slots__ = ("plan", "evaluator", "_altitude_m", "_preview_s", "_feedforward_s", "_memo", "_ff_memo")
 
-    def __init__(self, plan: Plan, evaluator: TrajectoryEvaluator) -> None:
+    def __init__(self, plan: Plan, evaluator: TrajectoryEvaluator, *, altitude_m: float, preview_s: float = 0.0,
+                 feedforward_s: float = 0.0) -> None:
         self.plan, self.evaluator = plan, evaluator
+        self._altitude_m, self._preview_s, self._feedforward_s = altitude_m, preview_s, feedforward_s
+        self._memo, self._ff_memo = (None, None, None), (None, None)
 
-    def __copy__(self) -> _CurrentPlan:
+    def reference(self, t: float) -> list:
+        """The ``"reference"`` output's floats at ``t`` (the caller does not change the list)."""
+        last_t, out, _ = self._memo
+        if t != last_t:
+            out = self.evaluator.reference(t, self._altitude_m)
+            if self._preview_s:
+                out[6:] = self.evaluator.reference(t + self._preview_s, self._altitude_m)[6:]
+            self._memo = (t, out, None)
+        return out
+
+    def reference_array(self, t: float) -> np.ndarray:
+        """:meth:`reference` as an array (made once per time)."""
+        out = self.reference(t)
+        if self._memo[2] is None:
+            self._memo = (t, out, np.array(out))
+        return self._memo[2]
+
+    def feedforward(self, t: float) -> list:
+        """The ``"feedforward"`` output's floats at ``t``: a, j, s at ``t + feedforward_s``."""
+        last_t, out = self._ff_memo
+        if t != last_t:
+            out = self.evaluator.reference(t + self._feedforward_s, self._altitude_m)[6:]
+            self._ff_memo = (t, out)
+        return out
+
+    def __copy__(self) -> CurrentPlan:
         return self
 
-    def __deepcopy__(self, memo) -> _CurrentPlan:
+    def __deepcopy__(self, memo) -> CurrentPlan:
         return self
