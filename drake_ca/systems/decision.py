@@ -66,7 +66,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import RANGE_TOLERANCE_M, closest_approach_floats, trigger_prediction
+from drake_ca.core.encounter import closest_approach_floats
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -80,6 +80,7 @@ from drake_ca.systems.decision_plan import (
     plan_decision,
 )
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
+from drake_ca.systems.decision_trigger import find_threat
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
 from drake_ca.systems.plant import STATE_SIZE
@@ -379,38 +380,12 @@ class DecisionSystem(LeafSystem):
         return EventStatus.Succeeded()
 
     def _threat(self, context):
-        """``(threat, alerts)``: the threat now, ``(peer index, separation, position, velocity)`` (module
-        docstring: in range and in predicted conflict, the smallest ``t_min``) or None; and, with
-        ``alert_reports`` > 1, each sensed peer's count of consecutive checks that predicted a
-        conflict, this one included (None with 1: nothing is counted)."""
-        setup, cfg = self.get_setup(context), self._config
+        """:func:`drake_ca.systems.decision_trigger.find_threat` on the current tracks."""
+        setup = self.get_setup(context)
         need = setup.protocol.alert_reports
-        own = self._own.Eval(context)
-        p_own, v_own = own[0:2], own[6:8]
-        tracks = self._tracks.Eval(context)
-        alerts = None
-        if need > 1:
-            alerts = list(context.get_abstract_state(self._alerts_index).get_value())
-            alerts += [0] * (len(tracks) - len(alerts))
-        best = None
-        for i, track in enumerate(tracks):
-            if track is None:
-                if alerts is not None:
-                    alerts[i] = 0
-                continue
-            p_oth, v_oth = track[0][0:2], track[1][0:2]
-            if alerts is None:
-                hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=setup.detection_range_m, config=cfg)
-            else:  # the conflict is counted on every check, in range or not; the range gates the decision
-                hit = trigger_prediction(p_own, v_own, p_oth, v_oth, range_m=math.inf, config=cfg)
-                alerts[i] = alerts[i] + 1 if hit is not None else 0
-                # a predicted collision (below d_col itself) is decided at once: the count is for the margin
-                if hit is not None and (hit[0] > setup.detection_range_m + RANGE_TOLERANCE_M or (
-                        alerts[i] < need and not float(hit[1].d_min_m) < cfg.collision_distance_m)):
-                    hit = None
-            if hit is not None and (best is None or float(hit[1].t_min_s) < best[0]):
-                best = (float(hit[1].t_min_s), (i, hit[0], p_oth, v_oth))
-        return (None if best is None else best[1]), (None if alerts is None else tuple(alerts))
+        return find_threat(self._own.Eval(context), self._tracks.Eval(context),
+                           detection_range_m=setup.detection_range_m, config=self._config, alert_reports=need,
+                           alerts=context.get_abstract_state(self._alerts_index).get_value() if need > 1 else ())
 
 
 __all__ = ["DecisionOutput", "DecisionSystem", "adopt_decision", "plan_decision"]
