@@ -214,9 +214,9 @@ class DecisionSystem(LeafSystem):
         """Witness of the cluster's growth: > 0 until the trigger holds between the own UAV or a
         cluster member and a peer outside the cluster (1 without any)."""
         cluster = context.get_abstract_state(self._decision_index).get_value().cluster
-        own, r, g = self._own.Eval(context), self.get_setup(context).detection_range_m, 1.0
+        own, r, g = self._own.Eval(context).tolist(), self.get_setup(context).detection_range_m, 1.0
         tracks = self._tracks.Eval(context)
-        inside = [own] + [(t[0][0], t[0][1], 0.0, 0.0, 0.0, 0.0, t[1][0], t[1][1])
+        inside = [own] + [(float(t[0][0]), float(t[0][1]), 0.0, 0.0, 0.0, 0.0, float(t[1][0]), float(t[1][1]))
                           for k, t in enumerate(tracks) if t is not None and k in cluster]
         for k, track in enumerate(tracks):
             if track is not None and k not in cluster:
@@ -234,28 +234,24 @@ class DecisionSystem(LeafSystem):
             if track is None:
                 continue
             if own is None:
-                own = self._own.Eval(context)
-            g = self._peer_margin(own, track, r) if g is None else self._min_margin(g, own, track, r)
+                own = self._own.Eval(context).tolist()
+            g = self._min_margin(g, own, track, r)
         return 1.0 if g is None else g
 
-    def _min_margin(self, g: float, own, track, detection_range_m: float) -> float:
-        """``min(g, the peer's witness)``, bit for bit, without the witness of a peer whose range
-        term alone reaches ``g`` (its witness, a max over that term, cannot be smaller): with many
-        peers most are far, and this is most of a traffic flight's decision time."""
-        p = track[0]
-        if math.hypot(p[0] - own[0], p[1] - own[1]) - detection_range_m >= g:
+    def _min_margin(self, g: float | None, own, track, detection_range_m: float) -> float:
+        """``min(g, the peer's witness)`` (the witness with ``g`` None), on plain floats (``own`` a
+        list: the same IEEE operations as on numpy's scalars, bit for bit), without the witness of a
+        peer whose range term alone reaches ``g`` (its witness, a max over that term, cannot be
+        smaller): with many peers most are far, and this is most of a traffic flight's decision time."""
+        p, v = track
+        px, py = float(p[0]) - own[0], float(p[1]) - own[1]
+        sep = math.hypot(px, py) - detection_range_m
+        if g is not None and sep >= g:
             return g
-        return min(g, self._peer_margin(own, track, detection_range_m))
-
-    def _peer_margin(self, own, track, detection_range_m: float) -> float:
-        """The witness of one peer's track (module docstring)."""
-        (p, v) = track
-        px, py = p[0] - own[0], p[1] - own[1]
-        wx, wy = v[0] - own[6], v[1] - own[7]
-        ww, t_min, d_min = closest_approach_floats(px, py, wx, wy)
+        ww, t_min, d_min = closest_approach_floats(px, py, float(v[0]) - own[6], float(v[1]) - own[7])
         t_h = self._family.horizon_time_s(t_min, d_min, ww, self._conflict_distance_m)
-        return max(math.hypot(px, py) - detection_range_m,
-                   t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
+        m = max(sep, t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
+        return m if g is None else min(g, m)
 
     def protocol_roles(self, context, protocol: ProtocolConfig, peer: int = 0) -> dict:
         """The family's protocol arguments against sensed peer ``peer``: the hedge level and, with
