@@ -195,13 +195,20 @@ BAD = [
     ("monitor_confirm_role = true", "nominal.monitor_confirm_role=True is not allowed; the monitor's options need monitor"),
     ('monitor = true\nmonitor_confirm_role = "yes"', "nominal.monitor_confirm_role='yes' is not allowed; use true or false"),
 ]
+BAD_V2 = [  # factors of schema version 2
+    ("alert_reports = 0", "nominal.alert_reports=0 is outside the allowed range [1, 20]"),
+    ("alert_reports = 2.5", "nominal.alert_reports=2.5 is not allowed; use an integer in [1, 20]"),
+    ("position_noise_std_m = 0\nvelocity_noise_std_m_s = 0\nlatency_s = 0\nalert_reports = 3",
+     "nominal.alert_reports=3 is not allowed with a perfect sensor and no monitor"),
+]
 
 
-@pytest.mark.parametrize(("line", "name"), BAD)
+@pytest.mark.parametrize(("line", "name"), BAD + BAD_V2)
 def test_bad_factor_values_are_one_line_errors_exit_2(tmp_path, capsys, line, name):
     bare = _vc_model(tmp_path / "bare.json", table=None)
     cfg = tmp_path / "bad.toml"
-    cfg.write_text(f'[campaign]\nmodel = "{bare}"\n[nominal]\n{line}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
+    version = "schema_version = 2\n" if (line, name) in BAD_V2 else ""
+    cfg.write_text(f'[campaign]\n{version}model = "{bare}"\n[nominal]\n{line}\n\n[[sweep]]\nname = "s"\nsamples = 3\n')
     out = tmp_path / "out"
     assert main(["campaign", "--config", str(cfg), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
