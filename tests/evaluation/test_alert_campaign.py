@@ -7,6 +7,8 @@ conflicts decided at the first check in range fly bit for bit as there.
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from drake_ca.core.paths import REPO_ROOT
@@ -50,3 +52,21 @@ def test_three_reports_drop_near_miss_maneuvers_and_keep_conflicts_bit_for_bit()
         assert spec.conflict and not old.collided
         assert (new.a.time_s, new.b.time_s) == (old.a.time_s, old.b.time_s)
         assert new.min_separation_m == old.min_separation_m  # the same flight, bit for bit
+
+
+def _groups() -> dict:
+    report = json.loads((REPO_ROOT / "training/campaign_alert/report.json").read_text())
+    return {g["case"]: g for g in report["groups"] if g["policy"] == "model"}
+
+
+@pytest.mark.parametrize("case", ["nominal_observed", "nominal_broadcast_id"])
+def test_the_committed_alert_campaign_meets_the_near_miss_target_and_docs_give_its_counts(case):
+    """Issue 24: unnecessary maneuvers among near misses <= 27 % (the interval's upper end too),
+    no collision among the nominal encounters, and docs/safety.md prints the report's counts."""
+    g = _groups()[case]
+    rate, p = g["unnecessary_maneuver_rate"], g["p_collision"]
+    assert rate["p"] <= 0.27 and rate["ci95"][1] <= 0.27
+    assert p["k"] == 0
+    docs = (REPO_ROOT / "docs/safety.md").read_text()
+    assert f"{rate['k']} of {rate['n']:,}: {100 * rate['p']:.1f} %" in docs
+    assert f"0 in {p['n']:,}" in docs
