@@ -37,6 +37,7 @@ def _specs(raw: dict, n: int, case: int = 0) -> list:
     return [encounter_spec(config, c, i, enc, None, None, policy="model") for i in range(n)]
 
 
+@pytest.mark.slow  # 2-5 s: keeps the fast lane under 90 s
 def test_mixed_draws_every_preset_as_either_uav_at_its_cruise_speed_and_the_pairs_d_col():
     specs = _specs(_raw(), 600)
     assert {s.vehicle_a for s in specs} == {s.vehicle_b for s in specs} == set(PRESETS)

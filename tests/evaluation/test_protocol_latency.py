@@ -98,6 +98,7 @@ def test_the_tables_own_latency_is_the_table_itself(tables):
     assert any_peer_at_latency(table, config, PROTOCOLS["observed"], 0.05) is table
 
 
+@pytest.mark.slow  # 2-5 s: keeps the fast lane under 90 s
 def test_the_campaign_holds_only_its_latency_cases_at_the_new_tables():
     cfg = load_campaign_config(CONFIG)
     cases = {c.name: c for c in cfg.cases()}

@@ -120,6 +120,7 @@ def test_training_flies_the_vehicle_and_the_model_file_records_it(crazyflie_run)
     assert summary["r_min_m"] < 2.0
 
 
+@pytest.mark.slow  # 2-5 s: keeps the fast lane under 90 s
 def test_evaluate_reads_the_vehicle_from_the_file(crazyflie_run, tmp_path):
     folder, _ = crazyflie_run
     payload = evaluate(policy=folder / "run" / "best.json", angles=[90.0, 180.0], fidelity="geometric",
