@@ -51,6 +51,17 @@ def yaw_reference_for_heading(heading_rad: float) -> float:
     return (yaw + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _yaw_scale(scale: float, u: float, y: float, umax: float) -> float:
+    """The yaw share's scale after one rotor (command ``u``, yaw share ``y``) keeps it in [0, umax];
+    a rotor with no yaw share leaves it (a rounding-level u < 0 is the Saturation's)."""
+    if y != 0.0:
+        if u + scale * y > umax:
+            return (umax - u) / y
+        if u + scale * y < 0.0:
+            return -u / y
+    return scale
+
+
 @dataclass(frozen=True, kw_only=True)
 class RotorMixer:
     """Collective thrust and body moment <-> the 4 rotor thrusts of the "+" plant.
@@ -128,29 +139,11 @@ class RotorMixer:
         u0, u1, u2, u3 = base + r0, base + r1, base + r2, base + r3
         y0, y1, y2, y3 = self.yaw_t
         y0, y1, y2, y3 = y0 * mz, y1 * mz, y2 * mz, y3 * mz
-        # The yaw share's scale, rotor by rotor (a loop, unrolled: this runs at every stage). A
-        # rotor with no yaw share is skipped (a rounding-level u < 0 is the Saturation's).
-        scale = 1.0
-        if y0 != 0.0:
-            if u0 + scale * y0 > umax:
-                scale = (umax - u0) / y0
-            elif u0 + scale * y0 < 0.0:
-                scale = -u0 / y0
-        if y1 != 0.0:
-            if u1 + scale * y1 > umax:
-                scale = (umax - u1) / y1
-            elif u1 + scale * y1 < 0.0:
-                scale = -u1 / y1
-        if y2 != 0.0:
-            if u2 + scale * y2 > umax:
-                scale = (umax - u2) / y2
-            elif u2 + scale * y2 < 0.0:
-                scale = -u2 / y2
-        if y3 != 0.0:
-            if u3 + scale * y3 > umax:
-                scale = (umax - u3) / y3
-            elif u3 + scale * y3 < 0.0:
-                scale = -u3 / y3
+        # The yaw share's scale, rotor by rotor (in order: each rotor's bound sees the scale so far).
+        scale = _yaw_scale(1.0, u0, y0, umax)
+        scale = _yaw_scale(scale, u1, y1, umax)
+        scale = _yaw_scale(scale, u2, y2, umax)
+        scale = _yaw_scale(scale, u3, y3, umax)
         scale = 0.0 if 0.0 > scale else scale
         return (u0 + scale * y0, u1 + scale * y1, u2 + scale * y2, u3 + scale * y3)
 
