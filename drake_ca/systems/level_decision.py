@@ -28,6 +28,7 @@ its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escap
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,7 @@ from drake_ca.core.vertical.escape import (
     evaluate,
     predicted_min_separation,
 )
-from drake_ca.core.vertical.level_plan import escape_from, level_plan, level_shapes
+from drake_ca.core.vertical.level_plan import escape_from, level_plan, level_shapes, worst_clearance
 from drake_ca.core.vertical.levels import (
     cluster_of,
     cluster_times,
@@ -49,6 +50,7 @@ from drake_ca.core.vertical.levels import (
     order_keys,
     ranks,
 )
+from drake_ca.core.vertical.monitor_rule import band_of
 from drake_ca.systems.decision_state import DecisionRecord
 
 AT_CRUISE_M = 0.1
@@ -181,28 +183,33 @@ class LevelDecider:
                 "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
                 "inputs": (float(rank), float(len(members))),
             }
-        return self._escape(
-            t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers
-        )
+        out = self._escape(t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers)
+        return self._hold(t, p_line, v_line, peers) if out is None else out
 
-    def _escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict:
-        breaks, coeffs = (
-            current if current is not None else _cruise_line(t, p_line, v_line, self._altitude_m)
-        )
+    def _escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict | None:
+        """The escape from view member ``q`` in the sense both agree on (:func:`escape_sense`).
+
+        With other threats (view members whose lines conflict with the own by ``q``'s closest
+        approach + :data:`PREDICTION_AFTER_S`), that escape is kept if it clears all of them by
+        d_col + the monitor's margin; else the best of it, the other sense and the current plan
+        by their smallest clearance (:meth:`_clearance`). None: keep the current plan.
+        """
+        current = current if current is not None else _cruise_line(t, p_line, v_line, self._altitude_m)
         sense = escape_sense(view, q)
-        esc, c = escape_from(
-            t=t,
-            breaks_s=breaks,
-            coefficients=coeffs,
-            p_line=p_line,
-            v_line=v_line,
-            p_oth=view.positions[q],
-            v_oth=view.velocities[q],
-            sense=sense,
-            config=self._config,
-            altitude_m=self._altitude_m,
-            climb_band_m=climb_band_m,
-        )
+        esc, c = self._plan(t, view, q, sense, current, p_line, v_line, climb_band_m)
+        threats = self._threats(view, q)
+        if len(threats) > 1:
+            best = self._clearance(esc.breaks_s, c, view, threats, t, p_line, v_line, climb_band_m)
+            if best < self._clear_m:
+                d_keep = self._clearance(*current, view, threats, t, p_line, v_line, climb_band_m)
+                d_other = -math.inf
+                if not self._acts(view, q, t, p_line, v_line, climb_band_m):  # q will not take the other role
+                    other, c_other = self._plan(t, view, q, -sense, current, p_line, v_line, climb_band_m)
+                    d_other = self._clearance(other.breaks_s, c_other, view, threats, t, p_line, v_line, climb_band_m)
+                if d_keep > best and d_keep >= d_other:
+                    return None
+                if d_other > best:
+                    esc, c, sense = other, c_other, -sense
         return {
             "breaks": esc.breaks_s,
             "coefficients": c,
@@ -212,6 +219,66 @@ class LevelDecider:
             "magnitude": esc.push_m_s2 / self._cfg.vehicle.gravity_m_s2,
             "inputs": (),
         }
+
+    def _clearance(self, breaks_s, coefficients, view: View, members, t, p_line, v_line, climb_band_m) -> float:
+        """The own plan's smallest predicted distance to ``members``, each flying on at its constant
+        velocity or escaping from the own UAV in the sense the two agree on (its push after the
+        reaction time): the worse of the two, as the plan cannot know which each will do."""
+        ends = [max(closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t), t)
+                + PREDICTION_AFTER_S for i in members]
+        z_range = (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
+        g = self._cfg.vehicle.gravity_m_s2
+        away = [-self._cfg.descent_push_g * g if escape_sense(view, i) > 0 else self._cfg.max_push_g * g
+                for i in members]  # the member goes the other way: down when the own climbs
+        p, v = view.positions[members], view.velocities[members]
+        return min(
+            worst_clearance(breaks_s, coefficients, p, v, t=t, t_end_s=ends, z_range_m=z_range),
+            worst_clearance(breaks_s, coefficients, p, v, t=t, t_end_s=ends, z_range_m=z_range,
+                            peers_a_m_s2=away, reaction_s=self._cfg.reaction_time_s),
+        )
+
+    def _acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
+        """Whether member ``q`` will act on the own UAV: the two flying on at their constant 3-D
+        velocities (as ``q``'s check of its own plan predicts the own UAV) come closer than
+        d_col + the monitor's margin. A ``q`` already climbing or descending clear does not."""
+        t_end = max(closest_approach_time(p_line, v_line, view.positions[q], view.velocities[q], t), t)
+        t_end += PREDICTION_AFTER_S
+        line = _line_3d(t, t_end, view.positions[0], view.velocities[0])
+        z_range = (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
+        return worst_clearance(*line, view.positions[[q]], view.velocities[[q]], t=t, t_end_s=[t_end],
+                               z_range_m=z_range) < self._clear_m
+
+    def _plan(self, t, view, q, sense, current, p_line, v_line, climb_band_m) -> tuple:
+        """:func:`escape_from` member ``q`` in ``sense`` from the plan ``current``."""
+        return escape_from(
+            t=t,
+            breaks_s=current[0],
+            coefficients=current[1],
+            p_line=p_line,
+            v_line=v_line,
+            p_oth=view.positions[q],
+            v_oth=view.velocities[q],
+            sense=sense,
+            config=self._config,
+            altitude_m=self._altitude_m,
+            climb_band_m=climb_band_m,
+        )
+
+    def _threats(self, view: View, q: int) -> list:
+        """``q`` and every other view member whose straight line conflicts with the own (at any
+        range) no later than :data:`PREDICTION_AFTER_S` after ``q``'s closest approach: the
+        threats this escape meets (a later one is decided against when it comes)."""
+        edges = conflict_edges(view.positions[:, :2], view.velocities[:, :2], config=self._config)
+        t_q = next((s for a, b, s in edges if a == 0 and b == q), None)
+        if t_q is None:
+            return [q]
+        return [q] + sorted(b for a, b, s in edges if a == 0 and b != q and s <= t_q + PREDICTION_AFTER_S)
+
+    def _hold(self, t, p_line, v_line, peers) -> dict:
+        """The decision to keep the nominal line (:meth:`_escape` found no escape better)."""
+        breaks, c = _cruise_line(t, p_line, v_line, self._altitude_m)
+        return {"breaks": breaks, "coefficients": c, "cluster": peers, "strategy": "hold", "role": 0,
+                "magnitude": 0.0, "inputs": ()}
 
     def redecide(
         self,
@@ -283,7 +350,7 @@ class LevelDecider:
             )
             if d < self._clear_m:
                 out = self._escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
-                return {**out, "cluster": joined, "threat": peer}
+                return {"cluster": joined} if out is None else {**out, "cluster": joined, "threat": peer}
         return {"cluster": joined}
 
     def _direct(self, view: View, peers, detection_range_m: float) -> list:
@@ -324,6 +391,14 @@ def _line_coefficients(breaks, p_line, v_line, t_ref: float) -> np.ndarray:
     c[:, 0, :2] = np.asarray(p_line, float) + np.asarray(v_line, float) * (b[:-1, None] - t_ref)
     c[:, 1, :2] = np.asarray(v_line, float) * h[:, None]
     return c
+
+
+def _line_3d(t0: float, t1: float, p, v):
+    """The straight line ``p + v (t - t0)`` (3-D) as a one-segment world plan on [t0, t1]."""
+    breaks = np.array([t0, max(t1, t0 + 1.0)])
+    c = np.zeros((1, 8, 3))
+    c[0, 0], c[0, 1] = np.asarray(p, float)[:3], np.asarray(v, float)[:3] * (breaks[1] - breaks[0])
+    return breaks, c
 
 
 def _cruise_line(t: float, p_line, v_line, altitude_m: float):

@@ -15,6 +15,7 @@ from drake_ca.core.vertical.level_plan import (
     level_plan,
     level_shapes,
     level_spacing_m,
+    worst_clearance,
 )
 
 CFG = VerticalEncounterConfig()
@@ -112,3 +113,31 @@ def test_the_escape_keeps_the_current_state_and_pushes_in_its_sense():
     with pytest.raises(ValueError, match="sense=0"):
         escape_from(t=1.0, breaks_s=breaks, coefficients=coeffs, p_line=np.array([V, 0.0]), v_line=np.array([V, 0.0]),
                     p_oth=p_oth, v_oth=v_oth, sense=0, config=CFG, altitude_m=alt, climb_band_m=20.0)
+
+
+def _line(t0, t1, p, v):
+    c = np.zeros((1, 8, 3))
+    c[0, 0], c[0, 1] = p, np.asarray(v, float) * (t1 - t0)
+    return np.array([t0, t1]), c
+
+
+def test_worst_clearance_is_the_closed_form_closest_approach_of_straight_lines():
+    # own level at 10 m along +x; a peer head-on 40 m ahead, 1 m to the side, 2 m up and
+    # climbing at 1 m/s: the closest approach of two straight lines is at t = 40 / (2 V), where
+    # the distance is sqrt(1 + (2 + t)^2). With the peer's band capped at 10.5 m it is
+    # sqrt(1 + 0.5^2) (the peer held at the cap from the start)
+    t_c = 40.0 / (2 * V)
+    breaks, c = _line(1.0, 9.0, [0.0, 0.0, 10.0], [V, 0.0, 0.0])
+    peer_p, peer_v = [[40.0, 1.0, 12.0]], [[-V, 0.0, 1.0]]
+    exact = math.hypot(1.0, 2.0 + t_c)
+    d = worst_clearance(breaks, c, peer_p, peer_v, t=1.0, t_end_s=[1.0 + t_c + 1.0], z_range_m=(0.0, 100.0))
+    assert d == pytest.approx(exact, abs=0.01 * 2 * V)  # the 20 ms sampling: 2 V x 10 ms of path at most
+    assert d >= exact - 1e-12
+    capped = worst_clearance(breaks, c, peer_p, peer_v, t=1.0, t_end_s=[1.0 + t_c + 1.0], z_range_m=(0.0, 10.5))
+    assert capped == pytest.approx(math.hypot(1.0, 0.5), abs=1e-3)
+    # a peer accelerating down at 2 m/s^2 after 0.5 s: z = 12 - (t - 0.5)^2 at the approach
+    dz = 2.0 - (t_c - 0.5) ** 2
+    accel = worst_clearance(breaks, c, [[40.0, 1.0, 12.0]], [[-V, 0.0, 0.0]], t=1.0, t_end_s=[1.0 + t_c],
+                            z_range_m=(0.0, 100.0), peers_a_m_s2=[-2.0], reaction_s=0.5)
+    assert accel <= math.hypot(1.0, dz) + 1e-9
+    assert worst_clearance(breaks, c, np.zeros((0, 3)), np.zeros((0, 3)), t=1.0, t_end_s=[], z_range_m=(0, 1)) == math.inf

@@ -157,3 +157,39 @@ def test_the_cli_flies_the_levels():
     out = json.loads(proc.stdout)
     assert out["protocol"] == "levels" and out["collision_count"] == 0 and out["uavs"] == 4
     assert out["roles"] == {"climb": 3, "descend": 1, "level": 0} and out["max_climb_m"] <= 20.01
+
+
+@pytest.mark.slow  # four 10-UAV flights of 10 s: about 5 s
+def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
+    # The levels' failures in training/campaign_traffic_nominal (flights 20261224:300:820 and :828,
+    # docs/traffic.md "Several threats"): a UAV at cruise escapes from a member already off its
+    # altitude, in the sense the two agree on, into a third UAV it did not look at. In 820 u08
+    # descended from u02 (holding 8 m up) onto u03 (holding 1.44 m down); in 828 u04 descended
+    # from u08 (climbing) onto u03 (descending). Each choice is now also checked against every
+    # threat of the escape: 820 keeps its line, 828 climbs. The old rule collides in both (the
+    # test's power: `single_threat` restores it); flight 744, two UAVs both climbing to the top of
+    # the band, is the failure left.
+    from drake_ca.core.paths import REPO_ROOT
+    from drake_ca.core.traffic import random_traffic
+    from drake_ca.evaluation.campaign.traffic import detection_range_of
+    from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
+    from drake_ca.systems.level_decision import LevelDecider
+
+    config = load_traffic_config(REPO_ROOT / "training/campaign_traffic_nominal/config.toml")
+    batch, enc = model
+    r = detection_range_of(config)
+
+    def fly(index):
+        scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
+                                  seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
+                                  collision_distance_m=enc.collision_distance_m)
+        return fly_traffic(scenario, policy=batch, config=enc, detection_range_m=r, protocol=LEVELS)
+
+    for index, pair in ((820, ("u03", "u08")), (828, ("u03", "u04"))):
+        res = fly(index)
+        assert min(res.pair_separation_m.values()) > res.collision_distance_m, index
+        assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(LevelDecider, "_threats", lambda self, view, q: [q])  # single_threat: the old rule
+            assert fly(index).pair_separation_m[pair] < res.collision_distance_m, index
+    assert fly(744).pair_separation_m[("u00", "u07")] < enc.collision_distance_m

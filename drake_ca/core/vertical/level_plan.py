@@ -32,6 +32,7 @@ climbs).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -237,11 +238,52 @@ def escape_from(
     return esc, escape_coefficients(esc, p_line, v_line, t)
 
 
+CHOICE_STEP_S = 0.02
+"""The sampling of :func:`worst_clearance` (s): it ranks plans, a few cm of path at the speeds."""
+
+
+def worst_clearance(breaks_s, coefficients, peers_p, peers_v, *, t: float, t_end_s, z_range_m,
+                    peers_a_m_s2=None, reaction_s: float = 0.0) -> float:
+    """The smallest predicted 3-D distance from an own plan to any of several peers.
+
+    Each peer flies on at its constant 3-D velocity, from ``reaction_s`` on with a constant
+    vertical acceleration of its own (0 without ``peers_a_m_s2``), its altitude held inside
+    ``z_range_m`` (a climbing peer stops at the top of its band, not above it), from ``t`` until
+    its own ``t_end_s``.
+
+    Args:
+        breaks_s: The own plan's breaks (s).
+        coefficients: Its normalised world coefficients ``(S, 8, 3)``, absolute z.
+        peers_p: ``(k, 3)`` the peers' positions at ``t`` (m).
+        peers_v: ``(k, 3)`` their velocities (m/s).
+        t: Now (s).
+        t_end_s: ``(k,)`` the end of each peer's prediction (s, absolute).
+        z_range_m: ``(lowest, highest)`` altitude a peer is predicted at (m).
+        peers_a_m_s2: ``(k,)`` each peer's vertical acceleration after ``reaction_s`` (m/s^2).
+        reaction_s: When the accelerations start (s after ``t``).
+
+    Returns:
+        The smallest distance (m; infinite without peers).
+    """
+    worst = math.inf
+    p_all, v_all, ends = np.asarray(peers_p, float), np.asarray(peers_v, float), np.asarray(t_end_s, float)
+    acc = np.zeros(len(ends)) if peers_a_m_s2 is None else np.asarray(peers_a_m_s2, float)
+    for p, v, t1, a in zip(p_all, v_all, ends, acc, strict=True):
+        tt = np.linspace(t, max(t1, t + CHOICE_STEP_S), max(int(np.ceil((t1 - t) / CHOICE_STEP_S)), 1) + 1)
+        peer = p + v * (tt - t)[:, None]
+        peer[:, 2] += 0.5 * a * np.maximum(tt - t - reaction_s, 0.0) ** 2
+        peer[:, 2] = np.clip(peer[:, 2], *z_range_m)
+        worst = min(worst, float(np.min(np.linalg.norm(evaluate(breaks_s, coefficients, tt) - peer, axis=1))))
+    return worst
+
+
 __all__ = [
+    "CHOICE_STEP_S",
     "LevelShapes",
     "escape_from",
     "level_altitudes",
     "level_plan",
     "level_shapes",
     "level_spacing_m",
+    "worst_clearance",
 ]
