@@ -173,7 +173,7 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
     from drake_ca.core.traffic import random_traffic
     from drake_ca.evaluation.campaign.traffic import detection_range_of
     from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
-    from drake_ca.systems.level_decision import LevelDecider
+    from drake_ca.systems.level_escape import LevelEscape
 
     config = load_traffic_config(REPO_ROOT / "training/campaign_traffic_nominal/config.toml")
     batch, enc = model
@@ -190,6 +190,6 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
         assert min(res.pair_separation_m.values()) > res.collision_distance_m, index
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(LevelDecider, "_threats", lambda self, view, q: [q])  # single_threat: the old rule
+            mp.setattr(LevelEscape, "threats", lambda self, view, q: [q])  # single_threat: the old rule
             assert fly(index).pair_separation_m[pair] < res.collision_distance_m, index
     assert fly(744).pair_separation_m[("u00", "u07")] < enc.collision_distance_m
