@@ -54,15 +54,15 @@ def test_three_reports_drop_near_miss_maneuvers_and_keep_conflicts_bit_for_bit()
         assert new.min_separation_m == old.min_separation_m  # the same flight, bit for bit
 
 
-def _groups() -> dict:
-    report = json.loads((REPO_ROOT / "training/campaign_alert/report.json").read_text())
+def _groups(folder: str = "campaign_alert") -> dict:
+    report = json.loads((REPO_ROOT / "training" / folder / "report.json").read_text())
     return {g["case"]: g for g in report["groups"] if g["policy"] == "model"}
 
 
 @pytest.mark.parametrize("case", ["nominal_observed", "nominal_broadcast_id"])
 def test_the_committed_alert_campaign_meets_the_near_miss_target_and_docs_give_its_counts(case):
     """Issue 24: unnecessary maneuvers among near misses <= 27 % (the interval's upper end too),
-    no collision among the nominal encounters, and docs/safety.md prints the report's counts."""
+    no collision among the first nominal encounters, and docs/safety.md prints the report's counts."""
     g = _groups()[case]
     rate, p = g["unnecessary_maneuver_rate"], g["p_collision"]
     assert rate["p"] <= 0.27 and rate["ci95"][1] <= 0.27
@@ -70,3 +70,25 @@ def test_the_committed_alert_campaign_meets_the_near_miss_target_and_docs_give_i
     docs = (REPO_ROOT / "docs/safety.md").read_text()
     assert f"{rate['k']} of {rate['n']:,}: {100 * rate['p']:.1f} %" in docs
     assert f"0 in {p['n']:,}" in docs
+
+
+@pytest.mark.parametrize("case, target", [("nominal_observed", 1e-3), ("nominal_broadcast_id", 3e-4)])
+def test_the_full_nominal_run_meets_every_nominal_target_and_readme_and_docs_give_it(case, target):
+    """The alert rule's nominal cases at 20,000 each (training/campaign_alert_nominal): the near-miss
+    rate's upper end <= 27 %, P's upper end within its target (both recomputed with scipy's exact
+    Clopper-Pearson from the counts), the collisions those of the committed rule's campaign on the
+    same draws, and the README and docs/safety.md print the rate."""
+    from scipy.stats import binomtest
+
+    g, before = _groups("campaign_alert_nominal")[case], _groups("campaign_protocol")[case]
+    rate, p = g["unnecessary_maneuver_rate"], g["p_collision"]
+    assert p["n"] == 20_000 and rate["n"] == before["unnecessary_maneuver_rate"]["n"]  # the same draws
+    assert binomtest(rate["k"], rate["n"]).proportion_ci(method="exact").high <= 0.27
+    assert binomtest(p["k"], p["n"]).proportion_ci(method="exact").high <= target
+    assert [s["sample"] for s in g["collision_seeds"]] == [s["sample"] for s in before["collision_seeds"]]
+    assert rate["k"] < before["unnecessary_maneuver_rate"]["k"]
+    both = [100 * _groups("campaign_alert_nominal")[c]["unnecessary_maneuver_rate"]["p"]
+            for c in ("nominal_observed", "nominal_broadcast_id")]
+    readme = " ".join((REPO_ROOT / "README.md").read_text().split())
+    assert f"near misses maneuver {both[0]:.1f} % / {both[1]:.1f} %" in readme
+    assert f"{rate['k']} of {rate['n']:,}: {100 * rate['p']:.1f} %" in (REPO_ROOT / "docs/safety.md").read_text()

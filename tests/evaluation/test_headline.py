@@ -163,6 +163,20 @@ def test_readme_safety_numbers_are_the_committed_campaigns():
         assert f"{model['k'] / model['n']:.4f} [{ci.low:.4f}, {ci.high:.4f}]" in (root / page).read_text(), folder
 
 
+def _alert_groups() -> dict:
+    """The README's safety campaign: the alert rule's groups, the nominal ones from its full run
+    (training/campaign_alert_nominal), the rest from training/campaign_alert."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "training"
+    by = {}
+    for folder in ("campaign_alert", "campaign_alert_nominal"):  # the second's nominal groups replace the first's
+        report = json.loads((root / folder / "report.json").read_text())
+        by.update({(g["case"], g["policy"]): g for g in report["groups"]})
+    return by
+
+
 PROTOCOL_CELLS = {"cooperating twin (nominal)": "nominal", "straight, non-cooperating peer": "straight",
                   "ORCA peer": "orca", "200 ms latency, cooperating twin": "latency_200ms"}
 """The README's safety table: its rows and the protocol campaign's case of each, per source."""
@@ -172,14 +186,13 @@ def test_readme_safety_table_is_the_protocol_campaigns():
     """Every cell of the README's safety table (the hedge protocol at its any-peer R_req, both
     coordination sources) is recomputed with scipy from the committed report's counts (an
     independent Clopper-Pearson) and must be the one printed, in its row."""
-    import json
     from pathlib import Path
 
     from scipy.stats import binomtest
 
     root = Path(__file__).resolve().parents[2]
-    report = json.loads((root / "training" / "campaign_protocol" / "report.json").read_text())
-    by = {(g["case"], g["policy"]): g["p_collision"] for g in report["groups"]}
+    by = {k: g["p_collision"] for k, g in _alert_groups().items()}
+    assert by[("nominal_observed", "model")]["n"] == 20_000  # the full nominal run
     lines = (root / "README.md").read_text().splitlines()
     for label, case in PROTOCOL_CELLS.items():
         row = next(line for line in lines if line.startswith(f"| {label} |"))
@@ -201,15 +214,13 @@ PROTOCOL_TARGETS = {("nominal", "observed"): 1e-3, ("nominal", "broadcast_id"): 
 def test_readme_safety_targets_are_met_by_the_committed_counts():
     """The upper bound of every cell, recomputed with scipy from the committed counts, is within its
     target, as the README says; a campaign that adds a collision past a target fails here."""
-    import json
     from pathlib import Path
 
     from scipy.stats import binomtest
 
     root = Path(__file__).resolve().parents[2]
     assert "all met:" in (root / "README.md").read_text()
-    report = json.loads((root / "training" / "campaign_protocol" / "report.json").read_text())
-    by = {(g["case"], g["policy"]): g["p_collision"] for g in report["groups"]}
+    by = {k: g["p_collision"] for k, g in _alert_groups().items()}
     for (case, source), target in PROTOCOL_TARGETS.items():
         pc = by[(f"{case}_{source}", "model")]
         high = binomtest(pc["k"], pc["n"]).proportion_ci(confidence_level=0.95, method="exact").high
