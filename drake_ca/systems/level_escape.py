@@ -68,6 +68,7 @@ def make_view(own, tracks) -> View:
             peers.append(k)
     return View(np.array(p), np.array(v), tuple(peers))
 
+
 def escape_sense(view: View, q: int) -> int:
     """The sense of the own escape from view member ``q``, agreed between the two.
 
@@ -101,7 +102,7 @@ def line_coefficients(breaks, p_line, v_line, t_ref: float) -> np.ndarray:
 
 
 def line_3d(t0: float, t1: float, p, v):
-    """The straight line ``p + v (t - t0)`` (3-D) as a one-segment world plan on [t0, t1]."""
+    """The straight line ``p + v (t - t0)`` (3-D) as a one-segment world plan on [t0, max(t1, t0 + 1 s)]."""
     breaks = np.array([t0, max(t1, t0 + 1.0)])
     c = np.zeros((1, 8, 3))
     c[0, 0], c[0, 1] = np.asarray(p, float)[:3], np.asarray(v, float)[:3] * (breaks[1] - breaks[0])
@@ -128,8 +129,9 @@ class LevelEscape:
 
         With other threats (view members whose lines conflict with the own by ``q``'s closest
         approach + :data:`PREDICTION_AFTER_S`), that escape is kept if it clears all of them by
-        d_col + the monitor's margin; else the best of it, the other sense and the current plan
-        by their smallest clearance (:meth:`clearance`). None: keep the current plan.
+        d_col + the monitor's margin; else the best by their smallest clearance (:meth:`clearance`)
+        of it, the current plan and, when ``q`` will not act on the own UAV (:meth:`acts`), the
+        other sense. None: keep the current plan.
         """
         current = current if current is not None else cruise_line(t, p_line, v_line, self._altitude_m)
         sense = escape_sense(view, q)
@@ -163,7 +165,7 @@ class LevelEscape:
         reaction time): the worse of the two, as the plan cannot know which each will do."""
         ends = [max(closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t), t)
                 + PREDICTION_AFTER_S for i in members]
-        z_range = (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
+        z_range = self._z_range(climb_band_m)
         g = self._cfg.vehicle.gravity_m_s2
         away = [-self._cfg.descent_push_g * g if escape_sense(view, i) > 0 else self._cfg.max_push_g * g
                 for i in members]  # the member goes the other way: down when the own climbs
@@ -181,9 +183,12 @@ class LevelEscape:
         t_end = max(closest_approach_time(p_line, v_line, view.positions[q], view.velocities[q], t), t)
         t_end += PREDICTION_AFTER_S
         line = line_3d(t, t_end, view.positions[0], view.velocities[0])
-        z_range = (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
         return worst_clearance(*line, view.positions[[q]], view.velocities[[q]], t=t, t_end_s=[t_end],
-                               z_range_m=z_range) < self._clear_m
+                               z_range_m=self._z_range(climb_band_m)) < self._clear_m
+
+    def _z_range(self, climb_band_m: float) -> tuple:
+        """The altitudes a peer is predicted inside: the bands below and above the cruise altitude."""
+        return (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
 
     def _plan(self, t, view, q, sense, current, p_line, v_line, climb_band_m) -> tuple:
         """:func:`escape_from` member ``q`` in ``sense`` from the plan ``current``."""
