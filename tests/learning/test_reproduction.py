@@ -126,10 +126,13 @@ def test_emulated_cpu_gives_the_same_run(runs, cpu):
 
 @pytest.mark.slow
 def test_emulation_changes_the_unrounded_arithmetic(runs):
-    """The test above could fail: where this machine has the code paths that the emulation
-    disables, the committed model's unrounded objective differs in its last bits."""
+    """The test above could fail: where this machine's AVX-512 code paths change the committed
+    model's unrounded objective, they change it in its last bits only. Whether they change it at
+    all depends on the CPU: on an Intel AVX-512 machine they did; on an AMD EPYC with AVX-512
+    (Zen 4) all three runs agree bit for bit, and then there is nothing for the grid to absorb."""
     if not any(__cpu_features__.get(f, False) for f in CPUS["avx2"][0].split()):
         pytest.skip("this CPU has no AVX-512: the avx2 emulation is this CPU")
     raw = {cpu: info["raw"] for cpu, (info, _) in runs.items()}
-    assert raw["avx2"] != raw["default"], raw
+    if raw["avx2"] == raw["default"]:
+        pytest.skip(f"this CPU's AVX-512 paths leave the unrounded objective bit for bit ({raw['default']!r})")
     assert abs(raw["avx2"] - raw["default"]) < 1e-11, raw  # ulp-level, far below 1e-9 m
