@@ -74,21 +74,22 @@ def test_the_committed_alert_campaign_meets_the_near_miss_target_and_docs_give_i
 
 @pytest.mark.parametrize("case, target", [("nominal_observed", 1e-3), ("nominal_broadcast_id", 3e-4)])
 def test_the_full_nominal_run_meets_every_nominal_target_and_readme_and_docs_give_it(case, target):
-    """The alert rule's nominal cases at 20,000 each (training/campaign_alert_nominal): the near-miss
-    rate's upper end <= 27 %, P's upper end within its target (both recomputed with scipy's exact
-    Clopper-Pearson from the counts), the collisions those of the committed rule's campaign on the
-    same draws, and the README and docs/safety.md print the rate."""
+    """The alert rule's nominal cases at 30,000 each (training/campaign_alert_nominal; issue 24's count):
+    the near-miss rate's upper end <= 27 %, P's upper end within its target (both recomputed with
+    scipy's exact Clopper-Pearson from the counts), the collisions those of the rule without the
+    confirmation on its 20,000 draws (the first 20,000 here) and none in the 10,000 after, and the
+    README and docs/safety.md print the rate."""
     from scipy.stats import binomtest
 
     g, before = _groups("campaign_alert_nominal")[case], _groups("campaign_protocol")[case]
     rate, p = g["unnecessary_maneuver_rate"], g["p_collision"]
-    assert p["n"] == 20_000 and rate["n"] == before["unnecessary_maneuver_rate"]["n"]  # the same draws
+    assert p["n"] == 30_000 and before["p_collision"]["n"] == 20_000
     assert binomtest(rate["k"], rate["n"]).proportion_ci(method="exact").high <= 0.27
     assert binomtest(p["k"], p["n"]).proportion_ci(method="exact").high <= target
     assert [s["sample"] for s in g["collision_seeds"]] == [s["sample"] for s in before["collision_seeds"]]
-    assert rate["k"] < before["unnecessary_maneuver_rate"]["k"]
+    assert rate["p"] < before["unnecessary_maneuver_rate"]["p"]
     both = [100 * _groups("campaign_alert_nominal")[c]["unnecessary_maneuver_rate"]["p"]
             for c in ("nominal_observed", "nominal_broadcast_id")]
     readme = " ".join((REPO_ROOT / "README.md").read_text().split())
     assert f"near misses maneuver {both[0]:.1f} % / {both[1]:.1f} %" in readme
-    assert f"{rate['k']} of {rate['n']:,}: {100 * rate['p']:.1f} %" in (REPO_ROOT / "docs/safety.md").read_text()
+    assert f"{rate['k']:,} of {rate['n']:,}: {100 * rate['p']:.1f} %" in (REPO_ROOT / "docs/safety.md").read_text()

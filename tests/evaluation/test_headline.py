@@ -192,7 +192,7 @@ def test_readme_safety_table_is_the_protocol_campaigns():
 
     root = Path(__file__).resolve().parents[2]
     by = {k: g["p_collision"] for k, g in _alert_groups().items()}
-    assert by[("nominal_observed", "model")]["n"] == 20_000  # the full nominal run
+    assert by[("nominal_observed", "model")]["n"] == 30_000  # the full nominal run
     lines = (root / "README.md").read_text().splitlines()
     for label, case in PROTOCOL_CELLS.items():
         row = next(line for line in lines if line.startswith(f"| {label} |"))
