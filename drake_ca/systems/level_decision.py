@@ -34,11 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
-from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import (
-    PREDICTION_AFTER_S,
     VERTICAL_SPEED_THRESHOLD_M_S,
-    closest_approach_time,
     evaluate,
     predicted_min_separation,
 )
@@ -59,6 +56,7 @@ from drake_ca.systems.level_escape import (
     escape_sense,
     line_coefficients,
     make_view,
+    prediction_end,
 )
 
 REST_M = 1e-6
@@ -76,7 +74,6 @@ class LevelDecider:
             as_vertical_config(config),
             float(altitude_m),
         )
-        self._clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
         self._escape = LevelEscape(config, altitude_m)
 
     def _at_cruise(self, z: float, vz: float) -> bool:
@@ -221,11 +218,9 @@ class LevelDecider:
             return {**out, "cluster": joined, "threat": threat}
         for peer in direct:
             i = view.index_of(peer)
-            t_c = closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t)
-            d, _ = predicted_min_separation(
-                *current, view.positions[i], view.velocities[i], t, max(t_c, t) + PREDICTION_AFTER_S
-            )
-            if d < self._clear_m:
+            t_end = prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t)
+            d, _ = predicted_min_separation(*current, view.positions[i], view.velocities[i], t, t_end)
+            if d < self._escape.clear_m:
                 out = self._escape.escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
                 return {"cluster": joined} if out is None else {**out, "cluster": joined, "threat": peer}
         return {"cluster": joined}

@@ -91,6 +91,12 @@ def escape_sense(view: View, q: int) -> int:
     return 1 if keys[0] > keys[1] else -1
 
 
+def prediction_end(p_line, v_line, p_peer, v_peer, t: float) -> float:
+    """The end of a prediction against a peer: its horizontal closest approach to the own nominal
+    line (not before ``t``) + :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`."""
+    return max(closest_approach_time(p_line, v_line, p_peer, v_peer, t), t) + PREDICTION_AFTER_S
+
+
 def line_coefficients(breaks, p_line, v_line, t_ref: float) -> np.ndarray:
     """``(S, 8, 3)`` normalised coefficients of the line ``p_line + v_line (t - t_ref)`` in x-y, 0 in z."""
     b = np.asarray(breaks, dtype=float)
@@ -122,7 +128,8 @@ class LevelEscape:
 
     def __init__(self, config: EncounterConfig, altitude_m: float) -> None:
         self._config, self._cfg, self._altitude_m = config, as_vertical_config(config), float(altitude_m)
-        self._clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
+        self.clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
+        """d_col + the monitor's margin: the clearance a plan must keep (m)."""
 
     def escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict | None:
         """The escape from view member ``q`` in the sense both agree on (:func:`escape_sense`).
@@ -139,7 +146,7 @@ class LevelEscape:
         threats = self.threats(view, q)
         if len(threats) > 1:
             best = self.clearance(esc.breaks_s, c, view, threats, t, p_line, v_line, climb_band_m)
-            if best < self._clear_m:
+            if best < self.clear_m:
                 d_keep = self.clearance(*current, view, threats, t, p_line, v_line, climb_band_m)
                 d_other = -math.inf
                 if not self.acts(view, q, t, p_line, v_line, climb_band_m):  # q will not take the other role
@@ -163,8 +170,7 @@ class LevelEscape:
         """The own plan's smallest predicted distance to ``members``, each flying on at its constant
         velocity or escaping from the own UAV in the sense the two agree on (its push after the
         reaction time): the worse of the two, as the plan cannot know which each will do."""
-        ends = [max(closest_approach_time(p_line, v_line, view.positions[i], view.velocities[i], t), t)
-                + PREDICTION_AFTER_S for i in members]
+        ends = [prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t) for i in members]
         z_range = self._z_range(climb_band_m)
         g = self._cfg.vehicle.gravity_m_s2
         away = [-self._cfg.descent_push_g * g if escape_sense(view, i) > 0 else self._cfg.max_push_g * g
@@ -180,11 +186,10 @@ class LevelEscape:
         """Whether member ``q`` will act on the own UAV: the two flying on at their constant 3-D
         velocities (as ``q``'s check of its own plan predicts the own UAV) come closer than
         d_col + the monitor's margin. A ``q`` already climbing or descending clear does not."""
-        t_end = max(closest_approach_time(p_line, v_line, view.positions[q], view.velocities[q], t), t)
-        t_end += PREDICTION_AFTER_S
+        t_end = prediction_end(p_line, v_line, view.positions[q], view.velocities[q], t)
         line = line_3d(t, t_end, view.positions[0], view.velocities[0])
         return worst_clearance(*line, view.positions[[q]], view.velocities[[q]], t=t, t_end_s=[t_end],
-                               z_range_m=self._z_range(climb_band_m)) < self._clear_m
+                               z_range_m=self._z_range(climb_band_m)) < self.clear_m
 
     def _z_range(self, climb_band_m: float) -> tuple:
         """The altitudes a peer is predicted inside: the bands below and above the cruise altitude."""
@@ -224,4 +229,4 @@ class LevelEscape:
 
 
 __all__ = ["AT_CRUISE_M", "LevelEscape", "View", "cruise_line", "escape_sense", "line_3d", "line_coefficients",
-           "make_view"]
+           "make_view", "prediction_end"]
