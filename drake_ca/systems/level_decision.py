@@ -11,19 +11,22 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   from the cluster's first to its last conflict. A member already off its cruise altitude (it
   decided earlier): the levels cannot be shared, and the own UAV escapes from its threat
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
-  lower down (:func:`escape_sense`: both agree, as both see the same two altitudes). With
-  other threats the escape is checked against all of them (:mod:`drake_ca.systems.level_escape`;
-  docs/traffic.md, "Several threats"): kept if it clears every one, else the best of it, the
-  current plan and (when the threat will not act) the other sense.
+  lower down (:func:`escape_sense`: both agree, as both see the same two states; at equal
+  altitudes a maneuver begun goes on, else the two-UAV roles decide). With other threats the
+  escape is checked against all of them (:mod:`drake_ca.systems.level_escape`; docs/traffic.md,
+  "Several threats"): kept if it clears every one, else the best of it, escapes stopping part
+  of the way, the current plan and (when the threat will not act) the other sense.
 * **After it** (:meth:`LevelDecider.redecide`): the own cluster *grows* when a UAV outside it
   comes into a trigger with a member. If the own plan has not moved yet (still in its reaction
   time, or back on the line at rest), the UAV decides again as at the trigger, with the grown
   cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
   millimetre) still ends with one level each, planned at its last trigger. Otherwise only a
   newcomer in a trigger with the own UAV (a *new threat*) matters: if the current plan keeps it
-  at least d_col + the monitor's margin away (the monitor's prediction: the own plan exactly, the
-  peer at its constant 3-D velocity) nothing changes; else the UAV escapes from it, from its
-  current state. Either way the newcomers join the cluster.
+  at least d_col + the monitor's margin away (the own plan exactly, the peer anywhere between
+  flying on at its constant 3-D velocity and levelling off now:
+  :meth:`drake_ca.systems.level_escape.LevelEscape.clearance` without its escape) nothing
+  changes; else the UAV escapes from it, from its current state. Either way the newcomers join
+  the cluster.
 
 A member is *at cruise* when its altitude is within :data:`AT_CRUISE_M` of the cruise altitude and
 its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`).
@@ -34,11 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
-from drake_ca.core.vertical.escape import (
-    VERTICAL_SPEED_THRESHOLD_M_S,
-    evaluate,
-    predicted_min_separation,
-)
+from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S, evaluate
 from drake_ca.core.vertical.level_plan import level_plan, level_shapes
 from drake_ca.core.vertical.levels import (
     cluster_of,
@@ -56,7 +55,6 @@ from drake_ca.systems.level_escape import (
     escape_sense,
     line_coefficients,
     make_view,
-    prediction_end,
 )
 
 REST_M = 1e-6
@@ -218,8 +216,9 @@ class LevelDecider:
             return {**out, "cluster": joined, "threat": threat}
         for peer in direct:
             i = view.index_of(peer)
-            t_end = prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t)
-            d, _ = predicted_min_separation(*current, view.positions[i], view.velocities[i], t, t_end)
+            # flying on or levelling off (a newcomer braking at its own level: the pigeonhole of two
+            # pairs' descents), not its escape: it has not seen the own UAV as a threat yet
+            d = self._escape.clearance(*current, view, [i], t, p_line, v_line, climb_band_m, escaping=False)
             if d < self._escape.clear_m:
                 out = self._escape.escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
                 return {"cluster": joined} if out is None else {**out, "cluster": joined, "threat": peer}

@@ -8,11 +8,13 @@ or a newcomer its moved plan does not clear). The escape is the monitor's
 (:func:`escape_sense`). Its *threats* are that member and every other UAV whose straight line
 conflicts with the own no later than :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`
 after the member's closest approach. With the member alone the escape is taken as it is. With
-others it is taken if it clears every threat by d_col + the monitor's margin, each threat
-predicted at its constant 3-D velocity and escaping from the own UAV in its agreed sense, the
-worse of the two (:meth:`LevelEscape.clearance`); else the best by that clearance of the escape,
-the current plan and, when the member will not act on the own UAV (:meth:`LevelEscape.acts`),
-the other sense.
+others it is taken if it clears every threat by d_col + the monitor's margin, where each threat
+may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off, and
+escaping from the own UAV as it would plan it (:meth:`LevelEscape.clearance`). Else the UAV
+takes the best by that clearance of: the escape, *bounded* escapes in the same sense that stop
+part of the way to the band's edge (:data:`BOUNDED_FRACTIONS`: between two threats), the current
+plan and, when the member will not act on the own UAV (:meth:`LevelEscape.acts`), the full and
+bounded escapes in the other sense.
 """
 
 from __future__ import annotations
@@ -25,10 +27,16 @@ import numpy as np
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.sensing import MonitorConfig
 from drake_ca.core.vertical.escape import PREDICTION_AFTER_S, closest_approach_time
-from drake_ca.core.vertical.level_plan import escape_from, worst_clearance
+from drake_ca.core.vertical.level_plan import envelope_clearance, escape_from
 from drake_ca.core.vertical.levels import conflict_edges, order_keys
 from drake_ca.core.vertical.monitor_rule import band_of
 
+BOUNDED_FRACTIONS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.45, 0.65)
+"""Where the bounded escapes stop: these fractions of the way from the own altitude to the band's
+edge on their side (the full escape goes all the way)."""
+TIE_VZ_M_S = 0.1
+"""A UAV moving away from its cruise altitude faster than this (m/s) has begun a maneuver
+(:func:`leaving`)."""
 AT_CRUISE_M = 0.1
 """A UAV within this of its cruise altitude (and climbing slower than 0.5 m/s) is at cruise."""
 
@@ -69,26 +77,42 @@ def make_view(own, tracks) -> View:
     return View(np.array(p), np.array(v), tuple(peers))
 
 
-def escape_sense(view: View, q: int) -> int:
+def escape_sense(view: View, q: int, altitude_m: float) -> int:
     """The sense of the own escape from view member ``q``, agreed between the two.
 
-    The higher one now climbs and the lower descends; at equal altitudes (within
-    :data:`AT_CRUISE_M`) the levels' order decides (the larger course climbs,
-    :func:`drake_ca.core.vertical.levels.order_keys`). Both compute it from the same two states
-    (exact with perfect sensing).
+    The higher one now climbs and the lower descends. At equal altitudes (within
+    :data:`AT_CRUISE_M`):
+
+    1. one of the two *leaving* the cruise altitude (:func:`leaving`: a maneuver begun) goes on
+       the way it goes (both leaving: the one climbing faster climbs);
+    2. else (both at it, or braking back to it) the levels' order (the larger course climbs,
+       :func:`drake_ca.core.vertical.levels.order_keys`).
+
+    Both compute it from the same two states (exact with perfect sensing).
 
     Args:
         view: What the own UAV senses (index 0 itself).
         q: The view index of the other UAV.
+        altitude_m: The cruise altitude (m).
 
     Returns:
         +1 (climb) or -1 (descend).
     """
-    dz = float(view.positions[0, 2] - view.positions[q, 2])
+    z, vz = view.positions[[0, q], 2], view.velocities[[0, q], 2]
+    dz = float(z[0] - z[1])
     if abs(dz) > AT_CRUISE_M:
         return 1 if dz > 0.0 else -1
+    away = [leaving(z[k], vz[k], altitude_m) for k in (0, 1)]
+    if any(away):
+        return 1 if float(vz[0] - vz[1]) > 0.0 else -1
     keys = order_keys(view.positions[[0, q], :2], view.velocities[[0, q], :2])
     return 1 if keys[0] > keys[1] else -1
+
+
+def leaving(z: float, vz: float, altitude_m: float) -> bool:
+    """Moving away from the cruise altitude (or from it) faster than :data:`TIE_VZ_M_S`: a
+    maneuver begun, not one braking back (m, m/s)."""
+    return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz >= 0.0
 
 
 def prediction_end(p_line, v_line, p_peer, v_peer, t: float) -> float:
@@ -136,26 +160,33 @@ class LevelEscape:
 
         With other threats (view members whose lines conflict with the own by ``q``'s closest
         approach + :data:`PREDICTION_AFTER_S`), that escape is kept if it clears all of them by
-        d_col + the monitor's margin; else the best by their smallest clearance (:meth:`clearance`)
-        of it, the current plan and, when ``q`` will not act on the own UAV (:meth:`acts`), the
-        other sense. None: keep the current plan.
+        d_col + the monitor's margin; else the best by their smallest clearance (:meth:`clearance`;
+        ties: the earlier) of it, the bounded escapes in its sense, the current plan (kept on a
+        tie) and, when ``q`` will not act on the own UAV (:meth:`acts`), the full and bounded
+        escapes in the other sense. None: keep the current plan.
         """
         current = current if current is not None else cruise_line(t, p_line, v_line, self._altitude_m)
-        sense = escape_sense(view, q)
+        sense = escape_sense(view, q, self._altitude_m)
         esc, c = self._plan(t, view, q, sense, current, p_line, v_line, climb_band_m)
         threats = self.threats(view, q)
         if len(threats) > 1:
-            best = self.clearance(esc.breaks_s, c, view, threats, t, p_line, v_line, climb_band_m)
+            def score(plan):
+                return self.clearance(*plan, view, threats, t, p_line, v_line, climb_band_m)
+
+            best = score((esc.breaks_s, c))
             if best < self.clear_m:
-                d_keep = self.clearance(*current, view, threats, t, p_line, v_line, climb_band_m)
-                d_other = -math.inf
-                if not self.acts(view, q, t, p_line, v_line, climb_band_m):  # q will not take the other role
-                    other, c_other = self._plan(t, view, q, -sense, current, p_line, v_line, climb_band_m)
-                    d_other = self.clearance(other.breaks_s, c_other, view, threats, t, p_line, v_line, climb_band_m)
-                if d_keep > best and d_keep >= d_other:
+                senses = (sense,) if self.acts(view, q, t, p_line, v_line, climb_band_m) else (sense, -sense)
+                options = [(best, 0, esc, c, sense)]
+                for s_ in senses:  # the full escape, then the bounded ones, nearest first
+                    plans = [] if s_ == sense else [self._plan(t, view, q, s_, current, p_line, v_line, climb_band_m)]
+                    plans += [self._plan(t, view, q, s_, current, p_line, v_line, climb_band_m, limit_m=z)
+                              for z in self._limits(view, s_, climb_band_m)]
+                    options += [(score((e.breaks_s, ce)), len(options), e, ce, s_) for e, ce in plans]
+                d_keep = score(current)
+                d, _, e, ce, s_ = max(options, key=lambda o: (o[0], -o[1]))
+                if d_keep >= d:
                     return None
-                if d_other > best:
-                    esc, c, sense = other, c_other, -sense
+                esc, c, sense = e, ce, s_
         return {
             "breaks": esc.breaks_s,
             "coefficients": c,
@@ -166,38 +197,59 @@ class LevelEscape:
             "inputs": (),
         }
 
-    def clearance(self, breaks_s, coefficients, view: View, members, t, p_line, v_line, climb_band_m) -> float:
-        """The own plan's smallest predicted distance to ``members``, each flying on at its constant
-        velocity or escaping from the own UAV in the sense the two agree on (its push after the
-        reaction time): the worse of the two, as the plan cannot know which each will do."""
-        ends = [prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t) for i in members]
-        z_range = self._z_range(climb_band_m)
-        g = self._cfg.vehicle.gravity_m_s2
-        away = [-self._cfg.descent_push_g * g if escape_sense(view, i) > 0 else self._cfg.max_push_g * g
-                for i in members]  # the member goes the other way: down when the own climbs
-        p, v = view.positions[members], view.velocities[members]
-        return min(
-            worst_clearance(breaks_s, coefficients, p, v, t=t, t_end_s=ends, z_range_m=z_range),
-            worst_clearance(breaks_s, coefficients, p, v, t=t, t_end_s=ends, z_range_m=z_range,
-                            peers_a_m_s2=away, reaction_s=self._cfg.reaction_time_s),
-        )
+    def clearance(self, breaks_s, coefficients, view: View, members, t, p_line, v_line, climb_band_m, *,
+                  escaping: bool = True) -> float:
+        """The own plan's smallest predicted distance to ``members``, each anywhere between flying
+        on at its constant climb rate, levelling off now (a member at the end of its maneuver, or
+        braking back to its cruise altitude) and, with ``escaping``, escaping from the own UAV in
+        the sense the two agree on (:meth:`escape_of`): the envelope of the three
+        (:func:`~drake_ca.core.vertical.level_plan.envelope_clearance`), as the plan cannot know
+        what each will do."""
+        z_range, d = self._z_range(climb_band_m), math.inf
+        for i in members:
+            t_end = prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t)
+            plans = (self.escape_of(view, i, t, climb_band_m),) if escaping else ()
+            d = min(d, envelope_clearance(breaks_s, coefficients, view.positions[i], view.velocities[i], t=t,
+                                          t_end_s=t_end, z_range_m=z_range, peer_plans=plans))
+        return d
+
+    def escape_of(self, view: View, i: int, t, climb_band_m) -> tuple:
+        """Member ``i``'s escape from the own UAV as ``i`` would plan it (:func:`escape_from` in the
+        sense the two agree on, from its state now at no acceleration, on its straight line):
+        its world plan ``(breaks, coefficients)``."""
+        p, v = view.positions[i], view.velocities[i]
+        esc, c = escape_from(t=t, breaks_s=line_3d(t, t + 1.0, p, v)[0], coefficients=line_3d(t, t + 1.0, p, v)[1],
+                             p_line=p[:2], v_line=v[:2], p_oth=view.positions[0], v_oth=view.velocities[0],
+                             sense=-escape_sense(view, i, self._altitude_m), config=self._config, altitude_m=self._altitude_m,
+                             climb_band_m=climb_band_m)
+        return esc.breaks_s, c
 
     def acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
-        """Whether member ``q`` will act on the own UAV: the two flying on at their constant 3-D
-        velocities (as ``q``'s check of its own plan predicts the own UAV) come closer than
-        d_col + the monitor's margin. A ``q`` already climbing or descending clear does not."""
+        """Whether member ``q`` may act on the own UAV: the own UAV flying on at its constant 3-D
+        velocity (as ``q``'s check of its own plan predicts it) and ``q`` flying on or levelling off
+        (:meth:`clearance` without the escape) come closer than d_col + the monitor's margin. Only
+        a ``q`` clear either way (climbing or descending clear, and clear were it to stop there)
+        does not."""
         t_end = prediction_end(p_line, v_line, view.positions[q], view.velocities[q], t)
         line = line_3d(t, t_end, view.positions[0], view.velocities[0])
-        return worst_clearance(*line, view.positions[[q]], view.velocities[[q]], t=t, t_end_s=[t_end],
-                               z_range_m=self._z_range(climb_band_m)) < self.clear_m
+        return self.clearance(*line, view, [q], t, p_line, v_line, climb_band_m, escaping=False) < self.clear_m
+
+    def _limits(self, view: View, sense: int, climb_band_m: float) -> list:
+        """The altitudes a bounded escape in ``sense`` stops at: :data:`BOUNDED_FRACTIONS` of the
+        way from the own altitude to that side of the band (those beyond the own altitude)."""
+        z0 = float(view.positions[0, 2])
+        edge = self._altitude_m + sense * band_of(sense, self._cfg, climb_band_m)
+        return [z0 + f * (edge - z0) for f in BOUNDED_FRACTIONS if sense * (edge - z0) * f > 0.0]
 
     def _z_range(self, climb_band_m: float) -> tuple:
         """The altitudes a peer is predicted inside: the bands below and above the cruise altitude."""
         return (self._altitude_m - band_of(-1, self._cfg), self._altitude_m + band_of(1, self._cfg, climb_band_m))
 
-    def _plan(self, t, view, q, sense, current, p_line, v_line, climb_band_m) -> tuple:
-        """:func:`escape_from` member ``q`` in ``sense`` from the plan ``current``."""
+    def _plan(self, t, view, q, sense, current, p_line, v_line, climb_band_m, limit_m=None) -> tuple:
+        """:func:`escape_from` member ``q`` in ``sense`` from the plan ``current`` (``limit_m``: a
+        bounded escape's stop)."""
         return escape_from(
+            limit_m=limit_m,
             t=t,
             breaks_s=current[0],
             coefficients=current[1],

@@ -10,12 +10,12 @@ import pytest
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.vertical.escape import evaluate
 from drake_ca.core.vertical.level_plan import (
+    envelope_clearance,
     escape_from,
     level_altitudes,
     level_plan,
     level_shapes,
     level_spacing_m,
-    worst_clearance,
 )
 
 CFG = VerticalEncounterConfig()
@@ -115,29 +115,46 @@ def test_the_escape_keeps_the_current_state_and_pushes_in_its_sense():
                     p_oth=p_oth, v_oth=v_oth, sense=0, config=CFG, altitude_m=alt, climb_band_m=20.0)
 
 
+def test_a_bounded_escape_stops_at_its_limit():
+    # from rest at cruise, a climb against a threat 2 s away would go far beyond +1.5 m; bounded
+    # there (limit_m), the push is cut so that braking at push / brake_ratio just reaches it
+    alt = 10.0
+    breaks, coeffs = np.array([0.0, 5.0]), np.zeros((1, 8, 3))
+    coeffs[0, 1, 0], coeffs[0, 0, 2] = V * 5.0, alt
+    p_oth, v_oth = np.array([1.0 * V + 2 * V * 2.0, 0.0, alt]), np.array([-V, 0.0, 0.0])
+    kw = dict(t=1.0, breaks_s=breaks, coefficients=coeffs, p_line=np.array([V, 0.0]), v_line=np.array([V, 0.0]),
+              p_oth=p_oth, v_oth=v_oth, sense=1, config=CFG, altitude_m=alt, climb_band_m=20.0)
+    tt = np.linspace(1.0, 8.0, 7001)
+    full = escape_from(**kw)
+    bounded = escape_from(**kw, limit_m=alt + 1.5)
+    assert evaluate(full[0].breaks_s, full[1], tt)[:, 2].max() > alt + 10.0
+    top = evaluate(bounded[0].breaks_s, bounded[1], tt)[:, 2].max()
+    assert top == pytest.approx(alt + 1.5, abs=1e-6) and top <= alt + 1.5 + 1e-9
+
+
 def _line(t0, t1, p, v):
     c = np.zeros((1, 8, 3))
     c[0, 0], c[0, 1] = p, np.asarray(v, float) * (t1 - t0)
     return np.array([t0, t1]), c
 
 
-def test_worst_clearance_is_the_closed_form_closest_approach_of_straight_lines():
+def test_the_envelope_clearance_is_the_closed_form_distance_to_the_envelope_of_the_predictions():
     # own level at 10 m along +x; a peer head-on 40 m ahead, 1 m to the side, 2 m up and
-    # climbing at 1 m/s: the closest approach of two straight lines is at t = 40 / (2 V), where
-    # the distance is sqrt(1 + (2 + t)^2). With the peer's band capped at 10.5 m it is
-    # sqrt(1 + 0.5^2) (the peer held at the cap from the start)
+    # climbing at 1 m/s. Its envelope is [12, 12 + s] (levelling off at 12 m, or climbing on):
+    # the own plan is 2 m below it throughout, so the smallest distance is at the horizontal
+    # closest approach, sqrt(1 + 2^2). With the peer's band capped at 10.5 m the climb is held
+    # there and the envelope is [10.5, 12]: sqrt(1 + 0.5^2)
     t_c = 40.0 / (2 * V)
     breaks, c = _line(1.0, 9.0, [0.0, 0.0, 10.0], [V, 0.0, 0.0])
-    peer_p, peer_v = [[40.0, 1.0, 12.0]], [[-V, 0.0, 1.0]]
-    exact = math.hypot(1.0, 2.0 + t_c)
-    d = worst_clearance(breaks, c, peer_p, peer_v, t=1.0, t_end_s=[1.0 + t_c + 1.0], z_range_m=(0.0, 100.0))
-    assert d == pytest.approx(exact, abs=0.01 * 2 * V)  # the 20 ms sampling: 2 V x 10 ms of path at most
-    assert d >= exact - 1e-12
-    capped = worst_clearance(breaks, c, peer_p, peer_v, t=1.0, t_end_s=[1.0 + t_c + 1.0], z_range_m=(0.0, 10.5))
-    assert capped == pytest.approx(math.hypot(1.0, 0.5), abs=1e-3)
-    # a peer accelerating down at 2 m/s^2 after 0.5 s: z = 12 - (t - 0.5)^2 at the approach
-    dz = 2.0 - (t_c - 0.5) ** 2
-    accel = worst_clearance(breaks, c, [[40.0, 1.0, 12.0]], [[-V, 0.0, 0.0]], t=1.0, t_end_s=[1.0 + t_c],
-                            z_range_m=(0.0, 100.0), peers_a_m_s2=[-2.0], reaction_s=0.5)
-    assert accel <= math.hypot(1.0, dz) + 1e-9
-    assert worst_clearance(breaks, c, np.zeros((0, 3)), np.zeros((0, 3)), t=1.0, t_end_s=[], z_range_m=(0, 1)) == math.inf
+    peer_p, peer_v = [40.0, 1.0, 12.0], [-V, 0.0, 1.0]
+    kw = dict(t=1.0, t_end_s=1.0 + t_c + 1.0)
+    d = envelope_clearance(breaks, c, peer_p, peer_v, z_range_m=(0.0, 100.0), **kw)
+    assert d == pytest.approx(math.sqrt(5.0), abs=0.01 * 2 * V)  # the 20 ms sampling: 2 V x 10 ms of path
+    assert d >= math.sqrt(5.0) - 1e-12
+    capped = envelope_clearance(breaks, c, peer_p, peer_v, z_range_m=(0.0, 10.5), **kw)
+    assert capped == pytest.approx(math.hypot(1.0, 0.5), abs=0.01 * 2 * V)
+    # a plan the peer may fly that goes down from 12 m to 8 m by the closest approach: the
+    # envelope there is [8, 12 + t_c] and holds the own 10 m, so only the 1 m to the side is left
+    down = _line(1.0, 1.0 + t_c, [40.0, 1.0, 12.0], [-V, 0.0, -4.0 / t_c])
+    inside = envelope_clearance(breaks, c, peer_p, peer_v, z_range_m=(0.0, 100.0), peer_plans=[down], **kw)
+    assert inside == pytest.approx(1.0, abs=0.01 * 2 * V)

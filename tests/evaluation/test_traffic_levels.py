@@ -159,37 +159,56 @@ def test_the_cli_flies_the_levels():
     assert out["roles"] == {"climb": 3, "descend": 1, "level": 0} and out["max_climb_m"] <= 20.01
 
 
-@pytest.mark.slow  # four 10-UAV flights of 10 s: about 5 s
-def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
-    # The levels' failures in training/campaign_traffic_nominal (flights 20261224:300:820 and :828,
-    # docs/traffic.md "Several threats"): a UAV at cruise escapes from a member already off its
-    # altitude, in the sense the two agree on, into a third UAV it did not look at. In 820 u08
-    # descended from u02 (holding 8 m up) onto u03 (holding 1.44 m down); in 828 u04 descended
-    # from u08 (climbing) onto u03 (descending). Each choice is now also checked against every
-    # threat of the escape: 820 keeps its line, 828 climbs. The old rule collides in both (the
-    # test's power: `single_threat` restores it); flight 744, two UAVs both climbing to the top of
-    # the band, is the failure left.
+def _random_flight(model, index):
+    """Flight ``index`` at 300 per km^2 of training/campaign_traffic_nominal's draws (and
+    campaign_traffic_escape's: the same seed), with the levels at the model's R_req."""
     from drake_ca.core.paths import REPO_ROOT
     from drake_ca.core.traffic import random_traffic
     from drake_ca.evaluation.campaign.traffic import detection_range_of
     from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
-    from drake_ca.systems.level_escape import LevelEscape
 
     config = load_traffic_config(REPO_ROOT / "training/campaign_traffic_nominal/config.toml")
     batch, enc = model
-    r = detection_range_of(config)
+    scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
+                              seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
+                              collision_distance_m=enc.collision_distance_m)
+    return fly_traffic(scenario, policy=batch, config=enc, detection_range_m=detection_range_of(config),
+                       protocol=LEVELS)
 
-    def fly(index):
-        scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
-                                  seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
-                                  collision_distance_m=enc.collision_distance_m)
-        return fly_traffic(scenario, policy=batch, config=enc, detection_range_m=r, protocol=LEVELS)
 
-    for index, pair in ((820, ("u03", "u08")), (828, ("u03", "u04"))):
-        res = fly(index)
-        assert min(res.pair_separation_m.values()) > res.collision_distance_m, index
+@pytest.mark.slow  # eleven 10-UAV flights of 10 s: about 15 s
+def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
+    # The levels' failures in the random-traffic campaigns (seed 20261224:300:<flight>;
+    # docs/traffic.md, "Several threats"), each a UAV escaping from one member of its cluster
+    # into another. Each is clear now, and each fails again when the piece of the escape that
+    # closes it is taken out (the test's power):
+    # - 820, 828, 1263: an escape that stops between two threats (bounded; 828 and 1263 collide
+    #   without it);
+    # - 744: two UAVs climbing together, one escaping below the other's predicted escape;
+    # - 1168: a UAV 0.14 s into a descent, which an escape's tie at equal altitudes must not turn
+    #   up (`leaving`);
+    # - 1399: two pairs' descenders meeting at the same level, which the re-decision's check
+    #   sees by a newcomer levelling off;
+    # - 218: a UAV braking back to cruise meets one deciding as a pair; it is not `leaving`, and
+    #   the two break their tie by the levels' order (a tie broken by the climb rate collides).
+    from drake_ca.systems import level_escape
+
+    d_col = model[1].collision_distance_m
+    for index in (744, 820, 828, 1168, 1263, 1399, 218):
+        res = _random_flight(model, index)
+        assert min(res.pair_separation_m.values()) > d_col, index
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+    straight = level_escape.line_3d
+    broken = {
+        "bounded": (lambda mp: mp.setattr(level_escape, "BOUNDED_FRACTIONS", ()), 1263, ("u05", "u07")),
+        "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band:
+                                            straight(t, t + 1.0, view.positions[i], view.velocities[i])),
+                      744, ("u00", "u07")),
+        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), 1168, ("u01", "u06")),
+        "climb rate": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: abs(vz) > 0.1),
+                       218, ("u02", "u06")),
+    }
+    for name, (patch, index, pair) in broken.items():
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(LevelEscape, "threats", lambda self, view, q: [q])  # single_threat: the old rule
-            assert fly(index).pair_separation_m[pair] < res.collision_distance_m, index
-    assert fly(744).pair_separation_m[("u00", "u07")] < enc.collision_distance_m
+            patch(mp)
+            assert _random_flight(model, index).pair_separation_m[pair] < d_col, name

@@ -32,7 +32,6 @@ climbs).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,6 +185,7 @@ def escape_from(
     config: EncounterConfig,
     altitude_m: float,
     climb_band_m: float,
+    limit_m: float | None = None,
 ) -> tuple:
     """A new own plan from the current one's state: the monitor's escape in ``sense``.
 
@@ -205,6 +205,8 @@ def escape_from(
         config: The encounter's settings (vertical family).
         altitude_m: The cruise altitude (m).
         climb_band_m: The band above the cruise altitude (m; 0: the config's band).
+        limit_m: The altitude the push is cut at instead of that side of the band (m, absolute;
+            a *bounded* escape, stopping between two threats); None: the band.
 
     Returns:
         ``(escape, world coefficients (S, 8, 3))``: the :class:`Escape` and its plan in world
@@ -232,49 +234,51 @@ def escape_from(
         reaction_s=cfg.reaction_time_s,
         hold_s=cfg.hold_factor * max(t_cpa - t, cfg.reaction_time_s),
         cruise_altitude_m=altitude_m,
-        band_m=band_of(sense, cfg, climb_band_m),
+        band_m=band_of(sense, cfg, climb_band_m) if limit_m is None else sense * (float(limit_m) - altitude_m),
         reverse_fully=True,
     )
     return esc, escape_coefficients(esc, p_line, v_line, t)
 
 
 CHOICE_STEP_S = 0.02
-"""The sampling of :func:`worst_clearance` (s): it ranks plans, a few cm of path at the speeds."""
+"""The sampling of :func:`envelope_clearance` (s): it ranks plans, a few cm of path at the speeds."""
 
 
-def worst_clearance(breaks_s, coefficients, peers_p, peers_v, *, t: float, t_end_s, z_range_m,
-                    peers_a_m_s2=None, reaction_s: float = 0.0) -> float:
-    """The smallest predicted 3-D distance from an own plan to any of several peers.
+def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_end_s: float, z_range_m,
+                       peer_plans=()) -> float:
+    """The smallest predicted 3-D distance from an own plan to a peer whose altitude is anywhere
+    in the *envelope* of its predictions.
 
-    Each peer flies on at its constant 3-D velocity, from ``reaction_s`` on with a constant
-    vertical acceleration of its own (0 without ``peers_a_m_s2``), its altitude held inside
-    ``z_range_m`` (a climbing peer stops at the top of its band, not above it), from ``t`` until
-    its own ``t_end_s``.
+    The peer flies on its straight horizontal line ``peer_p + peer_v (s - t)``. Its altitude at
+    each instant is anywhere between the lowest and the highest of: its constant climb rate (held
+    inside ``z_range_m``: a climbing peer stops at the top of its band, not above it), its
+    altitude now (levelling off), and the altitude of each plan in ``peer_plans``. So a peer doing
+    anything in between (braking earlier than a full escape, say) is covered too: the own plan
+    counts as clear of it only outside that envelope. Sampled every :data:`CHOICE_STEP_S` from
+    ``t`` to ``t_end_s``.
 
     Args:
         breaks_s: The own plan's breaks (s).
         coefficients: Its normalised world coefficients ``(S, 8, 3)``, absolute z.
-        peers_p: ``(k, 3)`` the peers' positions at ``t`` (m).
-        peers_v: ``(k, 3)`` their velocities (m/s).
+        peer_p: The peer's position at ``t`` (m, 3-D).
+        peer_v: Its velocity (m/s, 3-D).
         t: Now (s).
-        t_end_s: ``(k,)`` the end of each peer's prediction (s, absolute).
-        z_range_m: ``(lowest, highest)`` altitude a peer is predicted at (m).
-        peers_a_m_s2: ``(k,)`` each peer's vertical acceleration after ``reaction_s`` (m/s^2).
-        reaction_s: When the accelerations start (s after ``t``).
+        t_end_s: The end of the prediction (s, absolute).
+        z_range_m: ``(lowest, highest)`` altitude of the constant climb rate's prediction (m).
+        peer_plans: World plans ``(breaks, coefficients)`` the peer may fly (their altitudes).
 
     Returns:
-        The smallest distance (m; infinite without peers).
+        The smallest distance (m).
     """
-    worst = math.inf
-    p_all, v_all, ends = np.asarray(peers_p, float), np.asarray(peers_v, float), np.asarray(t_end_s, float)
-    acc = np.zeros(len(ends)) if peers_a_m_s2 is None else np.asarray(peers_a_m_s2, float)
-    for p, v, t1, a in zip(p_all, v_all, ends, acc, strict=True):
-        tt = np.linspace(t, max(t1, t + CHOICE_STEP_S), max(int(np.ceil((t1 - t) / CHOICE_STEP_S)), 1) + 1)
-        peer = p + v * (tt - t)[:, None]
-        peer[:, 2] += 0.5 * a * np.maximum(tt - t - reaction_s, 0.0) ** 2
-        peer[:, 2] = np.clip(peer[:, 2], *z_range_m)
-        worst = min(worst, float(np.min(np.linalg.norm(evaluate(breaks_s, coefficients, tt) - peer, axis=1))))
-    return worst
+    p, v = np.asarray(peer_p, float), np.asarray(peer_v, float)
+    tt = np.linspace(t, max(t_end_s, t + CHOICE_STEP_S), max(int(np.ceil((t_end_s - t) / CHOICE_STEP_S)), 1) + 1)
+    own = evaluate(breaks_s, coefficients, tt)
+    z = [np.clip(p[2] + v[2] * (tt - t), *z_range_m), np.full(len(tt), p[2])]
+    z += [evaluate(b, c, tt)[:, 2] for b, c in peer_plans]
+    lo, hi = np.min(z, axis=0), np.max(z, axis=0)
+    dz = np.maximum(np.maximum(lo - own[:, 2], own[:, 2] - hi), 0.0)
+    dxy = own[:, :2] - (p[:2] + v[:2] * (tt - t)[:, None])
+    return float(np.sqrt(np.min(np.einsum("ij,ij->i", dxy, dxy) + dz * dz)))
 
 
 __all__ = [
@@ -284,6 +288,6 @@ __all__ = [
     "level_altitudes",
     "level_plan",
     "level_shapes",
+    "envelope_clearance",
     "level_spacing_m",
-    "worst_clearance",
 ]
