@@ -218,10 +218,11 @@ class LevelEscape:
         sense the two agree on, from its state now at no acceleration, on its straight line):
         its world plan ``(breaks, coefficients)``."""
         p, v = view.positions[i], view.velocities[i]
-        esc, c = escape_from(t=t, breaks_s=line_3d(t, t + 1.0, p, v)[0], coefficients=line_3d(t, t + 1.0, p, v)[1],
-                             p_line=p[:2], v_line=v[:2], p_oth=view.positions[0], v_oth=view.velocities[0],
-                             sense=-escape_sense(view, i, self._altitude_m), config=self._config, altitude_m=self._altitude_m,
-                             climb_band_m=climb_band_m)
+        breaks, line = line_3d(t, t + 1.0, p, v)
+        esc, c = escape_from(t=t, breaks_s=breaks, coefficients=line, p_line=p[:2], v_line=v[:2],
+                             p_oth=view.positions[0], v_oth=view.velocities[0],
+                             sense=-escape_sense(view, i, self._altitude_m), config=self._config,
+                             altitude_m=self._altitude_m, climb_band_m=climb_band_m)
         return esc.breaks_s, c
 
     def acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
@@ -280,5 +281,5 @@ class LevelEscape:
                 "magnitude": 0.0, "inputs": ()}
 
 
-__all__ = ["AT_CRUISE_M", "LevelEscape", "View", "cruise_line", "escape_sense", "line_3d", "line_coefficients",
-           "make_view", "prediction_end"]
+__all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "cruise_line", "escape_sense",
+           "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end"]
