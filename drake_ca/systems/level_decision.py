@@ -12,7 +12,7 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   decided earlier): the levels cannot be shared, and the own UAV escapes from its threat
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
   lower down (:func:`escape_sense`: both agree, as both see the same two states; at equal
-  altitudes a maneuver begun goes on, else the two-UAV roles decide). With other threats the
+  altitudes a maneuver begun goes on, else the levels' order decides). With other threats the
   escape is checked against all of them (:mod:`drake_ca.systems.level_escape`; docs/traffic.md,
   "Several threats"): kept if it clears every one, else the best of it, escapes stopping part
   of the way, the current plan and (when the threat will not act) the other sense.

@@ -284,10 +284,10 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
 __all__ = [
     "CHOICE_STEP_S",
     "LevelShapes",
+    "envelope_clearance",
     "escape_from",
     "level_altitudes",
     "level_plan",
     "level_shapes",
-    "envelope_clearance",
     "level_spacing_m",
 ]
