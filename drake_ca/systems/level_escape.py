@@ -110,8 +110,8 @@ def escape_sense(view: View, q: int, altitude_m: float) -> int:
 
 
 def leaving(z: float, vz: float, altitude_m: float) -> bool:
-    """Moving away from the cruise altitude (or from it) faster than :data:`TIE_VZ_M_S`: a
-    maneuver begun, not one braking back (m, m/s)."""
+    """Moving away from the cruise altitude (or off it, from exactly there) faster than
+    :data:`TIE_VZ_M_S`: a maneuver begun, not one braking back to it (m, m/s)."""
     return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz >= 0.0
 
 
@@ -170,8 +170,10 @@ class LevelEscape:
         esc, c = self._plan(t, view, q, sense, current, p_line, v_line, climb_band_m)
         threats = self.threats(view, q)
         if len(threats) > 1:
+            escapes = {i: self.escape_of(view, i, t, climb_band_m) for i in threats}  # the same for every option
+
             def score(plan):
-                return self.clearance(*plan, view, threats, t, p_line, v_line, climb_band_m)
+                return self.clearance(*plan, view, threats, t, p_line, v_line, climb_band_m, escapes=escapes)
 
             best = score((esc.breaks_s, c))
             if best < self.clear_m:
@@ -198,17 +200,20 @@ class LevelEscape:
         }
 
     def clearance(self, breaks_s, coefficients, view: View, members, t, p_line, v_line, climb_band_m, *,
-                  escaping: bool = True) -> float:
+                  escaping: bool = True, escapes: dict | None = None) -> float:
         """The own plan's smallest predicted distance to ``members``, each anywhere between flying
         on at its constant climb rate, levelling off now (a member at the end of its maneuver, or
         braking back to its cruise altitude) and, with ``escaping``, escaping from the own UAV in
-        the sense the two agree on (:meth:`escape_of`): the envelope of the three
+        the sense the two agree on (:meth:`escape_of`; ``escapes``: those plans by member, when the
+        caller scores several own plans): the envelope of the three
         (:func:`~drake_ca.core.vertical.level_plan.envelope_clearance`), as the plan cannot know
         what each will do."""
         z_range, d = self._z_range(climb_band_m), math.inf
         for i in members:
             t_end = prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t)
-            plans = (self.escape_of(view, i, t, climb_band_m),) if escaping else ()
+            plans = ()
+            if escaping:
+                plans = (escapes[i] if escapes is not None else self.escape_of(view, i, t, climb_band_m),)
             d = min(d, envelope_clearance(breaks_s, coefficients, view.positions[i], view.velocities[i], t=t,
                                           t_end_s=t_end, z_range_m=z_range, peer_plans=plans))
         return d
