@@ -48,8 +48,7 @@ from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range, split_any_peer_table
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, Flight, build_and_fly
 from drake_ca.sim.simulation import encounter_end_time
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 from drake_ca.systems.world import DEFAULT_LEAD_TIME_S, DEFAULT_LOG_PERIOD_S
 
 PAIR_PRESETS = tuple(PRESETS)
@@ -259,15 +258,13 @@ def fly_mixed(a: str, b: str, angle_deg: float, range_m: float | None = None, *,
     enc = enc.at(-lead_time_s)
     if world_heading_deg:
         enc = enc.turned(math.radians(float(world_heading_deg)))
-    headings = {key: heading_of_plan(straight_plan(p, v))
-                for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     obs = ObservationModel(monitor=monitor)
     configs = {"a": ma.config, "b": mb.config}
     if plan_for_peer:
         configs = {k: replace(m.config, peer_diameter_m=assumed_peer_diameter_m(rule, other))
                    for k, m, other in (("a", ma, b), ("b", mb, a))}
     build = dict(drivers=("decision", "decision" if peer == "cooperative" else "straight"), policy=ma.policy,
-                 vehicle=ma.config.vehicle, encounter_config=ma.config, controller=controller, fixed_headings_rad=headings,
+                 vehicle=ma.config.vehicle, encounter_config=ma.config, controller=controller, world_frame=True,
                  decision_trigger="witness" if monitor is None else "periodic", monitors=monitor is not None,
                  overrides=tuple({"encounter_config": configs[k], "policy": m.policy} for k, m in (("a", ma), ("b", mb))))
     one = ranges["a"] == ranges["b"]  # one range: the world's scalar, as simulate sets it

@@ -44,8 +44,7 @@ from drake_ca.core.errors import check_range
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.portable import norm
 from drake_ca.sim.flight import build_and_fly
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 
 DEFAULT_ORCA_ANGLES = (10.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
 ORCA_ACCURACY = 1e-3
@@ -96,10 +95,8 @@ def simulate_orca(*, angle_deg: float, neighbor_distance_m: float, orca: OrcaCon
     enc = standard_encounter(angle, start_range, speed_m_s=config.speed_m_s)
     t_cross = lead_time_s + float(norm(enc.p_a) / config.speed_m_s)
     start = enc.at(-lead_time_s)
-    headings = {key: heading_of_plan(straight_plan(p, v))
-                for key, p, v in (("a", start.p_a, start.v_a), ("b", start.p_b, start.v_b))}
     build = dict(drivers=("orca", "orca"), vehicle=config.vehicle, encounter_config=config,
-                 controller=controller, orca=orca, fixed_headings_rad=headings)
+                 controller=controller, orca=orca, world_frame=True)
     flight, _ = build_and_fly(build, encounter=start, detection_range_m=float(neighbor_distance_m),
                               t_end_s=t_cross + settle_s, accuracy=ORCA_ACCURACY, angle_deg=angle)
     res = OrcaEncounterResult.of(flight)

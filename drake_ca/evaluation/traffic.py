@@ -22,11 +22,21 @@ with a hedge protocol and a ``monitor`` each flies the pair protocol against its
 (docs/protocol.md), which separates from a peer that does not cooperate;
 the highest climb and the deepest descent below the cruise altitude are measured apart (the band
 is 20 m above and 8 m below for the levels).
+
+One world per kind. :func:`world_of` keeps, per thread, one world-frame diagram and its simulator
+for each kind of flight (UAV names, equipage, driver, configuration, controller, ORCA, monitors),
+built on first use: each flight resets its context to the default one and writes the draw's
+starts, lines, noses, ranges, observation models and policy into it
+(:meth:`drake_ca.systems.world.WorldHandles.SetWorld`), so a flight is the one a new world flies,
+bit for bit, and a campaign's memory does not grow with its flights (pydrake keeps Python leaf
+systems alive: a diagram per flight grew a worker by about 8.8 MB a flight). A replay builds its
+own diagram, with the airframes drawn.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,8 +59,7 @@ from drake_ca.core.traffic import (
 from drake_ca.evaluation.orca import ORCA_ACCURACY
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 from drake_ca.systems.world import DEFAULT_LOG_PERIOD_S, MakeWorldDiagram, UavSpec
 
 MANEUVER_THRESHOLD_M = 0.1
@@ -177,20 +186,39 @@ class TrafficResult:
         }
 
 
-def _build(scenario: Scenario, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None,
+_WORLDS: dict = {}
+"""Per thread, each kind of world built once: ``(thread, names, equipage, driver, config,
+controller, orca, monitors)`` -> ``(diagram, handles, simulator, default context)`` (module docstring)."""
+
+
+def _build(names: tuple, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None,
            monitors: bool = False):
-    names, equipage = scenario.names, equipage or {}
+    equipage = equipage or {}
     # a UAV of another equipage flies its own way: an ORCA UAV on ORCA's controller
     own = {k: equipage.get(k, driver) for k in names}
     uavs = [UavSpec(k, own[k], tuple(p for p in names if p != k),
                     controller=ORCA_CONTROLLER if own[k] == "orca" and driver != "orca" else "")
             for k in names]
-    headings = {k: heading_of_plan(straight_plan(p, v)) for k, (p, v) in scenario.placements().items()}
     return MakeWorldDiagram(uavs, policy=policy if driver == "decision" else None, vehicle=config.vehicle,
                             encounter_config=config, controller=controller,
                             # the monitor takes every report after the decision; the witness none
                             decision_trigger="periodic" if monitors else "witness",
-                            orca=orca, fixed_headings_rad=headings, meshcat=meshcat, monitors=monitors)
+                            orca=orca, world_frame=True, meshcat=meshcat, monitors=monitors)
+
+
+def world_of(names: tuple, *, driver: str, policy, config, controller: str, orca, equipage: dict,
+             monitors: bool):
+    """The process's world for UAVs ``names`` of this kind (built on first use, then reused:
+    its context is reset and set per flight, so a flight does not depend on what flew before)."""
+    # a world flies one flight at a time: one per thread
+    key = (threading.get_ident(), tuple(names), tuple(sorted(equipage.items())), driver, config, controller, orca,
+           bool(monitors))
+    hit = _WORLDS.get(key)
+    if hit is None:
+        diagram, handles = _build(tuple(names), driver=driver, policy=policy, config=config, controller=controller,
+                                  orca=orca, meshcat=None, equipage=equipage, monitors=monitors)
+        hit = _WORLDS[key] = (diagram, handles, Simulator(diagram), diagram.CreateDefaultContext())
+    return hit
 
 
 def _progress_monitor(bar, t_end: float):
@@ -205,17 +233,25 @@ def _progress_monitor(bar, t_end: float):
 
 def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
               protocol=None, equipage=None, monitor=None):
-    diagram, handles = _build(scenario, driver=driver, policy=policy, config=config, controller=controller,
-                              orca=orca, meshcat=meshcat, equipage=equipage, monitors=monitor is not None)
-    simulator = Simulator(diagram)
+    kind = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca, equipage=equipage,
+                monitors=monitor is not None)
+    if meshcat is None:
+        _, handles, simulator, default = world_of(scenario.names, **kind)
+        simulator.get_mutable_context().SetTimeStateAndParametersFrom(default)
+    else:  # a replay: a diagram of its own, with the airframes drawn
+        diagram, handles = _build(scenario.names, meshcat=meshcat, **kind)
+        simulator = Simulator(diagram)
     if bar is not None:
         simulator.set_monitor(_progress_monitor(bar, scenario.t_end_s))
+    else:
+        simulator.clear_monitor()
     observations = None
     if protocol is not None and driver == "decision":
         observations = {k: ObservationModel(protocol=protocol, monitor=monitor) for k in scenario.names
                         if handles.drivers[k] == "decision"}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
-                                detection_range_m=detection_range_m, observations=observations)
+                                detection_range_m=detection_range_m, observations=observations,
+                                policy=policy if driver == "decision" else None)
     flight = fly(simulator, handles, headings_rad=headings, t_end_s=scenario.t_end_s, accuracy=accuracy,
                  context_accuracy=min(accuracy, WITNESS_ACCURACY), max_step_s=DEFAULT_LOG_PERIOD_S,
                  record=meshcat is not None, detection_range_m=detection_range_m)

@@ -42,8 +42,7 @@ from drake_ca.core.sensing import ObservationModel
 from drake_ca.sim.flight import DEFAULT_ACCURACY, WITNESS_ACCURACY, Flight, build_and_fly
 from drake_ca.sim.replay import finish_replay, replay_meshcat
 from drake_ca.systems.controller import ControllerGains
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_CONTROLLER, heading_of_plan
+from drake_ca.systems.uav import DEFAULT_CONTROLLER
 from drake_ca.systems.world import (
     DEFAULT_LEAD_TIME_S,
     DEFAULT_LOG_PERIOD_S,
@@ -209,12 +208,9 @@ def simulate(
     enc = enc.at(-lead_time_s)
     if swap:
         enc = enc.swapped()
-    # the noses along the headings of the nominal plans (the world-frame model)
-    headings = {key: heading_of_plan(straight_plan(p, v))
-                for key, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     observation = observation or ObservationModel()
     build = dict(policy=policy, vehicle=vehicle, encounter_config=config, gains=gains,
-                 controller=controller, fixed_headings_rad=headings,
+                 controller=controller, world_frame=True,  # the noses along the nominal plans
                  decision_trigger="witness" if observation.perfect and observation.monitor is None else "periodic",
                  monitors=observation.monitor is not None)
     fly_args = dict(encounter=enc, detection_range_m=r_det, observation=observation,

@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import AbstractParameterIndex, LeafSystem
 
 from drake_ca.core.airframe import RotorMixer
 from drake_ca.core.config import NUM_ROTORS, VehicleConfig
@@ -243,10 +244,19 @@ class MemoizedController(LeafSystem):
     Output port: ``"propeller_force"`` (4 rotor thrusts in newtons, before saturation),
     continuous with direct feedthrough; a subclass supplies the law as :meth:`_law` on lists of
     floats.
+
+    The law's constants (:meth:`constants_of`) are an abstract parameter of the context, made by
+    ``make_constants(yaw_reference_rad)``: :meth:`SetYawReference` turns the nose of one context's
+    UAV (a world-frame diagram flown again at another heading), and a context at its defaults flies
+    the ``yaw_reference_rad`` the controller was built with.
     """
 
-    def __init__(self, *, reference_size: int, feedforward_size: int = 0, planned: bool = False) -> None:
+    def __init__(self, *, reference_size: int, make_constants, yaw_reference_rad: float,
+                 feedforward_size: int = 0, planned: bool = False) -> None:
         super().__init__()
+        self._make_constants = make_constants
+        self._constants = make_constants(yaw_reference_rad=float(yaw_reference_rad))
+        self._constants_index = self.DeclareAbstractParameter(AbstractValue.Make(self._constants))
         self._state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._reference_port = self._feedforward_port = self._plan_port = None
         self._reference_size, self._led = reference_size, bool(feedforward_size)
@@ -261,26 +271,42 @@ class MemoizedController(LeafSystem):
                 inputs.append(self._feedforward_port)
             calc = self._calc_led_force if feedforward_size else self._calc_propeller_force
         # Exact prerequisites: the inputs only (not time), and the time for the planned reference.
-        tickets = {self.input_port_ticket(p.get_index()) for p in inputs} | ({self.time_ticket()} if planned else set())
+        tickets = ({self.input_port_ticket(p.get_index()) for p in inputs} | ({self.time_ticket()} if planned else set())
+                   | {self.abstract_parameter_ticket(AbstractParameterIndex(self._constants_index))})
         self._output_port = self.DeclareVectorOutputPort("propeller_force", NUM_ROTORS, calc,
                                                          prerequisites_of_calc=tickets)
-        self._last_state = self._last_reference = self._last_feedforward = None
+        self._last_state = self._last_reference = self._last_feedforward = self._last_constants = None
         self._last_u = None
 
-    def _law(self, state: list, reference: list) -> tuple:
+    @property
+    def constants(self):
+        """The law's constants at the yaw reference the controller was built with (a default context's)."""
+        return self._constants
+
+    def constants_of(self, context):
+        """The law's constants in ``context`` (this system's own context)."""
+        return context.get_abstract_parameter(self._constants_index).get_value()
+
+    def SetYawReference(self, context, yaw_reference_rad: float) -> None:
+        """Fly ``context`` (this system's own) with the nose at ``yaw_reference_rad`` (rad)."""
+        context.get_mutable_abstract_parameter(self._constants_index).set_value(
+            self._make_constants(yaw_reference_rad=float(yaw_reference_rad)))
+
+    def _law(self, state: list, reference: list, constants) -> tuple:
         raise NotImplementedError
 
-    def _led_law(self, state: list, reference: list, feedforward: list) -> tuple:
+    def _led_law(self, state: list, reference: list, feedforward: list, constants) -> tuple:
         raise NotImplementedError
 
     def _calc_led_force(self, context, output) -> None:
         # As _calc_propeller_force, with the optional "feedforward" input in the memo.
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist() + self._feedforward_port.Eval(context).tolist()
-        if state != self._last_state or reference != self._last_reference:
+        constants = context.get_abstract_parameter(self._constants_index).get_value()
+        if state != self._last_state or reference != self._last_reference or constants is not self._last_constants:
             n = self._reference_size
-            self._last_u = self._led_law(state, reference[:n], reference[n:])
-            self._last_state, self._last_reference = state, reference
+            self._last_u = self._led_law(state, reference[:n], reference[n:], constants)
+            self._last_state, self._last_reference, self._last_constants = state, reference, constants
         output.SetFromVector(self._last_u)
 
     def _calc_propeller_force(self, context, output) -> None:
@@ -290,9 +316,10 @@ class MemoizedController(LeafSystem):
         # an array made of it).
         state = self._state_port.Eval(context).tolist()
         reference = self._reference_port.Eval(context).tolist()
-        if state != self._last_state or reference != self._last_reference:
-            self._last_u = self._law(state, reference)
-            self._last_state, self._last_reference = state, reference
+        constants = context.get_abstract_parameter(self._constants_index).get_value()
+        if state != self._last_state or reference != self._last_reference or constants is not self._last_constants:
+            self._last_u = self._law(state, reference, constants)
+            self._last_state, self._last_reference, self._last_constants = state, reference, constants
         output.SetFromVector(self._last_u)
 
     def _calc_planned_force(self, context, output) -> None:
@@ -301,9 +328,13 @@ class MemoizedController(LeafSystem):
         state = self._state_port.Eval(context).tolist()
         plan, t = self._plan_port.EvalAbstract(context).get_value(), context.get_time()
         reference, feedforward = plan.reference(t), plan.feedforward(t) if self._led else None
-        if state != self._last_state or reference != self._last_reference or feedforward != self._last_feedforward:
-            self._last_u = self._led_law(state, reference, feedforward) if self._led else self._law(state, reference)
+        constants = context.get_abstract_parameter(self._constants_index).get_value()
+        if (state != self._last_state or reference != self._last_reference or feedforward != self._last_feedforward
+                or constants is not self._last_constants):
+            self._last_u = (self._led_law(state, reference, feedforward, constants) if self._led
+                            else self._law(state, reference, constants))
             self._last_state, self._last_reference, self._last_feedforward = state, reference, feedforward
+            self._last_constants = constants
         output.SetFromVector(self._last_u)
 
 
@@ -313,15 +344,8 @@ class PdController(MemoizedController):
     def __init__(
         self, *, vehicle: VehicleConfig, gains: ControllerGains, yaw_reference_rad: float, planned: bool = False
     ) -> None:
-        super().__init__(reference_size=REFERENCE_SIZE, planned=planned)
-        self._constants = ControlLawConstants.create(
-            vehicle=vehicle, gains=gains, yaw_reference_rad=yaw_reference_rad
-        )
+        super().__init__(reference_size=REFERENCE_SIZE, planned=planned, yaw_reference_rad=yaw_reference_rad,
+                         make_constants=partial(ControlLawConstants.create, vehicle=vehicle, gains=gains))
 
-    @property
-    def constants(self) -> ControlLawConstants:
-        """The precomputed constants of the law."""
-        return self._constants
-
-    def _law(self, state: list, reference: list) -> tuple:
-        return control_law_floats(state, reference, self._constants)
+    def _law(self, state: list, reference: list, constants: ControlLawConstants) -> tuple:
+        return control_law_floats(state, reference, constants)

@@ -14,6 +14,8 @@ built ``planned`` (in a UAV diagram) it reads both from its ``"plan"`` input ins
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from drake_ca.core.airframe import RotorMixer
@@ -42,23 +44,18 @@ class FlatnessController(MemoizedController):
     def __init__(self, *, vehicle: VehicleConfig, gains: FlatnessGains | None = None,
                  yaw_reference_rad: float, lead: bool = False, planned: bool = False) -> None:
         super().__init__(reference_size=FLAT_REFERENCE_SIZE, feedforward_size=FEEDFORWARD_SIZE if lead else 0,
-                         planned=planned)
-        self._constants = FlatnessConstants.create(
-            vehicle=vehicle, gains=gains or FlatnessGains(), yaw_reference_rad=yaw_reference_rad)
+                         planned=planned, yaw_reference_rad=yaw_reference_rad,
+                         make_constants=partial(FlatnessConstants.create, vehicle=vehicle,
+                                                gains=gains or FlatnessGains()))
         self._mixer = RotorMixer.from_vehicle(vehicle)
-
-    @property
-    def constants(self) -> FlatnessConstants:
-        """The precomputed constants of the law."""
-        return self._constants
 
     @property
     def mixer(self) -> RotorMixer:
         """The mixer that turns the law's thrust and moment into rotor thrusts."""
         return self._mixer
 
-    def _law(self, state: list, reference: list) -> tuple:
-        return self._mixer.allocate(*flatness_control_floats(state, reference, self._constants))
+    def _law(self, state: list, reference: list, constants: FlatnessConstants) -> tuple:
+        return self._mixer.allocate(*flatness_control_floats(state, reference, constants))
 
-    def _led_law(self, state: list, reference: list, feedforward: list) -> tuple:
-        return self._mixer.allocate(*flatness_lead_floats(state, reference, feedforward, self._constants))
+    def _led_law(self, state: list, reference: list, feedforward: list, constants: FlatnessConstants) -> tuple:
+        return self._mixer.allocate(*flatness_lead_floats(state, reference, feedforward, constants))

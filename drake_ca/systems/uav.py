@@ -66,10 +66,20 @@ class UavHandles:
     propeller_force_port: OutputPort
     plan_port: InputPort | None
     yaw_reference_rad: float
+    """The yaw the controller was built with (a default context's; :meth:`YawReference` has a context's)."""
     rotor_lag: FirstOrderLowPassFilter | None = None
     """The rotor lag between the saturation and the plant (None: instant rotors)."""
     vehicle: VehicleConfig | None = None
     """The vehicle the UAV was built for (its trim rotor thrusts start the lag)."""
+
+    def YawReference(self, root_context) -> float:
+        """The plant yaw (rad) the controller holds in ``root_context``."""
+        return self.controller.constants_of(self.controller.GetMyContextFromRoot(root_context)).yaw_reference_rad
+
+    def SetYawReference(self, root_context, yaw_reference_rad: float) -> None:
+        """Hold the plant yaw ``yaw_reference_rad`` (rad) in ``root_context`` (the nose of a
+        world-frame UAV flown again at another heading; :meth:`SetStateOnReference` trims to it)."""
+        self.controller.SetYawReference(self.controller.GetMyMutableContextFromRoot(root_context), yaw_reference_rad)
 
     def SetStateOnReference(self, root_context) -> np.ndarray:
         """Put the plant exactly on the reference at the context's time, in trim; return it.
@@ -84,7 +94,7 @@ class UavHandles:
         """
         source_context = self.source.GetMyContextFromRoot(root_context)
         ref = self.source.get_output_port(0).Eval(source_context)
-        state = trim_state(ref[0:9], yaw_reference_rad=self.yaw_reference_rad,
+        state = trim_state(ref[0:9], yaw_reference_rad=self.YawReference(root_context),
                            gravity_m_s2=self.plant.g())
         self.plant.GetMyMutableContextFromRoot(root_context).SetContinuousState(state)
         if self.rotor_lag is not None:

@@ -26,13 +26,15 @@ policy are written into a context by :meth:`WorldHandles.SetWorld` (or
 :meth:`WorldHandles.SetEncounter`), so one diagram flies many encounters (reset the context, set
 the encounter, fly: :func:`drake_ca.sim.flight.fly`).
 
-Frames. With ``fixed_headings_rad=None`` (the default) each UAV flies in its own frame, the
+Frames. With ``world_frame=False`` (the default) each UAV flies in its own frame, the
 world rotated about z by its heading, with the yaw reference of heading 0 fixed when its
 controller is built: the nose is along the heading in every encounter, and gravity along z
-makes the physics in that frame the physics in the world. With ``fixed_headings_rad`` (a heading
-per UAV) every UAV flies in the world frame with its nose built for that heading (a diagram for
-one encounter geometry, e.g. :func:`drake_ca.sim.simulation.simulate` and its replay, whose
-numbers are then those of the world-frame model, bit for bit).
+makes the physics in that frame the physics in the world. With ``world_frame=True`` every UAV
+flies in the world frame (no frame system, so no Python call per witness evaluation), and
+:meth:`WorldHandles.SetWorld` writes each UAV's yaw reference, its nose along its nominal plan's
+heading, into the context (:meth:`drake_ca.systems.uav.UavHandles.SetYawReference`): one
+world-frame diagram too flies any placement, and flies it bit for bit as one built for it (e.g.
+:func:`drake_ca.sim.simulation.simulate`, whose numbers are those of the world-frame model).
 
 Logging: per-step loggers record each UAV's state and reference after every integrator step
 (C++ loggers: no Python call, no forced step boundary), which is what
@@ -67,6 +69,7 @@ from drake_ca.systems.uav import (
     DEFAULT_CONTROLLER,
     MakeUavDiagram,
     check_controller,
+    heading_of_plan,
 )
 from drake_ca.systems.world_frame import FrameToWorld
 
@@ -77,8 +80,6 @@ DEFAULT_LEAD_TIME_S = 1.0
 DRIVERS = ("decision", "orca", "straight")
 """What chooses a UAV's plan (module docstring)."""
 KEYS = ("a", "b")
-HEADING_TOLERANCE_RAD = 1e-9
-"""How far an encounter's heading may be from a fixed-heading diagram's (rounding only)."""
 STYLES = {
     "a": AirframeStyle(body_rgba=(0.1, 0.3, 0.9, 1.0)),
     "b": AirframeStyle(body_rgba=(0.9, 0.15, 0.1, 1.0)),
@@ -151,7 +152,8 @@ class WorldHandles:
     """The world's tracking controller: every UAV's whose :class:`UavSpec` names none (the one
     that flew, recorded in results; :attr:`controllers` has each UAV's)."""
     controllers: dict
-    fixed_headings_rad: dict | None
+    world_frame: bool
+    """Every UAV flies the world frame (:attr:`frame` is None; :meth:`SetWorld` sets its nose)."""
     scene_graph: SceneGraph | None
     visualizer: MeshcatVisualizer | None
     configs: dict
@@ -176,9 +178,11 @@ class WorldHandles:
         perfect, decide-once); ``policy`` replaces the decision pipelines' policy (None keeps
         each one's; a dict replaces those of the UAVs it names).
 
+        In a world-frame diagram each UAV's yaw reference is set for the heading of its nominal
+        plan (:func:`drake_ca.systems.uav.heading_of_plan`) and its frame heading is 0.
+
         Raises:
-            ValueError: a missing placement or detection range, a range not in (0, inf), or a
-                fixed-heading diagram given other headings.
+            ValueError: a missing placement or detection range, or a range not in (0, inf).
         """
         own = isinstance(detection_range_m, dict)
         ranges = detection_range_m if own else dict.fromkeys(self.names, detection_range_m)
@@ -194,16 +198,13 @@ class WorldHandles:
         for key in self.names:
             p0, v = (np.asarray(x, dtype=float) for x in placements[key])
             h = math.atan2(float(v[1]), float(v[0]))
-            if self.fixed_headings_rad is not None:
-                fixed = self.fixed_headings_rad[key]
-                if abs(math.remainder(h - fixed, 2 * math.pi)) > HEADING_TOLERANCE_RAD:
-                    raise ValueError(f"heading_{key}={math.degrees(h)!r} deg; this diagram was "
-                                     f"built for {math.degrees(fixed)!r} deg")
-                h = 0.0  # the world frame itself
+            world = straight_plan(p0, v)
+            if self.world_frame:  # the world frame itself, the nose along the plan
+                self.uav[key].SetYawReference(root_context, yaw_reference_for_heading(heading_of_plan(world)))
+                h = 0.0
             headings[key] = h
             if self.frame[key] is not None:
                 self.frame[key].SetHeading(self.frame[key].GetMyMutableContextFromRoot(root_context), h)
-            world = straight_plan(p0, v)
             source = self.uav[key].source
             source.SetPlan(source.GetMyMutableContextFromRoot(root_context), straight_plan(p0, v, heading_rad=h))
             driver = self.driver.get(key)
@@ -246,7 +247,7 @@ def MakeWorldDiagram(
     gains: ControllerGains = ControllerGains(),  # noqa: B008 (frozen)
     controller: str = DEFAULT_CONTROLLER, altitude_m: float = DEFAULT_ALTITUDE_M,
     decision_period_s: float = 0.01, decision_trigger: str = "external",
-    orca: OrcaConfig | None = None, fixed_headings_rad: dict | None = None, meshcat=None,
+    orca: OrcaConfig | None = None, world_frame: bool = False, meshcat=None,
     monitors: bool = False, perfect: bool = True,
 ) -> tuple[Diagram, WorldHandles]:
     """Build the diagram of a world of UAVs (see the module docstring).
@@ -265,8 +266,8 @@ def MakeWorldDiagram(
         decision_period_s: Sensor report period of the decision pipelines.
         decision_trigger: When the pipelines check (:mod:`drake_ca.systems.events`).
         orca: :class:`drake_ca.core.orca_rule.OrcaConfig` of ``"orca"`` UAVs.
-        fixed_headings_rad: None (each UAV in its own frame), or per UAV the world heading its
-            nose is built for (world frame; module docstring).
+        world_frame: Every UAV in the world frame, its nose set per placement (module
+            docstring); False: each UAV in its own frame.
         meshcat: A Meshcat instance: add airframe geometry and a visualizer (replays).
         monitors: Give the decision pipelines a monitor (a family that has one).
         perfect: ``decision_trigger="auto"`` resolves to the witness for perfect sensing.
@@ -299,8 +300,6 @@ def MakeWorldDiagram(
     for u in uavs:
         if u.driver == "decision" and (policies[u.name] is None or not callable(policies[u.name])):
             raise ValueError(f"policy={policies[u.name]!r} is not callable")
-    if fixed_headings_rad is not None:
-        fixed_headings_rad = {k: float(fixed_headings_rad[k]) for k in names}
     config = encounter_config or EncounterConfig(vehicle=vehicle)
     family_of(config).check_altitude(config, altitude_m)
     vehicles, configs = {}, {}
@@ -316,14 +315,13 @@ def MakeWorldDiagram(
     for i, u in enumerate(uavs):
         key, mode, own = u.name, u.driver, configs[u.name]
         start = straight_plan(np.zeros(2), np.array([own.speed_m_s, 0.0]))  # a placeholder
-        heading = 0.0 if fixed_headings_rad is None else fixed_headings_rad[key]
         diagram, handles = MakeUavDiagram(
             name=f"uav_{key}", plan_input=mode != "straight", vehicle=vehicles[key], gains=gains,
             initial_plan=start, altitude_m=altitude_m, controller=u.controller or controller,
-            yaw_reference_rad=yaw_reference_for_heading(heading))
+            yaw_reference_rad=yaw_reference_for_heading(0.0))
         uav_diagram[key] = builder.AddSystem(diagram)
         uav[key] = handles
-        if fixed_headings_rad is None:
+        if not world_frame:
             frame[key] = builder.AddNamedSystem(f"uav_{key}_frame", FrameToWorld())
             builder.Connect(uav_diagram[key].GetOutputPort("state"), frame[key].get_input_port(0))
             world[key] = frame[key].get_output_port(0)
@@ -371,11 +369,11 @@ def MakeWorldDiagram(
         names=names, peers={u.name: tuple(u.peers) for u in uavs}, drivers=drivers, uav=uav,
         uav_diagram=uav_diagram, frame=frame, driver=driver, logger=logger, reference_logger=ref_logger,
         config=config, altitude_m=float(altitude_m), controller=controller,
-        controllers={u.name: u.controller or controller for u in uavs}, fixed_headings_rad=fixed_headings_rad,
+        controllers={u.name: u.controller or controller for u in uavs}, world_frame=bool(world_frame),
         scene_graph=scene_graph, visualizer=visualizer, configs=configs, vehicles=vehicles)
 
 
-def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad: dict | None = None,
+def MakeEncounterDiagram(*, drivers=("decision", "decision"), world_frame: bool = False,
                          controllers=("", ""), overrides=({}, {}), **kwargs) -> tuple[Diagram, WorldHandles]:
     """:func:`MakeWorldDiagram` of the two-UAV encounter: ``"a"`` and ``"b"``, each sensing the
     other, driven by ``drivers``, each flying its entry of ``controllers`` (empty: the world's
@@ -387,7 +385,7 @@ def MakeEncounterDiagram(*, drivers=("decision", "decision"), fixed_headings_rad
                          "an encounter has 2 UAVs")
     uavs = [UavSpec(k, d, (p,), c, **o)
             for k, d, p, c, o in zip(KEYS, drivers, ("b", "a"), controllers, overrides, strict=True)]
-    return MakeWorldDiagram(uavs, fixed_headings_rad=fixed_headings_rad, **kwargs)
+    return MakeWorldDiagram(uavs, world_frame=world_frame, **kwargs)
 
 
 def uav_style(key: str, index: int) -> AirframeStyle:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import subprocess
@@ -12,14 +13,14 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_ca.core.paths import MODELS_DIR
-from drake_ca.core.traffic import Scenario, circle
+from drake_ca.core.sensing import ProtocolConfig
+from drake_ca.core.traffic import Scenario, circle, random_traffic
+from drake_ca.evaluation import traffic as traffic_module
 from drake_ca.evaluation.generalisation import load_policy
 from drake_ca.evaluation.required_range import load_required_range
 from drake_ca.evaluation.traffic import fly_traffic, make_scenario, measure
 from drake_ca.sim.flight import fly
 from drake_ca.sim.simulation import simulate
-from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import heading_of_plan
 from drake_ca.systems.world import MakeWorldDiagram, UavSpec
 
 R_REQ = 13.6707  # the committed model's head-on R_req (its largest)
@@ -74,11 +75,10 @@ def test_orca_avoids_every_neighbour_of_a_three_circle(model):
     s = circle(3, 60.0, speed_m_s=config.speed_m_s, collision_distance_m=1.42)
     res = fly_traffic(s, driver="orca", config=config, detection_range_m=40.0)
     assert res.controller == "pd" and res.collisions == [] and len(res.maneuvered) == 3
-    headings = {k: heading_of_plan(straight_plan(q, u)) for k, (q, u) in s.placements().items()}
     names = s.names
     diagram, handles = MakeWorldDiagram([UavSpec(k, "orca", (names[(i + 1) % 3],)) for i, k in enumerate(names)],
                                         vehicle=config.vehicle, encounter_config=config, controller="pd",
-                                        fixed_headings_rad=headings)
+                                        world_frame=True)
     simulator = Simulator(diagram)
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=s.placements(), detection_range_m=40.0)
     flight = fly(simulator, handles, headings_rad=headings, t_end_s=s.t_end_s, accuracy=1e-3,
@@ -189,3 +189,46 @@ def test_the_hedge_separates_from_a_straight_peer_in_the_world_where_the_levels_
         assert descends == (levels.min_separation_m < 1.42)  # the lone descender collides, the climber not
         lone_descents += descends
     assert lone_descents == 1  # the split gives one of the two head-on UAVs the descent
+
+
+def _states_hash(res) -> str:
+    f = res.flight
+    return hashlib.sha256(b"".join([f.times_s.tobytes()] + [f.states[k].tobytes() for k in sorted(f.states)])).hexdigest()
+
+
+def test_one_world_flies_every_flight_of_its_kind_as_a_fresh_one(model, monkeypatch):
+    # The per-process world is built once and reset per flight: the second flight of two
+    # flown on one world is the one a world that never flew flies, bit for bit (levels, whose
+    # decisions keep state; and ORCA). Without the reset (planted) it is not.
+    batch, config = model
+    kw = dict(density_per_km2=700.0, flight_time_s=5.0, speed_m_s=config.speed_m_s, collision_distance_m=1.42)
+    first, second = (random_traffic(5, seed=s, **kw) for s in (1, 7))
+    for driver, extra in (("decision", dict(policy=batch, protocol=ProtocolConfig(levels=True))), ("orca", {})):
+        def flown(s, driver=driver, extra=extra):
+            return fly_traffic(s, driver=driver, config=config, detection_range_m=R_REQ, **extra)
+        monkeypatch.setattr(traffic_module, "_WORLDS", {})
+        flown(first)
+        again = flown(second)
+        assert len(traffic_module._WORLDS) == 1
+        monkeypatch.setattr(traffic_module, "_WORLDS", {})
+        fresh = flown(second)
+        assert _states_hash(again) == _states_hash(fresh), driver
+        assert again.summary() | {"wall_time_s": 0, "realtime_factor": 0} == fresh.summary() | {
+            "wall_time_s": 0, "realtime_factor": 0}
+
+
+def test_a_world_that_kept_the_last_flight_s_noses_would_be_caught(model, monkeypatch):
+    # The check above can fail: a reused world whose UAVs kept the noses of the flight before
+    # (the yaw reference not set per placement, planted) flies the second flight otherwise.
+    batch, config = model
+    kw = dict(density_per_km2=700.0, flight_time_s=5.0, speed_m_s=config.speed_m_s, collision_distance_m=1.42)
+    first, second = (random_traffic(5, seed=s, **kw) for s in (1, 7))
+    extra = dict(policy=batch, protocol=ProtocolConfig(levels=True))
+    monkeypatch.setattr(traffic_module, "_WORLDS", {})
+    fresh = fly_traffic(second, config=config, detection_range_m=R_REQ, **extra)
+    monkeypatch.setattr(traffic_module, "_WORLDS", {})
+    fly_traffic(first, config=config, detection_range_m=R_REQ, **extra)
+    from drake_ca.systems.uav import UavHandles
+    monkeypatch.setattr(UavHandles, "SetYawReference", lambda self, root_context, yaw_reference_rad: None)
+    stale = fly_traffic(second, config=config, detection_range_m=R_REQ, **extra)
+    assert _states_hash(stale) != _states_hash(fresh)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_ca.core.airframe import yaw_reference_for_heading
 from drake_ca.core.encounter import general_encounter, standard_encounter
 from drake_ca.core.policy import DC, FixedManeuver
 from drake_ca.sim.flight import Sensing, fly
@@ -46,10 +48,8 @@ def test_own_frame_flight_equals_world_frame_flight():
     policy = FixedManeuver(DC, 25.0)
     own = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness"), enc, 40.0,
                t_end_s=6.0)
-    headings = {k: heading_of_plan(straight_plan(p, v))
-                for k, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
-    world = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness",
-                                       fixed_headings_rad=headings), enc, 40.0, t_end_s=6.0)
+    world = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness", world_frame=True),
+                 enc, 40.0, t_end_s=6.0)
     assert own.headings_rad == pytest.approx(encounter_headings(enc))
     assert world.headings_rad == {"a": 0.0, "b": 0.0}
     assert own.decisions["a"].time_s == pytest.approx(world.decisions["a"].time_s, abs=1e-6)
@@ -57,12 +57,36 @@ def test_own_frame_flight_equals_world_frame_flight():
     assert own.states["b"][-1, 0:3] == pytest.approx(world.states["b"][-1, 0:3], abs=1e-6)
 
 
-def test_fixed_heading_diagram_refuses_another_encounter():
-    diagram, h = MakeEncounterDiagram(policy=FixedManeuver(DC, 10.0),
-                                      fixed_headings_rad={"a": 0.0, "b": math.pi})
-    context = diagram.CreateDefaultContext()
-    with pytest.raises(ValueError, match="heading_b=90.0 deg"):
-        h.SetEncounter(context, encounter=standard_encounter(90.0, 30.0, speed_m_s=16.67), detection_range_m=30.0)
+def _state_hash(flight) -> str:
+    parts = [flight.times_s.tobytes()] + [flight.states[k].tobytes() for k in sorted(flight.states)]
+    return hashlib.sha256(b"".join(parts)).hexdigest()
+
+
+def test_a_world_frame_diagram_flown_again_at_other_headings_is_one_built_for_them():
+    # The yaw reference is the controller's context parameter, set per placement: the diagram
+    # flown at 30 deg and then at 140 deg flies the 140 deg encounter bit for bit as a diagram
+    # that never flew before, and its noses are along the new headings.
+    policy = FixedManeuver(DC, 10.0)
+    first = standard_encounter(30.0, 30.0, speed_m_s=16.67).at(-1.0)
+    second = general_encounter(140.0, 30.0, speed_a_m_s=16.67, speed_b_m_s=13.0, miss_distance_m=0.3,
+                               miss_side=-1.0).turned(0.7).at(-1.0)
+    diagram, h = MakeEncounterDiagram(policy=policy, decision_trigger="witness", world_frame=True)
+    simulator = Simulator(diagram)
+    default = diagram.CreateDefaultContext()
+    for enc in (first, second):
+        context = simulator.get_mutable_context()
+        context.SetTimeStateAndParametersFrom(default)
+        headings = h.SetEncounter(context, encounter=enc, detection_range_m=30.0)
+        again = fly(simulator, h, headings_rad=headings, context_accuracy=1e-3, t_end_s=4.0)
+    fresh = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness", world_frame=True),
+                 second, 30.0, t_end_s=4.0)
+    assert _state_hash(again) == _state_hash(fresh)
+    context = simulator.get_context()
+    for key, p, v in (("a", second.p_a, second.v_a), ("b", second.p_b, second.v_b)):
+        expected = yaw_reference_for_heading(heading_of_plan(straight_plan(p, v)))
+        assert h.uav[key].YawReference(context) == expected
+        assert abs(expected - yaw_reference_for_heading(0.0)) > 0.5  # not the built one
+
 
 
 def test_straight_peer_flies_its_line_and_external_sensing_decides():

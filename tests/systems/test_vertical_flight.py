@@ -21,7 +21,7 @@ from drake_ca.sim.simulation import default_end_time
 from drake_ca.sim.tracking import UNFLYABLE_THRESHOLD_M
 from drake_ca.systems.decision import DecisionSystem
 from drake_ca.systems.trajectory import straight_plan
-from drake_ca.systems.uav import DEFAULT_ALTITUDE_M, heading_of_plan
+from drake_ca.systems.uav import DEFAULT_ALTITUDE_M
 from drake_ca.systems.world import MakeEncounterDiagram
 from tests.legacy_vc import legacy_vc
 
@@ -130,9 +130,8 @@ def test_own_frame_vertical_flight_equals_world_frame_flight():
     policy = VerticalManeuverBatch([2.2], config=EARLY)
     own = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness", encounter_config=EARLY),
                enc, 20.0, t_end_s=12.0)
-    headings = {k: heading_of_plan(straight_plan(p, v)) for k, p, v in (("a", enc.p_a, enc.v_a), ("b", enc.p_b, enc.v_b))}
     world = _fly(*MakeEncounterDiagram(policy=policy, decision_trigger="witness", encounter_config=EARLY,
-                                       fixed_headings_rad=headings), enc, 20.0, t_end_s=12.0)
+                                       world_frame=True), enc, 20.0, t_end_s=12.0)
     assert any(abs(h) > 0.1 for h in own.headings_rad.values())
     assert own.min_separation_m == pytest.approx(world.min_separation_m, abs=1e-6)
     for key in ("a", "b"):
