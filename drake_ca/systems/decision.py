@@ -32,9 +32,11 @@ cruise altitude); a vertical plan 3, z being ``altitude_m`` plus the vertical of
 With the protocol's ``levels`` (vertical family; :mod:`drake_ca.systems.level_decision`) the
 decision at the trigger accounts for the threat's whole conflict cluster: a cluster of two is
 the decision above, unchanged; three or more take ordered altitude levels. After it the system
-keeps watching the peers outside the cluster (a second witness with perfect sensing) and decides
-again, from the current state, when one of them becomes a threat that the current plan does not
-separate (a new plan version; the records in :attr:`DecisionOutput.redecisions`).
+keeps watching the peers outside the cluster and the members not yet checked (a second witness
+with perfect sensing) and decides again, from the current state, when one of them becomes a
+threat that the current plan does not separate (a new plan version; the records in
+:attr:`DecisionOutput.redecisions`); a third witness checks the plan's return to cruise when it
+begins, and holds the altitude longer while it is not clear (a new plan version, no record).
 
 When it checks (docs/simulation.md, :mod:`drake_ca.systems.events`): with perfect sensing, by
 a *witness function* ``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)``, the smallest over
@@ -128,7 +130,7 @@ class DecisionSystem(LeafSystem):
         self.DeclareAbstractOutputPort(
             "decision", lambda: AbstractValue.Make(DecisionOutput()), self._calc_decision,
             prerequisites_of_calc={self.abstract_state_ticket(self._decision_index)})
-        self._witness = self._new_witness = None
+        self._witness = self._new_witness = self._return_witness = None
         self._levels = LevelDecider(config, altitude_m) if self._family.dimensions == 3 else None
         declare_check_events(self, self._trigger, self._update, period_s)
         if self._trigger == "witness":
@@ -138,6 +140,9 @@ class DecisionSystem(LeafSystem):
             self._new_witness = self.MakeWitnessFunction(
                 "new threat", WitnessFunctionDirection.kPositiveThenNonPositive, self._new_margin,
                 UnrestrictedUpdateEvent(lambda context, event, state: self._update(context, state)))
+            self._return_witness = self.MakeWitnessFunction(
+                "return", WitnessFunctionDirection.kPositiveThenNonPositive, self._return_margin,
+                UnrestrictedUpdateEvent(lambda context, event, state: self._check_return(context, state)))
 
     @staticmethod
     def _output_nominal(setup: DecisionSetup) -> Plan:
@@ -201,19 +206,51 @@ class DecisionSystem(LeafSystem):
             return []
         if self.get_record(context) is None:
             return [self._witness]
-        return [self._new_witness] if self._watching(context) else []
+        active = [self._new_witness] if self._watching(context) else []
+        # the return is checked among two or more peers (with one, the pair's conflict is past:
+        # a two-UAV flight stays the one without the levels, bit for bit)
+        if self._levels is not None and self.get_setup(context).protocol.levels and len(self._tracks.Eval(context)) > 1:
+            out = context.get_abstract_state(self._decision_index).get_value()
+            start = self._levels.return_start(out.breaks_s, out.coefficients)
+            if start is not None and start > context.get_time():
+                active.append(self._return_witness)
+        return active
+
+    def _return_margin(self, context) -> float:
+        """Witness of the return's start: the time to it (1 without a return)."""
+        out = context.get_abstract_state(self._decision_index).get_value()
+        start = self._levels.return_start(out.breaks_s, out.coefficients)
+        return 1.0 if start is None else start - context.get_time()
+
+    def _check_return(self, context, state):
+        """``levels``, at the return's start: hold longer if it is not clear (module docstring)."""
+        setup, out = self.get_setup(context), context.get_abstract_state(self._decision_index).get_value()
+        t = context.get_time()
+        nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
+        res = self._levels.wait_to_return(t, make_view(self._own.Eval(context), self._tracks.Eval(context)),
+                                          breaks_s=out.breaks_s, coefficients=out.coefficients,
+                                          p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
+                                          climb_band_m=setup.protocol.level_climb_band_m)
+        if res is None:
+            return EventStatus.DidNothing()
+        version = context.get_abstract_state(self._plan_index).get_value().version + 1
+        self._adopt(state, setup, {"breaks": res[0], "coefficients": res[1], "cluster": out.cluster,
+                                   "checked": out.checked}, out, version=version)
+        return EventStatus.Succeeded()
 
     def _watching(self, context) -> bool:
-        """``levels``, decided, and some sensed peer outside the cluster."""
+        """``levels``, decided, and some sensed peer outside the cluster or not yet checked."""
         if not self.get_setup(context).protocol.levels:
             return False
         out = context.get_abstract_state(self._decision_index).get_value()
-        return len(out.cluster) < len(self._tracks.Eval(context))
+        return len(out.cluster) < len(self._tracks.Eval(context)) or not set(out.cluster) <= set(out.checked)
 
     def _new_margin(self, context) -> float:
         """Witness of the cluster's growth: > 0 until the trigger holds between the own UAV or a
-        cluster member and a peer outside the cluster (1 without any)."""
-        cluster = context.get_abstract_state(self._decision_index).get_value().cluster
+        cluster member and a peer outside the cluster, or between the own UAV and a member not
+        yet checked (1 without any)."""
+        out = context.get_abstract_state(self._decision_index).get_value()
+        cluster, checked = out.cluster, out.checked
         own, r, g = self._own.Eval(context).tolist(), self.get_setup(context).detection_range_m, 1.0
         tracks = self._tracks.Eval(context)
         inside = [own] + [(float(t[0][0]), float(t[0][1]), 0.0, 0.0, 0.0, 0.0, float(t[1][0]), float(t[1][1]))
@@ -222,6 +259,8 @@ class DecisionSystem(LeafSystem):
             if track is not None and k not in cluster:
                 for state in inside:
                     g = self._min_margin(g, state, track, r)
+            elif track is not None and k not in checked:
+                g = self._min_margin(g, own, track, r)
         return g
 
     def _margin(self, context) -> float:
@@ -323,7 +362,7 @@ class DecisionSystem(LeafSystem):
             plan, out = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
                                        altitude_m=self._altitude_m, version=1, peer=peer)
             if setup.protocol.levels:
-                out = replace(out, cluster=cluster)
+                out = replace(out, cluster=cluster, checked=cluster)
         if plan is not None:
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._decision_index).set_value(out)
@@ -338,7 +377,8 @@ class DecisionSystem(LeafSystem):
             coeffs[..., :2] = world_to_frame_xy(coeffs[..., :2], setup.frame_heading_rad)
         state.get_mutable_abstract_state(self._plan_index).set_value(Plan(version, plan_trajectory(breaks, coeffs)))
         state.get_mutable_abstract_state(self._decision_index).set_value(
-            replace(out, breaks_s=breaks, coefficients=world, cluster=tuple(res["cluster"])))
+            replace(out, breaks_s=breaks, coefficients=world, cluster=tuple(res["cluster"]),
+                    checked=tuple(res.get("checked", res["cluster"]))))
 
     def _redecide(self, context, state):
         """``levels``, after the decision: the cluster's growth (module docstring)."""
@@ -346,14 +386,16 @@ class DecisionSystem(LeafSystem):
         own, tracks = self._own.Eval(context), self._tracks.Eval(context)
         t = context.get_time()
         nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-        res = self._levels.redecide(t, make_view(own, tracks), cluster=out.cluster, breaks_s=out.breaks_s,
+        res = self._levels.redecide(t, make_view(own, tracks), cluster=out.cluster, checked=out.checked,
+                                    breaks_s=out.breaks_s,
                                     coefficients=out.coefficients, p_line=np.array(nom[0:2]),
                                     v_line=np.array(nom[3:5]), climb_band_m=setup.protocol.level_climb_band_m,
                                     detection_range_m=setup.detection_range_m)
         if res is None:
             return EventStatus.DidNothing()
         if "strategy" not in res:  # the newcomers join; the current plan keeps them clear
-            state.get_mutable_abstract_state(self._decision_index).set_value(replace(out, cluster=res["cluster"]))
+            state.get_mutable_abstract_state(self._decision_index).set_value(
+                replace(out, cluster=res["cluster"], checked=res["checked"]))
             return EventStatus.Succeeded()
         threat = res["threat"]
         p_own, v_own = own[0:2], own[6:8]
@@ -368,7 +410,8 @@ class DecisionSystem(LeafSystem):
                             **self.protocol_roles(context, setup.protocol, threat))
         plan, again = adopt_decision(rec, t, sep, p_own, v_own, setup=setup, evaluators=self._evaluators,
                                      altitude_m=self._altitude_m, version=version, peer=threat)
-        new_out = replace(out, cluster=res["cluster"], redecisions=out.redecisions + (again.record,))
+        new_out = replace(out, cluster=res["cluster"], checked=res["checked"],
+                          redecisions=out.redecisions + (again.record,))
         if plan is not None:
             state.get_mutable_abstract_state(self._plan_index).set_value(plan)
             new_out = replace(new_out, breaks_s=again.breaks_s, coefficients=again.coefficients)

@@ -35,8 +35,12 @@ class DecisionOutput:
     peer: int = 0
     """The index (in the UAV's sensed peers) of the threat it decided against."""
     cluster: tuple = ()
-    """``levels``: the sensed peers the current plan accounts for (the threat's cluster, and the
-    peers found clear or decided against since)."""
+    """``levels``: the sensed peers of the own cluster (the threat's cluster at the decision, and
+    every peer that joined it since, in a trigger with the own UAV or through others)."""
+    checked: tuple = ()
+    """``levels``: the sensed peers the current plan accounts for (the cluster at the decision,
+    and the peers found clear or decided against since); a peer that joined the cluster through
+    others is not, until its trigger with the own UAV holds."""
     redecisions: tuple = ()
     """``levels``: the records of the decisions taken again, in order."""
 

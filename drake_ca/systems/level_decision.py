@@ -8,7 +8,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   graph of everything it senses (:mod:`drake_ca.core.vertical.levels`). Two members, both at
   their cruise altitude: None, and the system takes its two-UAV decision unchanged. Three or
   more, all at cruise: the own rank's level plan (:mod:`drake_ca.core.vertical.level_plan`),
-  from the cluster's first to its last conflict. A member already off its cruise altitude (it
+  from the cluster's first to its last conflict, the ranks by
+  :func:`drake_ca.core.vertical.levels.urgent_ranks` (the pair meeting first the lowest and the
+  highest level). A member already off its cruise altitude (it
   decided earlier): the levels cannot be shared, and the own UAV escapes from its threat
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
   lower down (:func:`escape_sense`: both agree, as both see the same two states; at equal
@@ -17,16 +19,23 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   "Several threats"): kept if it clears every one, else the best of it, escapes stopping part
   of the way, the current plan and (when the threat will not act) the other sense.
 * **After it** (:meth:`LevelDecider.redecide`): the own cluster *grows* when a UAV outside it
-  comes into a trigger with a member. If the own plan has not moved yet (still in its reaction
+  comes into a trigger with a member (grown from every member, as the system's witness watches
+  them). If the own plan has not moved yet (still in its reaction
   time, or back on the line at rest), the UAV decides again as at the trigger, with the grown
   cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
-  millimetre) still ends with one level each, planned at its last trigger. Otherwise only a
-  newcomer in a trigger with the own UAV (a *new threat*) matters: if the current plan keeps it
+  millimetre) still ends with one level each, planned at its last trigger. Otherwise a peer in a
+  trigger with the own UAV that the plan does not yet account for (a *new threat*: a newcomer,
+  or a member that joined through others; the plan accounts for the cluster it was decided
+  with and the peers checked since, ``checked``) is checked: if the current plan keeps it
   at least d_col + the monitor's margin away (the own plan exactly, the peer anywhere between
-  flying on at its constant 3-D velocity and levelling off now:
-  :meth:`drake_ca.systems.level_escape.LevelEscape.clearance` without its escape) nothing
+  flying on at its constant 3-D velocity, levelling off now and escaping from the own UAV:
+  :meth:`drake_ca.systems.level_escape.LevelEscape.clearance`) nothing
   changes; else the UAV escapes from it, from its current state. Either way the newcomers join
-  the cluster.
+  the cluster and the new threats count as checked.
+* **At the return** (:meth:`LevelDecider.wait_to_return`): a plan's return to the cruise
+  altitude, planned at the decision, is checked when it begins against every peer whose line
+  conflicts with the own one, and the UAV holds its altitude :data:`RETURN_WAIT_S` longer while
+  it is not clear (the system's witness of the return's start; with perfect sensing).
 
 A member is *at cruise* when its altitude is within :data:`AT_CRUISE_M` of the cruise altitude and
 its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`).
@@ -44,7 +53,7 @@ from drake_ca.core.vertical.levels import (
     cluster_times,
     conflict_edges,
     order_keys,
-    ranks,
+    urgent_ranks,
 )
 from drake_ca.systems.decision_state import DecisionRecord
 from drake_ca.systems.level_escape import (
@@ -57,6 +66,8 @@ from drake_ca.systems.level_escape import (
     make_view,
 )
 
+RETURN_WAIT_S = 0.25
+"""How much longer a UAV holds its altitude when its return is not clear, before it checks again (s)."""
 REST_M = 1e-6
 REST_M_S = 1e-6
 """The own plan has not moved yet (still in its reaction time, or back on the line at rest) when
@@ -77,17 +88,20 @@ class LevelDecider:
     def _at_cruise(self, z: float, vz: float) -> bool:
         return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
 
-    def cluster(self, view: View, detection_range_m: float) -> tuple:
-        """``(members, (first, last))``: the own cluster in the trigger graph of the view (indices
-        of the view), and the times from now of the first and the last predicted conflict among
-        its members (at any range)."""
+    def cluster(self, view: View, detection_range_m: float, cluster: tuple = ()) -> tuple:
+        """``(members, (first, last), edges)``: the own cluster in the trigger graph of the view
+        (indices of the view; with ``cluster``, sensed peers already members, the component of
+        them all), the times from now of the first and the last predicted conflict among its
+        members, and the predicted conflicts of the view (both at any range)."""
         p, v = view.positions[:, :2], view.velocities[:, :2]
         members = cluster_of(
             0,
             conflict_edges(p, v, config=self._config, range_m=detection_range_m),
             len(view.peer_of),
+            members=[view.index_of(k) for k in cluster if k in view.peer_of],
         )
-        return members, cluster_times(members, conflict_edges(p, v, config=self._config))
+        edges = conflict_edges(p, v, config=self._config)
+        return members, cluster_times(members, edges), edges
 
     def decide(
         self,
@@ -120,7 +134,7 @@ class LevelDecider:
             peers), ``"strategy"`` (``"level"`` or ``"escape"``), ``"role"``, ``"magnitude"``,
             ``"inputs"}``: a level plan, or an escape when a member is off its cruise altitude.
         """
-        members, (first, last) = self.cluster(view, detection_range_m)
+        members, (first, last), edges = self.cluster(view, detection_range_m)
         peers = tuple(view.peer_of[i] for i in members if i)
         cruising = all(
             self._at_cruise(view.positions[i, 2], view.velocities[i, 2]) for i in members
@@ -135,7 +149,7 @@ class LevelDecider:
                 config=self._config,
                 climb_band_m=climb_band_m,
             )
-            rank = ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]))[0]
+            rank = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)[0]
             breaks, z, role, push = level_plan(rank, len(members), shapes)
             coeffs = line_coefficients(breaks, p_line, v_line, t)
             coeffs[:, :, 2] = z
@@ -158,6 +172,7 @@ class LevelDecider:
         view: View,
         *,
         cluster: tuple,
+        checked: tuple = (),
         breaks_s,
         coefficients,
         p_line,
@@ -171,6 +186,7 @@ class LevelDecider:
             t: Now (s).
             view: What the own UAV senses (:func:`make_view`).
             cluster: The sensed peers of the own cluster so far.
+            checked: Those the current plan accounts for (checked against, or decided with).
             breaks_s: The own current world plan's breaks; None: the nominal line.
             coefficients: Its normalised world coefficients (absolute z); None with ``breaks_s``.
             p_line: The own nominal line's horizontal position at ``t`` (m).
@@ -179,28 +195,34 @@ class LevelDecider:
             detection_range_m: The detection range (m).
 
         Returns:
-            None if the cluster has not grown beyond ``cluster``; ``{"cluster"}`` alone when the
-            newcomers join and the plan stays; else a decision as :meth:`decide`'s with
-            ``"cluster"`` and ``"threat"`` (``"strategy"`` None: the two-UAV decision against
-            ``"threat"``).
+            None if the cluster has not grown beyond ``cluster`` and no peer outside ``checked``
+            is in a trigger with the own UAV; ``{"cluster", "checked"}`` alone when the plan
+            stays; else a decision as :meth:`decide`'s with ``"cluster"``, ``"checked"`` and
+            ``"threat"`` (``"strategy"`` None: the two-UAV decision against ``"threat"``).
         """
-        members, _ = self.cluster(view, detection_range_m)
+        # from every member, as the growth's witness watches them (a member whose link with the
+        # own UAV has passed still brings in the UAVs it meets)
+        members, _, _ = self.cluster(view, detection_range_m, cluster)
         grown = {view.peer_of[i] for i in members if i}
         new = grown - set(cluster)
-        if not new:
-            return None
         joined = tuple(sorted(set(cluster) | grown))
+        # in a trigger with the own UAV and not yet accounted for: a newcomer, or a member that
+        # joined through others (the own plan was never checked against it)
+        direct = self._direct(view, set(joined) - set(checked), detection_range_m)
+        if not new and not direct:
+            return None
+        now_checked = tuple(sorted(set(checked) | set(direct)))
         current = (
             (breaks_s, coefficients)
             if breaks_s is not None
             else cruise_line(t, p_line, v_line, self._altitude_m)
         )
         z, vz = (float(evaluate(*current, [t], k)[0, 2]) for k in (0, 1))
-        direct = self._direct(view, new, detection_range_m)
-        if (
+        if new and (
             abs(z - self._altitude_m) <= REST_M and abs(vz) <= REST_M_S
         ):  # not moved yet: decide again
-            threat = direct[0] if direct else min(new)
+            fresh = [k for k in direct if k in new]
+            threat = fresh[0] if fresh else min(new)
             out = self.decide(
                 t,
                 view,
@@ -212,17 +234,53 @@ class LevelDecider:
                 current=current,
             )
             if out is None:
-                return {"cluster": joined, "strategy": None, "threat": threat}
-            return {**out, "cluster": joined, "threat": threat}
+                return {"cluster": joined, "checked": joined, "strategy": None, "threat": threat}
+            return {**out, "cluster": joined, "checked": joined, "threat": threat}
         for peer in direct:
             i = view.index_of(peer)
-            # flying on or levelling off (a newcomer braking at its own level: the pigeonhole of two
-            # pairs' descents), not its escape: it has not seen the own UAV as a threat yet
-            d = self._escape.clearance(*current, view, [i], t, p_line, v_line, climb_band_m, escaping=False)
+            # flying on, levelling off (a newcomer braking at its own level: the pigeonhole of two
+            # pairs' descents) or escaping from the own UAV: the trigger between the two holds for
+            # both at once, so the peer checks its own plan against the own UAV now too
+            d = self._escape.clearance(*current, view, [i], t, p_line, v_line, climb_band_m)
             if d < self._escape.clear_m:
                 out = self._escape.escape(t, view, i, p_line, v_line, climb_band_m, current, joined)
-                return {"cluster": joined} if out is None else {**out, "cluster": joined, "threat": peer}
-        return {"cluster": joined}
+                keep = {"cluster": joined, "checked": now_checked}
+                return keep if out is None else {**out, **keep, "threat": peer}
+        return {"cluster": joined, "checked": now_checked}
+
+    def return_start(self, breaks_s, coefficients) -> float | None:
+        """When the own plan's return to the cruise altitude starts: the start of its last segment
+        when the one before holds an altitude off the cruise altitude (every plan of the vertical
+        family ends so); None for a plan without one (the nominal line, a hold at cruise)."""
+        if breaks_s is None or len(breaks_s) < 3:
+            return None
+        hold = np.asarray(coefficients)[-2, :, 2]
+        if np.any(hold[1:] != 0.0) or abs(float(hold[0]) - self._altitude_m) <= AT_CRUISE_M:
+            return None
+        return float(breaks_s[-2])
+
+    def wait_to_return(self, t: float, view: View, *, breaks_s, coefficients, p_line, v_line,
+                       climb_band_m: float) -> tuple | None:
+        """At the start of the own plan's return: the plan holding its altitude
+        :data:`RETURN_WAIT_S` longer when the return does not keep every peer whose line
+        conflicts with the own one (any range) d_col + the monitor's margin away, each anywhere
+        between flying on and levelling off (:meth:`LevelEscape.clearance` without its escape);
+        None when it does (the plan stays). A return is planned at the decision, before the
+        UAVs that meet it later are known: so it is checked when it begins, and again after each
+        wait. Returns ``(breaks, coefficients)`` (world, absolute z)."""
+        p, v = view.positions[:, :2], view.velocities[:, :2]
+        peers = [b for a, b, _ in conflict_edges(p, v, config=self._config) if a == 0]
+        if not peers:
+            return None
+        d = self._escape.clearance(breaks_s, coefficients, view, peers, t, p_line, v_line, climb_band_m,
+                                   escaping=False)
+        if d >= self._escape.clear_m:
+            return None
+        breaks = np.array(breaks_s, dtype=float)
+        breaks[-2:] += RETURN_WAIT_S  # the hold longer, the return as it was, later
+        coeffs = line_coefficients(breaks, p_line, v_line, t)
+        coeffs[:, :, 2] = np.asarray(coefficients)[:, :, 2]
+        return breaks, coeffs
 
     def _direct(self, view: View, peers, detection_range_m: float) -> list:
         """Those of ``peers`` whose trigger with the own UAV holds, soonest closest approach first."""

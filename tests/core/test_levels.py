@@ -16,6 +16,7 @@ from drake_ca.core.vertical.levels import (
     course_key,
     order_keys,
     ranks,
+    urgent_ranks,
 )
 
 CFG = VerticalEncounterConfig()
@@ -121,3 +122,43 @@ def test_clusters_and_their_times_by_hand():
     assert cluster_of(5, edges, 6) == (5,)
     assert cluster_times((0, 1, 2), edges) == (2.0, 3.5)
     assert all(math.isnan(x) for x in cluster_times((0, 2), edges))
+
+
+KEYS = [(k, 0.0, 0.0) for k in range(6)]  # the key order is the index order
+
+
+def test_the_pair_meeting_first_takes_the_lowest_and_the_highest_level():
+    # hand-placed: (1, 2) meet first -> levels 0 and 3 (the larger key above); (0, 3) next, neither
+    # placed -> the lowest and highest free, 1 and 2; (0, 1) last, both placed
+    edges = [(0, 1, 3.0), (1, 2, 1.0), (0, 3, 2.0)]
+    assert urgent_ranks(range(4), KEYS, edges) == {1: 0, 2: 3, 0: 1, 3: 2}
+
+
+def test_a_later_pair_with_one_placed_takes_the_free_level_farthest_from_it():
+    # (0, 1) first -> 0 and 3; (1, 2): 1 is at 3, the farthest free level is 1 (not 2);
+    # (1, 3): 1 at 3, the one free level left, 2
+    edges = [(0, 1, 1.0), (1, 2, 2.0), (1, 3, 2.5)]
+    assert urgent_ranks(range(4), KEYS, edges) == {0: 0, 1: 3, 2: 1, 3: 2}
+
+
+def test_members_without_a_conflict_among_them_take_the_levels_left_in_key_order():
+    # (0, 4) -> 0 and 4; (1, 3) -> 1 and 3; 2 has no conflict with a member: the level left, 2.
+    # A pair with neither placed takes the run's ends, the larger key above: (5, 2) -> 2 below 3
+    assert urgent_ranks(range(5), KEYS, [(0, 4, 1.0), (1, 3, 2.0)]) == {0: 0, 4: 4, 1: 1, 3: 3, 2: 2}
+    edges = [(0, 4, 1.0), (1, 3, 1.5), (2, 5, 2.0)]
+    assert urgent_ranks(range(6), KEYS, edges) == {0: 0, 4: 5, 1: 1, 3: 4, 2: 2, 5: 3}
+
+
+def test_the_levels_are_the_same_whoever_computes_them():
+    # every UAV lists itself first: the ranks follow the UAVs, not the indices
+    rng = np.random.default_rng(5)
+    keys = [(int(k), float(x), 0.0) for k, x in zip(rng.permutation(7), rng.normal(size=7), strict=True)]
+    edges = [(a, b, float(t)) for a in range(7) for b in range(a + 1, 7) if (t := rng.uniform()) < 0.6]
+    base = urgent_ranks(range(7), keys, edges)
+    assert sorted(base.values()) == list(range(7))
+    for _ in range(5):
+        perm = rng.permutation(7)  # index i of the new view is UAV perm[i]
+        inv = {int(u): i for i, u in enumerate(perm)}
+        view_edges = [(min(inv[a], inv[b]), max(inv[a], inv[b]), t) for a, b, t in edges]
+        got = urgent_ranks(range(7), [keys[int(u)] for u in perm], view_edges)
+        assert {int(perm[i]): r for i, r in got.items()} == base

@@ -37,12 +37,14 @@ def _fly(model, scenario, r, protocol=LEVELS):
 
 
 def _check_circle(res, n):
-    # UAV k flies course 360 k / n: rank k (the larger course the higher); the bottom level descends
-    # and, with the climb six times the descent's push, every other climbs (n = 3, 4)
+    # one level each (every pair meets at the centre at once: which UAV takes which level is the
+    # order of conflicts equal to rounding); the bottom level descends and, with the climb six
+    # times the descent's push, every other climbs (n = 3, 4)
     records = {k: r[0] for k, r in res.flight.decision_records.items()}
-    assert [int(records[k].inputs[0]) for k in sorted(records)] == list(range(n))
+    assert sorted(int(records[k].inputs[0]) for k in records) == list(range(n))
     assert {int(r.inputs[1]) for r in records.values()} == {n}
-    assert [res.roles[k] for k in sorted(res.roles)] == [-1] + [1] * (n - 1)
+    by_rank = sorted(records, key=lambda k: records[k].inputs[0])
+    assert [res.roles[k] for k in by_rank] == [-1] + [1] * (n - 1)
     assert len(set(res.decision_times_s.values())) == 1  # the circle decides together
     assert res.collisions == [] and not res.diverged
     assert res.max_climb_m <= 20.0 + 0.01 and res.max_descent_m <= 8.0 + 0.01  # the band (1 cm of tracking)
@@ -115,7 +117,7 @@ def test_the_sixteen_uav_circle_separates_at_the_model_and_the_design_range(mode
     for r in (R_REQ, DESIGN_M[16]):
         res = _fly(model, s, r)
         records = {k: x[0] for k, x in res.flight.decision_records.items()}
-        assert [int(records[k].inputs[0]) for k in sorted(records)] == list(range(16))
+        assert sorted(int(records[k].inputs[0]) for k in records) == list(range(16))
         assert res.collisions == [] and res.min_separation_m >= 1.51
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
 
@@ -184,13 +186,17 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
     # closes it is taken out (the test's power):
     # - 820, 828, 1263: an escape that stops between two threats (bounded; 828 and 1263 collide
     #   without it);
-    # - 744: two UAVs climbing together, one escaping below the other's predicted escape;
+    # - 744: two UAVs climbing together, one escaping below the other's predicted escape (the
+    #   levels' own plans clear it now without the escape as planned too; 656, u07-u09, is the
+    #   flight that still needs it);
     # - 1168: a UAV 0.14 s into a descent, which an escape's tie at equal altitudes must not turn
     #   up (`leaving`);
     # - 1399: two pairs' descenders meeting at the same level, which the re-decision's check
     #   sees by a newcomer levelling off;
     # - 218: a UAV braking back to cruise meets one deciding as a pair; it is not `leaving`, and
-    #   the two break their tie by the levels' order (a tie broken by the climb rate collides).
+    #   the two break their tie by the levels' order (a tie broken by the climb rate collided
+    #   there before the levels' own plans, test_traffic_plans.py; with them it is clear either
+    #   way, and no flight known needs the order over the climb rate).
     from drake_ca.systems import level_escape
 
     d_col = model[1].collision_distance_m
@@ -203,10 +209,8 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
         "bounded": (lambda mp: mp.setattr(level_escape, "BOUNDED_FRACTIONS", ()), 1263, ("u05", "u07")),
         "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band:
                                             straight(t, t + 1.0, view.positions[i], view.velocities[i])),
-                      744, ("u00", "u07")),
+                      656, ("u07", "u09")),
         "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), 1168, ("u01", "u06")),
-        "climb rate": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: abs(vz) > 0.1),
-                       218, ("u02", "u06")),
     }
     for name, (patch, index, pair) in broken.items():
         with pytest.MonkeyPatch.context() as mp:

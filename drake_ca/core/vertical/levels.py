@@ -125,22 +125,25 @@ def conflict_edges(
     return [(int(a), int(b), float(s)) for a, b, s, h in zip(i, j, t, hit, strict=True) if h]
 
 
-def cluster_of(own: int, edges, n: int) -> tuple:
+def cluster_of(own: int, edges, n: int, members=()) -> tuple:
     """The own UAV's cluster: its connected component in the trigger graph.
 
     Args:
         own: The own UAV's index.
         edges: Links ``(i, j, ...)``, as :func:`conflict_edges` gives them.
         n: The number of UAVs (indices ``0 ... n - 1``).
+        members: Indices already in the cluster (a decided UAV's): the component of them all,
+            so a member whose own link has passed still brings in the UAVs linked to it.
 
     Returns:
-        The members' indices, sorted (``own`` among them).
+        The members' indices, sorted (``own`` and ``members`` among them).
     """
     links = {k: set() for k in range(n)}
     for a, b, *_ in edges:
         links[a].add(b)
         links[b].add(a)
-    seen, todo = {own}, [own]
+    seen = {own, *members}
+    todo = sorted(seen)
     while todo:
         for k in links[todo.pop()]:
             if k not in seen:
@@ -162,6 +165,47 @@ def ranks(members, keys) -> dict:
     """
     order = sorted(members, key=lambda k: keys[k])
     return {k: r for r, k in enumerate(order)}
+
+
+def urgent_ranks(members, keys, edges) -> dict:
+    """The members' levels, the soonest conflicts the farthest apart (module docstring).
+
+    The cluster's conflicts (``edges`` among ``members``, any range) are taken soonest first
+    (ties by the pair's keys). A pair with neither UAV placed takes the lowest and the highest
+    free level, the larger key (:func:`order_keys`) above; a pair with one placed gives the other
+    the free level farthest from it; a pair with both placed is passed. So the free levels are
+    always one run, every placed level outside it, and the farthest is an end of the run. Levels keep
+    their altitude order at every instant (:mod:`drake_ca.core.vertical.level_plan`), so the
+    farthest level is the largest separation at the pair's closest approach. A member of no
+    conflict among the members (none in a cluster of the trigger graph) takes a free level in
+    the order of the keys.
+
+    Args:
+        members: The cluster's indices.
+        keys: Every UAV's key (:func:`order_keys`), indexed as ``members``.
+        edges: Links ``(i, j, t_min)`` (:func:`conflict_edges`, at any range).
+
+    Returns:
+        ``{member: rank}``, a permutation of ``0 ... len(members) - 1`` (0 the lowest level).
+    """
+    inside = set(members)
+    pairs = sorted((t, min(keys[a], keys[b]), max(keys[a], keys[b]), a, b)
+                   for a, b, t in edges if a in inside and b in inside)
+    free, level = list(range(len(members))), {}
+    for _, _, _, a, b in pairs:
+        if a in level and b in level:
+            continue
+        if a not in level and b not in level:
+            lo, hi = (a, b) if keys[a] < keys[b] else (b, a)
+            level[lo], level[hi] = free[0], free[-1]
+        else:
+            placed, other = (a, b) if a in level else (b, a)
+            s = level[placed]
+            level[other] = free[0] if abs(free[0] - s) > abs(free[-1] - s) else free[-1]
+        free = [f for f in free if f not in (level[a], level[b])]
+    for k in sorted((k for k in members if k not in level), key=lambda k: keys[k]):
+        level[k] = free.pop(0)
+    return level
 
 
 def cluster_times(members, edges) -> tuple:
@@ -188,4 +232,5 @@ __all__ = [
     "course_key",
     "order_keys",
     "ranks",
+    "urgent_ranks",
 ]

@@ -1,0 +1,96 @@
+"""The levels' own plans in traffic: who takes which level, whom a plan is checked against, and
+the return to cruise (systems/level_decision, core/vertical/levels; docs/traffic.md, "The
+levels' own plans").
+
+Each flight is one that collided in a random-traffic campaign at 300 per km^2 (seed
+``<campaign seed>:300:<flight>``) with the rule before. Each is clear now, and each collides
+again when the piece of the rule that closes it is taken out (the test's power).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.sensing import ProtocolConfig
+from drake_ca.core.traffic import random_traffic
+from drake_ca.core.vertical import levels
+from drake_ca.evaluation.campaign.traffic import detection_range_of
+from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
+from drake_ca.evaluation.generalisation import load_policy
+from drake_ca.evaluation.traffic import fly_traffic
+from drake_ca.systems import level_decision, level_escape
+
+DESIGN = "training/campaign_traffic_escape/config.toml"  # seed 20261224
+FRESH = "training/campaign_traffic_validation/config.toml"  # seed 20261225
+
+
+@pytest.fixture(scope="module")
+def model():
+    batch, _, _, config, _ = load_policy(None)
+    return batch, config
+
+
+def _flight(model, config_path: str, index: int):
+    config = load_traffic_config(REPO_ROOT / config_path)
+    batch, enc = model
+    scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
+                              seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
+                              collision_distance_m=enc.collision_distance_m)
+    return fly_traffic(scenario, policy=batch, config=enc, detection_range_m=detection_range_of(config),
+                       protocol=ProtocolConfig(levels=True))
+
+
+_REDECIDE = level_decision.LevelDecider.redecide
+_CLUSTER_OF = levels.cluster_of
+_CLEARANCE = level_escape.LevelEscape.clearance  # an escape scores its options with the escapes given
+
+
+def _unchecked(self, t, view, *, cluster, checked=(), **kw):
+    return _REDECIDE(self, t, view, cluster=cluster, checked=cluster, **kw)
+
+
+PIECES = {
+    # the pair meeting first takes the lowest and the highest level (by course, 692 and 1109
+    # gave it two neighbouring levels)
+    "urgent ranks": (lambda mp: mp.setattr(level_decision, "urgent_ranks",
+                                           lambda members, keys, edges: levels.ranks(members, keys)),
+                     [(FRESH, 692, ("u01", "u03")), (FRESH, 1109, ("u01", "u09"))]),
+    # a member that joined the cluster through others is checked when its trigger with the own UAV
+    # holds (before, only a newcomer was: 540's two climbers at 18 m, 395's return into an escape)
+    "checked": (lambda mp: mp.setattr(level_decision.LevelDecider, "redecide", _unchecked),
+                [(DESIGN, 395, ("u05", "u08")), (FRESH, 540, ("u04", "u05"))]),
+    # the cluster is grown from every member, as the growth's witness watches them (1694: a
+    # member whose link with the own UAV had passed brought in a UAV that the re-decision then
+    # did not find, and the witness, below zero, hid the next trigger)
+    "grown from every member": (lambda mp: mp.setattr(level_decision, "cluster_of",
+                                                      lambda own, edges, n, members=(): _CLUSTER_OF(own, edges, n)),
+                                [(FRESH, 1694, ("u08", "u09"))]),
+    # the check of a new threat's plan includes the threat's escape from the own UAV (the
+    # trigger holds for both at once: 1543's u06 climbing on to the band's top while u03 above
+    # escapes up to it)
+    "the threat's escape in the check": (
+        lambda mp: mp.setattr(level_escape.LevelEscape, "clearance",
+                              lambda self, *a, escaping=True, escapes=None: _CLEARANCE(
+                                  self, *a, escaping=escaping and escapes is not None, escapes=escapes)),
+        [(DESIGN, 1543, ("u03", "u06"))]),
+    # a return to cruise is checked when it begins and waits while it is not clear (1027, 1830: a
+    # UAV coming back down from 18 m through one that escaped up to below it)
+    "return": (lambda mp: mp.setattr(level_decision.LevelDecider, "return_start", lambda self, b, c: None),
+               [(DESIGN, 1027, ("u01", "u08")), (FRESH, 1830, ("u01", "u07"))]),
+}
+
+
+@pytest.mark.slow  # eight 10-UAV flights, then each again with a piece out: about 20 s
+def test_the_levels_own_plans_clear_the_flights_that_collided_and_each_piece_is_needed(model):
+    d_col = model[1].collision_distance_m
+    for _, (_, flights) in PIECES.items():
+        for path, index, _ in flights:
+            res = _flight(model, path, index)
+            assert min(res.pair_separation_m.values()) > d_col, (path, index)
+            assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+    for name, (patch, flights) in PIECES.items():
+        with pytest.MonkeyPatch.context() as mp:
+            patch(mp)
+            for path, index, pair in flights:
+                assert _flight(model, path, index).pair_separation_m[pair] < d_col, (name, index)
