@@ -132,6 +132,27 @@ def test_a_bounded_escape_stops_at_its_limit():
     assert top == pytest.approx(alt + 1.5, abs=1e-6) and top <= alt + 1.5 + 1e-9
 
 
+def test_a_descent_begun_fast_near_the_bottom_brakes_to_stop_at_the_band():
+    # from 5 m (3 m above the band's bottom at 2 m) descending at 7 m/s, a descending escape: after
+    # the 0.1 s reaction at 4.3 m, braking at push / brake_ratio (0.15 g) would stop at
+    # 4.3 - 49 / (2 x 1.47) = -12.4 m, under the ground; it brakes at 49 / (2 x 2.3) = 10.65 m/s^2
+    # (below the climb's 5 g) and stops at 2.0 m
+    alt = 10.0
+    breaks, coeffs = np.array([0.0, 5.0]), np.zeros((1, 8, 3))
+    coeffs[0, 1, 0] = V * 5.0
+    coeffs[0, 0, 2], coeffs[0, 1, 2] = 12.0, -7.0 * 5.0
+    p_oth, v_oth = np.array([1.0 * V + 2 * V * 0.5, 0.0, alt]), np.array([-V, 0.0, 0.0])
+    esc, c = escape_from(t=1.0, breaks_s=breaks, coefficients=coeffs, p_line=np.array([V, 0.0]),
+                         v_line=np.array([V, 0.0]), p_oth=p_oth, v_oth=v_oth, sense=-1, config=CFG,
+                         altitude_m=alt, climb_band_m=20.0)
+    tt = np.linspace(1.0, 12.0, 11001)
+    z = evaluate(esc.breaks_s, c, tt)[:, 2]
+    assert z.min() == pytest.approx(alt - CFG.altitude_band_m, abs=1e-6)
+    brake = 49.0 / (2.0 * 2.3)
+    t_stop = 1.0 + TR + 7.0 / brake
+    assert evaluate(esc.breaks_s, c, [t_stop - 0.05], 2)[0, 2] == pytest.approx(brake, rel=1e-6)
+
+
 def _line(t0, t1, p, v):
     c = np.zeros((1, 8, 3))
     c[0, 0], c[0, 1] = p, np.asarray(v, float) * (t1 - t0)

@@ -100,7 +100,8 @@ def _profile(z1, v1, sense, push, brake, t_push):
 
 
 def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, t_cpa_s, reaction_s,
-                hold_s, cruise_altitude_m, band_m, reverse_fully: bool = False) -> Escape:
+                hold_s, cruise_altitude_m, band_m, reverse_fully: bool = False,
+                max_brake_m_s2: float | None = None) -> Escape:
     """The escape plan of the module docstring.
 
     Args:
@@ -115,6 +116,9 @@ def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, 
         reverse_fully: the push lasts at least until a vertical motion against the sense has
             stopped, so that the other side is reached by at most v^2 / (2 push); otherwise a
             push ended by ``t_cpa_s`` leaves the rest of that motion to the (weaker) braking.
+        max_brake_m_s2: when even no push leaves the band (a start moving fast toward its edge),
+            brake harder, as little as stops at the edge, up to this (None: ``brake_m_s2``
+            only). The return keeps ``brake_m_s2``'s pace.
     """
     if sense not in (1, -1):
         raise ValueError(f"sense={sense!r} must be +1 or -1")
@@ -128,10 +132,21 @@ def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, 
     if reverse_fully:
         t_max = max(t_max, -sense * v1 / push_m_s2)
     limit = sense * (cruise_altitude_m + sense * band_m)  # sense x z may not exceed this
+    brake = float(brake_m_s2)
 
-    def extreme(t_push):
-        return _sense_extreme(z1, v1, _profile(z1, v1, sense, push_m_s2, brake_m_s2, t_push)[0], sense)
+    def extreme(t_push, b=None):
+        return _sense_extreme(z1, v1, _profile(z1, v1, sense, push_m_s2, brake if b is None else b, t_push)[0],
+                              sense)
 
+    if max_brake_m_s2 is not None and max_brake_m_s2 > brake and extreme(0.0) > limit:
+        if extreme(0.0, max_brake_m_s2) > limit:
+            brake = float(max_brake_m_s2)
+        else:  # the extreme falls as the braking grows: bisect the braking that stops at the edge
+            lo, hi = brake, float(max_brake_m_s2)
+            for _ in range(80):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if extreme(0.0, mid) <= limit else (mid, hi)
+            brake = hi
     if extreme(t_max) <= limit:
         t_push = t_max
     elif extreme(0.0) > limit:
@@ -142,7 +157,7 @@ def plan_escape(*, t0_s, z0_m, vz0_m_s, az0_m_s2, sense, push_m_s2, brake_m_s2, 
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if extreme(mid) <= limit else (lo, mid)
         t_push = lo
-    segs, _ = _profile(z1, v1, sense, push_m_s2, brake_m_s2, t_push)
+    segs, _ = _profile(z1, v1, sense, push_m_s2, brake, t_push)
     pieces, z, v, t = [], z0, v0, float(t0_s)
     for a, h in [(a0, h_r)] + segs:
         if h > 0.0:

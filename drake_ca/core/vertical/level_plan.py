@@ -191,7 +191,9 @@ def escape_from(
 
     Full push, held through the threat's horizontal closest approach (from constant velocity),
     cut by the band of that side, braking at push / ``brake_ratio``, a hold of ``hold_factor`` x
-    the time to go, and the return.
+    the time to go, and the return. A descent that would leave the band below even without a push
+    (begun fast near its bottom) brakes harder, as little as stops at the band, at most at the
+    climb's push (``max_push_g``).
 
     Args:
         t: Now (s, absolute).
@@ -236,6 +238,8 @@ def escape_from(
         cruise_altitude_m=altitude_m,
         band_m=band_of(sense, cfg, climb_band_m) if limit_m is None else sense * (float(limit_m) - altitude_m),
         reverse_fully=True,
+        # a descent begun fast near the band's bottom brakes as hard as a climb pushes (the ground)
+        max_brake_m_s2=cfg.max_push_g * g if sense < 0 else None,
     )
     return esc, escape_coefficients(esc, p_line, v_line, t)
 
