@@ -208,7 +208,7 @@ def _build(names: tuple, *, driver: str, policy, config, controller: str, orca, 
 
 def world_of(names: tuple, *, driver: str, policy, config, controller: str, orca, equipage: dict,
              monitors: bool):
-    """The process's world for UAVs ``names`` of this kind (built on first use, then reused:
+    """This thread's world for UAVs ``names`` of this kind (built on first use, then reused:
     its context is reset and set per flight, so a flight does not depend on what flew before)."""
     # a world flies one flight at a time: one per thread
     key = (threading.get_ident(), tuple(names), tuple(sorted(equipage.items())), driver, config, controller, orca,
