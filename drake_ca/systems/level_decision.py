@@ -11,7 +11,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   from the cluster's first to its last conflict, the ranks by
   :func:`drake_ca.core.vertical.levels.urgent_ranks` (the pair meeting first the lowest and the
   highest level). A member already off its cruise altitude (it
-  decided earlier): the levels cannot be shared, and the own UAV escapes from its threat
+  decided earlier): the levels cannot be shared, and the own UAV escapes from its threat (or,
+  when the threat's line does not conflict with the own, from the member met first:
+  :meth:`LevelDecider.escape_target`; none: the plan stays)
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
   lower down (:func:`escape_sense`: both agree, as both see the same two states; at equal
   altitudes a maneuver begun goes on, else the levels' order decides). With other threats the
@@ -20,15 +22,16 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   of the way, the current plan and (when the threat will not act) the other sense.
 * **After it** (:meth:`LevelDecider.redecide`): the own cluster *grows* when a UAV outside it
   comes into a trigger with a member (grown from every member, as the system's witness watches
-  them). If the own plan has not moved yet (still in its reaction
-  time, or back on the line at rest), the UAV decides again as at the trigger, with the grown
-  cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
+  them). If the own UAV is still at cruise, by the test its members apply to it
+  (:meth:`LevelDecider.still_at_cruise`: in its reaction time, early in its push, or back on the
+  line), the UAV decides again as at the trigger, with the grown cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
   millimetre) still ends with one level each, planned at its last trigger. Otherwise a peer in a
   trigger with the own UAV that the plan does not yet account for (a *new threat*: a newcomer,
   or a member that joined through others; the plan accounts for the cluster it was decided
   with and the peers checked since, ``checked``) is checked: if the current plan keeps it
   at least d_col + the monitor's margin away (the own plan exactly, the peer anywhere between
-  flying on at its constant 3-D velocity, levelling off now and escaping from the own UAV:
+  flying on at its constant 3-D velocity, levelling off now, escaping from the own UAV and, off
+  cruise and not moving away from it, returning there:
   :meth:`drake_ca.systems.level_escape.LevelEscape.clearance`) nothing
   changes; else the UAV escapes from it, from its current state. Either way the newcomers join
   the cluster and the new threats count as checked.
@@ -46,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
-from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S, evaluate
+from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
 from drake_ca.core.vertical.level_plan import level_plan, level_shapes
 from drake_ca.core.vertical.levels import (
     cluster_of,
@@ -68,10 +71,6 @@ from drake_ca.systems.level_escape import (
 
 RETURN_WAIT_S = 0.25
 """How much longer a UAV holds its altitude when its return is not clear, before it checks again (s)."""
-REST_M = 1e-6
-REST_M_S = 1e-6
-"""The own plan has not moved yet (still in its reaction time, or back on the line at rest) when
-it is within these of the cruise altitude and of rest: it can take a shared level again."""
 
 
 class LevelDecider:
@@ -125,8 +124,9 @@ class LevelDecider:
             v_line: Its horizontal velocity (m/s).
             climb_band_m: The levels' band above the cruise altitude (m).
             detection_range_m: The detection range (m), the trigger graph's.
-            current: The own world plan ``(breaks, coefficients)``; None: the nominal line at
-                cruise.
+            current: The own world plan ``(breaks, coefficients)`` the escapes start from and
+                are scored against; None: the nominal line at cruise. A plan kept (no escape
+                scores better) is the nominal line either way (``"hold"``).
 
         Returns:
             None: the cluster is a pair at cruise, and the caller takes the two-UAV decision.
@@ -163,8 +163,29 @@ class LevelDecider:
                 "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
                 "inputs": (float(rank), float(len(members))),
             }
-        out = self._escape.escape(t, view, view.index_of(threat), p_line, v_line, climb_band_m, current, peers)
+        q = self.escape_target(view, threat, members, edges)
+        if q is None:
+            return self._escape.hold(t, p_line, v_line, peers)
+        out = self._escape.escape(t, view, q, p_line, v_line, climb_band_m, current, peers)
         return self._escape.hold(t, p_line, v_line, peers) if out is None else out
+
+    @staticmethod
+    def escape_target(view: View, threat: int, members, edges) -> int | None:
+        """The view index of the member to escape from: ``threat`` when its line conflicts with the
+        own (a member that joined through others may not: an escape from it would leave the own
+        UAV's real threats to chance), else the member whose conflict with the own comes first;
+        None when no member's does (the plan stays)."""
+        links = {b: s for a, b, s in edges if a == 0 and b in members}
+        q = view.index_of(threat)
+        if q in links:
+            return q
+        return min(links, key=lambda b: (links[b], b)) if links else None
+
+    def still_at_cruise(self, view: View) -> bool:
+        """Whether the own UAV may decide again as at the trigger: at cruise by the test every
+        member applies to its state (:meth:`decide`'s), so that a member planning levels for it and
+        the own UAV agree (a plan 0.1 s into its push, still within 0.5 m/s, is at cruise to both)."""
+        return bool(self._at_cruise(float(view.positions[0, 2]), float(view.velocities[0, 2])))
 
     def redecide(
         self,
@@ -217,10 +238,7 @@ class LevelDecider:
             if breaks_s is not None
             else cruise_line(t, p_line, v_line, self._altitude_m)
         )
-        z, vz = (float(evaluate(*current, [t], k)[0, 2]) for k in (0, 1))
-        if new and (
-            abs(z - self._altitude_m) <= REST_M and abs(vz) <= REST_M_S
-        ):  # not moved yet: decide again
+        if new and self.still_at_cruise(view):  # not moved yet: decide again
             fresh = [k for k in direct if k in new]
             threat = fresh[0] if fresh else min(new)
             out = self.decide(
@@ -264,7 +282,7 @@ class LevelDecider:
         """At the start of the own plan's return: the plan holding its altitude
         :data:`RETURN_WAIT_S` longer when the return does not keep every peer whose line
         conflicts with the own one (any range) d_col + the monitor's margin away, each anywhere
-        between flying on and levelling off (:meth:`LevelEscape.clearance` without its escape);
+        between flying on and levelling off, or returning (:meth:`LevelEscape.clearance` without its escape);
         None when it does (the plan stays). A return is planned at the decision, before the
         UAVs that meet it later are known: so it is checked when it begins, and again after each
         wait. Returns ``(breaks, coefficients)`` (world, absolute z)."""

@@ -9,8 +9,9 @@ or a newcomer its moved plan does not clear). The escape is the monitor's
 conflicts with the own no later than :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`
 after the member's closest approach. With the member alone the escape is taken as it is. With
 others it is taken if it clears every threat by d_col + the monitor's margin, where each threat
-may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off, and
-escaping from the own UAV as it would plan it (:meth:`LevelEscape.clearance`). Else the UAV
+may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off,
+escaping from the own UAV as it would plan it and, off its cruise altitude and not moving away from
+it, returning there (:meth:`LevelEscape.clearance`). Else the UAV
 takes the best by that clearance of: the escape, *bounded* escapes in the same sense that stop
 part of the way to the band's edge (:data:`BOUNDED_FRACTIONS`: between two threats), the current
 plan and, when the member will not act on the own UAV (:meth:`LevelEscape.acts`), the full and
@@ -205,7 +206,8 @@ class LevelEscape:
         on at its constant climb rate, levelling off now (a member at the end of its maneuver, or
         braking back to its cruise altitude) and, with ``escaping``, escaping from the own UAV in
         the sense the two agree on (:meth:`escape_of`; ``escapes``: those plans by member, when the
-        caller scores several own plans): the envelope of the three
+        caller scores several own plans), and, for a member that may be returning, at its cruise
+        altitude (:meth:`return_to`): the envelope of them
         (:func:`~drake_ca.core.vertical.level_plan.envelope_clearance`), as the plan cannot know
         what each will do."""
         z_range, d = self._z_range(climb_band_m), math.inf
@@ -215,8 +217,19 @@ class LevelEscape:
             if escaping:
                 plans = (escapes[i] if escapes is not None else self.escape_of(view, i, t, climb_band_m),)
             d = min(d, envelope_clearance(breaks_s, coefficients, view.positions[i], view.velocities[i], t=t,
-                                          t_end_s=t_end, z_range_m=z_range, peer_plans=plans))
+                                          t_end_s=t_end, z_range_m=z_range, peer_plans=plans,
+                                          return_to_m=self.return_to(view, i)))
         return d
+
+    def return_to(self, view: View, i: int) -> float | None:
+        """The cruise altitude when member ``i`` may be returning to it: off it (beyond
+        :data:`AT_CRUISE_M`) and not moving away from it (holding, or already on its way back).
+        Every plan of the vertical family ends with that return, begun when its hold ends and
+        accelerating, which neither its constant climb rate nor levelling off predicts; else None."""
+        z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
+        if abs(z - self._altitude_m) <= AT_CRUISE_M or (z - self._altitude_m) * vz > 0.0:
+            return None
+        return self._altitude_m
 
     def escape_of(self, view: View, i: int, t, climb_band_m) -> tuple:
         """Member ``i``'s escape from the own UAV as ``i`` would plan it (:func:`escape_from` in the

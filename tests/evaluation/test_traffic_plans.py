@@ -3,7 +3,7 @@ the return to cruise (systems/level_decision, core/vertical/levels; docs/traffic
 levels' own plans").
 
 Each flight is one that collided in a random-traffic campaign at 300 per km^2 (seed
-``<campaign seed>:300:<flight>``) with the rule before. Each is clear now, and each collides
+``<campaign seed>:300:<flight>``) with a rule before. Each is clear now, and each collides
 again when the piece of the rule that closes it is taken out (the test's power).
 """
 
@@ -23,6 +23,7 @@ from drake_ca.systems import level_decision, level_escape
 
 DESIGN = "training/campaign_traffic_escape/config.toml"  # seed 20261224
 FRESH = "training/campaign_traffic_validation/config.toml"  # seed 20261225
+PLANS = "training/campaign_traffic_plans/config.toml"  # seed 20261226
 
 
 @pytest.fixture(scope="module")
@@ -41,13 +42,9 @@ def _flight(model, config_path: str, index: int):
                        protocol=ProtocolConfig(levels=True))
 
 
-_REDECIDE = level_decision.LevelDecider.redecide
 _CLUSTER_OF = levels.cluster_of
 _CLEARANCE = level_escape.LevelEscape.clearance  # an escape scores its options with the escapes given
-
-
-def _unchecked(self, t, view, *, cluster, checked=(), **kw):
-    return _REDECIDE(self, t, view, cluster=cluster, checked=cluster, **kw)
+_AT_CRUISE_BY_PLAN_M = 1e-6  # the test before: the own plan within 1e-6 (m, m/s) of the cruise altitude and rest
 
 
 PIECES = {
@@ -56,10 +53,9 @@ PIECES = {
     "urgent ranks": (lambda mp: mp.setattr(level_decision, "urgent_ranks",
                                            lambda members, keys, edges: levels.ranks(members, keys)),
                      [(FRESH, 692, ("u01", "u03")), (FRESH, 1109, ("u01", "u09"))]),
-    # a member that joined the cluster through others is checked when its trigger with the own UAV
-    # holds (before, only a newcomer was: 540's two climbers at 18 m, 395's return into an escape)
-    "checked": (lambda mp: mp.setattr(level_decision.LevelDecider, "redecide", _unchecked),
-                [(DESIGN, 395, ("u05", "u08")), (FRESH, 540, ("u04", "u05"))]),
+    # (a member that joined the cluster through others is checked when its trigger with the own UAV
+    # holds: its flights, 395 and 540, no longer need it with the rule as it stands, and
+    # tests/systems/test_level_targets.py tests it alone)
     # the cluster is grown from every member, as the growth's witness watches them (1694: a
     # member whose link with the own UAV had passed brought in a UAV that the re-decision then
     # did not find, and the witness, below zero, hid the next trigger)
@@ -74,14 +70,32 @@ PIECES = {
                               lambda self, *a, escaping=True, escapes=None: _CLEARANCE(
                                   self, *a, escaping=escaping and escapes is not None, escapes=escapes)),
         [(DESIGN, 1543, ("u03", "u06"))]),
-    # a return to cruise is checked when it begins and waits while it is not clear (1027, 1830: a
-    # UAV coming back down from 18 m through one that escaped up to below it)
+    # a return to cruise is checked when it begins and waits while it is not clear (1830: a UAV
+    # coming back down from 18 m through one that escaped up to below it; 1027, its other flight, is
+    # clear without it now that a returning peer's cruise altitude is in the envelope)
     "return": (lambda mp: mp.setattr(level_decision.LevelDecider, "return_start", lambda self, b, c: None),
-               [(DESIGN, 1027, ("u01", "u08")), (FRESH, 1830, ("u01", "u07"))]),
+               [(FRESH, 1830, ("u01", "u07"))]),
+    # the escape is from a member whose line conflicts with the own (1109, 2337, 2533: a pair at cruise
+    # escaped from a UAV that had joined through the other one and never met its own line)
+    "escape target": (lambda mp: mp.setattr(level_decision.LevelDecider, "escape_target",
+                                            staticmethod(lambda view, threat, members, edges: view.index_of(threat))),
+                      [(PLANS, 1109, ("u04", "u05")), (PLANS, 2337, ("u04", "u05")), (PLANS, 2533, ("u06", "u08"))]),
+    # the own UAV decides again while it is at cruise by its members' test (1262, 3920: a newcomer
+    # planned levels for a pair 0.1 s into its push, which had checked the newcomer and flown on)
+    "at cruise by the members' test": (
+        lambda mp: mp.setattr(level_decision.LevelDecider, "still_at_cruise", lambda self, view: bool(
+            abs(view.positions[0, 2] - self._altitude_m) <= _AT_CRUISE_BY_PLAN_M
+            and abs(view.velocities[0, 2]) <= _AT_CRUISE_BY_PLAN_M)),
+        [(PLANS, 1262, ("u04", "u07")), (PLANS, 3920, ("u05", "u09"))]),
+    # a member off cruise and not moving away from it may be returning: its cruise altitude is in
+    # its envelope (3959, 4052, 4425: an escape into a UAV whose return accelerated down through it)
+    "a return in the envelope": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", lambda self, view, i: None),
+                                 [(PLANS, 3959, ("u06", "u09")), (PLANS, 4052, ("u00", "u02")),
+                                  (PLANS, 4425, ("u02", "u05"))]),
 }
 
 
-@pytest.mark.slow  # eight 10-UAV flights, then each again with a piece out: about 20 s
+@pytest.mark.slow  # thirteen 10-UAV flights, then each again with a piece out: about 40 s
 def test_the_levels_own_plans_clear_the_flights_that_collided_and_each_piece_is_needed(model):
     d_col = model[1].collision_distance_m
     for _, (_, flights) in PIECES.items():

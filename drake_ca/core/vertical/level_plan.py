@@ -249,7 +249,7 @@ CHOICE_STEP_S = 0.02
 
 
 def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_end_s: float, z_range_m,
-                       peer_plans=()) -> float:
+                       peer_plans=(), return_to_m: float | None = None) -> float:
     """The smallest predicted 3-D distance from an own plan to a peer whose altitude is anywhere
     in the *envelope* of its predictions.
 
@@ -258,7 +258,7 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
     inside ``z_range_m``: a climbing peer stops at the top of its band, not above it), its
     altitude now (levelling off), and the altitude of each plan in ``peer_plans``. So a peer doing
     anything in between (braking earlier than a full escape, say) is covered too: the own plan
-    counts as clear of it only outside that envelope. Sampled every :data:`CHOICE_STEP_S` from
+    counts as clear of it only outside that envelope (with ``return_to_m``, that altitude too). Sampled every :data:`CHOICE_STEP_S` from
     ``t`` to ``t_end_s``.
 
     Args:
@@ -270,6 +270,8 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
         t_end_s: The end of the prediction (s, absolute).
         z_range_m: ``(lowest, highest)`` altitude of the constant climb rate's prediction (m).
         peer_plans: World plans ``(breaks, coefficients)`` the peer may fly (their altitudes).
+        return_to_m: An altitude the peer may be at from now on (m; its cruise altitude, when it
+            may be returning there); None: none.
 
     Returns:
         The smallest distance (m).
@@ -279,6 +281,8 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
     own = evaluate(breaks_s, coefficients, tt)
     z = [np.clip(p[2] + v[2] * (tt - t), *z_range_m), np.full(len(tt), p[2])]
     z += [evaluate(b, c, tt)[:, 2] for b, c in peer_plans]
+    if return_to_m is not None:
+        z.append(np.full(len(tt), float(return_to_m)))
     lo, hi = np.min(z, axis=0), np.max(z, axis=0)
     dz = np.maximum(np.maximum(lo - own[:, 2], own[:, 2] - hi), 0.0)
     dxy = own[:, :2] - (p[:2] + v[:2] * (tt - t)[:, None])
