@@ -13,7 +13,7 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   highest level). A member already off its cruise altitude (it
   decided earlier): the levels cannot be shared, and the own UAV escapes from its threat (or,
   when the threat's line does not conflict with the own, from the member met first:
-  :meth:`LevelDecider.escape_target`; none: the plan stays)
+  :meth:`LevelDecider.escape_target`; none: a hold on the nominal line)
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
   lower down (:func:`escape_sense`: both agree, as both see the same two states; at equal
   altitudes a maneuver begun goes on, else the levels' order decides). With other threats the
@@ -24,8 +24,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   comes into a trigger with a member (grown from every member, as the system's witness watches
   them). If the own UAV is still at cruise, by the test its members apply to it
   (:meth:`LevelDecider.still_at_cruise`: in its reaction time, early in its push, or back on the
-  line), the UAV decides again as at the trigger, with the grown cluster: so a cluster whose triggers come a few milliseconds apart (a circle moved by a
-  millimetre) still ends with one level each, planned at its last trigger. Otherwise a peer in a
+  line), the UAV decides again as at the trigger, with the grown cluster: so a cluster whose
+  triggers come a few milliseconds apart (a circle moved by a millimetre) still ends with one
+  level each, planned at its last trigger. Otherwise a peer in a
   trigger with the own UAV that the plan does not yet account for (a *new threat*: a newcomer,
   or a member that joined through others; the plan accounts for the cluster it was decided
   with and the peers checked since, ``checked``) is checked: if the current plan keeps it
@@ -174,7 +175,7 @@ class LevelDecider:
         """The view index of the member to escape from: ``threat`` when its line conflicts with the
         own (a member that joined through others may not: an escape from it would leave the own
         UAV's real threats to chance), else the member whose conflict with the own comes first;
-        None when no member's does (the plan stays)."""
+        None when no member's does (the caller holds the nominal line)."""
         links = {b: s for a, b, s in edges if a == 0 and b in members}
         q = view.index_of(threat)
         if q in links:

@@ -258,8 +258,8 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
     inside ``z_range_m``: a climbing peer stops at the top of its band, not above it), its
     altitude now (levelling off), and the altitude of each plan in ``peer_plans``. So a peer doing
     anything in between (braking earlier than a full escape, say) is covered too: the own plan
-    counts as clear of it only outside that envelope (with ``return_to_m``, that altitude too). Sampled every :data:`CHOICE_STEP_S` from
-    ``t`` to ``t_end_s``.
+    counts as clear of it only outside that envelope (with ``return_to_m``, that altitude too).
+    Sampled every :data:`CHOICE_STEP_S` from ``t`` to ``t_end_s``.
 
     Args:
         breaks_s: The own plan's breaks (s).
