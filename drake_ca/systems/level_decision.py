@@ -10,8 +10,11 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   more, all at cruise: the own rank's level plan (:mod:`drake_ca.core.vertical.level_plan`),
   from the cluster's first to its last conflict, the ranks by
   :func:`drake_ca.core.vertical.levels.urgent_ranks` (the pair meeting first the lowest and the
-  highest level). A member already off its cruise altitude (it
-  decided earlier): the levels cannot be shared, and the own UAV escapes from its threat (or,
+  highest level), when they keep every conflict among the members at least d_col apart at its
+  closest approach (:func:`drake_ca.core.vertical.level_plan.conflict_gaps_m`: levels planned
+  from rest too late to separate a pair that decided a moment earlier are not taken). A member
+  already off its cruise altitude (it decided earlier), or levels too late: the levels cannot
+  be shared, and the own UAV escapes from its threat (or,
   when the threat's line does not conflict with the own, from the member met first:
   :meth:`LevelDecider.escape_target`; none: a hold on the nominal line)
   (:func:`drake_ca.core.vertical.level_plan.escape_from`), the higher of the two up and the
@@ -26,7 +29,8 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   (:meth:`LevelDecider.still_at_cruise`: in its reaction time, early in its push, or back on the
   line), the UAV decides again as at the trigger, with the grown cluster: so a cluster whose
   triggers come a few milliseconds apart (a circle moved by a millimetre) still ends with one
-  level each, planned at its last trigger. Otherwise a peer in a
+  level each, planned at its last trigger (levels too late: the plan stays, and the new
+  threats are checked as below). Otherwise a peer in a
   trigger with the own UAV that the plan does not yet account for (a *new threat*: a newcomer,
   or a member that joined through others; the plan accounts for the cluster it was decided
   with and the peers checked since, ``checked``) is checked: if the current plan keeps it
@@ -51,7 +55,7 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
-from drake_ca.core.vertical.level_plan import level_plan, level_shapes
+from drake_ca.core.vertical.level_plan import conflict_gaps_m, level_plan, level_shapes
 from drake_ca.core.vertical.levels import (
     cluster_of,
     cluster_times,
@@ -69,6 +73,9 @@ from drake_ca.systems.level_escape import (
     line_coefficients,
     make_view,
 )
+
+KEEP: dict = {"keep": True}
+""":meth:`LevelDecider.decide`'s answer when deciding again and the levels would not separate."""
 
 RETURN_WAIT_S = 0.25
 """How much longer a UAV holds its altitude when its return is not clear, before it checks again (s)."""
@@ -114,6 +121,7 @@ class LevelDecider:
         climb_band_m: float,
         detection_range_m: float,
         current=None,
+        keep_plan: bool = False,
     ) -> dict | None:
         """The decision at the trigger (module docstring).
 
@@ -128,12 +136,18 @@ class LevelDecider:
             current: The own world plan ``(breaks, coefficients)`` the escapes start from and
                 are scored against; None: the nominal line at cruise. A plan kept (no escape
                 scores better) is the nominal line either way (``"hold"``).
+            keep_plan: Deciding again (:meth:`redecide`): when the levels would not separate
+                the cluster, return :data:`KEEP` (the own plan stays and the new threats are
+                checked against it) instead of an escape.
 
         Returns:
             None: the cluster is a pair at cruise, and the caller takes the two-UAV decision.
             Else ``{"breaks", "coefficients"`` (world, absolute z), ``"cluster"`` (sensed
             peers), ``"strategy"`` (``"level"`` or ``"escape"``), ``"role"``, ``"magnitude"``,
-            ``"inputs"}``: a level plan, or an escape when a member is off its cruise altitude.
+            ``"inputs"}``: a level plan, or an escape when a member is off its cruise altitude
+            or the levels would not keep every conflict of the cluster d_col + the monitor's
+            margin apart at its closest approach (:func:`conflict_gaps_m`). :data:`KEEP` with
+            ``keep_plan`` in that case.
         """
         members, (first, last), edges = self.cluster(view, detection_range_m)
         peers = tuple(view.peer_of[i] for i in members if i)
@@ -142,6 +156,7 @@ class LevelDecider:
         )
         if cruising and len(members) <= 2:
             return None
+        shapes = None
         if cruising:
             shapes = level_shapes(
                 t_decision_s=t,
@@ -150,7 +165,16 @@ class LevelDecider:
                 config=self._config,
                 climb_band_m=climb_band_m,
             )
-            rank = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)[0]
+            rank_of = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)
+            # levels only while they still separate every conflict of the cluster: a pair that
+            # decided a moment ago keeps its plan rather than restart from rest too late
+            gaps = conflict_gaps_m(rank_of, edges, len(members), shapes, t)
+            if min(gaps, default=np.inf) < self._cfg.collision_distance_m:
+                if keep_plan:
+                    return KEEP
+                shapes = None
+        if shapes is not None:
+            rank = rank_of[0]
             breaks, z, role, push = level_plan(rank, len(members), shapes)
             coeffs = line_coefficients(breaks, p_line, v_line, t)
             coeffs[:, :, 2] = z
@@ -251,10 +275,12 @@ class LevelDecider:
                 climb_band_m=climb_band_m,
                 detection_range_m=detection_range_m,
                 current=current,
+                keep_plan=True,
             )
             if out is None:
                 return {"cluster": joined, "checked": joined, "strategy": None, "threat": threat}
-            return {**out, "cluster": joined, "checked": joined, "threat": threat}
+            if out is not KEEP:
+                return {**out, "cluster": joined, "checked": joined, "threat": threat}
         for peer in direct:
             i = view.index_of(peer)
             # flying on, levelling off (a newcomer braking at its own level: the pigeonhole of two

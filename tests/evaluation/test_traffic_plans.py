@@ -24,6 +24,7 @@ from drake_ca.systems import level_decision, level_escape
 DESIGN = "training/campaign_traffic_escape/config.toml"  # seed 20261224
 FRESH = "training/campaign_traffic_validation/config.toml"  # seed 20261225
 PLANS = "training/campaign_traffic_plans/config.toml"  # seed 20261226
+TARGETS = "training/campaign_traffic_targets/config.toml"  # seed 20261227
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +88,12 @@ PIECES = {
             abs(view.positions[0, 2] - self._altitude_m) <= _AT_CRUISE_BY_PLAN_M
             and abs(view.velocities[0, 2]) <= _AT_CRUISE_BY_PLAN_M)),
         [(PLANS, 1262, ("u04", "u07")), (PLANS, 3920, ("u05", "u09"))]),
+    # levels only while they separate every conflict of the cluster (221, 1905, 2021, 2521: a pair
+    # 0.1 s into its push planned levels with a newcomer 0.3-0.45 s before its closest approach,
+    # from rest, and met 1.2-1.4 m apart)
+    "levels only while they separate": (lambda mp: mp.setattr(level_decision, "conflict_gaps_m", lambda *a: []),
+                                        [(TARGETS, 221, ("u03", "u09")), (TARGETS, 1905, ("u00", "u08")),
+                                         (TARGETS, 2021, ("u00", "u02")), (TARGETS, 2521, ("u01", "u02"))]),
     # a member off cruise and not moving away from it may be returning: its cruise altitude is in
     # its envelope (3959, 4052, 4425: an escape into a UAV whose return accelerated down through it)
     "a return in the envelope": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", lambda self, view, i: None),
@@ -95,7 +102,7 @@ PIECES = {
 }
 
 
-@pytest.mark.slow  # thirteen 10-UAV flights, then each again with a piece out: about 40 s
+@pytest.mark.slow  # seventeen 10-UAV flights, then each again with a piece out: about 50 s
 def test_the_levels_own_plans_clear_the_flights_that_collided_and_each_piece_is_needed(model):
     d_col = model[1].collision_distance_m
     for _, (_, flights) in PIECES.items():

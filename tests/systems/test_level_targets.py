@@ -1,6 +1,7 @@
-"""Whom a UAV of the levels escapes from, when it may decide again as at the trigger, whom its
-plan is checked against, and a peer that may be returning to cruise (systems/level_decision,
-systems/level_escape; docs/traffic.md, "Whom to escape from, and a return in the envelope")."""
+"""Whom a UAV of the levels escapes from, when it may decide again as at the trigger, when the
+levels are too late, whom its plan is checked against, and a peer that may be returning to cruise
+(systems/level_decision, systems/level_escape; docs/traffic.md, "Whom to escape from, and a return
+in the envelope", "Levels only while they separate")."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.vertical.level_plan import envelope_clearance
 from drake_ca.core.vertical.levels import conflict_edges
-from drake_ca.systems.level_decision import LevelDecider
+from drake_ca.systems.level_decision import KEEP, LevelDecider
 from drake_ca.systems.level_escape import AT_CRUISE_M, LevelEscape, View, line_coefficients
 
 ALT, V = 10.0, 16.67
@@ -51,6 +52,28 @@ def test_the_own_uav_is_at_cruise_by_the_test_its_members_apply_to_it():
         # the member's view of the own UAV: the same state as a track, the same answer
         mirrored = _view([peer[0], [0.0, 0.0, z]], [peer[1], [V, 0.0, vz]])
         assert bool(decider._at_cruise(mirrored.positions[1, 2], mirrored.velocities[1, 2])) is expected
+
+
+def test_levels_only_while_they_separate_every_conflict():
+    # own east at cruise; peer 0 head-on, its closest approach in t_go; peer 1 from the south,
+    # crossing the own line 8.3 m ahead half a second from now: a cluster of three, all at cruise
+    decider = LevelDecider(CFG, ALT)
+    kw = dict(p_line=np.zeros(2), v_line=np.array([V, 0.0]), climb_band_m=20.0, detection_range_m=13.67)
+
+    def view(t_go):
+        return _view([[0.0, 0.0, ALT], [2.0 * V * t_go, 0.0, ALT], [0.5 * V, -0.5 * V, ALT]],
+                     [[V, 0.0, 0.0], [-V, 0.0, 0.0], [0.0, V, 0.0]])
+
+    # 0.3 s: 0.2 s of push after the reaction time, the top and the bottom (5 g + 5/6 g) 0.2^2 / 2
+    # = 1.14 m apart at the closest approach, below d_col: no levels, an escape (or a hold)
+    late = view(0.3)
+    assert len(decider.cluster(late, 13.67)[0]) == 3
+    out = decider.decide(0.0, late, threat=0, **kw)
+    assert out["strategy"] in ("escape", "hold")
+    # deciding again, the own plan stays and the newcomer is checked against it
+    assert decider.decide(0.0, late, threat=0, keep_plan=True, **kw) is KEEP
+    # 0.5 s: 4.6 m apart, and the middle level 2.3 m from each: the levels
+    assert decider.decide(0.0, view(0.5), threat=0, keep_plan=True, **kw)["strategy"] == "level"
 
 
 def test_a_member_that_joined_through_others_is_checked_when_it_meets_the_own_line():

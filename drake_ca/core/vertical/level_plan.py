@@ -172,6 +172,31 @@ def level_plan(rank: int, m: int, shapes: LevelShapes) -> tuple:
     return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
 
 
+def conflict_gaps_m(rank_of: dict, edges, m: int, shapes: LevelShapes, t_decision_s: float) -> list:
+    """The vertical distance of the two levels of each of a cluster's conflicts at its closest
+    approach: what the levels separate it by.
+
+    Args:
+        rank_of: ``{member: rank}`` (:func:`drake_ca.core.vertical.levels.urgent_ranks`).
+        edges: Links ``(i, j, t_min)``, ``t_min`` s after ``t_decision_s``; those with a UAV
+            outside ``rank_of`` are passed.
+        m: The cluster's size.
+        shapes: Its :class:`LevelShapes`.
+        t_decision_s: The decision instant (s, absolute).
+
+    Returns:
+        One gap (m, >= 0) per conflict among the members, in the order of ``edges``.
+    """
+    plans = {k: level_plan(r, m, shapes) for k, r in rank_of.items()}
+
+    def z(k, t):
+        breaks, coeffs = plans[k][0], plans[k][1]
+        return float(evaluate(breaks, coeffs[:, :, None], [t])[0, 0])
+
+    return [abs(z(a, t_decision_s + s) - z(b, t_decision_s + s))
+            for a, b, s in edges if a in plans and b in plans]
+
+
 def escape_from(
     *,
     t: float,
@@ -292,6 +317,7 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
 __all__ = [
     "CHOICE_STEP_S",
     "LevelShapes",
+    "conflict_gaps_m",
     "envelope_clearance",
     "escape_from",
     "level_altitudes",
