@@ -160,16 +160,20 @@ def level_plan(rank: int, m: int, shapes: LevelShapes) -> tuple:
     Raises:
         ValueError: ``rank`` outside ``[0, m - 1]``.
     """
+    shape, scale, role = _scaled(rank, m, shapes)
+    return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
+
+
+def _scaled(rank: int, m: int, shapes: LevelShapes) -> tuple:
+    """``(shape, scale, role)`` of a rank's level: its plan is ``shape`` scaled by ``scale``."""
     if not 0 <= rank < m:
         raise ValueError(f"rank={rank!r} is outside [0, {m - 1}]")
     x = float(level_altitudes(m, shapes)[rank])
     if x > 0.0 and shapes.climb_at_cpa_m > 0.0:
-        shape, scale, role = shapes.climb, x / shapes.climb_at_cpa_m, 1
-    elif x < 0.0 and shapes.descent_at_cpa_m > 0.0:
-        shape, scale, role = shapes.descent, -x / shapes.descent_at_cpa_m, -1
-    else:
-        shape, scale, role = shapes.climb, 0.0, 0
-    return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
+        return shapes.climb, x / shapes.climb_at_cpa_m, 1
+    if x < 0.0 and shapes.descent_at_cpa_m > 0.0:
+        return shapes.descent, -x / shapes.descent_at_cpa_m, -1
+    return shapes.climb, 0.0, 0
 
 
 def conflict_gaps_m(rank_of: dict, edges, m: int, shapes: LevelShapes, t_decision_s: float) -> list:
@@ -187,14 +191,20 @@ def conflict_gaps_m(rank_of: dict, edges, m: int, shapes: LevelShapes, t_decisio
     Returns:
         One gap (m, >= 0) per conflict among the members, in the order of ``edges``.
     """
-    plans = {k: level_plan(r, m, shapes) for k, r in rank_of.items()}
+    inside = [(a, b, s) for a, b, s in edges if a in rank_of and b in rank_of]
+    if not inside:
+        return []
+    # every level is one of the two shapes scaled: each shape evaluated once at every conflict
+    times = np.array([t_decision_s + s for _, _, s in inside])
+    at = {id(e): evaluate(e.breaks_s, e.z_coefficients[:, :, None], times)[:, 0]
+          for e in (shapes.climb, shapes.descent)}
+    level = {k: _scaled(r, m, shapes) for k, r in rank_of.items()}
 
-    def z(k, t):
-        breaks, coeffs = plans[k][0], plans[k][1]
-        return float(evaluate(breaks, coeffs[:, :, None], [t])[0, 0])
+    def z(k, i):
+        shape, scale, _ = level[k]
+        return scale * float(at[id(shape)][i])
 
-    return [abs(z(a, t_decision_s + s) - z(b, t_decision_s + s))
-            for a, b, s in edges if a in plans and b in plans]
+    return [abs(z(a, i) - z(b, i)) for i, (a, b, _) in enumerate(inside)]
 
 
 def escape_from(
