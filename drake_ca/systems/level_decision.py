@@ -10,9 +10,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   more, all at cruise: the own rank's level plan (:mod:`drake_ca.core.vertical.level_plan`),
   from the cluster's first to its last conflict, the ranks by
   :func:`drake_ca.core.vertical.levels.urgent_ranks` (the pair meeting first the lowest and the
-  highest level), when they keep every conflict among the members at least d_col apart at its
-  closest approach (:func:`drake_ca.core.vertical.level_plan.conflict_gaps_m`: levels planned
-  from rest too late to separate a pair that decided a moment earlier are not taken). A member
+  highest level), when those two levels are at least d_col apart at the first conflict
+  (:meth:`LevelDecider.in_time`: levels planned from rest too late to separate a pair that
+  decided a moment earlier are not taken). A member
   already off its cruise altitude (it decided earlier), or levels too late: the levels cannot
   be shared, and the own UAV escapes from its threat (or,
   when the threat's line does not conflict with the own, from the member met first:
@@ -55,7 +55,7 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
-from drake_ca.core.vertical.level_plan import conflict_gaps_m, level_plan, level_shapes
+from drake_ca.core.vertical.level_plan import level_plan, level_shapes
 from drake_ca.core.vertical.levels import (
     cluster_of,
     cluster_times,
@@ -136,18 +136,17 @@ class LevelDecider:
             current: The own world plan ``(breaks, coefficients)`` the escapes start from and
                 are scored against; None: the nominal line at cruise. A plan kept (no escape
                 scores better) is the nominal line either way (``"hold"``).
-            keep_plan: Deciding again (:meth:`redecide`): when the levels would not separate
-                the cluster, return :data:`KEEP` (the own plan stays and the new threats are
-                checked against it) instead of an escape.
+            keep_plan: Deciding again (:meth:`redecide`): when the levels would be too late
+                (:meth:`in_time`), return :data:`KEEP` (the own plan stays and the new threats
+                are checked against it) instead of an escape.
 
         Returns:
             None: the cluster is a pair at cruise, and the caller takes the two-UAV decision.
             Else ``{"breaks", "coefficients"`` (world, absolute z), ``"cluster"`` (sensed
             peers), ``"strategy"`` (``"level"`` or ``"escape"``), ``"role"``, ``"magnitude"``,
             ``"inputs"}``: a level plan, or an escape when a member is off its cruise altitude
-            or the levels would not keep every conflict of the cluster d_col + the monitor's
-            margin apart at its closest approach (:func:`conflict_gaps_m`). :data:`KEEP` with
-            ``keep_plan`` in that case.
+            or the top and the bottom level would be less than d_col apart at the first
+            conflict (too late). :data:`KEEP` with ``keep_plan`` in that case.
         """
         members, (first, last), edges = self.cluster(view, detection_range_m)
         peers = tuple(view.peer_of[i] for i in members if i)
@@ -165,16 +164,12 @@ class LevelDecider:
                 config=self._config,
                 climb_band_m=climb_band_m,
             )
-            rank_of = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)
-            # levels only while they still separate every conflict of the cluster: a pair that
-            # decided a moment ago keeps its plan rather than restart from rest too late
-            gaps = conflict_gaps_m(rank_of, edges, len(members), shapes, t)
-            if min(gaps, default=np.inf) < self._cfg.collision_distance_m:
+            if not self.in_time(shapes):
                 if keep_plan:
                     return KEEP
                 shapes = None
         if shapes is not None:
-            rank = rank_of[0]
+            rank = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)[0]
             breaks, z, role, push = level_plan(rank, len(members), shapes)
             coeffs = line_coefficients(breaks, p_line, v_line, t)
             coeffs[:, :, 2] = z
@@ -193,6 +188,14 @@ class LevelDecider:
             return self._escape.hold(t, p_line, v_line, peers)
         out = self._escape.escape(t, view, q, p_line, v_line, climb_band_m, current, peers)
         return self._escape.hold(t, p_line, v_line, peers) if out is None else out
+
+    def in_time(self, shapes) -> bool:
+        """Whether a cluster's levels are in time: the top and the bottom level, the pair meeting
+        first's (:func:`urgent_ranks`), at least d_col apart at its closest approach,
+        ``C(t_c) + D(t_c)`` of the :class:`~drake_ca.core.vertical.level_plan.LevelShapes`. Else
+        the levels, planned from rest, are too late to separate it, and a pair that decided a
+        moment ago does better keeping its plan."""
+        return shapes.climb_at_cpa_m + shapes.descent_at_cpa_m >= self._cfg.collision_distance_m
 
     @staticmethod
     def escape_target(view: View, threat: int, members, edges) -> int | None:

@@ -10,7 +10,6 @@ import pytest
 from drake_ca.core.config import VerticalEncounterConfig
 from drake_ca.core.vertical.escape import evaluate
 from drake_ca.core.vertical.level_plan import (
-    conflict_gaps_m,
     envelope_clearance,
     escape_from,
     level_altitudes,
@@ -47,19 +46,6 @@ def test_short_time_to_go_both_shapes_push_through_the_first_conflict():
     x = level_altitudes(3, s)
     assert x == pytest.approx([-s.descent_at_cpa_m, 0.5 * (s.climb_at_cpa_m - s.descent_at_cpa_m), s.climb_at_cpa_m])
     assert level_spacing_m(3, s) == pytest.approx((0.5 * UP + 0.5 * CUT) * tau**2 / 2.0)
-
-
-def test_a_conflicts_gap_is_its_two_levels_apart_at_its_closest_approach():
-    # three levels from rest, tau = 0.2 and 0.3 s before the first conflict: no band binds, so the
-    # top and the bottom are (5 g + 5/6 g) tau^2 / 2 apart at t_c and the middle halfway
-    for tau in (0.2, 0.3):
-        t_c = TR + tau
-        s = level_shapes(t_decision_s=2.0, t_cpa_s=2.0 + t_c, t_last_s=2.0 + t_c, config=CFG, climb_band_m=20.0)
-        gaps = conflict_gaps_m({7: 0, 8: 1, 9: 2}, [(7, 9, t_c), (8, 9, t_c), (1, 7, t_c)], 3, s, 2.0)
-        full = 0.5 * (UP + CUT) * tau**2
-        assert gaps == pytest.approx([full, 0.5 * full], rel=1e-9)  # the edge with UAV 1 is passed
-    # before the push begins every level is still at cruise
-    assert conflict_gaps_m({7: 0, 9: 2}, [(7, 9, 0.5 * TR)], 3, s, 2.0) == pytest.approx([0.0], abs=1e-12)
 
 
 def test_long_time_to_go_the_bands_cut_the_pushes():

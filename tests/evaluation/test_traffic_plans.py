@@ -88,10 +88,10 @@ PIECES = {
             abs(view.positions[0, 2] - self._altitude_m) <= _AT_CRUISE_BY_PLAN_M
             and abs(view.velocities[0, 2]) <= _AT_CRUISE_BY_PLAN_M)),
         [(PLANS, 1262, ("u04", "u07")), (PLANS, 3920, ("u05", "u09"))]),
-    # levels only while they separate every conflict of the cluster (221, 1905, 2021, 2521: a pair
-    # 0.1 s into its push planned levels with a newcomer 0.3-0.45 s before its closest approach,
-    # from rest, and met 1.2-1.4 m apart)
-    "levels only while they separate": (lambda mp: mp.setattr(level_decision, "conflict_gaps_m", lambda *a: []),
+    # levels only while they are in time (221, 1905, 2021, 2521: a pair 0.1 s into its push
+    # planned levels with a newcomer 0.3 s before its closest approach, from rest, whose top and
+    # bottom were 1.2-1.4 m apart there, and met 1.2-1.4 m apart)
+    "levels in time": (lambda mp: mp.setattr(level_decision.LevelDecider, "in_time", lambda self, shapes: True),
                                         [(TARGETS, 221, ("u03", "u09")), (TARGETS, 1905, ("u00", "u08")),
                                          (TARGETS, 2021, ("u00", "u02")), (TARGETS, 2521, ("u01", "u02"))]),
     # a member off cruise and not moving away from it may be returning: its cruise altitude is in

@@ -160,51 +160,16 @@ def level_plan(rank: int, m: int, shapes: LevelShapes) -> tuple:
     Raises:
         ValueError: ``rank`` outside ``[0, m - 1]``.
     """
-    shape, scale, role = _scaled(rank, m, shapes)
-    return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
-
-
-def _scaled(rank: int, m: int, shapes: LevelShapes) -> tuple:
-    """``(shape, scale, role)`` of a rank's level: its plan is ``shape`` scaled by ``scale``."""
     if not 0 <= rank < m:
         raise ValueError(f"rank={rank!r} is outside [0, {m - 1}]")
     x = float(level_altitudes(m, shapes)[rank])
     if x > 0.0 and shapes.climb_at_cpa_m > 0.0:
-        return shapes.climb, x / shapes.climb_at_cpa_m, 1
-    if x < 0.0 and shapes.descent_at_cpa_m > 0.0:
-        return shapes.descent, -x / shapes.descent_at_cpa_m, -1
-    return shapes.climb, 0.0, 0
-
-
-def conflict_gaps_m(rank_of: dict, edges, m: int, shapes: LevelShapes, t_decision_s: float) -> list:
-    """The vertical distance of the two levels of each of a cluster's conflicts at its closest
-    approach: what the levels separate it by.
-
-    Args:
-        rank_of: ``{member: rank}`` (:func:`drake_ca.core.vertical.levels.urgent_ranks`).
-        edges: Links ``(i, j, t_min)``, ``t_min`` s after ``t_decision_s``; those with a UAV
-            outside ``rank_of`` are passed.
-        m: The cluster's size.
-        shapes: Its :class:`LevelShapes`.
-        t_decision_s: The decision instant (s, absolute).
-
-    Returns:
-        One gap (m, >= 0) per conflict among the members, in the order of ``edges``.
-    """
-    inside = [(a, b, s) for a, b, s in edges if a in rank_of and b in rank_of]
-    if not inside:
-        return []
-    # every level is one of the two shapes scaled: each shape evaluated once at every conflict
-    times = np.array([t_decision_s + s for _, _, s in inside])
-    at = {id(e): evaluate(e.breaks_s, e.z_coefficients[:, :, None], times)[:, 0]
-          for e in (shapes.climb, shapes.descent)}
-    level = {k: _scaled(r, m, shapes) for k, r in rank_of.items()}
-
-    def z(k, i):
-        shape, scale, _ = level[k]
-        return scale * float(at[id(shape)][i])
-
-    return [abs(z(a, i) - z(b, i)) for i, (a, b, _) in enumerate(inside)]
+        shape, scale, role = shapes.climb, x / shapes.climb_at_cpa_m, 1
+    elif x < 0.0 and shapes.descent_at_cpa_m > 0.0:
+        shape, scale, role = shapes.descent, -x / shapes.descent_at_cpa_m, -1
+    else:
+        shape, scale, role = shapes.climb, 0.0, 0
+    return shape.breaks_s.copy(), shape.z_coefficients * scale, role, role * scale * shape.push_m_s2
 
 
 def escape_from(
@@ -327,7 +292,6 @@ def envelope_clearance(breaks_s, coefficients, peer_p, peer_v, *, t: float, t_en
 __all__ = [
     "CHOICE_STEP_S",
     "LevelShapes",
-    "conflict_gaps_m",
     "envelope_clearance",
     "escape_from",
     "level_altitudes",
