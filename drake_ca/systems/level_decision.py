@@ -91,6 +91,7 @@ class LevelDecider:
             float(altitude_m),
         )
         self._escape = LevelEscape(config, altitude_m)
+        self._return_key: tuple = (None, None, None)
 
     def _at_cruise(self, z: float, vz: float) -> bool:
         return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
@@ -300,12 +301,18 @@ class LevelDecider:
         """When the own plan's return to the cruise altitude starts: the start of its last segment
         when the one before holds an altitude off the cruise altitude (every plan of the vertical
         family ends so); None for a plan without one (the nominal line, a hold at cruise)."""
-        if breaks_s is None or len(breaks_s) < 3:
-            return None
-        hold = np.asarray(coefficients)[-2, :, 2]
-        if np.any(hold[1:] != 0.0) or abs(float(hold[0]) - self._altitude_m) <= AT_CRUISE_M:
-            return None
-        return float(breaks_s[-2])
+        # asked at every witness evaluation of the same plan: the last answer kept, by identity
+        # (a decision's breaks and coefficients are never changed in place)
+        key = self._return_key
+        if key[0] is breaks_s and key[1] is coefficients:
+            return key[2]
+        start = None
+        if breaks_s is not None and len(breaks_s) >= 3:
+            hold = np.asarray(coefficients)[-2, :, 2]
+            if not np.any(hold[1:] != 0.0) and abs(float(hold[0]) - self._altitude_m) > AT_CRUISE_M:
+                start = float(breaks_s[-2])
+        self._return_key = (breaks_s, coefficients, start)
+        return start
 
     def wait_to_return(self, t: float, view: View, *, breaks_s, coefficients, p_line, v_line,
                        climb_band_m: float) -> tuple | None:
