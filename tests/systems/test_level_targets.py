@@ -1,15 +1,17 @@
 """Whom a UAV of the levels escapes from, when it may decide again as at the trigger, when the
 levels are too late, whom its plan is checked against, and a peer that may be returning to cruise
 (systems/level_decision, systems/level_escape; docs/traffic.md, "Whom to escape from, and a return
-in the envelope", "Levels only while they separate")."""
+in the envelope", "Levels only in time")."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
 from drake_ca.core.config import VerticalEncounterConfig
-from drake_ca.core.vertical.level_plan import envelope_clearance
+from drake_ca.core.vertical.level_plan import envelope_clearance, level_shapes
 from drake_ca.core.vertical.levels import conflict_edges
 from drake_ca.systems.level_decision import KEEP, LevelDecider
 from drake_ca.systems.level_escape import AT_CRUISE_M, LevelEscape, View, line_coefficients
@@ -54,7 +56,7 @@ def test_the_own_uav_is_at_cruise_by_the_test_its_members_apply_to_it():
         assert bool(decider._at_cruise(mirrored.positions[1, 2], mirrored.velocities[1, 2])) is expected
 
 
-def test_levels_only_while_they_separate_every_conflict():
+def test_levels_only_in_time():
     # own east at cruise; peer 0 head-on, its closest approach in t_go; peer 1 from the south,
     # crossing the own line 8.3 m ahead half a second from now: a cluster of three, all at cruise
     decider = LevelDecider(CFG, ALT)
@@ -74,6 +76,12 @@ def test_levels_only_while_they_separate_every_conflict():
     assert decider.decide(0.0, late, threat=0, keep_plan=True, **kw) is KEEP
     # 0.5 s: 4.6 m apart, and the middle level 2.3 m from each: the levels
     assert decider.decide(0.0, view(0.5), threat=0, keep_plan=True, **kw)["strategy"] == "level"
+    # the gate is where the two pushes from rest, (5 g + 5/6 g) tau^2 / 2, reach d_col: tau* = 0.2228 s
+    g = CFG.vehicle.gravity_m_s2
+    t_go = CFG.reaction_time_s + math.sqrt(2.0 * CFG.collision_distance_m / (5.0 * g + 5.0 * g / 6.0))
+    for dt, expected in [(-1e-3, False), (1e-3, True)]:
+        shapes = level_shapes(t_decision_s=0.0, t_cpa_s=t_go + dt, t_last_s=t_go + dt, config=CFG, climb_band_m=20.0)
+        assert decider.in_time(shapes) is expected, dt
 
 
 def test_a_member_that_joined_through_others_is_checked_when_it_meets_the_own_line():
