@@ -36,7 +36,7 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   with and the peers checked since, ``checked``) is checked: if the current plan keeps it
   at least d_col + the monitor's margin away (the own plan exactly, the peer anywhere between
   flying on at its constant 3-D velocity, levelling off now, escaping from the own UAV and, off
-  cruise and not moving away from it, returning there:
+  cruise and on its way back to it, returning there:
   :meth:`drake_ca.systems.level_escape.LevelEscape.clearance`) nothing
   changes; else the UAV escapes from it, from its current state. Either way the newcomers join
   the cluster and the new threats count as checked.

@@ -10,7 +10,7 @@ conflicts with the own no later than :data:`~drake_ca.core.vertical.escape.PREDI
 after the member's closest approach. With the member alone the escape is taken as it is. With
 others it is taken if it clears every threat by d_col + the monitor's margin, where each threat
 may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off,
-escaping from the own UAV as it would plan it and, off its cruise altitude and not moving away from
+escaping from the own UAV as it would plan it and, off its cruise altitude and on its way back to
 it, returning there (:meth:`LevelEscape.clearance`). Else the UAV
 takes the best by that clearance of: the escape, *bounded* escapes in the same sense that stop
 part of the way to the band's edge (:data:`BOUNDED_FRACTIONS`: between two threats), the current
@@ -222,12 +222,15 @@ class LevelEscape:
         return d
 
     def return_to(self, view: View, i: int) -> float | None:
-        """The cruise altitude when member ``i`` may be returning to it: off it (beyond
-        :data:`AT_CRUISE_M`) and not moving away from it (holding, or already on its way back).
-        Every plan of the vertical family ends with that return, begun when its hold ends and
-        accelerating, which neither its constant climb rate nor levelling off predicts; else None."""
+        """The cruise altitude when member ``i`` is returning to it: off it (beyond
+        :data:`AT_CRUISE_M`) and on its way back, faster than :data:`TIE_VZ_M_S`. Every plan of the
+        vertical family ends with that return, which accelerates and which neither its constant
+        climb rate nor levelling off predicts; else None. A member still holding is not: its
+        return is checked against the UAVs it meets before it begins
+        (:meth:`drake_ca.systems.level_decision.LevelDecider.wait_to_return`), and predicting it
+        anyway makes a UAV at cruise between two holders escape into one of them."""
         z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
-        if abs(z - self._altitude_m) <= AT_CRUISE_M or (z - self._altitude_m) * vz > 0.0:
+        if abs(z - self._altitude_m) <= AT_CRUISE_M or (z - self._altitude_m) * vz >= 0.0 or abs(vz) <= TIE_VZ_M_S:
             return None
         return self._altitude_m
 

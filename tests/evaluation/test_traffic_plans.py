@@ -25,6 +25,7 @@ DESIGN = "training/campaign_traffic_escape/config.toml"  # seed 20261224
 FRESH = "training/campaign_traffic_validation/config.toml"  # seed 20261225
 PLANS = "training/campaign_traffic_plans/config.toml"  # seed 20261226
 TARGETS = "training/campaign_traffic_targets/config.toml"  # seed 20261227
+IN_TIME = "training/campaign_traffic_in_time/config.toml"  # seed 20261228
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +46,14 @@ def _flight(model, config_path: str, index: int):
 
 _CLUSTER_OF = levels.cluster_of
 _CLEARANCE = level_escape.LevelEscape.clearance  # an escape scores its options with the escapes given
+
+
+def _return_holding_too(self, view, i):  # the return in the envelope before: a member holding off cruise too
+    z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
+    off = abs(z - self._altitude_m) > level_escape.AT_CRUISE_M
+    return self._altitude_m if off and (z - self._altitude_m) * vz <= 0.0 else None
+
+
 _AT_CRUISE_BY_PLAN_M = 1e-6  # the test before: the own plan within 1e-6 (m, m/s) of the cruise altitude and rest
 
 
@@ -99,10 +108,17 @@ PIECES = {
     "a return in the envelope": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", lambda self, view, i: None),
                                  [(PLANS, 3959, ("u06", "u09")), (PLANS, 4052, ("u00", "u02")),
                                   (PLANS, 4425, ("u02", "u05"))]),
+    # ... but only once it has begun: a member holding off cruise checks its return before it begins
+    # (1841, 3679, 20261228:300:713: a UAV at cruise between two holders escaped into one of them
+    # from the other's return; 540 and 820, which the return in the envelope had broken again)
+    "a return only once begun": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", _return_holding_too),
+                                 [(TARGETS, 1841, ("u01", "u08")), (TARGETS, 3679, ("u00", "u08")),
+                                  (IN_TIME, 713, ("u03", "u06")), (FRESH, 540, ("u04", "u05")),
+                                  (DESIGN, 820, ("u03", "u08"))]),
 }
 
 
-@pytest.mark.slow  # seventeen 10-UAV flights, then each again with a piece out: about 50 s
+@pytest.mark.slow  # twenty-two 10-UAV flights, then each again with a piece out: about 60 s
 def test_the_levels_own_plans_clear_the_flights_that_collided_and_each_piece_is_needed(model):
     d_col = model[1].collision_distance_m
     for _, (_, flights) in PIECES.items():

@@ -101,12 +101,13 @@ def test_a_member_that_joined_through_others_is_checked_when_it_meets_the_own_li
     assert decider.redecide(t, view, cluster=(0, 1), checked=(0, 1), **kw) is None
 
 
-def test_a_member_off_cruise_and_not_moving_away_may_be_returning():
+def test_a_member_off_cruise_on_its_way_back_is_returning():
     escape = LevelEscape(CFG, ALT)
     own = [[0.0, 0.0, ALT], [V, 0.0, 0.0]]
-    for z, vz, expected in [(18.0, 0.0, ALT), (17.8, -1.3, ALT), (6.0, 2.0, ALT),  # holding, on its way back
+    for z, vz, expected in [(17.8, -1.3, ALT), (6.0, 2.0, ALT), (18.0, -0.11, ALT),  # on its way back
+                            (18.0, 0.0, None), (8.56, 0.05, None),  # holding: its return is checked first
                             (18.0, 3.0, None), (6.0, -1.0, None),  # moving away: an escape or a climb
-                            (ALT + 0.05, 0.0, None)]:  # at cruise
+                            (ALT + 0.05, -0.5, None)]:  # at cruise
         view = _view([own[0], [12.0, 0.0, z]], [own[1], [-V, 0.0, vz]])
         assert escape.return_to(view, 1) == expected, (z, vz)
 
