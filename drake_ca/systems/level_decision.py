@@ -75,7 +75,7 @@ from drake_ca.systems.level_escape import (
 )
 
 KEEP: dict = {"keep": True}
-""":meth:`LevelDecider.decide`'s answer when deciding again and the levels would not separate."""
+""":meth:`LevelDecider.decide`'s answer when deciding again and the levels would be too late."""
 
 RETURN_WAIT_S = 0.25
 """How much longer a UAV holds its altitude when its return is not clear, before it checks again (s)."""
