@@ -116,6 +116,12 @@ def leaving(z: float, vz: float, altitude_m: float) -> bool:
     return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz >= 0.0
 
 
+def returning(z: float, vz: float, altitude_m: float) -> bool:
+    """Moving back towards the cruise altitude faster than :data:`TIE_VZ_M_S`: the other way
+    from :func:`leaving` (m, m/s)."""
+    return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz < 0.0
+
+
 def prediction_end(p_line, v_line, p_peer, v_peer, t: float) -> float:
     """The end of a prediction against a peer: its horizontal closest approach to the own nominal
     line (not before ``t``) + :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`."""
@@ -230,7 +236,7 @@ class LevelEscape:
         (:meth:`drake_ca.systems.level_decision.LevelDecider.wait_to_return`), and predicting it
         anyway makes a UAV at cruise between two holders escape into one of them."""
         z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
-        if abs(z - self._altitude_m) <= AT_CRUISE_M or (z - self._altitude_m) * vz >= 0.0 or abs(vz) <= TIE_VZ_M_S:
+        if abs(z - self._altitude_m) <= AT_CRUISE_M or not returning(z, vz, self._altitude_m):
             return None
         return self._altitude_m
 
@@ -303,4 +309,4 @@ class LevelEscape:
 
 
 __all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "cruise_line", "escape_sense",
-           "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end"]
+           "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end", "returning"]

@@ -101,10 +101,10 @@ PIECES = {
     # planned levels with a newcomer 0.3 s before its closest approach, from rest, whose top and
     # bottom were 1.2-1.4 m apart there, and met 1.2-1.4 m apart)
     "levels in time": (lambda mp: mp.setattr(level_decision.LevelDecider, "in_time", lambda self, shapes: True),
-                                        [(TARGETS, 221, ("u03", "u09")), (TARGETS, 1905, ("u00", "u08")),
-                                         (TARGETS, 2021, ("u00", "u02")), (TARGETS, 2521, ("u01", "u02"))]),
-    # a member off cruise and not moving away from it may be returning: its cruise altitude is in
-    # its envelope (3959, 4052, 4425: an escape into a UAV whose return accelerated down through it)
+                       [(TARGETS, 221, ("u03", "u09")), (TARGETS, 1905, ("u00", "u08")),
+                        (TARGETS, 2021, ("u00", "u02")), (TARGETS, 2521, ("u01", "u02"))]),
+    # a member off cruise on its way back is returning: its cruise altitude is in its envelope
+    # (3959, 4052, 4425: an escape into a UAV whose return accelerated down through it)
     "a return in the envelope": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", lambda self, view, i: None),
                                  [(PLANS, 3959, ("u06", "u09")), (PLANS, 4052, ("u00", "u02")),
                                   (PLANS, 4425, ("u02", "u05"))]),
