@@ -156,7 +156,6 @@ class LevelDecider:
         )
         if cruising and len(members) <= 2:
             return None
-        shapes = None
         if cruising:
             shapes = level_shapes(
                 t_decision_s=t,
@@ -165,25 +164,23 @@ class LevelDecider:
                 config=self._config,
                 climb_band_m=climb_band_m,
             )
-            if not self.in_time(shapes):
-                if keep_plan:
-                    return KEEP
-                shapes = None
-        if shapes is not None:
-            rank = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)[0]
-            breaks, z, role, push = level_plan(rank, len(members), shapes)
-            coeffs = line_coefficients(breaks, p_line, v_line, t)
-            coeffs[:, :, 2] = z
-            coeffs[:, 0, 2] += self._altitude_m
-            return {
-                "breaks": breaks,
-                "coefficients": coeffs,
-                "cluster": peers,
-                "strategy": "level",
-                "role": role,
-                "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
-                "inputs": (float(rank), float(len(members))),
-            }
+            if self.in_time(shapes):
+                rank = urgent_ranks(members, order_keys(view.positions[:, :2], view.velocities[:, :2]), edges)[0]
+                breaks, z, role, push = level_plan(rank, len(members), shapes)
+                coeffs = line_coefficients(breaks, p_line, v_line, t)
+                coeffs[:, :, 2] = z
+                coeffs[:, 0, 2] += self._altitude_m
+                return {
+                    "breaks": breaks,
+                    "coefficients": coeffs,
+                    "cluster": peers,
+                    "strategy": "level",
+                    "role": role,
+                    "magnitude": abs(push) / self._cfg.vehicle.gravity_m_s2,
+                    "inputs": (float(rank), float(len(members))),
+                }
+            if keep_plan:  # too late, deciding again: the own plan stays
+                return KEEP
         q = self.escape_target(view, threat, members, edges)
         if q is None:
             return self._escape.hold(t, p_line, v_line, peers)
