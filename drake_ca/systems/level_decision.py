@@ -22,7 +22,8 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   altitudes a maneuver begun goes on, else the levels' order decides). With other threats the
   escape is checked against all of them (:mod:`drake_ca.systems.level_escape`; docs/traffic.md,
   "Several threats"): kept if it clears every one, else the best of it, escapes stopping part
-  of the way, the current plan and (when the threat will not act) the other sense.
+  of the way, the current plan and (when the threat will not act) the other sense; a UAV at
+  cruise between a threat passing above it and one passing below holds its altitude.
 * **After it** (:meth:`LevelDecider.redecide`): the own cluster *grows* when a UAV outside it
   comes into a trigger with a member (grown from every member, as the system's witness watches
   them). If the own UAV is still at cruise, by the test its members apply to it
@@ -42,8 +43,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   the cluster and the new threats count as checked.
 * **At the return** (:meth:`LevelDecider.wait_to_return`): a plan's return to the cruise
   altitude, planned at the decision, is checked when it begins against every peer whose line
-  conflicts with the own one, and the UAV holds its altitude :data:`RETURN_WAIT_S` longer while
-  it is not clear (the system's witness of the return's start; with perfect sensing).
+  conflicts with the own one (a peer at cruise escaping in either sense), and the UAV holds its
+  altitude :data:`RETURN_WAIT_S` longer while it is not clear (the system's witness of the
+  return's start; with perfect sensing).
 
 A member is *at cruise* when its altitude is within :data:`AT_CRUISE_M` of the cruise altitude and
 its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`).
@@ -316,16 +318,19 @@ class LevelDecider:
         """At the start of the own plan's return: the plan holding its altitude
         :data:`RETURN_WAIT_S` longer when the return does not keep every peer whose line
         conflicts with the own one (any range) d_col + the monitor's margin away, each anywhere
-        between flying on and levelling off, or returning (:meth:`LevelEscape.clearance` without its escape);
-        None when it does (the plan stays). A return is planned at the decision, before the
-        UAVs that meet it later are known: so it is checked when it begins, and again after each
-        wait. Returns ``(breaks, coefficients)`` (world, absolute z)."""
+        between flying on and levelling off, or returning, and a peer at cruise anywhere up to its
+        escape from the own UAV in either sense (:meth:`LevelEscape.clearance`); None when it does
+        (the plan stays). A return is planned at the decision, before the UAVs that meet it later
+        are known: so it is checked when it begins, and again after each wait. A peer at cruise
+        may be in its reaction time, or decide any moment, and the sense it takes depends on UAVs
+        the own one does not rank (a climb towards a holder to clear a third UAV below), so both
+        senses. Returns ``(breaks, coefficients)`` (world, absolute z)."""
         p, v = view.positions[:, :2], view.velocities[:, :2]
         peers = [b for a, b, _ in conflict_edges(p, v, config=self._config) if a == 0]
         if not peers:
             return None
         d = self._escape.clearance(breaks_s, coefficients, view, peers, t, p_line, v_line, climb_band_m,
-                                   escaping=False)
+                                   escapes=self.either_way(view, peers, t, climb_band_m))
         if d >= self._escape.clear_m:
             return None
         breaks = np.array(breaks_s, dtype=float)
@@ -333,6 +338,15 @@ class LevelDecider:
         coeffs = line_coefficients(breaks, p_line, v_line, t)
         coeffs[:, :, 2] = np.asarray(coefficients)[:, :, 2]
         return breaks, coeffs
+
+    def either_way(self, view: View, peers, t: float, climb_band_m: float) -> dict:
+        """The escapes :meth:`wait_to_return` predicts, by view member: for a peer at cruise its
+        escape from the own UAV up and down (:meth:`LevelEscape.escape_of`), for one off it none."""
+        return {
+            i: tuple(self._escape.escape_of(view, i, t, climb_band_m, sense=s) for s in (1, -1))
+            if self._at_cruise(view.positions[i, 2], view.velocities[i, 2]) else ()
+            for i in peers
+        }
 
     def _direct(self, view: View, peers, detection_range_m: float) -> list:
         """Those of ``peers`` whose trigger with the own UAV holds, soonest closest approach first."""

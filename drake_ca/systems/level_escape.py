@@ -7,7 +7,9 @@ or a newcomer its moved plan does not clear). The escape is the monitor's
 (:func:`drake_ca.core.vertical.level_plan.escape_from`) in the sense both agree on
 (:func:`escape_sense`). Its *threats* are that member and every other UAV whose straight line
 conflicts with the own no later than :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`
-after the member's closest approach. With the member alone the escape is taken as it is. With
+after the member's closest approach. A UAV at cruise between two of them, one agreed to pass
+above it and one below, holds its altitude instead (:meth:`LevelEscape.between`). With the member
+alone the escape is taken as it is. With
 others it is taken if it clears every threat by d_col + the monitor's margin, where each threat
 may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off,
 escaping from the own UAV as it would plan it and, off its cruise altitude and on its way back to
@@ -27,7 +29,11 @@ import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
 from drake_ca.core.sensing import MonitorConfig
-from drake_ca.core.vertical.escape import PREDICTION_AFTER_S, closest_approach_time
+from drake_ca.core.vertical.escape import (
+    PREDICTION_AFTER_S,
+    VERTICAL_SPEED_THRESHOLD_M_S,
+    closest_approach_time,
+)
 from drake_ca.core.vertical.level_plan import envelope_clearance, escape_from
 from drake_ca.core.vertical.levels import conflict_edges, order_keys
 from drake_ca.core.vertical.monitor_rule import band_of
@@ -76,6 +82,13 @@ def make_view(own, tracks) -> View:
             v.append(np.asarray(track[1], dtype=float)[:3])
             peers.append(k)
     return View(np.array(p), np.array(v), tuple(peers))
+
+
+def seen_by(view: View, i: int) -> tuple:
+    """``(view, own)``: the view re-ordered as member ``i`` sees it (``i`` first, then the others in
+    their order), and the own UAV's index in it (``peer_of`` is left empty: indices only)."""
+    order = [i] + [k for k in range(len(view.positions)) if k != i]
+    return View(view.positions[order], view.velocities[order], ()), order.index(0)
 
 
 def escape_sense(view: View, q: int, altitude_m: float) -> int:
@@ -165,19 +178,22 @@ class LevelEscape:
     def escape(self, t, view, q, p_line, v_line, climb_band_m, current, peers) -> dict | None:
         """The escape from view member ``q`` in the sense both agree on (:func:`escape_sense`).
 
-        With other threats (view members whose lines conflict with the own by ``q``'s closest
+        Between two threats at cruise (:meth:`between`: one agreed to pass above, one below), a
+        hold on the nominal line instead. With other threats (view members whose lines conflict with the own by ``q``'s closest
         approach + :data:`PREDICTION_AFTER_S`), that escape is kept if it clears all of them by
         d_col + the monitor's margin; else the best by their smallest clearance (:meth:`clearance`;
         ties: the earlier) of it, the bounded escapes in its sense, the current plan (kept on a
         tie) and, when ``q`` will not act on the own UAV (:meth:`acts`), the full and bounded
         escapes in the other sense. None: keep the current plan.
         """
+        threats = self.threats(view, q)
+        if len(threats) > 1 and self.between(view, threats, t, p_line, v_line, climb_band_m):
+            return self.hold(t, p_line, v_line, peers)
         current = current if current is not None else cruise_line(t, p_line, v_line, self._altitude_m)
         sense = escape_sense(view, q, self._altitude_m)
         esc, c = self._plan(t, view, q, sense, current, p_line, v_line, climb_band_m)
-        threats = self.threats(view, q)
         if len(threats) > 1:
-            escapes = {i: self.escape_of(view, i, t, climb_band_m) for i in threats}  # the same for every option
+            escapes = {i: (self.escape_of(view, i, t, climb_band_m),) for i in threats}  # the same for every option
 
             def score(plan):
                 return self.clearance(*plan, view, threats, t, p_line, v_line, climb_band_m, escapes=escapes)
@@ -211,8 +227,9 @@ class LevelEscape:
         """The own plan's smallest predicted distance to ``members``, each anywhere between flying
         on at its constant climb rate, levelling off now (a member at the end of its maneuver, or
         braking back to its cruise altitude) and, with ``escaping``, escaping from the own UAV in
-        the sense the two agree on (:meth:`escape_of`; ``escapes``: those plans by member, when the
-        caller scores several own plans), and, for a member that may be returning, at its cruise
+        the sense the two agree on (:meth:`escape_of`; ``escapes``: the escapes to predict instead, a
+        tuple of plans by member, as when the caller scores several own plans), and, for a member
+        that may be returning, at its cruise
         altitude (:meth:`return_to`): the envelope of them
         (:func:`~drake_ca.core.vertical.level_plan.envelope_clearance`), as the plan cannot know
         what each will do."""
@@ -221,7 +238,7 @@ class LevelEscape:
             t_end = prediction_end(p_line, v_line, view.positions[i], view.velocities[i], t)
             plans = ()
             if escaping:
-                plans = (escapes[i] if escapes is not None else self.escape_of(view, i, t, climb_band_m),)
+                plans = escapes[i] if escapes is not None else (self.escape_of(view, i, t, climb_band_m),)
             d = min(d, envelope_clearance(breaks_s, coefficients, view.positions[i], view.velocities[i], t=t,
                                           t_end_s=t_end, z_range_m=z_range, peer_plans=plans,
                                           return_to_m=self.return_to(view, i)))
@@ -240,17 +257,45 @@ class LevelEscape:
             return None
         return self._altitude_m
 
-    def escape_of(self, view: View, i: int, t, climb_band_m) -> tuple:
+    def escape_of(self, view: View, i: int, t, climb_band_m, sense: int | None = None) -> tuple:
         """Member ``i``'s escape from the own UAV as ``i`` would plan it (:func:`escape_from` in the
-        sense the two agree on, from its state now at no acceleration, on its straight line):
-        its world plan ``(breaks, coefficients)``."""
+        sense the two agree on, or in ``sense`` (+1 up, -1 down), from its state now at no
+        acceleration, on its straight line): its world plan ``(breaks, coefficients)``."""
         p, v = view.positions[i], view.velocities[i]
+        sense = -escape_sense(view, i, self._altitude_m) if sense is None else sense
         breaks, line = line_3d(t, t + 1.0, p, v)
         esc, c = escape_from(t=t, breaks_s=breaks, coefficients=line, p_line=p[:2], v_line=v[:2],
                              p_oth=view.positions[0], v_oth=view.velocities[0],
-                             sense=-escape_sense(view, i, self._altitude_m), config=self._config,
+                             sense=sense, config=self._config,
                              altitude_m=self._altitude_m, climb_band_m=climb_band_m)
         return esc.breaks_s, c
+
+    def between(self, view: View, threats, t, p_line, v_line, climb_band_m, *, mutual: bool = True) -> bool:
+        """Whether the own UAV, at cruise, is between its threats: of those that may act on it
+        (:meth:`acts`), one has agreed to pass above it and another below (:func:`escape_sense`).
+        Each of them escapes from it in the sense the two agree on, so either escape of the own
+        UAV would cross one of them; it holds its altitude, and they pass on either side.
+
+        Not when one of them, level with the own UAV, is between its own threats as well (seen
+        from its state, with the own UAV its first threat; ``mutual``): it holds too, and two
+        level UAVs cannot both hold."""
+        if not self._at_rest_at_cruise(view, 0):
+            return False
+        acting = [i for i in threats if self.acts(view, i, t, p_line, v_line, climb_band_m)]
+        if len({escape_sense(view, i, self._altitude_m) for i in acting}) < 2:
+            return False
+        for i in acting if mutual else ():
+            if self._at_rest_at_cruise(view, i):
+                seen, own = seen_by(view, i)
+                theirs = self.threats(seen, own)
+                if len(theirs) > 1 and self.between(seen, theirs, t, seen.positions[0, :2], seen.velocities[0, :2],
+                                                    climb_band_m, mutual=False):
+                    return False
+        return True
+
+    def _at_rest_at_cruise(self, view: View, i: int) -> bool:
+        z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
+        return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
 
     def acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
         """Whether member ``q`` may act on the own UAV: the own UAV flying on at its constant 3-D
@@ -309,4 +354,4 @@ class LevelEscape:
 
 
 __all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "cruise_line", "escape_sense",
-           "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end", "returning"]
+           "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end", "returning", "seen_by"]

@@ -26,6 +26,7 @@ FRESH = "training/campaign_traffic_validation/config.toml"  # seed 20261225
 PLANS = "training/campaign_traffic_plans/config.toml"  # seed 20261226
 TARGETS = "training/campaign_traffic_targets/config.toml"  # seed 20261227
 IN_TIME = "training/campaign_traffic_in_time/config.toml"  # seed 20261228
+RETURNS = "training/campaign_traffic_returns/config.toml"  # seed 20261229
 
 
 @pytest.fixture(scope="module")
@@ -80,45 +81,58 @@ PIECES = {
                               lambda self, *a, escaping=True, escapes=None: _CLEARANCE(
                                   self, *a, escaping=escaping and escapes is not None, escapes=escapes)),
         [(DESIGN, 1543, ("u03", "u06"))]),
-    # a return to cruise is checked when it begins and waits while it is not clear (1830: a UAV
-    # coming back down from 18 m through one that escaped up to below it; 1027, its other flight, is
-    # clear without it now that a returning peer's cruise altitude is in the envelope)
+    # a return to cruise is checked when it begins and waits while it is not clear (1027 and
+    # 20261229:300:1161: a UAV coming back down from 18 m through one that escaped up to below it;
+    # 1830, its first flight, is clear without it since the hold between two threats)
     "return": (lambda mp: mp.setattr(level_decision.LevelDecider, "return_start", lambda self, b, c: None),
-               [(FRESH, 1830, ("u01", "u07"))]),
+               [(DESIGN, 1027, ("u01", "u08")), (RETURNS, 1161, ("u01", "u08"))]),
     # the escape is from a member whose line conflicts with the own (1109, 2337, 2533: a pair at cruise
     # escaped from a UAV that had joined through the other one and never met its own line)
     "escape target": (lambda mp: mp.setattr(level_decision.LevelDecider, "escape_target",
                                             staticmethod(lambda view, threat, members, edges: view.index_of(threat))),
                       [(PLANS, 1109, ("u04", "u05")), (PLANS, 2337, ("u04", "u05")), (PLANS, 2533, ("u06", "u08"))]),
-    # the own UAV decides again while it is at cruise by its members' test (1262, 3920: a newcomer
-    # planned levels for a pair 0.1 s into its push, which had checked the newcomer and flown on)
+    # the own UAV decides again while it is at cruise by its members' test (3920: a newcomer
+    # planned levels for a pair 0.1 s into its push, which had checked the newcomer and flown on;
+    # 1262, its other flight, is clear without it since a return waits for either sense)
     "at cruise by the members' test": (
         lambda mp: mp.setattr(level_decision.LevelDecider, "still_at_cruise", lambda self, view: bool(
             abs(view.positions[0, 2] - self._altitude_m) <= _AT_CRUISE_BY_PLAN_M
             and abs(view.velocities[0, 2]) <= _AT_CRUISE_BY_PLAN_M)),
-        [(PLANS, 1262, ("u04", "u07")), (PLANS, 3920, ("u05", "u09"))]),
+        [(PLANS, 3920, ("u05", "u09"))]),
     # levels only while they are in time (221, 1905, 2021, 2521: a pair 0.1 s into its push
     # planned levels with a newcomer 0.3 s before its closest approach, from rest, whose top and
     # bottom were 1.2-1.4 m apart there, and met 1.2-1.4 m apart)
     "levels in time": (lambda mp: mp.setattr(level_decision.LevelDecider, "in_time", lambda self, shapes: True),
                        [(TARGETS, 221, ("u03", "u09")), (TARGETS, 1905, ("u00", "u08")),
                         (TARGETS, 2021, ("u00", "u02")), (TARGETS, 2521, ("u01", "u02"))]),
-    # a member off cruise on its way back is returning: its cruise altitude is in its envelope
-    # (3959, 4052, 4425: an escape into a UAV whose return accelerated down through it)
-    "a return in the envelope": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", lambda self, view, i: None),
-                                 [(PLANS, 3959, ("u06", "u09")), (PLANS, 4052, ("u00", "u02")),
-                                  (PLANS, 4425, ("u02", "u05"))]),
+    # (a member off cruise on its way back is returning, its cruise altitude in its envelope: its
+    # flights, 3959, 4052 and 4425, an escape into a UAV whose return accelerated down through it,
+    # are clear without it since a return waits for either sense, and no flight known needs it;
+    # tests/systems/test_level_targets.py tests it alone)
     # ... but only once it has begun: a member holding off cruise checks its return before it begins
-    # (1841, 3679, 20261228:300:713: a UAV at cruise between two holders escaped into one of them
-    # from the other's return; 540 and 820, which the return in the envelope had broken again)
+    # (1841, 3679: a UAV at cruise between two holders escaped into one of them from the other's
+    # return; 540, which the return in the envelope had broken again; 713 and 820, its other
+    # flights, are clear with a holder's return predicted since a return waits for either sense)
     "a return only once begun": (lambda mp: mp.setattr(level_escape.LevelEscape, "return_to", _return_holding_too),
                                  [(TARGETS, 1841, ("u01", "u08")), (TARGETS, 3679, ("u00", "u08")),
-                                  (IN_TIME, 713, ("u03", "u06")), (FRESH, 540, ("u04", "u05")),
-                                  (DESIGN, 820, ("u03", "u08"))]),
+                                  (FRESH, 540, ("u04", "u05"))]),
+    # a return waits for a peer at cruise that could escape towards it either way (20261229:300:1161,
+    # 1650: a UAV at cruise escaped up towards a holder, its sense set by a third UAV, as the
+    # holder's return began; 2468, its third flight, is clear without it with the hold below)
+    "a return checked against either sense": (
+        lambda mp: mp.setattr(level_decision.LevelDecider, "either_way",
+                              lambda self, view, peers, t, climb_band_m: {i: () for i in peers}),
+        [(RETURNS, 1161, ("u01", "u08")), (TARGETS, 1650, ("u03", "u08"))]),
+    # a UAV at cruise between a threat passing above and one passing below holds its altitude
+    # (20261229:300:319, 20261226:300:434: a pair's UAV escaped from a third UAV in the sense that
+    # crossed its partner's escape)
+    "a hold between two threats": (
+        lambda mp: mp.setattr(level_escape.LevelEscape, "between", lambda self, *a, **k: False),
+        [(RETURNS, 319, ("u07", "u08")), (PLANS, 434, ("u01", "u05"))]),
 }
 
 
-@pytest.mark.slow  # twenty-two 10-UAV flights, then each again with a piece out: about 60 s
+@pytest.mark.slow  # twenty-one 10-UAV flights, then each again with a piece out: about 60 s
 def test_the_levels_own_plans_clear_the_flights_that_collided_and_each_piece_is_needed(model):
     d_col = model[1].collision_distance_m
     for _, (_, flights) in PIECES.items():

@@ -1,7 +1,7 @@
 """Whom a UAV of the levels escapes from, when it may decide again as at the trigger, when the
 levels are too late, whom its plan is checked against, and a peer that may be returning to cruise
 (systems/level_decision, systems/level_escape; docs/traffic.md, "Whom to escape from, and a return
-in the envelope", "Levels only in time")."""
+in the envelope", "Levels only in time", "A hold between two threats")."""
 
 from __future__ import annotations
 
@@ -122,3 +122,34 @@ def test_a_returning_peer_s_cruise_altitude_is_in_its_envelope():
     peer_p, peer_v = np.array([2 * V, 0.5, 18.0]), np.array([-V, 0.0, 0.0])
     assert envelope_clearance(breaks, c, peer_p, peer_v, **kw) == pytest.approx(np.hypot(8.0, 0.5), abs=1e-3)
     assert envelope_clearance(breaks, c, peer_p, peer_v, return_to_m=ALT, **kw) == pytest.approx(0.5, abs=1e-3)
+
+
+def test_a_uav_at_cruise_between_a_threat_passing_above_and_one_below_holds():
+    # own east at cruise; peer 0 head-on 1 m above it, peer 1 crossing from the south 1 m below,
+    # both meeting the own line about 0.6 s from now: peer 0 passes above, peer 1 below, and
+    # either escape of the own UAV would cross one of them
+    escape = LevelEscape(CFG, ALT)
+    kw = dict(t=0.0, p_line=np.zeros(2), v_line=np.array([V, 0.0]), climb_band_m=20.0)
+    pos = [[0.0, 0.0, ALT], [1.2 * V, 0.0, ALT + 1.0], [0.6 * V, -0.6 * V, ALT - 1.0]]
+    vel = [[V, 0.0, 0.0], [-V, 0.0, 0.0], [0.0, V, 0.0]]
+    view = _view(pos, vel)
+    assert escape.threats(view, 1) == [1, 2]
+    assert escape.between(view, [1, 2], kw["t"], kw["p_line"], kw["v_line"], 20.0)
+    assert escape.escape(view=view, q=1, current=None, peers=(0, 1), **kw)["strategy"] == "hold"
+    # both on one side (peer 1 above too): not between, and the own UAV escapes (down)
+    below_none = _view([pos[0], pos[1], [pos[2][0], pos[2][1], ALT + 1.0]], vel)
+    assert not escape.between(below_none, [1, 2], kw["t"], kw["p_line"], kw["v_line"], 20.0)
+    # the own UAV already moving (0.6 m/s, beyond the monitor's 0.5): not at cruise, not between
+    moving = _view(pos, [[V, 0.0, 0.6]] + vel[1:])
+    assert not escape.between(moving, [1, 2], kw["t"], kw["p_line"], kw["v_line"], 20.0)
+
+
+def test_a_return_predicts_a_peer_at_cruise_escaping_either_way():
+    decider = LevelDecider(CFG, ALT)
+    view = _view([[0.0, 0.0, 18.0], [30.0, 0.0, ALT], [30.0, 5.0, 16.0]],
+                 [[V, 0.0, 0.0], [-V, 0.0, 0.0], [-V, 0.0, 0.0]])
+    plans = decider.either_way(view, [1, 2], 0.0, 20.0)
+    assert plans[2] == ()  # off cruise: its own plan is under way
+    # at cruise: its escape from the own UAV up, then down (the segments' starting altitudes)
+    (_, up), (_, down) = plans[1]
+    assert float(np.max(up[:, 0, 2])) > ALT + 1.0 and float(np.min(down[:, 0, 2])) < ALT - 1.0
