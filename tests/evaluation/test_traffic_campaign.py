@@ -153,7 +153,7 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
     for folder in ("campaign_traffic", "campaign_traffic_hedge", "campaign_traffic_threats",
                    "campaign_traffic_nominal", "campaign_traffic_validation",
                    "campaign_traffic_plans", "campaign_traffic_targets",
-                   "campaign_traffic_returns"):  # the last: the levels as committed
+                   "campaign_traffic_returns", "campaign_traffic_between"):  # the last: the levels as committed
         report = json.loads((root / "training" / folder / "report.json").read_text())
         cases.update({c["case"]: c["p_collision_per_conflict_pair"] for c in report["cases"]})
     for case in ("levels@300", "model_10pct_straight@300", "hedge_traffic@300",
