@@ -56,7 +56,6 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ca.core.config import EncounterConfig, as_vertical_config
-from drake_ca.core.vertical.escape import VERTICAL_SPEED_THRESHOLD_M_S
 from drake_ca.core.vertical.level_plan import level_plan, level_shapes
 from drake_ca.core.vertical.levels import (
     cluster_of,
@@ -70,6 +69,7 @@ from drake_ca.systems.level_escape import (
     AT_CRUISE_M,
     LevelEscape,
     View,
+    at_cruise,
     cruise_line,
     escape_sense,
     line_coefficients,
@@ -96,7 +96,7 @@ class LevelDecider:
         self._return_key: tuple = (None, None, None)
 
     def _at_cruise(self, z: float, vz: float) -> bool:
-        return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
+        return at_cruise(z, vz, self._altitude_m)
 
     def cluster(self, view: View, detection_range_m: float, cluster: tuple = ()) -> tuple:
         """``(members, (first, last), edges)``: the own cluster in the trigger graph of the view

@@ -123,6 +123,12 @@ def escape_sense(view: View, q: int, altitude_m: float) -> int:
     return 1 if keys[0] > keys[1] else -1
 
 
+def at_cruise(z: float, vz: float, altitude_m: float) -> bool:
+    """Within :data:`AT_CRUISE_M` of the cruise altitude and climbing slower than the monitor's
+    0.5 m/s (:data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`) (m, m/s)."""
+    return abs(z - altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
+
+
 def leaving(z: float, vz: float, altitude_m: float) -> bool:
     """Moving away from the cruise altitude (or off it, from exactly there) faster than
     :data:`TIE_VZ_M_S`: a maneuver begun, not one braking back to it (m, m/s)."""
@@ -294,8 +300,7 @@ class LevelEscape:
         return True
 
     def _at_rest_at_cruise(self, view: View, i: int) -> bool:
-        z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
-        return abs(z - self._altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
+        return at_cruise(float(view.positions[i, 2]), float(view.velocities[i, 2]), self._altitude_m)
 
     def acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
         """Whether member ``q`` may act on the own UAV: the own UAV flying on at its constant 3-D
@@ -353,5 +358,5 @@ class LevelEscape:
                 "magnitude": 0.0, "inputs": ()}
 
 
-__all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "cruise_line", "escape_sense",
+__all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "at_cruise", "cruise_line", "escape_sense",
            "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end", "returning", "seen_by"]

@@ -161,15 +161,16 @@ def test_the_cli_flies_the_levels():
     assert out["roles"] == {"climb": 3, "descend": 1, "level": 0} and out["max_climb_m"] <= 20.01
 
 
-def _random_flight(model, index):
+def _random_flight(model, index, config_path: str = "training/campaign_traffic_nominal/config.toml"):
     """Flight ``index`` at 300 per km^2 of training/campaign_traffic_nominal's draws (and
-    campaign_traffic_escape's: the same seed), with the levels at the model's R_req."""
+    campaign_traffic_escape's: the same seed; or of ``config_path``'s), with the levels at the
+    model's R_req."""
     from drake_ca.core.paths import REPO_ROOT
     from drake_ca.core.traffic import random_traffic
     from drake_ca.evaluation.campaign.traffic import detection_range_of
     from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
 
-    config = load_traffic_config(REPO_ROOT / "training/campaign_traffic_nominal/config.toml")
+    config = load_traffic_config(REPO_ROOT / config_path)
     batch, enc = model
     scenario = random_traffic(config.uavs, density_per_km2=300.0, flight_time_s=config.flight_time_s,
                               seed=config.scenario_seed(300.0, index), speed_m_s=enc.speed_m_s,
@@ -188,10 +189,11 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
     #   820, its third flight, collides again with a returning peer's cruise altitude in the
     #   envelope, docs/traffic.md "Whom to escape from, and a return in the envelope");
     # - 744: two UAVs climbing together, one escaping below the other's predicted escape (the
-    #   levels' own plans clear it now without the escape as planned too; 656, u07-u09, is the
-    #   flight that still needs it);
+    #   levels' own plans clear it now without the escape as planned too, and the hold between
+    #   two threats 656, its next flight; 1543, u03-u06, is the flight that still needs it);
     # - 1168: a UAV 0.14 s into a descent, which an escape's tie at equal altitudes must not turn
-    #   up (`leaving`);
+    #   up (`leaving`; clear without it since the hold between two threats: 20261226:300:2337,
+    #   u04-u05, is the flight that still needs it);
     # - 1399: two pairs' descenders meeting at the same level, which the re-decision's check
     #   sees by a newcomer levelling off;
     # - 218: a UAV braking back to cruise meets one deciding as a pair; it is not `leaving`, and
@@ -201,19 +203,23 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
     from drake_ca.systems import level_escape
 
     d_col = model[1].collision_distance_m
-    for index in (744, 828, 1168, 1263, 1399, 218):
+    for index in (744, 828, 1168, 1263, 1399, 218, 1543):
         res = _random_flight(model, index)
         assert min(res.pair_separation_m.values()) > d_col, index
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
+    plans = "training/campaign_traffic_plans/config.toml"  # seed 20261226
+    assert min(_random_flight(model, 2337, plans).pair_separation_m.values()) > d_col
     straight = level_escape.line_3d
     broken = {
         "bounded": (lambda mp: mp.setattr(level_escape, "BOUNDED_FRACTIONS", ()), 1263, ("u05", "u07")),
-        "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band:
+        "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band, sense=None:
                                             straight(t, t + 1.0, view.positions[i], view.velocities[i])),
-                      656, ("u07", "u09")),
-        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), 1168, ("u01", "u06")),
+                      1543, ("u03", "u06")),
+        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), (2337, plans),
+                    ("u04", "u05")),
     }
-    for name, (patch, index, pair) in broken.items():
+    for name, (patch, flight, pair) in broken.items():
+        index, path = flight if isinstance(flight, tuple) else (flight, "training/campaign_traffic_nominal/config.toml")
         with pytest.MonkeyPatch.context() as mp:
             patch(mp)
-            assert _random_flight(model, index).pair_separation_m[pair] < d_col, name
+            assert _random_flight(model, index, path).pair_separation_m[pair] < d_col, name
