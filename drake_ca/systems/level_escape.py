@@ -9,8 +9,8 @@ or a newcomer its moved plan does not clear). The escape is the monitor's
 conflicts with the own no later than :data:`~drake_ca.core.vertical.escape.PREDICTION_AFTER_S`
 after the member's closest approach. A UAV at cruise between two of them, one agreed to pass
 above it and one below, holds its altitude instead (:meth:`LevelEscape.between`). With the member
-alone the escape is taken as it is. With
-others it is taken if it clears every threat by d_col + the monitor's margin, where each threat
+alone the escape is taken as it is. With others it is taken if it clears every threat by d_col +
+the monitor's margin, where each threat
 may be anywhere in the envelope of flying on at its constant 3-D velocity, levelling off,
 escaping from the own UAV as it would plan it and, off its cruise altitude and on its way back to
 it, returning there (:meth:`LevelEscape.clearance`). Else the UAV
@@ -185,8 +185,9 @@ class LevelEscape:
         """The escape from view member ``q`` in the sense both agree on (:func:`escape_sense`).
 
         Between two threats at cruise (:meth:`between`: one agreed to pass above, one below), a
-        hold on the nominal line instead. With other threats (view members whose lines conflict with the own by ``q``'s closest
-        approach + :data:`PREDICTION_AFTER_S`), that escape is kept if it clears all of them by
+        hold on the nominal line instead. With other threats (view members whose lines conflict
+        with the own by ``q``'s closest approach + :data:`PREDICTION_AFTER_S`), that escape is
+        kept if it clears all of them by
         d_col + the monitor's margin; else the best by their smallest clearance (:meth:`clearance`;
         ties: the earlier) of it, the bounded escapes in its sense, the current plan (kept on a
         tie) and, when ``q`` will not act on the own UAV (:meth:`acts`), the full and bounded
@@ -235,8 +236,7 @@ class LevelEscape:
         braking back to its cruise altitude) and, with ``escaping``, escaping from the own UAV in
         the sense the two agree on (:meth:`escape_of`; ``escapes``: the escapes to predict instead, a
         tuple of plans by member, as when the caller scores several own plans), and, for a member
-        that may be returning, at its cruise
-        altitude (:meth:`return_to`): the envelope of them
+        that may be returning, at its cruise altitude (:meth:`return_to`): the envelope of them
         (:func:`~drake_ca.core.vertical.level_plan.envelope_clearance`), as the plan cannot know
         what each will do."""
         z_range, d = self._z_range(climb_band_m), math.inf

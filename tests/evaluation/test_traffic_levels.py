@@ -161,7 +161,11 @@ def test_the_cli_flies_the_levels():
     assert out["roles"] == {"climb": 3, "descend": 1, "level": 0} and out["max_climb_m"] <= 20.01
 
 
-def _random_flight(model, index, config_path: str = "training/campaign_traffic_nominal/config.toml"):
+NOMINAL = "training/campaign_traffic_nominal/config.toml"  # seed 20261224, campaign_traffic_escape's too
+PLANS = "training/campaign_traffic_plans/config.toml"  # seed 20261226
+
+
+def _random_flight(model, index, config_path: str = NOMINAL):
     """Flight ``index`` at 300 per km^2 of training/campaign_traffic_nominal's draws (and
     campaign_traffic_escape's: the same seed; or of ``config_path``'s), with the levels at the
     model's R_req."""
@@ -207,19 +211,17 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
         res = _random_flight(model, index)
         assert min(res.pair_separation_m.values()) > d_col, index
         assert res.max_climb_m <= 20.01 and res.max_descent_m <= 8.01
-    plans = "training/campaign_traffic_plans/config.toml"  # seed 20261226
-    assert min(_random_flight(model, 2337, plans).pair_separation_m.values()) > d_col
+    assert min(_random_flight(model, 2337, PLANS).pair_separation_m.values()) > d_col
     straight = level_escape.line_3d
     broken = {
-        "bounded": (lambda mp: mp.setattr(level_escape, "BOUNDED_FRACTIONS", ()), 1263, ("u05", "u07")),
+        "bounded": (lambda mp: mp.setattr(level_escape, "BOUNDED_FRACTIONS", ()), (1263, NOMINAL), ("u05", "u07")),
         "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band, sense=None:
                                             straight(t, t + 1.0, view.positions[i], view.velocities[i])),
-                      1543, ("u03", "u06")),
-        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), (2337, plans),
+                      (1543, NOMINAL), ("u03", "u06")),
+        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), (2337, PLANS),
                     ("u04", "u05")),
     }
-    for name, (patch, flight, pair) in broken.items():
-        index, path = flight if isinstance(flight, tuple) else (flight, "training/campaign_traffic_nominal/config.toml")
+    for name, (patch, (index, path), pair) in broken.items():
         with pytest.MonkeyPatch.context() as mp:
             patch(mp)
             assert _random_flight(model, index, path).pair_separation_m[pair] < d_col, name
