@@ -68,7 +68,6 @@ from pydrake.systems.framework import (
 )
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import closest_approach_floats
 from drake_ca.core.errors import check_range
 from drake_ca.core.family import family_of
 from drake_ca.core.policy import as_batch_policy
@@ -82,7 +81,7 @@ from drake_ca.systems.decision_plan import (
     plan_decision,
 )
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
-from drake_ca.systems.decision_trigger import find_threat
+from drake_ca.systems.decision_trigger import detection_margin, find_threat, growth_margin
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
 from drake_ca.systems.plant import STATE_SIZE
@@ -111,7 +110,8 @@ class DecisionSystem(LeafSystem):
         self._trigger = resolve_trigger(trigger, monitor=False)
         self._config, self._period = config, period_s
         # read once: the witness evaluates them at every integrator step before the decision
-        self._horizon_s, self._conflict_distance_m = config.horizon_s, config.conflict_distance_m
+        self._law = {"family": self._family, "horizon_s": config.horizon_s,
+                     "conflict_distance_m": config.conflict_distance_m}
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
                               policy=as_batch_policy(policy), frame_heading_rad=float(frame_heading_rad))
         self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
@@ -246,51 +246,17 @@ class DecisionSystem(LeafSystem):
         return len(out.cluster) < len(self._tracks.Eval(context)) or not set(out.cluster) <= set(out.checked)
 
     def _new_margin(self, context) -> float:
-        """Witness of the cluster's growth: > 0 until the trigger holds between the own UAV or a
-        cluster member and a peer outside the cluster, or between the own UAV and a member not
-        yet checked (1 without any)."""
+        """Witness of the cluster's growth (:func:`~drake_ca.systems.decision_trigger.growth_margin`)."""
         out = context.get_abstract_state(self._decision_index).get_value()
-        cluster, checked = out.cluster, out.checked
-        own, r, g = self._own.Eval(context).tolist(), self.get_setup(context).detection_range_m, 1.0
-        tracks = self._tracks.Eval(context)
-        inside = [own] + [(float(t[0][0]), float(t[0][1]), 0.0, 0.0, 0.0, 0.0, float(t[1][0]), float(t[1][1]))
-                          for k, t in enumerate(tracks) if t is not None and k in cluster]
-        for k, track in enumerate(tracks):
-            if track is not None and k not in cluster:
-                for state in inside:
-                    g = self._min_margin(g, state, track, r)
-            elif track is not None and k not in checked:
-                g = self._min_margin(g, own, track, r)
-        return g
+        return growth_margin(self._own.Eval(context).tolist(), self._tracks.Eval(context), out.cluster, out.checked,
+                             self.get_setup(context).detection_range_m, **self._law)
 
     def _margin(self, context) -> float:
         """Witness: > 0 until the trigger holds for some peer (1 once decided, or no track)."""
         if self.get_record(context) is not None:
             return 1.0
-        g = None
-        own, r = None, self.get_setup(context).detection_range_m
-        for track in self._tracks.Eval(context):
-            if track is None:
-                continue
-            if own is None:
-                own = self._own.Eval(context).tolist()
-            g = self._min_margin(g, own, track, r)
-        return 1.0 if g is None else g
-
-    def _min_margin(self, g: float | None, own, track, detection_range_m: float) -> float:
-        """``min(g, the peer's witness)`` (the witness with ``g`` None), on plain floats (``own`` a
-        list: the same IEEE operations as on numpy's scalars, bit for bit), without the witness of a
-        peer whose range term alone reaches ``g`` (its witness, a max over that term, cannot be
-        smaller): with many peers most are far, and this is most of a traffic flight's decision time."""
-        p, v = track
-        px, py = float(p[0]) - own[0], float(p[1]) - own[1]
-        sep = math.hypot(px, py) - detection_range_m
-        if g is not None and sep >= g:
-            return g
-        ww, t_min, d_min = closest_approach_floats(px, py, float(v[0]) - own[6], float(v[1]) - own[7])
-        t_h = self._family.horizon_time_s(t_min, d_min, ww, self._conflict_distance_m)
-        m = max(sep, t_h - self._horizon_s, d_min - self._conflict_distance_m, -t_min)
-        return m if g is None else min(g, m)
+        return detection_margin(self._own.Eval(context), self._tracks.Eval(context),
+                                self.get_setup(context).detection_range_m, **self._law)
 
     def protocol_roles(self, context, protocol: ProtocolConfig, peer: int = 0) -> dict:
         """The family's protocol arguments against sensed peer ``peer``: the hedge level and, with

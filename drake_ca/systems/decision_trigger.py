@@ -7,6 +7,10 @@ predicted time to the closest approach (ties: the first listed). With the alert 
 (``ProtocolConfig.alert_reports`` = N > 1) a conflict in the margin (d_col to d_col + the conflict
 margin) must have been predicted on N consecutive checks of that peer, in range or not; a predicted
 collision (below d_col itself) is a threat at once (docs/safety.md, "Unnecessary maneuvers").
+
+With perfect sensing the decision checks by witness functions instead: :func:`detection_margin`
+(the trigger for some peer) and :func:`growth_margin` (the levels' cluster growing), each the
+smallest over the peers of ``max(sep - r, t_h - t_H, d_min - d_conflict, -t_min)``, on plain floats.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from __future__ import annotations
 import math
 
 from drake_ca.core.config import EncounterConfig
-from drake_ca.core.encounter import RANGE_TOLERANCE_M, trigger_prediction
+from drake_ca.core.encounter import RANGE_TOLERANCE_M, closest_approach_floats, trigger_prediction
 
 
 def find_threat(own, tracks, *, detection_range_m: float, config: EncounterConfig, alert_reports: int = 1,
@@ -58,4 +62,51 @@ def find_threat(own, tracks, *, detection_range_m: float, config: EncounterConfi
     return (None if best is None else best[1]), (None if counts is None else tuple(counts))
 
 
-__all__ = ["find_threat"]
+def witness_margin(g: float | None, own, track, detection_range_m: float, *, family, horizon_s: float,
+                   conflict_distance_m: float) -> float:
+    """``min(g, the peer's witness)`` (the witness with ``g`` None), on plain floats (``own`` a
+    list: the same IEEE operations as on numpy's scalars, bit for bit), without the witness of a
+    peer whose range term alone reaches ``g`` (its witness, a max over that term, cannot be
+    smaller): with many peers most are far, and this is most of a traffic flight's decision time.
+    ``family``: the :class:`~drake_ca.core.family.ManeuverFamily` (its horizon time)."""
+    p, v = track
+    px, py = float(p[0]) - own[0], float(p[1]) - own[1]
+    sep = math.hypot(px, py) - detection_range_m
+    if g is not None and sep >= g:
+        return g
+    ww, t_min, d_min = closest_approach_floats(px, py, float(v[0]) - own[6], float(v[1]) - own[7])
+    t_h = family.horizon_time_s(t_min, d_min, ww, conflict_distance_m)
+    m = max(sep, t_h - horizon_s, d_min - conflict_distance_m, -t_min)
+    return m if g is None else min(g, m)
+
+
+def detection_margin(own_state, tracks, detection_range_m: float, **law) -> float:
+    """The decision's witness: > 0 until the trigger holds for some peer (1 with no track).
+    ``own_state``: the own state (12), read only with a track; ``law``: :func:`witness_margin`'s."""
+    g, own = None, None
+    for track in tracks:
+        if track is None:
+            continue
+        if own is None:
+            own = own_state.tolist()
+        g = witness_margin(g, own, track, detection_range_m, **law)
+    return 1.0 if g is None else g
+
+
+def growth_margin(own, tracks, cluster, checked, detection_range_m: float, **law) -> float:
+    """The levels' witness of the cluster's growth: > 0 until the trigger holds between the own
+    UAV or a cluster member and a peer outside ``cluster``, or between the own UAV and a member
+    not in ``checked`` (1 without any). ``own``: the own state as a list."""
+    g = 1.0
+    inside = [own] + [(float(t[0][0]), float(t[0][1]), 0.0, 0.0, 0.0, 0.0, float(t[1][0]), float(t[1][1]))
+                      for k, t in enumerate(tracks) if t is not None and k in cluster]
+    for k, track in enumerate(tracks):
+        if track is not None and k not in cluster:
+            for state in inside:
+                g = witness_margin(g, state, track, detection_range_m, **law)
+        elif track is not None and k not in checked:
+            g = witness_margin(g, own, track, detection_range_m, **law)
+    return g
+
+
+__all__ = ["detection_margin", "find_threat", "growth_margin", "witness_margin"]
