@@ -139,10 +139,10 @@ def test_a_case_protocol_sets_its_range_and_leaves_other_digests_alone():
 
 def test_the_readme_random_traffic_line_is_the_committed_reports():
     """The README's random-traffic figures at 300 UAVs per km^2 (with every UAV cooperating the
-    levels at scale, ORCA on the same draws and the hedge with the threats after the first; with a
-    straight UAV the levels and the hedge with the threats after the first) are the committed
-    reports' counts, and
-    each printed interval is scipy's exact Clopper-Pearson of them (an independent recomputation)."""
+    levels at scale, the levels detecting at 18 m, ORCA on the same draws and the hedge with the
+    threats after the first; with a straight UAV the levels and the hedge with the threats after
+    the first) are the committed reports' counts, and each printed interval is scipy's exact
+    Clopper-Pearson of them (an independent recomputation)."""
     from pathlib import Path
 
     from scipy.stats import binomtest
@@ -162,7 +162,14 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
         ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
         assert f"{p['k']} in {p['n']} [{ci.low:.3f}, {ci.high:.3f}]" in readme, case
     assert f"ORCA on the same draws {cases['orca@300']['k']} in {cases['orca@300']['n']}" in readme
+    wider = json.loads((root / "training" / "campaign_traffic_range18" / "report.json").read_text())
+    p = next(c for c in wider["cases"] if c["case"] == "levels@300")
+    assert p["detection_range_m"] == 18.0
+    p = p["p_collision_per_conflict_pair"]
+    ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
+    assert f"at 18 m {p['k']} in {p['n']} [{ci.low:.3f}, {ci.high:.3f}]" in readme
+    highs_wider = ci.high
     # the README says the cooperating traffic's <= 1e-3 is not met: true while both upper bounds exceed it
     highs = [binomtest(cases[c]["k"], cases[c]["n"]).proportion_ci(confidence_level=0.95, method="exact").high
              for c in ("levels@300", "hedge_traffic@300")]
-    assert "the <= 1e-3 target is not met" in readme and min(highs) > 1e-3
+    assert "the <= 1e-3 target is not met" in readme and min(highs + [highs_wider]) > 1e-3
