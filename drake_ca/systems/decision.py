@@ -81,7 +81,12 @@ from drake_ca.systems.decision_plan import (
     plan_decision,
 )
 from drake_ca.systems.decision_state import DecisionRecord, DecisionSetup, plan_trajectory
-from drake_ca.systems.decision_trigger import detection_margin, find_threat, growth_margin
+from drake_ca.systems.decision_trigger import (
+    detection_margin,
+    find_threat,
+    growth_margin,
+    witness_margin,
+)
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
 from drake_ca.systems.plant import STATE_SIZE
@@ -110,8 +115,8 @@ class DecisionSystem(LeafSystem):
         self._trigger = resolve_trigger(trigger, monitor=False)
         self._config, self._period = config, period_s
         # read once: the witness evaluates them at every integrator step before the decision
-        self._law = {"family": self._family, "horizon_s": config.horizon_s,
-                     "conflict_distance_m": config.conflict_distance_m}
+        self._witness_margin = witness_margin(family=self._family, horizon_s=config.horizon_s,
+                                              conflict_distance_m=config.conflict_distance_m)
         setup = DecisionSetup(nominal_plan=nominal_plan, detection_range_m=float(detection_range_m),
                               policy=as_batch_policy(policy), frame_heading_rad=float(frame_heading_rad))
         self._setup_index = self.DeclareAbstractParameter(AbstractValue.Make(setup))
@@ -249,14 +254,14 @@ class DecisionSystem(LeafSystem):
         """Witness of the cluster's growth (:func:`~drake_ca.systems.decision_trigger.growth_margin`)."""
         out = context.get_abstract_state(self._decision_index).get_value()
         return growth_margin(self._own.Eval(context).tolist(), self._tracks.Eval(context), out.cluster, out.checked,
-                             self.get_setup(context).detection_range_m, **self._law)
+                             self.get_setup(context).detection_range_m, self._witness_margin)
 
     def _margin(self, context) -> float:
         """Witness: > 0 until the trigger holds for some peer (1 once decided, or no track)."""
         if self.get_record(context) is not None:
             return 1.0
         return detection_margin(self._own.Eval(context), self._tracks.Eval(context),
-                                self.get_setup(context).detection_range_m, **self._law)
+                                self.get_setup(context).detection_range_m, self._witness_margin)
 
     def protocol_roles(self, context, protocol: ProtocolConfig, peer: int = 0) -> dict:
         """The family's protocol arguments against sensed peer ``peer``: the hedge level and, with

@@ -62,50 +62,57 @@ def find_threat(own, tracks, *, detection_range_m: float, config: EncounterConfi
     return (None if best is None else best[1]), (None if counts is None else tuple(counts))
 
 
-def witness_margin(g: float | None, own, track, detection_range_m: float, *, family, horizon_s: float,
-                   conflict_distance_m: float) -> float:
-    """``min(g, the peer's witness)`` (the witness with ``g`` None), on plain floats (``own`` a
-    list: the same IEEE operations as on numpy's scalars, bit for bit), without the witness of a
-    peer whose range term alone reaches ``g`` (its witness, a max over that term, cannot be
-    smaller): with many peers most are far, and this is most of a traffic flight's decision time.
-    ``family``: the :class:`~drake_ca.core.family.ManeuverFamily` (its horizon time)."""
-    p, v = track
-    px, py = float(p[0]) - own[0], float(p[1]) - own[1]
-    sep = math.hypot(px, py) - detection_range_m
-    if g is not None and sep >= g:
-        return g
-    ww, t_min, d_min = closest_approach_floats(px, py, float(v[0]) - own[6], float(v[1]) - own[7])
-    t_h = family.horizon_time_s(t_min, d_min, ww, conflict_distance_m)
-    m = max(sep, t_h - horizon_s, d_min - conflict_distance_m, -t_min)
-    return m if g is None else min(g, m)
+def witness_margin(*, family, horizon_s: float, conflict_distance_m: float):
+    """``margin(g, own, track, detection_range_m)``: ``min(g, the peer's witness)`` (the witness
+    with ``g`` None), on plain floats (``own`` a list: the same IEEE operations as on numpy's
+    scalars, bit for bit), without the witness of a peer whose range term alone reaches ``g`` (its
+    witness, a max over that term, cannot be smaller): with many peers most are far, and this is
+    most of a traffic flight's decision time. ``family``: the
+    :class:`~drake_ca.core.family.ManeuverFamily` (its horizon time). A closure: it runs at every
+    integrator step for every peer."""
+    horizon_time = family.horizon_time_s
+
+    def margin(g: float | None, own, track, detection_range_m: float) -> float:
+        p, v = track
+        px, py = float(p[0]) - own[0], float(p[1]) - own[1]
+        sep = math.hypot(px, py) - detection_range_m
+        if g is not None and sep >= g:
+            return g
+        ww, t_min, d_min = closest_approach_floats(px, py, float(v[0]) - own[6], float(v[1]) - own[7])
+        t_h = horizon_time(t_min, d_min, ww, conflict_distance_m)
+        m = max(sep, t_h - horizon_s, d_min - conflict_distance_m, -t_min)
+        return m if g is None else min(g, m)
+
+    return margin
 
 
-def detection_margin(own_state, tracks, detection_range_m: float, **law) -> float:
+def detection_margin(own_state, tracks, detection_range_m: float, margin) -> float:
     """The decision's witness: > 0 until the trigger holds for some peer (1 with no track).
-    ``own_state``: the own state (12), read only with a track; ``law``: :func:`witness_margin`'s."""
+    ``own_state``: the own state (12), read only with a track; ``margin``: :func:`witness_margin`'s."""
     g, own = None, None
     for track in tracks:
         if track is None:
             continue
         if own is None:
             own = own_state.tolist()
-        g = witness_margin(g, own, track, detection_range_m, **law)
+        g = margin(g, own, track, detection_range_m)
     return 1.0 if g is None else g
 
 
-def growth_margin(own, tracks, cluster, checked, detection_range_m: float, **law) -> float:
+def growth_margin(own, tracks, cluster, checked, detection_range_m: float, margin) -> float:
     """The levels' witness of the cluster's growth: > 0 until the trigger holds between the own
     UAV or a cluster member and a peer outside ``cluster``, or between the own UAV and a member
-    not in ``checked`` (1 without any). ``own``: the own state as a list."""
+    not in ``checked`` (1 without any). ``own``: the own state as a list; ``margin``:
+    :func:`witness_margin`'s."""
     g = 1.0
     inside = [own] + [(float(t[0][0]), float(t[0][1]), 0.0, 0.0, 0.0, 0.0, float(t[1][0]), float(t[1][1]))
                       for k, t in enumerate(tracks) if t is not None and k in cluster]
     for k, track in enumerate(tracks):
         if track is not None and k not in cluster:
             for state in inside:
-                g = witness_margin(g, state, track, detection_range_m, **law)
+                g = margin(g, state, track, detection_range_m)
         elif track is not None and k not in checked:
-            g = witness_margin(g, own, track, detection_range_m, **law)
+            g = margin(g, own, track, detection_range_m)
     return g
 
 
