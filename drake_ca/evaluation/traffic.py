@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -47,7 +47,7 @@ from drake_ca.core.config import EncounterConfig
 from drake_ca.core.errors import InputError
 from drake_ca.core.orca_rule import OrcaConfig
 from drake_ca.core.sampled_separation import hermite_min_separation
-from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig
+from drake_ca.core.sensing import MonitorConfig, ObservationModel, ProtocolConfig, SensorConfig
 from drake_ca.core.traffic import (
     SCENARIOS,
     Scenario,
@@ -192,7 +192,7 @@ controller, orca, monitors)`` -> ``(diagram, handles, simulator, default context
 
 
 def _build(names: tuple, *, driver: str, policy, config, controller: str, orca, meshcat, equipage=None,
-           monitors: bool = False):
+           monitors: bool = False, perfect: bool = True):
     equipage = equipage or {}
     # a UAV of another equipage flies its own way: an ORCA UAV on ORCA's controller
     own = {k: equipage.get(k, driver) for k in names}
@@ -201,22 +201,23 @@ def _build(names: tuple, *, driver: str, policy, config, controller: str, orca, 
             for k in names]
     return MakeWorldDiagram(uavs, policy=policy if driver == "decision" else None, vehicle=config.vehicle,
                             encounter_config=config, controller=controller,
-                            # the monitor takes every report after the decision; the witness none
-                            decision_trigger="periodic" if monitors else "witness",
-                            orca=orca, world_frame=True, meshcat=meshcat, monitors=monitors)
+                            # the monitor takes every report after the decision, and a sampled sensor
+                            # is checked at its reports; the witness takes none
+                            decision_trigger="periodic" if monitors or not perfect else "witness",
+                            orca=orca, world_frame=True, meshcat=meshcat, monitors=monitors, perfect=perfect)
 
 
 def world_of(names: tuple, *, driver: str, policy, config, controller: str, orca, equipage: dict,
-             monitors: bool):
+             monitors: bool, perfect: bool = True):
     """This thread's world for UAVs ``names`` of this kind (built on first use, then reused:
     its context is reset and set per flight, so a flight does not depend on what flew before)."""
     # a world flies one flight at a time: one per thread
     key = (threading.get_ident(), tuple(names), tuple(sorted(equipage.items())), driver, config, controller, orca,
-           bool(monitors))
+           bool(monitors), bool(perfect))
     hit = _WORLDS.get(key)
     if hit is None:
         diagram, handles = _build(tuple(names), driver=driver, policy=policy, config=config, controller=controller,
-                                  orca=orca, meshcat=None, equipage=equipage, monitors=monitors)
+                                  orca=orca, meshcat=None, equipage=equipage, monitors=monitors, perfect=perfect)
         hit = _WORLDS[key] = (diagram, handles, Simulator(diagram), diagram.CreateDefaultContext())
     return hit
 
@@ -232,9 +233,10 @@ def _progress_monitor(bar, t_end: float):
 
 
 def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_range_m, accuracy, meshcat, bar,
-              protocol=None, equipage=None, monitor=None):
+              protocol=None, equipage=None, monitor=None, sensor=None, estimator="none"):
+    perfect = sensor is None or sensor.perfect
     kind = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca, equipage=equipage,
-                monitors=monitor is not None)
+                monitors=monitor is not None, perfect=perfect)
     if meshcat is None:
         _, handles, simulator, default = world_of(scenario.names, **kind)
         simulator.get_mutable_context().SetTimeStateAndParametersFrom(default)
@@ -246,9 +248,12 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
     else:
         simulator.clear_monitor()
     observations = None
-    if protocol is not None and driver == "decision":
-        observations = {k: ObservationModel(protocol=protocol, monitor=monitor) for k in scenario.names
-                        if handles.drivers[k] == "decision"}
+    if (protocol is not None or not perfect) and driver == "decision":
+        # each UAV's sensor draws its own noise: its seed offset by the UAV's index
+        observations = {k: ObservationModel(protocol=protocol or ProtocolConfig(), monitor=monitor,
+                                            estimator=estimator,
+                                            **({} if perfect else {"sensor": replace(sensor, seed=sensor.seed + i)}))
+                        for i, k in enumerate(scenario.names) if handles.drivers[k] == "decision"}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
                                 detection_range_m=detection_range_m, observations=observations,
                                 policy=policy if driver == "decision" else None)
@@ -262,7 +267,8 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
                 detection_range_m: float, controller: str | None = None, orca: OrcaConfig | None = None,
                 accuracy: float | None = None, html=None, progress: bool = False,
                 protocol: ProtocolConfig | None = None, equipage: dict | None = None,
-                monitor: MonitorConfig | None = None) -> TrafficResult:
+                monitor: MonitorConfig | None = None, sensor: SensorConfig | None = None,
+                estimator: str = "none") -> TrafficResult:
     """Fly ``scenario`` in Drake and measure it (module docstring).
 
     Args:
@@ -283,6 +289,10 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
             (``protocol.hedge_push_g > 0``, docs/protocol.md) needs one: each UAV flies the pair
             protocol against its threat, and its monitor resolves the hedge from that peer's climb
             (the sensor reports every period, the decision trigger ``periodic``).
+        sensor: Every decision pipeline's sensor (None: perfect). A sampled one (noise, latency,
+            dropout) is checked at its reports (the decision trigger ``periodic``); UAV i's noise
+            is drawn from ``sensor.seed + i``.
+        estimator: Every decision pipeline's track estimator (:data:`drake_ca.core.estimation.ESTIMATORS`).
     """
     if driver not in ("decision", "orca"):
         raise InputError(f"driver={driver!r}; use 'decision' or 'orca'")
@@ -296,9 +306,11 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     controller = controller or (ORCA_CONTROLLER if driver == "orca" else DEFAULT_CONTROLLER)
     accuracy = accuracy or (ORCA_ACCURACY if driver == "orca" else DEFAULT_ACCURACY)
     orca = orca or OrcaConfig()
+    if sensor is not None and not isinstance(sensor, SensorConfig):
+        raise InputError(f"sensor={sensor!r} must be a SensorConfig or None")
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
               detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol,
-              equipage=dict(equipage or {}), monitor=monitor)
+              equipage=dict(equipage or {}), monitor=monitor, sensor=sensor, estimator=estimator)
     bar = None
     if progress:
         from tqdm import tqdm
