@@ -250,9 +250,8 @@ def _fly_once(scenario, *, driver, policy, config, controller, orca, detection_r
     observations = None
     if (protocol is not None or not perfect) and driver == "decision":
         # each UAV's sensor draws its own noise: its seed offset by the UAV's index
-        observations = {k: ObservationModel(protocol=protocol or ProtocolConfig(), monitor=monitor,
-                                            estimator=estimator,
-                                            **({} if perfect else {"sensor": replace(sensor, seed=sensor.seed + i)}))
+        observations = {k: ObservationModel(sensor=SensorConfig() if perfect else replace(sensor, seed=sensor.seed + i),
+                                            estimator=estimator, monitor=monitor, protocol=protocol or ProtocolConfig())
                         for i, k in enumerate(scenario.names) if handles.drivers[k] == "decision"}
     headings = handles.SetWorld(simulator.get_mutable_context(), placements=scenario.placements(),
                                 detection_range_m=detection_range_m, observations=observations,
