@@ -36,7 +36,7 @@ fields here, so a value one accepts the others accept too.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 from drake_ca.core.errors import InputError, check_number, check_range
 from drake_ca.core.estimation import check_estimator
@@ -219,6 +219,14 @@ class ProtocolConfig:
     level_climb_band_m: float = 20.0
     """The levels' band above the cruise altitude (the band below is the config's
     ``altitude_band_m``, the ground side)."""
+    level_noise_std_m: float = 0.0
+    """The levels' allowance for the noise of the altitudes they test (m, std; 0: perfect sensing): a
+    UAV is at its cruise altitude within the larger of 0.1 m and 5 of these
+    (:class:`drake_ca.systems.level_escape.CruiseTolerance`), the own UAV and its peers alike.
+    :func:`drake_ca.evaluation.traffic.fly_traffic` sets it from its sensor."""
+    level_noise_std_m_s: float = 0.0
+    """The same for the climb rates they test (m/s, std): at rest within the larger of 0.5 m/s
+    and 5 of these, leaving the cruise altitude faster than the larger of 0.1 m/s and 5 of these."""
     alert_reports: int = 1
     """The decision's trigger holds only once a conflict (a miss below d_col + the conflict margin)
     has been predicted from this many consecutive checks of the peer's track (one per sensor tick),
@@ -256,6 +264,8 @@ class ProtocolConfig:
         _check_bool("levels", self.levels)
         check_range("level_climb_band_m", self.level_climb_band_m, 0.0, 1000.0, low_open=True)
         check_range("displaced_m", self.displaced_m, 0.0, 1000.0)
+        check_range("level_noise_std_m", self.level_noise_std_m, 0.0, 100.0)
+        check_range("level_noise_std_m_s", self.level_noise_std_m_s, 0.0, 100.0)
         if isinstance(self.alert_reports, bool) or not isinstance(self.alert_reports, int):
             raise InputError(f"alert_reports={self.alert_reports!r} is not allowed; use an integer in [1, {ALERT_REPORTS_MAX}]")
         check_range("alert_reports", self.alert_reports, 1, ALERT_REPORTS_MAX)
@@ -314,5 +324,19 @@ class ObservationModel:
         return self.sensor.perfect
 
 
+def levels_for_sensor(protocol: ProtocolConfig, sensor: SensorConfig, estimator: str) -> ProtocolConfig:
+    """``protocol`` with its levels' noise allowance at least that of the tracks ``sensor`` and
+    ``estimator`` give (:attr:`ProtocolConfig.level_noise_std_m`): the altitude's std, with
+    ``predict`` the report's noise carried over the latency by the noisy climb rate too, and the
+    climb rate's std. A perfect sensor leaves ``protocol`` as it is."""
+    z = sensor.position_noise_std_m
+    if estimator == "predict":
+        z = math.hypot(z, sensor.velocity_noise_std_m_s * sensor.latency_s)
+    if z <= protocol.level_noise_std_m and sensor.velocity_noise_std_m_s <= protocol.level_noise_std_m_s:
+        return protocol
+    return replace(protocol, level_noise_std_m=max(protocol.level_noise_std_m, z),
+                   level_noise_std_m_s=max(protocol.level_noise_std_m_s, sensor.velocity_noise_std_m_s))
+
+
 __all__ = ["ALERT_REPORTS_MAX", "BOUNDS", "COORDINATION", "MonitorConfig", "ObservationModel", "ProtocolConfig", "SensorConfig",
-           "SensorDistribution", "check_setting"]
+           "SensorDistribution", "check_setting", "levels_for_sensor"]

@@ -89,6 +89,7 @@ from drake_ca.systems.decision_trigger import (
 )
 from drake_ca.systems.events import declare_check_events, resolve_trigger
 from drake_ca.systems.level_decision import LevelDecider, make_view, record_of
+from drake_ca.systems.level_escape import CruiseTolerance
 from drake_ca.systems.plant import STATE_SIZE
 from drake_ca.systems.trajectory import EvaluatorCache, Plan, straight_plan
 
@@ -137,6 +138,7 @@ class DecisionSystem(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._decision_index)})
         self._witness = self._new_witness = self._return_witness = None
         self._levels = LevelDecider(config, altitude_m) if self._family.dimensions == 3 else None
+        self._deciders = {(0.0, 0.0): self._levels}  # one per noise allowance of the protocol (plain values)
         declare_check_events(self, self._trigger, self._update, period_s)
         if self._trigger == "witness":
             self._witness = self.MakeWitnessFunction(
@@ -232,7 +234,7 @@ class DecisionSystem(LeafSystem):
         setup, out = self.get_setup(context), context.get_abstract_state(self._decision_index).get_value()
         t = context.get_time()
         nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-        res = self._levels.wait_to_return(t, make_view(self._own.Eval(context), self._tracks.Eval(context)),
+        res = self._levels_of(setup).wait_to_return(t, make_view(self._own.Eval(context), self._tracks.Eval(context)),
                                           breaks_s=out.breaks_s, coefficients=out.coefficients,
                                           p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
                                           climb_band_m=setup.protocol.level_climb_band_m)
@@ -242,6 +244,13 @@ class DecisionSystem(LeafSystem):
         self._adopt(state, setup, {"breaks": res[0], "coefficients": res[1], "cluster": out.cluster,
                                    "checked": out.checked}, out, version=version)
         return EventStatus.Succeeded()
+
+    def _levels_of(self, setup: DecisionSetup) -> LevelDecider:
+        """The levels' decider for the protocol's noise allowance (its tolerances, once per value)."""
+        key = (setup.protocol.level_noise_std_m, setup.protocol.level_noise_std_m_s)
+        if key not in self._deciders:
+            self._deciders[key] = LevelDecider(self._config, self._altitude_m, CruiseTolerance.for_noise(*key))
+        return self._deciders[key]
 
     def _watching(self, context) -> bool:
         """``levels``, decided, and some sensed peer outside the cluster or not yet checked."""
@@ -316,7 +325,7 @@ class DecisionSystem(LeafSystem):
         cluster = (peer,)
         if setup.protocol.levels:
             nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-            res = self._levels.decide(t, make_view(own, self._tracks.Eval(context)), threat=peer,
+            res = self._levels_of(setup).decide(t, make_view(own, self._tracks.Eval(context)), threat=peer,
                                       p_line=np.array(nom[0:2]), v_line=np.array(nom[3:5]),
                                       climb_band_m=setup.protocol.level_climb_band_m,
                                       detection_range_m=setup.detection_range_m)
@@ -357,7 +366,7 @@ class DecisionSystem(LeafSystem):
         own, tracks = self._own.Eval(context), self._tracks.Eval(context)
         t = context.get_time()
         nom = self._evaluators(setup.nominal_plan).reference(t, 0.0)
-        res = self._levels.redecide(t, make_view(own, tracks), cluster=out.cluster, checked=out.checked,
+        res = self._levels_of(setup).redecide(t, make_view(own, tracks), cluster=out.cluster, checked=out.checked,
                                     breaks_s=out.breaks_s,
                                     coefficients=out.coefficients, p_line=np.array(nom[0:2]),
                                     v_line=np.array(nom[3:5]), climb_band_m=setup.protocol.level_climb_band_m,

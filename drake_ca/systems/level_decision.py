@@ -67,6 +67,8 @@ from drake_ca.core.vertical.levels import (
 from drake_ca.systems.decision_state import DecisionRecord
 from drake_ca.systems.level_escape import (
     AT_CRUISE_M,
+    EXACT,
+    CruiseTolerance,
     LevelEscape,
     View,
     at_cruise,
@@ -86,17 +88,17 @@ RETURN_WAIT_S = 0.25
 class LevelDecider:
     """The levels protocol's decisions of one UAV (module docstring)."""
 
-    def __init__(self, config: EncounterConfig, altitude_m: float) -> None:
+    def __init__(self, config: EncounterConfig, altitude_m: float, tolerance: CruiseTolerance = EXACT) -> None:
         self._config, self._cfg, self._altitude_m = (
             config,
             as_vertical_config(config),
             float(altitude_m),
         )
-        self._escape = LevelEscape(config, altitude_m)
+        self._escape = LevelEscape(config, altitude_m, tolerance)
         self._return_key: tuple = (None, None, None)
 
     def _at_cruise(self, z: float, vz: float) -> bool:
-        return at_cruise(z, vz, self._altitude_m)
+        return at_cruise(z, vz, self._altitude_m, self._escape.tolerance)
 
     def cluster(self, view: View, detection_range_m: float, cluster: tuple = ()) -> tuple:
         """``(members, (first, last), edges)``: the own cluster in the trigger graph of the view

@@ -46,6 +46,37 @@ TIE_VZ_M_S = 0.1
 (:func:`leaving`)."""
 AT_CRUISE_M = 0.1
 """A UAV within this of its cruise altitude (and climbing slower than 0.5 m/s) is at cruise."""
+NOISE_SIGMAS = 5.0
+"""How many stds of a sensor's report noise the tests of a vertical state allow for
+(:meth:`CruiseTolerance.for_noise`; the course wrap's 5 sigma, ``ProtocolConfig.wrap_deg``)."""
+
+
+@dataclass(frozen=True)
+class CruiseTolerance:
+    """The thresholds of the tests of a UAV's vertical state (:func:`at_cruise`, :func:`leaving`,
+    :func:`returning`, :func:`escape_sense`). They apply alike to the own state and to every
+    peer's track, so that two UAVs test each other's states alike. The defaults are for perfect
+    sensing; under noise a peer at cruise must read at cruise, and one at rest must not read as
+    leaving, on every report (:meth:`for_noise`)."""
+
+    altitude_m: float = AT_CRUISE_M
+    """Within this of the cruise altitude is at it (m)."""
+    leaving_m_s: float = TIE_VZ_M_S
+    """Faster than this away from (or back to) the cruise altitude is leaving (returning) (m/s)."""
+    climb_m_s: float = VERTICAL_SPEED_THRESHOLD_M_S
+    """At cruise climbs or descends no faster than this (m/s)."""
+
+    @classmethod
+    def for_noise(cls, std_m: float, std_m_s: float) -> CruiseTolerance:
+        """The thresholds for tracks of this altitude and climb-rate noise (m, m/s): each the
+        perfect-sensing one or :data:`NOISE_SIGMAS` stds, the larger (0, 0: the defaults exactly)."""
+        k = NOISE_SIGMAS
+        return cls(altitude_m=max(AT_CRUISE_M, k * std_m), leaving_m_s=max(TIE_VZ_M_S, k * std_m_s),
+                   climb_m_s=max(VERTICAL_SPEED_THRESHOLD_M_S, k * std_m_s))
+
+
+EXACT = CruiseTolerance()
+"""The thresholds for perfect sensing."""
 
 
 @dataclass(frozen=True)
@@ -91,11 +122,11 @@ def seen_by(view: View, i: int) -> tuple:
     return View(view.positions[order], view.velocities[order], ()), order.index(0)
 
 
-def escape_sense(view: View, q: int, altitude_m: float) -> int:
+def escape_sense(view: View, q: int, altitude_m: float, tol: CruiseTolerance = EXACT) -> int:
     """The sense of the own escape from view member ``q``, agreed between the two.
 
-    The higher one now climbs and the lower descends. At equal altitudes (within
-    :data:`AT_CRUISE_M`):
+    The higher one now climbs and the lower descends. At equal altitudes (within ``tol``'s
+    altitude, :data:`AT_CRUISE_M` by default):
 
     1. one of the two *leaving* the cruise altitude (:func:`leaving`: a maneuver begun) goes on
        the way it goes (both leaving: the one climbing faster climbs);
@@ -108,37 +139,39 @@ def escape_sense(view: View, q: int, altitude_m: float) -> int:
         view: What the own UAV senses (index 0 itself).
         q: The view index of the other UAV.
         altitude_m: The cruise altitude (m).
+        tol: The tests' thresholds (:class:`CruiseTolerance`).
 
     Returns:
         +1 (climb) or -1 (descend).
     """
     z, vz = view.positions[[0, q], 2], view.velocities[[0, q], 2]
     dz = float(z[0] - z[1])
-    if abs(dz) > AT_CRUISE_M:
+    if abs(dz) > tol.altitude_m:
         return 1 if dz > 0.0 else -1
-    away = [leaving(z[k], vz[k], altitude_m) for k in (0, 1)]
+    away = [leaving(z[k], vz[k], altitude_m, tol) for k in (0, 1)]
     if any(away):
         return 1 if float(vz[0] - vz[1]) > 0.0 else -1
     keys = order_keys(view.positions[[0, q], :2], view.velocities[[0, q], :2])
     return 1 if keys[0] > keys[1] else -1
 
 
-def at_cruise(z: float, vz: float, altitude_m: float) -> bool:
+def at_cruise(z: float, vz: float, altitude_m: float, tol: CruiseTolerance = EXACT) -> bool:
     """Within :data:`AT_CRUISE_M` of the cruise altitude and climbing slower than the monitor's
-    0.5 m/s (:data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`) (m, m/s)."""
-    return abs(z - altitude_m) <= AT_CRUISE_M and abs(vz) <= VERTICAL_SPEED_THRESHOLD_M_S
+    0.5 m/s (:data:`~drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`) (m, m/s), or
+    within ``tol``'s thresholds."""
+    return abs(z - altitude_m) <= tol.altitude_m and abs(vz) <= tol.climb_m_s
 
 
-def leaving(z: float, vz: float, altitude_m: float) -> bool:
+def leaving(z: float, vz: float, altitude_m: float, tol: CruiseTolerance = EXACT) -> bool:
     """Moving away from the cruise altitude (or off it, from exactly there) faster than
-    :data:`TIE_VZ_M_S`: a maneuver begun, not one braking back to it (m, m/s)."""
-    return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz >= 0.0
+    :data:`TIE_VZ_M_S` (or ``tol``'s): a maneuver begun, not one braking back to it (m, m/s)."""
+    return abs(vz) > tol.leaving_m_s and (z - altitude_m) * vz >= 0.0
 
 
-def returning(z: float, vz: float, altitude_m: float) -> bool:
-    """Moving back towards the cruise altitude faster than :data:`TIE_VZ_M_S`: the other way
-    from :func:`leaving` (m, m/s)."""
-    return abs(vz) > TIE_VZ_M_S and (z - altitude_m) * vz < 0.0
+def returning(z: float, vz: float, altitude_m: float, tol: CruiseTolerance = EXACT) -> bool:
+    """Moving back towards the cruise altitude faster than :data:`TIE_VZ_M_S` (or ``tol``'s):
+    the other way from :func:`leaving` (m, m/s)."""
+    return abs(vz) > tol.leaving_m_s and (z - altitude_m) * vz < 0.0
 
 
 def prediction_end(p_line, v_line, p_peer, v_peer, t: float) -> float:
@@ -176,8 +209,10 @@ def cruise_line(t: float, p_line, v_line, altitude_m: float):
 class LevelEscape:
     """The escapes of one UAV of the levels (module docstring)."""
 
-    def __init__(self, config: EncounterConfig, altitude_m: float) -> None:
+    def __init__(self, config: EncounterConfig, altitude_m: float, tolerance: CruiseTolerance = EXACT) -> None:
         self._config, self._cfg, self._altitude_m = config, as_vertical_config(config), float(altitude_m)
+        self.tolerance = tolerance
+        """The thresholds of its tests of vertical states (:class:`CruiseTolerance`)."""
         self.clear_m = self._cfg.collision_distance_m + MonitorConfig().margin_m
         """d_col + the monitor's margin: the clearance a plan must keep (m)."""
 
@@ -197,7 +232,7 @@ class LevelEscape:
         if len(threats) > 1 and self.between(view, threats, t, p_line, v_line, climb_band_m):
             return self.hold(t, p_line, v_line, peers)
         current = current if current is not None else cruise_line(t, p_line, v_line, self._altitude_m)
-        sense = escape_sense(view, q, self._altitude_m)
+        sense = escape_sense(view, q, self._altitude_m, self.tolerance)
         esc, c = self._plan(t, view, q, sense, current, p_line, v_line, climb_band_m)
         if len(threats) > 1:
             escapes = {i: (self.escape_of(view, i, t, climb_band_m),) for i in threats}  # the same for every option
@@ -259,7 +294,7 @@ class LevelEscape:
         (:meth:`drake_ca.systems.level_decision.LevelDecider.wait_to_return`), and predicting it
         anyway makes a UAV at cruise between two holders escape into one of them."""
         z, vz = float(view.positions[i, 2]), float(view.velocities[i, 2])
-        if abs(z - self._altitude_m) <= AT_CRUISE_M or not returning(z, vz, self._altitude_m):
+        if abs(z - self._altitude_m) <= self.tolerance.altitude_m or not returning(z, vz, self._altitude_m, self.tolerance):
             return None
         return self._altitude_m
 
@@ -268,7 +303,7 @@ class LevelEscape:
         sense the two agree on, or in ``sense`` (+1 up, -1 down), from its state now at no
         acceleration, on its straight line): its world plan ``(breaks, coefficients)``."""
         p, v = view.positions[i], view.velocities[i]
-        sense = -escape_sense(view, i, self._altitude_m) if sense is None else sense
+        sense = -escape_sense(view, i, self._altitude_m, self.tolerance) if sense is None else sense
         breaks, line = line_3d(t, t + 1.0, p, v)
         esc, c = escape_from(t=t, breaks_s=breaks, coefficients=line, p_line=p[:2], v_line=v[:2],
                              p_oth=view.positions[0], v_oth=view.velocities[0],
@@ -288,7 +323,7 @@ class LevelEscape:
         if not self._at_rest_at_cruise(view, 0):
             return False
         acting = [i for i in threats if self.acts(view, i, t, p_line, v_line, climb_band_m)]
-        if len({escape_sense(view, i, self._altitude_m) for i in acting}) < 2:
+        if len({escape_sense(view, i, self._altitude_m, self.tolerance) for i in acting}) < 2:
             return False
         for i in acting if mutual else ():
             if self._at_rest_at_cruise(view, i):
@@ -300,7 +335,7 @@ class LevelEscape:
         return True
 
     def _at_rest_at_cruise(self, view: View, i: int) -> bool:
-        return at_cruise(float(view.positions[i, 2]), float(view.velocities[i, 2]), self._altitude_m)
+        return at_cruise(float(view.positions[i, 2]), float(view.velocities[i, 2]), self._altitude_m, self.tolerance)
 
     def acts(self, view: View, q: int, t, p_line, v_line, climb_band_m) -> bool:
         """Whether member ``q`` may act on the own UAV: the own UAV flying on at its constant 3-D
@@ -358,5 +393,5 @@ class LevelEscape:
                 "magnitude": 0.0, "inputs": ()}
 
 
-__all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "TIE_VZ_M_S", "LevelEscape", "View", "at_cruise", "cruise_line", "escape_sense",
+__all__ = ["AT_CRUISE_M", "BOUNDED_FRACTIONS", "EXACT", "NOISE_SIGMAS", "TIE_VZ_M_S", "CruiseTolerance", "LevelEscape", "View", "at_cruise", "cruise_line", "escape_sense",
            "leaving", "line_3d", "line_coefficients", "make_view", "prediction_end", "returning", "seen_by"]

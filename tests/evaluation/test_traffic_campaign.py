@@ -48,6 +48,11 @@ def _config(**over):
     ({"model": "no/such/file.json"}, "traffic_campaign.model='no/such/file.json' is not a file"),
     ({"case": [{"name": "a", "protocol": "tcas"}]}, "traffic_campaign.case[0].protocol='tcas'"),
     ({"case": [{"name": "a", "driver": "orca", "protocol": "hedge"}]}, "allowed with driver = \"model\" only"),
+    ({"case": [{"name": "a", "latency_s": 6.0}]}, "traffic_campaign.case[0].latency_s=6"),
+    ({"case": [{"name": "a", "position_noise_std_m": -0.1}]}, "traffic_campaign.case[0].position_noise_std_m=-0.1"),
+    ({"case": [{"name": "a", "velocity_noise_std_m_s": "0.1"}]}, "traffic_campaign.case[0].velocity_noise_std_m_s"),
+    ({"case": [{"name": "a", "estimator": "ukf"}]}, "traffic_campaign.case[0].estimator='ukf'"),
+    ({"case": [{"name": "a", "driver": "orca", "latency_s": 0.05}]}, "latency_s is allowed with driver = \"model\" only"),
 ])
 def test_bad_settings_name_the_setting(change, needle):
     with pytest.raises(InputError, match=None) as err:

@@ -4,7 +4,9 @@ Each flight is :func:`drake_ca.core.traffic.random_traffic` of ``uavs`` UAVs at 
 flown by :func:`drake_ca.evaluation.traffic.fly_traffic`: every equipped UAV flies the case's driver
 (the committed model's pipelines with the altitude levels, or n-body ORCA on ``pd``), the first
 ``round(straight_share x uavs)`` UAVs fly straight (their places are random draws, so which UAVs
-is immaterial). It runs through the pair campaign's runner
+is immaterial); every equipped UAV of a model case senses its peers through the case's sensor and
+estimator (perfect by default; a sampled one draws flight i's noise from its scenario seed,
+UAV k's from that seed + k). It runs through the pair campaign's runner
 (:func:`drake_ca.evaluation.campaign.runner.run_chunks`: chunks on Dask, Parquet parts written
 atomically, ``resume`` from the parts) and writes into ``out``::
 
@@ -55,6 +57,7 @@ TRAFFIC_COLUMNS = {
     "min_conflict_separation_m": "float64", "conflict_separations_m": "string", "worst_pair": "string",
     "maneuvers": "int64", "extra_path_m": "float64", "max_climb_m": "float64", "max_descent_m": "float64",
     "diverged": "bool", "sim_time_s": "float64", "wall_time_s": "float64", "seed": "string",
+    "position_noise_std_m": "float64", "velocity_noise_std_m_s": "float64", "latency_s": "float64", "estimator": "string",
 }
 """One row per flight (module docstring); ``seed`` reproduces it: ``<campaign seed>:<density>:<i>``."""
 
@@ -93,7 +96,8 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
     t0 = time.perf_counter()
     result = fly_traffic(scenario, driver=driver, policy=task.policy if driver == "decision" else None, config=enc,
                          detection_range_m=task.detection_range_m, protocol=protocol, monitor=monitor,
-                         equipage={k: "straight" for k in straight})
+                         equipage={k: "straight" for k in straight}, sensor=case.sensor(scenario_seed),
+                         estimator=case.estimator)
     wall = time.perf_counter() - t0
     d_col = result.collision_distance_m
     start = {k: scenario.positions[i] for i, k in enumerate(scenario.names)}
@@ -128,6 +132,8 @@ def flight_row(task: TrafficTask, index: int, scenario_seed: int) -> dict:
         "max_climb_m": result.max_climb_m, "max_descent_m": result.max_descent_m, "diverged": bool(result.diverged),
         "sim_time_s": result.sim_time_s, "wall_time_s": wall,
         "seed": f"{task.campaign_seed}:{case.density_per_km2:g}:{index}",
+        "position_noise_std_m": case.position_noise_std_m, "velocity_noise_std_m_s": case.velocity_noise_std_m_s,
+        "latency_s": case.latency_s, "estimator": case.estimator,
     }
 
 

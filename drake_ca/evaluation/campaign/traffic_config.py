@@ -19,6 +19,10 @@ A TOML file with one ``[traffic_campaign]`` table and its ``[[traffic_campaign.c
     driver = "model"                # or "orca": n-body ORCA on every equipped UAV, on pd
     samples = 100                   # flights per density (or a list, one per density)
     straight_share = 0.0            # the share of UAVs that fly straight (not cooperating)
+    # position_noise_std_m = 0.1    # model only: every UAV's sensor (default perfect), per axis
+    # velocity_noise_std_m_s = 0.1  #   (altitude and climb rate too), latency, and the track
+    # latency_s = 0.05              #   estimator; a sampled sensor is checked at its 10 ms reports
+    # estimator = "predict"         #   and each flight draws its noise from its scenario seed
     # protocol = "hedge"            # model only: "levels" / "decide-once" (default: levels = true / false)
     #                               # or "hedge": the pair protocol against each UAV's threat (below),
     #                               # or "hedge_traffic": the hedge with the threats after the first
@@ -47,7 +51,9 @@ import numpy as np
 import tomllib
 
 from drake_ca.core.errors import InputError, check_choice, check_int, check_number
+from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.paths import REPO_ROOT
+from drake_ca.core.sensing import SensorConfig, check_setting
 from drake_ca.core.traffic import MAX_UAVS
 
 SCHEMA_VERSION = 1
@@ -59,7 +65,10 @@ HEDGED = ("hedge", "hedge_traffic")
 TABLE = "traffic_campaign"
 _TOP = {"schema_version", "name", "seed", "model", "uavs", "flight_time_s", "densities_per_km2", "levels",
         "chunk_size", "detection_range_m", "case"}
-_CASE = {"name", "driver", "samples", "straight_share", "protocol"}
+_CASE = {"name", "driver", "samples", "straight_share", "protocol", "position_noise_std_m", "velocity_noise_std_m_s",
+         "latency_s", "estimator"}
+SENSOR_KEYS = ("position_noise_std_m", "velocity_noise_std_m_s", "latency_s")
+"""A model case's sensor settings (:class:`~drake_ca.core.sensing.SensorConfig`'s; default 0: perfect)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,6 +84,17 @@ class TrafficCase:
     straight_share: float = 0.0
     protocol: str = "levels"
     """``levels``, ``decide-once`` or ``hedge`` (a model case), ``none`` (ORCA)."""
+    position_noise_std_m: float = 0.0
+    velocity_noise_std_m_s: float = 0.0
+    latency_s: float = 0.0
+    estimator: str = "none"
+    """Every equipped UAV's sensor and track estimator (perfect by default: :meth:`sensor`)."""
+
+    def sensor(self, seed: int) -> SensorConfig | None:
+        """The flight's sensor, its noise drawn from ``seed`` (UAV i's from ``seed + i``); None: perfect."""
+        sensor = SensorConfig(position_noise_std_m=self.position_noise_std_m, seed=int(seed),
+                              velocity_noise_std_m_s=self.velocity_noise_std_m_s, latency_s=self.latency_s)
+        return None if sensor.perfect else sensor
 
     @property
     def policies(self) -> tuple:
@@ -112,7 +132,8 @@ class TrafficCampaignConfig:
             for d, n in zip(self.densities_per_km2, c["samples"], strict=True):
                 out.append(TrafficCase(name=f"{c['name']}@{d:g}", family=c["name"], density_per_km2=d,
                                        driver=c["driver"], samples=int(samples or n),
-                                       straight_share=c["straight_share"], protocol=self.protocol_of(c)))
+                                       straight_share=c["straight_share"], protocol=self.protocol_of(c),
+                                       **{k: c[k] for k in (*SENSOR_KEYS, "estimator") if k in c}))
         return out
 
     def protocol_of(self, case: dict) -> str:
@@ -177,6 +198,14 @@ def _case(raw, k: int, densities: tuple, uavs: int) -> dict:
         if driver != "model":
             raise InputError(f"{where}.protocol={raw['protocol']!r} is allowed with driver = \"model\" only")
         out["protocol"] = raw["protocol"]
+    for k in (*SENSOR_KEYS, "estimator"):  # recorded only when given, as the protocol
+        if k in raw and driver != "model":
+            raise InputError(f"{where}.{k} is allowed with driver = \"model\" only (ORCA senses exactly)")
+        if k == "estimator" and k in raw:
+            check_choice(f"{where}.{k}", raw[k], ESTIMATORS)
+            out[k] = raw[k]
+        elif k in raw:
+            out[k] = check_setting(k, raw[k], where=f"{where}.")
     return out
 
 
@@ -286,5 +315,5 @@ def load_traffic_config(path) -> TrafficCampaignConfig:
     return traffic_config_from_dict(doc.get(TABLE), source=str(path))
 
 
-__all__ = ["DRIVERS", "HEDGED", "PROTOCOLS", "SCHEMA_VERSION", "TrafficCampaignConfig", "TrafficCase", "case_protocol", "is_traffic_config",
+__all__ = ["DRIVERS", "HEDGED", "PROTOCOLS", "SCHEMA_VERSION", "SENSOR_KEYS", "TrafficCampaignConfig", "TrafficCase", "case_protocol", "is_traffic_config",
            "load_traffic_config", "traffic_config_from_dict"]

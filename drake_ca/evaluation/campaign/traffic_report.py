@@ -33,6 +33,8 @@ from drake_ca.evaluation.campaign.traffic import TRAFFIC_COLUMNS
 from drake_ca.evaluation.campaign.traffic_config import case_protocol
 
 NEAR_MISS_M = (2.0, 3.0, 5.0)
+SENSOR_DEFAULTS = {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.0, "estimator": "none"}
+"""A row's sensor columns, and their values in a folder written before they existed (perfect sensing)."""
 TARGET_PER_PAIR = 1e-3
 TARGET_MIXED_PER_PAIR = 1e-2
 
@@ -54,6 +56,7 @@ def case_metrics(rows: list[dict], protocol: str = "") -> dict:
     return {
         "case": r0["case"], "family": r0["family"], "driver": r0["driver"], "protocol": protocol,
         "density_per_km2": r0["density_per_km2"],
+        "sensor": {k: r0.get(k, d) for k, d in SENSOR_DEFAULTS.items()},
         "uavs": r0["uavs"], "straight_uavs": r0["straight_uavs"], "flights": len(rows), "uav_flight_hours": hours,
         "box_side_m": r0["box_side_m"], "detection_range_m": r0["detection_range_m"],
         "conflict_pairs": n, "conflict_collisions": k,
@@ -113,6 +116,14 @@ def _rate(m: dict) -> str:
     return f"{r['k']} in {r['exposure']:.2f} h: {r['rate']:.3g} [{r['ci95'][0]:.3g}, {r['ci95'][1]:.3g}]"
 
 
+def sensor_text(sensor: dict) -> str:
+    """A case's sensor in a few words: ``perfect``, or its noise stds, latency and estimator."""
+    if not (sensor["position_noise_std_m"] or sensor["velocity_noise_std_m_s"] or sensor["latency_s"]):
+        return "perfect"
+    return (f"σp {sensor['position_noise_std_m']:g} m, σv {sensor['velocity_noise_std_m_s']:g} m/s, "
+            f"{1000.0 * sensor['latency_s']:g} ms, {sensor['estimator']}")
+
+
 def markdown(metrics: dict) -> str:
     """The report's text: one table of every case, the near misses, the failures with seeds."""
     c = metrics["config"]
@@ -121,19 +132,20 @@ def markdown(metrics: dict) -> str:
              f"{c['flight_time_s']:g} s at the cruise speed, origins and destinations in a box of uavs / density; "
              "the model's protocol and detection range per case (levels and decide-once at the model's largest R_req, "
              "the hedge at its any-peer R_req; hedge_traffic is the hedge with the threats after the first), "
-             "perfect sensing of every peer; ORCA n-body on pd, its neighbour "
+             "each case's sensor of every peer (perfect unless the table says; noise per axis, altitude and climb "
+             "rate too, checked at its 10 ms reports); ORCA n-body on pd with perfect sensing, its neighbour "
              "distance the levels' range. "
              f"Flights: {metrics['flights']:,}; code {metrics['provenance']['code_version']}. "
              "A conflict pair (straight lines closer than d_col) is counted when it starts outside the detection range "
              "and one of its UAVs is equipped. Intervals: 95 % Clopper-Pearson per conflict pair (the pairs of one "
              "flight taken as independent), Garwood per UAV flight hour.", "",
-             "| case | protocol (range, m) | density (UAVs/km²) | straight UAVs | flights | UAV h | conflicts per UAV-min (closed form) | "
+             "| case | protocol (range, m; sensor) | density (UAVs/km²) | straight UAVs | flights | UAV h | conflicts per UAV-min (closed form) | "
              "P(collision) per conflict pair | collisions per UAV flight hour | induced | alerts per UAV h | "
              "extra path (m) | climb / descent (m) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in metrics["cases"]:
         lines.append(
-            f"| {m['family']} ({m['driver']}) | {m['protocol']} ({m['detection_range_m']:.4g}) | {m['density_per_km2']:g} | {m['straight_uavs']} | {m['flights']} | "
+            f"| {m['family']} ({m['driver']}) | {m['protocol']} ({m['detection_range_m']:.4g}; {sensor_text(m['sensor'])}) | {m['density_per_km2']:g} | {m['straight_uavs']} | {m['flights']} | "
             f"{m['uav_flight_hours']:.2f} | {m['conflicts_per_uav_minute']:.2f} ({m['conflicts_per_uav_minute_closed_form']:.2f}) | "
             f"{_ci(m)} | {_rate(m)} | {m['induced_collisions']} | {m['alerts_per_uav_hour']:.0f} | "
             f"{m['extra_path_m']:.2f} | {m['max_climb_m']:.1f} / {m['max_descent_m']:.1f} |")
@@ -173,4 +185,4 @@ def write_traffic_report(out, *, report_dir=None) -> dict:
             "kind": "traffic", "flights": metrics["flights"], "groups": len(metrics["cases"])}
 
 
-__all__ = ["case_metrics", "markdown", "traffic_metrics", "write_traffic_report"]
+__all__ = ["SENSOR_DEFAULTS", "case_metrics", "markdown", "sensor_text", "traffic_metrics", "write_traffic_report"]
