@@ -178,3 +178,20 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
     highs = [binomtest(cases[c]["k"], cases[c]["n"]).proportion_ci(confidence_level=0.95, method="exact").high
              for c in ("levels@300", "hedge_traffic@300")]
     assert "the <= 1e-3 target is not met" in readme and min(highs + [highs_wider]) > 1e-3
+
+
+@pytest.mark.slow  # two 5-UAV flights with a sampled sensor: about 10 s
+def test_a_case_sensor_is_flown_recorded_in_every_row_and_reported(tmp_path):
+    sensor = {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s": 0.05, "estimator": "predict"}
+    config = _config(densities_per_km2=[400.0], case=[{"name": "s", "samples": 1, **sensor}, {"name": "p", "samples": 1}])
+    assert "latency_s" not in config.to_dict()["cases_in_file"][1]  # a file without the keys keeps its digest
+    out = tmp_path / "run"
+    run_traffic_campaign(config, out, in_process=True, progress=False)
+    rows = {r["family"]: r for r in read_results(out, columns=TRAFFIC_COLUMNS).to_pylist()}
+    assert {k: rows["s"][k] for k in sensor} == sensor
+    assert (rows["p"]["latency_s"], rows["p"]["estimator"]) == (0.0, "none")
+    assert rows["s"]["scenario_seed"] == rows["p"]["scenario_seed"]  # the same draw, sensed two ways
+    assert rows["s"]["wall_time_s"] > rows["p"]["wall_time_s"]  # checked at every report, not at a witness
+    doc = json.loads(open(write_traffic_report(out)["report"]).read())
+    assert doc["cases"][0]["sensor"] == sensor
+    assert "σp 0.1 m, σv 0.1 m/s, 50 ms, predict" in (out / "report.md").read_text()
