@@ -60,8 +60,8 @@ TEMPLATES = {
     "drake-ca evaluate [--policy F] [--angles 1:180] [--fidelity geometric|drake|both] [--out DIR]",
     "drake-ca offline --angle DEG [--method nlopt|pso|grid]",
     "drake-ca orca [--angles ...]",
-    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--levels|--hedge] [--html F] "
-    "[--json]",
+    "drake-ca traffic --scenario circle|streams|random --uavs N [--driver model|orca] [--levels|--hedge] "
+    "[--latency S --position-noise M --estimator predict] [--html F] [--json]",
     "drake-ca limit --angle DEG [--angles SPEC] [--max-tilt-deg DEG] [--json]",
     "drake-ca campaign --config F [--samples N] [--workers K | --dask-local K | "
     "--dask-scheduler ADDR] --out DIR [--resume]",
@@ -69,7 +69,7 @@ TEMPLATES = {
 }
 """Usage templates (not runnable as written)."""
 
-TEMPLATE_SYNTAX = re.compile(r"\[|\||\.\.\.|\b(DIR|F|ADDR|DEG|SPEC|N|G|S|K|FILE)\b")
+TEMPLATE_SYNTAX = re.compile(r"\[|\||\.\.\.|\b(DIR|F|ADDR|DEG|SPEC|N|G|S|K|M|FILE)\b")
 
 NOT_RUN = {
     "pip install -e .": "installs the package; CI installs it this way before the suite runs",

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from drake_ca.cli.util import check_input_file, check_output_file, check_seed, emit
-from drake_ca.core.errors import InputError, check_range
+from drake_ca.core.errors import InputError, check_choice, check_number, check_range
+from drake_ca.core.estimation import ESTIMATORS
 from drake_ca.core.family import family_of
+from drake_ca.core.sensing import BOUNDS, SensorConfig
 from drake_ca.core.traffic import MAX_UAVS, SCENARIOS
 from drake_ca.evaluation.campaign.traffic import case_pipeline
 from drake_ca.evaluation.generalisation import load_policy
@@ -44,6 +46,22 @@ def format_traffic(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def traffic_sensor(args, seed: int) -> SensorConfig | None:
+    """Every model UAV's sensor from ``--position-noise``, ``--velocity-noise`` and ``--latency``
+    (None: perfect), its noise drawn from ``seed`` (UAV i's from ``seed + i``); checks ``--estimator``."""
+    check_choice("--estimator", args.estimator, ESTIMATORS)
+    values = {k: check_number(f"--{a.replace('_', '-')}", getattr(args, a), *BOUNDS[k])
+              for k, a in (("position_noise_std_m", "position_noise"), ("velocity_noise_std_m_s", "velocity_noise"),
+                           ("latency_s", "latency"))}
+    sensor = SensorConfig(**values, seed=seed)
+    if sensor.perfect:
+        return None
+    if args.driver != "model":
+        raise InputError(f"--position-noise, --velocity-noise and --latency are allowed with --driver model only "
+                         f"(ORCA senses exactly), not --driver {args.driver}")
+    return sensor
+
+
 def _cmd_traffic(args) -> None:
     # every check before the flight: the options, the model file, the scenario, the output
     if not isinstance(args.uavs, int) or not 2 <= args.uavs <= MAX_UAVS:
@@ -58,6 +76,7 @@ def _cmd_traffic(args) -> None:
         raise InputError("--levels and --hedge are not allowed together; give one protocol")
     if protocol_flag and args.driver != "model":
         raise InputError(f"{protocol_flag} is allowed with --driver model only, not --driver {args.driver}")
+    sensor = traffic_sensor(args, seed)
     batch, _, _, config, path = load_policy(args.policy)
     if protocol_flag and family_of(config).dimensions != 3:
         raise InputError(f"{protocol_flag} needs a vertical model; the model file's family is {config.maneuver_family!r}")
@@ -81,8 +100,10 @@ def _cmd_traffic(args) -> None:
     protocol, monitor = case_pipeline("levels" if args.levels else "hedge_traffic" if args.hedge else "decide-once")
     result = fly_traffic(scenario, driver=DRIVERS[args.driver], policy=batch, config=config,
                          detection_range_m=detection_range, html=args.html, progress=not args.no_progress,
-                         protocol=protocol, monitor=monitor)
-    summary = result.summary() | ({"html": str(args.html)} if args.html else {})
+                         protocol=protocol, monitor=monitor, sensor=sensor, estimator=args.estimator)
+    summary = result.summary() | ({"html": str(args.html)} if args.html else {}) | {
+        "sensor": {"position_noise_std_m": args.position_noise, "velocity_noise_std_m_s": args.velocity_noise,
+                   "latency_s": args.latency, "estimator": args.estimator, "seed": seed}}
     if args.png is not None:
         from drake_ca.evaluation.traffic_figure import plot_traffic
 
@@ -109,6 +130,12 @@ def add_traffic_subcommands(sub) -> None:
     p.add_argument("--hedge", action="store_true",
                    help="model: the hedge protocol with the threats after the first, at the any-peer R_req "
                         "(docs/traffic.md, 'A second threat')")
+    p.add_argument("--position-noise", type=float, default=0.0, help="model: every UAV's sensor, position error std "
+                   "per axis (m), {:g} ... {:g} (default 0: perfect sensing)".format(*BOUNDS["position_noise_std_m"]))
+    p.add_argument("--velocity-noise", type=float, default=0.0, help="model: velocity error std per axis (m/s), "
+                   "{:g} ... {:g}".format(*BOUNDS["velocity_noise_std_m_s"]))
+    p.add_argument("--latency", type=float, default=0.0, help="model: sensor latency (s), {:g} ... {:g}".format(*BOUNDS["latency_s"]))
+    p.add_argument("--estimator", default="none", help=f"model: the track estimator, one of {', '.join(ESTIMATORS)}")
     p.add_argument("--html", default=None, help="write a meshcat replay of all UAVs here")
     p.add_argument("--png", default=None, help="write a picture of the flight here (top view and altitudes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

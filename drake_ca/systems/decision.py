@@ -37,6 +37,8 @@ with perfect sensing) and decides again, from the current state, when one of the
 threat that the current plan does not separate (a new plan version; the records in
 :attr:`DecisionOutput.redecisions`); a third witness checks the plan's return to cruise when it
 begins, and holds the altitude longer while it is not clear (a new plan version, no record).
+Under noise the levels' tests of vertical states allow for the protocol's noise stds
+(``level_noise_std_m``): one :class:`~drake_ca.systems.level_decision.LevelDecider` per allowance.
 
 When it checks (docs/simulation.md, :mod:`drake_ca.systems.events`): with perfect sensing, by
 a *witness function* ``g = max(sep - r, t_h - t_H, d_min - d_col, -t_min)``, the smallest over

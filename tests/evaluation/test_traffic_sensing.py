@@ -1,6 +1,8 @@
 """Traffic flown with a sampled sensor (``fly_traffic(sensor=...)``): the levels on the exact
 3-UAV circle, the case docs/traffic.md ("The levels with a sampled sensor") measures."""
 
+import json
+
 import pytest
 
 from drake_ca.core.errors import InputError
@@ -49,3 +51,28 @@ def test_latency_breaks_the_levels_order_on_the_exact_circle(model):
 def test_a_sensor_of_the_wrong_type_is_one_line(model):
     with pytest.raises(InputError, match="sensor="):
         _fly(model, {"latency_s": 0.05})
+
+
+def test_the_cli_flies_a_sampled_sensor_and_records_it(capsys):
+    from drake_ca.cli.main import main
+
+    assert main(["traffic", "--scenario", "circle", "--uavs", "3", "--levels", "--latency", "0.05",
+                 "--estimator", "predict", "--no-progress", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["sensor"] == {"position_noise_std_m": 0.0, "velocity_noise_std_m_s": 0.0, "latency_s": 0.05,
+                             "estimator": "predict", "seed": 0}
+    assert out["collision_count"] == 0 and abs(out["min_separation_m"] - 1.836) < 5e-4  # as fly_traffic's above
+
+
+@pytest.mark.parametrize(("flags", "needle"), [
+    (["--latency", "7"], "--latency=7 is outside the allowed range [0, 5]"),
+    (["--estimator", "ukf"], "--estimator='ukf' is not allowed"),
+    (["--velocity-noise", "-1"], "--velocity-noise=-1 is outside the allowed range"),
+    (["--driver", "orca", "--latency", "0.05"], "allowed with --driver model only"),
+])
+def test_bad_sensor_flags_are_one_line_and_exit_2(flags, needle, capsys):
+    from drake_ca.cli.main import main
+
+    assert main(["traffic", "--scenario", "circle", "--uavs", "3", "--json", *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
