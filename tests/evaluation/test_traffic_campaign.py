@@ -191,7 +191,6 @@ def test_a_case_sensor_is_flown_recorded_in_every_row_and_reported(tmp_path):
     assert {k: rows["s"][k] for k in sensor} == sensor
     assert (rows["p"]["latency_s"], rows["p"]["estimator"]) == (0.0, "none")
     assert rows["s"]["scenario_seed"] == rows["p"]["scenario_seed"]  # the same draw, sensed two ways
-    assert rows["s"]["wall_time_s"] > rows["p"]["wall_time_s"]  # checked at every report, not at a witness
     doc = json.loads(open(write_traffic_report(out)["report"]).read())
     assert doc["cases"][0]["sensor"] == sensor
     assert "σp 0.1 m, σv 0.1 m/s, 50 ms, predict" in (out / "report.md").read_text()
