@@ -48,7 +48,9 @@ works on the own world state and every sensed peer's 3-D track, in plain values:
   return's start; with perfect sensing).
 
 A member is *at cruise* when its altitude is within :data:`AT_CRUISE_M` of the cruise altitude and
-its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`).
+its climb rate within the monitor's 0.5 m/s (:data:`drake_ca.core.vertical.escape.VERTICAL_SPEED_THRESHOLD_M_S`);
+under sensor noise within the decider's :class:`~drake_ca.systems.level_escape.CruiseTolerance`
+(5 stds of the noise, when that is more), for the own state and the peers' alike.
 """
 
 from __future__ import annotations
