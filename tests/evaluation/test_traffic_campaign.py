@@ -146,7 +146,7 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
     """The README's random-traffic figures at 300 UAVs per km^2 (with every UAV cooperating the
     levels at scale, the levels detecting at 18 m, ORCA on the same draws and the hedge with the
     threats after the first; with a straight UAV the levels and the hedge with the threats after
-    the first) are the committed reports' counts, and each printed interval is scipy's exact
+    the first; with the nominal sensor the levels at 18 m) are the committed reports' counts, and each printed interval is scipy's exact
     Clopper-Pearson of them (an independent recomputation)."""
     from pathlib import Path
 
@@ -174,6 +174,15 @@ def test_the_readme_random_traffic_line_is_the_committed_reports():
     ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
     assert f"at 18 m {p['k']} in {p['n']} [{ci.low:.3f}, {ci.high:.3f}]" in readme
     highs_wider = ci.high
+    sensed = json.loads((root / "training" / "campaign_traffic_sensor" / "report.json").read_text())
+    p = next(c for c in sensed["cases"] if c["case"] == "levels_sensor@300")
+    assert p["detection_range_m"] == 18.0 and p["protocol"] == "levels"
+    assert p["sensor"] == {"position_noise_std_m": 0.1, "velocity_noise_std_m_s": 0.1, "latency_s": 0.05,
+                           "estimator": "predict"}
+    p = p["p_collision_per_conflict_pair"]
+    ci = binomtest(p["k"], p["n"]).proportion_ci(confidence_level=0.95, method="exact")
+    assert f"With a sensor of 0.1 m, 0.1 m/s and 50 ms (every UAV cooperating, the levels at 18 m): " \
+           f"{p['k']} in {p['n']} [{ci.low:.3f}, {ci.high:.3f}]" in readme
     # the README says the cooperating traffic's <= 1e-3 is not met: true while both upper bounds exceed it
     highs = [binomtest(cases[c]["k"], cases[c]["n"]).proportion_ci(confidence_level=0.95, method="exact").high
              for c in ("levels@300", "hedge_traffic@300")]
