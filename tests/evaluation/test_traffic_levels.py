@@ -218,7 +218,7 @@ def test_an_escape_among_several_threats_keeps_clear_of_all_of_them(model):
         "escape_of": (lambda mp: mp.setattr(level_escape.LevelEscape, "escape_of", lambda self, view, i, t, band, sense=None:
                                             straight(t, t + 1.0, view.positions[i], view.velocities[i])),
                       (1543, NOMINAL), ("u03", "u06")),
-        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m: False), (2337, PLANS),
+        "leaving": (lambda mp: mp.setattr(level_escape, "leaving", lambda z, vz, altitude_m, tol=None: False), (2337, PLANS),
                     ("u04", "u05")),
     }
     for name, (patch, (index, path), pair) in broken.items():
