@@ -223,7 +223,7 @@ class ProtocolConfig:
     """The levels' allowance for the noise of the altitudes they test (m, std; 0: perfect sensing): a
     UAV is at its cruise altitude within the larger of 0.1 m and 5 of these
     (:class:`drake_ca.systems.level_escape.CruiseTolerance`), the own UAV and its peers alike.
-    :func:`drake_ca.evaluation.traffic.fly_traffic` sets it from its sensor."""
+    :class:`ObservationModel` raises it to its sensor's (:func:`levels_for_sensor`)."""
     level_noise_std_m_s: float = 0.0
     """The same for the climb rates they test (m/s, std): at rest within the larger of 0.5 m/s
     and 5 of these, leaving the cruise altitude faster than the larger of 0.1 m/s and 5 of these."""
@@ -294,7 +294,9 @@ class ProtocolConfig:
 @dataclass(frozen=True, kw_only=True)
 class ObservationModel:
     """One UAV's pipeline settings: its sensor, its estimator, its monitor (None: decide once) and
-    its protocol (the split by default; the hedge needs the monitor, which resolves it)."""
+    its protocol (the split by default; the hedge needs the monitor, which resolves it). With the
+    levels, the protocol kept is the one given with its noise allowance raised to this sensor's
+    (:func:`levels_for_sensor`)."""
 
     sensor: SensorConfig = field(default_factory=SensorConfig)
     estimator: str = "none"
@@ -317,6 +319,8 @@ class ObservationModel:
         if self.protocol.hedges and self.monitor is None:
             raise InputError(f"hedge_push_g={self.protocol.hedge_push_g:g} needs the monitor (it resolves the hedge); "
                              "give monitor = MonitorConfig() or hedge_push_g = 0")
+        if self.protocol.levels:  # the levels' tests of vertical states allow for this sensor's noise
+            object.__setattr__(self, "protocol", levels_for_sensor(self.protocol, self.sensor, self.estimator))
 
     @property
     def perfect(self) -> bool:

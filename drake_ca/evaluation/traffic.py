@@ -52,7 +52,6 @@ from drake_ca.core.sensing import (
     ObservationModel,
     ProtocolConfig,
     SensorConfig,
-    levels_for_sensor,
 )
 from drake_ca.core.traffic import (
     SCENARIOS,
@@ -297,7 +296,7 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
         sensor: Every decision pipeline's sensor (None: perfect). A sampled one (noise, latency,
             dropout) is checked at its reports (the decision trigger ``periodic``); UAV i's noise
             is drawn from ``sensor.seed + i``. The levels' tests of vertical states allow for its
-            noise (:func:`drake_ca.core.sensing.levels_for_sensor`).
+            noise (:class:`drake_ca.core.sensing.ObservationModel`, :func:`~drake_ca.core.sensing.levels_for_sensor`).
         estimator: Every decision pipeline's track estimator (:data:`drake_ca.core.estimation.ESTIMATORS`).
     """
     if driver not in ("decision", "orca"):
@@ -314,8 +313,6 @@ def fly_traffic(scenario: Scenario, *, driver: str = "decision", policy=None, co
     orca = orca or OrcaConfig()
     if sensor is not None and not isinstance(sensor, SensorConfig):
         raise InputError(f"sensor={sensor!r} must be a SensorConfig or None")
-    if protocol is not None and protocol.levels and sensor is not None:  # the levels' tests allow for its noise
-        protocol = levels_for_sensor(protocol, sensor, estimator)
     kw = dict(driver=driver, policy=policy, config=config, controller=controller, orca=orca,
               detection_range_m=float(detection_range_m), accuracy=accuracy, protocol=protocol,
               equipage=dict(equipage or {}), monitor=monitor, sensor=sensor, estimator=estimator)

@@ -6,7 +6,7 @@ sensor) the flight is clear (docs/traffic.md, "The levels with a sampled sensor"
 
 import pytest
 
-import drake_ca.evaluation.traffic as traffic
+import drake_ca.core.sensing as sensing
 from drake_ca.core.sensing import SensorConfig
 from drake_ca.evaluation.campaign.traffic import TrafficTask, detection_range_of, flight_row
 from drake_ca.evaluation.campaign.traffic_config import load_traffic_config
@@ -37,6 +37,6 @@ def test_the_levels_tolerate_the_nominal_sensor_only_at_five_sigma(monkeypatch):
     assert row["conflict_pairs"] == 1 and row["conflict_collisions"] == 0
     assert row["min_conflict_separation_m"] > 6.0  # as with perfect sensing (7.01 m)
     with monkeypatch.context() as m:
-        m.setattr(traffic, "levels_for_sensor", lambda protocol, *_: protocol)  # the protocol without the allowance
+        m.setattr(sensing, "levels_for_sensor", lambda protocol, *_: protocol)  # the protocol without the allowance
         exact = _row(m)
     assert exact["conflict_collisions"] == 1 and exact["min_conflict_separation_m"] < 1.42
